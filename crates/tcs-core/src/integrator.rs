@@ -1,0 +1,504 @@
+//! Adaptive Runge–Kutta integration with dense output, and the root and
+//! extremum finders that locate events on it.
+//!
+//! # Why written here
+//! The driver must freeze the cable modes during a step, truncate a step at a
+//! located switch and restart from there, and evaluate event functions on
+//! the step's interpolant; it also needs the interpolant of the previous
+//! step to refine extrema that straddle a step boundary. The Rust ODE crates
+//! do not expose that: `ode_solvers` hides its dense output behind sampled
+//! output (and its DOP853 has wrong coefficients), `diffsol` targets large
+//! implicit systems with heap-allocated vectors. A Dormand–Prince 5(4) pair
+//! on nalgebra's stack-allocated `SVector` is ~200 lines and has no
+//! allocation in the hot path.
+//!
+//! # Method
+//! DOPRI5 (Dormand & Prince 1980; Hairer, Nørsett & Wanner, *Solving ODEs I*,
+//! §II.5) with its FSAL property, the 4th-order continuous extension of
+//! Shampine (Hairer's `contd5`), and a PI step-size controller (β = 0.04),
+//! which keeps step sizes smooth when the step is bounded by stability
+//! rather than accuracy, as it is here: the light node makes the system
+//! stiff (eigenvalue ≈ −300…−500 1/s when taut). The method sits behind
+//! [`Stepper`] so that a stiffness-aware method (a Rosenbrock or an IMEX
+//! method on the node's states) can take its place without touching the
+//! driver.
+
+use nalgebra::SVector;
+
+/// A right-hand side ẏ = f(t, y).
+pub trait Rhs<const N: usize> {
+    fn eval(&mut self, t: f64, y: &SVector<f64, N>, dy: &mut SVector<f64, N>);
+}
+
+impl<const N: usize, F: FnMut(f64, &SVector<f64, N>, &mut SVector<f64, N>)> Rhs<N> for F {
+    fn eval(&mut self, t: f64, y: &SVector<f64, N>, dy: &mut SVector<f64, N>) {
+        self(t, y, dy)
+    }
+}
+
+/// A continuous extension of one step, valid on [t0, t0 + h].
+pub trait DenseOutput<const N: usize> {
+    fn t0(&self) -> f64;
+    fn t1(&self) -> f64;
+    fn eval(&self, t: f64) -> SVector<f64, N>;
+}
+
+/// One attempted step.
+#[derive(Debug, Clone)]
+pub struct Attempt<const N: usize> {
+    pub y1: SVector<f64, N>,
+    /// Weighted RMS norm of the local error estimate (accept when ≤ 1).
+    pub err: f64,
+}
+
+/// Work counters, machine-independent.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    pub steps: u64,
+    pub rejected: u64,
+    pub rhs_evaluations: u64,
+}
+
+/// An explicit one-step method with error estimate and dense output.
+pub trait Stepper<const N: usize> {
+    type Dense: DenseOutput<N> + Clone;
+    /// Attempts a step of size h from (t, y); fills `dense` when the caller
+    /// accepts it (see [`Stepper::accept`]).
+    fn attempt(&mut self, f: &mut impl Rhs<N>, t: f64, y: &SVector<f64, N>, h: f64) -> Attempt<N>;
+    /// Commits the last attempt: builds its dense output into `dense`.
+    fn accept(&mut self, dense: &mut Self::Dense);
+    /// Forget cached derivatives (after a discontinuity or a state change).
+    fn reset(&mut self);
+    fn counters(&self) -> Counters;
+    fn count_step(&mut self, accepted: bool);
+    /// Order used by the step-size controller (the lower one of the pair + 1).
+    fn error_order(&self) -> i32;
+}
+
+// Dormand–Prince 5(4) coefficients (Hairer's dopri5.f).
+const C2: f64 = 1.0 / 5.0;
+const C3: f64 = 3.0 / 10.0;
+const C4: f64 = 4.0 / 5.0;
+const C5: f64 = 8.0 / 9.0;
+const A21: f64 = 1.0 / 5.0;
+const A31: f64 = 3.0 / 40.0;
+const A32: f64 = 9.0 / 40.0;
+const A41: f64 = 44.0 / 45.0;
+const A42: f64 = -56.0 / 15.0;
+const A43: f64 = 32.0 / 9.0;
+const A51: f64 = 19372.0 / 6561.0;
+const A52: f64 = -25360.0 / 2187.0;
+const A53: f64 = 64448.0 / 6561.0;
+const A54: f64 = -212.0 / 729.0;
+const A61: f64 = 9017.0 / 3168.0;
+const A62: f64 = -355.0 / 33.0;
+const A63: f64 = 46732.0 / 5247.0;
+const A64: f64 = 49.0 / 176.0;
+const A65: f64 = -5103.0 / 18656.0;
+const A71: f64 = 35.0 / 384.0;
+const A73: f64 = 500.0 / 1113.0;
+const A74: f64 = 125.0 / 192.0;
+const A75: f64 = -2187.0 / 6784.0;
+const A76: f64 = 11.0 / 84.0;
+const E1: f64 = 71.0 / 57600.0;
+const E3: f64 = -71.0 / 16695.0;
+const E4: f64 = 71.0 / 1920.0;
+const E5: f64 = -17253.0 / 339200.0;
+const E6: f64 = 22.0 / 525.0;
+const E7: f64 = -1.0 / 40.0;
+const D1: f64 = -12715105075.0 / 11282082432.0;
+const D3: f64 = 87487479700.0 / 32700410799.0;
+const D4: f64 = -10690763975.0 / 1880347072.0;
+const D5: f64 = 701980252875.0 / 199316789632.0;
+const D6: f64 = -1453857185.0 / 822651844.0;
+const D7: f64 = 69997945.0 / 29380423.0;
+
+/// Dense output of a DOPRI5 step (Hairer's `contd5`), 4th order.
+#[derive(Debug, Clone)]
+pub struct Dopri5Dense<const N: usize> {
+    t0: f64,
+    h: f64,
+    rc: [SVector<f64, N>; 5],
+}
+
+impl<const N: usize> Default for Dopri5Dense<N> {
+    fn default() -> Self {
+        Self { t0: 0.0, h: 0.0, rc: [SVector::zeros(); 5] }
+    }
+}
+
+impl<const N: usize> DenseOutput<N> for Dopri5Dense<N> {
+    fn t0(&self) -> f64 {
+        self.t0
+    }
+    fn t1(&self) -> f64 {
+        self.t0 + self.h
+    }
+    fn eval(&self, t: f64) -> SVector<f64, N> {
+        let s = if self.h == 0.0 { 0.0 } else { (t - self.t0) / self.h };
+        let s1 = 1.0 - s;
+        let [r1, r2, r3, r4, r5] = &self.rc;
+        r1 + s * (r2 + s1 * (r3 + s * (r4 + s1 * r5)))
+    }
+}
+
+/// The Dormand–Prince 5(4) stepper.
+#[derive(Debug, Clone)]
+pub struct Dopri5<const N: usize> {
+    rtol: f64,
+    atol: f64,
+    k: [SVector<f64, N>; 7],
+    /// k[0] holds f(t, y) for the current (t, y).
+    fsal_valid: bool,
+    t: f64,
+    h: f64,
+    y0: SVector<f64, N>,
+    y1: SVector<f64, N>,
+    counters: Counters,
+}
+
+impl<const N: usize> Dopri5<N> {
+    pub fn new(rtol: f64, atol: f64) -> Self {
+        Self {
+            rtol,
+            atol,
+            k: [SVector::zeros(); 7],
+            fsal_valid: false,
+            t: 0.0,
+            h: 0.0,
+            y0: SVector::zeros(),
+            y1: SVector::zeros(),
+            counters: Counters::default(),
+        }
+    }
+}
+
+impl<const N: usize> Stepper<N> for Dopri5<N> {
+    type Dense = Dopri5Dense<N>;
+
+    fn attempt(&mut self, f: &mut impl Rhs<N>, t: f64, y: &SVector<f64, N>, h: f64) -> Attempt<N> {
+        if !self.fsal_valid {
+            f.eval(t, y, &mut self.k[0]);
+            self.counters.rhs_evaluations += 1;
+            self.fsal_valid = true;
+        }
+        let mut ys = SVector::<f64, N>::zeros();
+        let [k1, k2, k3, k4, k5, k6, k7] = &mut self.k;
+        ys.copy_from(y);
+        ys.axpy(h * A21, k1, 1.0);
+        f.eval(t + C2 * h, &ys, k2);
+        ys.copy_from(y);
+        ys.axpy(h * A31, k1, 1.0);
+        ys.axpy(h * A32, k2, 1.0);
+        f.eval(t + C3 * h, &ys, k3);
+        ys.copy_from(y);
+        ys.axpy(h * A41, k1, 1.0);
+        ys.axpy(h * A42, k2, 1.0);
+        ys.axpy(h * A43, k3, 1.0);
+        f.eval(t + C4 * h, &ys, k4);
+        ys.copy_from(y);
+        ys.axpy(h * A51, k1, 1.0);
+        ys.axpy(h * A52, k2, 1.0);
+        ys.axpy(h * A53, k3, 1.0);
+        ys.axpy(h * A54, k4, 1.0);
+        f.eval(t + C5 * h, &ys, k5);
+        ys.copy_from(y);
+        ys.axpy(h * A61, k1, 1.0);
+        ys.axpy(h * A62, k2, 1.0);
+        ys.axpy(h * A63, k3, 1.0);
+        ys.axpy(h * A64, k4, 1.0);
+        ys.axpy(h * A65, k5, 1.0);
+        f.eval(t + h, &ys, k6);
+        let mut y1 = *y;
+        y1.axpy(h * A71, k1, 1.0);
+        y1.axpy(h * A73, k3, 1.0);
+        y1.axpy(h * A74, k4, 1.0);
+        y1.axpy(h * A75, k5, 1.0);
+        y1.axpy(h * A76, k6, 1.0);
+        f.eval(t + h, &y1, k7);
+        self.counters.rhs_evaluations += 6;
+        let mut sum = 0.0;
+        for i in 0..N {
+            let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+            let sc = self.atol + self.rtol * y[i].abs().max(y1[i].abs());
+            sum += (e / sc) * (e / sc);
+        }
+        let err = (sum / N as f64).sqrt();
+        self.t = t;
+        self.h = h;
+        self.y0 = *y;
+        self.y1 = y1;
+        Attempt { y1, err: if err.is_finite() { err } else { f64::INFINITY } }
+    }
+
+    fn accept(&mut self, dense: &mut Dopri5Dense<N>) {
+        let h = self.h;
+        let [k1, _k2, k3, k4, k5, k6, k7] = &self.k;
+        let ydiff = self.y1 - self.y0;
+        let bspl = h * k1 - ydiff;
+        dense.t0 = self.t;
+        dense.h = h;
+        dense.rc[0] = self.y0;
+        dense.rc[1] = ydiff;
+        dense.rc[2] = bspl;
+        dense.rc[3] = ydiff - h * k7 - bspl;
+        dense.rc[4] = h * (D1 * k1 + D3 * k3 + D4 * k4 + D5 * k5 + D6 * k6 + D7 * k7);
+        // FSAL: f(t + h, y1) is the next step's first stage.
+        self.k[0] = self.k[6];
+    }
+
+    fn reset(&mut self) {
+        self.fsal_valid = false;
+    }
+
+    fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    fn count_step(&mut self, accepted: bool) {
+        if accepted {
+            self.counters.steps += 1;
+        } else {
+            self.counters.rejected += 1;
+            // A rejected attempt leaves k[0] = f(t, y) intact.
+        }
+    }
+
+    fn error_order(&self) -> i32 {
+        5
+    }
+}
+
+/// PI step-size controller (Hairer's dopri5: β = 0.04, safety 0.9,
+/// growth between 0.2 and 10 per step).
+#[derive(Debug, Clone)]
+pub struct Controller {
+    facold: f64,
+    expo1: f64,
+    beta: f64,
+    safety: f64,
+    facmin: f64,
+    facmax: f64,
+}
+
+impl Controller {
+    pub fn new(order: i32) -> Self {
+        let beta = 0.04;
+        Self { facold: 1e-4, expo1: 1.0 / order as f64 - 0.75 * beta, beta, safety: 0.9, facmin: 0.2, facmax: 10.0 }
+    }
+
+    /// Next step size after an attempt with error norm `err` of size `h`;
+    /// returns (accepted, h_next).
+    pub fn next(&mut self, err: f64, h: f64) -> (bool, f64) {
+        if !err.is_finite() {
+            return (false, h * self.facmin);
+        }
+        let fac11 = err.powf(self.expo1);
+        if err <= 1.0 {
+            let fac = fac11 / self.facold.powf(self.beta);
+            let fac = (fac / self.safety).clamp(1.0 / self.facmax, 1.0 / self.facmin);
+            self.facold = err.max(1e-4);
+            (true, h / fac)
+        } else {
+            let fac = (fac11 / self.safety).min(1.0 / self.facmin);
+            (false, h / fac.max(1.0))
+        }
+    }
+}
+
+/// Brent's root finder for a bracket [a, b] with f(a), f(b) of opposite
+/// sign (or one zero). Returns the end of the final bracket on b's side, so
+/// that the returned point lies where f has b's sign (or is 0), within
+/// `tol` of the root.
+pub fn brent_root(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, fa: f64, fb: f64, tol: f64) -> f64 {
+    // Keep the invariant: sign(f(b_side)) = sign(fb0), sign(f(a_side)) = sign(fa0).
+    let sb0 = fb.signum();
+    let (mut a, mut b, mut fa, mut fb) = (a, b, fa, fb);
+    if fb == 0.0 {
+        return b;
+    }
+    if fa == 0.0 {
+        // The root is at a; step just past it towards b.
+        return a + (b - a).signum() * tol.min((b - a).abs());
+    }
+    let mut c = a;
+    let mut fc = fa;
+    let mut d = b - a;
+    let mut e = d;
+    for _ in 0..200 {
+        if fb.signum() == fc.signum() {
+            c = a;
+            fc = fa;
+            d = b - a;
+            e = d;
+        }
+        if fc.abs() < fb.abs() {
+            a = b;
+            b = c;
+            c = a;
+            fa = fb;
+            fb = fc;
+            fc = fa;
+        }
+        let tol1 = 2.0 * f64::EPSILON * b.abs() + 0.5 * tol;
+        let xm = 0.5 * (c - b);
+        if xm.abs() <= tol1 || fb == 0.0 {
+            break;
+        }
+        if e.abs() >= tol1 && fa.abs() > fb.abs() {
+            let s = fb / fa;
+            let (mut p, mut q);
+            if a == c {
+                p = 2.0 * xm * s;
+                q = 1.0 - s;
+            } else {
+                let qq = fa / fc;
+                let r = fb / fc;
+                p = s * (2.0 * xm * qq * (qq - r) - (b - a) * (r - 1.0));
+                q = (qq - 1.0) * (r - 1.0) * (s - 1.0);
+            }
+            if p > 0.0 {
+                q = -q;
+            }
+            p = p.abs();
+            if 2.0 * p < (3.0 * xm * q - (tol1 * q).abs()).min((e * q).abs()) {
+                e = d;
+                d = p / q;
+            } else {
+                d = xm;
+                e = d;
+            }
+        } else {
+            d = xm;
+            e = d;
+        }
+        a = b;
+        fa = fb;
+        b += if d.abs() > tol1 { d } else { tol1.copysign(xm) };
+        fb = f(b);
+    }
+    // Return whichever of b, c carries the original b sign.
+    if fb.signum() == sb0 || fb == 0.0 {
+        b
+    } else {
+        c
+    }
+}
+
+/// Golden-section search for the maximum of a unimodal f on [a, b];
+/// returns (t, f(t)) within `tol` in t.
+pub fn golden_max(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, tol: f64) -> (f64, f64) {
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut a, mut b) = (a, b);
+    let mut x1 = b - g * (b - a);
+    let mut x2 = a + g * (b - a);
+    let mut f1 = f(x1);
+    let mut f2 = f(x2);
+    for _ in 0..200 {
+        if (b - a).abs() <= tol {
+            break;
+        }
+        if f1 >= f2 {
+            b = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = b - g * (b - a);
+            f1 = f(x1);
+        } else {
+            a = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = a + g * (b - a);
+            f2 = f(x2);
+        }
+    }
+    if f1 >= f2 {
+        (x1, f1)
+    } else {
+        (x2, f2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+
+    /// Integrates y' = f(y) from 0 to t_end with the stepper and controller.
+    fn integrate<const N: usize>(
+        mut f: impl FnMut(f64, &SVector<f64, N>, &mut SVector<f64, N>),
+        y0: SVector<f64, N>,
+        t_end: f64,
+        rtol: f64,
+    ) -> (SVector<f64, N>, Counters, Vec<Dopri5Dense<N>>) {
+        let mut st = Dopri5::<N>::new(rtol, rtol);
+        let mut ctl = Controller::new(st.error_order());
+        let (mut t, mut y, mut h) = (0.0, y0, 1e-3);
+        let mut dense = Dopri5Dense::default();
+        let mut all = Vec::new();
+        while t < t_end {
+            h = h.min(t_end - t);
+            let a = st.attempt(&mut f, t, &y, h);
+            let (ok, hn) = ctl.next(a.err, h);
+            st.count_step(ok);
+            if ok {
+                st.accept(&mut dense);
+                all.push(dense.clone());
+                t += h;
+                y = a.y1;
+            }
+            h = hn;
+        }
+        (y, st.counters(), all)
+    }
+
+    /// Harmonic oscillator y'' = −y: closed form cos t, −sin t.
+    #[test]
+    fn harmonic_oscillator_closed_form() {
+        let f = |_t: f64, y: &Vector2<f64>, dy: &mut Vector2<f64>| {
+            dy[0] = y[1];
+            dy[1] = -y[0];
+        };
+        let t_end = 20.0 * std::f64::consts::PI;
+        let (y, c, dense) = integrate(f, Vector2::new(1.0, 0.0), t_end, 1e-10);
+        assert!((y[0] - 1.0).abs() < 1e-8 && y[1].abs() < 1e-8, "{y}");
+        assert!(c.steps > 100 && c.rhs_evaluations > 6 * c.steps);
+        // Dense output between steps is 4th order: check it in mid-step.
+        for d in dense.iter().step_by(7) {
+            let tm = 0.5 * (d.t0() + d.t1());
+            let ym = d.eval(tm);
+            assert!((ym[0] - tm.cos()).abs() < 1e-7, "t={tm}");
+        }
+    }
+
+    /// Kepler orbit, e = 0.5: back at periapsis after one period 2π√(a³/μ).
+    #[test]
+    fn kepler_period_closed_form() {
+        let f = |_t: f64, y: &SVector<f64, 4>, dy: &mut SVector<f64, 4>| {
+            let r3 = (y[0] * y[0] + y[1] * y[1]).powf(1.5);
+            dy[0] = y[2];
+            dy[1] = y[3];
+            dy[2] = -y[0] / r3;
+            dy[3] = -y[1] / r3;
+        };
+        let e: f64 = 0.5;
+        let y0 = SVector::<f64, 4>::new(1.0 - e, 0.0, 0.0, ((1.0 + e) / (1.0 - e)).sqrt());
+        let (y, _, _) = integrate(f, y0, 2.0 * std::f64::consts::PI, 1e-11);
+        assert!((y - y0).norm() < 1e-7, "{y}");
+    }
+
+    /// Brent locates sin t = 0.5 at π/6 to the requested tolerance.
+    #[test]
+    fn brent_root_event_time() {
+        let g = |t: f64| t.sin() - 0.5;
+        let t = brent_root(g, 0.0, 1.0, g(0.0), g(1.0), 1e-13);
+        assert!((t - std::f64::consts::FRAC_PI_6).abs() < 1e-12);
+        assert!(g(t) >= 0.0, "must return the b side");
+    }
+
+    #[test]
+    fn golden_max_finds_peak() {
+        let (t, v) = golden_max(|t: f64| -(t - 0.3).powi(2) + 2.0, 0.0, 1.0, 1e-10);
+        assert!((t - 0.3).abs() < 1e-8 && (v - 2.0).abs() < 1e-12);
+    }
+}

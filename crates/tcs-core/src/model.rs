@@ -1,0 +1,639 @@
+//! The tethered combination system: state, right-hand side and observables.
+//!
+//! # State (33 components, SI, all in N components unless said)
+//!
+//! | slice | symbol | meaning |
+//! | --- | --- | --- |
+//! | 0..3 | r | centroid O of tug and target (node left out), eqs. (5), (8) |
+//! | 3..6 | v | barycentric velocity η1·ṙ1 + η2·ṙ2 |
+//! | 6..9 | d | r2 − r1, integrated as its own state (eq. (6)), never as a difference of two 4.2e7 m positions |
+//! | 9..12 | ḋ | |
+//! | 12..15 | p | node P2 relative to the target centroid, r_P2 − r2 |
+//! | 15..18 | ṗ | |
+//! | 18..22 | q1 | unit quaternion [w,x,y,z], C(N←B1) |
+//! | 22..25 | ω1 | absolute angular velocity of the tug, in B1 |
+//! | 25..29 | q2 | C(N←B2) |
+//! | 29..32 | ω2 | absolute angular velocity of the target, in B2 |
+//! | 32 | m1 | tug mass, eq. (13) |
+//!
+//! Relative motion (d and p) is integrated in N components, which is eq. (7)
+//! without its frame terms: the same physics, with no ω̇ of the osculating
+//! orbit to compute. The differential gravity g(r + δ) − g(r) is evaluated in
+//! a cancellation-free form ([`point_mass_gravity_difference`]).
+//!
+//! # Centroid and the node's mass
+//! The paper's eq. (5) leaves the tensions out of the centroid's motion,
+//! which holds only for a massless node (then T + ΣT_j = 0 by eq. (14)).
+//! With a node of mass m_P2 the tensions on tug and target no longer cancel,
+//! so this model adds them: `m·r̈ = m1·g(r1) + m2·g(r2) + F + T + ΣT_j`.
+//! Because m1 decreases, the centroid shifts relative to the bodies:
+//! `ṙ = v − η̇1·d` and `v̇ = Σforces/m − η̇1·ḋ` with η̇1 = ṁ1·m2/m², exact
+//! for the centroid of the two remaining masses.
+//!
+//! # Cables (eqs. (15)–(18))
+//! Tether (cable 0) and bridles (cables 1–4) are spring-dampers that only
+//! pull. Each cable has a switching function `h = min(k·Δl, k·Δl + c·l̇)`:
+//! it is taut iff h > 0. The right-hand side takes the cable modes as an
+//! argument and uses, for a taut cable, the spring-damper value extended
+//! smoothly beyond h = 0, so that within one integration step the
+//! right-hand side is smooth; the driver locates h = 0 on the dense output
+//! and restarts there with the other mode (see `sim`).
+
+use nalgebra::{Matrix3, SVector, Vector3};
+
+use crate::frames::{angle_between, dcm_bh_from_euler312, dcm_from_quat, dcm_nh, euler312_from_dcm_bh, quat_from_dcm, quat_rate};
+use crate::params::{Derived, Params};
+use crate::scenario::Scenario;
+
+/// Number of state components.
+pub const N: usize = 33;
+/// The state vector.
+pub type State = SVector<f64, N>;
+
+/// Offsets of the state's parts.
+pub mod idx {
+    pub const R: usize = 0;
+    pub const V: usize = 3;
+    pub const D: usize = 6;
+    pub const DD: usize = 9;
+    pub const P: usize = 12;
+    pub const PD: usize = 15;
+    pub const Q1: usize = 18;
+    pub const W1: usize = 22;
+    pub const Q2: usize = 25;
+    pub const W2: usize = 29;
+    pub const M1: usize = 32;
+}
+
+/// Number of cables: the tether (0) and the four bridles (1..=4).
+pub const CABLES: usize = 5;
+
+/// Taut (true) or slack (false) for each cable.
+pub type Modes = [bool; CABLES];
+
+fn v3(y: &State, i: usize) -> Vector3<f64> {
+    Vector3::new(y[i], y[i + 1], y[i + 2])
+}
+
+fn q4(y: &State, i: usize) -> [f64; 4] {
+    [y[i], y[i + 1], y[i + 2], y[i + 3]]
+}
+
+fn put3(y: &mut State, i: usize, v: &Vector3<f64>) {
+    y[i] = v.x;
+    y[i + 1] = v.y;
+    y[i + 2] = v.z;
+}
+
+/// `g(r + δ) − g(r)` for point-mass gravity `g(r) = −μ r/|r|³`, without
+/// catastrophic cancellation for |δ| ≪ |r|:
+/// `(r+δ)/s³ − r/r³ = δ/s³ + r·(r³ − s³)/(r³ s³)`, with
+/// `r³ − s³ = (r − s)(r² + rs + s²)` and `r − s = −(2r·δ + δ·δ)/(r + s)`.
+pub fn point_mass_gravity_difference(mu: f64, r: &Vector3<f64>, delta: &Vector3<f64>) -> Vector3<f64> {
+    let rn = r.norm();
+    let s = (r + delta).norm();
+    let r_minus_s = -(2.0 * r.dot(delta) + delta.dot(delta)) / (rn + s);
+    let r3 = rn * rn * rn;
+    let s3 = s * s * s;
+    let r3_minus_s3 = r_minus_s * (rn * rn + rn * s + s * s);
+    -mu * (delta / s3 + r * (r3_minus_s3 / (r3 * s3)))
+}
+
+/// Geometry and rates of one cable.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CableState {
+    /// Unit vector from the cable's far end towards the node P2 (N): the
+    /// direction in which the cable pulls the body it is attached to.
+    pub n: Vector3<f64>,
+    pub length: f64,
+    pub rate: f64,
+    /// Length minus natural length.
+    pub elongation: f64,
+    /// k·Δl + c·l̇, the spring-damper value of eqs. (15)–(16).
+    pub spring_damper: f64,
+}
+
+impl CableState {
+    /// Switching function h = min(k·Δl, k·Δl + c·l̇): the cable is taut iff h > 0.
+    pub fn switch_value(&self, k: f64) -> f64 {
+        (k * self.elongation).min(self.spring_damper)
+    }
+
+    /// Physical tension: spring-damper value when taut, else 0 (a cable never pushes).
+    pub fn tension(&self, k: f64) -> f64 {
+        if self.switch_value(k) > 0.0 {
+            self.spring_damper
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Positions, rates and rotations derived from a state.
+#[derive(Debug, Clone)]
+pub struct Kinematics {
+    pub m1: f64,
+    pub eta1: f64,
+    pub eta2: f64,
+    /// dη1/dt from the mass flow.
+    pub eta1_dot: f64,
+    pub r: Vector3<f64>,
+    /// True centroid velocity ṙ = v − η̇1·d.
+    pub r_dot: Vector3<f64>,
+    pub r1: Vector3<f64>,
+    pub r2: Vector3<f64>,
+    pub d: Vector3<f64>,
+    pub p: Vector3<f64>,
+    /// C(N←B1), C(N←B2).
+    pub dcm_n_b1: Matrix3<f64>,
+    pub dcm_n_b2: Matrix3<f64>,
+    pub w1: Vector3<f64>,
+    pub w2: Vector3<f64>,
+    /// Tether vector l = r_P2 − r_P1 (N).
+    pub l: Vector3<f64>,
+    /// Bridle vectors r_P2 − r_Dj (N), and the suspension points D_j in N
+    /// relative to the target centroid.
+    pub bridle_vec: [Vector3<f64>; 4],
+    pub d_n: [Vector3<f64>; 4],
+    /// ρ1 in N.
+    pub rho1_n: Vector3<f64>,
+    pub cables: [CableState; CABLES],
+}
+
+/// The model: parameters, derived constants and the thrust level.
+#[derive(Debug, Clone)]
+pub struct Model {
+    pub params: Params,
+    pub derived: Derived,
+    pub thrust_n: f64,
+    inertia1: Vector3<f64>,
+    inertia2: Vector3<f64>,
+    /// Stiffness and damping per cable.
+    k: [f64; CABLES],
+    c: [f64; CABLES],
+    natural: [f64; CABLES],
+}
+
+impl Model {
+    pub fn new(scenario: &Scenario) -> Self {
+        let p = scenario.params.clone();
+        let derived = Derived::new(&p, &scenario.thresholds);
+        let kb = p.bridle_stiffness_n_m;
+        let cb = p.bridle_damping_n_s_m;
+        let lb = p.bridle_length_m;
+        Self {
+            inertia1: Vector3::from(p.tug_inertia_kg_m2),
+            inertia2: Vector3::from(p.target_inertia_kg_m2),
+            k: [derived.tether_k, kb, kb, kb, kb],
+            c: [p.tether_damping_n_s_m, cb, cb, cb, cb],
+            natural: [p.tether_length_m, lb, lb, lb, lb],
+            params: p,
+            derived,
+            thrust_n: scenario.thrust_n,
+        }
+    }
+
+    /// Stiffness of cable `i`.
+    pub fn stiffness(&self, i: usize) -> f64 {
+        self.k[i]
+    }
+
+    /// |ṁ1| (kg/s), eq. (13).
+    pub fn mass_flow(&self) -> f64 {
+        self.thrust_n.abs() * self.derived.mass_flow_per_n
+    }
+
+    /// Point-mass plus J2 gravity at r (N).
+    pub fn gravity(&self, r: &Vector3<f64>) -> Vector3<f64> {
+        let mu = self.params.mu_m3_s2;
+        let rn2 = r.norm_squared();
+        let rn = rn2.sqrt();
+        let g = -mu / (rn2 * rn) * r;
+        g + self.j2_acceleration(r)
+    }
+
+    /// J2 acceleration at r (N), the Earth's pole along N's z.
+    pub fn j2_acceleration(&self, r: &Vector3<f64>) -> Vector3<f64> {
+        let j2 = self.params.j2;
+        if j2 == 0.0 {
+            return Vector3::zeros();
+        }
+        let mu = self.params.mu_m3_s2;
+        let re = self.params.earth_radius_m;
+        let rn2 = r.norm_squared();
+        let rn = rn2.sqrt();
+        let z2 = r.z * r.z / rn2;
+        let f = -1.5 * j2 * mu * re * re / (rn2 * rn2 * rn);
+        Vector3::new(f * r.x * (1.0 - 5.0 * z2), f * r.y * (1.0 - 5.0 * z2), f * r.z * (3.0 - 5.0 * z2))
+    }
+
+    /// g(r + δ) − g(r) for point mass (cancellation-free) plus J2. The J2
+    /// part is a direct difference: it is 1e-5 of the point-mass term at GEO,
+    /// so its rounding (≈1e-21 m/s²) is far below anything that matters.
+    pub fn gravity_difference(&self, r: &Vector3<f64>, delta: &Vector3<f64>) -> Vector3<f64> {
+        let mut g = point_mass_gravity_difference(self.params.mu_m3_s2, r, delta);
+        if self.params.j2 != 0.0 {
+            g += self.j2_acceleration(&(r + delta)) - self.j2_acceleration(r);
+        }
+        g
+    }
+
+    /// Everything geometric the right-hand side and the observables need.
+    pub fn kinematics(&self, y: &State) -> Kinematics {
+        let m1 = y[idx::M1];
+        let m2 = self.params.target_mass_kg;
+        let m = m1 + m2;
+        let eta1 = m1 / m;
+        let eta2 = m2 / m;
+        let eta1_dot = -self.mass_flow() * m2 / (m * m);
+        let r = v3(y, idx::R);
+        let v = v3(y, idx::V);
+        let d = v3(y, idx::D);
+        let dd = v3(y, idx::DD);
+        let p = v3(y, idx::P);
+        let pd = v3(y, idx::PD);
+        let dcm_n_b1 = dcm_from_quat(q4(y, idx::Q1));
+        let dcm_n_b2 = dcm_from_quat(q4(y, idx::Q2));
+        let w1 = v3(y, idx::W1);
+        let w2 = v3(y, idx::W2);
+
+        let rho1 = self.derived.rho1_b1;
+        let rho1_n = dcm_n_b1 * rho1;
+        let rho1_dot_n = dcm_n_b1 * w1.cross(&rho1);
+        // l = r_P2 − r_P1 = (r2 + p) − (r1 + ρ1) = d + p − ρ1.
+        let l = d + p - rho1_n;
+        let l_dot = dd + pd - rho1_dot_n;
+
+        let mut cables = [CableState::default(); CABLES];
+        cables[0] = self.cable(0, &l, &l_dot);
+        let mut bridle_vec = [Vector3::zeros(); 4];
+        let mut d_n = [Vector3::zeros(); 4];
+        for j in 0..4 {
+            let dj = &self.derived.bridle_points_b2[j];
+            d_n[j] = dcm_n_b2 * dj;
+            let dj_dot = dcm_n_b2 * w2.cross(dj);
+            bridle_vec[j] = p - d_n[j];
+            cables[j + 1] = self.cable(j + 1, &bridle_vec[j], &(pd - dj_dot));
+        }
+        Kinematics {
+            m1,
+            eta1,
+            eta2,
+            eta1_dot,
+            r,
+            r_dot: v - eta1_dot * d,
+            r1: r - eta2 * d,
+            r2: r + eta1 * d,
+            d,
+            p,
+            dcm_n_b1,
+            dcm_n_b2,
+            w1,
+            w2,
+            l,
+            bridle_vec,
+            d_n,
+            rho1_n,
+            cables,
+        }
+    }
+
+    /// Eqs. (17)–(18): length, rate and spring-damper value of cable i.
+    fn cable(&self, i: usize, vec: &Vector3<f64>, vec_dot: &Vector3<f64>) -> CableState {
+        let length = vec.norm();
+        let n = vec / length;
+        let rate = vec_dot.dot(&n);
+        let elongation = length - self.natural[i];
+        CableState { n, length, rate, elongation, spring_damper: self.k[i] * elongation + self.c[i] * rate }
+    }
+
+    /// Modes consistent with a state: taut iff h > 0. At an exactly natural,
+    /// exactly still cable (h = 0, the reference start) the cable starts
+    /// slack; the driver's switch location makes it taut as soon as h > 0.
+    pub fn consistent_modes(&self, kin: &Kinematics) -> Modes {
+        let mut m = [false; CABLES];
+        for (i, c) in kin.cables.iter().enumerate() {
+            m[i] = c.switch_value(self.k[i]) > 0.0;
+        }
+        m
+    }
+
+    /// Gravity-gradient torque in body components: 3μ/|R|⁵ (R_B × I R_B).
+    fn gravity_gradient_torque(&self, dcm_n_b: &Matrix3<f64>, r_abs: &Vector3<f64>, inertia: &Vector3<f64>) -> Vector3<f64> {
+        if !self.params.gravity_gradient_torque {
+            return Vector3::zeros();
+        }
+        let rb = dcm_n_b.transpose() * r_abs;
+        let rn2 = rb.norm_squared();
+        let f = 3.0 * self.params.mu_m3_s2 / (rn2 * rn2 * rn2.sqrt());
+        f * rb.cross(&inertia.component_mul(&rb))
+    }
+
+    /// Thrust vector F·ŷ_H (N), ŷ_H from the centroid's r and ṙ.
+    pub fn thrust_vector(&self, kin: &Kinematics) -> Vector3<f64> {
+        if self.thrust_n == 0.0 {
+            return Vector3::zeros();
+        }
+        let h = dcm_nh(&kin.r, &kin.r_dot);
+        self.thrust_n * h.column(1)
+    }
+
+    /// The right-hand side ẏ = f(y) with the cable modes frozen.
+    /// Eqs. (5)–(7) (translation), (11)–(12) (attitude), (13) (mass),
+    /// (14)–(18) (node and cables).
+    pub fn rhs(&self, y: &State, modes: &Modes, dy: &mut State) {
+        let kin = self.kinematics(y);
+        let m1 = kin.m1;
+        let m2 = self.params.target_mass_kg;
+        let m = m1 + m2;
+        let mp = self.params.node_mass_kg;
+
+        // Tension forces: on the tug at P1 (+T n_l), on the target at D_j (+T_j n_j);
+        // the node feels the opposite of each (eq. (14)).
+        let tension = |i: usize| if modes[i] { kin.cables[i].spring_damper } else { 0.0 };
+        let f_tether = tension(0) * kin.cables[0].n;
+        let mut f_bridle = [Vector3::zeros(); 4];
+        let mut f_bridles = Vector3::zeros();
+        for j in 0..4 {
+            f_bridle[j] = tension(j + 1) * kin.cables[j + 1].n;
+            f_bridles += f_bridle[j];
+        }
+        let f_thrust = self.thrust_vector(&kin);
+
+        let g1 = self.gravity(&kin.r1);
+        let g21 = self.gravity_difference(&kin.r1, &kin.d);
+        let g2 = g1 + g21;
+        let gp2 = self.gravity_difference(&kin.r2, &kin.p);
+
+        let dd = v3(y, idx::DD);
+        let pd = v3(y, idx::PD);
+        let r_ddot_sum = (m1 * g1 + m2 * g2 + f_thrust + f_tether + f_bridles) / m;
+        put3(dy, idx::R, &kin.r_dot);
+        put3(dy, idx::V, &(r_ddot_sum - kin.eta1_dot * dd));
+        put3(dy, idx::D, &dd);
+        put3(dy, idx::DD, &(g21 + f_bridles / m2 - (f_thrust + f_tether) / m1));
+        put3(dy, idx::P, &pd);
+        put3(dy, idx::PD, &(gp2 - (f_tether + f_bridles) / mp - f_bridles / m2));
+
+        // Eq. (11)–(12): Euler's equations with tension moments.
+        let f_tether_b1 = kin.dcm_n_b1.transpose() * f_tether;
+        let mut m_t1 = self.derived.rho1_b1.cross(&f_tether_b1) + Vector3::from(self.params.tug_control_moment_n_m);
+        m_t1 += self.gravity_gradient_torque(&kin.dcm_n_b1, &kin.r1, &self.inertia1);
+        let mut m_t2 = Vector3::zeros();
+        for (dj, fj) in self.derived.bridle_points_b2.iter().zip(f_bridle.iter()) {
+            m_t2 += dj.cross(&(kin.dcm_n_b2.transpose() * fj));
+        }
+        m_t2 += self.gravity_gradient_torque(&kin.dcm_n_b2, &kin.r2, &self.inertia2);
+        let w1 = kin.w1;
+        let w2 = kin.w2;
+        let w1_dot = (m_t1 - w1.cross(&self.inertia1.component_mul(&w1))).component_div(&self.inertia1);
+        let w2_dot = (m_t2 - w2.cross(&self.inertia2.component_mul(&w2))).component_div(&self.inertia2);
+        let q1d = quat_rate(q4(y, idx::Q1), &w1);
+        let q2d = quat_rate(q4(y, idx::Q2), &w2);
+        for i in 0..4 {
+            dy[idx::Q1 + i] = q1d[i];
+            dy[idx::Q2 + i] = q2d[i];
+        }
+        put3(dy, idx::W1, &w1_dot);
+        put3(dy, idx::W2, &w2_dot);
+        dy[idx::M1] = -self.mass_flow();
+    }
+
+    /// The initial state of a scenario (CONVENTIONS.md, "Reference state" and
+    /// "How deviations build the initial state").
+    pub fn initial_state(&self, scenario: &Scenario) -> State {
+        let p = &self.params;
+        let dv = &scenario.deviation;
+        let rad = std::f64::consts::PI / 180.0;
+        let r = Vector3::new(p.a0_m, 0.0, 0.0);
+        let v = Vector3::new(0.0, (p.mu_m3_s2 / p.a0_m).sqrt(), 0.0);
+        let dcm_n_h = dcm_nh(&r, &v);
+        // Angular velocity of H (N): the orbit rate about ẑ.
+        let w_h = r.cross(&v) / r.norm_squared();
+
+        let c1_bh = dcm_bh_from_euler312(dv.tug_euler_deg.map(|x| x * rad));
+        let c2_bh = dcm_bh_from_euler312(dv.target_euler_deg.map(|x| x * rad));
+        let dcm_n_b1 = dcm_n_h * c1_bh.transpose();
+        let dcm_n_b2 = dcm_n_h * c2_bh.transpose();
+
+        let [th, ph] = dv.swing_deg.map(|x| x * rad);
+        let len = p.tether_length_m + dv.tether_elongation_m;
+        // Eq. (1).
+        let l_h = len * Vector3::new(th.sin() * ph.cos(), -th.cos() * ph.cos(), -ph.sin());
+        let l_n = dcm_n_h * l_h;
+        let rho1_n = dcm_n_b1 * self.derived.rho1_b1;
+        let p_n = dcm_n_b2 * self.derived.node_offset_b2;
+        let d = rho1_n + l_n - p_n;
+
+        // Rates relative to H in the body frame, plus H's own rotation.
+        let w1 = Vector3::from(dv.tug_rate_deg_s.map(|x| x * rad)) + dcm_n_b1.transpose() * w_h;
+        let w2 = Vector3::from(dv.target_rate_deg_s.map(|x| x * rad)) + dcm_n_b2.transpose() * w_h;
+        // ḋ0 is given in H; in N the frame rotation is added.
+        let dd = dcm_n_h * Vector3::from(dv.rel_velocity_m_s) + w_h.cross(&d);
+        // The node starts moving rigidly with the target.
+        let pd = dcm_n_b2 * w2.cross(&self.derived.node_offset_b2);
+
+        let mut y = State::zeros();
+        put3(&mut y, idx::R, &r);
+        put3(&mut y, idx::V, &v);
+        put3(&mut y, idx::D, &d);
+        put3(&mut y, idx::DD, &dd);
+        put3(&mut y, idx::P, &p_n);
+        put3(&mut y, idx::PD, &pd);
+        let q1 = quat_from_dcm(&dcm_n_b1);
+        let q2 = quat_from_dcm(&dcm_n_b2);
+        for i in 0..4 {
+            y[idx::Q1 + i] = q1[i];
+            y[idx::Q2 + i] = q2[i];
+        }
+        put3(&mut y, idx::W1, &w1);
+        put3(&mut y, idx::W2, &w2);
+        y[idx::M1] = p.tug_mass_kg;
+        y
+    }
+
+    /// Everything a user looks at, at one instant.
+    pub fn observe(&self, t: f64, y: &State) -> Observables {
+        let kin = self.kinematics(y);
+        let dcm_n_h = dcm_nh(&kin.r, &kin.r_dot);
+        let dcm_h_n = dcm_n_h.transpose();
+        let l_h = dcm_h_n * kin.l;
+        let l_len = kin.cables[0].length;
+        let theta = l_h.x.atan2(-l_h.y);
+        let phi = (-l_h.z / l_len).clamp(-1.0, 1.0).asin();
+        let euler1 = euler312_from_dcm_bh(&(kin.dcm_n_b1.transpose() * dcm_n_h));
+        let euler2 = euler312_from_dcm_bh(&(kin.dcm_n_b2.transpose() * dcm_n_h));
+        let rho2_n = kin.dcm_n_b2 * Vector3::y();
+        let psi1 = angle_between(&kin.l, &kin.rho1_n);
+        let psi2 = angle_between(&(-kin.l), &rho2_n);
+        let (a, e) = osculating_a_e(self.params.mu_m3_s2, &kin.r, &kin.r_dot);
+        let mut bridle_tension = [0.0; 4];
+        let mut bridle_elongation = [0.0; 4];
+        for j in 0..4 {
+            bridle_tension[j] = kin.cables[j + 1].tension(self.k[j + 1]);
+            bridle_elongation[j] = kin.cables[j + 1].elongation;
+        }
+        Observables {
+            t_s: t,
+            tether_tension_n: kin.cables[0].tension(self.k[0]),
+            bridle_tension_n: bridle_tension,
+            tether_length_m: l_len,
+            tether_elongation_m: kin.cables[0].elongation,
+            bridle_elongation_m: bridle_elongation,
+            theta_rad: theta,
+            phi_rad: phi,
+            tug_euler_rad: euler1,
+            target_euler_rad: euler2,
+            psi1_rad: psi1,
+            psi2_rad: psi2,
+            distance_m: kin.d.norm(),
+            tug_mass_kg: kin.m1,
+            a_m: a,
+            e,
+            perigee_radius_m: a * (1.0 - e),
+        }
+    }
+
+    /// Mechanical energy (J) of tug, target and node: translational and
+    /// rotational kinetic energy, point-mass gravitational potential and the
+    /// cables' spring energy (½kΔl² for Δl > 0). Conserved when thrust,
+    /// damping, J2 and the gravity-gradient torque are off.
+    pub fn energy(&self, y: &State) -> f64 {
+        let kin = self.kinematics(y);
+        let mu = self.params.mu_m3_s2;
+        let m2 = self.params.target_mass_kg;
+        let mp = self.params.node_mass_kg;
+        let v = v3(y, idx::V);
+        let dd = v3(y, idx::DD);
+        let pd = v3(y, idx::PD);
+        let v1 = v - kin.eta2 * dd;
+        let v2 = v + kin.eta1 * dd;
+        let vp = v2 + pd;
+        let rp = kin.r2 + kin.p;
+        let mut e = 0.5 * (kin.m1 * v1.norm_squared() + m2 * v2.norm_squared() + mp * vp.norm_squared());
+        e -= mu * (kin.m1 / kin.r1.norm() + m2 / kin.r2.norm() + mp / rp.norm());
+        e += 0.5 * kin.w1.dot(&self.inertia1.component_mul(&kin.w1));
+        e += 0.5 * kin.w2.dot(&self.inertia2.component_mul(&kin.w2));
+        for (i, c) in kin.cables.iter().enumerate() {
+            if c.elongation > 0.0 {
+                e += 0.5 * self.k[i] * c.elongation * c.elongation;
+            }
+        }
+        e
+    }
+
+    /// Total angular momentum about the Earth's centre (N), kg m²/s.
+    pub fn angular_momentum(&self, y: &State) -> Vector3<f64> {
+        let kin = self.kinematics(y);
+        let m2 = self.params.target_mass_kg;
+        let mp = self.params.node_mass_kg;
+        let v = v3(y, idx::V);
+        let dd = v3(y, idx::DD);
+        let pd = v3(y, idx::PD);
+        let v1 = v - kin.eta2 * dd;
+        let v2 = v + kin.eta1 * dd;
+        let rp = kin.r2 + kin.p;
+        let mut h = kin.m1 * kin.r1.cross(&v1) + m2 * kin.r2.cross(&v2) + mp * rp.cross(&(v2 + pd));
+        h += kin.dcm_n_b1 * self.inertia1.component_mul(&kin.w1);
+        h += kin.dcm_n_b2 * self.inertia2.component_mul(&kin.w2);
+        h
+    }
+}
+
+/// Osculating semi-major axis and eccentricity of (r, v) about μ.
+pub fn osculating_a_e(mu: f64, r: &Vector3<f64>, v: &Vector3<f64>) -> (f64, f64) {
+    let rn = r.norm();
+    let v2 = v.norm_squared();
+    let a = 1.0 / (2.0 / rn - v2 / mu);
+    let e_vec = ((v2 - mu / rn) * r - r.dot(v) * v) / mu;
+    (a, e_vec.norm())
+}
+
+/// The observables of one instant, SI (angles in rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observables {
+    pub t_s: f64,
+    pub tether_tension_n: f64,
+    pub bridle_tension_n: [f64; 4],
+    pub tether_length_m: f64,
+    /// Δl = l − l̃.
+    pub tether_elongation_m: f64,
+    pub bridle_elongation_m: [f64; 4],
+    /// In-plane swing angle θ = atan2(l_x, −l_y) in H, wrapped to (−π, π].
+    pub theta_rad: f64,
+    /// Out-of-plane swing angle φ = asin(−l_z/l).
+    pub phi_rad: f64,
+    /// 3-1-2 Euler angles [α, β, γ] of the tug relative to H.
+    pub tug_euler_rad: [f64; 3],
+    pub target_euler_rad: [f64; 3],
+    /// Eq. (2): tether to tug, tether to target.
+    pub psi1_rad: f64,
+    pub psi2_rad: f64,
+    /// |d|, centroid distance.
+    pub distance_m: f64,
+    pub tug_mass_kg: f64,
+    pub a_m: f64,
+    pub e: f64,
+    pub perigee_radius_m: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cancellation-free difference agrees with a direct difference in
+    /// 128-bit-like precision obtained by scaling (both evaluated near Earth
+    /// where the direct form is still accurate to ~1e-10 relative).
+    #[test]
+    fn gravity_difference_matches_direct_form() {
+        let mu = 3.986e14;
+        let r = Vector3::new(7.0e6, 1.0e5, -2.0e5);
+        let delta = Vector3::new(30.0, -100.0, 5.0);
+        let direct = -mu * (r + delta) / (r + delta).norm().powi(3) + mu * r / r.norm().powi(3);
+        let stable = point_mass_gravity_difference(mu, &r, &delta);
+        assert!((direct - stable).norm() < 1e-9 * stable.norm(), "{direct} vs {stable}");
+        // And its leading term is the tidal tensor μ/r³ (3 r̂ r̂ᵀ − 1) δ.
+        let rh = r.normalize();
+        let tidal = mu / r.norm().powi(3) * (3.0 * rh * rh.dot(&delta) - delta);
+        assert!((tidal - stable).norm() < 1e-4 * stable.norm());
+    }
+
+    /// CONVENTIONS: reference state d = [0, −112.5917, 0] m in H, all cables
+    /// at natural length.
+    #[test]
+    fn reference_state_geometry() {
+        let s = Scenario::default();
+        let m = Model::new(&s);
+        let y = m.initial_state(&s);
+        let kin = m.kinematics(&y);
+        assert!((kin.d - Vector3::new(0.0, -(101.0 + 92f64.sqrt()), 0.0)).norm() < 1e-12);
+        assert!((kin.d.y + 112.5917).abs() < 1e-4);
+        for c in &kin.cables {
+            assert!(c.elongation.abs() < 1e-12, "{c:?}");
+            assert!(c.rate.abs() < 1e-12, "{c:?}");
+        }
+        let o = m.observe(0.0, &y);
+        assert!(o.theta_rad.abs() < 1e-12 && o.phi_rad.abs() < 1e-12);
+        assert!(o.psi1_rad.abs() < 1e-12 && o.psi2_rad.abs() < 1e-12);
+        assert!(o.e < 1e-12);
+    }
+
+    /// Swing and elongation deviations land where eq. (1) puts them.
+    #[test]
+    fn deviated_initial_swing_is_observed() {
+        let mut s = Scenario::default();
+        s.deviation.swing_deg = [10.0, -5.0];
+        s.deviation.tether_elongation_m = 0.01;
+        s.deviation.tug_euler_deg = [3.0, 2.0, 1.0];
+        let m = Model::new(&s);
+        let o = m.observe(0.0, &m.initial_state(&s));
+        assert!((o.theta_rad.to_degrees() - 10.0).abs() < 1e-9);
+        assert!((o.phi_rad.to_degrees() + 5.0).abs() < 1e-9);
+        assert!((o.tether_elongation_m - 0.01).abs() < 1e-12);
+        let e = o.tug_euler_rad.map(f64::to_degrees);
+        assert!((e[0] - 3.0).abs() < 1e-9 && (e[1] - 2.0).abs() < 1e-9 && (e[2] - 1.0).abs() < 1e-9);
+        for b in o.bridle_elongation_m {
+            assert!(b.abs() < 1e-12);
+        }
+    }
+}

@@ -1,0 +1,21 @@
+//! `tcs`: the command-line program. Parses arguments, runs a subcommand,
+//! maps the outcome to an exit code (see [`exit`]).
+
+mod cli;
+mod exit;
+mod input;
+mod simulate_cmd;
+
+use clap::Parser;
+
+fn main() {
+    let args = cli::Cli::parse();
+    let code = match cli::run(args) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            exit::code_of(&e)
+        }
+    };
+    std::process::exit(code);
+}
