@@ -154,6 +154,12 @@ pub struct Dopri5<const N: usize> {
     h: f64,
     y0: SVector<f64, N>,
     y1: SVector<f64, N>,
+    /// Compensated (Kahan) summation of the increments: the part of the
+    /// last accepted increment lost to rounding in y + Δy, carried into the
+    /// next step. Positions of 4.2e7 m otherwise random-walk by ~1e-6 m over
+    /// 1e5 steps.
+    comp: SVector<f64, N>,
+    comp_next: SVector<f64, N>,
     counters: Counters,
 }
 
@@ -168,6 +174,8 @@ impl<const N: usize> Dopri5<N> {
             h: 0.0,
             y0: SVector::zeros(),
             y1: SVector::zeros(),
+            comp: SVector::zeros(),
+            comp_next: SVector::zeros(),
             counters: Counters::default(),
         }
     }
@@ -209,12 +217,14 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
         ys.axpy(h * A64, k4, 1.0);
         ys.axpy(h * A65, k5, 1.0);
         f.eval(t + h, &ys, k6);
-        let mut y1 = *y;
-        y1.axpy(h * A71, k1, 1.0);
-        y1.axpy(h * A73, k3, 1.0);
-        y1.axpy(h * A74, k4, 1.0);
-        y1.axpy(h * A75, k5, 1.0);
-        y1.axpy(h * A76, k6, 1.0);
+        let mut inc = self.comp;
+        inc.axpy(h * A71, k1, 1.0);
+        inc.axpy(h * A73, k3, 1.0);
+        inc.axpy(h * A74, k4, 1.0);
+        inc.axpy(h * A75, k5, 1.0);
+        inc.axpy(h * A76, k6, 1.0);
+        let y1 = y + inc;
+        self.comp_next = inc - (y1 - y);
         f.eval(t + h, &y1, k7);
         self.counters.rhs_evaluations += 6;
         let mut sum = 0.0;
@@ -245,10 +255,12 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
         dense.rc[4] = h * (D1 * k1 + D3 * k3 + D4 * k4 + D5 * k5 + D6 * k6 + D7 * k7);
         // FSAL: f(t + h, y1) is the next step's first stage.
         self.k[0] = self.k[6];
+        self.comp = self.comp_next;
     }
 
     fn reset(&mut self) {
         self.fsal_valid = false;
+        self.comp = SVector::zeros();
     }
 
     fn counters(&self) -> Counters {
@@ -433,7 +445,7 @@ mod tests {
     ) -> (SVector<f64, N>, Counters, Vec<Dopri5Dense<N>>) {
         let mut st = Dopri5::<N>::new(rtol, rtol);
         let mut ctl = Controller::new(st.error_order());
-        let (mut t, mut y, mut h) = (0.0, y0, 1e-3);
+        let (mut t, mut y, mut h) = (0.0_f64, y0, 1e-3_f64);
         let mut dense = Dopri5Dense::default();
         let mut all = Vec::new();
         while t < t_end {
@@ -499,6 +511,7 @@ mod tests {
     #[test]
     fn golden_max_finds_peak() {
         let (t, v) = golden_max(|t: f64| -(t - 0.3).powi(2) + 2.0, 0.0, 1.0, 1e-10);
-        assert!((t - 0.3).abs() < 1e-8 && (v - 2.0).abs() < 1e-12);
+        // f is flat to rounding within 1e-8 of the peak: t is good to ~1e-8.
+        assert!((t - 0.3).abs() < 1e-7 && (v - 2.0).abs() < 1e-14);
     }
 }

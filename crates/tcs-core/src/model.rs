@@ -433,9 +433,13 @@ impl Model {
         // The node starts moving rigidly with the target.
         let pd = dcm_n_b2 * w2.cross(&self.derived.node_offset_b2);
 
+        // The state holds the barycentric velocity; the centroid's own
+        // velocity ṙ = v − η̇1·d is the circular one of Table 2.
+        let m = p.tug_mass_kg + p.target_mass_kg;
+        let eta1_dot = -self.mass_flow() * p.target_mass_kg / (m * m);
         let mut y = State::zeros();
         put3(&mut y, idx::R, &r);
-        put3(&mut y, idx::V, &v);
+        put3(&mut y, idx::V, &(v + eta1_dot * d));
         put3(&mut y, idx::D, &d);
         put3(&mut y, idx::DD, &dd);
         put3(&mut y, idx::P, &p_n);
@@ -586,7 +590,7 @@ mod tests {
     /// where the direct form is still accurate to ~1e-10 relative).
     #[test]
     fn gravity_difference_matches_direct_form() {
-        let mu = 3.986e14;
+        let mu: f64 = 3.986e14;
         let r = Vector3::new(7.0e6, 1.0e5, -2.0e5);
         let delta = Vector3::new(30.0, -100.0, 5.0);
         let direct = -mu * (r + delta) / (r + delta).norm().powi(3) + mu * r / r.norm().powi(3);
@@ -606,7 +610,7 @@ mod tests {
         let m = Model::new(&s);
         let y = m.initial_state(&s);
         let kin = m.kinematics(&y);
-        assert!((kin.d - Vector3::new(0.0, -(101.0 + 92f64.sqrt()), 0.0)).norm() < 1e-12);
+        assert!((kin.d - Vector3::new(0.0, -(103.0 + 92f64.sqrt()), 0.0)).norm() < 1e-12);
         assert!((kin.d.y + 112.5917).abs() < 1e-4);
         for c in &kin.cables {
             assert!(c.elongation.abs() < 1e-12, "{c:?}");

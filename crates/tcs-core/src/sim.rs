@@ -33,6 +33,8 @@ use crate::scenario::{End, Scenario};
 pub trait Observer {
     /// A sample at a requested output time; `theta_rad` is unwrapped.
     fn sample(&mut self, _obs: &Observables) {}
+    /// The raw state at the same sample times (for invariant checks).
+    fn sample_state(&mut self, _t: f64, _y: &State) {}
 }
 
 /// An observer that keeps nothing.
@@ -292,10 +294,12 @@ pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Obse
     let mut mon = Monitor { best: c0, prev: c0, cur: c0 };
     let mut steady = SteadyMeans::new();
     let sample_dt = opts.sample_every_s.filter(|d| *d > 0.0);
+    let mut sample_index = 1u64;
     let mut next_sample = 0.0;
-    if sample_dt.is_some() {
+    if let Some(dt) = sample_dt {
         observer.sample(&obs);
-        next_sample = sample_dt.unwrap();
+        observer.sample_state(0.0, &y);
+        next_sample = dt;
     }
     let mut reached_graveyard = graveyard && obs.perigee_radius_m >= graveyard_radius;
     let mut stop = reached_graveyard || (opts.stop_at_first_risk && risks.iter().any(Option::is_some));
@@ -449,7 +453,9 @@ pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Obse
         if let Some(dt) = sample_dt {
             while next_sample <= t_cut && next_sample < t_end {
                 observer.sample(&observe_at(next_sample, &dense_cur));
-                next_sample += dt;
+                observer.sample_state(next_sample, &dense_cur.eval(next_sample));
+                sample_index += 1;
+                next_sample = sample_index as f64 * dt;
             }
         }
 
@@ -490,6 +496,7 @@ pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Obse
 
     if sample_dt.is_some() {
         observer.sample(&obs);
+        observer.sample_state(t, &y);
     }
     let (steady_t, steady_dl) = steady.means(t);
     let counters = stepper.counters();

@@ -1,0 +1,45 @@
+//! Helpers shared by the end-to-end and validation tests.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use tcs_core::sim::{simulate, RunOptions};
+use tcs_core::{Metrics, Observables, Recorder, Scenario};
+
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A shipped scenario of `campaigns/scenarios/`.
+pub fn scenario(name: &str) -> Scenario {
+    let path = repo().join("campaigns/scenarios").join(format!("{name}.json"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+pub fn run(s: &Scenario) -> Metrics {
+    simulate(s, &RunOptions::default(), &mut tcs_core::NoObserver).expect("run")
+}
+
+pub fn run_sampled(s: &Scenario, dt: f64) -> (Metrics, Vec<Observables>) {
+    let mut rec = Recorder::default();
+    let m = simulate(s, &RunOptions { sample_every_s: Some(dt), ..Default::default() }, &mut rec).expect("run");
+    (m, rec.samples)
+}
+
+/// Times of upward zero crossings of `f` over the samples (linear
+/// interpolation between samples).
+pub fn upward_crossings(samples: &[Observables], f: impl Fn(&Observables) -> f64) -> Vec<f64> {
+    let mut out = Vec::new();
+    for w in samples.windows(2) {
+        let (a, b) = (f(&w[0]), f(&w[1]));
+        if a < 0.0 && b >= 0.0 {
+            out.push(w[0].t_s + (w[1].t_s - w[0].t_s) * (-a) / (b - a));
+        }
+    }
+    out
+}
+
+pub fn rel(a: f64, b: f64) -> f64 {
+    ((a - b) / b).abs()
+}
