@@ -5,7 +5,11 @@ use std::path::PathBuf;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser, Debug)]
-#[command(name = "tcs", version, about = "Risk engine for tether-tugging reorbiting of a net-captured GEO debris object")]
+#[command(
+    name = "tcs",
+    version,
+    about = "Risk engine for tether-tugging reorbiting of a net-captured GEO debris object"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -31,8 +35,11 @@ pub enum Command {
 
 pub fn run(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
-        Command::Simulate { scenario, out, sample_every, json } => {
-            crate::simulate_cmd::run(&scenario, out.as_deref(), sample_every, json)
-        }
+        Command::Simulate {
+            scenario,
+            out,
+            sample_every,
+            json,
+        } => crate::simulate_cmd::run(&scenario, out.as_deref(), sample_every, json),
     }
 }

@@ -21,8 +21,17 @@ pub fn parse_json<T: DeserializeOwned>(text: &str, origin: &str) -> anyhow::Resu
         Err(e) => {
             let path = e.path().to_string();
             let inner = e.into_inner();
-            let field = if path.is_empty() || path == "." { String::new() } else { format!(" field `{path}`:") };
-            Err(BadInput(format!("{origin}:{}:{}:{field} {inner}", inner.line(), inner.column())).into())
+            let field = if path.is_empty() || path == "." {
+                String::new()
+            } else {
+                format!(" field `{path}`:")
+            };
+            Err(BadInput(format!(
+                "{origin}:{}:{}:{field} {inner}",
+                inner.line(),
+                inner.column()
+            ))
+            .into())
         }
     }
 }

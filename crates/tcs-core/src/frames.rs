@@ -55,7 +55,11 @@ pub fn body_rate_from_euler312_rates(angles_rad: [f64; 3], rates_rad_s: [f64; 3]
     let [da, db, dg] = rates_rad_s;
     let (sb, cb) = beta.sin_cos();
     let (sg, cg) = gamma.sin_cos();
-    Vector3::new(-da * cb * sg + db * cg, da * sb + dg, da * cb * cg + db * sg)
+    Vector3::new(
+        -da * cb * sg + db * cg,
+        da * sb + dg,
+        da * cb * cg + db * sg,
+    )
 }
 
 /// The orbital frame H of a point with position `r` and velocity `v` (N):
@@ -127,7 +131,12 @@ pub fn quat_from_dcm(m: &Matrix3<f64>) -> [f64; 4] {
     };
     let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
     let sign = if q[0] < 0.0 { -1.0 } else { 1.0 };
-    [sign * q[0] / n, sign * q[1] / n, sign * q[2] / n, sign * q[3] / n]
+    [
+        sign * q[0] / n,
+        sign * q[1] / n,
+        sign * q[2] / n,
+        sign * q[3] / n,
+    ]
 }
 
 /// Quaternion kinematics `q̇ = ½ q ⊗ [0, ω_B]` for `q` mapping B to N and

@@ -14,6 +14,10 @@
 //!
 //! No files, no printing: callers pass data in and get data out.
 
+// Index loops over cables, channels and vector components read like the
+// equations they implement.
+#![allow(clippy::needless_range_loop)]
+
 pub mod error;
 pub mod frames;
 pub mod integrator;

@@ -17,8 +17,15 @@ pub struct Risks {
 }
 
 /// Risk names in a fixed order, as they appear in reports.
-pub const RISK_NAMES: [&str; 7] =
-    ["tether_slack", "bridle_slack", "collision", "rupture", "intertwist", "attitude_loss", "spin"];
+pub const RISK_NAMES: [&str; 7] = [
+    "tether_slack",
+    "bridle_slack",
+    "collision",
+    "rupture",
+    "intertwist",
+    "attitude_loss",
+    "spin",
+];
 
 impl Risks {
     pub fn as_array(&self) -> [Option<f64>; 7] {

@@ -167,7 +167,10 @@ fn positive(field: &str, x: f64) -> Result<(), InputError> {
     if x.is_finite() && x > 0.0 {
         Ok(())
     } else {
-        Err(InputError::field(field, format!("must be a positive finite number, got {x}")))
+        Err(InputError::field(
+            field,
+            format!("must be a positive finite number, got {x}"),
+        ))
     }
 }
 
@@ -175,7 +178,10 @@ fn non_negative(field: &str, x: f64) -> Result<(), InputError> {
     if x.is_finite() && x >= 0.0 {
         Ok(())
     } else {
-        Err(InputError::field(field, format!("must be a finite number ≥ 0, got {x}")))
+        Err(InputError::field(
+            field,
+            format!("must be a finite number ≥ 0, got {x}"),
+        ))
     }
 }
 
@@ -211,12 +217,18 @@ impl Params {
         }
         positive(&p("tether_length_m"), self.tether_length_m)?;
         positive(&p("tether_diameter_m"), self.tether_diameter_m)?;
-        positive(&p("tether_youngs_modulus_pa"), self.tether_youngs_modulus_pa)?;
+        positive(
+            &p("tether_youngs_modulus_pa"),
+            self.tether_youngs_modulus_pa,
+        )?;
         if let Some(k) = self.tether_stiffness_n_m {
             positive(&p("tether_stiffness_n_m"), k)?;
         }
         non_negative(&p("tether_damping_n_s_m"), self.tether_damping_n_s_m)?;
-        positive(&p("tether_tensile_strength_pa"), self.tether_tensile_strength_pa)?;
+        positive(
+            &p("tether_tensile_strength_pa"),
+            self.tether_tensile_strength_pa,
+        )?;
         positive(&p("bridle_length_m"), self.bridle_length_m)?;
         positive(&p("bridle_stiffness_n_m"), self.bridle_stiffness_n_m)?;
         non_negative(&p("bridle_damping_n_s_m"), self.bridle_damping_n_s_m)?;
@@ -275,12 +287,18 @@ impl Tolerance {
         positive("tolerance.rtol", self.rtol)?;
         non_negative("tolerance.atol", self.atol)?;
         if self.rtol == 0.0 && self.atol == 0.0 {
-            return Err(InputError::field("tolerance", "rtol and atol cannot both be zero"));
+            return Err(InputError::field(
+                "tolerance",
+                "rtol and atol cannot both be zero",
+            ));
         }
         positive("tolerance.initial_step_s", self.initial_step_s)?;
         positive("tolerance.max_step_s", self.max_step_s)?;
         if self.max_steps == 0 {
-            return Err(InputError::field("tolerance.max_steps", "must be at least 1"));
+            return Err(InputError::field(
+                "tolerance.max_steps",
+                "must be at least 1",
+            ));
         }
         Ok(())
     }
@@ -337,7 +355,10 @@ mod tests {
 
     #[test]
     fn negative_mass_is_named() {
-        let p = Params { target_mass_kg: -1.0, ..Params::default() };
+        let p = Params {
+            target_mass_kg: -1.0,
+            ..Params::default()
+        };
         let e = p.validate().unwrap_err();
         assert!(e.to_string().contains("params.target_mass_kg"), "{e}");
     }
