@@ -1,8 +1,20 @@
 //! # tcs-campaign
 //!
-//! Monte Carlo dispersion campaigns on top of `tcs-core`: sampling of
-//! deviations and thrust levels, parallel runs (rayon), risk classification,
-//! risk maps, safe envelopes and regression statistics.
-//!
-//! The campaign issue fills this crate; until then it only names its place
-//! in the workspace.
+//! Monte Carlo dispersion campaigns on top of `tcs-core`: a campaign file
+//! ([`spec`]) names a base scenario, thrust levels and distributions of
+//! scenario fields; [`sampling`] turns each run index into its deviations
+//! deterministically; [`runner`] runs them on all cores (rayon) into an
+//! append-only journal that survives interrupts and resumes; [`report`]
+//! classifies them into risk maps and margin summaries ([`stats`]).
+
+pub mod paths;
+pub mod record;
+pub mod report;
+pub mod runner;
+pub mod sampling;
+pub mod spec;
+pub mod stats;
+
+pub use record::{RunRecord, Status};
+pub use runner::{Manifest, NoProgress, Outcome, Progress, RunConfig, RunnerError, Shard};
+pub use spec::{Campaign, CampaignFile, Distribution, SamplerKind, SpecError};

@@ -1,0 +1,152 @@
+//! One line of `runs.jsonl`: a run's index, thrust, applied values, status,
+//! risk first-times and margins.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+use tcs_core::sim::{simulate, RunError, RunOptions};
+use tcs_core::{Metrics, NoObserver, Risks};
+
+use crate::sampling::{RunSpec, Sampler};
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    Ok,
+    /// A dry run's draw: not simulated.
+    Planned,
+    /// The integration could not be completed (message gives time and state).
+    NumericalFailure,
+    /// The sampled values make the scenario non-physical (e.g. a negative mass).
+    InvalidSample,
+}
+
+/// The margins of a run: how close it came to each threshold.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Margins {
+    pub tether_tension_max_n: f64,
+    /// Max over the four bridles.
+    pub bridle_tension_max_n: f64,
+    pub distance_min_m: f64,
+    pub psi1_max_deg: f64,
+    /// Max over α, β, γ of the tug.
+    pub tug_euler_max_abs_deg: f64,
+    /// max(|θ_min|, |θ_max|), θ unwrapped.
+    pub theta_max_abs_deg: f64,
+    pub phi_max_abs_deg: f64,
+}
+
+/// Margin names in report order.
+pub const MARGIN_NAMES: [&str; 7] = [
+    "tether_tension_max_n",
+    "bridle_tension_max_n",
+    "distance_min_m",
+    "psi1_max_deg",
+    "tug_euler_max_abs_deg",
+    "theta_max_abs_deg",
+    "phi_max_abs_deg",
+];
+
+impl Margins {
+    pub fn from_metrics(m: &Metrics) -> Self {
+        let max3 = |a: [f64; 3]| a.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        Self {
+            tether_tension_max_n: m.tether_tension_max_n,
+            bridle_tension_max_n: m.bridle_tension_max_n.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            distance_min_m: m.distance_min_m,
+            psi1_max_deg: m.psi1_max_deg,
+            tug_euler_max_abs_deg: max3(m.tug_euler_max_abs_deg),
+            theta_max_abs_deg: m.theta_max_deg.abs().max(m.theta_min_deg.abs()),
+            phi_max_abs_deg: m.phi_max_deg.abs().max(m.phi_min_deg.abs()),
+        }
+    }
+
+    pub fn as_array(&self) -> [f64; 7] {
+        [
+            self.tether_tension_max_n,
+            self.bridle_tension_max_n,
+            self.distance_min_m,
+            self.psi1_max_deg,
+            self.tug_euler_max_abs_deg,
+            self.theta_max_abs_deg,
+            self.phi_max_abs_deg,
+        ]
+    }
+}
+
+/// Integrator work of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Work {
+    pub steps: u64,
+    pub rhs_evaluations: u64,
+}
+
+/// One line of `runs.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub index: u64,
+    pub thrust_n: f64,
+    pub sample: u64,
+    /// Applied value of every dispersed field.
+    pub values: BTreeMap<String, f64>,
+    pub status: Status,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+    /// First time (s) of each risk, null if it did not occur.
+    pub risks: Risks,
+    /// The earliest risk, if any.
+    pub first_risk: Option<String>,
+    pub margins: Option<Margins>,
+    pub solver: Option<Work>,
+}
+
+impl RunRecord {
+    /// The record of a dry run: the draws, no simulation.
+    pub fn planned(spec: &RunSpec) -> Self {
+        Self {
+            index: spec.index,
+            thrust_n: spec.thrust_n,
+            sample: spec.sample,
+            values: spec.values.iter().cloned().collect(),
+            status: Status::Ok,
+            message: None,
+            risks: Risks::default(),
+            first_risk: None,
+            margins: None,
+            solver: None,
+        }
+    }
+}
+
+/// Builds the scenario of run `index` and simulates it.
+pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRecord {
+    let spec = sampler.run(index);
+    let mut rec = RunRecord::planned(&spec);
+    let scenario = match sampler.scenario(&spec) {
+        Ok(s) => s,
+        Err(e) => {
+            rec.status = Status::InvalidSample;
+            rec.message = Some(e);
+            return rec;
+        }
+    };
+    let opts = RunOptions { stop_at_first_risk, ..Default::default() };
+    match simulate(&scenario, &opts, &mut NoObserver) {
+        Ok(m) => {
+            rec.risks = m.risks;
+            rec.first_risk = m.risks.first().map(|(n, _)| n.to_string());
+            rec.margins = Some(Margins::from_metrics(&m));
+            rec.solver = Some(Work { steps: m.solver.steps, rhs_evaluations: m.solver.rhs_evaluations });
+        }
+        Err(RunError::Numerical(e)) => {
+            rec.status = Status::NumericalFailure;
+            rec.message = Some(e.to_string());
+        }
+        Err(RunError::Input(e)) => {
+            rec.status = Status::InvalidSample;
+            rec.message = Some(e.to_string());
+        }
+    }
+    rec
+}

@@ -1,0 +1,371 @@
+//! Running a campaign: the journal `runs.jsonl`, resume, parallel runs.
+//!
+//! Every finished run is appended to `DIR/runs.jsonl` at once, as one
+//! `write` of one line, so killing the process loses at most the runs in
+//! flight and leaves at worst a torn last line. `--resume` checks
+//! `DIR/manifest.json` (campaign hash, seed, total runs), drops a torn last
+//! line and runs only the missing indices. When every run in scope is done
+//! the journal is rewritten in index order, so the same campaign gives the
+//! same bytes on 1 thread, on N threads and after an interrupt plus resume.
+
+use std::collections::BTreeSet;
+use std::fs::{self, File, OpenOptions};
+use std::io::{BufRead, BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::record::{execute, RunRecord};
+use crate::sampling::Sampler;
+use crate::spec::Campaign;
+
+/// Version of the output formats (manifest, records, risk map, summary).
+pub const SCHEMA_VERSION: u32 = 1;
+pub const TCS_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+pub const MANIFEST: &str = "manifest.json";
+pub const RUNS: &str = "runs.jsonl";
+pub const SAMPLES: &str = "samples.jsonl";
+
+/// Which run indices a process is responsible for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// 1-based shard number.
+    pub k: u64,
+    pub n: u64,
+}
+
+impl Shard {
+    /// Shard k of n holds the indices i with i mod n = k − 1 (round robin, so
+    /// every shard gets every thrust level and a fair share of slow runs).
+    pub fn contains(&self, i: u64) -> bool {
+        i % self.n == self.k - 1
+    }
+}
+
+/// `manifest.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub schema_version: u32,
+    pub campaign: String,
+    pub campaign_hash: String,
+    pub seed: u64,
+    pub tcs_version: String,
+    pub total_runs: u64,
+    pub shard: Option<Shard>,
+    /// Runs this folder is responsible for.
+    pub runs_in_scope: u64,
+    pub runs_done: u64,
+    pub complete: bool,
+}
+
+/// Why a campaign could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunnerError {
+    #[error("{0}")]
+    Io(String),
+    /// The output folder belongs to something else, or its files are damaged.
+    #[error("{0}")]
+    Conflict(String),
+}
+
+fn io(path: &Path, e: std::io::Error) -> RunnerError {
+    RunnerError::Io(format!("{}: {e}", path.display()))
+}
+
+/// Progress callbacks (the CLI draws bars; tests pass [`NoProgress`]).
+pub trait Progress: Sync {
+    fn start(&self, _in_scope: u64, _already_done: u64) {}
+    fn finished(&self, _r: &RunRecord) {}
+    fn end(&self) {}
+}
+
+pub struct NoProgress;
+impl Progress for NoProgress {}
+
+/// Options of a campaign run.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    pub out: PathBuf,
+    pub threads: Option<usize>,
+    pub resume: bool,
+    pub shard: Option<Shard>,
+}
+
+/// What a campaign run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    pub in_scope: u64,
+    pub already_done: u64,
+    pub ran: u64,
+    pub wall_s: f64,
+    pub threads: usize,
+    /// A torn last line was found and dropped (its run was made again).
+    pub dropped_torn_line: bool,
+}
+
+impl Manifest {
+    pub fn new(c: &Campaign, shard: Option<Shard>, done: u64) -> Self {
+        let in_scope = scope(c, shard).count() as u64;
+        Self {
+            schema_version: SCHEMA_VERSION,
+            campaign: c.file.name.clone(),
+            campaign_hash: c.hash.clone(),
+            seed: c.file.seed,
+            tcs_version: TCS_VERSION.to_string(),
+            total_runs: c.total_runs(),
+            shard,
+            runs_in_scope: in_scope,
+            runs_done: done,
+            complete: done == in_scope,
+        }
+    }
+
+    pub fn read(dir: &Path) -> Result<Option<Self>, RunnerError> {
+        let p = dir.join(MANIFEST);
+        match fs::read_to_string(&p) {
+            Ok(t) => serde_json::from_str(&t)
+                .map(Some)
+                .map_err(|e| RunnerError::Conflict(format!("{}: not a tcs manifest: {e}", p.display()))),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(io(&p, e)),
+        }
+    }
+
+    pub fn write(&self, dir: &Path) -> Result<(), RunnerError> {
+        let p = dir.join(MANIFEST);
+        write_atomic(&p, (serde_json::to_string_pretty(self).expect("manifest") + "\n").as_bytes())
+    }
+}
+
+/// Writes a file through a temporary and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunnerError> {
+    let tmp = path.with_extension("tmp");
+    fs::write(&tmp, bytes).map_err(|e| io(&tmp, e))?;
+    fs::rename(&tmp, path).map_err(|e| io(path, e))
+}
+
+/// The indices in scope, in order.
+pub fn scope(c: &Campaign, shard: Option<Shard>) -> impl Iterator<Item = u64> {
+    (0..c.total_runs()).filter(move |i| shard.is_none_or(|s| s.contains(*i)))
+}
+
+/// Reads a journal: the indices present (first occurrence wins) and whether a
+/// torn last line was dropped (the file is truncated to its last full line).
+/// A damaged line anywhere else is an error naming its line number.
+pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool), RunnerError> {
+    let mut done = BTreeSet::new();
+    let file = match File::open(path) {
+        Ok(f) => f,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((done, false)),
+        Err(e) => return Err(io(path, e)),
+    };
+    let mut reader = BufReader::new(file);
+    let mut good_len: u64 = 0;
+    let mut line = Vec::new();
+    let mut line_no = 0u64;
+    let mut torn = false;
+    loop {
+        line.clear();
+        let n = reader.read_until(b'\n', &mut line).map_err(|e| io(path, e))?;
+        if n == 0 {
+            break;
+        }
+        line_no += 1;
+        let complete = line.last() == Some(&b'\n');
+        let parsed: Option<RunRecord> = serde_json::from_slice(&line).ok();
+        match (parsed, complete) {
+            (Some(r), true) if r.index < total_runs => {
+                done.insert(r.index);
+                good_len += n as u64;
+            }
+            (_, false) => {
+                torn = true;
+                break;
+            }
+            (Some(r), true) => {
+                return Err(RunnerError::Conflict(format!(
+                    "{}:{line_no}: run index {} is outside this campaign's 0..{total_runs}",
+                    path.display(),
+                    r.index
+                )))
+            }
+            (None, true) => {
+                // A damaged line that is the last one is a torn write too.
+                let mut rest = Vec::new();
+                reader.read_to_end(&mut rest).map_err(|e| io(path, e))?;
+                if rest.iter().all(|b| b.is_ascii_whitespace()) {
+                    torn = true;
+                    break;
+                }
+                return Err(RunnerError::Conflict(format!("{}:{line_no}: not a run record", path.display())));
+            }
+        }
+    }
+    if torn {
+        let f = OpenOptions::new().write(true).open(path).map_err(|e| io(path, e))?;
+        f.set_len(good_len).map_err(|e| io(path, e))?;
+    }
+    Ok((done, torn))
+}
+
+/// Rewrites the journal in index order, one line per index (first wins).
+pub fn compact(path: &Path) -> Result<(), RunnerError> {
+    let file = File::open(path).map_err(|e| io(path, e))?;
+    let mut reader = BufReader::new(file);
+    let mut spans: Vec<(u64, u64, usize)> = Vec::new();
+    let mut offset = 0u64;
+    let mut line = Vec::new();
+    loop {
+        line.clear();
+        let n = reader.read_until(b'\n', &mut line).map_err(|e| io(path, e))?;
+        if n == 0 {
+            break;
+        }
+        #[derive(Deserialize)]
+        struct Idx {
+            index: u64,
+        }
+        let idx: Idx = serde_json::from_slice(&line)
+            .map_err(|e| RunnerError::Conflict(format!("{}: damaged record at byte {offset}: {e}", path.display())))?;
+        spans.push((idx.index, offset, n));
+        offset += n as u64;
+    }
+    spans.sort_by_key(|s| s.0);
+    spans.dedup_by_key(|s| s.0);
+    let tmp = path.with_extension("jsonl.tmp");
+    {
+        let mut src = File::open(path).map_err(|e| io(path, e))?;
+        let mut out = BufWriter::new(File::create(&tmp).map_err(|e| io(&tmp, e))?);
+        let mut buf = Vec::new();
+        for (_, off, len) in spans {
+            buf.resize(len, 0);
+            src.seek(SeekFrom::Start(off)).map_err(|e| io(path, e))?;
+            src.read_exact(&mut buf).map_err(|e| io(path, e))?;
+            out.write_all(&buf).map_err(|e| io(&tmp, e))?;
+        }
+        out.flush().map_err(|e| io(&tmp, e))?;
+    }
+    fs::rename(&tmp, path).map_err(|e| io(path, e))
+}
+
+/// Checks that `dir` can hold this campaign: empty, or (with `resume`) the
+/// same campaign.
+fn prepare(c: &Campaign, cfg: &RunConfig) -> Result<(), RunnerError> {
+    fs::create_dir_all(&cfg.out).map_err(|e| io(&cfg.out, e))?;
+    let existing = Manifest::read(&cfg.out)?;
+    let journal = cfg.out.join(RUNS);
+    match existing {
+        Some(m) => {
+            if m.campaign_hash != c.hash || m.seed != c.file.seed || m.shard != cfg.shard {
+                return Err(RunnerError::Conflict(format!(
+                    "{} holds campaign `{}` (hash {}, seed {}, shard {:?}), not `{}` (hash {}, seed {}, shard {:?}): use another --out",
+                    cfg.out.display(),
+                    m.campaign,
+                    &m.campaign_hash[..12.min(m.campaign_hash.len())],
+                    m.seed,
+                    m.shard,
+                    c.file.name,
+                    &c.hash[..12],
+                    c.file.seed,
+                    cfg.shard
+                )));
+            }
+            if !cfg.resume && journal.exists() {
+                return Err(RunnerError::Conflict(format!(
+                    "{} already holds runs of this campaign: add --resume to finish it, or use another --out",
+                    cfg.out.display()
+                )));
+            }
+        }
+        None => {
+            if journal.exists() {
+                return Err(RunnerError::Conflict(format!(
+                    "{} has a {RUNS} but no {MANIFEST}: not a tcs campaign folder",
+                    cfg.out.display()
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Runs every missing run in scope, in parallel, appending to the journal;
+/// then compacts the journal and writes the manifest.
+pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Outcome, RunnerError> {
+    prepare(c, cfg)?;
+    let journal = cfg.out.join(RUNS);
+    let (done, torn) = read_journal(&journal, c.total_runs())?;
+    let missing: Vec<u64> = scope(c, cfg.shard).filter(|i| !done.contains(i)).collect();
+    let in_scope = scope(c, cfg.shard).count() as u64;
+    let already = in_scope - missing.len() as u64;
+    Manifest::new(c, cfg.shard, already).write(&cfg.out)?;
+
+    let threads = cfg.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| RunnerError::Io(format!("thread pool: {e}")))?;
+    let file = OpenOptions::new().create(true).append(true).open(&journal).map_err(|e| io(&journal, e))?;
+    let writer = Mutex::new(file);
+    let write_error: Mutex<Option<RunnerError>> = Mutex::new(None);
+    let sampler = Sampler::new(c);
+    progress.start(in_scope, already);
+    let t0 = Instant::now();
+    pool.install(|| {
+        missing.par_iter().with_max_len(1).for_each(|&i| {
+            if write_error.lock().unwrap().is_some() {
+                return;
+            }
+            let rec = execute(&sampler, i, c.file.stop_at_first_risk);
+            let line = serde_json::to_string(&rec).expect("record serialises") + "\n";
+            let res = writer.lock().unwrap().write_all(line.as_bytes());
+            if let Err(e) = res {
+                *write_error.lock().unwrap() = Some(io(&journal, e));
+                return;
+            }
+            progress.finished(&rec);
+        })
+    });
+    let wall_s = t0.elapsed().as_secs_f64();
+    progress.end();
+    if let Some(e) = write_error.into_inner().unwrap() {
+        return Err(e);
+    }
+    drop(writer);
+    compact(&journal)?;
+    let (done, _) = read_journal(&journal, c.total_runs())?;
+    let done_in_scope = scope(c, cfg.shard).filter(|i| done.contains(i)).count() as u64;
+    Manifest::new(c, cfg.shard, done_in_scope).write(&cfg.out)?;
+    Ok(Outcome { in_scope, already_done: already, ran: missing.len() as u64, wall_s, threads, dropped_torn_line: torn })
+}
+
+/// Writes the draws of every run in scope to `DIR/samples.jsonl`, without
+/// simulating: the same records as `runs.jsonl` with status `planned`.
+pub fn dry_run(c: &Campaign, out: &Path, shard: Option<Shard>) -> Result<u64, RunnerError> {
+    fs::create_dir_all(out).map_err(|e| io(out, e))?;
+    let path = out.join(SAMPLES);
+    let tmp = path.with_extension("jsonl.tmp");
+    let sampler = Sampler::new(c);
+    let mut w = BufWriter::new(File::create(&tmp).map_err(|e| io(&tmp, e))?);
+    let mut n = 0;
+    for i in scope(c, shard) {
+        let spec = sampler.run(i);
+        let mut rec = RunRecord::planned(&spec);
+        rec.status = crate::record::Status::Planned;
+        if let Err(e) = sampler.scenario(&spec) {
+            rec.status = crate::record::Status::InvalidSample;
+            rec.message = Some(e);
+        }
+        serde_json::to_writer(&mut w, &rec).map_err(|e| RunnerError::Io(e.to_string()))?;
+        w.write_all(b"\n").map_err(|e| io(&tmp, e))?;
+        n += 1;
+    }
+    w.flush().map_err(|e| io(&tmp, e))?;
+    drop(w);
+    fs::rename(&tmp, &path).map_err(|e| io(&path, e))?;
+    Ok(n)
+}

@@ -1,0 +1,384 @@
+//! Sampling: run index → thrust level and deviations, deterministically.
+//!
+//! Run `i` is thrust level `i / samples` and sample `j = i % samples`. Its
+//! deviations are a pure function of (campaign hash, seed, j): every thrust
+//! level sees the same deviations (common random numbers, so thrust levels
+//! compare on equal draws), and no draw depends on thread order or on which
+//! other runs exist. Each sampler produces a point of the unit cube, which
+//! the distributions' quantile functions map to values:
+//!
+//! - `random`: a ChaCha8 stream keyed by SHA-256(hash, seed, j);
+//! - `latin_hypercube`: stratum `π_k(j)` of dimension k plus a uniform offset
+//!   from the run's stream, with `π_k` a keyed Feistel permutation of
+//!   `0..samples` (cycle walking): no table, so memory does not grow with the
+//!   number of samples;
+//! - `sobol`: Sobol' point j (Gray-code order, Joe–Kuo `new-joe-kuo-6.21201`
+//!   direction numbers, up to 21 dimensions) with a keyed random digital shift;
+//! - `grid`: the full factorial of the `grid` axes, the last path fastest.
+
+use rand::RngCore;
+use rand_chacha::ChaCha8Rng;
+use rand::SeedableRng;
+use serde_json::Value;
+use sha2::{Digest, Sha256};
+use tcs_core::Scenario;
+
+use crate::paths;
+use crate::spec::{Campaign, Distribution, NormalSpec, SamplerKind};
+
+/// Dimensions with Sobol' direction numbers here.
+pub const SOBOL_MAX_DIMS: usize = 21;
+
+/// (s, a, m_1..m_s) for dimensions 2..=21 of Joe & Kuo's new-joe-kuo-6.21201.
+const JOE_KUO: [(u32, u32, &[u32]); 20] = [
+    (1, 0, &[1]),
+    (2, 1, &[1, 3]),
+    (3, 1, &[1, 3, 1]),
+    (3, 2, &[1, 1, 1]),
+    (4, 1, &[1, 1, 3, 3]),
+    (4, 4, &[1, 3, 5, 13]),
+    (5, 2, &[1, 1, 5, 5, 17]),
+    (5, 4, &[1, 1, 5, 5, 5]),
+    (5, 7, &[1, 1, 7, 11, 19]),
+    (5, 11, &[1, 1, 5, 1, 1]),
+    (5, 13, &[1, 1, 1, 3, 11]),
+    (5, 14, &[1, 3, 5, 5, 31]),
+    (6, 1, &[1, 3, 3, 9, 7, 49]),
+    (6, 13, &[1, 1, 1, 15, 21, 21]),
+    (6, 16, &[1, 3, 1, 13, 27, 49]),
+    (6, 19, &[1, 1, 1, 15, 7, 5]),
+    (6, 22, &[1, 3, 1, 15, 13, 25]),
+    (6, 25, &[1, 1, 5, 5, 19, 61]),
+    (7, 1, &[1, 3, 7, 11, 23, 15, 103]),
+    (7, 4, &[1, 3, 7, 13, 13, 15, 69]),
+];
+
+/// Direction numbers V[b] (b = 0..32, left-aligned in 32 bits) of dimension `d` (0-based).
+pub fn sobol_directions(d: usize) -> [u32; 32] {
+    let mut v = [0u32; 32];
+    if d == 0 {
+        for (b, x) in v.iter_mut().enumerate() {
+            *x = 1 << (31 - b);
+        }
+        return v;
+    }
+    let (s, a, m) = JOE_KUO[d - 1];
+    let s = s as usize;
+    for b in 0..32 {
+        if b < s {
+            v[b] = m[b] << (31 - b);
+        } else {
+            let mut x = v[b - s] ^ (v[b - s] >> s);
+            for k in 1..s {
+                if (a >> (s - 1 - k)) & 1 == 1 {
+                    x ^= v[b - k];
+                }
+            }
+            v[b] = x;
+        }
+    }
+    v
+}
+
+/// Sobol' point `j` in one dimension, as a 32-bit fraction.
+pub fn sobol_point(dirs: &[u32; 32], j: u64) -> u32 {
+    let g = j ^ (j >> 1);
+    let mut x = 0u32;
+    for (b, v) in dirs.iter().enumerate() {
+        if (g >> b) & 1 == 1 {
+            x ^= v;
+        }
+    }
+    x
+}
+
+fn key(parts: &[&[u8]]) -> [u8; 32] {
+    let mut h = Sha256::new();
+    for p in parts {
+        h.update((p.len() as u64).to_le_bytes());
+        h.update(p);
+    }
+    h.finalize().into()
+}
+
+fn splitmix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// A keyed pseudo-random permutation of `0..n` (balanced Feistel network on
+/// the smallest even-bit power-of-two domain, with cycle walking).
+#[derive(Debug, Clone)]
+pub struct Permutation {
+    n: u64,
+    half_bits: u32,
+    keys: [u64; 4],
+}
+
+impl Permutation {
+    pub fn new(n: u64, seed: [u8; 32]) -> Self {
+        let bits = 64 - n.saturating_sub(1).leading_zeros();
+        let half_bits = bits.div_ceil(2).max(1);
+        let k = |i: usize| u64::from_le_bytes(seed[8 * i..8 * i + 8].try_into().unwrap());
+        Self { n, half_bits, keys: [k(0), k(1), k(2), k(3)] }
+    }
+
+    fn round(&self, x: u64) -> u64 {
+        let mask = (1u64 << self.half_bits) - 1;
+        let (mut l, mut r) = (x >> self.half_bits, x & mask);
+        for k in self.keys {
+            let f = splitmix64(r ^ k) & mask;
+            (l, r) = (r, l ^ f);
+        }
+        (l << self.half_bits) | r
+    }
+
+    pub fn apply(&self, j: u64) -> u64 {
+        let mut x = self.round(j);
+        while x >= self.n {
+            x = self.round(x);
+        }
+        x
+    }
+}
+
+/// Standard normal CDF Φ.
+pub fn normal_cdf(x: f64) -> f64 {
+    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
+}
+
+/// Standard normal quantile Φ⁻¹(p), p in (0, 1): Acklam's rational
+/// approximation (1.2e-9 relative) refined by one Halley step on Φ computed
+/// from `erfc`, which brings it to full double precision.
+pub fn normal_quantile(p: f64) -> f64 {
+    const A: [f64; 6] = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
+    const B: [f64; 5] = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
+    const C: [f64; 6] = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
+    const D: [f64; 4] = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
+    const P_LOW: f64 = 0.02425;
+    if p <= 0.0 {
+        return f64::NEG_INFINITY;
+    }
+    if p >= 1.0 {
+        return f64::INFINITY;
+    }
+    let x = if p < P_LOW {
+        let q = (-2.0 * p.ln()).sqrt();
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    } else if p <= 1.0 - P_LOW {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    } else {
+        let q = (-2.0 * (1.0 - p).ln()).sqrt();
+        -(((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    let e = normal_cdf(x) - p;
+    let u = e * (2.0 * std::f64::consts::PI).sqrt() * (0.5 * x * x).exp();
+    x - u / (1.0 + 0.5 * x * u)
+}
+
+/// Maps u in (0, 1) to the distribution's value.
+pub fn quantile(d: &Distribution, u: f64) -> f64 {
+    match d {
+        Distribution::Uniform([lo, hi]) => lo + u * (hi - lo),
+        Distribution::LogUniform([lo, hi]) => (lo.ln() + u * (hi.ln() - lo.ln())).exp(),
+        Distribution::Normal(NormalSpec { mean, std, truncate }) => {
+            let p = match truncate {
+                Some([lo, hi]) => {
+                    let a = normal_cdf((lo - mean) / std);
+                    let b = normal_cdf((hi - mean) / std);
+                    a + u * (b - a)
+                }
+                None => u,
+            };
+            let x = mean + std * normal_quantile(p);
+            match truncate {
+                Some([lo, hi]) => x.clamp(*lo, *hi),
+                None => x,
+            }
+        }
+        Distribution::Grid(v) => v[((u * v.len() as f64) as usize).min(v.len() - 1)],
+        Distribution::Fixed(x) => *x,
+    }
+}
+
+/// A run to make: its thrust level and the applied values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSpec {
+    pub index: u64,
+    pub thrust_index: usize,
+    pub thrust_n: f64,
+    pub sample: u64,
+    /// (path, value) for every dispersion, fixed ones included, in path order.
+    pub values: Vec<(String, f64)>,
+}
+
+/// Turns run indices into [`RunSpec`]s and scenarios.
+#[derive(Debug, Clone)]
+pub struct Sampler<'a> {
+    c: &'a Campaign,
+    sobol: Vec<([u32; 32], u32)>,
+    lhs: Vec<Permutation>,
+}
+
+/// A uniform in (0, 1) from 53 random bits, never 0 or 1.
+fn unit(bits: u64) -> f64 {
+    ((bits >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64)
+}
+
+impl<'a> Sampler<'a> {
+    pub fn new(c: &'a Campaign) -> Self {
+        let seed = c.file.seed.to_le_bytes();
+        let mut sobol = Vec::new();
+        let mut lhs = Vec::new();
+        for k in 0..c.dims.len() {
+            let kb = (k as u64).to_le_bytes();
+            match c.file.sampler {
+                SamplerKind::Sobol => {
+                    let key = key(&[c.hash.as_bytes(), &seed, b"sobol-shift", &kb]);
+                    sobol.push((sobol_directions(k), u32::from_le_bytes(key[0..4].try_into().unwrap())));
+                }
+                SamplerKind::LatinHypercube => {
+                    lhs.push(Permutation::new(c.samples, key(&[c.hash.as_bytes(), &seed, b"lhs", &kb])));
+                }
+                _ => {}
+            }
+        }
+        Self { c, sobol, lhs }
+    }
+
+    /// The point of the unit cube behind sample j.
+    fn unit_point(&self, j: u64) -> Vec<f64> {
+        let c = self.c;
+        let d = c.dims.len();
+        let mut rng = ChaCha8Rng::from_seed(key(&[c.hash.as_bytes(), &c.file.seed.to_le_bytes(), b"run", &j.to_le_bytes()]));
+        match c.file.sampler {
+            SamplerKind::Random => (0..d).map(|_| unit(rng.next_u64())).collect(),
+            SamplerKind::LatinHypercube => {
+                let n = c.samples as f64;
+                self.lhs.iter().map(|p| (p.apply(j) as f64 + unit(rng.next_u64())) / n).collect()
+            }
+            SamplerKind::Sobol => self
+                .sobol
+                .iter()
+                .map(|(dirs, shift)| (f64::from(sobol_point(dirs, j) ^ shift) + 0.5) / 4_294_967_296.0)
+                .collect(),
+            SamplerKind::Grid => {
+                let mut u = vec![0.0; d];
+                let mut rest = j;
+                for k in (0..d).rev() {
+                    let len = match &c.dims[k].dist {
+                        Distribution::Grid(v) => v.len() as u64,
+                        _ => 1,
+                    };
+                    u[k] = ((rest % len) as f64 + 0.5) / len as f64;
+                    rest /= len;
+                }
+                u
+            }
+        }
+    }
+
+    pub fn run(&self, index: u64) -> RunSpec {
+        let c = self.c;
+        let thrust_index = (index / c.samples) as usize;
+        let sample = index % c.samples;
+        let u = self.unit_point(sample);
+        let mut values: Vec<(String, f64)> =
+            c.dims.iter().zip(&u).map(|(d, u)| (d.path.clone(), quantile(&d.dist, *u))).collect();
+        values.extend(c.fixed.iter().cloned());
+        values.sort_by(|a, b| a.0.cmp(&b.0));
+        RunSpec { index, thrust_index, thrust_n: c.file.thrust_n[thrust_index], sample, values }
+    }
+
+    /// The scenario of a run: the base with the thrust level and the values
+    /// applied. A value that makes the scenario non-physical is an error
+    /// naming the field.
+    pub fn scenario(&self, spec: &RunSpec) -> Result<Scenario, String> {
+        let mut v: Value = self.c.base_value.clone();
+        v["thrust_n"] = Value::from(spec.thrust_n);
+        for (path, x) in &spec.values {
+            paths::set(&mut v, path, *x)?;
+        }
+        let s: Scenario = serde_json::from_value(v).map_err(|e| e.to_string())?;
+        s.validate().map_err(|e| e.to_string())?;
+        Ok(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Φ(Φ⁻¹(p)) = p to near double precision, and known quantiles.
+    #[test]
+    fn normal_quantile_inverts_cdf() {
+        for p in [1e-12, 1e-6, 0.001, 0.02425, 0.1, 0.3, 0.5, 0.7, 0.975, 0.999999] {
+            let x = normal_quantile(p);
+            assert!((normal_cdf(x) - p).abs() < 1e-15_f64.max(p * 1e-13), "p={p} x={x}");
+        }
+        assert!((normal_quantile(0.975) - 1.959_963_984_540_054).abs() < 1e-13);
+        assert_eq!(normal_quantile(0.5), 0.0);
+    }
+
+    /// The first 2^m Sobol' points of every dimension hit each of the 2^m
+    /// equal intervals exactly once (each one-dimensional projection is a
+    /// (0, m, 1)-net), and dimensions 1–2 form a (0, m, 2)-net: 2^m points
+    /// in 2^(m/2) × 2^(m/2) boxes, one each.
+    #[test]
+    fn sobol_stratification() {
+        let m = 10;
+        let n = 1u64 << m;
+        for d in 0..SOBOL_MAX_DIMS {
+            let dirs = sobol_directions(d);
+            let mut seen = vec![false; n as usize];
+            for j in 0..n {
+                let cell = (sobol_point(&dirs, j) >> (32 - m)) as usize;
+                assert!(!seen[cell], "dim {d}: cell {cell} twice");
+                seen[cell] = true;
+            }
+        }
+        let (da, db) = (sobol_directions(0), sobol_directions(1));
+        let mut seen = vec![false; n as usize];
+        for j in 0..n {
+            let ca = (sobol_point(&da, j) >> (32 - m / 2)) as usize;
+            let cb = (sobol_point(&db, j) >> (32 - m / 2)) as usize;
+            let cell = (ca << (m / 2)) | cb;
+            assert!(!seen[cell], "box {cell} twice");
+            seen[cell] = true;
+        }
+    }
+
+    proptest! {
+        /// The keyed permutation is a bijection of 0..n.
+        #[test]
+        fn permutation_is_bijection(n in 1u64..3000, seed in any::<u64>()) {
+            let mut key = [0u8; 32];
+            key[..8].copy_from_slice(&seed.to_le_bytes());
+            let p = Permutation::new(n, key);
+            let mut seen = vec![false; n as usize];
+            for j in 0..n {
+                let x = p.apply(j);
+                prop_assert!(x < n);
+                prop_assert!(!seen[x as usize]);
+                seen[x as usize] = true;
+            }
+        }
+
+        /// Quantiles stay inside their supports.
+        #[test]
+        fn quantiles_in_support(u in 1e-12f64..(1.0 - 1e-12)) {
+            prop_assert!((0.0..=2.0).contains(&quantile(&Distribution::Uniform([0.0, 2.0]), u)));
+            let t = Distribution::Normal(NormalSpec { mean: 0.0, std: 1.0, truncate: Some([-0.5, 2.0]) });
+            let x = quantile(&t, u);
+            prop_assert!((-0.5..=2.0).contains(&x));
+            let l = quantile(&Distribution::LogUniform([0.1, 10.0]), u);
+            prop_assert!((0.1..=10.0 + 1e-12).contains(&l));
+        }
+    }
+}

@@ -1,0 +1,327 @@
+//! The campaign file (serde types, unknown fields rejected) and its
+//! validated form [`Campaign`].
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use sha2::{Digest, Sha256};
+use tcs_core::Scenario;
+
+use crate::paths;
+use crate::sampling::SOBOL_MAX_DIMS;
+
+/// A distribution of one dispersed field.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Distribution {
+    /// `{"uniform": [lo, hi]}`
+    Uniform([f64; 2]),
+    /// `{"normal": {"mean": m, "std": s, "truncate": [lo, hi]}}`
+    Normal(NormalSpec),
+    /// `{"log_uniform": [lo, hi]}`, 0 < lo < hi
+    LogUniform([f64; 2]),
+    /// `{"grid": [v1, v2, ...]}`: the axis of a full factorial (sampler
+    /// `grid`), or a uniform choice among the values (other samplers).
+    Grid(Vec<f64>),
+    /// `{"fixed": v}`
+    Fixed(f64),
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NormalSpec {
+    pub mean: f64,
+    pub std: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub truncate: Option<[f64; 2]>,
+}
+
+/// How the unit-cube points behind the draws are made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SamplerKind {
+    /// Independent draws from a per-run ChaCha8 stream.
+    #[default]
+    Random,
+    /// Latin hypercube: per dimension a keyed permutation of the strata.
+    LatinHypercube,
+    /// Sobol' points (Joe–Kuo direction numbers) with a random digital shift.
+    Sobol,
+    /// Full factorial of the `grid` axes.
+    Grid,
+}
+
+/// One axis of the risk map: a dispersed field with bin edges or a bin count
+/// (equal bins over the distribution's range).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisSpec {
+    pub field: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edges: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bins: Option<usize>,
+}
+
+/// The campaign file as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CampaignFile {
+    pub name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    pub seed: u64,
+    /// Runs per thrust level (derived for the `grid` sampler).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub samples: Option<u64>,
+    /// Thrust levels (N).
+    pub thrust_n: Vec<f64>,
+    /// The scenario every run starts from (same schema as `tcs simulate`).
+    #[serde(default)]
+    pub base: Scenario,
+    #[serde(default)]
+    pub dispersions: BTreeMap<String, Distribution>,
+    #[serde(default)]
+    pub sampler: SamplerKind,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub risk_map: Vec<AxisSpec>,
+    /// Overrides of the base scenario's risk thresholds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thresholds: Option<serde_json::Map<String, Value>>,
+    /// Stop each run at its first risk (faster; later risks stay unknown).
+    #[serde(default)]
+    pub stop_at_first_risk: bool,
+}
+
+/// A field and value that cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {message}")]
+pub struct SpecError {
+    pub field: String,
+    pub message: String,
+}
+
+fn err(field: impl Into<String>, message: impl Into<String>) -> SpecError {
+    SpecError { field: field.into(), message: message.into() }
+}
+
+/// A dispersed field.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dim {
+    pub path: String,
+    pub dist: Distribution,
+}
+
+/// A risk-map axis with its edges resolved.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Axis {
+    pub field: String,
+    pub edges: Vec<f64>,
+}
+
+/// A validated campaign.
+#[derive(Debug, Clone)]
+pub struct Campaign {
+    pub file: CampaignFile,
+    /// SHA-256 (hex) of the campaign's canonical content, `description` left out.
+    pub hash: String,
+    /// The base scenario, thresholds merged, serialised for path setting.
+    pub base_value: Value,
+    /// Non-fixed dispersions in path order: the sampler's dimensions.
+    pub dims: Vec<Dim>,
+    pub fixed: Vec<(String, f64)>,
+    pub samples: u64,
+    pub axes: Vec<Axis>,
+}
+
+impl Campaign {
+    pub fn total_runs(&self) -> u64 {
+        self.samples * self.file.thrust_n.len() as u64
+    }
+
+    /// Validates a parsed file.
+    pub fn new(file: CampaignFile) -> Result<Self, SpecError> {
+        if file.name.trim().is_empty() {
+            return Err(err("name", "must not be empty"));
+        }
+        if file.thrust_n.is_empty() {
+            return Err(err("thrust_n", "needs at least one thrust level"));
+        }
+        for (i, f) in file.thrust_n.iter().enumerate() {
+            if !(f.is_finite() && *f >= 0.0) {
+                return Err(err(format!("thrust_n[{i}]"), format!("must be a finite number ≥ 0, got {f}")));
+            }
+        }
+        let valid = paths::valid_paths();
+        let mut dims = Vec::new();
+        let mut fixed = Vec::new();
+        for (path, dist) in &file.dispersions {
+            let field = format!("dispersions.{path}");
+            if !valid.iter().any(|p| p == path) {
+                return Err(err(
+                    "dispersions",
+                    format!("unknown field path `{path}`; valid paths: {}", valid.join(", ")),
+                ));
+            }
+            check_distribution(&field, dist)?;
+            match dist {
+                Distribution::Fixed(v) => fixed.push((path.clone(), *v)),
+                d => dims.push(Dim { path: path.clone(), dist: d.clone() }),
+            }
+        }
+        let samples = match file.sampler {
+            SamplerKind::Grid => {
+                let mut n: u64 = 1;
+                for d in &dims {
+                    match &d.dist {
+                        Distribution::Grid(v) => n = n.saturating_mul(v.len() as u64),
+                        _ => {
+                            return Err(err(
+                                format!("dispersions.{}", d.path),
+                                "the `grid` sampler needs `grid` or `fixed` distributions only",
+                            ))
+                        }
+                    }
+                }
+                if let Some(s) = file.samples {
+                    if s != n {
+                        return Err(err("samples", format!("{s} does not match the grid's {n} points (leave it out)")));
+                    }
+                }
+                n
+            }
+            _ => match file.samples {
+                Some(0) | None => return Err(err("samples", format!("must be > 0, got {:?}", file.samples.unwrap_or(0)))),
+                Some(s) => s,
+            },
+        };
+        if file.sampler == SamplerKind::Sobol && dims.len() > SOBOL_MAX_DIMS {
+            return Err(err("sampler", format!("sobol supports at most {SOBOL_MAX_DIMS} dispersed fields, got {}", dims.len())));
+        }
+
+        // Base scenario with threshold overrides; each thrust level must validate.
+        let mut base_value = serde_json::to_value(&file.base).map_err(|e| err("base", e.to_string()))?;
+        if let Some(over) = &file.thresholds {
+            let th = base_value.get_mut("thresholds").and_then(Value::as_object_mut).expect("thresholds object");
+            for (k, v) in over {
+                th.insert(k.clone(), v.clone());
+            }
+        }
+        let merged: Scenario = serde_json::from_value(base_value.clone()).map_err(|e| err("thresholds", e.to_string()))?;
+        for f in &file.thrust_n {
+            let s = Scenario { thrust_n: *f, ..merged.clone() };
+            s.validate().map_err(|e| err(format!("base.{}", e.field), e.message))?;
+        }
+        base_value = serde_json::to_value(&merged).map_err(|e| err("base", e.to_string()))?;
+
+        if file.risk_map.len() > 2 {
+            return Err(err("risk_map", format!("at most two axes, got {}", file.risk_map.len())));
+        }
+        let mut axes = Vec::new();
+        for (i, a) in file.risk_map.iter().enumerate() {
+            let field = format!("risk_map[{i}]");
+            let dim = dims.iter().find(|d| d.path == a.field).ok_or_else(|| {
+                err(format!("{field}.field"), format!("`{}` is not a dispersed (non-fixed) field", a.field))
+            })?;
+            let edges = match (&a.edges, a.bins) {
+                (Some(e), None) => {
+                    if e.len() < 2 || e.windows(2).any(|w| !(w[0] < w[1])) || e.iter().any(|x| !x.is_finite()) {
+                        return Err(err(format!("{field}.edges"), "need at least two finite, strictly increasing edges"));
+                    }
+                    e.clone()
+                }
+                (None, Some(n)) if n > 0 => equal_bins(&dim.dist, n),
+                (None, Some(_)) => return Err(err(format!("{field}.bins"), "must be > 0")),
+                _ => return Err(err(field, "give exactly one of `edges` and `bins`")),
+            };
+            axes.push(Axis { field: a.field.clone(), edges });
+        }
+
+        let mut canonical = file.clone();
+        canonical.description = None;
+        let text = serde_json::to_string(&canonical).map_err(|e| err("", e.to_string()))?;
+        let hash = hex(&Sha256::digest(text.as_bytes()));
+        Ok(Self { file, hash, base_value, dims, fixed, samples, axes })
+    }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Equal bins over a distribution's range (normal: mean ± 3σ, or its truncation).
+fn equal_bins(d: &Distribution, n: usize) -> Vec<f64> {
+    let (lo, hi) = match d {
+        Distribution::Uniform([a, b]) | Distribution::LogUniform([a, b]) => (*a, *b),
+        Distribution::Normal(NormalSpec { truncate: Some([a, b]), .. }) => (*a, *b),
+        Distribution::Normal(NormalSpec { mean, std, .. }) => (mean - 3.0 * std, mean + 3.0 * std),
+        Distribution::Grid(v) => {
+            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            if n == v.len() && v.len() > 1 {
+                // One bin per grid value: edges half-way between sorted values.
+                let mut s = v.clone();
+                s.sort_by(f64::total_cmp);
+                let mut e = vec![s[0] - 0.5 * (s[1] - s[0])];
+                for w in s.windows(2) {
+                    e.push(0.5 * (w[0] + w[1]));
+                }
+                e.push(s[s.len() - 1] + 0.5 * (s[s.len() - 1] - s[s.len() - 2]));
+                return e;
+            }
+            if hi > lo {
+                (lo, hi)
+            } else {
+                (lo - 0.5, lo + 0.5)
+            }
+        }
+        Distribution::Fixed(v) => (v - 0.5, v + 0.5),
+    };
+    (0..=n).map(|i| lo + (hi - lo) * i as f64 / n as f64).collect()
+}
+
+fn check_distribution(field: &str, d: &Distribution) -> Result<(), SpecError> {
+    let fin = |x: f64, what: &str| {
+        if x.is_finite() {
+            Ok(())
+        } else {
+            Err(err(format!("{field}.{what}"), format!("must be finite, got {x}")))
+        }
+    };
+    match d {
+        Distribution::Uniform([lo, hi]) => {
+            fin(*lo, "uniform")?;
+            fin(*hi, "uniform")?;
+            if !(lo < hi) {
+                return Err(err(format!("{field}.uniform"), format!("needs lo < hi, got [{lo}, {hi}]")));
+            }
+        }
+        Distribution::LogUniform([lo, hi]) => {
+            if !(lo.is_finite() && hi.is_finite() && *lo > 0.0 && lo < hi) {
+                return Err(err(format!("{field}.log_uniform"), format!("needs 0 < lo < hi, got [{lo}, {hi}]")));
+            }
+        }
+        Distribution::Normal(n) => {
+            fin(n.mean, "normal.mean")?;
+            if !(n.std.is_finite() && n.std > 0.0) {
+                return Err(err(format!("{field}.normal.std"), format!("must be > 0, got {}", n.std)));
+            }
+            if let Some([lo, hi]) = n.truncate {
+                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                    return Err(err(format!("{field}.normal.truncate"), format!("needs lo < hi, got [{lo}, {hi}]")));
+                }
+            }
+        }
+        Distribution::Grid(v) => {
+            if v.is_empty() {
+                return Err(err(format!("{field}.grid"), "needs at least one value"));
+            }
+            for (i, x) in v.iter().enumerate() {
+                fin(*x, &format!("grid[{i}]"))?;
+            }
+        }
+        Distribution::Fixed(x) => fin(*x, "fixed")?,
+    }
+    Ok(())
+}
