@@ -12,23 +12,17 @@ use crate::exit::{self, BadInput, Numerical};
 pub fn run(path: &Path, out: Option<&Path>, sample_every: f64, json: bool) -> anyhow::Result<i32> {
     let scenario: Scenario = crate::input::read_json(path)?;
     if !(sample_every.is_finite() && sample_every > 0.0) {
-        return Err(BadInput(format!(
-            "--sample-every: must be a positive number of seconds, got {sample_every}"
-        ))
-        .into());
+        return Err(
+            BadInput(format!("--sample-every: must be a positive number of seconds, got {sample_every}")).into()
+        );
     }
-    let opts = RunOptions {
-        sample_every_s: out.map(|_| sample_every),
-        ..RunOptions::default()
-    };
+    let opts = RunOptions { sample_every_s: out.map(|_| sample_every), ..RunOptions::default() };
     let mut rec = Recorder::default();
     let result = tcs_core::simulate(&scenario, &opts, &mut rec);
     let metrics = match result {
         Ok(m) => m,
         Err(RunError::Input(e)) => return Err(BadInput(format!("{}: {e}", path.display())).into()),
-        Err(RunError::Numerical(e)) => {
-            return Err(Numerical(format!("{}: {e}", path.display())).into())
-        }
+        Err(RunError::Numerical(e)) => return Err(Numerical(format!("{}: {e}", path.display())).into()),
     };
     if let Some(dir) = out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -36,19 +30,14 @@ pub fn run(path: &Path, out: Option<&Path>, sample_every: f64, json: bool) -> an
         std::fs::write(&mpath, serde_json::to_string_pretty(&metrics)? + "\n")
             .with_context(|| format!("writing {}", mpath.display()))?;
         let tpath = dir.join("timeseries.csv");
-        write_timeseries(&tpath, &rec.samples)
-            .with_context(|| format!("writing {}", tpath.display()))?;
+        write_timeseries(&tpath, &rec.samples).with_context(|| format!("writing {}", tpath.display()))?;
     }
     if json {
         println!("{}", serde_json::to_string_pretty(&metrics)?);
     } else {
         print_summary(&scenario, &metrics, path);
         if let Some(dir) = out {
-            println!(
-                "wrote {}/metrics.json and {}/timeseries.csv",
-                dir.display(),
-                dir.display()
-            );
+            println!("wrote {}/metrics.json and {}/timeseries.csv", dir.display(), dir.display());
         }
     }
     Ok(exit::OK)
@@ -119,10 +108,7 @@ fn print_summary(s: &Scenario, m: &Metrics, path: &Path) {
     );
     println!(
         "  bridle tension max {:.4} {:.4} {:.4} {:.4} N",
-        m.bridle_tension_max_n[0],
-        m.bridle_tension_max_n[1],
-        m.bridle_tension_max_n[2],
-        m.bridle_tension_max_n[3]
+        m.bridle_tension_max_n[0], m.bridle_tension_max_n[1], m.bridle_tension_max_n[2], m.bridle_tension_max_n[3]
     );
     println!("  steady elongation  {:.4e} m", m.steady_elongation_m);
     println!("  distance min       {:.3} m", m.distance_min_m);
@@ -130,20 +116,11 @@ fn print_summary(s: &Scenario, m: &Metrics, path: &Path) {
         "  theta              {:.3} .. {:.3} deg, phi {:.3} .. {:.3} deg",
         m.theta_min_deg, m.theta_max_deg, m.phi_min_deg, m.phi_max_deg
     );
-    println!(
-        "  psi1, psi2 max     {:.3}, {:.3} deg",
-        m.psi1_max_deg, m.psi2_max_deg
-    );
+    println!("  psi1, psi2 max     {:.3}, {:.3} deg", m.psi1_max_deg, m.psi2_max_deg);
     let e = m.tug_euler_max_abs_deg;
     let g = m.target_euler_max_abs_deg;
-    println!(
-        "  tug |euler| max    {:.3} {:.3} {:.3} deg (alpha beta gamma)",
-        e[0], e[1], e[2]
-    );
-    println!(
-        "  target |euler| max {:.3} {:.3} {:.3} deg",
-        g[0], g[1], g[2]
-    );
+    println!("  tug |euler| max    {:.3} {:.3} {:.3} deg (alpha beta gamma)", e[0], e[1], e[2]);
+    println!("  target |euler| max {:.3} {:.3} {:.3} deg", g[0], g[1], g[2]);
     let f = &m.final_state;
     println!("final:");
     println!(
@@ -153,10 +130,7 @@ fn print_summary(s: &Scenario, m: &Metrics, path: &Path) {
         f.perigee_radius_m / 1e3,
         f.reached_graveyard
     );
-    println!(
-        "  tug mass {:.4} kg (fuel used {:.4} kg)",
-        f.tug_mass_kg, f.fuel_used_kg
-    );
+    println!("  tug mass {:.4} kg (fuel used {:.4} kg)", f.tug_mass_kg, f.fuel_used_kg);
     println!(
         "solver: {} steps, {} rejected, {} rhs evaluations, {} cable switches",
         m.solver.steps, m.solver.rejected, m.solver.rhs_evaluations, m.solver.mode_switches

@@ -7,10 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn tcs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tcs"))
-        .args(args)
-        .output()
-        .expect("run tcs")
+    Command::new(env!("CARGO_BIN_EXE_tcs")).args(args).output().expect("run tcs")
 }
 
 fn tmpdir(name: &str) -> PathBuf {
@@ -56,67 +53,33 @@ const METRICS_KEYS: [&str; 18] = [
 fn simulate_writes_metrics_and_timeseries() {
     let dir = tmpdir("out");
     let scen = common::repo().join("campaigns/scenarios/case2_transversal.json");
-    let mut s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&scen).unwrap()).unwrap();
+    let mut s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&scen).unwrap()).unwrap();
     s["duration_s"] = 200.0.into();
     let path = write(&dir, "s.json", &s.to_string());
     let out = dir.join("res");
-    let o = tcs(&[
-        "simulate",
-        path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--sample-every",
-        "10",
-    ]);
+    let o = tcs(&["simulate", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--sample-every", "10"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        stdout.contains("risks:") && stdout.contains("final:"),
-        "{stdout}"
-    );
+    assert!(stdout.contains("risks:") && stdout.contains("final:"), "{stdout}");
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     for k in METRICS_KEYS {
         assert!(m.get(k).is_some(), "metrics.json lacks {k}");
     }
-    for k in [
-        "tether_slack",
-        "bridle_slack",
-        "collision",
-        "rupture",
-        "intertwist",
-        "attitude_loss",
-        "spin",
-    ] {
+    for k in ["tether_slack", "bridle_slack", "collision", "rupture", "intertwist", "attitude_loss", "spin"] {
         assert!(m["risks"].get(k).is_some(), "risks lacks {k}");
     }
-    for k in [
-        "t_s",
-        "tug_mass_kg",
-        "fuel_used_kg",
-        "a_m",
-        "e",
-        "perigee_radius_m",
-        "reached_graveyard",
-    ] {
+    for k in ["t_s", "tug_mass_kg", "fuel_used_kg", "a_m", "e", "perigee_radius_m", "reached_graveyard"] {
         assert!(m["final"].get(k).is_some(), "final lacks {k}");
     }
     for k in ["steps", "rejected", "rhs_evaluations"] {
-        assert!(
-            m["solver"][k].as_u64().unwrap() > 0 || k == "rejected",
-            "solver.{k}"
-        );
+        assert!(m["solver"][k].as_u64().unwrap() > 0 || k == "rejected", "solver.{k}");
     }
     assert_eq!(m["bridle_tension_max_n"].as_array().unwrap().len(), 4);
     assert_eq!(m["final"]["t_s"].as_f64().unwrap(), 200.0);
     let ts = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
     let lines: Vec<_> = ts.lines().collect();
-    assert!(
-        lines[0].starts_with("t_s,tether_tension_n,"),
-        "{}",
-        lines[0]
-    );
+    assert!(lines[0].starts_with("t_s,tether_tension_n,"), "{}", lines[0]);
     assert_eq!(lines.len(), 1 + 21, "0, 10, ..., 200 s");
     assert!(lines[21].starts_with("200,"), "{}", lines[21]);
 }
@@ -127,10 +90,7 @@ fn bad(name: &str, text: &str, expect: &[&str]) {
     let o = tcs(&["simulate", p.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
     let e = stderr(&o);
-    assert!(
-        e.contains("bad.json"),
-        "{name}: message must name the file: {e}"
-    );
+    assert!(e.contains("bad.json"), "{name}: message must name the file: {e}");
     for x in expect {
         assert!(e.contains(x), "{name}: message must contain {x:?}: {e}");
     }
@@ -138,11 +98,7 @@ fn bad(name: &str, text: &str, expect: &[&str]) {
 
 #[test]
 fn malformed_json_is_bad_input() {
-    bad(
-        "malformed",
-        "{\n  \"thrust_n\": 0.5,\n  \"deviation\": {\n}",
-        &["bad.json:4:"],
-    );
+    bad("malformed", "{\n  \"thrust_n\": 0.5,\n  \"deviation\": {\n}", &["bad.json:4:"]);
 }
 
 #[test]
@@ -155,61 +111,25 @@ fn unknown_field_is_named() {
     bad(
         "unknown",
         "{\"deviation\": {\"target_rate\": [0, 0, 1]}}",
-        &[
-            "deviation",
-            "unknown field `target_rate`",
-            "target_rate_deg_s",
-        ],
+        &["deviation", "unknown field `target_rate`", "target_rate_deg_s"],
     );
-    bad(
-        "unknown_top",
-        "{\"thrust\": 1}",
-        &["unknown field `thrust`", "thrust_n"],
-    );
+    bad("unknown_top", "{\"thrust\": 1}", &["unknown field `thrust`", "thrust_n"]);
 }
 
 #[test]
 fn wrong_type_is_named() {
-    bad(
-        "type",
-        "{\"params\": {\"node_mass_kg\": \"one\"}}",
-        &["params.node_mass_kg", "invalid type"],
-    );
-    bad(
-        "arity",
-        "{\"deviation\": {\"swing_deg\": [1, 2, 3]}}",
-        &["deviation.swing_deg"],
-    );
+    bad("type", "{\"params\": {\"node_mass_kg\": \"one\"}}", &["params.node_mass_kg", "invalid type"]);
+    bad("arity", "{\"deviation\": {\"swing_deg\": [1, 2, 3]}}", &["deviation.swing_deg"]);
 }
 
 #[test]
 fn non_physical_values_are_named() {
-    bad(
-        "neg_mass",
-        "{\"params\": {\"target_mass_kg\": -2500}}",
-        &["params.target_mass_kg", "positive"],
-    );
-    bad(
-        "neg_len",
-        "{\"params\": {\"tether_length_m\": -100}}",
-        &["params.tether_length_m"],
-    );
-    bad(
-        "zero_k",
-        "{\"params\": {\"bridle_stiffness_n_m\": 0}}",
-        &["params.bridle_stiffness_n_m"],
-    );
+    bad("neg_mass", "{\"params\": {\"target_mass_kg\": -2500}}", &["params.target_mass_kg", "positive"]);
+    bad("neg_len", "{\"params\": {\"tether_length_m\": -100}}", &["params.tether_length_m"]);
+    bad("zero_k", "{\"params\": {\"bridle_stiffness_n_m\": 0}}", &["params.bridle_stiffness_n_m"]);
     bad("neg_thrust", "{\"thrust_n\": -1}", &["thrust_n"]);
-    bad(
-        "neg_node",
-        "{\"params\": {\"node_mass_kg\": 0}}",
-        &["params.node_mass_kg"],
-    );
-    bad(
-        "elong",
-        "{\"deviation\": {\"tether_elongation_m\": -150}}",
-        &["deviation.tether_elongation_m"],
-    );
+    bad("neg_node", "{\"params\": {\"node_mass_kg\": 0}}", &["params.node_mass_kg"]);
+    bad("elong", "{\"deviation\": {\"tether_elongation_m\": -150}}", &["deviation.tether_elongation_m"]);
 }
 
 #[test]
@@ -233,9 +153,6 @@ fn numerical_failure_reports_time_and_state() {
     let o = tcs(&["simulate", p.to_str().unwrap()]);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(3), "{e}");
-    assert!(
-        e.contains("numerical failure at t =") && e.contains("state: r=["),
-        "{e}"
-    );
+    assert!(e.contains("numerical failure at t =") && e.contains("state: r=["), "{e}");
     assert!(!e.contains("panicked"), "{e}");
 }

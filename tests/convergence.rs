@@ -13,13 +13,8 @@ const RISK_TIME_TOL_S: f64 = 1e-3;
 
 fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
     match v {
-        Value::Object(m) => m
-            .iter()
-            .for_each(|(k, x)| flatten(&format!("{prefix}.{k}"), x, out)),
-        Value::Array(a) => a
-            .iter()
-            .enumerate()
-            .for_each(|(i, x)| flatten(&format!("{prefix}[{i}]"), x, out)),
+        Value::Object(m) => m.iter().for_each(|(k, x)| flatten(&format!("{prefix}.{k}"), x, out)),
+        Value::Array(a) => a.iter().enumerate().for_each(|(i, x)| flatten(&format!("{prefix}[{i}]"), x, out)),
         _ => out.push((prefix.to_string(), v.clone())),
     }
 }
@@ -53,18 +48,12 @@ fn check(name: &str) {
                 if err > worst.1 {
                     worst = (k.clone(), err);
                 }
-                assert!(
-                    err <= REL_TOL,
-                    "{name} {k}: {x} (default) vs {y} (100× tighter)"
-                );
+                assert!(err <= REL_TOL, "{name} {k}: {x} (default) vs {y} (100× tighter)");
             }
             (x, y) => assert_eq!(x, y, "{name} {k}"),
         }
     }
-    println!(
-        "{name}: worst relative difference {:.2e} at {}",
-        worst.1, worst.0
-    );
+    println!("{name}: worst relative difference {:.2e} at {}", worst.1, worst.0);
 }
 
 #[test]

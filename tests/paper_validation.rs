@@ -63,10 +63,7 @@ fn closed_form_steady_bridle_tension() {
     for j in 0..4 {
         let mean = tail.iter().map(|o| o.bridle_tension_n[j]).sum::<f64>() / tail.len() as f64;
         println!("bridle {j}: {mean} vs {expected}");
-        assert!(
-            rel(mean, expected) < STEADY_REL_TOL,
-            "bridle {j}: {mean} vs {expected}"
-        );
+        assert!(rel(mean, expected) < STEADY_REL_TOL, "bridle {j}: {mean} vs {expected}");
     }
 }
 
@@ -79,11 +76,7 @@ fn paper_fig3_reference_state_stays_quiet() {
     assert!(m.tether_tension_max_n < 0.7, "{}", m.tether_tension_max_n);
     assert!(m.theta_max_deg.abs() < 0.01 && m.theta_min_deg.abs() < 0.01);
     assert!(m.phi_max_deg.abs() < 1e-6 && m.phi_min_deg.abs() < 1e-6);
-    for a in m
-        .tug_euler_max_abs_deg
-        .iter()
-        .chain(m.target_euler_max_abs_deg.iter())
-    {
+    for a in m.tug_euler_max_abs_deg.iter().chain(m.target_euler_max_abs_deg.iter()) {
         assert!(*a < 0.2, "{a}");
     }
     assert!(m.psi1_max_deg < 0.2 && m.psi2_max_deg < 0.2);
@@ -105,13 +98,13 @@ fn table3(name: &str, f: f64, t_paper_h: f64, fuel_paper_kg: f64) {
     let m = run(&scenario(name));
     let t_h = m.final_state.t_s / 3600.0;
     let fuel_cf = f * m.final_state.t_s / ISP_GE;
-    println!("{name}: t_f = {t_h:.4} h (paper {t_paper_h}), fuel {} kg (closed form {fuel_cf}, paper {fuel_paper_kg})", m.final_state.fuel_used_kg);
+    println!(
+        "{name}: t_f = {t_h:.4} h (paper {t_paper_h}), fuel {} kg (closed form {fuel_cf}, paper {fuel_paper_kg})",
+        m.final_state.fuel_used_kg
+    );
     assert!(m.final_state.reached_graveyard);
     assert!((m.final_state.perigee_radius_m - 42_464.0e3).abs() < 1e-3);
-    assert!(
-        (t_h - t_paper_h).abs() < TABLE3_TIME_TOL_H,
-        "t_f {t_h} h vs {t_paper_h} h"
-    );
+    assert!((t_h - t_paper_h).abs() < TABLE3_TIME_TOL_H, "t_f {t_h} h vs {t_paper_h} h");
     assert!(rel(m.final_state.fuel_used_kg, fuel_cf) < FUEL_CLOSED_FORM_REL);
     assert!(rel(m.final_state.fuel_used_kg, fuel_paper_kg) < TABLE3_FUEL_VS_PAPER_REL);
     // Fig. 4(b): the swing angle stays below 0.1° over the whole reorbit.
@@ -160,19 +153,12 @@ fn paper_case1_target_spin() {
     println!("case 1: {m:#?}");
     assert!(m.tether_tension_max_n < 2.2, "{}", m.tether_tension_max_n);
     for j in 0..4 {
-        let slack = samples
-            .iter()
-            .any(|o| o.t_s > 0.0 && o.bridle_tension_n[j] == 0.0);
+        let slack = samples.iter().any(|o| o.t_s > 0.0 && o.bridle_tension_n[j] == 0.0);
         assert!(slack, "bridle {j} never slack");
     }
     assert!(m.risks.attitude_loss.is_some());
-    assert!(
-        m.risks.intertwist.is_none() && m.risks.collision.is_none() && m.risks.rupture.is_none()
-    );
-    let t_slack = m
-        .risks
-        .tether_slack
-        .expect("the engine finds a brief tether slack, see above");
+    assert!(m.risks.intertwist.is_none() && m.risks.collision.is_none() && m.risks.rupture.is_none());
+    let t_slack = m.risks.tether_slack.expect("the engine finds a brief tether slack, see above");
     assert!((7.0..9.0).contains(&t_slack), "{t_slack}");
     let mut pitch = Vec::new();
     for node in [0.1, 10.0] {
@@ -180,18 +166,9 @@ fn paper_case1_target_spin() {
         s2.params.node_mass_kg = node;
         pitch.push(run(&s2).tug_euler_max_abs_deg[0]);
     }
-    let lo = pitch
-        .iter()
-        .copied()
-        .fold(m.tug_euler_max_abs_deg[0], f64::min);
-    let hi = pitch
-        .iter()
-        .copied()
-        .fold(m.tug_euler_max_abs_deg[0], f64::max);
-    println!(
-        "tug pitch max over node mass 0.1..10 kg: {lo}..{hi} deg (1 kg: {})",
-        m.tug_euler_max_abs_deg[0]
-    );
+    let lo = pitch.iter().copied().fold(m.tug_euler_max_abs_deg[0], f64::min);
+    let hi = pitch.iter().copied().fold(m.tug_euler_max_abs_deg[0], f64::max);
+    println!("tug pitch max over node mass 0.1..10 kg: {lo}..{hi} deg (1 kg: {})", m.tug_euler_max_abs_deg[0]);
     assert!(lo < 32.0 && 32.0 < hi, "paper's 32 deg outside {lo}..{hi}");
 }
 
@@ -204,11 +181,7 @@ fn paper_fig6_intertwist_at_2_deg_s() {
     let mut s = scenario("case1_target_spin");
     s.deviation.target_rate_deg_s = [0.0, 0.0, 2.0];
     let m = run(&s);
-    assert!(
-        m.risks.intertwist.is_some() && m.psi1_max_deg > 90.0,
-        "{}",
-        m.psi1_max_deg
-    );
+    assert!(m.risks.intertwist.is_some() && m.psi1_max_deg > 90.0, "{}", m.psi1_max_deg);
     let base = run(&scenario("case1_target_spin"));
     assert!(base.psi1_max_deg < 45.0);
 }
@@ -237,11 +210,7 @@ fn paper_case2_transversal_velocity() {
         m.tether_tension_max_n, m.psi1_max_deg, m.psi2_max_deg
     );
     assert!((amp - 24.5).abs() < CASE2_AMPLITUDE_TOL_DEG, "{amp}");
-    assert!(
-        m.theta_max_deg > 0.0
-            && m.theta_min_deg < 0.0
-            && (m.theta_max_deg + m.theta_min_deg).abs() < 0.1
-    );
+    assert!(m.theta_max_deg > 0.0 && m.theta_min_deg < 0.0 && (m.theta_max_deg + m.theta_min_deg).abs() < 0.1);
     assert!(down.len() >= 2, "{down:?}");
     let period = down[1] - down[0];
     assert!(rel(period, 3020.0) < CASE2_PERIOD_REL_TOL, "{period}");
@@ -265,11 +234,7 @@ fn closed_form_small_angle_pendulum_period() {
     let (_, samples) = run_sampled(&s, 1.0);
     let down = upward_crossings(&samples, |o| -o.theta_rad);
     let period = down[1] - down[0];
-    let m1 = samples
-        .iter()
-        .find(|o| o.t_s >= down[0])
-        .unwrap()
-        .tug_mass_kg;
+    let m1 = samples.iter().find(|o| o.t_s >= down[0]).unwrap().tug_mass_kg;
     let d = 103.0 + 92f64.sqrt();
     let cf = std::f64::consts::TAU * (m1 * d / 0.5).sqrt();
     println!("pendulum period {period} s vs closed form {cf} s");
@@ -314,21 +279,11 @@ fn paper_case3_longitudinal_impact() {
     let mut short = s.clone();
     short.duration_s = Some(20.0);
     let (_, samples) = run_sampled(&short, 1e-3);
-    let end = samples
-        .iter()
-        .find(|o| o.t_s > 0.5 && o.tether_tension_n == 0.0)
-        .expect("impact ends")
-        .t_s;
+    let end = samples.iter().find(|o| o.t_s > 0.5 && o.tether_tension_n == 0.0).expect("impact ends").t_s;
     let m = run(&s);
-    println!(
-        "case 3: peak {} N, impact {end} s, tug pitch {}",
-        m.tether_tension_max_n, m.tug_euler_max_abs_deg[0]
-    );
+    println!("case 3: peak {} N, impact {end} s, tug pitch {}", m.tether_tension_max_n, m.tug_euler_max_abs_deg[0]);
     assert!(rel(m.tether_tension_max_n, CASE3_PEAK_CLOSED_FORM_N) < CASE3_PEAK_REL_TOL);
-    assert!(
-        (end - CASE3_IMPACT_CLOSED_FORM_S).abs() < CASE3_IMPACT_TOL_S,
-        "{end}"
-    );
+    assert!((end - CASE3_IMPACT_CLOSED_FORM_S).abs() < CASE3_IMPACT_TOL_S, "{end}");
     assert!((end - 4.2).abs() < 0.05, "paper's 4.2 s");
     // Rebound (tension zero) and repeated impacts: the tether goes slack.
     assert!(m.risks.tether_slack.is_some());
@@ -345,24 +300,13 @@ fn paper_case3_longitudinal_impact() {
 #[test]
 fn paper_fig11_impacts_settle() {
     let (m, samples) = run_sampled(&scenario("case3_longitudinal"), 0.1);
-    let last_slack = samples
-        .iter()
-        .filter(|o| o.t_s > 0.0 && o.tether_tension_n == 0.0)
-        .map(|o| o.t_s)
-        .fold(0.0, f64::max);
-    println!(
-        "case 3 last slack at {last_slack} s, steady {}",
-        m.steady_tension_n
-    );
+    let last_slack =
+        samples.iter().filter(|o| o.t_s > 0.0 && o.tether_tension_n == 0.0).map(|o| o.t_s).fold(0.0, f64::max);
+    println!("case 3 last slack at {last_slack} s, steady {}", m.steady_tension_n);
     assert!(last_slack > 4.0 && last_slack < 500.0, "{last_slack}");
     let d0 = 103.0 + 92f64.sqrt();
     for o in samples.iter().filter(|o| o.t_s >= 1800.0) {
-        assert!(
-            (o.distance_m - d0).abs() < 0.5,
-            "t = {}: {}",
-            o.t_s,
-            o.distance_m
-        );
+        assert!((o.distance_m - d0).abs() < 0.5, "t = {}: {}", o.t_s, o.distance_m);
     }
 }
 

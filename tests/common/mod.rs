@@ -12,9 +12,7 @@ pub fn repo() -> PathBuf {
 
 /// A shipped scenario of `campaigns/scenarios/`.
 pub fn scenario(name: &str) -> Scenario {
-    let path = repo()
-        .join("campaigns/scenarios")
-        .join(format!("{name}.json"));
+    let path = repo().join("campaigns/scenarios").join(format!("{name}.json"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
@@ -25,15 +23,7 @@ pub fn run(s: &Scenario) -> Metrics {
 
 pub fn run_sampled(s: &Scenario, dt: f64) -> (Metrics, Vec<Observables>) {
     let mut rec = Recorder::default();
-    let m = simulate(
-        s,
-        &RunOptions {
-            sample_every_s: Some(dt),
-            ..Default::default()
-        },
-        &mut rec,
-    )
-    .expect("run");
+    let m = simulate(s, &RunOptions { sample_every_s: Some(dt), ..Default::default() }, &mut rec).expect("run");
     (m, rec.samples)
 }
 

@@ -253,15 +253,15 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
             flags[k] = hits[k] as u64;
         }
         flags[7] = hits.iter().any(|h| *h) as u64;
-        for k in 0..8 {
-            a.counts[k] += flags[k];
+        for (c, f) in a.counts.iter_mut().zip(flags) {
+            *c += f;
         }
         if !c.axes.is_empty() {
             match cell_of(&c.axes, &r) {
                 Some(ci) => {
                     a.cells[ci].0 += 1;
-                    for k in 0..8 {
-                        a.cells[ci].1[k] += flags[k];
+                    for (c, f) in a.cells[ci].1.iter_mut().zip(flags) {
+                        *c += f;
                     }
                 }
                 None => a.outside += 1,
@@ -335,7 +335,12 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
         axes: c.axes.iter().map(|a| AxisOut { field: a.field.clone(), edges: a.edges.clone() }).collect(),
         thrust_levels: levels,
     };
-    let summary = Summary { schema_version: SCHEMA_VERSION, tcs_version: TCS_VERSION.to_string(), campaign: info, thrust_levels: summary_levels };
+    let summary = Summary {
+        schema_version: SCHEMA_VERSION,
+        tcs_version: TCS_VERSION.to_string(),
+        campaign: info,
+        thrust_levels: summary_levels,
+    };
     (map, summary)
 }
 
@@ -344,7 +349,8 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
 pub fn table(map: &RiskMap) -> String {
     let mut out = String::new();
     let names = ["thrust_n", "n", "fail"];
-    let risk_cols: Vec<&str> = vec!["tether_slack", "bridle_slack", "collision", "rupture", "intertwist", "attitude_loss", "spin", "any"];
+    let risk_cols: Vec<&str> =
+        vec!["tether_slack", "bridle_slack", "collision", "rupture", "intertwist", "attitude_loss", "spin", "any"];
     out += &format!("{:>8} {:>6} {:>5}", names[0], names[1], names[2]);
     for r in &risk_cols {
         out += &format!(" {:>19}", r);

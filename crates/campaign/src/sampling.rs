@@ -17,8 +17,8 @@
 //! - `grid`: the full factorial of the `grid` axes, the last path fastest.
 
 use rand::RngCore;
-use rand_chacha::ChaCha8Rng;
 use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 use tcs_core::Scenario;
@@ -152,10 +152,26 @@ pub fn normal_cdf(x: f64) -> f64 {
 /// Standard normal quantile Φ⁻¹(p), p in (0, 1): Acklam's rational
 /// approximation (1.2e-9 relative) refined by one Halley step on Φ computed
 /// from `erfc`, which brings it to full double precision.
+#[allow(clippy::excessive_precision)] // Acklam's published coefficients, as printed
 pub fn normal_quantile(p: f64) -> f64 {
-    const A: [f64; 6] = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
-    const B: [f64; 5] = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
-    const C: [f64; 6] = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
+    const A: [f64; 6] = [
+        -3.969683028665376e1,
+        2.209460984245205e2,
+        -2.759285104469687e2,
+        1.383577518672690e2,
+        -3.066479806614716e1,
+        2.506628277459239,
+    ];
+    const B: [f64; 5] =
+        [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
+    const C: [f64; 6] = [
+        -7.784894002430293e-3,
+        -3.223964580411365e-1,
+        -2.400758277161838,
+        -2.549732539343734,
+        4.374664141464968,
+        2.938163982698783,
+    ];
     const D: [f64; 4] = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
     const P_LOW: f64 = 0.02425;
     if p <= 0.0 {
@@ -166,7 +182,8 @@ pub fn normal_quantile(p: f64) -> f64 {
     }
     let x = if p < P_LOW {
         let q = (-2.0 * p.ln()).sqrt();
-        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
     } else if p <= 1.0 - P_LOW {
         let q = p - 0.5;
         let r = q * q;
@@ -174,7 +191,8 @@ pub fn normal_quantile(p: f64) -> f64 {
             / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
     } else {
         let q = (-2.0 * (1.0 - p).ln()).sqrt();
-        -(((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+        -(((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
     };
     let e = normal_cdf(x) - p;
     let u = e * (2.0 * std::f64::consts::PI).sqrt() * (0.5 * x * x).exp();
@@ -255,7 +273,8 @@ impl<'a> Sampler<'a> {
     fn unit_point(&self, j: u64) -> Vec<f64> {
         let c = self.c;
         let d = c.dims.len();
-        let mut rng = ChaCha8Rng::from_seed(key(&[c.hash.as_bytes(), &c.file.seed.to_le_bytes(), b"run", &j.to_le_bytes()]));
+        let mut rng =
+            ChaCha8Rng::from_seed(key(&[c.hash.as_bytes(), &c.file.seed.to_le_bytes(), b"run", &j.to_le_bytes()]));
         match c.file.sampler {
             SamplerKind::Random => (0..d).map(|_| unit(rng.next_u64())).collect(),
             SamplerKind::LatinHypercube => {

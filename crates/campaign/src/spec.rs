@@ -192,12 +192,17 @@ impl Campaign {
                 n
             }
             _ => match file.samples {
-                Some(0) | None => return Err(err("samples", format!("must be > 0, got {:?}", file.samples.unwrap_or(0)))),
+                Some(0) | None => {
+                    return Err(err("samples", format!("must be > 0, got {:?}", file.samples.unwrap_or(0))))
+                }
                 Some(s) => s,
             },
         };
         if file.sampler == SamplerKind::Sobol && dims.len() > SOBOL_MAX_DIMS {
-            return Err(err("sampler", format!("sobol supports at most {SOBOL_MAX_DIMS} dispersed fields, got {}", dims.len())));
+            return Err(err(
+                "sampler",
+                format!("sobol supports at most {SOBOL_MAX_DIMS} dispersed fields, got {}", dims.len()),
+            ));
         }
 
         // Base scenario with threshold overrides; each thrust level must validate.
@@ -208,7 +213,8 @@ impl Campaign {
                 th.insert(k.clone(), v.clone());
             }
         }
-        let merged: Scenario = serde_json::from_value(base_value.clone()).map_err(|e| err("thresholds", e.to_string()))?;
+        let merged: Scenario =
+            serde_json::from_value(base_value.clone()).map_err(|e| err("thresholds", e.to_string()))?;
         for f in &file.thrust_n {
             let s = Scenario { thrust_n: *f, ..merged.clone() };
             s.validate().map_err(|e| err(format!("base.{}", e.field), e.message))?;
@@ -226,8 +232,11 @@ impl Campaign {
             })?;
             let edges = match (&a.edges, a.bins) {
                 (Some(e), None) => {
-                    if e.len() < 2 || e.windows(2).any(|w| !(w[0] < w[1])) || e.iter().any(|x| !x.is_finite()) {
-                        return Err(err(format!("{field}.edges"), "need at least two finite, strictly increasing edges"));
+                    if e.len() < 2 || e.windows(2).any(|w| w[0] >= w[1]) || e.iter().any(|x| !x.is_finite()) {
+                        return Err(err(
+                            format!("{field}.edges"),
+                            "need at least two finite, strictly increasing edges",
+                        ));
                     }
                     e.clone()
                 }
@@ -293,7 +302,7 @@ fn check_distribution(field: &str, d: &Distribution) -> Result<(), SpecError> {
         Distribution::Uniform([lo, hi]) => {
             fin(*lo, "uniform")?;
             fin(*hi, "uniform")?;
-            if !(lo < hi) {
+            if lo >= hi {
                 return Err(err(format!("{field}.uniform"), format!("needs lo < hi, got [{lo}, {hi}]")));
             }
         }

@@ -14,10 +14,7 @@ pub struct InputError {
 
 impl InputError {
     pub fn field(field: &str, message: impl Into<String>) -> Self {
-        Self {
-            field: field.to_string(),
-            message: message.into(),
-        }
+        Self { field: field.to_string(), message: message.into() }
     }
 }
 

@@ -55,11 +55,7 @@ pub fn body_rate_from_euler312_rates(angles_rad: [f64; 3], rates_rad_s: [f64; 3]
     let [da, db, dg] = rates_rad_s;
     let (sb, cb) = beta.sin_cos();
     let (sg, cg) = gamma.sin_cos();
-    Vector3::new(
-        -da * cb * sg + db * cg,
-        da * sb + dg,
-        da * cb * cg + db * sg,
-    )
+    Vector3::new(-da * cb * sg + db * cg, da * sb + dg, da * cb * cg + db * sg)
 }
 
 /// The orbital frame H of a point with position `r` and velocity `v` (N):
@@ -98,45 +94,20 @@ pub fn quat_from_dcm(m: &Matrix3<f64>) -> [f64; 4] {
     let tr = m[(0, 0)] + m[(1, 1)] + m[(2, 2)];
     let q = if tr >= m[(0, 0)] && tr >= m[(1, 1)] && tr >= m[(2, 2)] {
         let s = (1.0 + tr).sqrt() * 2.0;
-        [
-            0.25 * s,
-            (m[(2, 1)] - m[(1, 2)]) / s,
-            (m[(0, 2)] - m[(2, 0)]) / s,
-            (m[(1, 0)] - m[(0, 1)]) / s,
-        ]
+        [0.25 * s, (m[(2, 1)] - m[(1, 2)]) / s, (m[(0, 2)] - m[(2, 0)]) / s, (m[(1, 0)] - m[(0, 1)]) / s]
     } else if m[(0, 0)] >= m[(1, 1)] && m[(0, 0)] >= m[(2, 2)] {
         let s = (1.0 + m[(0, 0)] - m[(1, 1)] - m[(2, 2)]).sqrt() * 2.0;
-        [
-            (m[(2, 1)] - m[(1, 2)]) / s,
-            0.25 * s,
-            (m[(0, 1)] + m[(1, 0)]) / s,
-            (m[(0, 2)] + m[(2, 0)]) / s,
-        ]
+        [(m[(2, 1)] - m[(1, 2)]) / s, 0.25 * s, (m[(0, 1)] + m[(1, 0)]) / s, (m[(0, 2)] + m[(2, 0)]) / s]
     } else if m[(1, 1)] >= m[(2, 2)] {
         let s = (1.0 + m[(1, 1)] - m[(0, 0)] - m[(2, 2)]).sqrt() * 2.0;
-        [
-            (m[(0, 2)] - m[(2, 0)]) / s,
-            (m[(0, 1)] + m[(1, 0)]) / s,
-            0.25 * s,
-            (m[(1, 2)] + m[(2, 1)]) / s,
-        ]
+        [(m[(0, 2)] - m[(2, 0)]) / s, (m[(0, 1)] + m[(1, 0)]) / s, 0.25 * s, (m[(1, 2)] + m[(2, 1)]) / s]
     } else {
         let s = (1.0 + m[(2, 2)] - m[(0, 0)] - m[(1, 1)]).sqrt() * 2.0;
-        [
-            (m[(1, 0)] - m[(0, 1)]) / s,
-            (m[(0, 2)] + m[(2, 0)]) / s,
-            (m[(1, 2)] + m[(2, 1)]) / s,
-            0.25 * s,
-        ]
+        [(m[(1, 0)] - m[(0, 1)]) / s, (m[(0, 2)] + m[(2, 0)]) / s, (m[(1, 2)] + m[(2, 1)]) / s, 0.25 * s]
     };
     let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
     let sign = if q[0] < 0.0 { -1.0 } else { 1.0 };
-    [
-        sign * q[0] / n,
-        sign * q[1] / n,
-        sign * q[2] / n,
-        sign * q[3] / n,
-    ]
+    [sign * q[0] / n, sign * q[1] / n, sign * q[2] / n, sign * q[3] / n]
 }
 
 /// Quaternion kinematics `q̇ = ½ q ⊗ [0, ω_B]` for `q` mapping B to N and

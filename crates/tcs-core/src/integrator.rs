@@ -123,11 +123,7 @@ pub struct Dopri5Dense<const N: usize> {
 
 impl<const N: usize> Default for Dopri5Dense<N> {
     fn default() -> Self {
-        Self {
-            t0: 0.0,
-            h: 0.0,
-            rc: [SVector::zeros(); 5],
-        }
+        Self { t0: 0.0, h: 0.0, rc: [SVector::zeros(); 5] }
     }
 }
 
@@ -139,11 +135,7 @@ impl<const N: usize> DenseOutput<N> for Dopri5Dense<N> {
         self.t0 + self.h
     }
     fn eval(&self, t: f64) -> SVector<f64, N> {
-        let s = if self.h == 0.0 {
-            0.0
-        } else {
-            (t - self.t0) / self.h
-        };
+        let s = if self.h == 0.0 { 0.0 } else { (t - self.t0) / self.h };
         let s1 = 1.0 - s;
         let [r1, r2, r3, r4, r5] = &self.rc;
         r1 + s * (r2 + s1 * (r3 + s * (r4 + s1 * r5)))
@@ -237,8 +229,7 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
         self.counters.rhs_evaluations += 6;
         let mut sum = 0.0;
         for i in 0..N {
-            let e =
-                h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+            let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
             let sc = self.atol + self.rtol * y[i].abs().max(y1[i].abs());
             sum += (e / sc) * (e / sc);
         }
@@ -247,10 +238,7 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
         self.h = h;
         self.y0 = *y;
         self.y1 = y1;
-        Attempt {
-            y1,
-            err: if err.is_finite() { err } else { f64::INFINITY },
-        }
+        Attempt { y1, err: if err.is_finite() { err } else { f64::INFINITY } }
     }
 
     fn accept(&mut self, dense: &mut Dopri5Dense<N>) {
@@ -308,14 +296,7 @@ pub struct Controller {
 impl Controller {
     pub fn new(order: i32) -> Self {
         let beta = 0.04;
-        Self {
-            facold: 1e-4,
-            expo1: 1.0 / order as f64 - 0.75 * beta,
-            beta,
-            safety: 0.9,
-            facmin: 0.2,
-            facmax: 10.0,
-        }
+        Self { facold: 1e-4, expo1: 1.0 / order as f64 - 0.75 * beta, beta, safety: 0.9, facmin: 0.2, facmax: 10.0 }
     }
 
     /// Next step size after an attempt with error norm `err` of size `h`;
@@ -341,14 +322,7 @@ impl Controller {
 /// sign (or one zero). Returns the end of the final bracket on b's side, so
 /// that the returned point lies where f has b's sign (or is 0), within
 /// `tol` of the root.
-pub fn brent_root(
-    mut f: impl FnMut(f64) -> f64,
-    a: f64,
-    b: f64,
-    fa: f64,
-    fb: f64,
-    tol: f64,
-) -> f64 {
+pub fn brent_root(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, fa: f64, fb: f64, tol: f64) -> f64 {
     // Keep the invariant: sign(f(b_side)) = sign(fb0), sign(f(a_side)) = sign(fa0).
     let sb0 = fb.signum();
     let (mut a, mut b, mut fa, mut fb) = (a, b, fa, fb);

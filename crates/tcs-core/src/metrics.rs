@@ -17,15 +17,8 @@ pub struct Risks {
 }
 
 /// Risk names in a fixed order, as they appear in reports.
-pub const RISK_NAMES: [&str; 7] = [
-    "tether_slack",
-    "bridle_slack",
-    "collision",
-    "rupture",
-    "intertwist",
-    "attitude_loss",
-    "spin",
-];
+pub const RISK_NAMES: [&str; 7] =
+    ["tether_slack", "bridle_slack", "collision", "rupture", "intertwist", "attitude_loss", "spin"];
 
 impl Risks {
     pub fn as_array(&self) -> [Option<f64>; 7] {
@@ -54,11 +47,7 @@ impl Risks {
 
     /// The earliest risk, if any: (name, time).
     pub fn first(&self) -> Option<(&'static str, f64)> {
-        self.as_array()
-            .iter()
-            .zip(RISK_NAMES)
-            .filter_map(|(t, n)| t.map(|t| (n, t)))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
+        self.as_array().iter().zip(RISK_NAMES).filter_map(|(t, n)| t.map(|t| (n, t))).min_by(|a, b| a.1.total_cmp(&b.1))
     }
 
     pub fn any(&self) -> bool {

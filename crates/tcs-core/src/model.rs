@@ -42,8 +42,7 @@
 use nalgebra::{Matrix3, SVector, Vector3};
 
 use crate::frames::{
-    angle_between, dcm_bh_from_euler312, dcm_from_quat, dcm_nh, euler312_from_dcm_bh,
-    quat_from_dcm, quat_rate,
+    angle_between, dcm_bh_from_euler312, dcm_from_quat, dcm_nh, euler312_from_dcm_bh, quat_from_dcm, quat_rate,
 };
 use crate::params::{Derived, Params};
 use crate::scenario::Scenario;
@@ -92,11 +91,7 @@ fn put3(y: &mut State, i: usize, v: &Vector3<f64>) {
 /// catastrophic cancellation for |δ| ≪ |r|:
 /// `(r+δ)/s³ − r/r³ = δ/s³ + r·(r³ − s³)/(r³ s³)`, with
 /// `r³ − s³ = (r − s)(r² + rs + s²)` and `r − s = −(2r·δ + δ·δ)/(r + s)`.
-pub fn point_mass_gravity_difference(
-    mu: f64,
-    r: &Vector3<f64>,
-    delta: &Vector3<f64>,
-) -> Vector3<f64> {
+pub fn point_mass_gravity_difference(mu: f64, r: &Vector3<f64>, delta: &Vector3<f64>) -> Vector3<f64> {
     let rn = r.norm();
     let s = (r + delta).norm();
     let r_minus_s = -(2.0 * r.dot(delta) + delta.dot(delta)) / (rn + s);
@@ -231,11 +226,7 @@ impl Model {
         let rn = rn2.sqrt();
         let z2 = r.z * r.z / rn2;
         let f = -1.5 * j2 * mu * re * re / (rn2 * rn2 * rn);
-        Vector3::new(
-            f * r.x * (1.0 - 5.0 * z2),
-            f * r.y * (1.0 - 5.0 * z2),
-            f * r.z * (3.0 - 5.0 * z2),
-        )
+        Vector3::new(f * r.x * (1.0 - 5.0 * z2), f * r.y * (1.0 - 5.0 * z2), f * r.z * (3.0 - 5.0 * z2))
     }
 
     /// g(r + δ) − g(r) for point mass (cancellation-free) plus J2. The J2
@@ -315,13 +306,7 @@ impl Model {
         let n = vec / length;
         let rate = vec_dot.dot(&n);
         let elongation = length - self.natural[i];
-        CableState {
-            n,
-            length,
-            rate,
-            elongation,
-            spring_damper: self.k[i] * elongation + self.c[i] * rate,
-        }
+        CableState { n, length, rate, elongation, spring_damper: self.k[i] * elongation + self.c[i] * rate }
     }
 
     /// Modes consistent with a state: taut iff h > 0. At an exactly natural,
@@ -399,22 +384,13 @@ impl Model {
         put3(dy, idx::R, &kin.r_dot);
         put3(dy, idx::V, &(r_ddot_sum - kin.eta1_dot * dd));
         put3(dy, idx::D, &dd);
-        put3(
-            dy,
-            idx::DD,
-            &(g21 + f_bridles / m2 - (f_thrust + f_tether) / m1),
-        );
+        put3(dy, idx::DD, &(g21 + f_bridles / m2 - (f_thrust + f_tether) / m1));
         put3(dy, idx::P, &pd);
-        put3(
-            dy,
-            idx::PD,
-            &(gp2 - (f_tether + f_bridles) / mp - f_bridles / m2),
-        );
+        put3(dy, idx::PD, &(gp2 - (f_tether + f_bridles) / mp - f_bridles / m2));
 
         // Eq. (11)–(12): Euler's equations with tension moments.
         let f_tether_b1 = kin.dcm_n_b1.transpose() * f_tether;
-        let mut m_t1 = self.derived.rho1_b1.cross(&f_tether_b1)
-            + Vector3::from(self.params.tug_control_moment_n_m);
+        let mut m_t1 = self.derived.rho1_b1.cross(&f_tether_b1) + Vector3::from(self.params.tug_control_moment_n_m);
         m_t1 += self.gravity_gradient_torque(&kin.dcm_n_b1, &kin.r1, &self.inertia1);
         let mut m_t2 = Vector3::zeros();
         for (dj, fj) in self.derived.bridle_points_b2.iter().zip(f_bridle.iter()) {
@@ -423,10 +399,8 @@ impl Model {
         m_t2 += self.gravity_gradient_torque(&kin.dcm_n_b2, &kin.r2, &self.inertia2);
         let w1 = kin.w1;
         let w2 = kin.w2;
-        let w1_dot =
-            (m_t1 - w1.cross(&self.inertia1.component_mul(&w1))).component_div(&self.inertia1);
-        let w2_dot =
-            (m_t2 - w2.cross(&self.inertia2.component_mul(&w2))).component_div(&self.inertia2);
+        let w1_dot = (m_t1 - w1.cross(&self.inertia1.component_mul(&w1))).component_div(&self.inertia1);
+        let w2_dot = (m_t2 - w2.cross(&self.inertia2.component_mul(&w2))).component_div(&self.inertia2);
         let q1d = quat_rate(q4(y, idx::Q1), &w1);
         let q2d = quat_rate(q4(y, idx::Q2), &w2);
         for i in 0..4 {
@@ -553,8 +527,7 @@ impl Model {
         let v2 = v + kin.eta1 * dd;
         let vp = v2 + pd;
         let rp = kin.r2 + kin.p;
-        let mut e =
-            0.5 * (kin.m1 * v1.norm_squared() + m2 * v2.norm_squared() + mp * vp.norm_squared());
+        let mut e = 0.5 * (kin.m1 * v1.norm_squared() + m2 * v2.norm_squared() + mp * vp.norm_squared());
         e -= mu * (kin.m1 / kin.r1.norm() + m2 / kin.r2.norm() + mp / rp.norm());
         e += 0.5 * kin.w1.dot(&self.inertia1.component_mul(&kin.w1));
         e += 0.5 * kin.w2.dot(&self.inertia2.component_mul(&kin.w2));
@@ -635,10 +608,7 @@ mod tests {
         let delta = Vector3::new(30.0, -100.0, 5.0);
         let direct = -mu * (r + delta) / (r + delta).norm().powi(3) + mu * r / r.norm().powi(3);
         let stable = point_mass_gravity_difference(mu, &r, &delta);
-        assert!(
-            (direct - stable).norm() < 1e-9 * stable.norm(),
-            "{direct} vs {stable}"
-        );
+        assert!((direct - stable).norm() < 1e-9 * stable.norm(), "{direct} vs {stable}");
         // And its leading term is the tidal tensor μ/r³ (3 r̂ r̂ᵀ − 1) δ.
         let rh = r.normalize();
         let tidal = mu / r.norm().powi(3) * (3.0 * rh * rh.dot(&delta) - delta);
@@ -678,9 +648,7 @@ mod tests {
         assert!((o.phi_rad.to_degrees() + 5.0).abs() < 1e-9);
         assert!((o.tether_elongation_m - 0.01).abs() < 1e-12);
         let e = o.tug_euler_rad.map(f64::to_degrees);
-        assert!(
-            (e[0] - 3.0).abs() < 1e-9 && (e[1] - 2.0).abs() < 1e-9 && (e[2] - 1.0).abs() < 1e-9
-        );
+        assert!((e[0] - 3.0).abs() < 1e-9 && (e[1] - 2.0).abs() < 1e-9 && (e[2] - 1.0).abs() < 1e-9);
         for b in o.bridle_elongation_m {
             assert!(b.abs() < 1e-12);
         }

@@ -92,12 +92,7 @@ impl Default for Params {
             bridle_length_m: 14.0,
             bridle_stiffness_n_m: 589.05,
             bridle_damping_n_s_m: 104.0,
-            bridle_points_m: [
-                [2.0, 2.0, 10.0],
-                [2.0, 2.0, -10.0],
-                [-2.0, 2.0, -10.0],
-                [-2.0, 2.0, 10.0],
-            ],
+            bridle_points_m: [[2.0, 2.0, 10.0], [2.0, 2.0, -10.0], [-2.0, 2.0, -10.0], [-2.0, 2.0, 10.0]],
             node_mass_kg: 1.0,
             gravity_gradient_torque: true,
             tug_control_moment_n_m: [0.0, 0.0, 0.0],
@@ -153,13 +148,7 @@ pub struct Tolerance {
 
 impl Default for Tolerance {
     fn default() -> Self {
-        Self {
-            rtol: 1.0e-9,
-            atol: 1.0e-9,
-            initial_step_s: 1.0e-3,
-            max_step_s: 10.0,
-            max_steps: 200_000_000,
-        }
+        Self { rtol: 1.0e-9, atol: 1.0e-9, initial_step_s: 1.0e-3, max_step_s: 10.0, max_steps: 200_000_000 }
     }
 }
 
@@ -167,10 +156,7 @@ fn positive(field: &str, x: f64) -> Result<(), InputError> {
     if x.is_finite() && x > 0.0 {
         Ok(())
     } else {
-        Err(InputError::field(
-            field,
-            format!("must be a positive finite number, got {x}"),
-        ))
+        Err(InputError::field(field, format!("must be a positive finite number, got {x}")))
     }
 }
 
@@ -178,10 +164,7 @@ fn non_negative(field: &str, x: f64) -> Result<(), InputError> {
     if x.is_finite() && x >= 0.0 {
         Ok(())
     } else {
-        Err(InputError::field(
-            field,
-            format!("must be a finite number ≥ 0, got {x}"),
-        ))
+        Err(InputError::field(field, format!("must be a finite number ≥ 0, got {x}")))
     }
 }
 
@@ -217,18 +200,12 @@ impl Params {
         }
         positive(&p("tether_length_m"), self.tether_length_m)?;
         positive(&p("tether_diameter_m"), self.tether_diameter_m)?;
-        positive(
-            &p("tether_youngs_modulus_pa"),
-            self.tether_youngs_modulus_pa,
-        )?;
+        positive(&p("tether_youngs_modulus_pa"), self.tether_youngs_modulus_pa)?;
         if let Some(k) = self.tether_stiffness_n_m {
             positive(&p("tether_stiffness_n_m"), k)?;
         }
         non_negative(&p("tether_damping_n_s_m"), self.tether_damping_n_s_m)?;
-        positive(
-            &p("tether_tensile_strength_pa"),
-            self.tether_tensile_strength_pa,
-        )?;
+        positive(&p("tether_tensile_strength_pa"), self.tether_tensile_strength_pa)?;
         positive(&p("bridle_length_m"), self.bridle_length_m)?;
         positive(&p("bridle_stiffness_n_m"), self.bridle_stiffness_n_m)?;
         non_negative(&p("bridle_damping_n_s_m"), self.bridle_damping_n_s_m)?;
@@ -287,18 +264,12 @@ impl Tolerance {
         positive("tolerance.rtol", self.rtol)?;
         non_negative("tolerance.atol", self.atol)?;
         if self.rtol == 0.0 && self.atol == 0.0 {
-            return Err(InputError::field(
-                "tolerance",
-                "rtol and atol cannot both be zero",
-            ));
+            return Err(InputError::field("tolerance", "rtol and atol cannot both be zero"));
         }
         positive("tolerance.initial_step_s", self.initial_step_s)?;
         positive("tolerance.max_step_s", self.max_step_s)?;
         if self.max_steps == 0 {
-            return Err(InputError::field(
-                "tolerance.max_steps",
-                "must be at least 1",
-            ));
+            return Err(InputError::field("tolerance.max_steps", "must be at least 1"));
         }
         Ok(())
     }
@@ -328,9 +299,7 @@ impl Derived {
             .fold(f64::NEG_INFINITY, f64::max);
         Self {
             tether_k: p.tether_stiffness(),
-            rupture_load: th
-                .rupture_load_n
-                .unwrap_or(p.tether_area_m2() * p.tether_tensile_strength_pa),
+            rupture_load: th.rupture_load_n.unwrap_or(p.tether_area_m2() * p.tether_tensile_strength_pa),
             node_offset_b2: Vector3::new(0.0, y, 0.0),
             bridle_points_b2,
             rho1_b1: Vector3::from(p.p1_offset_m),
@@ -355,10 +324,7 @@ mod tests {
 
     #[test]
     fn negative_mass_is_named() {
-        let p = Params {
-            target_mass_kg: -1.0,
-            ..Params::default()
-        };
+        let p = Params { target_mass_kg: -1.0, ..Params::default() };
         let e = p.validate().unwrap_err();
         assert!(e.to_string().contains("params.target_mass_kg"), "{e}");
     }

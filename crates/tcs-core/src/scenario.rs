@@ -97,24 +97,15 @@ impl Scenario {
         self.thresholds.validate()?;
         self.tolerance.validate()?;
         if !(self.thrust_n.is_finite() && self.thrust_n >= 0.0) {
-            return Err(InputError::field(
-                "thrust_n",
-                format!("must be a finite number ≥ 0, got {}", self.thrust_n),
-            ));
+            return Err(InputError::field("thrust_n", format!("must be a finite number ≥ 0, got {}", self.thrust_n)));
         }
         if let Some(d) = self.duration_s {
             if !(d.is_finite() && d > 0.0) {
-                return Err(InputError::field(
-                    "duration_s",
-                    format!("must be positive and finite, got {d}"),
-                ));
+                return Err(InputError::field("duration_s", format!("must be positive and finite, got {d}")));
             }
         }
         if self.end == End::Graveyard && self.thrust_n == 0.0 {
-            return Err(InputError::field(
-                "end",
-                "\"graveyard\" needs a positive thrust_n",
-            ));
+            return Err(InputError::field("end", "\"graveyard\" needs a positive thrust_n"));
         }
         let dv = &self.deviation;
         let arrays: [(&str, &[f64]); 7] = [
@@ -124,10 +115,7 @@ impl Scenario {
             ("tug_euler_deg", &dv.tug_euler_deg),
             ("rel_velocity_m_s", &dv.rel_velocity_m_s),
             ("swing_deg", &dv.swing_deg),
-            (
-                "tether_elongation_m",
-                std::slice::from_ref(&dv.tether_elongation_m),
-            ),
+            ("tether_elongation_m", std::slice::from_ref(&dv.tether_elongation_m)),
         ];
         for (name, xs) in arrays {
             for (i, x) in xs.iter().enumerate() {
@@ -149,11 +137,7 @@ impl Scenario {
             ));
         }
         for (i, name) in ["tug_euler_deg", "target_euler_deg"].iter().enumerate() {
-            let beta = if i == 0 {
-                dv.tug_euler_deg[1]
-            } else {
-                dv.target_euler_deg[1]
-            };
+            let beta = if i == 0 { dv.tug_euler_deg[1] } else { dv.target_euler_deg[1] };
             if beta.abs() >= 90.0 {
                 return Err(InputError::field(
                     &format!("deviation.{name}[1]"),

@@ -24,9 +24,7 @@
 
 use crate::error::{InputError, NumericalFailure};
 use crate::frames::wrap_pi;
-use crate::integrator::{
-    brent_root, golden_max, Controller, DenseOutput, Dopri5, Dopri5Dense, Rhs, Stepper,
-};
+use crate::integrator::{brent_root, golden_max, Controller, DenseOutput, Dopri5, Dopri5Dense, Rhs, Stepper};
 use crate::metrics::{Final, Metrics, Risks, SolverStats};
 use crate::model::{Model, Modes, Observables, State, CABLES};
 use crate::scenario::{End, Scenario};
@@ -109,14 +107,8 @@ fn channels(o: &Observables) -> [f64; NCH] {
 /// Risk event functions: the risk occurs where g > 0 (rupture and spin
 /// where g ≥ 0). Order as [`crate::metrics::RISK_NAMES`].
 fn risk_functions(o: &Observables, th: &ResolvedThresholds) -> [f64; 7] {
-    let bridle_short = o
-        .bridle_elongation_m
-        .iter()
-        .fold(f64::NEG_INFINITY, |a, &x| a.max(-x));
-    let t_max = o
-        .bridle_tension_n
-        .iter()
-        .fold(o.tether_tension_n, |a, &x| a.max(x));
+    let bridle_short = o.bridle_elongation_m.iter().fold(f64::NEG_INFINITY, |a, &x| a.max(-x));
+    let t_max = o.bridle_tension_n.iter().fold(o.tether_tension_n, |a, &x| a.max(x));
     let euler_max = o.tug_euler_rad.iter().fold(0.0_f64, |a, &x| a.max(x.abs()));
     [
         -o.tether_elongation_m - th.slack_margin_m,
@@ -163,14 +155,7 @@ impl SteadyMeans {
     const CAP: usize = 4096;
 
     fn new() -> Self {
-        Self {
-            cum_t: 0.0,
-            cum_dl: 0.0,
-            checkpoints: vec![(0.0, 0.0, 0.0)],
-            stride: 1,
-            count: 0,
-            pinned: None,
-        }
+        Self { cum_t: 0.0, cum_dl: 0.0, checkpoints: vec![(0.0, 0.0, 0.0)], stride: 1, count: 0, pinned: None }
     }
 
     fn add(&mut self, a: &Observables, b: &Observables) {
@@ -252,11 +237,7 @@ fn state_summary(y: &State) -> String {
 
 /// Runs a scenario. Validates it first (an input error names the field);
 /// a numerical failure is returned with the time and the state.
-pub fn simulate(
-    scenario: &Scenario,
-    opts: &RunOptions,
-    observer: &mut impl Observer,
-) -> Result<Metrics, RunError> {
+pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Observer) -> Result<Metrics, RunError> {
     scenario.validate()?;
     let model = Model::new(scenario);
     let th = &scenario.thresholds;
@@ -301,11 +282,7 @@ pub fn simulate(
         }
     }
     let c0 = channels(&obs);
-    let mut mon = Monitor {
-        best: c0,
-        prev: c0,
-        cur: c0,
-    };
+    let mut mon = Monitor { best: c0, prev: c0, cur: c0 };
     let mut steady = SteadyMeans::new();
     let sample_dt = opts.sample_every_s.filter(|d| *d > 0.0);
     let mut sample_index = 1u64;
@@ -316,19 +293,11 @@ pub fn simulate(
         next_sample = dt;
     }
     let mut reached_graveyard = graveyard && obs.perigee_radius_m >= graveyard_radius;
-    let mut stop =
-        reached_graveyard || (opts.stop_at_first_risk && risks.iter().any(Option::is_some));
+    let mut stop = reached_graveyard || (opts.stop_at_first_risk && risks.iter().any(Option::is_some));
 
-    let mut rhs = Frozen {
-        model: &model,
-        modes,
-    };
+    let mut rhs = Frozen { model: &model, modes };
 
-    let fail = |t: f64, msg: String, y: &State| NumericalFailure {
-        t_s: t,
-        message: msg,
-        state: state_summary(y),
-    };
+    let fail = |t: f64, msg: String, y: &State| NumericalFailure { t_s: t, message: msg, state: state_summary(y) };
 
     while !stop && t < t_end {
         let remaining = t_end - t;
@@ -341,12 +310,7 @@ pub fn simulate(
             return Err(fail(t, format!("step size underflow (h = {h:.3e} s)"), &y).into());
         }
         if stepper.counters().steps >= tol.max_steps {
-            return Err(fail(
-                t,
-                format!("more than tolerance.max_steps = {} steps", tol.max_steps),
-                &y,
-            )
-            .into());
+            return Err(fail(t, format!("more than tolerance.max_steps = {} steps", tol.max_steps), &y).into());
         }
         let attempt = stepper.attempt(&mut rhs, t, &y, h);
         let (ok, h_next) = ctl.next(attempt.err, h);
@@ -400,8 +364,7 @@ pub fn simulate(
         if graveyard {
             let rp = |yy: &State| {
                 let kin = model.kinematics(yy);
-                let (a, e) =
-                    crate::model::osculating_a_e(model.params.mu_m3_s2, &kin.r, &kin.r_dot);
+                let (a, e) = crate::model::osculating_a_e(model.params.mu_m3_s2, &kin.r, &kin.r_dot);
                 a * (1.0 - e) - graveyard_radius
             };
             let g1 = rp(&y1);
@@ -415,11 +378,7 @@ pub fn simulate(
                 }
             }
         }
-        let y_end = if t_cut < t1 {
-            dense_cur.eval(t_cut)
-        } else {
-            y1
-        };
+        let y_end = if t_cut < t1 { dense_cur.eval(t_cut) } else { y1 };
 
         // Observables at the segment end, θ unwrapped continuously.
         let unwrap_from = |o: &mut Observables, raw_ref: f64, u_ref: f64| {
@@ -465,11 +424,7 @@ pub fn simulate(
                 if vc + margin > mon.best[k] {
                     let (a, b) = (dense_prev.t0(), t_cut);
                     let val = |s: f64| {
-                        let o = if s <= t {
-                            observe_at(s, &dense_prev)
-                        } else {
-                            observe_at(s, &dense_cur)
-                        };
+                        let o = if s <= t { observe_at(s, &dense_prev) } else { observe_at(s, &dense_cur) };
                         channels(&o)[k]
                     };
                     let (_, v) = golden_max(val, a, b, 1e-9 * (b - a).max(1e-6));
@@ -522,12 +477,7 @@ pub fn simulate(
             if advanced < 1e-9 {
                 tiny_switches += 1;
                 if tiny_switches > 10_000 {
-                    return Err(fail(
-                        t,
-                        "cable modes chatter: 10000 switches without progress".into(),
-                        &y,
-                    )
-                    .into());
+                    return Err(fail(t, "cable modes chatter: 10000 switches without progress".into(), &y).into());
                 }
             } else {
                 tiny_switches = 0;
@@ -553,12 +503,7 @@ pub fn simulate(
     Ok(Metrics {
         tether_tension_max_n: b[CH_T],
         tether_tension_min_n: -b[CH_TMIN],
-        bridle_tension_max_n: [
-            b[CH_BRIDLE],
-            b[CH_BRIDLE + 1],
-            b[CH_BRIDLE + 2],
-            b[CH_BRIDLE + 3],
-        ],
+        bridle_tension_max_n: [b[CH_BRIDLE], b[CH_BRIDLE + 1], b[CH_BRIDLE + 2], b[CH_BRIDLE + 3]],
         steady_tension_n: steady_t,
         steady_elongation_m: steady_dl,
         distance_min_m: -b[CH_DMIN],

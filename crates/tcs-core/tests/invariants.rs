@@ -23,26 +23,14 @@ impl Observer for States {
 
 fn run(s: &Scenario, dt: f64) -> States {
     let mut rec = States::default();
-    simulate(
-        s,
-        &RunOptions {
-            sample_every_s: Some(dt),
-            ..Default::default()
-        },
-        &mut rec,
-    )
-    .expect("run");
+    simulate(s, &RunOptions { sample_every_s: Some(dt), ..Default::default() }, &mut rec).expect("run");
     rec
 }
 
 /// No thrust, no damping, no J2, no gravity-gradient torque, an initially
 /// stretched tether, relative velocity and spinning bodies.
 fn conservative() -> Scenario {
-    let mut s = Scenario {
-        thrust_n: 0.0,
-        duration_s: Some(1000.0),
-        ..Default::default()
-    };
+    let mut s = Scenario { thrust_n: 0.0, duration_s: Some(1000.0), ..Default::default() };
     s.params.tether_damping_n_s_m = 0.0;
     s.params.bridle_damping_n_s_m = 0.0;
     s.params.j2 = 0.0;
@@ -74,11 +62,7 @@ fn energy_conserved_without_thrust_damping_j2() {
         worst = worst.max((m.energy(y) - e0).abs());
     }
     // The motion must really exchange energy between the forms.
-    let t_max = rec
-        .obs
-        .iter()
-        .map(|o| o.tether_tension_n)
-        .fold(0.0, f64::max);
+    let t_max = rec.obs.iter().map(|o| o.tether_tension_n).fold(0.0, f64::max);
     assert!(t_max > 1.0, "tether must be loaded, max {t_max} N");
     println!("energy drift over 1000 s: {worst:.3e} J (E0 = {e0:.6e} J)");
     assert!(worst < ENERGY_DRIFT_J, "energy drift {worst:.3e} J");
@@ -103,18 +87,11 @@ fn angular_momentum_conserved_without_thrust_damping_j2() {
         worst = worst.max((m.angular_momentum(y) - h0).norm());
     }
     let spin = |y: &State| {
-        Vector3::new(y[idx::W2], y[idx::W2 + 1], y[idx::W2 + 2])
-            .component_mul(&Vector3::new(2500.0, 3000.0, 2000.0))
+        Vector3::new(y[idx::W2], y[idx::W2 + 1], y[idx::W2 + 2]).component_mul(&Vector3::new(2500.0, 3000.0, 2000.0))
     };
     let spin_change = (spin(&rec.states.last().unwrap().1) - spin(&rec.states[0].1)).norm();
-    println!(
-        "angular momentum drift: {worst:.3e} of |H| = {:.3e}; target spin change {spin_change:.3}",
-        h0.norm()
-    );
-    assert!(
-        spin_change > 1.0,
-        "spins must exchange momentum with the orbit: {spin_change}"
-    );
+    println!("angular momentum drift: {worst:.3e} of |H| = {:.3e}; target spin change {spin_change:.3}", h0.norm());
+    assert!(spin_change > 1.0, "spins must exchange momentum with the orbit: {spin_change}");
     assert!(worst < ANGULAR_MOMENTUM_DRIFT, "drift {worst:.3e}");
 }
 
@@ -127,11 +104,7 @@ fn angular_momentum_conserved_without_thrust_damping_j2() {
 /// 2500 kg target by < 1e-8 m in 300 s.
 #[test]
 fn slack_cables_mean_free_flight() {
-    let mut s = Scenario {
-        thrust_n: 0.0,
-        duration_s: Some(300.0),
-        ..Default::default()
-    };
+    let mut s = Scenario { thrust_n: 0.0, duration_s: Some(300.0), ..Default::default() };
     s.params.j2 = 0.0;
     s.deviation.tether_elongation_m = -1.0;
     s.deviation.rel_velocity_m_s = [0.0, 0.01, 0.0];
@@ -141,12 +114,7 @@ fn slack_cables_mean_free_flight() {
     let rec = run(&s, 10.0);
     for o in &rec.obs {
         assert_eq!(o.tether_tension_n, 0.0, "t = {}", o.t_s);
-        assert!(
-            o.bridle_tension_n.iter().all(|&b| b < 1e-6),
-            "t = {}: {:?}",
-            o.t_s,
-            o.bridle_tension_n
-        );
+        assert!(o.bridle_tension_n.iter().all(|&b| b < 1e-6), "t = {}: {:?}", o.t_s, o.bridle_tension_n);
     }
     // Independent: propagate r1, r2 as separate Kepler orbits (RK4, 0.05 s).
     let y0 = rec.states[0].1;
@@ -187,18 +155,14 @@ fn slack_cables_mean_free_flight() {
 /// 1 to 1e-10 over a 3000 s tumbling run (Case 1 with a tug spin too).
 #[test]
 fn quaternion_norm_preserved() {
-    let mut s = Scenario {
-        duration_s: Some(3000.0),
-        ..Default::default()
-    };
+    let mut s = Scenario { duration_s: Some(3000.0), ..Default::default() };
     s.deviation.target_rate_deg_s = [0.3, -0.2, 0.5];
     s.deviation.tug_rate_deg_s = [1.0, 0.5, -0.7];
     let rec = run(&s, 50.0);
     let mut worst: f64 = 0.0;
     for (_, y) in &rec.states {
         for q in [idx::Q1, idx::Q2] {
-            let n = (y[q] * y[q] + y[q + 1] * y[q + 1] + y[q + 2] * y[q + 2] + y[q + 3] * y[q + 3])
-                .sqrt();
+            let n = (y[q] * y[q] + y[q + 1] * y[q + 1] + y[q + 2] * y[q + 2] + y[q + 3] * y[q + 3]).sqrt();
             worst = worst.max((n - 1.0).abs());
         }
     }

@@ -1,0 +1,311 @@
+//! End-to-end tests of `tcs campaign run`: determinism on 1 and N threads
+//! and across an interrupt plus `--resume`, torn journal lines, dry runs,
+//! numerical failures as results, and validation messages.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn tcs(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tcs")).args(args).output().expect("run tcs")
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tcs-campaign-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A small campaign: 3 thrust levels × 12 samples of 300 s runs.
+const SMALL: &str = r#"{
+  "name": "small",
+  "seed": 7,
+  "samples": 12,
+  "thrust_n": [0.5, 2, 10],
+  "sampler": "random",
+  "base": { "duration_s": 300 },
+  "dispersions": {
+    "deviation.target_rate_deg_s.z": { "uniform": [0.0, 2.5] },
+    "deviation.rel_velocity_m_s.y": { "normal": { "mean": -0.3, "std": 0.3, "truncate": [-1.0, 0.2] } },
+    "params.node_mass_kg": { "fixed": 1.0 }
+  },
+  "risk_map": [
+    { "field": "deviation.target_rate_deg_s.z", "edges": [0, 1, 2, 2.5] },
+    { "field": "deviation.rel_velocity_m_s.y", "bins": 3 }
+  ]
+}"#;
+
+fn write_campaign(dir: &Path, text: &str) -> PathBuf {
+    let p = dir.join("campaign.json");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn run_campaign(file: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["campaign", "run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    let o = tcs(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+const OUTPUTS: [&str; 4] = ["runs.jsonl", "risk_map.json", "summary.json", "manifest.json"];
+
+fn assert_same(a: &Path, b: &Path) {
+    for f in OUTPUTS {
+        assert!(read(&a.join(f)) == read(&b.join(f)), "{f} differs between {} and {}", a.display(), b.display());
+    }
+}
+
+#[test]
+fn same_bytes_on_1_and_2_threads() {
+    let dir = tmpdir("threads");
+    let file = write_campaign(&dir, SMALL);
+    run_campaign(&file, &dir.join("t1"), &["--threads", "1"]);
+    run_campaign(&file, &dir.join("t2"), &["--threads", "2"]);
+    run_campaign(&file, &dir.join("t3"), &["--threads", "3"]);
+    assert_same(&dir.join("t1"), &dir.join("t2"));
+    assert_same(&dir.join("t1"), &dir.join("t3"));
+    let map: serde_json::Value = serde_json::from_slice(&read(&dir.join("t1/risk_map.json"))).unwrap();
+    assert_eq!(map["schema_version"], 1);
+    let levels = map["thrust_levels"].as_array().unwrap();
+    assert_eq!(levels.len(), 3);
+    for l in levels {
+        assert_eq!(l["n"], 12);
+        assert_eq!(l["cells"].as_array().unwrap().len(), 9);
+        let any = &l["risks"]["any"];
+        let p = any["probability"].as_f64().unwrap();
+        let [lo, hi] = [any["wilson95"][0].as_f64().unwrap(), any["wilson95"][1].as_f64().unwrap()];
+        assert!(lo <= p && p <= hi);
+        let cells_n: u64 = l["cells"].as_array().unwrap().iter().map(|c| c["n"].as_u64().unwrap()).sum();
+        assert_eq!(cells_n + l["outside_map"].as_u64().unwrap(), 12);
+    }
+    // Thrust levels see the same deviations (common random numbers).
+    let lines: Vec<serde_json::Value> = std::str::from_utf8(&read(&dir.join("t1/runs.jsonl")))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 36);
+    for (i, l) in lines.iter().enumerate() {
+        assert_eq!(l["index"], i as u64);
+        assert_eq!(l["values"], lines[i % 12]["values"]);
+        assert_eq!(l["values"]["params.node_mass_kg"], 1.0);
+    }
+}
+
+#[test]
+fn interrupt_then_resume_gives_the_same_bytes() {
+    let dir = tmpdir("resume");
+    let file = write_campaign(&dir, SMALL);
+    let reference = dir.join("ref");
+    run_campaign(&file, &reference, &["--threads", "1"]);
+
+    let out = dir.join("killed");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tcs"))
+        .args(["campaign", "run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--threads", "2"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    loop {
+        let n = std::fs::read_to_string(out.join("runs.jsonl")).map(|t| t.lines().count()).unwrap_or(0);
+        if n >= 5 || t0.elapsed() > Duration::from_secs(60) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let partial = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    let kept = partial.lines().count();
+    assert!((5..36).contains(&kept), "killed after {kept} runs: make the campaign longer");
+
+    // Without --resume the folder is refused.
+    let o = tcs(&["campaign", "run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+
+    let o = run_campaign(&file, &out, &["--resume"]);
+    let _ = o;
+    assert_same(&reference, &out);
+}
+
+#[test]
+fn torn_last_line_is_rerun() {
+    let dir = tmpdir("torn");
+    let file = write_campaign(&dir, SMALL);
+    let reference = dir.join("ref");
+    run_campaign(&file, &reference, &[]);
+    let out = dir.join("torn");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::copy(reference.join("manifest.json"), out.join("manifest.json")).unwrap();
+    let journal = std::fs::read_to_string(reference.join("runs.jsonl")).unwrap();
+    let lines: Vec<&str> = journal.lines().collect();
+    // Ten full lines, then half of the eleventh.
+    let mut torn = lines[..10].join("\n") + "\n";
+    torn += &lines[10][..lines[10].len() / 2];
+    std::fs::write(out.join("runs.jsonl"), torn).unwrap();
+    let o = tcs(&["campaign", "run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("26 runs made (10 already done, a torn last line dropped)"), "{stdout}");
+    assert_same(&reference, &out);
+}
+
+#[test]
+fn another_campaign_in_the_folder_is_refused() {
+    let dir = tmpdir("other");
+    let file = write_campaign(&dir, SMALL);
+    let out = dir.join("out");
+    run_campaign(&file, &out, &[]);
+    let other = dir.join("other.json");
+    std::fs::write(&other, SMALL.replace("\"seed\": 7", "\"seed\": 8")).unwrap();
+    let o = tcs(&["campaign", "run", other.to_str().unwrap(), "--out", out.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("holds campaign"), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn dry_run_writes_the_same_draws() {
+    let dir = tmpdir("dry");
+    let file = write_campaign(&dir, SMALL);
+    run_campaign(&file, &dir.join("dry"), &["--dry-run"]);
+    run_campaign(&file, &dir.join("real"), &[]);
+    let dry = std::fs::read_to_string(dir.join("dry/samples.jsonl")).unwrap();
+    let real = std::fs::read_to_string(dir.join("real/runs.jsonl")).unwrap();
+    assert!(!dir.join("dry/runs.jsonl").exists());
+    for (d, r) in dry.lines().zip(real.lines()) {
+        let d: serde_json::Value = serde_json::from_str(d).unwrap();
+        let r: serde_json::Value = serde_json::from_str(r).unwrap();
+        assert_eq!(d["status"], "planned");
+        assert_eq!(d["index"], r["index"]);
+        assert_eq!(d["values"], r["values"]);
+    }
+    assert_eq!(dry.lines().count(), 36);
+}
+
+/// Every sampler gives values inside the distributions' supports, and the
+/// Latin hypercube puts exactly one sample in each of its strata.
+#[test]
+fn samplers_cover_their_strata() {
+    let dir = tmpdir("samplers");
+    for sampler in ["random", "latin_hypercube", "sobol"] {
+        let text = SMALL.replace("\"sampler\": \"random\"", &format!("\"sampler\": \"{sampler}\""));
+        let file = write_campaign(&dir, &text);
+        let out = dir.join(sampler);
+        run_campaign(&file, &out, &["--dry-run"]);
+        let draws: Vec<f64> = std::fs::read_to_string(out.join("samples.jsonl"))
+            .unwrap()
+            .lines()
+            .take(12)
+            .map(|l| {
+                serde_json::from_str::<serde_json::Value>(l).unwrap()["values"]["deviation.target_rate_deg_s.z"]
+                    .as_f64()
+                    .unwrap()
+            })
+            .collect();
+        assert!(draws.iter().all(|x| (0.0..=2.5).contains(x)), "{sampler}: {draws:?}");
+        if sampler == "latin_hypercube" {
+            let mut strata: Vec<usize> = draws.iter().map(|x| (x / 2.5 * 12.0) as usize).collect();
+            strata.sort();
+            assert_eq!(strata, (0..12).collect::<Vec<_>>(), "{draws:?}");
+        }
+    }
+    let grid = r#"{"name": "g", "seed": 1, "thrust_n": [0.5], "sampler": "grid", "base": {"duration_s": 10},
+      "dispersions": {"deviation.target_rate_deg_s.z": {"grid": [0, 1, 2]}, "deviation.rel_velocity_m_s.x": {"grid": [0.1, 0.2]}}}"#;
+    let file = write_campaign(&dir, grid);
+    run_campaign(&file, &dir.join("grid"), &[]);
+    let pairs: Vec<(f64, f64)> = std::fs::read_to_string(dir.join("grid/runs.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            (
+                v["values"]["deviation.rel_velocity_m_s.x"].as_f64().unwrap(),
+                v["values"]["deviation.target_rate_deg_s.z"].as_f64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(pairs, vec![(0.1, 0.0), (0.1, 1.0), (0.1, 2.0), (0.2, 0.0), (0.2, 1.0), (0.2, 2.0)]);
+}
+
+/// A run that fails numerically is a result: recorded, counted, and the
+/// campaign goes on.
+#[test]
+fn numerical_failure_is_recorded_and_counted() {
+    let dir = tmpdir("numfail");
+    let text = r#"{"name": "nf", "seed": 1, "sampler": "grid", "thrust_n": [0.5, 2], "base": {"duration_s": 50, "tolerance": {"max_steps": 20000}},
+      "dispersions": {"params.tether_stiffness_n_m": {"grid": [589.05, 5.9e11]}}}"#;
+    let file = write_campaign(&dir, text);
+    let out = dir.join("out");
+    run_campaign(&file, &out, &[]);
+    let recs: Vec<serde_json::Value> = std::fs::read_to_string(out.join("runs.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let failed = recs.iter().filter(|r| r["status"] == "numerical_failure").count();
+    let ok = recs.iter().filter(|r| r["status"] == "ok").count();
+    assert_eq!(failed + ok, 4);
+    assert_eq!((failed, ok), (2, 2), "{recs:?}");
+    assert!(failed >= 1 && ok >= 1, "{recs:?}");
+    assert!(recs
+        .iter()
+        .filter(|r| r["status"] == "numerical_failure")
+        .all(|r| r["message"].as_str().unwrap().contains("numerical failure at t =")));
+    let map: serde_json::Value = serde_json::from_slice(&read(&out.join("risk_map.json"))).unwrap();
+    assert_eq!(map["thrust_levels"][0]["numerical_failures"], 1);
+    assert_eq!(map["thrust_levels"][0]["n"], 1);
+}
+
+fn bad(text: &str, expect: &[&str]) {
+    let dir = tmpdir("bad");
+    let file = write_campaign(&dir, text);
+    let o = tcs(&["campaign", "run", file.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap()]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("campaign.json"), "names the file: {e}");
+    for x in expect {
+        assert!(e.contains(x), "expected {x:?} in: {e}");
+    }
+}
+
+#[test]
+fn campaign_validation_names_file_field_and_value() {
+    let base = r#""name": "b", "seed": 1, "samples": 3, "thrust_n": [0.5]"#;
+    bad(
+        &format!("{{{base}, \"dispersions\": {{\"deviation.spin\": {{\"fixed\": 1}}}}}}"),
+        &["unknown field path `deviation.spin`", "deviation.target_rate_deg_s.z"],
+    );
+    bad(
+        &format!("{{{base}, \"dispersions\": {{\"params.node_mass_kg\": {{\"uniform\": [3, 1]}}}}}}"),
+        &["dispersions.params.node_mass_kg.uniform", "lo < hi", "[3, 1]"],
+    );
+    bad(
+        &format!(
+            "{{{base}, \"dispersions\": {{\"params.node_mass_kg\": {{\"normal\": {{\"mean\": 1, \"std\": 0}}}}}}}}"
+        ),
+        &["normal.std", "must be > 0, got 0"],
+    );
+    bad(r#"{"name": "b", "seed": 1, "samples": 0, "thrust_n": [0.5]}"#, &["samples", "must be > 0"]);
+    bad(&format!("{{{base}, \"samplr\": \"sobol\"}}"), &["unknown field `samplr`"]);
+    bad(
+        &format!("{{{base}, \"base\": {{\"params\": {{\"node_mass\": 1}}}}}}"),
+        &["base.params", "unknown field `node_mass`"],
+    );
+    bad(&format!("{{{base}, \"base\": {{\"params\": {{\"node_mass_kg\": -1}}}}}}"), &["base.params.node_mass_kg"]);
+    bad(
+        &format!("{{{base}, \"risk_map\": [{{\"field\": \"deviation.target_rate_deg_s.z\", \"bins\": 3}}]}}"),
+        &["risk_map[0].field", "not a dispersed"],
+    );
+    bad(&format!("{{{base}, \"thresholds\": {{\"collision_m\": 3}}}}"), &["thresholds", "collision_m"]);
+}
