@@ -6,10 +6,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use tcs_campaign::report;
-use tcs_campaign::runner::{self, write_atomic, RUNS};
+use tcs_campaign::runner;
 use tcs_campaign::{Campaign, CampaignFile, Progress, RunConfig, RunRecord, RunnerError, Shard};
 use tcs_core::RISK_NAMES;
 
@@ -40,11 +39,82 @@ pub struct Args {
     pub dry_run: bool,
     pub quiet: bool,
     pub shard: Option<Shard>,
+    /// Where the shard came from (printed).
+    pub shard_source: Option<String>,
+}
+
+/// The output folder of a shard inside the campaign's folder.
+pub fn shard_folder(out: &Path, s: Shard) -> PathBuf {
+    out.join(format!("shard-{}-of-{}", s.k, s.n))
+}
+
+/// Parses `K/N`.
+pub fn parse_shard(text: &str) -> anyhow::Result<Shard> {
+    let bad = || BadInput(format!("--shard: expected K/N with 1 ≤ K ≤ N, got `{text}`"));
+    let (k, n) = text.split_once('/').ok_or_else(bad)?;
+    let (k, n): (u64, u64) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if n == 0 || k == 0 || k > n {
+        return Err(bad().into());
+    }
+    Ok(Shard { k, n })
+}
+
+fn env_u64(name: &str) -> anyhow::Result<Option<u64>> {
+    match std::env::var(name) {
+        Ok(v) => v.trim().parse().map(Some).map_err(|_| BadInput(format!("{name}={v}: not a number")).into()),
+        Err(_) => Ok(None),
+    }
+}
+
+/// The shard of this process: `--shard K/N`, else Slurm's job-array
+/// variables (SLURM_ARRAY_TASK_ID, _COUNT, _MIN, _STEP), else a Kubernetes
+/// Indexed Job's JOB_COMPLETION_INDEX with `--shard-count` or
+/// TCS_SHARD_COUNT. Returns the shard and a line saying where it came from.
+pub fn resolve_shard(flag: Option<&str>, shard_count: Option<u64>) -> anyhow::Result<(Option<Shard>, Option<String>)> {
+    if let Some(f) = flag {
+        return Ok((Some(parse_shard(f)?), None));
+    }
+    if let (Some(id), Some(count)) = (env_u64("SLURM_ARRAY_TASK_ID")?, env_u64("SLURM_ARRAY_TASK_COUNT")?) {
+        let min = env_u64("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+        let step = env_u64("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
+        let k = id.checked_sub(min).map(|x| x / step + 1).unwrap_or(0);
+        if k == 0 || k > count {
+            return Err(BadInput(format!(
+                "SLURM_ARRAY_TASK_ID={id} (min {min}, step {step}) is not one of {count} tasks"
+            ))
+            .into());
+        }
+        let s = Shard { k, n: count };
+        return Ok((
+            Some(s),
+            Some(format!("shard {k}/{count} from SLURM_ARRAY_TASK_ID={id}, SLURM_ARRAY_TASK_COUNT={count}")),
+        ));
+    }
+    if let Some(idx) = env_u64("JOB_COMPLETION_INDEX")? {
+        let n = match shard_count.or(env_u64("TCS_SHARD_COUNT")?) {
+            Some(n) => n,
+            None => return Err(BadInput(
+                "JOB_COMPLETION_INDEX is set but the shard count is not: pass --shard-count N or set TCS_SHARD_COUNT"
+                    .into(),
+            )
+            .into()),
+        };
+        if n == 0 || idx >= n {
+            return Err(BadInput(format!("JOB_COMPLETION_INDEX={idx} is not below the shard count {n}")).into());
+        }
+        let s = Shard { k: idx + 1, n };
+        return Ok((Some(s), Some(format!("shard {}/{n} from JOB_COMPLETION_INDEX={idx}", idx + 1))));
+    }
+    Ok((None, None))
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
     let c = load(&a.file)?;
-    let out = a.out.clone().unwrap_or_else(|| default_out(&c));
+    let base_out = a.out.clone().unwrap_or_else(|| default_out(&c));
+    let out = match a.shard {
+        Some(s) => shard_folder(&base_out, s),
+        None => base_out,
+    };
     if a.threads == Some(0) {
         return Err(BadInput("--threads: must be at least 1".into()).into());
     }
@@ -62,6 +132,9 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     let cfg = RunConfig { out: out.clone(), threads: a.threads, resume: a.resume, shard: a.shard };
     let progress = CliProgress::new(a.quiet);
     if !a.quiet {
+        if let Some(src) = &a.shard_source {
+            eprintln!("{src}");
+        }
         let shard = a.shard.map(|s| format!(", shard {}/{}", s.k, s.n)).unwrap_or_default();
         eprintln!(
             "campaign {}: {} runs ({} samples × {} thrust levels{shard}), hash {}, output {}",
@@ -74,12 +147,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         );
     }
     let outcome = runner::run(&c, &cfg, &progress).map_err(runner_error)?;
-    let records = report::read_records(&out.join(RUNS)).with_context(|| "reading the journal")?;
-    let (map, summary) = report::build(&c, records);
-    write_atomic(&out.join("risk_map.json"), (serde_json::to_string_pretty(&map)? + "\n").as_bytes())
-        .map_err(runner_error)?;
-    write_atomic(&out.join("summary.json"), (serde_json::to_string_pretty(&summary)? + "\n").as_bytes())
-        .map_err(runner_error)?;
+    let map = runner::write_reports(&c, &out).map_err(runner_error)?;
     if !a.quiet {
         let rate = if outcome.wall_s > 0.0 { outcome.ran as f64 / outcome.wall_s } else { 0.0 };
         println!(
@@ -93,7 +161,11 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         );
         println!("risk probabilities (95% Wilson interval), per thrust level:");
         print!("{}", report::table(&map));
-        println!("wrote {}/risk_map.json, summary.json, runs.jsonl, manifest.json", out.display());
+        if a.shard.is_some() {
+            println!("wrote {}/ (this shard's runs; `tcs campaign merge` combines the shards)", out.display());
+        } else {
+            println!("wrote {}/risk_map.json, summary.json, runs.jsonl, manifest.json", out.display());
+        }
     }
     Ok(exit::OK)
 }

@@ -59,6 +59,44 @@ pub enum CampaignCommand {
         /// No progress and no table.
         #[arg(long)]
         quiet: bool,
+        /// Run only shard K of N (indices i with i mod N = K-1), into OUT/shard-K-of-N.
+        /// Without it, Slurm's SLURM_ARRAY_TASK_ID/COUNT or JOB_COMPLETION_INDEX pick the shard.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+        /// Shard count for JOB_COMPLETION_INDEX (Kubernetes Indexed Jobs); or set TCS_SHARD_COUNT.
+        #[arg(long)]
+        shard_count: Option<u64>,
+    },
+    /// Merge shard folders into the outputs of a single-machine run.
+    Merge {
+        /// Shard folders, or folders holding shard-* folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Write (and optionally submit) a Slurm job-array script for a campaign.
+    Slurm {
+        file: PathBuf,
+        /// Number of array tasks (shards).
+        #[arg(long)]
+        shards: u64,
+        /// Campaign output folder (default reports/<name>); shards go to OUT/shard-K-of-N.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        partition: Option<String>,
+        /// Slurm time limit per task, e.g. 01:00:00.
+        #[arg(long)]
+        time: Option<String>,
+        #[arg(long, default_value_t = 1)]
+        cpus_per_task: u32,
+        /// Submit with sbatch.
+        #[arg(long)]
+        submit: bool,
+        /// With --submit: wait for the array to finish, then merge into OUT.
+        #[arg(long)]
+        wait: bool,
     },
 }
 
@@ -68,7 +106,8 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             crate::simulate_cmd::run(&scenario, out.as_deref(), sample_every, json)
         }
         Command::Campaign { command } => match command {
-            CampaignCommand::Run { file, out, threads, resume, dry_run, quiet } => {
+            CampaignCommand::Run { file, out, threads, resume, dry_run, quiet, shard, shard_count } => {
+                let (shard, shard_source) = crate::campaign_cmd::resolve_shard(shard.as_deref(), shard_count)?;
                 crate::campaign_cmd::run(crate::campaign_cmd::Args {
                     file,
                     out,
@@ -76,7 +115,21 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                     resume,
                     dry_run,
                     quiet,
-                    shard: None,
+                    shard,
+                    shard_source,
+                })
+            }
+            CampaignCommand::Merge { dirs, out } => crate::cluster_cmd::merge(&dirs, &out),
+            CampaignCommand::Slurm { file, shards, out, partition, time, cpus_per_task, submit, wait } => {
+                crate::cluster_cmd::slurm(crate::cluster_cmd::SlurmArgs {
+                    file,
+                    shards,
+                    out,
+                    partition,
+                    time,
+                    cpus_per_task,
+                    submit,
+                    wait,
                 })
             }
         },

@@ -3,6 +3,7 @@
 
 mod campaign_cmd;
 mod cli;
+mod cluster_cmd;
 mod exit;
 mod input;
 mod simulate_cmd;

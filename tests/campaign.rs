@@ -309,3 +309,75 @@ fn campaign_validation_names_file_field_and_value() {
     );
     bad(&format!("{{{base}, \"thresholds\": {{\"collision_m\": 3}}}}"), &["thresholds", "collision_m"]);
 }
+
+/// Shards by flag, by Slurm's array variables and by a Kubernetes index,
+/// merged: byte-identical to the single-process run. A missing shard is
+/// reported by index; a shard of another campaign is refused.
+#[test]
+fn shards_merge_byte_identical_and_report_missing() {
+    let dir = tmpdir("shards");
+    let file = write_campaign(&dir, SMALL);
+    let f = file.to_str().unwrap();
+    run_campaign(&file, &dir.join("local"), &[]);
+    let out = dir.join("sharded");
+    let o = out.to_str().unwrap();
+    run_campaign(&file, &out, &["--shard", "1/4"]);
+    let env_run = |vars: &[(&str, &str)]| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_tcs"));
+        c.args(["campaign", "run", f, "--out", o]);
+        for (k, v) in vars {
+            c.env(k, v);
+        }
+        let r = c.output().unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        String::from_utf8_lossy(&r.stderr).into_owned()
+    };
+    let e = env_run(&[("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_COUNT", "4"), ("SLURM_ARRAY_TASK_MIN", "0")]);
+    assert!(e.contains("shard 2/4 from SLURM_ARRAY_TASK_ID=1"), "{e}");
+    let e = env_run(&[("JOB_COMPLETION_INDEX", "2"), ("TCS_SHARD_COUNT", "4")]);
+    assert!(e.contains("shard 3/4 from JOB_COMPLETION_INDEX=2"), "{e}");
+    assert!(out.join("shard-2-of-4/manifest.json").exists() && out.join("shard-3-of-4/runs.jsonl").exists());
+
+    // Shard 4 missing: indices 3, 7, ..., 35.
+    let merged = dir.join("merged");
+    let r = tcs(&["campaign", "merge", o, "--out", merged.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("9 missing run indices: 3, 7, 11, 15, 19, 23, 27, 31, 35"), "{err}");
+
+    run_campaign(&file, &out, &["--shard", "4/4"]);
+    let r = tcs(&["campaign", "merge", o, "--out", merged.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_same(&dir.join("local"), &merged);
+
+    // The same shard twice is a duplication.
+    let r = tcs(&[
+        "campaign",
+        "merge",
+        out.join("shard-1-of-4").to_str().unwrap(),
+        o,
+        "--out",
+        dir.join("dup").to_str().unwrap(),
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&r.stderr).contains("present more than once: 0, 4, 8"),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+
+    // A shard of another campaign is refused.
+    let other = dir.join("other.json");
+    std::fs::write(&other, SMALL.replace("\"seed\": 7", "\"seed\": 9")).unwrap();
+    run_campaign(&other, &dir.join("o2"), &["--shard", "1/4"]);
+    let r =
+        tcs(&["campaign", "merge", o, dir.join("o2").to_str().unwrap(), "--out", dir.join("bad").to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&r.stderr).contains("belongs to campaign"),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    let r = tcs(&["campaign", "run", f, "--shard", "5/4"]);
+    assert_eq!(r.status.code(), Some(2));
+}

@@ -7,6 +7,7 @@
 //! append-only journal that survives interrupts and resumes; [`report`]
 //! classifies them into risk maps and margin summaries ([`stats`]).
 
+pub mod merge;
 pub mod paths;
 pub mod record;
 pub mod report;

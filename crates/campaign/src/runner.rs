@@ -29,6 +29,10 @@ pub const TCS_VERSION: &str = env!("CARGO_PKG_VERSION");
 pub const MANIFEST: &str = "manifest.json";
 pub const RUNS: &str = "runs.jsonl";
 pub const SAMPLES: &str = "samples.jsonl";
+/// A copy of the campaign file, so that `merge` can rebuild the reports.
+pub const CAMPAIGN_COPY: &str = "campaign.json";
+pub const RISK_MAP: &str = "risk_map.json";
+pub const SUMMARY: &str = "summary.json";
 
 /// Which run indices a process is responsible for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -303,6 +307,7 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
     let in_scope = scope(c, cfg.shard).count() as u64;
     let already = in_scope - missing.len() as u64;
     Manifest::new(c, cfg.shard, already).write(&cfg.out)?;
+    write_campaign_copy(c, &cfg.out)?;
 
     let threads = cfg.threads.unwrap_or_else(rayon::current_num_threads).max(1);
     let pool = rayon::ThreadPoolBuilder::new()
@@ -368,4 +373,20 @@ pub fn dry_run(c: &Campaign, out: &Path, shard: Option<Shard>) -> Result<u64, Ru
     drop(w);
     fs::rename(&tmp, &path).map_err(|e| io(&path, e))?;
     Ok(n)
+}
+
+/// Writes `campaign.json`, the campaign as parsed (defaults filled in).
+pub fn write_campaign_copy(c: &Campaign, dir: &Path) -> Result<(), RunnerError> {
+    let text = serde_json::to_string_pretty(&c.file).expect("campaign serialises") + "\n";
+    write_atomic(&dir.join(CAMPAIGN_COPY), text.as_bytes())
+}
+
+/// Builds `risk_map.json` and `summary.json` from the journal in `dir`.
+pub fn write_reports(c: &Campaign, dir: &Path) -> Result<crate::report::RiskMap, RunnerError> {
+    let journal = dir.join(RUNS);
+    let records = crate::report::read_records(&journal).map_err(|e| io(&journal, e))?;
+    let (map, summary) = crate::report::build(c, records);
+    write_atomic(&dir.join(RISK_MAP), (serde_json::to_string_pretty(&map).expect("map") + "\n").as_bytes())?;
+    write_atomic(&dir.join(SUMMARY), (serde_json::to_string_pretty(&summary).expect("summary") + "\n").as_bytes())?;
+    Ok(map)
 }

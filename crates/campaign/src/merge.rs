@@ -1,0 +1,196 @@
+//! Merging shard folders into the outputs of a single-machine run.
+//!
+//! Every shard folder holds `manifest.json`, `campaign.json` and
+//! `runs.jsonl`. Merge checks that all come from the same campaign (hash and
+//! seed), that every run index is present exactly once, and reports missing
+//! and duplicated indices by number. It then writes `runs.jsonl` (index
+//! order), `manifest.json`, `campaign.json`, `risk_map.json` and
+//! `summary.json`, byte-identical to a single-machine run of the campaign.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::runner::{self, Manifest, RunnerError, CAMPAIGN_COPY, MANIFEST, RUNS};
+use crate::spec::{Campaign, CampaignFile};
+
+/// Why shards could not be merged.
+#[derive(Debug, thiserror::Error)]
+pub enum MergeError {
+    #[error("{0}")]
+    Io(String),
+    /// Different campaigns, a damaged folder, or no shards.
+    #[error("{0}")]
+    NotComparable(String),
+    /// Indices missing or present more than once.
+    #[error("{message}")]
+    Incomplete { message: String, missing: Vec<u64>, duplicated: Vec<u64> },
+}
+
+impl From<RunnerError> for MergeError {
+    fn from(e: RunnerError) -> Self {
+        match e {
+            RunnerError::Io(m) => MergeError::Io(m),
+            RunnerError::Conflict(m) => MergeError::NotComparable(m),
+        }
+    }
+}
+
+/// `[1, 2, 3, 7, 9, 10]` → `"1-3, 7, 9-10"`.
+pub fn ranges(v: &[u64]) -> String {
+    let mut out: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < v.len() {
+        let mut j = i;
+        while j + 1 < v.len() && v[j + 1] == v[j] + 1 {
+            j += 1;
+        }
+        out.push(if i == j { v[i].to_string() } else { format!("{}-{}", v[i], v[j]) });
+        i = j + 1;
+    }
+    out.join(", ")
+}
+
+/// The shard folders named by `dirs`: a folder with `shard-*` subfolders
+/// stands for those, any other folder for itself.
+pub fn shard_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>, MergeError> {
+    let mut out = Vec::new();
+    for d in dirs {
+        let mut subs: Vec<PathBuf> = match fs::read_dir(d) {
+            Ok(rd) => rd
+                .filter_map(|e| e.ok())
+                .map(|e| e.path())
+                .filter(|p| {
+                    p.is_dir() && p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("shard-"))
+                })
+                .collect(),
+            Err(e) => return Err(MergeError::Io(format!("{}: {e}", d.display()))),
+        };
+        subs.sort();
+        if subs.is_empty() {
+            out.push(d.clone());
+        } else {
+            out.extend(subs);
+        }
+    }
+    Ok(out)
+}
+
+/// What a merge found.
+#[derive(Debug, Clone)]
+pub struct Merged {
+    pub shards: usize,
+    pub runs: u64,
+    pub campaign: String,
+}
+
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
+    let shards = shard_dirs(dirs)?;
+    if shards.is_empty() {
+        return Err(MergeError::NotComparable("no shard folders given".into()));
+    }
+    let mut manifests = Vec::new();
+    for d in &shards {
+        let m = Manifest::read(d)?.ok_or_else(|| {
+            MergeError::NotComparable(format!("{}: no {MANIFEST}: not a campaign output folder", d.display()))
+        })?;
+        manifests.push(m);
+    }
+    let first = &shards[0];
+    let copy = first.join(CAMPAIGN_COPY);
+    let text = fs::read_to_string(&copy).map_err(|e| MergeError::Io(format!("{}: {e}", copy.display())))?;
+    let file: CampaignFile = serde_json::from_str(&text)
+        .map_err(|e| MergeError::NotComparable(format!("{}: not a campaign file: {e}", copy.display())))?;
+    let c = Campaign::new(file).map_err(|e| MergeError::NotComparable(format!("{}: {e}", copy.display())))?;
+    for (d, m) in shards.iter().zip(&manifests) {
+        if m.campaign_hash != c.hash || m.seed != c.file.seed {
+            return Err(MergeError::NotComparable(format!(
+                "{} belongs to campaign `{}` (hash {}, seed {}), not `{}` (hash {}, seed {}) of {}",
+                d.display(),
+                m.campaign,
+                &m.campaign_hash[..12.min(m.campaign_hash.len())],
+                m.seed,
+                c.file.name,
+                &c.hash[..12],
+                c.file.seed,
+                first.display()
+            )));
+        }
+    }
+    // Every index exactly once; keep the raw lines.
+    let total = c.total_runs();
+    let mut lines: BTreeMap<u64, Vec<u8>> = BTreeMap::new();
+    let mut seen = vec![0u32; total as usize];
+    for d in &shards {
+        let p = d.join(RUNS);
+        let bytes = match fs::read(&p) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+            Err(e) => return Err(MergeError::Io(format!("{}: {e}", p.display()))),
+        };
+        for (n, line) in bytes.split_inclusive(|b| *b == b'\n').enumerate() {
+            if line.last() != Some(&b'\n') {
+                break; // a torn last line: that run counts as missing
+            }
+            #[derive(serde::Deserialize)]
+            struct Idx {
+                index: u64,
+            }
+            let idx: Idx = serde_json::from_slice(line)
+                .map_err(|e| MergeError::NotComparable(format!("{}:{}: not a run record: {e}", p.display(), n + 1)))?;
+            if idx.index >= total {
+                return Err(MergeError::NotComparable(format!(
+                    "{}:{}: index {} outside 0..{total}",
+                    p.display(),
+                    n + 1,
+                    idx.index
+                )));
+            }
+            seen[idx.index as usize] += 1;
+            lines.entry(idx.index).or_insert_with(|| line.to_vec());
+        }
+    }
+    let missing: Vec<u64> = (0..total).filter(|i| seen[*i as usize] == 0).collect();
+    let duplicated: Vec<u64> = (0..total).filter(|i| seen[*i as usize] > 1).collect();
+    if !missing.is_empty() || !duplicated.is_empty() {
+        let mut msg = format!("campaign `{}`: cannot merge {} shard folders:", c.file.name, shards.len());
+        if !missing.is_empty() {
+            msg += &format!(" {} missing run indices: {}", missing.len(), ranges(&missing));
+        }
+        if !duplicated.is_empty() {
+            msg += &format!("; {} indices present more than once: {}", duplicated.len(), ranges(&duplicated));
+        }
+        msg += ". Rerun the shards that lack them with --resume (same --shard and --out), then merge again.";
+        return Err(MergeError::Incomplete { message: msg, missing, duplicated });
+    }
+    fs::create_dir_all(out).map_err(|e| MergeError::Io(format!("{}: {e}", out.display())))?;
+    let journal = out.join(RUNS);
+    let tmp = journal.with_extension("jsonl.tmp");
+    {
+        let mut w = std::io::BufWriter::new(
+            fs::File::create(&tmp).map_err(|e| MergeError::Io(format!("{}: {e}", tmp.display())))?,
+        );
+        for l in lines.values() {
+            w.write_all(l).map_err(|e| MergeError::Io(format!("{}: {e}", tmp.display())))?;
+        }
+        w.flush().map_err(|e| MergeError::Io(format!("{}: {e}", tmp.display())))?;
+    }
+    fs::rename(&tmp, &journal).map_err(|e| MergeError::Io(format!("{}: {e}", journal.display())))?;
+    Manifest::new(&c, None, total).write(out)?;
+    runner::write_campaign_copy(&c, out)?;
+    runner::write_reports(&c, out)?;
+    Ok(Merged { shards: shards.len(), runs: total, campaign: c.file.name.clone() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ranges;
+
+    #[test]
+    fn ranges_compress() {
+        assert_eq!(ranges(&[1, 2, 3, 7, 9, 10]), "1-3, 7, 9-10");
+        assert_eq!(ranges(&[]), "");
+        assert_eq!(ranges(&[5]), "5");
+    }
+}

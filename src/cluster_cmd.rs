@@ -1,0 +1,119 @@
+//! `tcs campaign merge` and `tcs campaign slurm`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context};
+use tcs_campaign::merge::{self, MergeError};
+
+use crate::campaign_cmd::{default_out, load};
+use crate::exit::{self, BadInput};
+
+pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<i32> {
+    let t0 = Instant::now();
+    match merge::merge(dirs, out) {
+        Ok(m) => {
+            println!(
+                "merged {} shard folders of campaign {}: {} runs, every index once, in {:.2} s; wrote {}/risk_map.json, summary.json, runs.jsonl, manifest.json",
+                m.shards,
+                m.campaign,
+                m.runs,
+                t0.elapsed().as_secs_f64(),
+                out.display()
+            );
+            Ok(exit::OK)
+        }
+        Err(MergeError::Io(m)) => Err(anyhow::anyhow!(m)),
+        Err(e) => Err(BadInput(e.to_string()).into()),
+    }
+}
+
+pub struct SlurmArgs {
+    pub file: PathBuf,
+    pub shards: u64,
+    pub out: Option<PathBuf>,
+    pub partition: Option<String>,
+    pub time: Option<String>,
+    pub cpus_per_task: u32,
+    pub submit: bool,
+    pub wait: bool,
+}
+
+fn shell_quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', "'\\''"))
+}
+
+/// The sbatch script: one array task per shard, many runs per task; each
+/// task resumes its own shard folder, so resubmitting a failed task is safe.
+pub fn script(tcs: &Path, campaign: &Path, out: &Path, name: &str, a: &SlurmArgs) -> String {
+    let mut s = String::from("#!/bin/bash\n");
+    s += &format!("#SBATCH --job-name=tcs-{name}\n");
+    s += &format!("#SBATCH --array=0-{}\n", a.shards - 1);
+    s += &format!("#SBATCH --cpus-per-task={}\n", a.cpus_per_task);
+    if let Some(p) = &a.partition {
+        s += &format!("#SBATCH --partition={p}\n");
+    }
+    if let Some(t) = &a.time {
+        s += &format!("#SBATCH --time={t}\n");
+    }
+    s += &format!("#SBATCH --output={}/slurm-%A_%a.log\n", out.display());
+    s += "# Written by `tcs campaign slurm`. The shard comes from SLURM_ARRAY_TASK_ID/COUNT.\n";
+    s += "set -euo pipefail\n";
+    s += &format!(
+        "exec {} campaign run {} --out {} --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --resume --quiet\n",
+        shell_quote(&tcs.display().to_string()),
+        shell_quote(&campaign.display().to_string()),
+        shell_quote(&out.display().to_string())
+    );
+    s
+}
+
+pub fn slurm(a: SlurmArgs) -> anyhow::Result<i32> {
+    let c = load(&a.file)?;
+    if a.shards == 0 {
+        return Err(BadInput("--shards: must be at least 1".into()).into());
+    }
+    if a.wait && !a.submit {
+        return Err(BadInput("--wait needs --submit".into()).into());
+    }
+    let out = a.out.clone().unwrap_or_else(|| default_out(&c));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let out = out.canonicalize()?;
+    let campaign = a.file.canonicalize()?;
+    let tcs = std::env::current_exe()?;
+    let path = out.join(format!("{}.sbatch", c.file.name));
+    std::fs::write(&path, script(&tcs, &campaign, &out, &c.file.name, &a))?;
+    println!(
+        "wrote {} ({} array tasks, {} runs each on average, shards in {}/shard-K-of-{})",
+        path.display(),
+        a.shards,
+        c.total_runs().div_ceil(a.shards),
+        out.display(),
+        a.shards
+    );
+    if !a.submit {
+        println!("submit with: sbatch {}", path.display());
+        return Ok(exit::OK);
+    }
+    let o = Command::new("sbatch").arg("--parsable").arg(&path).output().context("running sbatch")?;
+    if !o.status.success() {
+        bail!("sbatch failed: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    let job = String::from_utf8_lossy(&o.stdout).trim().split(';').next().unwrap_or("").to_string();
+    println!("submitted job array {job}");
+    if !a.wait {
+        println!("merge when done: tcs campaign merge {} --out {}", out.display(), out.display());
+        return Ok(exit::OK);
+    }
+    let t0 = Instant::now();
+    loop {
+        let q = Command::new("squeue").args(["-h", "-j", &job, "-o", "%i"]).output().context("running squeue")?;
+        if q.status.success() && String::from_utf8_lossy(&q.stdout).trim().is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    println!("job array {job} finished after {:.1} s", t0.elapsed().as_secs_f64());
+    merge(std::slice::from_ref(&out), &out)
+}
