@@ -31,6 +31,36 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Safe-envelope tables: critical deviation magnitudes per thrust level.
+    Envelope {
+        /// Envelope file (JSON).
+        file: PathBuf,
+        /// Output folder for envelope.json and envelope.md (default reports/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        threads: Option<usize>,
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Compare two outputs of the same campaign; exit 0 (no change), 1 (significant change), 2 (not comparable).
+    Regress {
+        /// Baseline campaign output folder (risk_map.json, summary.json).
+        #[arg(long)]
+        baseline: PathBuf,
+        /// Current campaign output folder.
+        #[arg(long)]
+        current: PathBuf,
+        /// Family-wise significance level (Holm–Bonferroni).
+        #[arg(long, default_value_t = 0.05)]
+        alpha: f64,
+        /// Relative tolerance on margin quantiles (p05, p50, p95).
+        #[arg(long, default_value_t = 0.05)]
+        quantile_tolerance: f64,
+        /// Also write the comparison as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Dispersion campaigns.
     Campaign {
         #[command(subcommand)]
@@ -104,6 +134,20 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
         Command::Simulate { scenario, out, sample_every, json } => {
             crate::simulate_cmd::run(&scenario, out.as_deref(), sample_every, json)
+        }
+        Command::Envelope { file, out, threads, quiet } => {
+            crate::envelope_cmd::envelope(&file, out.as_deref(), threads, quiet)
+        }
+        Command::Regress { baseline, current, alpha, quantile_tolerance, json } => {
+            let ok = alpha > 0.0 && alpha < 1.0 && quantile_tolerance.is_finite() && quantile_tolerance >= 0.0;
+            if !ok {
+                return Err(
+                    crate::exit::BadInput("--alpha must be in (0, 1) and --quantile-tolerance ≥ 0".into()).into()
+                );
+            }
+            let o =
+                tcs_campaign::regress::Options { alpha, quantile_rel_tol: quantile_tolerance, ..Default::default() };
+            crate::envelope_cmd::regress(&baseline, &current, &o, json.as_deref())
         }
         Command::Campaign { command } => match command {
             CampaignCommand::Run { file, out, threads, resume, dry_run, quiet, shard, shard_count } => {

@@ -6,8 +6,13 @@
 //! | 1 | an I/O or internal error |
 //! | 2 | bad input: malformed file, unknown field, wrong type, non-physical value |
 //! | 3 | the run failed numerically (the message gives the time and the state) |
+//!
+//! `tcs regress` uses 0 (no significant change), 1 (a significant change)
+//! and 2 (not comparable: another campaign, or bad input).
 
 pub const OK: i32 = 0;
+/// `tcs regress`: a significant change.
+pub const CHANGED: i32 = 1;
 pub const FAILURE: i32 = 1;
 pub const BAD_INPUT: i32 = 2;
 pub const NUMERICAL: i32 = 3;

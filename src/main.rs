@@ -4,6 +4,7 @@
 mod campaign_cmd;
 mod cli;
 mod cluster_cmd;
+mod envelope_cmd;
 mod exit;
 mod input;
 mod simulate_cmd;

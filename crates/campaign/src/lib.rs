@@ -7,9 +7,11 @@
 //! append-only journal that survives interrupts and resumes; [`report`]
 //! classifies them into risk maps and margin summaries ([`stats`]).
 
+pub mod envelope;
 pub mod merge;
 pub mod paths;
 pub mod record;
+pub mod regress;
 pub mod report;
 pub mod runner;
 pub mod sampling;

@@ -1,13 +1,14 @@
 //! Sampling: run index → thrust level and deviations, deterministically.
 //!
 //! Run `i` is thrust level `i / samples` and sample `j = i % samples`. Its
-//! deviations are a pure function of (campaign hash, seed, j): every thrust
+//! deviations are a pure function of (seed, j, and the draw key: the hash of
+//! sampler, samples and dispersions): every thrust
 //! level sees the same deviations (common random numbers, so thrust levels
-//! compare on equal draws), and no draw depends on thread order or on which
-//! other runs exist. Each sampler produces a point of the unit cube, which
+//! compare on equal draws), variants of the base scenario keep their draws,
+//! and no draw depends on thread order or on which other runs exist. Each sampler produces a point of the unit cube, which
 //! the distributions' quantile functions map to values:
 //!
-//! - `random`: a ChaCha8 stream keyed by SHA-256(hash, seed, j);
+//! - `random`: a ChaCha8 stream keyed by SHA-256(draw key, seed, j);
 //! - `latin_hypercube`: stratum `π_k(j)` of dimension k plus a uniform offset
 //!   from the run's stream, with `π_k` a keyed Feistel permutation of
 //!   `0..samples` (cycle walking): no table, so memory does not grow with the
@@ -257,11 +258,11 @@ impl<'a> Sampler<'a> {
             let kb = (k as u64).to_le_bytes();
             match c.file.sampler {
                 SamplerKind::Sobol => {
-                    let key = key(&[c.hash.as_bytes(), &seed, b"sobol-shift", &kb]);
+                    let key = key(&[c.draw_key.as_bytes(), &seed, b"sobol-shift", &kb]);
                     sobol.push((sobol_directions(k), u32::from_le_bytes(key[0..4].try_into().unwrap())));
                 }
                 SamplerKind::LatinHypercube => {
-                    lhs.push(Permutation::new(c.samples, key(&[c.hash.as_bytes(), &seed, b"lhs", &kb])));
+                    lhs.push(Permutation::new(c.samples, key(&[c.draw_key.as_bytes(), &seed, b"lhs", &kb])));
                 }
                 _ => {}
             }
@@ -274,7 +275,7 @@ impl<'a> Sampler<'a> {
         let c = self.c;
         let d = c.dims.len();
         let mut rng =
-            ChaCha8Rng::from_seed(key(&[c.hash.as_bytes(), &c.file.seed.to_le_bytes(), b"run", &j.to_le_bytes()]));
+            ChaCha8Rng::from_seed(key(&[c.draw_key.as_bytes(), &c.file.seed.to_le_bytes(), b"run", &j.to_le_bytes()]));
         match c.file.sampler {
             SamplerKind::Random => (0..d).map(|_| unit(rng.next_u64())).collect(),
             SamplerKind::LatinHypercube => {

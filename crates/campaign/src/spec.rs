@@ -126,6 +126,10 @@ pub struct Campaign {
     pub file: CampaignFile,
     /// SHA-256 (hex) of the campaign's canonical content, `description` left out.
     pub hash: String,
+    /// SHA-256 (hex) of what the draws depend on besides the seed: sampler,
+    /// samples and dispersions. Variants of the base scenario or thresholds
+    /// keep the same draws (common random numbers across physics variants).
+    pub draw_key: String,
     /// The base scenario, thresholds merged, serialised for path setting.
     pub base_value: Value,
     /// Non-fixed dispersions in path order: the sampler's dimensions.
@@ -251,7 +255,13 @@ impl Campaign {
         canonical.description = None;
         let text = serde_json::to_string(&canonical).map_err(|e| err("", e.to_string()))?;
         let hash = hex(&Sha256::digest(text.as_bytes()));
-        Ok(Self { file, hash, base_value, dims, fixed, samples, axes })
+        let draws = serde_json::json!({
+            "sampler": file.sampler,
+            "samples": samples,
+            "dispersions": file.dispersions,
+        });
+        let draw_key = hex(&Sha256::digest(draws.to_string().as_bytes()));
+        Ok(Self { file, hash, draw_key, base_value, dims, fixed, samples, axes })
     }
 }
 

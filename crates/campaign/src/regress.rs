@@ -1,0 +1,219 @@
+//! Regression of risk statistics: did the risk probabilities or the margin
+//! quantiles of a campaign change between two runs of the same campaign?
+//!
+//! For every thrust level, every risk (and `any`) and every risk-map cell,
+//! the change of the proportion is tested (pooled two-proportion z-test, or
+//! Fisher's exact test when an expected count is below 5); the family of all
+//! these tests is corrected with Holm–Bonferroni at `alpha`. Margin
+//! quantiles (p05, p50, p95 of each margin) drift when
+//! |current − baseline| > tol·max(|baseline|, |current|) + abs_tol.
+
+use serde::{Deserialize, Serialize};
+
+use crate::report::{RiskMap, Summary};
+use crate::stats::{holm, proportion_change_p};
+
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub alpha: f64,
+    pub quantile_rel_tol: f64,
+    pub quantile_abs_tol: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self { alpha: 0.05, quantile_rel_tol: 0.05, quantile_abs_tol: 1e-6 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProportionTest {
+    pub thrust_n: f64,
+    pub risk: String,
+    /// Risk-map cell index, or null for the whole thrust level.
+    pub cell: Option<Vec<usize>>,
+    pub baseline: [u64; 2],
+    pub current: [u64; 2],
+    pub p_value: f64,
+    pub test: String,
+    pub significant: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct QuantileDrift {
+    pub thrust_n: f64,
+    pub margin: String,
+    pub quantile: String,
+    pub baseline: f64,
+    pub current: f64,
+    pub drifted: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    pub campaign: String,
+    pub hash: String,
+    pub alpha: f64,
+    pub tests: usize,
+    pub significant: Vec<ProportionTest>,
+    pub drifts: Vec<QuantileDrift>,
+    pub quantiles_checked: usize,
+}
+
+impl Comparison {
+    pub fn changed(&self) -> bool {
+        !self.significant.is_empty() || !self.drifts.is_empty()
+    }
+}
+
+/// Compares two outputs of the same campaign; `Err` when not comparable.
+pub fn compare(base: (&RiskMap, &Summary), cur: (&RiskMap, &Summary), o: &Options) -> Result<Comparison, String> {
+    let (ma, sa) = base;
+    let (mb, sb) = cur;
+    if ma.schema_version != mb.schema_version {
+        return Err(format!("schema versions differ: {} vs {}", ma.schema_version, mb.schema_version));
+    }
+    if ma.campaign.hash != mb.campaign.hash {
+        return Err(format!(
+            "different campaigns: baseline `{}` (hash {}) vs current `{}` (hash {})",
+            ma.campaign.name,
+            &ma.campaign.hash[..12.min(ma.campaign.hash.len())],
+            mb.campaign.name,
+            &mb.campaign.hash[..12.min(mb.campaign.hash.len())]
+        ));
+    }
+    if sa.campaign.hash != ma.campaign.hash || sb.campaign.hash != mb.campaign.hash {
+        return Err("a summary.json and its risk_map.json belong to different campaigns".into());
+    }
+    let thrusts = |m: &RiskMap| m.thrust_levels.iter().map(|l| l.thrust_n).collect::<Vec<_>>();
+    if thrusts(ma) != thrusts(mb) || ma.axes != mb.axes {
+        return Err("thrust levels or risk-map axes differ".into());
+    }
+    let mut tests = Vec::new();
+    for (la, lb) in ma.thrust_levels.iter().zip(&mb.thrust_levels) {
+        for ((name, a), (_, b)) in la.risks.entries().iter().zip(lb.risks.entries()) {
+            let (p, t) = proportion_change_p(a.count, la.n, b.count, lb.n);
+            tests.push(ProportionTest {
+                thrust_n: la.thrust_n,
+                risk: name.to_string(),
+                cell: None,
+                baseline: [a.count, la.n],
+                current: [b.count, lb.n],
+                p_value: p,
+                test: t.into(),
+                significant: false,
+            });
+        }
+        for (ca, cb) in la.cells.iter().zip(&lb.cells) {
+            if ca.n == 0 || cb.n == 0 {
+                continue;
+            }
+            for ((name, a), (_, b)) in ca.risks.entries().iter().zip(cb.risks.entries()) {
+                let (p, t) = proportion_change_p(a.count, ca.n, b.count, cb.n);
+                tests.push(ProportionTest {
+                    thrust_n: la.thrust_n,
+                    risk: name.to_string(),
+                    cell: Some(ca.index.clone()),
+                    baseline: [a.count, ca.n],
+                    current: [b.count, cb.n],
+                    p_value: p,
+                    test: t.into(),
+                    significant: false,
+                });
+            }
+        }
+    }
+    let sig = holm(&tests.iter().map(|t| t.p_value).collect::<Vec<_>>(), o.alpha);
+    for (t, s) in tests.iter_mut().zip(sig) {
+        t.significant = s;
+    }
+    let mut drifts = Vec::new();
+    let mut checked = 0;
+    for (la, lb) in sa.thrust_levels.iter().zip(&sb.thrust_levels) {
+        for (name, qa) in &la.margins {
+            let Some(qb) = lb.margins.get(name) else { continue };
+            for (q, a, b) in [("p05", qa.p05, qb.p05), ("p50", qa.p50, qb.p50), ("p95", qa.p95, qb.p95)] {
+                if let (Some(a), Some(b)) = (a, b) {
+                    checked += 1;
+                    let drifted = (b - a).abs() > o.quantile_rel_tol * a.abs().max(b.abs()) + o.quantile_abs_tol;
+                    if drifted {
+                        drifts.push(QuantileDrift {
+                            thrust_n: la.thrust_n,
+                            margin: name.clone(),
+                            quantile: q.into(),
+                            baseline: a,
+                            current: b,
+                            drifted,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    let n_tests = tests.len();
+    Ok(Comparison {
+        campaign: ma.campaign.name.clone(),
+        hash: ma.campaign.hash.clone(),
+        alpha: o.alpha,
+        tests: n_tests,
+        significant: tests.into_iter().filter(|t| t.significant).collect(),
+        drifts,
+        quantiles_checked: checked,
+    })
+}
+
+/// A readable table of what changed.
+pub fn table(c: &Comparison, o: &Options) -> String {
+    let mut s = format!(
+        "campaign {} ({}): {} proportion tests (Holm–Bonferroni, family-wise α = {}), {} margin quantiles (tolerance {}% + {})\n",
+        c.campaign,
+        &c.hash[..12.min(c.hash.len())],
+        c.tests,
+        c.alpha,
+        c.quantiles_checked,
+        100.0 * o.quantile_rel_tol,
+        o.quantile_abs_tol
+    );
+    if !c.changed() {
+        s += "no significant change\n";
+        return s;
+    }
+    if !c.significant.is_empty() {
+        s += &format!(
+            "{:>8}  {:<14} {:<10} {:>14} {:>14} {:>10} {:>7}\n",
+            "thrust_n", "risk", "cell", "baseline", "current", "p", "test"
+        );
+        for t in &c.significant {
+            let cell = t.cell.as_ref().map(|v| format!("{v:?}")).unwrap_or_else(|| "all".into());
+            let frac = |x: [u64; 2]| format!("{}/{} ({:.1}%)", x[0], x[1], 100.0 * x[0] as f64 / x[1].max(1) as f64);
+            s += &format!(
+                "{:>8}  {:<14} {:<10} {:>14} {:>14} {:>10.2e} {:>7}\n",
+                t.thrust_n,
+                t.risk,
+                cell,
+                frac(t.baseline),
+                frac(t.current),
+                t.p_value,
+                t.test
+            );
+        }
+    }
+    if !c.drifts.is_empty() {
+        s += &format!(
+            "{:>8}  {:<24} {:<5} {:>14} {:>14} {:>9}\n",
+            "thrust_n", "margin", "q", "baseline", "current", "change"
+        );
+        for d in &c.drifts {
+            s += &format!(
+                "{:>8}  {:<24} {:<5} {:>14.6} {:>14.6} {:>8.1}%\n",
+                d.thrust_n,
+                d.margin,
+                d.quantile,
+                d.baseline,
+                d.current,
+                100.0 * (d.current - d.baseline) / d.baseline.abs().max(1e-300)
+            );
+        }
+    }
+    s
+}

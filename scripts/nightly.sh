@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Nightly regression of the risk statistics.
+#
+#   scripts/nightly.sh                     run campaigns/nightly.json into
+#                                          reports/nightly/<UTC stamp>/, compare it
+#                                          with reports/baselines/nightly, keep the
+#                                          report (regress.txt, regress.json);
+#                                          exit 0 no change, 1 significant change,
+#                                          2 not comparable
+#   scripts/nightly.sh --refresh-baseline  after a deliberate, reviewed change of
+#                                          the physics: run, and make the result the
+#                                          new baseline (then commit it)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+stamp=$(date -u +%Y%m%dT%H%M%SZ)
+out=reports/nightly/$stamp
+cargo build --release -q
+./target/release/tcs campaign run campaigns/nightly.json --out "$out" --quiet
+mkdir -p reports/nightly
+ln -sfn "$stamp" reports/nightly/latest
+if [ "${1:-}" = "--refresh-baseline" ]; then
+  mkdir -p reports/baselines/nightly
+  cp "$out"/risk_map.json "$out"/summary.json "$out"/manifest.json "$out"/campaign.json reports/baselines/nightly/
+  echo "baseline refreshed from $out: review the change, then commit reports/baselines/nightly"
+  exit 0
+fi
+set +e
+./target/release/tcs regress --baseline reports/baselines/nightly --current "$out" --json "$out/regress.json" > "$out/regress.txt"
+rc=$?
+set -e
+cat "$out/regress.txt"
+echo "report kept in $out (regress.txt, regress.json); exit $rc"
+exit $rc

@@ -1,0 +1,120 @@
+//! `tcs envelope`: critical magnitudes against the paper's thresholds,
+//! non-monotone boundaries, the probabilistic envelope's binomial bound,
+//! determinism across threads.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tcs-envelope-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn envelope(file: &Path, out: &Path, threads: &str) -> serde_json::Value {
+    let o = Command::new(env!("CARGO_BIN_EXE_tcs"))
+        .args(["envelope", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", threads, "--quiet"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&std::fs::read(out.join("envelope.json")).unwrap()).unwrap()
+}
+
+/// The paper (Fig. 12, F = 2 N): 0.81 m/s brings the bodies within 20 m,
+/// 5.5 m/s reaches the rupture load. The envelope's critical magnitudes must
+/// lie below those example values (the examples show the risk) and near
+/// them: the engine's bisected thresholds, 0.742 and 5.28 m/s (README), to
+/// the axis tolerance of 0.01 m/s (collision located within 400 s runs).
+const LONGITUDINAL: &str = r#"{
+  "name": "t_longitudinal",
+  "thrust_n": [2],
+  "base": {"duration_s": 400},
+  "risks": ["collision", "rupture", "intertwist", "spin"],
+  "axes": [{"name": "longitudinal velocity, away", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s",
+            "direction": -1, "range": [0, 6], "scan_points": 7, "tolerance": 0.01}],
+  "probabilistic": {"campaign": {"name": "p", "seed": 3, "samples": 20, "thrust_n": [2], "base": {"duration_s": 200},
+     "dispersions": {"deviation.rel_velocity_m_s.y": {"normal": {"mean": 0, "std": 0.5}}}},
+     "scales": [0.25, 1, 2], "target": 0.2, "risks": ["collision", "rupture"]}
+}"#;
+
+#[test]
+fn paper_fig12_collision_and_rupture_thresholds() {
+    let dir = tmpdir("long");
+    let file = dir.join("env.json");
+    std::fs::write(&file, LONGITUDINAL).unwrap();
+    let r1 = envelope(&file, &dir.join("t1"), "1");
+    let r2 = envelope(&file, &dir.join("t2"), "2");
+    assert_eq!(
+        std::fs::read(dir.join("t1/envelope.json")).unwrap(),
+        std::fs::read(dir.join("t2/envelope.json")).unwrap()
+    );
+    assert_eq!(r1, r2);
+    let a = &r1["axes"][0];
+    let collision = a["per_risk"]["collision"]["critical"].as_f64().unwrap();
+    let rupture = a["per_risk"]["rupture"]["critical"].as_f64().unwrap();
+    println!("collision from {collision} m/s, rupture from {rupture} m/s");
+    assert!(collision < 0.81 && (collision - 0.742).abs() < 0.02, "{collision}");
+    assert!(rupture < 5.5 && (rupture - 5.28).abs() < 0.03, "{rupture}");
+    assert_eq!(a["any"]["risk"], "collision");
+    let br = a["per_risk"]["collision"]["switches"][0]["bracket"].as_array().unwrap();
+    assert!(br[1].as_f64().unwrap() - br[0].as_f64().unwrap() <= 0.01 + 1e-12);
+    // Probabilistic envelope: with zero failures the bound is 1 − 0.05^(1/n).
+    let p = &r1["probabilistic"][0];
+    let s0 = &p["scales"][0];
+    assert_eq!(s0["failures"], 0);
+    let n = s0["n"].as_f64().unwrap();
+    assert!((s0["upper95"].as_f64().unwrap() - (1.0 - 0.05f64.powf(1.0 / n))).abs() < 1e-12);
+    let max_scale = p["max_scale"].as_f64().unwrap();
+    for s in p["scales"].as_array().unwrap() {
+        let below = s["upper95"].as_f64().unwrap() < 0.2;
+        assert_eq!(s["below_target"].as_bool().unwrap(), below);
+        if s["scale"].as_f64().unwrap() <= max_scale {
+            assert!(below);
+        }
+    }
+    let md = std::fs::read_to_string(dir.join("t1/envelope.md")).unwrap();
+    assert!(md.contains("| longitudinal velocity, away (m/s) | 0.7") && md.contains("(collision, t ="), "{md}");
+}
+
+/// Fig. 6 at 0.5 N: ψ1 exceeds 90° from about 1.27 °/s, but not at 2.5 °/s
+/// (the paper-sweep campaign: ψ1 max 60°): the scan must report both the
+/// safe→unsafe and the unsafe→safe switch of intertwist.
+#[test]
+fn non_monotone_intertwist_boundary_is_reported() {
+    let dir = tmpdir("spin");
+    let file = dir.join("env.json");
+    std::fs::write(
+        &file,
+        r#"{"name": "t_spin", "thrust_n": [0.5], "base": {"duration_s": 3000}, "risks": ["intertwist"],
+            "axes": [{"name": "target spin", "field": "deviation.target_rate_deg_s.z", "unit": "deg/s",
+                      "range": [0, 2.75], "scan_points": 12, "tolerance": 0.02}]}"#,
+    )
+    .unwrap();
+    let r = envelope(&file, &dir.join("out"), "2");
+    let sw = r["axes"][0]["any"]["switches"].as_array().unwrap();
+    println!("{sw:?}");
+    assert!(sw.len() >= 2, "{sw:?}");
+    assert_eq!(sw[0]["kind"], "safe_to_unsafe");
+    let first = sw[0]["magnitude"].as_f64().unwrap();
+    assert!((first - 1.27).abs() < 0.05, "{first}");
+    assert!(sw.iter().any(|s| s["kind"] == "unsafe_to_safe"));
+    assert_eq!(r["axes"][0]["any"]["critical"].as_f64().unwrap(), first);
+}
+
+#[test]
+fn envelope_validation_names_the_field() {
+    let dir = tmpdir("bad");
+    let file = dir.join("env.json");
+    std::fs::write(&file, r#"{"name": "b", "thrust_n": [1], "axes": [{"name": "a", "field": "deviation.nope", "unit": "", "range": [0, 1], "tolerance": 0.1}]}"#).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_tcs")).args(["envelope", file.to_str().unwrap()]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("env.json") && e.contains("axes[0].field") && e.contains("deviation.nope"), "{e}");
+    std::fs::write(&file, r#"{"name": "b", "thrust_n": [1], "risks": ["boom"]}"#).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_tcs")).args(["envelope", file.to_str().unwrap()]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown risk `boom`"));
+}
