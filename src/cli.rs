@@ -61,6 +61,18 @@ pub enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Benchmarks: the standard scenarios S1–S4 (wall time, steps, RHS evaluations, accuracy check).
+    Bench {
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        /// Skip S4 and the accuracy check.
+        #[arg(long)]
+        quick: bool,
+        /// Methods to run (dopri5, ros34pw2); default both.
+        #[arg(long, value_delimiter = ',')]
+        method: Vec<String>,
+    },
     /// Dispersion campaigns.
     Campaign {
         #[command(subcommand)]
@@ -148,6 +160,23 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             let o =
                 tcs_campaign::regress::Options { alpha, quantile_rel_tol: quantile_tolerance, ..Default::default() };
             crate::envelope_cmd::regress(&baseline, &current, &o, json.as_deref())
+        }
+        Command::Bench { json, quick, method } => {
+            let mut methods = Vec::new();
+            for m in if method.is_empty() { vec!["dopri5".to_string(), "ros34pw2".to_string()] } else { method } {
+                methods.push(match m.as_str() {
+                    "dopri5" => tcs_core::params::Method::Dopri5,
+                    "ros34pw2" => tcs_core::params::Method::Ros34pw2,
+                    other => {
+                        return Err(crate::exit::BadInput(format!(
+                            "--method: unknown method `{other}` (dopri5, ros34pw2)"
+                        ))
+                        .into())
+                    }
+                });
+            }
+            let repo = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+            crate::bench_cmd::run(&repo, json, quick, &methods)
         }
         Command::Campaign { command } => match command {
             CampaignCommand::Run { file, out, threads, resume, dry_run, quiet, shard, shard_count } => {

@@ -1,6 +1,7 @@
 //! `tcs`: the command-line program. Parses arguments, runs a subcommand,
 //! maps the outcome to an exit code (see [`exit`]).
 
+mod bench_cmd;
 mod campaign_cmd;
 mod cli;
 mod cluster_cmd;

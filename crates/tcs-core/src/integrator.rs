@@ -25,9 +25,19 @@
 
 use nalgebra::SVector;
 
-/// A right-hand side ẏ = f(t, y).
+/// A right-hand side ẏ = f(t, y), with an optional approximate Jacobian
+/// for linearly implicit (W-) methods.
 pub trait Rhs<const N: usize> {
     fn eval(&mut self, t: f64, y: &SVector<f64, N>, dy: &mut SVector<f64, N>);
+
+    /// Prepares an approximation J of ∂f/∂y at (t, y) (W-methods only need
+    /// its stiff part). The default is J = 0.
+    fn jacobian(&mut self, _t: f64, _y: &SVector<f64, N>) {}
+
+    /// Solves (a·I − J) z = x in place for the J of the last `jacobian` call.
+    fn solve_shifted(&mut self, a: f64, x: &mut SVector<f64, N>) {
+        *x /= a;
+    }
 }
 
 impl<const N: usize, F: FnMut(f64, &SVector<f64, N>, &mut SVector<f64, N>)> Rhs<N> for F {
@@ -57,16 +67,19 @@ pub struct Counters {
     pub steps: u64,
     pub rejected: u64,
     pub rhs_evaluations: u64,
+    /// Jacobian approximations (and shifted solves' factorisations).
+    pub jacobians: u64,
 }
 
 /// An explicit one-step method with error estimate and dense output.
 pub trait Stepper<const N: usize> {
-    type Dense: DenseOutput<N> + Clone;
+    type Dense: DenseOutput<N> + Clone + Default;
     /// Attempts a step of size h from (t, y); fills `dense` when the caller
     /// accepts it (see [`Stepper::accept`]).
     fn attempt(&mut self, f: &mut impl Rhs<N>, t: f64, y: &SVector<f64, N>, h: f64) -> Attempt<N>;
-    /// Commits the last attempt: builds its dense output into `dense`.
-    fn accept(&mut self, dense: &mut Self::Dense);
+    /// Commits the last attempt: builds its dense output into `dense`
+    /// (a method may evaluate f at the step's end for it).
+    fn accept(&mut self, f: &mut impl Rhs<N>, dense: &mut Self::Dense);
     /// Forget cached derivatives (after a discontinuity or a state change).
     fn reset(&mut self);
     fn counters(&self) -> Counters;
@@ -241,7 +254,7 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
         Attempt { y1, err: if err.is_finite() { err } else { f64::INFINITY } }
     }
 
-    fn accept(&mut self, dense: &mut Dopri5Dense<N>) {
+    fn accept(&mut self, _f: &mut impl Rhs<N>, dense: &mut Dopri5Dense<N>) {
         let h = self.h;
         let [k1, _k2, k3, k4, k5, k6, k7] = &self.k;
         let ydiff = self.y1 - self.y0;
@@ -278,6 +291,240 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
 
     fn error_order(&self) -> i32 {
         5
+    }
+}
+
+/// A Rosenbrock-W tableau in the transformed ("Rodas") form of Hairer &
+/// Wanner (*Solving ODEs II*, §IV.7): with W = I/(γh) − J,
+/// `W u_i = f(y + Σ_{j<i} a_ij u_j) + Σ_{j<i} (c_ij/h) u_j`,
+/// `y1 = y + Σ b_i u_i`, error `Σ e_i u_i`.
+#[derive(Debug, Clone, Copy)]
+pub struct RosWTableau {
+    pub name: &'static str,
+    pub stages: usize,
+    pub gamma: f64,
+    pub a: [[f64; 4]; 4],
+    pub c: [[f64; 4]; 4],
+    pub b: [f64; 4],
+    pub e: [f64; 4],
+    /// Order of the error estimate + 1 (the controller's exponent base).
+    pub error_order: i32,
+}
+
+/// ROS34PW2 (Rang & Angermann, BIT 45 (2005) 761–787): a W-method of order
+/// 3 (embedded 2), stiffly accurate, L-stable; order kept for any J.
+pub const ROS34PW2: RosWTableau = RosWTableau {
+    name: "ros34pw2",
+    stages: 4,
+    gamma: 0.435866521508459,
+    a: [
+        [0.0; 4],
+        [2.0, 0.0, 0.0, 0.0],
+        [1.4192173174557647, -0.2592322116729697, 0.0, 0.0],
+        [4.18476048231916, -0.28519201735549593, 2.294280360279042, 0.0],
+    ],
+    c: [
+        [0.0; 4],
+        [-4.588560720558084, 0.0, 0.0, 0.0],
+        [-4.18476048231916, 0.28519201735549593, 0.0, 0.0],
+        [-6.368179200128359, -6.795620944466837, 2.8700986043310563, 0.0],
+    ],
+    b: [4.1847604823191595, -0.28519201735549565, 2.2942803602790414, 1.0],
+    e: [0.2777499476479681, -1.4032398951759992, 1.7726301276675507, 0.5],
+    error_order: 3,
+};
+
+/// Cubic Hermite dense output from the step's end values and derivatives
+/// (3rd order, continuous derivative).
+#[derive(Debug, Clone)]
+pub struct HermiteDense<const N: usize> {
+    t0: f64,
+    h: f64,
+    y0: SVector<f64, N>,
+    y1: SVector<f64, N>,
+    f0: SVector<f64, N>,
+    f1: SVector<f64, N>,
+}
+
+impl<const N: usize> Default for HermiteDense<N> {
+    fn default() -> Self {
+        Self { t0: 0.0, h: 0.0, y0: SVector::zeros(), y1: SVector::zeros(), f0: SVector::zeros(), f1: SVector::zeros() }
+    }
+}
+
+impl<const N: usize> DenseOutput<N> for HermiteDense<N> {
+    fn t0(&self) -> f64 {
+        self.t0
+    }
+    fn t1(&self) -> f64 {
+        self.t0 + self.h
+    }
+    fn eval(&self, t: f64) -> SVector<f64, N> {
+        let s = if self.h == 0.0 { 0.0 } else { (t - self.t0) / self.h };
+        let s2 = s * s;
+        let s3 = s2 * s;
+        let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
+        let h10 = s3 - 2.0 * s2 + s;
+        let h01 = -2.0 * s3 + 3.0 * s2;
+        let h11 = s3 - s2;
+        self.y0 * h00 + self.f0 * (h10 * self.h) + self.y1 * h01 + self.f1 * (h11 * self.h)
+    }
+}
+
+/// A Rosenbrock-W stepper (linearly implicit: one shifted solve per stage,
+/// no Newton iteration). With a W-method the order holds for any
+/// approximation of the Jacobian, so the system may supply only its stiff
+/// block (`Rhs::jacobian`). Dense output: cubic Hermite, whose end
+/// derivative f(y1) is the next step's first stage.
+#[derive(Debug, Clone)]
+pub struct RosW<const N: usize> {
+    tab: RosWTableau,
+    rtol: f64,
+    atol: f64,
+    f0: SVector<f64, N>,
+    f0_valid: bool,
+    t: f64,
+    h: f64,
+    y0: SVector<f64, N>,
+    y1: SVector<f64, N>,
+    comp: SVector<f64, N>,
+    comp_next: SVector<f64, N>,
+    counters: Counters,
+}
+
+impl<const N: usize> RosW<N> {
+    pub fn new(tab: RosWTableau, rtol: f64, atol: f64) -> Self {
+        Self {
+            tab,
+            rtol,
+            atol,
+            f0: SVector::zeros(),
+            f0_valid: false,
+            t: 0.0,
+            h: 0.0,
+            y0: SVector::zeros(),
+            y1: SVector::zeros(),
+            comp: SVector::zeros(),
+            comp_next: SVector::zeros(),
+            counters: Counters::default(),
+        }
+    }
+}
+
+/// Dense output of [`RosW`], with the end derivative it needs.
+#[derive(Debug, Clone, Default)]
+pub struct RosWDense<const N: usize> {
+    pub hermite: HermiteDense<N>,
+}
+
+impl<const N: usize> DenseOutput<N> for RosWDense<N> {
+    fn t0(&self) -> f64 {
+        self.hermite.t0()
+    }
+    fn t1(&self) -> f64 {
+        self.hermite.t1()
+    }
+    fn eval(&self, t: f64) -> SVector<f64, N> {
+        self.hermite.eval(t)
+    }
+}
+
+impl<const N: usize> RosW<N> {
+    /// Attempts a step (see [`Stepper::attempt`]).
+    pub fn step(&mut self, f: &mut impl Rhs<N>, t: f64, y: &SVector<f64, N>, h: f64) -> Attempt<N> {
+        if !self.f0_valid {
+            f.eval(t, y, &mut self.f0);
+            self.counters.rhs_evaluations += 1;
+            self.f0_valid = true;
+        }
+        f.jacobian(t, y);
+        self.counters.jacobians += 1;
+        let tab = self.tab;
+        let inv = 1.0 / (tab.gamma * h);
+        let mut u = [SVector::<f64, N>::zeros(); 4];
+        let mut fi = SVector::<f64, N>::zeros();
+        for i in 0..tab.stages {
+            let mut rhs = if i == 0 {
+                self.f0
+            } else {
+                let mut ys = *y;
+                for j in 0..i {
+                    if tab.a[i][j] != 0.0 {
+                        ys.axpy(tab.a[i][j], &u[j], 1.0);
+                    }
+                }
+                f.eval(t, &ys, &mut fi);
+                self.counters.rhs_evaluations += 1;
+                fi
+            };
+            for j in 0..i {
+                if tab.c[i][j] != 0.0 {
+                    rhs.axpy(tab.c[i][j] / h, &u[j], 1.0);
+                }
+            }
+            f.solve_shifted(inv, &mut rhs);
+            u[i] = rhs;
+        }
+        let mut inc = self.comp;
+        let mut err = SVector::<f64, N>::zeros();
+        for i in 0..tab.stages {
+            inc.axpy(tab.b[i], &u[i], 1.0);
+            err.axpy(tab.e[i], &u[i], 1.0);
+        }
+        let y1 = y + inc;
+        self.comp_next = inc - (y1 - y);
+        let mut sum = 0.0;
+        for i in 0..N {
+            let sc = self.atol + self.rtol * y[i].abs().max(y1[i].abs());
+            sum += (err[i] / sc) * (err[i] / sc);
+        }
+        let e = (sum / N as f64).sqrt();
+        self.t = t;
+        self.h = h;
+        self.y0 = *y;
+        self.y1 = y1;
+        Attempt { y1, err: if e.is_finite() { e } else { f64::INFINITY } }
+    }
+}
+
+impl<const N: usize> Stepper<N> for RosW<N> {
+    type Dense = RosWDense<N>;
+
+    fn attempt(&mut self, f: &mut impl Rhs<N>, t: f64, y: &SVector<f64, N>, h: f64) -> Attempt<N> {
+        self.step(f, t, y, h)
+    }
+
+    /// Evaluates f(y1) (the next step's first stage) and builds the
+    /// Hermite dense output.
+    fn accept(&mut self, f: &mut impl Rhs<N>, dense: &mut RosWDense<N>) {
+        let mut f1 = SVector::<f64, N>::zeros();
+        f.eval(self.t + self.h, &self.y1, &mut f1);
+        self.counters.rhs_evaluations += 1;
+        dense.hermite = HermiteDense { t0: self.t, h: self.h, y0: self.y0, y1: self.y1, f0: self.f0, f1 };
+        self.f0 = f1;
+        self.f0_valid = true;
+        self.comp = self.comp_next;
+    }
+
+    fn reset(&mut self) {
+        self.f0_valid = false;
+        self.comp = SVector::zeros();
+    }
+
+    fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    fn count_step(&mut self, accepted: bool) {
+        if accepted {
+            self.counters.steps += 1;
+        } else {
+            self.counters.rejected += 1;
+        }
+    }
+
+    fn error_order(&self) -> i32 {
+        self.tab.error_order
     }
 }
 
@@ -437,24 +684,23 @@ mod tests {
     use nalgebra::Vector2;
 
     /// Integrates y' = f(y) from 0 to t_end with the stepper and controller.
-    fn integrate<const N: usize>(
-        mut f: impl FnMut(f64, &SVector<f64, N>, &mut SVector<f64, N>),
+    fn integrate_with<const N: usize, S: Stepper<N>>(
+        mut st: S,
+        f: &mut impl Rhs<N>,
         y0: SVector<f64, N>,
         t_end: f64,
-        rtol: f64,
-    ) -> (SVector<f64, N>, Counters, Vec<Dopri5Dense<N>>) {
-        let mut st = Dopri5::<N>::new(rtol, rtol);
+    ) -> (SVector<f64, N>, Counters, Vec<S::Dense>) {
         let mut ctl = Controller::new(st.error_order());
         let (mut t, mut y, mut h) = (0.0_f64, y0, 1e-3_f64);
-        let mut dense = Dopri5Dense::default();
+        let mut dense = S::Dense::default();
         let mut all = Vec::new();
         while t < t_end {
             h = h.min(t_end - t);
-            let a = st.attempt(&mut f, t, &y, h);
+            let a = st.attempt(f, t, &y, h);
             let (ok, hn) = ctl.next(a.err, h);
             st.count_step(ok);
             if ok {
-                st.accept(&mut dense);
+                st.accept(f, &mut dense);
                 all.push(dense.clone());
                 t += h;
                 y = a.y1;
@@ -462,6 +708,87 @@ mod tests {
             h = hn;
         }
         (y, st.counters(), all)
+    }
+
+    fn integrate<const N: usize>(
+        mut f: impl FnMut(f64, &SVector<f64, N>, &mut SVector<f64, N>),
+        y0: SVector<f64, N>,
+        t_end: f64,
+        rtol: f64,
+    ) -> (SVector<f64, N>, Counters, Vec<Dopri5Dense<N>>) {
+        integrate_with(Dopri5::<N>::new(rtol, rtol), &mut f, y0, t_end)
+    }
+
+    /// Prothero–Robinson y' = λ(y − cos τ) − sin τ, τ' = 1 (made autonomous,
+    /// as the W-stepper expects), exact y = cos t; J ≈ λ on y only.
+    struct Prothero {
+        lambda: f64,
+    }
+    impl Rhs<2> for Prothero {
+        fn eval(&mut self, _t: f64, y: &Vector2<f64>, dy: &mut Vector2<f64>) {
+            dy[0] = self.lambda * (y[0] - y[1].cos()) - y[1].sin();
+            dy[1] = 1.0;
+        }
+        fn solve_shifted(&mut self, a: f64, x: &mut Vector2<f64>) {
+            x[0] /= a - self.lambda;
+            x[1] /= a;
+        }
+    }
+
+    /// Fixed-step order check: halving h divides the error by 2^p.
+    fn observed_order(tab: RosWTableau) -> f64 {
+        let mut f = |_t: f64, y: &Vector2<f64>, dy: &mut Vector2<f64>| {
+            dy[0] = y[1];
+            dy[1] = -y[0] - 0.1 * y[0] * y[0] * y[0];
+        };
+        type Field<'a> = &'a mut dyn FnMut(f64, &Vector2<f64>, &mut Vector2<f64>);
+        let run = |n: usize, f: Field| {
+            let mut st = RosW::<2>::new(tab, 1.0, 1.0);
+            let mut dense = RosWDense::default();
+            let mut y = Vector2::new(1.0, 0.0);
+            let h = 2.0 / n as f64;
+            let mut g = |t: f64, y: &Vector2<f64>, dy: &mut Vector2<f64>| f(t, y, dy);
+            for k in 0..n {
+                let a = st.attempt(&mut g, k as f64 * h, &y, h);
+                st.accept(&mut g, &mut dense);
+                y = a.y1;
+            }
+            y
+        };
+        let reference = {
+            let (y, _, _) = integrate(&mut f, Vector2::new(1.0, 0.0), 2.0, 1e-13);
+            y
+        };
+        let e1 = (run(40, &mut f) - reference).norm();
+        let e2 = (run(80, &mut f) - reference).norm();
+        (e1 / e2).log2()
+    }
+
+    /// ROS34PW2 is a W-method of order 3 with any J, here J = 0: a wrong
+    /// coefficient shows up as a lower order.
+    #[test]
+    fn rosw_order_with_zero_jacobian() {
+        let p2 = observed_order(ROS34PW2);
+        assert!((p2 - 3.0).abs() < 0.3, "ros34pw2 order {p2}");
+    }
+
+    /// Stiff Prothero–Robinson (λ = −1e4): the W-method follows cos t with
+    /// few steps; the explicit method is held to |hλ| < 3.3.
+    #[test]
+    fn rosw_handles_stiffness() {
+        {
+            let tab = ROS34PW2;
+            let mut f = Prothero { lambda: -1e4 };
+            let (y, c, dense) = integrate_with(RosW::<2>::new(tab, 1e-8, 1e-8), &mut f, Vector2::new(1.0, 0.0), 10.0);
+            assert!((y[0] - 10f64.cos()).abs() < 1e-6, "{}: {}", tab.name, y[0]);
+            assert!(c.steps < 2000, "{}: {} steps", tab.name, c.steps);
+            let d = &dense[dense.len() / 2];
+            let tm = 0.5 * (d.t0() + d.t1());
+            assert!((d.eval(tm)[0] - tm.cos()).abs() < 1e-6);
+        }
+        let mut g = |t: f64, y: &SVector<f64, 1>, dy: &mut SVector<f64, 1>| dy[0] = -1e4 * (y[0] - t.cos()) - t.sin();
+        let (_, c, _) = integrate(&mut g, SVector::<f64, 1>::new(1.0), 10.0, 1e-8);
+        assert!(c.steps > 25_000, "explicit steps {}", c.steps);
     }
 
     /// Harmonic oscillator y'' = −y: closed form cos t, −sin t.

@@ -73,6 +73,8 @@ pub struct SolverStats {
     pub steps: u64,
     pub rejected: u64,
     pub rhs_evaluations: u64,
+    /// Jacobian approximations (W-methods: the node's stiff block, analytic).
+    pub jacobians: u64,
     /// Located cable slack/taut switches (each restarts the integration).
     pub mode_switches: u64,
 }

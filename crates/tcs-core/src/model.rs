@@ -113,6 +113,8 @@ pub struct CableState {
     pub elongation: f64,
     /// k·Δl + c·l̇, the spring-damper value of eqs. (15)–(16).
     pub spring_damper: f64,
+    /// Rate of the cable vector (N), whose projection on n is l̇.
+    pub vel: Vector3<f64>,
 }
 
 impl CableState {
@@ -306,7 +308,14 @@ impl Model {
         let n = vec / length;
         let rate = vec_dot.dot(&n);
         let elongation = length - self.natural[i];
-        CableState { n, length, rate, elongation, spring_damper: self.k[i] * elongation + self.c[i] * rate }
+        CableState {
+            n,
+            length,
+            rate,
+            elongation,
+            spring_damper: self.k[i] * elongation + self.c[i] * rate,
+            vel: *vec_dot,
+        }
     }
 
     /// Modes consistent with a state: taut iff h > 0. At an exactly natural,
@@ -318,6 +327,37 @@ impl Model {
             m[i] = c.switch_value(self.k[i]) > 0.0;
         }
         m
+    }
+
+    /// The stiff block of ∂f/∂y for W-methods: the node's acceleration with
+    /// respect to its own position and velocity, from the taut cables
+    /// (eqs. (14)–(18) differentiated). For a cable vector u (attachment to
+    /// node), n = u/L, tension T = kΔl + c l̇, the pull on the body is T n
+    /// and ∂(T n)/∂u = n (k nᵀ + c (u̇ − n l̇)ᵀ/L) + T (I − n nᵀ)/L,
+    /// ∂(T n)/∂u̇ = c n nᵀ; the node feels the opposite, the target (bridles)
+    /// the same, so p̈ = a_P2 − a_2 collects them with 1/m_P2 and 1/m2.
+    /// The couplings to d, ḋ and the attitudes are left to the explicit
+    /// part (a W-method keeps its order with any J).
+    pub fn node_jacobian(&self, y: &State, modes: &Modes) -> NodeJacobian {
+        let kin = self.kinematics(y);
+        let mp = self.params.node_mass_kg;
+        let m2 = self.params.target_mass_kg;
+        let mut a = Matrix3::zeros();
+        let mut b = Matrix3::zeros();
+        for (i, cs) in kin.cables.iter().enumerate() {
+            if !modes[i] {
+                continue;
+            }
+            let n = cs.n;
+            let nnt = n * n.transpose();
+            let du = n * (self.k[i] * n + self.c[i] * (cs.vel - n * cs.rate) / cs.length).transpose()
+                + (Matrix3::identity() - nnt) * (cs.spring_damper / cs.length);
+            let dv = nnt * self.c[i];
+            let w = if i == 0 { 1.0 / mp } else { 1.0 / mp + 1.0 / m2 };
+            a -= du * w;
+            b -= dv * w;
+        }
+        NodeJacobian { a, b, shift: f64::NAN, m_inv: Matrix3::zeros() }
     }
 
     /// Gravity-gradient torque in body components: 3μ/|R|⁵ (R_B × I R_B).
@@ -557,6 +597,41 @@ impl Model {
     }
 }
 
+/// The node's Jacobian block ([`Model::node_jacobian`]) and the solve of
+/// (s·I − J) z = x that a W-method stage needs: outside the node's six rows
+/// z = x/s; on them, with J = [[0, I], [A, B]],
+/// (s²I − sB − A) z_p = x_v + (sI − B) x_p and z_v = s z_p − x_p.
+#[derive(Debug, Clone, Copy)]
+pub struct NodeJacobian {
+    pub a: Matrix3<f64>,
+    pub b: Matrix3<f64>,
+    shift: f64,
+    m_inv: Matrix3<f64>,
+}
+
+impl Default for NodeJacobian {
+    fn default() -> Self {
+        Self { a: Matrix3::zeros(), b: Matrix3::zeros(), shift: f64::NAN, m_inv: Matrix3::zeros() }
+    }
+}
+
+impl NodeJacobian {
+    pub fn solve_shifted(&mut self, s: f64, x: &mut State) {
+        let xp = v3(x, idx::P);
+        let xv = v3(x, idx::PD);
+        *x /= s;
+        if self.shift != s {
+            let m = Matrix3::identity() * (s * s) - self.b * s - self.a;
+            self.m_inv = m.try_inverse().unwrap_or_else(|| Matrix3::identity() / (s * s));
+            self.shift = s;
+        }
+        let zp = self.m_inv * (xv + (Matrix3::identity() * s - self.b) * xp);
+        let zv = zp * s - xp;
+        put3(x, idx::P, &zp);
+        put3(x, idx::PD, &zv);
+    }
+}
+
 /// Osculating semi-major axis and eccentricity of (r, v) about μ.
 pub fn osculating_a_e(mu: f64, r: &Vector3<f64>, v: &Vector3<f64>) -> (f64, f64) {
     let rn = r.norm();
@@ -613,6 +688,42 @@ mod tests {
         let rh = r.normalize();
         let tidal = mu / r.norm().powi(3) * (3.0 * rh * rh.dot(&delta) - delta);
         assert!((tidal - stable).norm() < 1e-4 * stable.norm());
+    }
+
+    /// The analytic node block equals a central finite difference of the
+    /// right-hand side's node acceleration (Case 3 state, all cables taut).
+    #[test]
+    fn node_jacobian_matches_finite_difference() {
+        let mut s = Scenario::default();
+        s.deviation.rel_velocity_m_s = [0.02, -0.1, 0.01];
+        s.deviation.tether_elongation_m = 0.01;
+        s.deviation.target_rate_deg_s = [0.3, 0.2, 0.5];
+        let m = Model::new(&s);
+        let mut y = m.initial_state(&s);
+        y[idx::P] += 0.003;
+        y[idx::PD + 2] -= 0.01;
+        let modes = [true; CABLES];
+        let j = m.node_jacobian(&y, &modes);
+        let acc = |y: &State| {
+            let mut dy = State::zeros();
+            m.rhs(y, &modes, &mut dy);
+            v3(&dy, idx::PD)
+        };
+        for (col, base) in [(0usize, idx::P), (3, idx::PD)] {
+            for k in 0..3 {
+                let h = 1e-6;
+                let (mut yp, mut ym) = (y, y);
+                yp[base + k] += h;
+                ym[base + k] -= h;
+                let fd = (acc(&yp) - acc(&ym)) / (2.0 * h);
+                let an = if col == 0 { j.a.column(k).into_owned() } else { j.b.column(k).into_owned() };
+                assert!(
+                    (fd - an).norm() < 1e-4 * an.norm().max(1.0),
+                    "column {k} of {}: {fd} vs {an}",
+                    if col == 0 { "A" } else { "B" }
+                );
+            }
+        }
     }
 
     /// CONVENTIONS: reference state d = [0, −112.5917, 0] m in H, all cables

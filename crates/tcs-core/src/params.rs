@@ -131,11 +131,25 @@ impl Default for Thresholds {
     }
 }
 
+/// Integration method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Dormand–Prince 5(4), explicit: held by the node's stiff mode to
+    /// steps of ~11 ms whatever the tolerance.
+    #[default]
+    Dopri5,
+    /// Rosenbrock-W ROS34PW2, order 3, L-stable, with the node's analytic
+    /// Jacobian block.
+    Ros34pw2,
+}
+
 /// Integration tolerances: the local error of component i must stay below
 /// `atol + rtol·|y_i|` (SI units of that component).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Tolerance {
+    pub method: Method,
     pub rtol: f64,
     pub atol: f64,
     /// First trial step.
@@ -148,7 +162,14 @@ pub struct Tolerance {
 
 impl Default for Tolerance {
     fn default() -> Self {
-        Self { rtol: 1.0e-9, atol: 1.0e-9, initial_step_s: 1.0e-3, max_step_s: 10.0, max_steps: 200_000_000 }
+        Self {
+            method: Method::default(),
+            rtol: 1.0e-9,
+            atol: 1.0e-9,
+            initial_step_s: 1.0e-3,
+            max_step_s: 10.0,
+            max_steps: 200_000_000,
+        }
     }
 }
 

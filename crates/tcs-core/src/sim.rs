@@ -24,9 +24,10 @@
 
 use crate::error::{InputError, NumericalFailure};
 use crate::frames::wrap_pi;
-use crate::integrator::{brent_root, golden_max, Controller, DenseOutput, Dopri5, Dopri5Dense, Rhs, Stepper};
+use crate::integrator::{brent_root, golden_max, Controller, DenseOutput, Dopri5, Rhs, RosW, Stepper, ROS34PW2};
 use crate::metrics::{Final, Metrics, Risks, SolverStats};
 use crate::model::{Model, Modes, Observables, State, CABLES};
+use crate::params::Method;
 use crate::scenario::{End, Scenario};
 
 /// Receives samples of a run. Every method has a no-op default.
@@ -205,15 +206,23 @@ impl SteadyMeans {
     }
 }
 
-/// The model's right-hand side with the cable modes frozen for a step.
+/// The model's right-hand side with the cable modes frozen for a step, and
+/// the node's stiff Jacobian block for W-methods.
 struct Frozen<'a> {
     model: &'a Model,
     modes: Modes,
+    jac: crate::model::NodeJacobian,
 }
 
 impl Rhs<{ crate::model::N }> for Frozen<'_> {
     fn eval(&mut self, _t: f64, y: &State, dy: &mut State) {
         self.model.rhs(y, &self.modes, dy);
+    }
+    fn jacobian(&mut self, _t: f64, y: &State) {
+        self.jac = self.model.node_jacobian(y, &self.modes);
+    }
+    fn solve_shifted(&mut self, a: f64, x: &mut State) {
+        self.jac.solve_shifted(a, x);
     }
 }
 
@@ -239,6 +248,20 @@ fn state_summary(y: &State) -> String {
 /// a numerical failure is returned with the time and the state.
 pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Observer) -> Result<Metrics, RunError> {
     scenario.validate()?;
+    let tol = &scenario.tolerance;
+    const N: usize = crate::model::N;
+    match tol.method {
+        Method::Dopri5 => drive(scenario, opts, observer, Dopri5::<N>::new(tol.rtol, tol.atol)),
+        Method::Ros34pw2 => drive(scenario, opts, observer, RosW::<N>::new(ROS34PW2, tol.rtol, tol.atol)),
+    }
+}
+
+fn drive<S: Stepper<{ crate::model::N }>>(
+    scenario: &Scenario,
+    opts: &RunOptions,
+    observer: &mut impl Observer,
+    mut stepper: S,
+) -> Result<Metrics, RunError> {
     let model = Model::new(scenario);
     let th = &scenario.thresholds;
     let rth = ResolvedThresholds {
@@ -258,11 +281,10 @@ pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Obse
     let mut y = model.initial_state(scenario);
     let mut modes: Modes = model.consistent_modes(&model.kinematics(&y));
     let mut t = 0.0_f64;
-    let mut stepper = Dopri5::<{ crate::model::N }>::new(tol.rtol, tol.atol);
     let mut ctl = Controller::new(stepper.error_order());
     let mut h = tol.initial_step_s.min(tol.max_step_s);
-    let mut dense_prev = Dopri5Dense::default();
-    let mut dense_cur = Dopri5Dense::default();
+    let mut dense_prev = S::Dense::default();
+    let mut dense_cur = S::Dense::default();
     let mut have_prev = false;
     let mut mode_switches = 0u64;
     let mut tiny_switches = 0u32;
@@ -295,7 +317,7 @@ pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Obse
     let mut reached_graveyard = graveyard && obs.perigee_radius_m >= graveyard_radius;
     let mut stop = reached_graveyard || (opts.stop_at_first_risk && risks.iter().any(Option::is_some));
 
-    let mut rhs = Frozen { model: &model, modes };
+    let mut rhs = Frozen { model: &model, modes, jac: Default::default() };
 
     let fail = |t: f64, msg: String, y: &State| NumericalFailure { t_s: t, message: msg, state: state_summary(y) };
 
@@ -319,7 +341,7 @@ pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Obse
             h = h_next;
             continue;
         }
-        stepper.accept(&mut dense_cur);
+        stepper.accept(&mut rhs, &mut dense_cur);
         let t1 = t + h;
         let y1 = attempt.y1;
         if !y1.iter().all(|x| x.is_finite()) {
@@ -386,7 +408,7 @@ pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Obse
             o.theta_rad = u_ref + wrap_pi(raw - raw_ref);
             raw
         };
-        let observe_at = |s: f64, dense: &Dopri5Dense<{ crate::model::N }>| -> Observables {
+        let observe_at = |s: f64, dense: &S::Dense| -> Observables {
             let mut o = model.observe(s, &dense.eval(s));
             unwrap_from(&mut o, theta_raw, theta_u);
             o
@@ -529,6 +551,7 @@ pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Obse
             steps: counters.steps,
             rejected: counters.rejected,
             rhs_evaluations: counters.rhs_evaluations,
+            jacobians: counters.jacobians,
             mode_switches,
         },
     })
