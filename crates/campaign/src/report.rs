@@ -370,14 +370,23 @@ pub fn table(map: &RiskMap) -> String {
     out
 }
 
-/// Reads records from a journal file, in file order.
-pub fn read_records(path: &std::path::Path) -> std::io::Result<Vec<RunRecord>> {
-    let text = std::fs::read_to_string(path)?;
-    text.lines()
-        .filter(|l| !l.trim().is_empty())
+/// Reads records from a journal file, in file order, one line at a time
+/// (memory does not grow with the number of runs).
+pub fn records(path: &std::path::Path) -> std::io::Result<impl Iterator<Item = std::io::Result<RunRecord>>> {
+    use std::io::BufRead;
+    let file = std::fs::File::open(path)?;
+    let p = path.to_path_buf();
+    Ok(std::io::BufReader::new(file)
+        .lines()
         .enumerate()
-        .map(|(i, l)| {
-            serde_json::from_str(l).map_err(|e| std::io::Error::other(format!("{}:{}: {e}", path.display(), i + 1)))
-        })
-        .collect()
+        .filter(|(_, l)| l.as_ref().map_or(true, |l| !l.trim().is_empty()))
+        .map(move |(i, l)| {
+            let l = l?;
+            serde_json::from_str(&l).map_err(|e| std::io::Error::other(format!("{}:{}: {e}", p.display(), i + 1)))
+        }))
+}
+
+/// Reads every record of a journal file into memory.
+pub fn read_records(path: &std::path::Path) -> std::io::Result<Vec<RunRecord>> {
+    records(path)?.collect()
 }

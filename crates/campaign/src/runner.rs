@@ -384,8 +384,18 @@ pub fn write_campaign_copy(c: &Campaign, dir: &Path) -> Result<(), RunnerError> 
 /// Builds `risk_map.json` and `summary.json` from the journal in `dir`.
 pub fn write_reports(c: &Campaign, dir: &Path) -> Result<crate::report::RiskMap, RunnerError> {
     let journal = dir.join(RUNS);
-    let records = crate::report::read_records(&journal).map_err(|e| io(&journal, e))?;
+    let mut error = None;
+    let records = crate::report::records(&journal).map_err(|e| io(&journal, e))?.map_while(|r| match r {
+        Ok(r) => Some(r),
+        Err(e) => {
+            error = Some(e);
+            None
+        }
+    });
     let (map, summary) = crate::report::build(c, records);
+    if let Some(e) = error {
+        return Err(io(&journal, e));
+    }
     write_atomic(&dir.join(RISK_MAP), (serde_json::to_string_pretty(&map).expect("map") + "\n").as_bytes())?;
     write_atomic(&dir.join(SUMMARY), (serde_json::to_string_pretty(&summary).expect("summary") + "\n").as_bytes())?;
     Ok(map)

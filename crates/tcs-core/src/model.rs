@@ -344,6 +344,10 @@ impl Model {
         let m2 = self.params.target_mass_kg;
         let mut a = Matrix3::zeros();
         let mut b = Matrix3::zeros();
+        let mut jd = Matrix3::zeros();
+        let mut jdd = Matrix3::zeros();
+        let mut jw1 = Matrix3::zeros();
+        let mut jw2 = Matrix3::zeros();
         for (i, cs) in kin.cables.iter().enumerate() {
             if !modes[i] {
                 continue;
@@ -356,8 +360,17 @@ impl Model {
             let w = if i == 0 { 1.0 / mp } else { 1.0 / mp + 1.0 / m2 };
             a -= du * w;
             b -= dv * w;
+            if i == 0 {
+                // Tether: u = d + p − R1ρ1, u̇ = ḋ + ṗ + R1[ρ1]×ω1.
+                jd -= du * w;
+                jdd -= dv * w;
+                jw1 -= dv * (kin.dcm_n_b1 * self.derived.rho1_b1.cross_matrix()) * w;
+            } else {
+                // Bridle: u = p − R2 D, u̇ = ṗ + R2[D]×ω2.
+                jw2 -= dv * (kin.dcm_n_b2 * self.derived.bridle_points_b2[i - 1].cross_matrix()) * w;
+            }
         }
-        NodeJacobian { a, b, shift: f64::NAN, m_inv: Matrix3::zeros() }
+        NodeJacobian { a, b, jd, jdd, jw1, jw2, shift: f64::NAN, m_inv: Matrix3::zeros() }
     }
 
     /// Gravity-gradient torque in body components: 3μ/|R|⁵ (R_B × I R_B).
@@ -511,7 +524,11 @@ impl Model {
 
     /// Everything a user looks at, at one instant.
     pub fn observe(&self, t: f64, y: &State) -> Observables {
-        let kin = self.kinematics(y);
+        self.observe_with(t, &self.kinematics(y))
+    }
+
+    /// [`Model::observe`] from kinematics already computed.
+    pub fn observe_with(&self, t: f64, kin: &Kinematics) -> Observables {
         let dcm_n_h = dcm_nh(&kin.r, &kin.r_dot);
         let dcm_h_n = dcm_n_h.transpose();
         let l_h = dcm_h_n * kin.l;
@@ -597,29 +614,41 @@ impl Model {
     }
 }
 
-/// The node's Jacobian block ([`Model::node_jacobian`]) and the solve of
+/// The node's Jacobian rows ([`Model::node_jacobian`]) and the solve of
 /// (s·I − J) z = x that a W-method stage needs: outside the node's six rows
-/// z = x/s; on them, with J = [[0, I], [A, B]],
-/// (s²I − sB − A) z_p = x_v + (sI − B) x_p and z_v = s z_p − x_p.
+/// z = x/s; on them, with J = [[0, I], [A, B]] on (p, ṗ) plus the coupling
+/// columns C (d, ḋ, ω1, ω2), x_v' = x_v + C z_other and
+/// (s²I − sB − A) z_p = x_v' + (sI − B) x_p, z_v = s z_p − x_p.
 #[derive(Debug, Clone, Copy)]
 pub struct NodeJacobian {
     pub a: Matrix3<f64>,
     pub b: Matrix3<f64>,
+    /// ∂p̈/∂d, ∂p̈/∂ḋ, ∂p̈/∂ω1, ∂p̈/∂ω2: the node's stiff coupling to the
+    /// bodies it hangs between (the damping terms are c/m_P2 ≈ 104 1/s).
+    pub jd: Matrix3<f64>,
+    pub jdd: Matrix3<f64>,
+    pub jw1: Matrix3<f64>,
+    pub jw2: Matrix3<f64>,
     shift: f64,
     m_inv: Matrix3<f64>,
 }
 
 impl Default for NodeJacobian {
     fn default() -> Self {
-        Self { a: Matrix3::zeros(), b: Matrix3::zeros(), shift: f64::NAN, m_inv: Matrix3::zeros() }
+        let z = Matrix3::zeros();
+        Self { a: z, b: z, jd: z, jdd: z, jw1: z, jw2: z, shift: f64::NAN, m_inv: z }
     }
 }
 
 impl NodeJacobian {
     pub fn solve_shifted(&mut self, s: f64, x: &mut State) {
         let xp = v3(x, idx::P);
-        let xv = v3(x, idx::PD);
+        let mut xv = v3(x, idx::PD);
         *x /= s;
+        // Rows outside the node are z = x/s; their coupling into the node rows
+        // moves to the right-hand side.
+        xv +=
+            self.jd * v3(x, idx::D) + self.jdd * v3(x, idx::DD) + self.jw1 * v3(x, idx::W1) + self.jw2 * v3(x, idx::W2);
         if self.shift != s {
             let m = Matrix3::identity() * (s * s) - self.b * s - self.a;
             self.m_inv = m.try_inverse().unwrap_or_else(|| Matrix3::identity() / (s * s));

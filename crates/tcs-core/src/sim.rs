@@ -318,6 +318,17 @@ fn drive<S: Stepper<{ crate::model::N }>>(
     let mut stop = reached_graveyard || (opts.stop_at_first_risk && risks.iter().any(Option::is_some));
 
     let mut rhs = Frozen { model: &model, modes, jac: Default::default() };
+    // Switching values and risk functions at the current step start, carried
+    // over from the previous step's end.
+    let switch_values = |kin: &crate::model::Kinematics| {
+        let mut v = [0.0; CABLES];
+        for (c, x) in v.iter_mut().enumerate() {
+            *x = kin.cables[c].switch_value(model.stiffness(c));
+        }
+        v
+    };
+    let mut sw_start = switch_values(&model.kinematics(&y));
+    let mut g_prev = risk_functions(&obs, &rth);
 
     let fail = |t: f64, msg: String, y: &State| NumericalFailure { t_s: t, message: msg, state: state_summary(y) };
 
@@ -353,14 +364,13 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         let mut t_cut = t1;
         let mut cut_switch = false;
         let kin1 = model.kinematics(&y1);
-        let kin0 = model.kinematics(&y);
         for c in 0..CABLES {
             let k = model.stiffness(c);
             let g1 = kin1.cables[c].switch_value(k);
             if (g1 > 0.0) == modes[c] {
                 continue;
             }
-            let g0 = kin0.cables[c].switch_value(k);
+            let g0 = sw_start[c];
             let g = |s: f64| model.kinematics(&dense_cur.eval(s)).cables[c].switch_value(k);
             let mut ts = brent_root(g, t, t1, g0, g1, ev_tol);
             // Make sure the new mode holds at the restart point.
@@ -413,12 +423,13 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             unwrap_from(&mut o, theta_raw, theta_u);
             o
         };
-        let mut obs_end = model.observe(t_cut, &y_end);
+        let kin_end = if t_cut < t1 { model.kinematics(&y_end) } else { kin1 };
+        let mut obs_end = model.observe_with(t_cut, &kin_end);
         let raw_end = unwrap_from(&mut obs_end, theta_raw, theta_u);
 
         // 3. Risks: first crossing, located on the dense output.
         let g_end = risk_functions(&obs_end, &rth);
-        let g_start = risk_functions(&obs, &rth);
+        let g_start = g_prev;
         for k in 0..7 {
             if risks[k].is_none() && g_end[k] > 0.0 {
                 let tk = if g_start[k] > 0.0 {
@@ -484,6 +495,8 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         t = t_cut;
         y = y_end;
         obs = obs_end;
+        g_prev = g_end;
+        sw_start = switch_values(&kin_end);
         theta_raw = raw_end;
         theta_u = obs.theta_rad;
         std::mem::swap(&mut dense_prev, &mut dense_cur);
@@ -494,7 +507,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         }
         if cut_switch {
             mode_switches += 1;
-            modes = model.consistent_modes(&model.kinematics(&y));
+            modes = model.consistent_modes(&kin_end);
             rhs.modes = modes;
             if advanced < 1e-9 {
                 tiny_switches += 1;
