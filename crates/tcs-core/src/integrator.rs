@@ -12,16 +12,34 @@
 //! on nalgebra's stack-allocated `SVector` is ~200 lines and has no
 //! allocation in the hot path.
 //!
-//! # Method
-//! DOPRI5 (Dormand & Prince 1980; Hairer, Nørsett & Wanner, *Solving ODEs I*,
-//! §II.5) with its FSAL property, the 4th-order continuous extension of
-//! Shampine (Hairer's `contd5`), and a PI step-size controller (β = 0.04),
-//! which keeps step sizes smooth when the step is bounded by stability
-//! rather than accuracy, as it is here: the light node makes the system
-//! stiff (eigenvalue ≈ −300…−500 1/s when taut). The method sits behind
-//! [`Stepper`] so that a stiffness-aware method (a Rosenbrock or an IMEX
-//! method on the node's states) can take its place without touching the
-//! driver.
+//! # Methods
+//! - **DOPRI5** (default; Dormand & Prince 1980; Hairer, Nørsett & Wanner,
+//!   *Solving ODEs I*, §II.5) with FSAL, Shampine's 4th-order continuous
+//!   extension (Hairer's `contd5`), compensated summation of the increments
+//!   and a PI step-size controller (β = 0.04), which keeps step sizes smooth
+//!   when the step is bounded by stability rather than accuracy, as it is
+//!   here: the 1 kg node's velocity relaxes at −c/m_P2 ≈ −300 1/s (tether
+//!   and bridles along ŷ) when taut, so DOPRI5 (stability boundary ≈ −3.3)
+//!   takes ~11 ms steps whatever the tolerance. It meets the 1e-4
+//!   self-consistency of every metric against a 1000× tighter run (worst
+//!   1e-6, `tcs bench`), which is why it stays the default.
+//! - **ROS34PW2** (`tolerance.method = "ros34pw2"`; Rang & Angermann, BIT 45
+//!   (2005) 761–787): a linearly implicit Rosenbrock-W method of order 3,
+//!   L-stable and stiffly accurate. A W-method keeps its order with any
+//!   approximation of the Jacobian, so the model supplies only the rows of
+//!   the node's acceleration (analytic: w.r.t. p, ṗ, d, ḋ, ω1, ω2), and each
+//!   stage's linear solve reduces to a 3×3 system. No Newton iteration, no
+//!   full Jacobian. Dense output: cubic Hermite, whose end derivative is the
+//!   next step's first stage. It removes the stiffness (S4, the 22.59 h
+//!   reorbit: 6.0e6 instead of 4.3e7 RHS evaluations), but as an order-3
+//!   method it needs small steps for the attitude metrics, which are
+//!   sensitive to every perturbation (the tug pitch of Case 1 moves from 22°
+//!   to 44° with the node mass): at rtol 1e-8 they drift by up to 0.7% from
+//!   the tight reference, so it is an option, not the default. Candidates
+//!   for the next step: an order-5 Rosenbrock (RODAS5P) with this Jacobian
+//!   completed, or an IMEX additive RK with only the node's damping implicit.
+//!
+//! Both sit behind [`Stepper`]; the driver is generic over it.
 
 use nalgebra::SVector;
 
