@@ -30,7 +30,13 @@ pub enum Command {
         /// Print metrics.json to stdout instead of the summary.
         #[arg(long)]
         json: bool,
+        /// Also draw the time histories (figures/ and report.html in the output folder;
+        /// without --out, the folder is reports/<scenario file stem>).
+        #[arg(long)]
+        plot: bool,
     },
+    /// Figures (SVG, PNG) and a self-contained report.html for a simulate, campaign or envelope output folder.
+    Report { dir: PathBuf },
     /// Safe-envelope tables: critical deviation magnitudes per thrust level.
     Envelope {
         /// Envelope file (JSON).
@@ -144,9 +150,25 @@ pub enum CampaignCommand {
 
 pub fn run(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
-        Command::Simulate { scenario, out, sample_every, json } => {
-            crate::simulate_cmd::run(&scenario, out.as_deref(), sample_every, json)
+        Command::Simulate { scenario, out, sample_every, json, plot } => {
+            let out = match (out, plot) {
+                (None, true) => Some(
+                    std::path::PathBuf::from("reports").join(
+                        scenario
+                            .file_stem()
+                            .map(|s| s.to_string_lossy().into_owned())
+                            .unwrap_or_else(|| "simulation".into()),
+                    ),
+                ),
+                (o, _) => o,
+            };
+            let code = crate::simulate_cmd::run(&scenario, out.as_deref(), sample_every, json)?;
+            match (plot, out) {
+                (true, Some(dir)) => crate::report_cmd::run(&dir),
+                _ => Ok(code),
+            }
         }
+        Command::Report { dir } => crate::report_cmd::run(&dir),
         Command::Envelope { file, out, threads, quiet } => {
             crate::envelope_cmd::envelope(&file, out.as_deref(), threads, quiet)
         }

@@ -8,6 +8,8 @@ mod cluster_cmd;
 mod envelope_cmd;
 mod exit;
 mod input;
+mod plots;
+mod report_cmd;
 mod simulate_cmd;
 
 use clap::Parser;

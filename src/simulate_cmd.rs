@@ -29,6 +29,9 @@ pub fn run(path: &Path, out: Option<&Path>, sample_every: f64, json: bool) -> an
         let mpath = dir.join("metrics.json");
         std::fs::write(&mpath, serde_json::to_string_pretty(&metrics)? + "\n")
             .with_context(|| format!("writing {}", mpath.display()))?;
+        let spath = dir.join("scenario.json");
+        std::fs::write(&spath, serde_json::to_string_pretty(&scenario)? + "\n")
+            .with_context(|| format!("writing {}", spath.display()))?;
         let tpath = dir.join("timeseries.csv");
         write_timeseries(&tpath, &rec.samples).with_context(|| format!("writing {}", tpath.display()))?;
     }
@@ -37,7 +40,7 @@ pub fn run(path: &Path, out: Option<&Path>, sample_every: f64, json: bool) -> an
     } else {
         print_summary(&scenario, &metrics, path);
         if let Some(dir) = out {
-            println!("wrote {}/metrics.json and {}/timeseries.csv", dir.display(), dir.display());
+            println!("wrote {}/metrics.json, timeseries.csv and scenario.json", dir.display());
         }
     }
     Ok(exit::OK)
