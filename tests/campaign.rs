@@ -4,20 +4,11 @@
 
 mod common;
 
+use common::{tcs, tmpdir};
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-fn tcs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tcs")).args(args).output().expect("run tcs")
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tcs-campaign-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// A small campaign: 3 thrust levels × 12 samples of 300 s runs.
 const SMALL: &str = r#"{

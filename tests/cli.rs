@@ -3,19 +3,10 @@
 
 mod common;
 
+use common::{tcs, tmpdir};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn tcs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tcs")).args(args).output().expect("run tcs")
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tcs-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use std::process::Output;
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);

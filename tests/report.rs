@@ -4,19 +4,9 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use common::{tcs, tmpdir};
 
-fn tcs(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_tcs")).args(args).output().unwrap()
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tcs-report-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use std::path::Path;
 
 /// Decodes a PNG and returns (width, height, number of distinct colours).
 pub fn png_stats(p: &Path) -> (u32, u32, usize) {

@@ -7,13 +7,12 @@
 //! missing; rerunning that shard with `--resume` completes it, and the merged
 //! outputs are byte-identical to a local single-process run.
 
+mod common;
+
+use common::tcs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
-
-fn tcs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tcs")).args(args).output().expect("run tcs")
-}
 
 fn ok(o: Output) -> String {
     assert!(o.status.success(), "{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));

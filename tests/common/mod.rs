@@ -6,6 +6,19 @@ use std::path::PathBuf;
 use tcs_core::sim::{simulate, RunOptions};
 use tcs_core::{Metrics, Observables, Recorder, Scenario};
 
+/// Runs the `tcs` binary.
+pub fn tcs(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_tcs")).args(args).output().expect("run tcs")
+}
+
+/// A fresh temporary folder, unique to this test process and `name`.
+pub fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tcs-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
 pub fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }

@@ -106,6 +106,23 @@ pub trait Stepper<const N: usize> {
     fn error_order(&self) -> i32;
 }
 
+/// Weighted RMS norm of a local error estimate: component i is scaled by
+/// atol + rtol·max(|y0_i|, |y1_i|) (Hairer's dopri5 and ros4).
+fn error_norm<const N: usize>(
+    e: &SVector<f64, N>,
+    y0: &SVector<f64, N>,
+    y1: &SVector<f64, N>,
+    rtol: f64,
+    atol: f64,
+) -> f64 {
+    let mut sum = 0.0;
+    for i in 0..N {
+        let sc = atol + rtol * y0[i].abs().max(y1[i].abs());
+        sum += (e[i] / sc) * (e[i] / sc);
+    }
+    (sum / N as f64).sqrt()
+}
+
 // Dormand–Prince 5(4) coefficients (Hairer's dopri5.f).
 const C2: f64 = 1.0 / 5.0;
 const C3: f64 = 3.0 / 10.0;
@@ -258,13 +275,11 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
         self.comp_next = inc - (y1 - y);
         f.eval(t + h, &y1, k7);
         self.counters.rhs_evaluations += 6;
-        let mut sum = 0.0;
+        let mut e = SVector::<f64, N>::zeros();
         for i in 0..N {
-            let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
-            let sc = self.atol + self.rtol * y[i].abs().max(y1[i].abs());
-            sum += (e / sc) * (e / sc);
+            e[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
         }
-        let err = (sum / N as f64).sqrt();
+        let err = error_norm(&e, y, &y1, self.rtol, self.atol);
         self.t = t;
         self.h = h;
         self.y0 = *y;
@@ -491,12 +506,7 @@ impl<const N: usize> RosW<N> {
         }
         let y1 = y + inc;
         self.comp_next = inc - (y1 - y);
-        let mut sum = 0.0;
-        for i in 0..N {
-            let sc = self.atol + self.rtol * y[i].abs().max(y1[i].abs());
-            sum += (err[i] / sc) * (err[i] / sc);
-        }
-        let e = (sum / N as f64).sqrt();
+        let e = error_norm(&err, y, &y1, self.rtol, self.atol);
         self.t = t;
         self.h = h;
         self.y0 = *y;
