@@ -1,4 +1,4 @@
-//! report.html in a real headless browser (Debian's chromium, installed by
+//! report.html of a shipped scenario (Case 1) in a real headless browser (Debian's chromium, installed by
 //! `.ci/run`). Ignored by `cargo test`; `.ci/run` runs it with
 //! `cargo test --release --test browser -- --ignored`.
 //!
@@ -6,6 +6,8 @@
 //! figure has a non-zero rendered size (measured by the browser's layout and
 //! written into the DOM by the page's own load handler), and a screenshot of
 //! the page is not blank.
+
+mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
