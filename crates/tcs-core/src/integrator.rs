@@ -27,15 +27,17 @@
 //!   (2005) 761–787): a linearly implicit Rosenbrock-W method of order 3,
 //!   L-stable and stiffly accurate. A W-method keeps its order with any
 //!   approximation of the Jacobian, so the model supplies only the rows of
-//!   the node's acceleration (analytic: w.r.t. p, ṗ, d, ḋ, ω1, ω2), and each
-//!   stage's linear solve reduces to a 3×3 system. No Newton iteration, no
-//!   full Jacobian. Dense output: cubic Hermite, whose end derivative is the
-//!   next step's first stage. It removes the stiffness (S4, the 22.59 h
-//!   reorbit: 6.0e6 instead of 4.3e7 RHS evaluations), but as an order-3
-//!   method it needs small steps for the attitude metrics, which are
-//!   sensitive to every perturbation (the tug pitch of Case 1 moves from 22°
-//!   to 44° with the node mass): at rtol 1e-8 they drift by up to 0.7% from
-//!   the tight reference, so it is an option, not the default. Candidates
+//!   the node's acceleration with respect to its own position and velocity
+//!   (analytic), and each stage's linear solve reduces to a 3×3 system. No
+//!   Newton iteration, no full Jacobian. Dense output: cubic Hermite, whose
+//!   end derivative is the next step's first stage. It removes the stiffness
+//!   (S4, the 22.59 h reorbit: 7.0e6 instead of 4.3e7 RHS evaluations; S1
+//!   9.3e5 instead of 2.0e6), but as an order-3 method it needs small steps
+//!   for the attitude metrics, which are sensitive to every perturbation
+//!   (the tug pitch of Case 1 moves from 22° to 44° with the node mass): at
+//!   rtol 1e-8 S3 meets the 1e-4 self-consistency, S1 misses it by 0.4 ms on
+//!   the attitude-loss time and S2/S4 by 0.5–0.75% on a ψ2 maximum of a few
+//!   thousandths of a degree, so it is an option, not the default. Candidates
 //!   for the next step: an order-5 Rosenbrock (RODAS5P) with this Jacobian
 //!   completed, or an IMEX additive RK with only the node's damping implicit.
 //!

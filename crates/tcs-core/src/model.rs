@@ -337,17 +337,13 @@ impl Model {
     /// ∂(T n)/∂u̇ = c n nᵀ; the node feels the opposite, the target (bridles)
     /// the same, so p̈ = a_P2 − a_2 collects them with 1/m_P2 and 1/m2.
     /// The couplings to d, ḋ and the attitudes are left to the explicit
-    /// part (a W-method keeps its order with any J).
+    /// part (a W-method keeps its order with any J; see [`NodeJacobian`]).
     pub fn node_jacobian(&self, y: &State, modes: &Modes) -> NodeJacobian {
         let kin = self.kinematics(y);
         let mp = self.params.node_mass_kg;
         let m2 = self.params.target_mass_kg;
         let mut a = Matrix3::zeros();
         let mut b = Matrix3::zeros();
-        let mut jd = Matrix3::zeros();
-        let mut jdd = Matrix3::zeros();
-        let mut jw1 = Matrix3::zeros();
-        let mut jw2 = Matrix3::zeros();
         for (i, cs) in kin.cables.iter().enumerate() {
             if !modes[i] {
                 continue;
@@ -360,17 +356,8 @@ impl Model {
             let w = if i == 0 { 1.0 / mp } else { 1.0 / mp + 1.0 / m2 };
             a -= du * w;
             b -= dv * w;
-            if i == 0 {
-                // Tether: u = d + p − R1ρ1, u̇ = ḋ + ṗ + R1[ρ1]×ω1.
-                jd -= du * w;
-                jdd -= dv * w;
-                jw1 -= dv * (kin.dcm_n_b1 * self.derived.rho1_b1.cross_matrix()) * w;
-            } else {
-                // Bridle: u = p − R2 D, u̇ = ṗ + R2[D]×ω2.
-                jw2 -= dv * (kin.dcm_n_b2 * self.derived.bridle_points_b2[i - 1].cross_matrix()) * w;
-            }
         }
-        NodeJacobian { a, b, jd, jdd, jw1, jw2, shift: f64::NAN, m_inv: Matrix3::zeros() }
+        NodeJacobian { a, b, shift: f64::NAN, m_inv: Matrix3::zeros() }
     }
 
     /// Gravity-gradient torque in body components: 3μ/|R|⁵ (R_B × I R_B).
@@ -616,19 +603,17 @@ impl Model {
 
 /// The node's Jacobian rows ([`Model::node_jacobian`]) and the solve of
 /// (s·I − J) z = x that a W-method stage needs: outside the node's six rows
-/// z = x/s; on them, with J = [[0, I], [A, B]] on (p, ṗ) plus the coupling
-/// columns C (d, ḋ, ω1, ω2), x_v' = x_v + C z_other and
-/// (s²I − sB − A) z_p = x_v' + (sI − B) x_p, z_v = s z_p − x_p.
+/// z = x/s; on them, with J = [[0, I], [A, B]] on (p, ṗ),
+/// (s²I − sB − A) z_p = x_v + (sI − B) x_p, z_v = s z_p − x_p.
+///
+/// The node's coupling columns (to d, ḋ, ω1, ω2; its damping terms are
+/// c/m_P2 ≈ 104 1/s) were tried too: they cut the steps by 10% but made the
+/// error estimate of the attitude metrics optimistic (Case 1 ψ1 max off by
+/// 7e-3 instead of 4e-5 at rtol 1e-8), so J keeps the node block only.
 #[derive(Debug, Clone, Copy)]
 pub struct NodeJacobian {
     pub a: Matrix3<f64>,
     pub b: Matrix3<f64>,
-    /// ∂p̈/∂d, ∂p̈/∂ḋ, ∂p̈/∂ω1, ∂p̈/∂ω2: the node's stiff coupling to the
-    /// bodies it hangs between (the damping terms are c/m_P2 ≈ 104 1/s).
-    pub jd: Matrix3<f64>,
-    pub jdd: Matrix3<f64>,
-    pub jw1: Matrix3<f64>,
-    pub jw2: Matrix3<f64>,
     shift: f64,
     m_inv: Matrix3<f64>,
 }
@@ -636,19 +621,16 @@ pub struct NodeJacobian {
 impl Default for NodeJacobian {
     fn default() -> Self {
         let z = Matrix3::zeros();
-        Self { a: z, b: z, jd: z, jdd: z, jw1: z, jw2: z, shift: f64::NAN, m_inv: z }
+        Self { a: z, b: z, shift: f64::NAN, m_inv: z }
     }
 }
 
 impl NodeJacobian {
     pub fn solve_shifted(&mut self, s: f64, x: &mut State) {
         let xp = v3(x, idx::P);
-        let mut xv = v3(x, idx::PD);
+        let xv = v3(x, idx::PD);
         *x /= s;
-        // Rows outside the node are z = x/s; their coupling into the node rows
-        // moves to the right-hand side.
-        xv +=
-            self.jd * v3(x, idx::D) + self.jdd * v3(x, idx::DD) + self.jw1 * v3(x, idx::W1) + self.jw2 * v3(x, idx::W2);
+
         if self.shift != s {
             let m = Matrix3::identity() * (s * s) - self.b * s - self.a;
             self.m_inv = m.try_inverse().unwrap_or_else(|| Matrix3::identity() / (s * s));
