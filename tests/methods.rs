@@ -1,9 +1,9 @@
 //! The Rosenbrock-W option (ROS34PW2 with the node's analytic Jacobian
 //! rows) against the same closed forms as the default method: it must get
 //! the physics right, at a fraction of the steps. (It does not meet the
-//! 1e-4 self-consistency of every metric at rtol 1e-8 — `tcs bench` shows
-//! the sensitive attitude metrics drift by up to 0.7% — so it is not the
-//! default.)
+//! 1e-4 self-consistency of every metric at rtol 1e-8 in every scenario —
+//! `tcs bench` shows the attitude-loss time of S1 off by 1.4 ms and a ψ2
+//! maximum of S2 off by 0.5% — so it is not the default.)
 
 mod common;
 
