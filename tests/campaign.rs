@@ -120,13 +120,21 @@ fn interrupt_then_resume_gives_the_same_bytes() {
     let kept = partial.lines().count();
     assert!((5..36).contains(&kept), "killed after {kept} runs: make the campaign longer");
 
-    // Without --resume the folder is refused.
+    // Without --resume the partial folder is refused.
     let o = tcs(&["campaign", "run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
 
-    let o = run_campaign(&file, &out, &["--resume"]);
-    let _ = o;
+    run_campaign(&file, &out, &["--resume"]);
+    assert_same(&reference, &out);
+    // Running a complete campaign again makes no run and changes no byte.
+    run_campaign(&file, &out, &[]);
+    let again = tcs(&["campaign", "run", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(
+        String::from_utf8_lossy(&again.stdout).contains("0 runs made (36 already done"),
+        "{}",
+        String::from_utf8_lossy(&again.stdout)
+    );
     assert_same(&reference, &out);
 }
 

@@ -278,10 +278,14 @@ fn prepare(c: &Campaign, cfg: &RunConfig) -> Result<(), RunnerError> {
                     cfg.shard
                 )));
             }
-            if !cfg.resume && journal.exists() {
+            // A complete run of the same campaign is simply reported again;
+            // a partial one is only continued on request.
+            if !cfg.resume && journal.exists() && !m.complete {
                 return Err(RunnerError::Conflict(format!(
-                    "{} already holds runs of this campaign: add --resume to finish it, or use another --out",
-                    cfg.out.display()
+                    "{} already holds {} of {} runs of this campaign: add --resume to finish it, or use another --out",
+                    cfg.out.display(),
+                    m.runs_done,
+                    m.runs_in_scope
                 )));
             }
         }
