@@ -91,6 +91,17 @@ pub struct Counters {
     pub jacobians: u64,
 }
 
+impl Counters {
+    /// Counts one attempted step.
+    pub fn record(&mut self, accepted: bool) {
+        if accepted {
+            self.steps += 1;
+        } else {
+            self.rejected += 1;
+        }
+    }
+}
+
 /// An explicit one-step method with error estimate and dense output.
 pub trait Stepper<const N: usize> {
     type Dense: DenseOutput<N> + Clone + Default;
@@ -316,12 +327,8 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
     }
 
     fn count_step(&mut self, accepted: bool) {
-        if accepted {
-            self.counters.steps += 1;
-        } else {
-            self.counters.rejected += 1;
-            // A rejected attempt leaves k[0] = f(t, y) intact.
-        }
+        // A rejected attempt leaves k[0] = f(t, y) intact.
+        self.counters.record(accepted);
     }
 
     fn error_order(&self) -> i32 {
@@ -546,11 +553,7 @@ impl<const N: usize> Stepper<N> for RosW<N> {
     }
 
     fn count_step(&mut self, accepted: bool) {
-        if accepted {
-            self.counters.steps += 1;
-        } else {
-            self.counters.rejected += 1;
-        }
+        self.counters.record(accepted);
     }
 
     fn error_order(&self) -> i32 {
