@@ -70,6 +70,32 @@ pub fn save(dir: &Path, name: &str, caption: &str, size: (u32, u32), plot: &impl
     Ok(Figure { name: name.to_string(), caption: caption.to_string(), svg })
 }
 
+/// Grey of threshold lines.
+const THRESHOLD: RGBColor = RGBColor(120, 120, 120);
+
+/// A legend swatch: a short line in `c`.
+fn swatch(c: RGBColor, width: u32) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(width))
+}
+
+/// The legend box every figure uses.
+fn draw_legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    pos: SeriesLabelPosition,
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font(("sans-serif", 14))
+        .position(pos)
+        .draw()?;
+    Ok(())
+}
+
 fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in vals.filter(|v| v.is_finite()) {
@@ -151,25 +177,21 @@ impl Plot for Lines {
             chart
                 .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))?
                 .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                .legend(swatch(c, 2));
             if self.markers {
                 chart.draw_series(pts.iter().map(|p| Circle::new(*p, 3, c.filled())))?;
             }
         }
         for (name, y) in &self.thresholds {
-            let c = RGBColor(120, 120, 120);
             chart
-                .draw_series(LineSeries::new(vec![(x0, *y), (x1, *y)], c.stroke_width(1)))?
+                .draw_series(LineSeries::new(vec![(x0, *y), (x1, *y)], THRESHOLD.stroke_width(1)))?
                 .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(1)));
+                .legend(swatch(THRESHOLD, 1));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .label_font(("sans-serif", 14))
-            .position(if self.legend_lower { SeriesLabelPosition::LowerRight } else { SeriesLabelPosition::UpperRight })
-            .draw()?;
+        draw_legend(
+            &mut chart,
+            if self.legend_lower { SeriesLabelPosition::LowerRight } else { SeriesLabelPosition::UpperRight },
+        )?;
         Ok(())
     }
 }
@@ -311,22 +333,15 @@ impl Plot for Hist {
             chart
                 .draw_series(LineSeries::new(pts, color.stroke_width(2)))?
                 .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                .legend(swatch(color, 2));
         }
         if let Some((name, t)) = &self.threshold {
-            let c = RGBColor(120, 120, 120);
             chart
-                .draw_series(LineSeries::new(vec![(*t, 0.0), (*t, ymax)], c.stroke_width(2)))?
+                .draw_series(LineSeries::new(vec![(*t, 0.0), (*t, ymax)], THRESHOLD.stroke_width(2)))?
                 .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                .legend(swatch(THRESHOLD, 2));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         Ok(())
     }
 }
