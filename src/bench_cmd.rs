@@ -107,17 +107,24 @@ fn rhs_ns() -> f64 {
     t0.elapsed().as_secs_f64() * 1e9 / n as f64
 }
 
-pub fn run(repo: &Path, json: bool, quick: bool, methods: &[Method]) -> anyhow::Result<i32> {
-    let scenarios: Vec<(&str, &str, f64)> = vec![
-        ("S1 Case 1 (0.5 deg/s, 0.5 N, 3000 s)", "case1_target_spin", 3000.0),
-        ("S2 Case 2 (0.1 m/s transversal, 0.5 N, 7000 s)", "case2_transversal", 7000.0),
-        ("S3 Case 3 (-0.1 m/s longitudinal, 2 N, 2000 s)", "case3_longitudinal", 2000.0),
-        ("S4 Table 3 reorbit (0.5 N, 22.59 h)", "table3_0p5n", 0.0),
+pub fn run(
+    repo: &Path,
+    json: bool,
+    quick: bool,
+    methods: &[Method],
+    only: &[String],
+    rtol_override: Option<f64>,
+) -> anyhow::Result<i32> {
+    let scenarios: Vec<(&str, &str, &str, f64)> = vec![
+        ("s1", "S1 Case 1 (0.5 deg/s, 0.5 N, 3000 s)", "case1_target_spin", 3000.0),
+        ("s2", "S2 Case 2 (0.1 m/s transversal, 0.5 N, 7000 s)", "case2_transversal", 7000.0),
+        ("s3", "S3 Case 3 (-0.1 m/s longitudinal, 2 N, 2000 s)", "case3_longitudinal", 2000.0),
+        ("s4", "S4 Table 3 reorbit (0.5 N, 22.59 h)", "table3_0p5n", 0.0),
     ];
     let ns = rhs_ns();
     let mut rows = Vec::new();
-    for (label, file, dur) in scenarios {
-        if quick && file == "table3_0p5n" {
+    for (key, label, file, dur) in scenarios {
+        if (quick && file == "table3_0p5n") || (!only.is_empty() && !only.iter().any(|o| o == key)) {
             continue;
         }
         let mut s = load(repo, file)?;
@@ -125,10 +132,12 @@ pub fn run(repo: &Path, json: bool, quick: bool, methods: &[Method]) -> anyhow::
             s.duration_s = Some(dur);
         }
         for &method in methods {
-            let rtol = match method {
+            let rtol = rtol_override.unwrap_or(match method {
                 Method::Dopri5 => 1e-9,
                 Method::Ros34pw2 => 1e-8,
-            };
+                Method::Ark548l2sa => 1e-9,
+                Method::Rodas5p => 1e-9,
+            });
             let mut sm = s.clone();
             sm.tolerance.method = method;
             sm.tolerance.rtol = rtol;
@@ -144,8 +153,8 @@ pub fn run(repo: &Path, json: bool, quick: bool, methods: &[Method]) -> anyhow::
             } else {
                 let mut tight = sm.clone();
                 let f = if file == "table3_0p5n" { 100.0 } else { 1000.0 };
-                tight.tolerance.rtol /= f;
-                tight.tolerance.atol /= f;
+                tight.tolerance.rtol = (tight.tolerance.rtol / f).max(1e-13);
+                tight.tolerance.atol = (tight.tolerance.atol / f).max(1e-13);
                 tight.tolerance.method = Method::Dopri5;
                 let mt = simulate(&tight, &RunOptions::default(), &mut NoObserver)
                     .map_err(|e| anyhow::anyhow!("{file}: {e}"))?;

@@ -75,9 +75,16 @@ pub enum Command {
         /// Skip S4 and the accuracy check.
         #[arg(long)]
         quick: bool,
-        /// Methods to run (dopri5, ros34pw2); default both.
+        /// Methods to run (dopri5, ros34pw2, ark548l2sa); default all.
         #[arg(long, value_delimiter = ',')]
         method: Vec<String>,
+        /// Scenarios to run (s1, s2, s3, s4); default all.
+        #[arg(long, value_delimiter = ',')]
+        scenario: Vec<String>,
+        /// Relative (and absolute) tolerance for every method, instead of
+        /// each method's default.
+        #[arg(long)]
+        rtol: Option<f64>,
     },
     /// Dispersion campaigns.
     Campaign {
@@ -183,22 +190,35 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                 tcs_campaign::regress::Options { alpha, quantile_rel_tol: quantile_tolerance, ..Default::default() };
             crate::envelope_cmd::regress(&baseline, &current, &o, json.as_deref())
         }
-        Command::Bench { json, quick, method } => {
+        Command::Bench { json, quick, method, scenario, rtol } => {
             let mut methods = Vec::new();
-            for m in if method.is_empty() { vec!["dopri5".to_string(), "ros34pw2".to_string()] } else { method } {
+            for m in if method.is_empty() { vec!["dopri5".to_string(), "ros34pw2".to_string(), "ark548l2sa".to_string()] } else { method } {
                 methods.push(match m.as_str() {
                     "dopri5" => tcs_core::params::Method::Dopri5,
                     "ros34pw2" => tcs_core::params::Method::Ros34pw2,
+                    "ark548l2sa" => tcs_core::params::Method::Ark548l2sa,
+                    "rodas5p" => tcs_core::params::Method::Rodas5p,
                     other => {
                         return Err(crate::exit::BadInput(format!(
-                            "--method: unknown method `{other}` (dopri5, ros34pw2)"
+                            "--method: unknown method `{other}` (dopri5, ros34pw2, ark548l2sa)"
                         ))
                         .into())
                     }
                 });
             }
             let repo = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-            crate::bench_cmd::run(&repo, json, quick, &methods)
+            for sc in &scenario {
+                if !["s1", "s2", "s3", "s4"].contains(&sc.to_lowercase().as_str()) {
+                    return Err(crate::exit::BadInput(format!("--scenario: unknown scenario `{sc}` (s1, s2, s3, s4)")).into());
+                }
+            }
+            if let Some(r) = rtol {
+                if !(r.is_finite() && r > 0.0) {
+                    return Err(crate::exit::BadInput(format!("--rtol: must be a positive number, got {r}")).into());
+                }
+            }
+            let scenario: Vec<String> = scenario.iter().map(|s| s.to_lowercase()).collect();
+            crate::bench_cmd::run(&repo, json, quick, &methods, &scenario, rtol)
         }
         Command::Campaign { command } => match command {
             CampaignCommand::Run { file, out, threads, resume, dry_run, quiet, shard, shard_count } => {

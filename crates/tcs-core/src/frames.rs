@@ -122,6 +122,34 @@ pub fn quat_rate(q: [f64; 4], w: &Vector3<f64>) -> [f64; 4] {
     ]
 }
 
+/// ∂(C v)/∂q (3×4) for C = [`dcm_from_quat`]`(q)` (or its transpose) and a
+/// fixed v, analytic. With q = [a, u], n² = |q|², s = 2/n²:
+/// C v = v + s (a u×v + u×(u×v)) (Cᵀ: a → −a), so
+/// ∂/∂a = ±s u×v + K ∂s/∂a and ∂/∂u_k = s (±a e_k×v + e_k×(u×v) + u×(e_k×v))
+/// + K ∂s/∂u_k, with K = ±a u×v + u×(u×v) and ∂s/∂q_k = −2 s q_k/n².
+/// Entries that vanish by symmetry vanish exactly (a difference quotient
+/// would leave rounding noise there that seeds out-of-plane motion).
+pub fn dcm_times_grad(q: [f64; 4], v: &Vector3<f64>, transpose: bool) -> nalgebra::Matrix3x4<f64> {
+    let sign = if transpose { -1.0 } else { 1.0 };
+    let a = sign * q[0];
+    let u = Vector3::new(q[1], q[2], q[3]);
+    let n2 = q[0] * q[0] + u.norm_squared();
+    let s = 2.0 / n2;
+    let uxv = u.cross(v);
+    let k = a * uxv + u.cross(&uxv);
+    let ds = |qk: f64| -2.0 * s * qk / n2;
+    let mut out = nalgebra::Matrix3x4::zeros();
+    out.set_column(0, &(sign * s * uxv + k * ds(q[0])));
+    for i in 0..3 {
+        let mut e = Vector3::zeros();
+        e[i] = 1.0;
+        let exv = e.cross(v);
+        let col = s * (a * exv + e.cross(&uxv) + u.cross(&exv)) + k * ds(u[i]);
+        out.set_column(i + 1, &col);
+    }
+    out
+}
+
 /// Angle between two vectors (rad), accurate near 0 and π.
 pub fn angle_between(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
     a.cross(b).norm().atan2(a.dot(b))
@@ -142,6 +170,27 @@ pub fn wrap_pi(x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The analytic gradient of C(q)v (and C(q)ᵀv) against central
+    /// differences, at a quaternion off the unit sphere (the normalisation
+    /// is part of C).
+    #[test]
+    fn dcm_gradient_matches_difference() {
+        let q = [0.8, -0.3, 0.45, 0.2];
+        let v = Vector3::new(1.3, -0.7, 2.1);
+        for transpose in [false, true] {
+            let g = dcm_times_grad(q, &v, transpose);
+            for k in 0..4 {
+                let eps = 1e-6;
+                let (mut qp, mut qm) = (q, q);
+                qp[k] += eps;
+                qm[k] -= eps;
+                let f = |q: [f64; 4]| if transpose { dcm_from_quat(q).transpose() * v } else { dcm_from_quat(q) * v };
+                let fd = (f(qp) - f(qm)) / (2.0 * eps);
+                assert!((fd - g.column(k)).norm() < 1e-8, "k={k} transpose={transpose}: {fd} vs {}", g.column(k));
+            }
+        }
+    }
     use proptest::prelude::*;
 
     fn max_abs(m: &Matrix3<f64>) -> f64 {

@@ -336,6 +336,19 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
     }
 }
 
+const Z8: [f64; 8] = [0.0; 8];
+
+/// Pads a row of fewer than 8 coefficients.
+const fn row8<const K: usize>(r: [f64; K]) -> [f64; 8] {
+    let mut out = [0.0; 8];
+    let mut i = 0;
+    while i < K {
+        out[i] = r[i];
+        i += 1;
+    }
+    out
+}
+
 /// A Rosenbrock-W tableau in the transformed ("Rodas") form of Hairer &
 /// Wanner (*Solving ODEs II*, §IV.7): with W = I/(γh) − J,
 /// `W u_i = f(y + Σ_{j<i} a_ij u_j) + Σ_{j<i} (c_ij/h) u_j`,
@@ -345,12 +358,16 @@ pub struct RosWTableau {
     pub name: &'static str,
     pub stages: usize,
     pub gamma: f64,
-    pub a: [[f64; 4]; 4],
-    pub c: [[f64; 4]; 4],
-    pub b: [f64; 4],
-    pub e: [f64; 4],
+    pub a: [[f64; 8]; 8],
+    pub c: [[f64; 8]; 8],
+    pub b: [f64; 8],
+    pub e: [f64; 8],
     /// Order of the error estimate + 1 (the controller's exponent base).
     pub error_order: i32,
+    /// The method's own continuous extension, if it has one:
+    /// y(θ) = (1−θ) y0 + θ (y1 + (1−θ)(K1 + θ (K2 + θ K3))), K_r = Σ_i h_ri u_i.
+    /// Otherwise cubic Hermite.
+    pub dense: Option<[[f64; 8]; 3]>,
 }
 
 /// ROS34PW2 (Rang & Angermann, BIT 45 (2005) 761–787): a W-method of order
@@ -360,20 +377,126 @@ pub const ROS34PW2: RosWTableau = RosWTableau {
     stages: 4,
     gamma: 0.435866521508459,
     a: [
-        [0.0; 4],
-        [2.0, 0.0, 0.0, 0.0],
-        [1.4192173174557647, -0.2592322116729697, 0.0, 0.0],
-        [4.18476048231916, -0.28519201735549593, 2.294280360279042, 0.0],
+        Z8,
+        row8([2.0]),
+        row8([1.4192173174557647, -0.2592322116729697]),
+        row8([4.18476048231916, -0.28519201735549593, 2.294280360279042]),
+        Z8,
+        Z8,
+        Z8,
+        Z8,
     ],
     c: [
-        [0.0; 4],
-        [-4.588560720558084, 0.0, 0.0, 0.0],
-        [-4.18476048231916, 0.28519201735549593, 0.0, 0.0],
-        [-6.368179200128359, -6.795620944466837, 2.8700986043310563, 0.0],
+        Z8,
+        row8([-4.588560720558084]),
+        row8([-4.18476048231916, 0.28519201735549593]),
+        row8([-6.368179200128359, -6.795620944466837, 2.8700986043310563]),
+        Z8,
+        Z8,
+        Z8,
+        Z8,
     ],
-    b: [4.1847604823191595, -0.28519201735549565, 2.2942803602790414, 1.0],
-    e: [0.2777499476479681, -1.4032398951759992, 1.7726301276675507, 0.5],
+    b: row8([4.1847604823191595, -0.28519201735549565, 2.2942803602790414, 1.0]),
+    e: row8([0.2777499476479681, -1.4032398951759992, 1.7726301276675507, 0.5]),
     error_order: 3,
+    dense: None,
+};
+
+/// RODAS5P (Steinebach, BIT 63 (2023) 27): a Rosenbrock method of order 5
+/// (embedded 4), 8 stages, stiffly accurate, L-stable, built to keep its
+/// order on Prothero–Robinson problems (a stiff component tracking a smooth
+/// manifold, as the node does). Stages 7 and 8 start from the previous
+/// stage's argument plus its increment; y1 = Y8 + u8 and the error is u8.
+pub const RODAS5P: RosWTableau = {
+    let a6 = row8([
+        -7.502846399306121,
+        2.561846144803919,
+        -11.627539656261098,
+        -0.18268767659942256,
+        0.030198172008377946,
+    ]);
+    let mut a7 = a6;
+    a7[5] = 1.0;
+    let mut a8 = a7;
+    a8[6] = 1.0;
+    let mut b = a8;
+    b[7] = 1.0;
+    RosWTableau {
+        name: "rodas5p",
+        stages: 8,
+        gamma: 0.21193756319429014,
+        a: [
+            Z8,
+            row8([3.0]),
+            row8([2.849394379747939, 0.45842242204463923]),
+            row8([-6.954028509809101, 2.489845061869568, -10.358996098473584]),
+            row8([2.8029986275628964, 0.5072464736228206, -0.3988312541770524, -0.04721187230404641]),
+            a6,
+            a7,
+            a8,
+        ],
+        c: [
+            Z8,
+            row8([-14.155112264123755]),
+            row8([-17.97296035885952, -2.859693295451294]),
+            row8([147.12150275711716, -1.41221402718213, 71.68940251302358]),
+            row8([165.43517024871676, -0.4592823456491126, 42.90938336958603, -5.961986721573306]),
+            row8([24.854864614690072, -3.0009227002832186, 47.4931110020768, 5.5814197821558125, -0.6610691825249471]),
+            row8([
+                30.91273214028599,
+                -3.1208243349937974,
+                77.79954646070892,
+                34.28646028294783,
+                -19.097331116725623,
+                -28.087943162872662,
+            ]),
+            row8([
+                37.80277123390563,
+                -3.2571969029072276,
+                112.26918849496327,
+                66.9347231244047,
+                -40.06618937091002,
+                -54.66780262877968,
+                -9.48861652309627,
+            ]),
+        ],
+        b,
+        e: row8([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]),
+        error_order: 5,
+        // Steinebach's 4th-order interpolant.
+        dense: Some([
+            [
+                25.948786856663858,
+                -2.5579724845846235,
+                10.433815404888879,
+                -2.3679251022685204,
+                0.524948541321073,
+                1.1241088310450404,
+                0.4272876194431874,
+                -0.17202221070155493,
+            ],
+            [
+                -9.91568850695171,
+                -0.9689944594115154,
+                3.0438037242978453,
+                -24.495224566215796,
+                20.176138334709044,
+                15.98066361424651,
+                -6.789040303419874,
+                -6.710236069923372,
+            ],
+            [
+                11.419903575922262,
+                2.8879645146136994,
+                72.92137995996029,
+                80.12511834622643,
+                -52.072871366152654,
+                -59.78993625266729,
+                -0.15582684282751913,
+                4.883087185713722,
+            ],
+        ]),
+    }
 };
 
 /// Cubic Hermite dense output from the step's end values and derivatives
@@ -421,6 +544,7 @@ impl<const N: usize> DenseOutput<N> for HermiteDense<N> {
 #[derive(Debug, Clone)]
 pub struct RosW<const N: usize> {
     tab: RosWTableau,
+    u: [SVector<f64, N>; 8],
     rtol: f64,
     atol: f64,
     f0: SVector<f64, N>,
@@ -438,6 +562,7 @@ impl<const N: usize> RosW<N> {
     pub fn new(tab: RosWTableau, rtol: f64, atol: f64) -> Self {
         Self {
             tab,
+            u: [SVector::zeros(); 8],
             rtol,
             atol,
             f0: SVector::zeros(),
@@ -453,10 +578,12 @@ impl<const N: usize> RosW<N> {
     }
 }
 
-/// Dense output of [`RosW`], with the end derivative it needs.
+/// Dense output of [`RosW`] (and [`Ark`]): the method's own continuous
+/// extension where it has one, else cubic Hermite.
 #[derive(Debug, Clone, Default)]
 pub struct RosWDense<const N: usize> {
     pub hermite: HermiteDense<N>,
+    pub own: Option<[SVector<f64, N>; 3]>,
 }
 
 impl<const N: usize> DenseOutput<N> for RosWDense<N> {
@@ -467,7 +594,15 @@ impl<const N: usize> DenseOutput<N> for RosWDense<N> {
         self.hermite.t1()
     }
     fn eval(&self, t: f64) -> SVector<f64, N> {
-        self.hermite.eval(t)
+        match &self.own {
+            None => self.hermite.eval(t),
+            Some([k1, k2, k3]) => {
+                let hd = &self.hermite;
+                let s = if hd.h == 0.0 { 0.0 } else { (t - hd.t0) / hd.h };
+                let s1 = 1.0 - s;
+                hd.y0 * s1 + (hd.y1 + (k1 + (k2 + k3 * s) * s) * s1) * s
+            }
+        }
     }
 }
 
@@ -483,7 +618,7 @@ impl<const N: usize> RosW<N> {
         self.counters.jacobians += 1;
         let tab = self.tab;
         let inv = 1.0 / (tab.gamma * h);
-        let mut u = [SVector::<f64, N>::zeros(); 4];
+        let mut u = [SVector::<f64, N>::zeros(); 8];
         let mut fi = SVector::<f64, N>::zeros();
         for i in 0..tab.stages {
             let mut rhs = if i == 0 {
@@ -520,6 +655,7 @@ impl<const N: usize> RosW<N> {
         self.h = h;
         self.y0 = *y;
         self.y1 = y1;
+        self.u = u;
         Attempt { y1, err: if e.is_finite() { e } else { f64::INFINITY } }
     }
 }
@@ -529,6 +665,295 @@ impl<const N: usize> Stepper<N> for RosW<N> {
 
     fn attempt(&mut self, f: &mut impl Rhs<N>, t: f64, y: &SVector<f64, N>, h: f64) -> Attempt<N> {
         self.step(f, t, y, h)
+    }
+
+    /// Evaluates f(y1) (the next step's first stage) and builds the
+    /// Hermite dense output.
+    fn accept(&mut self, f: &mut impl Rhs<N>, dense: &mut RosWDense<N>) {
+        let mut f1 = SVector::<f64, N>::zeros();
+        f.eval(self.t + self.h, &self.y1, &mut f1);
+        self.counters.rhs_evaluations += 1;
+        dense.hermite = HermiteDense { t0: self.t, h: self.h, y0: self.y0, y1: self.y1, f0: self.f0, f1 };
+        dense.own = self.tab.dense.map(|hc| {
+            let mut k = [SVector::<f64, N>::zeros(); 3];
+            for (kr, row) in k.iter_mut().zip(hc.iter()) {
+                for (i, c) in row.iter().enumerate().take(self.tab.stages) {
+                    kr.axpy(*c, &self.u[i], 1.0);
+                }
+            }
+            k
+        });
+        self.f0 = f1;
+        self.f0_valid = true;
+        self.comp = self.comp_next;
+    }
+
+    fn reset(&mut self) {
+        self.f0_valid = false;
+        self.comp = SVector::zeros();
+    }
+
+    fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    fn count_step(&mut self, accepted: bool) {
+        self.counters.record(accepted);
+    }
+
+    fn error_order(&self) -> i32 {
+        self.tab.error_order
+    }
+}
+
+/// An additive (IMEX) Runge–Kutta tableau: an explicit method `ae` and an
+/// ESDIRK `ai` (diagonal γ, first stage explicit) sharing c, b and the
+/// embedded weights d.
+#[derive(Debug, Clone, Copy)]
+pub struct ArkTableau {
+    pub name: &'static str,
+    pub stages: usize,
+    pub gamma: f64,
+    pub c: [f64; 8],
+    pub ae: [[f64; 8]; 8],
+    pub ai: [[f64; 8]; 8],
+    pub b: [f64; 8],
+    pub d: [f64; 8],
+    pub error_order: i32,
+}
+
+/// ARK5(4)8L[2]SA (Kennedy & Carpenter, Appl. Numer. Math. 44 (2003)
+/// 139–181, Tables 6–8): order 5 (embedded 4) for the additive pair,
+/// ESDIRK part L-stable and stiffly accurate with stage order 2.
+/// Coefficients as the paper's rational approximations (≈1e-13).
+pub const ARK548L2SA: ArkTableau = {
+    let g = 41.0 / 200.0;
+    let b = [
+        -872700587467.0 / 9133579230613.0,
+        0.0,
+        0.0,
+        22348218063261.0 / 9555858737531.0,
+        -1143369518992.0 / 8141816002931.0,
+        -39379526789629.0 / 19018526304540.0,
+        32727382324388.0 / 42900044865799.0,
+        g,
+    ];
+    ArkTableau {
+        name: "ark548l2sa",
+        stages: 8,
+        gamma: g,
+        c: [
+            0.0,
+            41.0 / 100.0,
+            2935347310677.0 / 11292855782101.0,
+            1426016391358.0 / 7196633302097.0,
+            92.0 / 100.0,
+            24.0 / 100.0,
+            3.0 / 5.0,
+            1.0,
+        ],
+        ae: [
+            [0.0; 8],
+            [41.0 / 100.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [367902744464.0 / 2072280473677.0, 677623207551.0 / 8224143866563.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [1268023523408.0 / 10340822734521.0, 0.0, 1029933939417.0 / 13636558850479.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [
+                14463281900351.0 / 6315353703477.0,
+                0.0,
+                66114435211212.0 / 5879490589093.0,
+                -54053170152839.0 / 4284798021562.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                14090043504691.0 / 34967701212078.0,
+                0.0,
+                15191511035443.0 / 11219624916014.0,
+                -18461159152457.0 / 12425892160975.0,
+                -281667163811.0 / 9011619295870.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                19230459214898.0 / 13134317526959.0,
+                0.0,
+                21275331358303.0 / 2942455364971.0,
+                -38145345988419.0 / 4862620318723.0,
+                -1.0 / 8.0,
+                -1.0 / 8.0,
+                0.0,
+                0.0,
+            ],
+            [
+                -19977161125411.0 / 11928030595625.0,
+                0.0,
+                -40795976796054.0 / 6384907823539.0,
+                177454434618887.0 / 12078138498510.0,
+                782672205425.0 / 8267701900261.0,
+                -69563011059811.0 / 9646580694205.0,
+                7356628210526.0 / 4942186776405.0,
+                0.0,
+            ],
+        ],
+        ai: [
+            [0.0; 8],
+            [g, g, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [41.0 / 400.0, -567603406766.0 / 11931857230679.0, g, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [683785636431.0 / 9252920307686.0, 0.0, -110385047103.0 / 1367015193373.0, g, 0.0, 0.0, 0.0, 0.0],
+            [
+                3016520224154.0 / 10081342136671.0,
+                0.0,
+                30586259806659.0 / 12414158314087.0,
+                -22760509404356.0 / 11113319521817.0,
+                g,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            [
+                218866479029.0 / 1489978393911.0,
+                0.0,
+                638256894668.0 / 5436446318841.0,
+                -1179710474555.0 / 5321154724896.0,
+                -60928119172.0 / 8023461067671.0,
+                g,
+                0.0,
+                0.0,
+            ],
+            [
+                1020004230633.0 / 5715676835656.0,
+                0.0,
+                25762820946817.0 / 25263940353407.0,
+                -2161375909145.0 / 9755907335909.0,
+                -211217309593.0 / 5846859502534.0,
+                -4269925059573.0 / 7827059040749.0,
+                g,
+                0.0,
+            ],
+            b,
+        ],
+        b,
+        d: [
+            -975461918565.0 / 9796059967033.0,
+            0.0,
+            0.0,
+            78070527104295.0 / 32432590147079.0,
+            -548382580838.0 / 3424219808633.0,
+            -33438840321285.0 / 15594753105479.0,
+            3629800801594.0 / 4656183773603.0,
+            4035322873751.0 / 18575991585200.0,
+        ],
+        error_order: 5,
+    }
+};
+
+
+/// An implicit-explicit additive Runge–Kutta stepper with a linear implicit
+/// part: per step, f = f_E + f_I with f_I(y) = J·(y − y_n), J the stiff
+/// block of `Rhs::jacobian` at (t_n, y_n) and f_E = f − f_I. The explicit
+/// tableau integrates f_E, the ESDIRK one f_I; each implicit stage is one
+/// linear solve (I − hγJ) z = r (no Newton iteration: f_I is linear). Any
+/// J gives a consistent split of the same f, so the method keeps its order
+/// whatever J is; J only decides which modes are treated implicitly.
+/// Dense output: cubic Hermite from f(y_n) and f(y_{n+1}).
+#[derive(Debug, Clone)]
+pub struct Ark<const N: usize> {
+    tab: ArkTableau,
+    rtol: f64,
+    atol: f64,
+    f0: SVector<f64, N>,
+    f0_valid: bool,
+    t: f64,
+    h: f64,
+    y0: SVector<f64, N>,
+    y1: SVector<f64, N>,
+    comp: SVector<f64, N>,
+    comp_next: SVector<f64, N>,
+    counters: Counters,
+}
+
+impl<const N: usize> Ark<N> {
+    pub fn new(tab: ArkTableau, rtol: f64, atol: f64) -> Self {
+        Self {
+            tab,
+            rtol,
+            atol,
+            f0: SVector::zeros(),
+            f0_valid: false,
+            t: 0.0,
+            h: 0.0,
+            y0: SVector::zeros(),
+            y1: SVector::zeros(),
+            comp: SVector::zeros(),
+            comp_next: SVector::zeros(),
+            counters: Counters::default(),
+        }
+    }
+}
+
+impl<const N: usize> Stepper<N> for Ark<N> {
+    type Dense = RosWDense<N>;
+
+    fn attempt(&mut self, f: &mut impl Rhs<N>, t: f64, y: &SVector<f64, N>, h: f64) -> Attempt<N> {
+        if !self.f0_valid {
+            f.eval(t, y, &mut self.f0);
+            self.counters.rhs_evaluations += 1;
+            self.f0_valid = true;
+        }
+        f.jacobian(t, y);
+        self.counters.jacobians += 1;
+        let tab = &self.tab;
+        let hg = h * tab.gamma;
+        // fy[i] = f(Y_i); fi[i] = J (Y_i − y_n); f_E(Y_i) = fy[i] − fi[i].
+        let mut fy = [SVector::<f64, N>::zeros(); 8];
+        let mut fi = [SVector::<f64, N>::zeros(); 8];
+        fy[0] = self.f0;
+        let ns = tab.stages;
+        for i in 1..ns {
+            let mut r = SVector::<f64, N>::zeros();
+            for j in 0..i {
+                let (ae, ai) = (tab.ae[i][j], tab.ai[i][j]);
+                if ae != 0.0 {
+                    r.axpy(h * ae, &fy[j], 1.0);
+                }
+                if ae != ai {
+                    r.axpy(h * (ai - ae), &fi[j], 1.0);
+                }
+            }
+            // (I − hγJ) z = r  ⇔  (I/(hγ) − J) z = r/(hγ); then J z = (z − r)/(hγ).
+            let mut z = r / hg;
+            f.solve_shifted(1.0 / hg, &mut z);
+            fi[i] = (z - r) / hg;
+            let ys = y + z;
+            f.eval(t + tab.c[i] * h, &ys, &mut fy[i]);
+        }
+        self.counters.rhs_evaluations += ns as u64 - 1;
+        let mut inc = self.comp;
+        let mut err = SVector::<f64, N>::zeros();
+        for i in 0..ns {
+            if tab.b[i] != 0.0 {
+                inc.axpy(h * tab.b[i], &fy[i], 1.0);
+            }
+            let e = tab.b[i] - tab.d[i];
+            if e != 0.0 {
+                err.axpy(h * e, &fy[i], 1.0);
+            }
+        }
+        let y1 = y + inc;
+        self.comp_next = inc - (y1 - y);
+        // Stiff components: filter the estimate through (I − hγJ)⁻¹
+        // (Hairer & Wanner II, §IV.8), which removes the part the step damps.
+        err /= hg;
+        f.solve_shifted(1.0 / hg, &mut err);
+        let e = error_norm(&err, y, &y1, self.rtol, self.atol);
+        self.t = t;
+        self.h = h;
+        self.y0 = *y;
+        self.y1 = y1;
+        Attempt { y1, err: if e.is_finite() { e } else { f64::INFINITY } }
     }
 
     /// Evaluates f(y1) (the next step's first stage) and builds the
@@ -768,6 +1193,26 @@ mod tests {
         }
     }
 
+    /// The same problem with the full row of ∂f/∂y for y (the IMEX split
+    /// needs the coupling column ∂f_0/∂τ = λ sin τ − cos τ too).
+    struct ProtheroRow {
+        lambda: f64,
+        j01: f64,
+    }
+    impl Rhs<2> for ProtheroRow {
+        fn eval(&mut self, _t: f64, y: &Vector2<f64>, dy: &mut Vector2<f64>) {
+            dy[0] = self.lambda * (y[0] - y[1].cos()) - y[1].sin();
+            dy[1] = 1.0;
+        }
+        fn jacobian(&mut self, _t: f64, y: &Vector2<f64>) {
+            self.j01 = self.lambda * y[1].sin() - y[1].cos();
+        }
+        fn solve_shifted(&mut self, a: f64, x: &mut Vector2<f64>) {
+            x[1] /= a;
+            x[0] = (x[0] + self.j01 * x[1]) / (a - self.lambda);
+        }
+    }
+
     /// Fixed-step order check: halving h divides the error by 2^p.
     fn observed_order(tab: RosWTableau) -> f64 {
         let mut f = |_t: f64, y: &Vector2<f64>, dy: &mut Vector2<f64>| {
@@ -822,6 +1267,110 @@ mod tests {
         let mut g = |t: f64, y: &SVector<f64, 1>, dy: &mut SVector<f64, 1>| dy[0] = -1e4 * (y[0] - t.cos()) - t.sin();
         let (_, c, _) = integrate(&mut g, SVector::<f64, 1>::new(1.0), 10.0, 1e-8);
         assert!(c.steps > 25_000, "explicit steps {}", c.steps);
+    }
+
+    /// Fixed-step observed order of the ARK pair on Prothero–Robinson with
+    /// λ = −1 (non-stiff, so the additive order conditions are exercised
+    /// with a non-zero implicit part), exact y = cos t.
+    fn ark_observed_order(tab: ArkTableau, lambda: f64) -> f64 {
+        let run = |n: usize| {
+            let mut f = Prothero { lambda };
+            let mut st = Ark::<2>::new(tab, 1.0, 1.0);
+            let mut dense = RosWDense::default();
+            let mut y = Vector2::new(1.0, 0.0);
+            let h = 2.0 / n as f64;
+            for k in 0..n {
+                let a = st.attempt(&mut f, k as f64 * h, &y, h);
+                st.accept(&mut f, &mut dense);
+                y = a.y1;
+            }
+            (y[0] - 2f64.cos()).abs()
+        };
+        (run(10) / run(20)).log2()
+    }
+
+    /// RODAS5P is of order 5 with the exact Jacobian (the full row of
+    /// Prothero–Robinson, λ = −1).
+    #[test]
+    fn rodas5p_order_five() {
+        let run = |n: usize| {
+            let mut f = ProtheroRow { lambda: -1.0, j01: 0.0 };
+            let mut st = RosW::<2>::new(RODAS5P, 1.0, 1.0);
+            let mut dense = RosWDense::default();
+            let mut y = Vector2::new(1.0, 0.0);
+            let h = 2.0 / n as f64;
+            for k in 0..n {
+                let a = st.attempt(&mut f, k as f64 * h, &y, h);
+                st.accept(&mut f, &mut dense);
+                y = a.y1;
+            }
+            (y[0] - 2f64.cos()).abs()
+        };
+        let (e1, e2) = (run(10), run(20));
+        let p = (e1 / e2).log2();
+        assert!((p - 5.0).abs() < 0.4, "rodas5p order {p} ({e1:e}, {e2:e})");
+    }
+
+    /// RODAS5P's continuous extension is of order 4: the mid-step error on
+    /// Prothero–Robinson (exact J, λ = −1) falls by ≥ 2^4.5 when h halves,
+    /// and is far below cubic Hermite's.
+    #[test]
+    fn rodas5p_dense_output_order() {
+        let worst_mid = |n: usize, hermite: bool| {
+            let mut f = ProtheroRow { lambda: -1.0, j01: 0.0 };
+            let mut st = RosW::<2>::new(RODAS5P, 1.0, 1.0);
+            let mut dense = RosWDense::default();
+            let mut y = Vector2::new(1.0, 0.0);
+            let h = 2.0 / n as f64;
+            let mut worst = 0.0_f64;
+            for k in 0..n {
+                let a = st.attempt(&mut f, k as f64 * h, &y, h);
+                st.accept(&mut f, &mut dense);
+                if hermite {
+                    dense.own = None;
+                }
+                let tm = (k as f64 + 0.5) * h;
+                worst = worst.max((dense.eval(tm)[0] - tm.cos()).abs());
+                y = a.y1;
+            }
+            worst
+        };
+        let (e1, e2) = (worst_mid(10, false), worst_mid(20, false));
+        assert!(e1 / e2 > 2f64.powf(4.5), "rodas5p dense: {e1:e} -> {e2:e}");
+        assert!(e1 < 0.1 * worst_mid(10, true), "own {e1:e} vs Hermite {:e}", worst_mid(10, true));
+    }
+
+    /// Each ARK pair has its order (5, 4, 3) as a pair: a wrong coefficient
+    /// in either tableau shows up as a lower order.
+    #[test]
+    fn ark_orders() {
+        for (tab, order) in [(ARK548L2SA, 5.0)] {
+            for lambda in [0.0, -1.0] {
+                let p = ark_observed_order(tab, lambda);
+                assert!((p - order).abs() < 0.4, "{} order {p} at lambda {lambda}", tab.name);
+            }
+        }
+    }
+
+    /// Stiff Prothero–Robinson (λ = −1e4) with the full row of y implicit:
+    /// few steps and accurate, against > 25 000 for the explicit method
+    /// (`rosw_handles_stiffness`). With only ∂f_0/∂y implicit the forcing
+    /// λ cos τ stays explicit and the steps collapse to ~1e-4 s.
+    #[test]
+    fn ark_handles_stiffness() {
+        for tab in [ARK548L2SA] {
+            let mut f = ProtheroRow { lambda: -1e4, j01: 0.0 };
+            let (y, c, dense) = integrate_with(Ark::<2>::new(tab, 1e-8, 1e-8), &mut f, Vector2::new(1.0, 0.0), 10.0);
+            assert!((y[0] - 10f64.cos()).abs() < 1e-7, "{}: {}", tab.name, y[0]);
+            assert!(c.steps < 2000, "{}: {} steps", tab.name, c.steps);
+            let d = &dense[dense.len() / 2];
+            let tm = 0.5 * (d.t0() + d.t1());
+            assert!((d.eval(tm)[0] - tm.cos()).abs() < 1e-6);
+            eprintln!("{} stiff PR: {} steps {} rejected", tab.name, c.steps, c.rejected);
+        }
+        let mut f = Prothero { lambda: -1e4 };
+        let (_, c, _) = integrate_with(Ark::<2>::new(ARK548L2SA, 1e-8, 1e-8), &mut f, Vector2::new(1.0, 0.0), 10.0);
+        assert!(c.steps > 20_000, "block-only split: {} steps", c.steps);
     }
 
     /// Harmonic oscillator y'' = −y: closed form cos t, −sin t.

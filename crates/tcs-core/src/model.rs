@@ -39,10 +39,10 @@
 //! right-hand side is smooth; the driver locates h = 0 on the dense output
 //! and restarts there with the other mode (see `sim`).
 
-use nalgebra::{Matrix3, SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::frames::{
-    angle_between, dcm_bh_from_euler312, dcm_from_quat, dcm_nh, euler312_from_dcm_bh, quat_from_dcm, quat_rate,
+    angle_between, dcm_bh_from_euler312, dcm_from_quat, dcm_nh, dcm_times_grad, euler312_from_dcm_bh, quat_from_dcm, quat_rate,
 };
 use crate::params::{Derived, Params};
 use crate::scenario::Scenario;
@@ -329,35 +329,146 @@ impl Model {
         m
     }
 
-    /// The stiff block of ∂f/∂y for W-methods: the node's acceleration with
-    /// respect to its own position and velocity, from the taut cables
-    /// (eqs. (14)–(18) differentiated). For a cable vector u (attachment to
-    /// node), n = u/L, tension T = kΔl + c l̇, the pull on the body is T n
-    /// and ∂(T n)/∂u = n (k nᵀ + c (u̇ − n l̇)ᵀ/L) + T (I − n nᵀ)/L,
-    /// ∂(T n)/∂u̇ = c n nᵀ; the node feels the opposite, the target (bridles)
-    /// the same, so p̈ = a_P2 − a_2 collects them with 1/m_P2 and 1/m2.
-    /// The couplings to d, ḋ and the attitudes are left to the explicit
-    /// part (a W-method keeps its order with any J; see [`NodeJacobian`]).
-    pub fn node_jacobian(&self, y: &State, modes: &Modes) -> NodeJacobian {
+    /// The Jacobian ∂f/∂y of [`Model::rhs`] with the cable modes frozen,
+    /// analytic, for the linearly implicit methods (see [`FullJacobian`]).
+    ///
+    /// Every cable term comes from one 3×26 block per taut cable,
+    /// D_i = ∂(T_i n_i)/∂x = G ∂u/∂x + H ∂u̇/∂x with, for a cable vector u
+    /// (attachment to node), n = u/L, T = kΔl + c l̇ (eqs. (15)–(18)):
+    /// G = ∂(Tn)/∂u = n (k nᵀ + c (u̇ − n l̇)ᵀ/L) + T (I − n nᵀ)/L and
+    /// H = ∂(Tn)/∂u̇ = c n nᵀ. The tether has l = d + p − C1ρ1,
+    /// l̇ = ḋ + ṗ − C1(ω1×ρ1); bridle j has u = p − C2D_j,
+    /// u̇ = ṗ − C2(ω2×D_j). The rows then follow eqs. (5)–(7), (11)–(12)
+    /// and (14): d̈ = ΣF_j/m2 − F_0/m1, p̈ = −F_0/m_P2 − ΣF_j (1/m_P2 + 1/m2),
+    /// ω̇ = I⁻¹(Σ ρ × Cᵀ F − ω × Iω), q̇ = ½Ω(ω)q, v̇ ∋ ΣF/m; ∂(C(q)v)/∂q
+    /// from [`dcm_times_grad`]. Left out, being below 1e-7 1/s²: gravity and J2
+    /// gradients (μ/r³ ≈ 5e-9), the gravity-gradient torque's gradient, the
+    /// thrust direction's dependence on r and ṙ, the tug-mass column.
+    pub fn jacobian(&self, y: &State, modes: &Modes) -> FullJacobian {
         let kin = self.kinematics(y);
         let mp = self.params.node_mass_kg;
+        let m1 = kin.m1;
         let m2 = self.params.target_mass_kg;
-        let mut a = Matrix3::zeros();
-        let mut b = Matrix3::zeros();
+        let m = m1 + m2;
+        let dq = |q: [f64; 4], v: &Vector3<f64>, transpose: bool| dcm_times_grad(q, v, transpose);
+        let skew = |v: &Vector3<f64>| Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0);
+        let c0 = |i: usize| i - CORE0;
+        let (q1, q2) = (q4(y, idx::Q1), q4(y, idx::Q2));
+        let (w1, w2) = (kin.w1, kin.w2);
+        let rho1 = self.derived.rho1_b1;
+
+        let mut jac = FullJacobian { eta1_dot: kin.eta1_dot, ..Default::default() };
+        // D_i over the core columns, and the cable forces F_i = T_i n_i.
+        let mut dc = [CoreRows3::zeros(); CABLES];
+        let mut force = [Vector3::zeros(); CABLES];
         for (i, cs) in kin.cables.iter().enumerate() {
             if !modes[i] {
                 continue;
             }
             let n = cs.n;
             let nnt = n * n.transpose();
-            let du = n * (self.k[i] * n + self.c[i] * (cs.vel - n * cs.rate) / cs.length).transpose()
+            let g = n * (self.k[i] * n + self.c[i] * (cs.vel - n * cs.rate) / cs.length).transpose()
                 + (Matrix3::identity() - nnt) * (cs.spring_damper / cs.length);
-            let dv = nnt * self.c[i];
-            let w = if i == 0 { 1.0 / mp } else { 1.0 / mp + 1.0 / m2 };
-            a -= du * w;
-            b -= dv * w;
+            let hm = nnt * self.c[i];
+            force[i] = cs.spring_damper * n;
+            let d = &mut dc[i];
+            d.fixed_view_mut::<3, 3>(0, c0(idx::P)).copy_from(&g);
+            d.fixed_view_mut::<3, 3>(0, c0(idx::PD)).copy_from(&hm);
+            if i == 0 {
+                d.fixed_view_mut::<3, 3>(0, c0(idx::D)).copy_from(&g);
+                d.fixed_view_mut::<3, 3>(0, c0(idx::DD)).copy_from(&hm);
+                let dq1 = -(g * dq(q1, &rho1, false) + hm * dq(q1, &w1.cross(&rho1), false));
+                d.fixed_view_mut::<3, 4>(0, c0(idx::Q1)).copy_from(&dq1);
+                d.fixed_view_mut::<3, 3>(0, c0(idx::W1)).copy_from(&(hm * kin.dcm_n_b1 * skew(&rho1)));
+            } else {
+                let dj = &self.derived.bridle_points_b2[i - 1];
+                let dq2 = -(g * dq(q2, dj, false) + hm * dq(q2, &w2.cross(dj), false));
+                d.fixed_view_mut::<3, 4>(0, c0(idx::Q2)).copy_from(&dq2);
+                d.fixed_view_mut::<3, 3>(0, c0(idx::W2)).copy_from(&(hm * kin.dcm_n_b2 * skew(dj)));
+            }
         }
-        NodeJacobian { a, b, shift: f64::NAN, m_inv: Matrix3::zeros() }
+        let j = &mut jac.jcc;
+        let eye = Matrix3::identity();
+        // ḋ and ṗ rows.
+        j.fixed_view_mut::<3, 3>(c0(idx::D), c0(idx::DD)).copy_from(&eye);
+        j.fixed_view_mut::<3, 3>(c0(idx::P), c0(idx::PD)).copy_from(&eye);
+        // d̈ and p̈ rows; v̇ rows.
+        let mut dd_rows = -dc[0] / m1;
+        let mut pd_rows = -dc[0] / mp;
+        let mut v_rows = dc[0] / m;
+        for d in &dc[1..] {
+            dd_rows += d / m2;
+            pd_rows -= d * (1.0 / mp + 1.0 / m2);
+            v_rows += d / m;
+        }
+        j.fixed_view_mut::<3, NC>(c0(idx::DD), 0).copy_from(&dd_rows);
+        j.fixed_view_mut::<3, NC>(c0(idx::PD), 0).copy_from(&pd_rows);
+        jac.jvc = v_rows;
+        // Attitudes: q̇ = ½Ω(ω)q, ω̇ = I⁻¹(M − ω × Iω).
+        let quat_blocks = |q: [f64; 4], w: &Vector3<f64>| {
+            let (a, b, c, d) = (q[0], q[1], q[2], q[3]);
+            let dqq = nalgebra::Matrix4::new(
+                0.0, -w.x, -w.y, -w.z, //
+                w.x, 0.0, w.z, -w.y, //
+                w.y, -w.z, 0.0, w.x, //
+                w.z, w.y, -w.x, 0.0,
+            ) * 0.5;
+            let dqw = nalgebra::Matrix4x3::new(-b, -c, -d, a, -d, c, d, a, -b, -c, b, a) * 0.5;
+            (dqq, dqw)
+        };
+        let (dqq, dqw) = quat_blocks(q1, &w1);
+        j.fixed_view_mut::<4, 4>(c0(idx::Q1), c0(idx::Q1)).copy_from(&dqq);
+        j.fixed_view_mut::<4, 3>(c0(idx::Q1), c0(idx::W1)).copy_from(&dqw);
+        let (dqq, dqw) = quat_blocks(q2, &w2);
+        j.fixed_view_mut::<4, 4>(c0(idx::Q2), c0(idx::Q2)).copy_from(&dqq);
+        j.fixed_view_mut::<4, 3>(c0(idx::Q2), c0(idx::W2)).copy_from(&dqw);
+        let inv_i = |i: &Vector3<f64>| Matrix3::from_diagonal(&i.map(|x| 1.0 / x));
+        let gyro = |w: &Vector3<f64>, i: &Vector3<f64>| skew(w) * Matrix3::from_diagonal(i) - skew(&i.component_mul(w));
+        // Tug: torque ρ1 × C1ᵀF_0.
+        let mut t1 = skew(&rho1) * kin.dcm_n_b1.transpose() * dc[0];
+        if modes[0] {
+            let dqt = skew(&rho1) * dq(q1, &force[0], true);
+            let mut blk = t1.fixed_view_mut::<3, 4>(0, c0(idx::Q1));
+            blk += dqt;
+        }
+        {
+            let mut blk = t1.fixed_view_mut::<3, 3>(0, c0(idx::W1));
+            blk -= gyro(&w1, &self.inertia1);
+        }
+        j.fixed_view_mut::<3, NC>(c0(idx::W1), 0).copy_from(&(inv_i(&self.inertia1) * t1));
+        // Target: Σ D_j × C2ᵀF_j.
+        let mut t2 = CoreRows3::zeros();
+        for jb in 0..4 {
+            if !modes[jb + 1] {
+                continue;
+            }
+            let dj = &self.derived.bridle_points_b2[jb];
+            t2 += skew(dj) * kin.dcm_n_b2.transpose() * dc[jb + 1];
+            let dqt = skew(dj) * dq(q2, &force[jb + 1], true);
+            let mut blk = t2.fixed_view_mut::<3, 4>(0, c0(idx::Q2));
+            blk += dqt;
+        }
+        {
+            let mut blk = t2.fixed_view_mut::<3, 3>(0, c0(idx::W2));
+            blk -= gyro(&w2, &self.inertia2);
+        }
+        j.fixed_view_mut::<3, NC>(c0(idx::W2), 0).copy_from(&(inv_i(&self.inertia2) * t2));
+        // Terms that cancel by symmetry (the four bridles' moments on an
+        // in-plane motion) cancel in the right-hand side exactly but leave
+        // ~1e-16 here, summed in another order; in the linear solve they
+        // would seed the target's unstable out-of-plane mode (growth
+        // ≈ 0.01 1/s) that the right-hand side itself never excites. Flush
+        // entries below 1e-13 of their row's largest or below 1e-12 (SI):
+        // the smallest physical entries kept are ~1e-6 (moment arms × c/I2).
+        for mut row in j.row_iter_mut() {
+            let small = (1e-13 * row.amax()).max(1e-12);
+            row.apply(|x| {
+                if x.abs() < small {
+                    *x = 0.0
+                }
+            });
+        }
+        jac
     }
 
     /// Gravity-gradient torque in body components: 3μ/|R|⁵ (R_B × I R_B).
@@ -601,45 +712,59 @@ impl Model {
     }
 }
 
-/// The node's Jacobian rows ([`Model::node_jacobian`]) and the solve of
-/// (s·I − J) z = x that a W-method stage needs: outside the node's six rows
-/// z = x/s; on them, with J = [[0, I], [A, B]] on (p, ṗ),
-/// (s²I − sB − A) z_p = x_v + (sI − B) x_p, z_v = s z_p − x_p.
-///
-/// The node's coupling columns (to d, ḋ, ω1, ω2; its damping terms are
-/// c/m_P2 ≈ 104 1/s) were tried too: they cut the steps by 10% but made the
-/// error estimate of the attitude metrics optimistic (Case 1 ψ1 max off by
-/// 7e-3 instead of 4e-5 at rtol 1e-8), so J keeps the node block only.
-#[derive(Debug, Clone, Copy)]
-pub struct NodeJacobian {
-    pub a: Matrix3<f64>,
-    pub b: Matrix3<f64>,
+/// First state of the "core" block (d, ḋ, p, ṗ, q1, ω1, q2, ω2) and its size.
+pub const CORE0: usize = idx::D;
+pub const NC: usize = 26;
+type CoreRows3 = SMatrix<f64, 3, NC>;
+
+/// The Jacobian of [`Model::jacobian`] and the solve of (s·I − J) z = x a
+/// linearly implicit stage needs. Structure: the core block (26 states,
+/// dense, one LU per shift s); the centroid velocity rows depend on the
+/// core only (cable forces), its position rows on v and d; the tug mass
+/// row is zero. So z_c = (sI − J_cc)⁻¹ x_c, z_v = (x_v + J_vc z_c)/s,
+/// z_r = (x_r + z_v − η̇1 z_d)/s, z_m = x_m/s.
+#[derive(Debug, Clone)]
+pub struct FullJacobian {
+    pub jcc: SMatrix<f64, NC, NC>,
+    pub jvc: CoreRows3,
+    pub eta1_dot: f64,
     shift: f64,
-    m_inv: Matrix3<f64>,
+    lu: Option<nalgebra::linalg::LU<f64, nalgebra::Const<NC>, nalgebra::Const<NC>>>,
 }
 
-impl Default for NodeJacobian {
+impl Default for FullJacobian {
     fn default() -> Self {
-        let z = Matrix3::zeros();
-        Self { a: z, b: z, shift: f64::NAN, m_inv: z }
+        Self { jcc: SMatrix::zeros(), jvc: CoreRows3::zeros(), eta1_dot: 0.0, shift: f64::NAN, lu: None }
     }
 }
 
-impl NodeJacobian {
-    pub fn solve_shifted(&mut self, s: f64, x: &mut State) {
-        let xp = v3(x, idx::P);
-        let xv = v3(x, idx::PD);
-        *x /= s;
+impl FullJacobian {
+    /// The dense 33×33 matrix (tests and diagnostics).
+    pub fn dense(&self) -> SMatrix<f64, N, N> {
+        let mut j = SMatrix::<f64, N, N>::zeros();
+        j.fixed_view_mut::<NC, NC>(CORE0, CORE0).copy_from(&self.jcc);
+        j.fixed_view_mut::<3, NC>(idx::V, CORE0).copy_from(&self.jvc);
+        j.fixed_view_mut::<3, 3>(idx::R, idx::V).copy_from(&Matrix3::identity());
+        j.fixed_view_mut::<3, 3>(idx::R, idx::D).copy_from(&(Matrix3::identity() * -self.eta1_dot));
+        j
+    }
 
-        if self.shift != s {
-            let m = Matrix3::identity() * (s * s) - self.b * s - self.a;
-            self.m_inv = m.try_inverse().unwrap_or_else(|| Matrix3::identity() / (s * s));
+    /// Solves (s·I − J) z = x in place.
+    pub fn solve_shifted(&mut self, s: f64, x: &mut State) {
+        if self.shift != s || self.lu.is_none() {
+            let m = SMatrix::<f64, NC, NC>::identity() * s - self.jcc;
+            self.lu = Some(m.lu());
             self.shift = s;
         }
-        let zp = self.m_inv * (xv + (Matrix3::identity() * s - self.b) * xp);
-        let zv = zp * s - xp;
-        put3(x, idx::P, &zp);
-        put3(x, idx::PD, &zv);
+        let xc: SVector<f64, NC> = x.fixed_rows::<NC>(CORE0).into_owned();
+        let zc = self.lu.as_ref().and_then(|lu| lu.solve(&xc)).unwrap_or(xc / s);
+        let zv = (v3(x, idx::V) + self.jvc * zc) / s;
+        let zd = zc.fixed_rows::<3>(0).into_owned();
+        let zr = (v3(x, idx::R) + zv - zd * self.eta1_dot) / s;
+        x.fixed_rows_mut::<NC>(CORE0).copy_from(&zc);
+        put3(x, idx::V, &zv);
+        put3(x, idx::R, &zr);
+        x[idx::M1] /= s;
     }
 }
 
@@ -703,38 +828,68 @@ mod tests {
 
     /// The analytic node block equals a central finite difference of the
     /// right-hand side's node acceleration (Case 3 state, all cables taut).
+    /// Every entry of the analytic Jacobian against central differences of
+    /// the full right-hand side, all cables taut, every attitude and rate
+    /// non-zero. Entries left out of J on purpose (gravity gradients, the
+    /// gravity-gradient torque's gradient, the thrust direction) are below
+    /// the 1e-5 absolute tolerance; so is the difference's own rounding
+    /// (positions of ~100 m: 1.4e-14 m × k/m_P2 / h ≈ 1e-5).
     #[test]
-    fn node_jacobian_matches_finite_difference() {
+    fn jacobian_matches_finite_difference() {
         let mut s = Scenario::default();
         s.deviation.rel_velocity_m_s = [0.02, -0.1, 0.01];
         s.deviation.tether_elongation_m = 0.01;
         s.deviation.target_rate_deg_s = [0.3, 0.2, 0.5];
+        s.deviation.tug_rate_deg_s = [0.4, -0.3, 0.2];
+        s.deviation.tug_euler_deg = [10.0, -5.0, 3.0];
+        s.deviation.target_euler_deg = [-7.0, 4.0, 12.0];
         let m = Model::new(&s);
         let mut y = m.initial_state(&s);
         y[idx::P] += 0.003;
         y[idx::PD + 2] -= 0.01;
         let modes = [true; CABLES];
-        let j = m.node_jacobian(&y, &modes);
-        let acc = |y: &State| {
+        let jd = m.jacobian(&y, &modes).dense();
+        let f = |y: &State| {
             let mut dy = State::zeros();
             m.rhs(y, &modes, &mut dy);
-            v3(&dy, idx::PD)
+            dy
         };
-        for (col, base) in [(0usize, idx::P), (3, idx::PD)] {
-            for k in 0..3 {
-                let h = 1e-6;
-                let (mut yp, mut ym) = (y, y);
-                yp[base + k] += h;
-                ym[base + k] -= h;
-                let fd = (acc(&yp) - acc(&ym)) / (2.0 * h);
-                let an = if col == 0 { j.a.column(k).into_owned() } else { j.b.column(k).into_owned() };
-                assert!(
-                    (fd - an).norm() < 1e-4 * an.norm().max(1.0),
-                    "column {k} of {}: {fd} vs {an}",
-                    if col == 0 { "A" } else { "B" }
-                );
+        let mut worst = 0.0_f64;
+        for k in 0..N {
+            let h = 1e-6;
+            let (mut yp, mut ym) = (y, y);
+            yp[k] += h;
+            ym[k] -= h;
+            let fd = (f(&yp) - f(&ym)) / (2.0 * h);
+            for i in 0..N {
+                // The tug-mass column (m1 enters through η and 1/m1: entries
+                // ≤ |g|/m ≈ 7e-5 1/(kg s²), while m1 changes by < 1e-5 kg a
+                // step) is left out of J too.
+                let tol = if k == idx::M1 { 1e-4 } else { 1e-5 + 1e-6 * jd[(i, k)].abs() };
+                let e = (fd[i] - jd[(i, k)]).abs();
+                worst = worst.max(e);
+                assert!(e < tol, "J[{i}][{k}]: difference {} vs analytic {}", fd[i], jd[(i, k)]);
             }
         }
+        eprintln!("worst |J − FD| = {worst:.2e}");
+    }
+
+    /// The structured solve of (sI − J) z = x agrees with a dense LU.
+    #[test]
+    fn structured_solve_matches_dense() {
+        let mut s = Scenario::default();
+        s.deviation.target_rate_deg_s = [0.3, 0.2, 0.5];
+        s.deviation.rel_velocity_m_s = [0.02, -0.1, 0.01];
+        let m = Model::new(&s);
+        let mut y = m.initial_state(&s);
+        y[idx::P + 1] += 0.003;
+        let mut j = m.jacobian(&y, &[true; CABLES]);
+        let sh = 37.0;
+        let a = SMatrix::<f64, N, N>::identity() * sh - j.dense();
+        let x = State::from_fn(|i, _| (i as f64 * 0.37).sin());
+        let mut z = x;
+        j.solve_shifted(sh, &mut z);
+        assert!((a * z - x).norm() < 1e-12 * x.norm(), "{}", (a * z - x).norm());
     }
 
     /// CONVENTIONS: reference state d = [0, −112.5917, 0] m in H, all cables

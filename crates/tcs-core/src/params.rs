@@ -142,6 +142,12 @@ pub enum Method {
     /// Rosenbrock-W ROS34PW2, order 3, L-stable, with the node's analytic
     /// Jacobian block.
     Ros34pw2,
+    /// IMEX additive Runge–Kutta ARK5(4)8L[2]SA, order 5: the node's stiff
+    /// block implicit (linear), the rest explicit.
+    Ark548l2sa,
+    /// Rosenbrock RODAS5P, order 5, L-stable, with the node's full
+    /// Jacobian rows.
+    Rodas5p,
 }
 
 /// Integration tolerances: the local error of component i must stay below
