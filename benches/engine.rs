@@ -1,5 +1,6 @@
-//! criterion benchmarks: one right-hand-side evaluation, one run of each
-//! standard scenario S1–S3 with each method, and campaign throughput on the
+//! criterion benchmarks: one right-hand-side evaluation, one Jacobian with
+//! its factorisation and solve, one run of each standard scenario S1–S3
+//! with the default method and DOPRI5, and campaign throughput on the
 //! `quick` campaign at 1 and 2 threads. `cargo bench`; the machine-independent
 //! counts (steps, RHS evaluations) come from `tcs bench`.
 
@@ -30,15 +31,39 @@ fn rhs(c: &mut Criterion) {
     c.bench_function("rhs_evaluation", |b| b.iter(|| m.rhs(std::hint::black_box(&y), &modes, &mut dy)));
 }
 
+fn jacobian(c: &mut Criterion) {
+    let s = scenario("case1_target_spin");
+    let m = Model::new(&s);
+    let mut y = m.initial_state(&s);
+    y[idx::P + 1] += 1e-3;
+    let modes = [true; 5];
+    let mut j = m.jacobian(&y, &modes);
+    c.bench_function("jacobian", |b| b.iter(|| m.jacobian_into(std::hint::black_box(&y), &modes, &mut j)));
+    let mut shift = 30.0;
+    c.bench_function("factor_and_solve", |b| {
+        b.iter(|| {
+            shift += 1e-9;
+            let mut x = State::from_element(1.0);
+            j.solve_shifted(shift, &mut x);
+            x
+        })
+    });
+    c.bench_function("solve", |b| {
+        b.iter(|| {
+            let mut x = State::from_element(1.0);
+            j.solve_shifted(shift, &mut x);
+            x
+        })
+    });
+}
+
 fn runs(c: &mut Criterion) {
     let mut g = c.benchmark_group("standard_scenarios");
     g.sample_size(10);
     for (label, name) in [("S1", "case1_target_spin"), ("S2", "case2_transversal"), ("S3", "case3_longitudinal")] {
-        for (mname, method, rtol) in [("dopri5", Method::Dopri5, 1e-9), ("ros34pw2", Method::Ros34pw2, 1e-8)] {
+        for (mname, method) in [("rodas5p", Method::Rodas5p), ("dopri5", Method::Dopri5)] {
             let mut s = scenario(name);
             s.tolerance.method = method;
-            s.tolerance.rtol = rtol;
-            s.tolerance.atol = rtol;
             g.bench_function(format!("{label}_{mname}"), |b| {
                 b.iter(|| simulate(&s, &RunOptions::default(), &mut NoObserver).unwrap())
             });
@@ -67,5 +92,5 @@ fn campaign(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, rhs, runs, campaign);
+criterion_group!(benches, rhs, jacobian, runs, campaign);
 criterion_main!(benches);

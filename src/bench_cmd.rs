@@ -132,12 +132,7 @@ pub fn run(
             s.duration_s = Some(dur);
         }
         for &method in methods {
-            let rtol = rtol_override.unwrap_or(match method {
-                Method::Dopri5 => 1e-9,
-                Method::Ros34pw2 => 1e-8,
-                Method::Ark548l2sa => 1e-9,
-                Method::Rodas5p => 1e-9,
-            });
+            let rtol = rtol_override.unwrap_or(tcs_core::params::Tolerance::default().rtol);
             let mut sm = s.clone();
             sm.tolerance.method = method;
             sm.tolerance.rtol = rtol;

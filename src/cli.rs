@@ -75,7 +75,7 @@ pub enum Command {
         /// Skip S4 and the accuracy check.
         #[arg(long)]
         quick: bool,
-        /// Methods to run (dopri5, ros34pw2, ark548l2sa); default all.
+        /// Methods to run (dopri5, ros34pw2, rodas5p); default all.
         #[arg(long, value_delimiter = ',')]
         method: Vec<String>,
         /// Scenarios to run (s1, s2, s3, s4); default all.
@@ -192,15 +192,18 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         }
         Command::Bench { json, quick, method, scenario, rtol } => {
             let mut methods = Vec::new();
-            for m in if method.is_empty() { vec!["dopri5".to_string(), "ros34pw2".to_string(), "ark548l2sa".to_string()] } else { method } {
+            for m in if method.is_empty() {
+                vec!["dopri5".to_string(), "ros34pw2".to_string(), "rodas5p".to_string()]
+            } else {
+                method
+            } {
                 methods.push(match m.as_str() {
                     "dopri5" => tcs_core::params::Method::Dopri5,
                     "ros34pw2" => tcs_core::params::Method::Ros34pw2,
-                    "ark548l2sa" => tcs_core::params::Method::Ark548l2sa,
                     "rodas5p" => tcs_core::params::Method::Rodas5p,
                     other => {
                         return Err(crate::exit::BadInput(format!(
-                            "--method: unknown method `{other}` (dopri5, ros34pw2, ark548l2sa)"
+                            "--method: unknown method `{other}` (dopri5, ros34pw2, rodas5p)"
                         ))
                         .into())
                     }
@@ -209,7 +212,9 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             let repo = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
             for sc in &scenario {
                 if !["s1", "s2", "s3", "s4"].contains(&sc.to_lowercase().as_str()) {
-                    return Err(crate::exit::BadInput(format!("--scenario: unknown scenario `{sc}` (s1, s2, s3, s4)")).into());
+                    return Err(
+                        crate::exit::BadInput(format!("--scenario: unknown scenario `{sc}` (s1, s2, s3, s4)")).into()
+                    );
                 }
             }
             if let Some(r) = rtol {

@@ -242,7 +242,7 @@ fn samplers_cover_their_strata() {
 #[test]
 fn numerical_failure_is_recorded_and_counted() {
     let dir = tmpdir("numfail");
-    let text = r#"{"name": "nf", "seed": 1, "sampler": "grid", "thrust_n": [0.5, 2], "base": {"duration_s": 50, "tolerance": {"max_steps": 20000}},
+    let text = r#"{"name": "nf", "seed": 1, "sampler": "grid", "thrust_n": [0.5, 2], "base": {"duration_s": 50, "tolerance": {"max_steps": 1000}},
       "dispersions": {"params.tether_stiffness_n_m": {"grid": [589.05, 5.9e11]}}}"#;
     let file = write_campaign(&dir, text);
     let out = dir.join("out");

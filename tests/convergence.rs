@@ -1,6 +1,10 @@
-//! Convergence: every metric of `metrics.json` at the default tolerance
-//! agrees with a run at 100× tighter tolerance, to 1e-4 relative (1e-6
-//! absolute for values near zero); every risk first-time to 1e-3 s.
+//! Convergence (the performance issue's accuracy floor): every metric of
+//! `metrics.json` with the default method and tolerance (RODAS5P, 5e-9)
+//! agrees with a run at 1000× tighter tolerance, to 1e-4 relative (1e-6
+//! absolute for values near zero); every risk first-time to 1e-3 s. The
+//! tight run uses the explicit DOPRI5, an independent method whose steps
+//! are held to ~11 ms by the node's stiff mode, so its error is far below
+//! the tolerance (`tcs bench` shows the same check for S1–S4).
 
 mod common;
 
@@ -21,9 +25,11 @@ fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
 
 fn check(name: &str) {
     let s = scenario(name);
+    assert_eq!(s.tolerance.method, tcs_core::params::Method::Rodas5p, "the default method");
     let mut tight = s.clone();
-    tight.tolerance.rtol /= 100.0;
-    tight.tolerance.atol /= 100.0;
+    tight.tolerance.rtol /= 1000.0;
+    tight.tolerance.atol /= 1000.0;
+    tight.tolerance.method = tcs_core::params::Method::Dopri5;
     let a = serde_json::to_value(run(&s)).unwrap();
     let b = serde_json::to_value(run(&tight)).unwrap();
     let (mut fa, mut fb) = (Vec::new(), Vec::new());
@@ -48,7 +54,7 @@ fn check(name: &str) {
                 if err > worst.1 {
                     worst = (k.clone(), err);
                 }
-                assert!(err <= REL_TOL, "{name} {k}: {x} (default) vs {y} (100× tighter)");
+                assert!(err <= REL_TOL, "{name} {k}: {x} (default) vs {y} (1000× tighter)");
             }
             (x, y) => assert_eq!(x, y, "{name} {k}"),
         }
@@ -64,6 +70,11 @@ fn convergence_reference_state() {
 #[test]
 fn convergence_case1_target_spin() {
     check("case1_target_spin");
+}
+
+#[test]
+fn convergence_case2_transversal() {
+    check("case2_transversal");
 }
 
 #[test]

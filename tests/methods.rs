@@ -1,9 +1,8 @@
-//! The Rosenbrock-W option (ROS34PW2 with the node's analytic Jacobian
-//! rows) against the same closed forms as the default method: it must get
-//! the physics right, at a fraction of the steps. (It does not meet the
-//! 1e-4 self-consistency of every metric at rtol 1e-8 in every scenario —
-//! `tcs bench` shows the attitude-loss time of S1 off by 1.4 ms and a ψ2
-//! maximum of S2 off by 0.5% — so it is not the default.)
+//! The optional methods against the same closed forms as the default
+//! (RODAS5P): DOPRI5, explicit and held by the node's stiff mode to ~11 ms
+//! steps, and ROS34PW2, a 3rd-order Rosenbrock-W method with the same
+//! analytic Jacobian. Each must get the physics right; the default must do
+//! it with far fewer right-hand-side evaluations than DOPRI5.
 
 mod common;
 
@@ -13,8 +12,11 @@ use tcs_core::Scenario;
 
 fn rosw(mut s: Scenario) -> Scenario {
     s.tolerance.method = Method::Ros34pw2;
-    s.tolerance.rtol = 1e-8;
-    s.tolerance.atol = 1e-8;
+    s
+}
+
+fn dopri5(mut s: Scenario) -> Scenario {
+    s.tolerance.method = Method::Dopri5;
     s
 }
 
@@ -24,10 +26,19 @@ fn rosw_reference_steady_tension_closed_form() {
     let m = run(&rosw(scenario("reference")));
     let cf = 0.5 * 2501.0 / (m.final_state.tug_mass_kg + 2501.0);
     assert!(rel(m.steady_tension_n, cf) < 5e-5, "{} vs {cf}", m.steady_tension_n);
-    let d = run(&scenario("reference"));
+}
+
+/// DOPRI5 on the same closed form, and the cost ratio: the default method
+/// needs at least 10× fewer right-hand-side evaluations (measured ≈ 30×).
+#[test]
+fn dopri5_reference_steady_tension_and_cost() {
+    let d = run(&dopri5(scenario("reference")));
+    let cf = 0.5 * 2501.0 / (d.final_state.tug_mass_kg + 2501.0);
+    assert!(rel(d.steady_tension_n, cf) < 5e-5, "{} vs {cf}", d.steady_tension_n);
+    let m = run(&scenario("reference"));
     assert!(
-        m.solver.rhs_evaluations * 5 < d.solver.rhs_evaluations,
-        "{} vs {}",
+        m.solver.rhs_evaluations * 10 < d.solver.rhs_evaluations,
+        "default {} vs dopri5 {}",
         m.solver.rhs_evaluations,
         d.solver.rhs_evaluations
     );

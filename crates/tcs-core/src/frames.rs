@@ -125,8 +125,9 @@ pub fn quat_rate(q: [f64; 4], w: &Vector3<f64>) -> [f64; 4] {
 /// ∂(C v)/∂q (3×4) for C = [`dcm_from_quat`]`(q)` (or its transpose) and a
 /// fixed v, analytic. With q = [a, u], n² = |q|², s = 2/n²:
 /// C v = v + s (a u×v + u×(u×v)) (Cᵀ: a → −a), so
-/// ∂/∂a = ±s u×v + K ∂s/∂a and ∂/∂u_k = s (±a e_k×v + e_k×(u×v) + u×(e_k×v))
-/// + K ∂s/∂u_k, with K = ±a u×v + u×(u×v) and ∂s/∂q_k = −2 s q_k/n².
+/// ∂/∂a = ±s u×v + K ∂s/∂a and
+/// ∂/∂u_k = s (±a e_k×v + e_k×(u×v) + u×(e_k×v)) + K ∂s/∂u_k,
+/// with K = ±a u×v + u×(u×v) and ∂s/∂q_k = −2 s q_k/n².
 /// Entries that vanish by symmetry vanish exactly (a difference quotient
 /// would leave rounding noise there that seeds out-of-plane motion).
 pub fn dcm_times_grad(q: [f64; 4], v: &Vector3<f64>, transpose: bool) -> nalgebra::Matrix3x4<f64> {

@@ -13,35 +13,49 @@
 //! allocation in the hot path.
 //!
 //! # Methods
-//! - **DOPRI5** (default; Dormand & Prince 1980; Hairer, Nørsett & Wanner,
-//!   *Solving ODEs I*, §II.5) with FSAL, Shampine's 4th-order continuous
-//!   extension (Hairer's `contd5`), compensated summation of the increments
-//!   and a PI step-size controller (β = 0.04), which keeps step sizes smooth
-//!   when the step is bounded by stability rather than accuracy, as it is
-//!   here: the 1 kg node's velocity relaxes at −c/m_P2 ≈ −300 1/s (tether
-//!   and bridles along ŷ) when taut, so DOPRI5 (stability boundary ≈ −3.3)
-//!   takes ~11 ms steps whatever the tolerance. It meets the 1e-4
-//!   self-consistency of every metric against a 1000× tighter run (worst
-//!   1e-6, `tcs bench`), which is why it stays the default.
-//! - **ROS34PW2** (`tolerance.method = "ros34pw2"`; Rang & Angermann, BIT 45
-//!   (2005) 761–787): a linearly implicit Rosenbrock-W method of order 3,
-//!   L-stable and stiffly accurate. A W-method keeps its order with any
-//!   approximation of the Jacobian, so the model supplies only the rows of
-//!   the node's acceleration with respect to its own position and velocity
-//!   (analytic), and each stage's linear solve reduces to a 3×3 system. No
-//!   Newton iteration, no full Jacobian. Dense output: cubic Hermite, whose
-//!   end derivative is the next step's first stage. It removes the stiffness
-//!   (S4, the 22.59 h reorbit: 7.0e6 instead of 4.3e7 RHS evaluations; S1
-//!   9.3e5 instead of 2.0e6), but as an order-3 method it needs small steps
-//!   for the attitude metrics, which are sensitive to every perturbation
-//!   (the tug pitch of Case 1 moves from 22° to 44° with the node mass): at
-//!   rtol 1e-8 S3 meets the 1e-4 self-consistency, S1 misses it by 0.4 ms on
-//!   the attitude-loss time and S2/S4 by 0.5–0.75% on a ψ2 maximum of a few
-//!   thousandths of a degree, so it is an option, not the default. Candidates
-//!   for the next step: an order-5 Rosenbrock (RODAS5P) with this Jacobian
-//!   completed, or an IMEX additive RK with only the node's damping implicit.
+//! - **RODAS5P** (default; Steinebach, BIT 63 (2023), art. 27): a
+//!   Rosenbrock method of order 5 (embedded 4), 8 stages, L-stable and
+//!   stiffly accurate, built to keep its order on Prothero–Robinson-type
+//!   problems — a stiff component following a smooth manifold, which is
+//!   what the 1 kg node does: its velocity relaxes at −c/m_P2 ≈ −300 1/s
+//!   when taut, onto a position set by the bodies. A Rosenbrock method needs
+//!   the exact Jacobian, so the model supplies ∂f/∂y analytically
+//!   (`Model::jacobian`, all rows, checked entry by entry against finite
+//!   differences) and a structured solve (positions eliminated, one 12×12
+//!   LU per step). Dense output: Steinebach's 4th-order interpolant.
+//!   Default rtol = atol = 4e-9: the loosest round value at which every
+//!   metric of S1–S4 and of the reference state stays within 1e-4 of DOPRI5
+//!   at 1000× tighter tolerance (5e-9 missed the reference state's tug
+//!   pitch maximum, 1e-4°, by 1e-6° absolute); figures in README "Speed".
+//! - **DOPRI5** (`tolerance.method = "dopri5"`; Dormand & Prince 1980;
+//!   Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.5) with FSAL,
+//!   Shampine's 4th-order continuous extension (Hairer's `contd5`),
+//!   compensated summation and a PI controller (β = 0.04). Explicit, it is
+//!   held by the node's stiff mode to ~11 ms steps whatever the tolerance
+//!   (S1: 1.98e6 RHS evaluations), which makes it an independent,
+//!   over-accurate reference: `tcs bench` and the convergence test check
+//!   the default against it.
+//! - **ROS34PW2** (`"ros34pw2"`; Rang & Angermann, BIT 45 (2005) 761–787):
+//!   a Rosenbrock-W method of order 3 (any Jacobian keeps the order),
+//!   L-stable, with the same Jacobian. Cheaper steps, more of them; it misses
+//!   the 1e-4 self-consistency on a ψ2 maximum of S2 at the default
+//!   tolerance, so it is an option.
 //!
-//! Both sit behind [`Stepper`]; the driver is generic over it.
+//! What was measured on the way (`tcs bench --scenario s1 --rtol 1e-9`):
+//! ROS34PW2 with only the node's 6×6 block in J (commit 492995f) took
+//! 232 462 steps; with the node's full rows (its coupling to d, ḋ, the
+//! attitudes and rates) 72 721, and RODAS5P, which as a non-W method loses
+//! its order to an inexact J, 287 281; with the whole Jacobian 32 752 and
+//! 25 534 (now). An IMEX additive Runge–Kutta method (ARK5(4)8L[2]SA, in
+//! commit "RODAS5P and ARK5(4)8L[2]SA …") was dropped: its ESDIRK part has
+//! stage order 2, and the node's local error (order reduction) held it at
+//! 32 648 steps with 11 505 rejected (RODAS5P: 25 534 and 74).
+//!
+//! Entries of J that cancel by symmetry in the right-hand side but not in
+//! J's own sums are flushed (see `Model::jacobian`): they would otherwise
+//! seed the target's unstable out-of-plane mode in in-plane cases.
+//!
+//! All sit behind [`Stepper`]; the driver is generic over it.
 
 use nalgebra::SVector;
 
@@ -408,13 +422,8 @@ pub const ROS34PW2: RosWTableau = RosWTableau {
 /// manifold, as the node does). Stages 7 and 8 start from the previous
 /// stage's argument plus its increment; y1 = Y8 + u8 and the error is u8.
 pub const RODAS5P: RosWTableau = {
-    let a6 = row8([
-        -7.502846399306121,
-        2.561846144803919,
-        -11.627539656261098,
-        -0.18268767659942256,
-        0.030198172008377946,
-    ]);
+    let a6 =
+        row8([-7.502846399306121, 2.561846144803919, -11.627539656261098, -0.18268767659942256, 0.030198172008377946]);
     let mut a7 = a6;
     a7[5] = 1.0;
     let mut a8 = a7;
@@ -578,7 +587,7 @@ impl<const N: usize> RosW<N> {
     }
 }
 
-/// Dense output of [`RosW`] (and [`Ark`]): the method's own continuous
+/// Dense output of [`RosW`]: the method's own continuous
 /// extension where it has one, else cubic Hermite.
 #[derive(Debug, Clone, Default)]
 pub struct RosWDense<const N: usize> {
@@ -616,13 +625,12 @@ impl<const N: usize> RosW<N> {
         }
         f.jacobian(t, y);
         self.counters.jacobians += 1;
-        let tab = self.tab;
+        let Self { tab, u, counters, f0, .. } = self;
         let inv = 1.0 / (tab.gamma * h);
-        let mut u = [SVector::<f64, N>::zeros(); 8];
         let mut fi = SVector::<f64, N>::zeros();
         for i in 0..tab.stages {
             let mut rhs = if i == 0 {
-                self.f0
+                *f0
             } else {
                 let mut ys = *y;
                 for j in 0..i {
@@ -631,7 +639,7 @@ impl<const N: usize> RosW<N> {
                     }
                 }
                 f.eval(t, &ys, &mut fi);
-                self.counters.rhs_evaluations += 1;
+                counters.rhs_evaluations += 1;
                 fi
             };
             for j in 0..i {
@@ -655,7 +663,6 @@ impl<const N: usize> RosW<N> {
         self.h = h;
         self.y0 = *y;
         self.y1 = y1;
-        self.u = u;
         Attempt { y1, err: if e.is_finite() { e } else { f64::INFINITY } }
     }
 }
@@ -683,286 +690,6 @@ impl<const N: usize> Stepper<N> for RosW<N> {
             }
             k
         });
-        self.f0 = f1;
-        self.f0_valid = true;
-        self.comp = self.comp_next;
-    }
-
-    fn reset(&mut self) {
-        self.f0_valid = false;
-        self.comp = SVector::zeros();
-    }
-
-    fn counters(&self) -> Counters {
-        self.counters
-    }
-
-    fn count_step(&mut self, accepted: bool) {
-        self.counters.record(accepted);
-    }
-
-    fn error_order(&self) -> i32 {
-        self.tab.error_order
-    }
-}
-
-/// An additive (IMEX) Runge–Kutta tableau: an explicit method `ae` and an
-/// ESDIRK `ai` (diagonal γ, first stage explicit) sharing c, b and the
-/// embedded weights d.
-#[derive(Debug, Clone, Copy)]
-pub struct ArkTableau {
-    pub name: &'static str,
-    pub stages: usize,
-    pub gamma: f64,
-    pub c: [f64; 8],
-    pub ae: [[f64; 8]; 8],
-    pub ai: [[f64; 8]; 8],
-    pub b: [f64; 8],
-    pub d: [f64; 8],
-    pub error_order: i32,
-}
-
-/// ARK5(4)8L[2]SA (Kennedy & Carpenter, Appl. Numer. Math. 44 (2003)
-/// 139–181, Tables 6–8): order 5 (embedded 4) for the additive pair,
-/// ESDIRK part L-stable and stiffly accurate with stage order 2.
-/// Coefficients as the paper's rational approximations (≈1e-13).
-pub const ARK548L2SA: ArkTableau = {
-    let g = 41.0 / 200.0;
-    let b = [
-        -872700587467.0 / 9133579230613.0,
-        0.0,
-        0.0,
-        22348218063261.0 / 9555858737531.0,
-        -1143369518992.0 / 8141816002931.0,
-        -39379526789629.0 / 19018526304540.0,
-        32727382324388.0 / 42900044865799.0,
-        g,
-    ];
-    ArkTableau {
-        name: "ark548l2sa",
-        stages: 8,
-        gamma: g,
-        c: [
-            0.0,
-            41.0 / 100.0,
-            2935347310677.0 / 11292855782101.0,
-            1426016391358.0 / 7196633302097.0,
-            92.0 / 100.0,
-            24.0 / 100.0,
-            3.0 / 5.0,
-            1.0,
-        ],
-        ae: [
-            [0.0; 8],
-            [41.0 / 100.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [367902744464.0 / 2072280473677.0, 677623207551.0 / 8224143866563.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [1268023523408.0 / 10340822734521.0, 0.0, 1029933939417.0 / 13636558850479.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [
-                14463281900351.0 / 6315353703477.0,
-                0.0,
-                66114435211212.0 / 5879490589093.0,
-                -54053170152839.0 / 4284798021562.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-            ],
-            [
-                14090043504691.0 / 34967701212078.0,
-                0.0,
-                15191511035443.0 / 11219624916014.0,
-                -18461159152457.0 / 12425892160975.0,
-                -281667163811.0 / 9011619295870.0,
-                0.0,
-                0.0,
-                0.0,
-            ],
-            [
-                19230459214898.0 / 13134317526959.0,
-                0.0,
-                21275331358303.0 / 2942455364971.0,
-                -38145345988419.0 / 4862620318723.0,
-                -1.0 / 8.0,
-                -1.0 / 8.0,
-                0.0,
-                0.0,
-            ],
-            [
-                -19977161125411.0 / 11928030595625.0,
-                0.0,
-                -40795976796054.0 / 6384907823539.0,
-                177454434618887.0 / 12078138498510.0,
-                782672205425.0 / 8267701900261.0,
-                -69563011059811.0 / 9646580694205.0,
-                7356628210526.0 / 4942186776405.0,
-                0.0,
-            ],
-        ],
-        ai: [
-            [0.0; 8],
-            [g, g, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [41.0 / 400.0, -567603406766.0 / 11931857230679.0, g, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [683785636431.0 / 9252920307686.0, 0.0, -110385047103.0 / 1367015193373.0, g, 0.0, 0.0, 0.0, 0.0],
-            [
-                3016520224154.0 / 10081342136671.0,
-                0.0,
-                30586259806659.0 / 12414158314087.0,
-                -22760509404356.0 / 11113319521817.0,
-                g,
-                0.0,
-                0.0,
-                0.0,
-            ],
-            [
-                218866479029.0 / 1489978393911.0,
-                0.0,
-                638256894668.0 / 5436446318841.0,
-                -1179710474555.0 / 5321154724896.0,
-                -60928119172.0 / 8023461067671.0,
-                g,
-                0.0,
-                0.0,
-            ],
-            [
-                1020004230633.0 / 5715676835656.0,
-                0.0,
-                25762820946817.0 / 25263940353407.0,
-                -2161375909145.0 / 9755907335909.0,
-                -211217309593.0 / 5846859502534.0,
-                -4269925059573.0 / 7827059040749.0,
-                g,
-                0.0,
-            ],
-            b,
-        ],
-        b,
-        d: [
-            -975461918565.0 / 9796059967033.0,
-            0.0,
-            0.0,
-            78070527104295.0 / 32432590147079.0,
-            -548382580838.0 / 3424219808633.0,
-            -33438840321285.0 / 15594753105479.0,
-            3629800801594.0 / 4656183773603.0,
-            4035322873751.0 / 18575991585200.0,
-        ],
-        error_order: 5,
-    }
-};
-
-
-/// An implicit-explicit additive Runge–Kutta stepper with a linear implicit
-/// part: per step, f = f_E + f_I with f_I(y) = J·(y − y_n), J the stiff
-/// block of `Rhs::jacobian` at (t_n, y_n) and f_E = f − f_I. The explicit
-/// tableau integrates f_E, the ESDIRK one f_I; each implicit stage is one
-/// linear solve (I − hγJ) z = r (no Newton iteration: f_I is linear). Any
-/// J gives a consistent split of the same f, so the method keeps its order
-/// whatever J is; J only decides which modes are treated implicitly.
-/// Dense output: cubic Hermite from f(y_n) and f(y_{n+1}).
-#[derive(Debug, Clone)]
-pub struct Ark<const N: usize> {
-    tab: ArkTableau,
-    rtol: f64,
-    atol: f64,
-    f0: SVector<f64, N>,
-    f0_valid: bool,
-    t: f64,
-    h: f64,
-    y0: SVector<f64, N>,
-    y1: SVector<f64, N>,
-    comp: SVector<f64, N>,
-    comp_next: SVector<f64, N>,
-    counters: Counters,
-}
-
-impl<const N: usize> Ark<N> {
-    pub fn new(tab: ArkTableau, rtol: f64, atol: f64) -> Self {
-        Self {
-            tab,
-            rtol,
-            atol,
-            f0: SVector::zeros(),
-            f0_valid: false,
-            t: 0.0,
-            h: 0.0,
-            y0: SVector::zeros(),
-            y1: SVector::zeros(),
-            comp: SVector::zeros(),
-            comp_next: SVector::zeros(),
-            counters: Counters::default(),
-        }
-    }
-}
-
-impl<const N: usize> Stepper<N> for Ark<N> {
-    type Dense = RosWDense<N>;
-
-    fn attempt(&mut self, f: &mut impl Rhs<N>, t: f64, y: &SVector<f64, N>, h: f64) -> Attempt<N> {
-        if !self.f0_valid {
-            f.eval(t, y, &mut self.f0);
-            self.counters.rhs_evaluations += 1;
-            self.f0_valid = true;
-        }
-        f.jacobian(t, y);
-        self.counters.jacobians += 1;
-        let tab = &self.tab;
-        let hg = h * tab.gamma;
-        // fy[i] = f(Y_i); fi[i] = J (Y_i − y_n); f_E(Y_i) = fy[i] − fi[i].
-        let mut fy = [SVector::<f64, N>::zeros(); 8];
-        let mut fi = [SVector::<f64, N>::zeros(); 8];
-        fy[0] = self.f0;
-        let ns = tab.stages;
-        for i in 1..ns {
-            let mut r = SVector::<f64, N>::zeros();
-            for j in 0..i {
-                let (ae, ai) = (tab.ae[i][j], tab.ai[i][j]);
-                if ae != 0.0 {
-                    r.axpy(h * ae, &fy[j], 1.0);
-                }
-                if ae != ai {
-                    r.axpy(h * (ai - ae), &fi[j], 1.0);
-                }
-            }
-            // (I − hγJ) z = r  ⇔  (I/(hγ) − J) z = r/(hγ); then J z = (z − r)/(hγ).
-            let mut z = r / hg;
-            f.solve_shifted(1.0 / hg, &mut z);
-            fi[i] = (z - r) / hg;
-            let ys = y + z;
-            f.eval(t + tab.c[i] * h, &ys, &mut fy[i]);
-        }
-        self.counters.rhs_evaluations += ns as u64 - 1;
-        let mut inc = self.comp;
-        let mut err = SVector::<f64, N>::zeros();
-        for i in 0..ns {
-            if tab.b[i] != 0.0 {
-                inc.axpy(h * tab.b[i], &fy[i], 1.0);
-            }
-            let e = tab.b[i] - tab.d[i];
-            if e != 0.0 {
-                err.axpy(h * e, &fy[i], 1.0);
-            }
-        }
-        let y1 = y + inc;
-        self.comp_next = inc - (y1 - y);
-        // Stiff components: filter the estimate through (I − hγJ)⁻¹
-        // (Hairer & Wanner II, §IV.8), which removes the part the step damps.
-        err /= hg;
-        f.solve_shifted(1.0 / hg, &mut err);
-        let e = error_norm(&err, y, &y1, self.rtol, self.atol);
-        self.t = t;
-        self.h = h;
-        self.y0 = *y;
-        self.y1 = y1;
-        Attempt { y1, err: if e.is_finite() { e } else { f64::INFINITY } }
-    }
-
-    /// Evaluates f(y1) (the next step's first stage) and builds the
-    /// Hermite dense output.
-    fn accept(&mut self, f: &mut impl Rhs<N>, dense: &mut RosWDense<N>) {
-        let mut f1 = SVector::<f64, N>::zeros();
-        f.eval(self.t + self.h, &self.y1, &mut f1);
-        self.counters.rhs_evaluations += 1;
-        dense.hermite = HermiteDense { t0: self.t, h: self.h, y0: self.y0, y1: self.y1, f0: self.f0, f1 };
         self.f0 = f1;
         self.f0_valid = true;
         self.comp = self.comp_next;
@@ -1269,26 +996,6 @@ mod tests {
         assert!(c.steps > 25_000, "explicit steps {}", c.steps);
     }
 
-    /// Fixed-step observed order of the ARK pair on Prothero–Robinson with
-    /// λ = −1 (non-stiff, so the additive order conditions are exercised
-    /// with a non-zero implicit part), exact y = cos t.
-    fn ark_observed_order(tab: ArkTableau, lambda: f64) -> f64 {
-        let run = |n: usize| {
-            let mut f = Prothero { lambda };
-            let mut st = Ark::<2>::new(tab, 1.0, 1.0);
-            let mut dense = RosWDense::default();
-            let mut y = Vector2::new(1.0, 0.0);
-            let h = 2.0 / n as f64;
-            for k in 0..n {
-                let a = st.attempt(&mut f, k as f64 * h, &y, h);
-                st.accept(&mut f, &mut dense);
-                y = a.y1;
-            }
-            (y[0] - 2f64.cos()).abs()
-        };
-        (run(10) / run(20)).log2()
-    }
-
     /// RODAS5P is of order 5 with the exact Jacobian (the full row of
     /// Prothero–Robinson, λ = −1).
     #[test]
@@ -1340,37 +1047,20 @@ mod tests {
         assert!(e1 < 0.1 * worst_mid(10, true), "own {e1:e} vs Hermite {:e}", worst_mid(10, true));
     }
 
-    /// Each ARK pair has its order (5, 4, 3) as a pair: a wrong coefficient
-    /// in either tableau shows up as a lower order.
+    /// Stiff Prothero–Robinson (λ = −1e4) with the exact Jacobian: RODAS5P
+    /// follows cos t with few steps and no order reduction (the property
+    /// the node needs), where the explicit method needs > 25 000.
     #[test]
-    fn ark_orders() {
-        for (tab, order) in [(ARK548L2SA, 5.0)] {
-            for lambda in [0.0, -1.0] {
-                let p = ark_observed_order(tab, lambda);
-                assert!((p - order).abs() < 0.4, "{} order {p} at lambda {lambda}", tab.name);
-            }
-        }
-    }
-
-    /// Stiff Prothero–Robinson (λ = −1e4) with the full row of y implicit:
-    /// few steps and accurate, against > 25 000 for the explicit method
-    /// (`rosw_handles_stiffness`). With only ∂f_0/∂y implicit the forcing
-    /// λ cos τ stays explicit and the steps collapse to ~1e-4 s.
-    #[test]
-    fn ark_handles_stiffness() {
-        for tab in [ARK548L2SA] {
-            let mut f = ProtheroRow { lambda: -1e4, j01: 0.0 };
-            let (y, c, dense) = integrate_with(Ark::<2>::new(tab, 1e-8, 1e-8), &mut f, Vector2::new(1.0, 0.0), 10.0);
-            assert!((y[0] - 10f64.cos()).abs() < 1e-7, "{}: {}", tab.name, y[0]);
-            assert!(c.steps < 2000, "{}: {} steps", tab.name, c.steps);
-            let d = &dense[dense.len() / 2];
-            let tm = 0.5 * (d.t0() + d.t1());
-            assert!((d.eval(tm)[0] - tm.cos()).abs() < 1e-6);
-            eprintln!("{} stiff PR: {} steps {} rejected", tab.name, c.steps, c.rejected);
-        }
-        let mut f = Prothero { lambda: -1e4 };
-        let (_, c, _) = integrate_with(Ark::<2>::new(ARK548L2SA, 1e-8, 1e-8), &mut f, Vector2::new(1.0, 0.0), 10.0);
-        assert!(c.steps > 20_000, "block-only split: {} steps", c.steps);
+    fn rodas5p_handles_stiffness() {
+        let mut f = ProtheroRow { lambda: -1e4, j01: 0.0 };
+        let (y, c, dense) = integrate_with(RosW::<2>::new(RODAS5P, 1e-8, 1e-8), &mut f, Vector2::new(1.0, 0.0), 10.0);
+        eprintln!("rodas5p stiff PR: {} steps, error {:e}", c.steps, y[0] - 10f64.cos());
+        // Measured: 60 steps, error 4e-11.
+        assert!((y[0] - 10f64.cos()).abs() < 1e-9, "{}", y[0]);
+        assert!(c.steps < 150, "{} steps", c.steps);
+        let d = &dense[dense.len() / 2];
+        let tm = 0.5 * (d.t0() + d.t1());
+        assert!((d.eval(tm)[0] - tm.cos()).abs() < 1e-7);
     }
 
     /// Harmonic oscillator y'' = −y: closed form cos t, −sin t.

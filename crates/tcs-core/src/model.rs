@@ -42,7 +42,8 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::frames::{
-    angle_between, dcm_bh_from_euler312, dcm_from_quat, dcm_nh, dcm_times_grad, euler312_from_dcm_bh, quat_from_dcm, quat_rate,
+    angle_between, dcm_bh_from_euler312, dcm_from_quat, dcm_nh, dcm_times_grad, euler312_from_dcm_bh, quat_from_dcm,
+    quat_rate,
 };
 use crate::params::{Derived, Params};
 use crate::scenario::Scenario;
@@ -345,22 +346,47 @@ impl Model {
     /// gradients (μ/r³ ≈ 5e-9), the gravity-gradient torque's gradient, the
     /// thrust direction's dependence on r and ṙ, the tug-mass column.
     pub fn jacobian(&self, y: &State, modes: &Modes) -> FullJacobian {
+        let mut jac = FullJacobian::default();
+        self.jacobian_into(y, modes, &mut jac);
+        jac
+    }
+
+    /// [`Model::jacobian`] written into `jac` (no 5 KB copy per step).
+    pub fn jacobian_into(&self, y: &State, modes: &Modes, jac: &mut FullJacobian) {
         let kin = self.kinematics(y);
         let mp = self.params.node_mass_kg;
         let m1 = kin.m1;
         let m2 = self.params.target_mass_kg;
         let m = m1 + m2;
-        let dq = |q: [f64; 4], v: &Vector3<f64>, transpose: bool| dcm_times_grad(q, v, transpose);
+        let dq = dcm_times_grad;
         let skew = |v: &Vector3<f64>| Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0);
         let c0 = |i: usize| i - CORE0;
         let (q1, q2) = (q4(y, idx::Q1), q4(y, idx::Q2));
         let (w1, w2) = (kin.w1, kin.w2);
         let rho1 = self.derived.rho1_b1;
+        let inv_i = |i: &Vector3<f64>| Matrix3::from_diagonal(&i.map(|x| 1.0 / x));
+        let (inv_i1, inv_i2) = (inv_i(&self.inertia1), inv_i(&self.inertia2));
 
-        let mut jac = FullJacobian { eta1_dot: kin.eta1_dot, ..Default::default() };
-        // D_i over the core columns, and the cable forces F_i = T_i n_i.
-        let mut dc = [CoreRows3::zeros(); CABLES];
-        let mut force = [Vector3::zeros(); CABLES];
+        jac.eta1_dot = kin.eta1_dot;
+        jac.invalidate();
+        let (j, jv) = (&mut jac.jcc, &mut jac.jvc);
+        j.fill(0.0);
+        jv.fill(0.0);
+        // Adds D_i's block `blk` at core column `col` to every row it feeds:
+        // d̈ (α), p̈ (β), v̇ (1/m) and the owner's ω̇ (T = I⁻¹[ρ]×Cᵀ).
+        macro_rules! feed {
+            ($blk:expr, $k:literal, $col:expr, $alpha:expr, $beta:expr, $t:expr, $wrow:expr) => {{
+                let blk = $blk;
+                let mut v = j.fixed_view_mut::<3, $k>(c0(idx::DD), $col);
+                v += blk * $alpha;
+                let mut v = j.fixed_view_mut::<3, $k>(c0(idx::PD), $col);
+                v += blk * $beta;
+                let mut v = jv.fixed_view_mut::<3, $k>(0, $col);
+                v += blk / m;
+                let mut v = j.fixed_view_mut::<3, $k>($wrow, $col);
+                v += $t * blk;
+            }};
+        }
         for (i, cs) in kin.cables.iter().enumerate() {
             if !modes[i] {
                 continue;
@@ -370,41 +396,39 @@ impl Model {
             let g = n * (self.k[i] * n + self.c[i] * (cs.vel - n * cs.rate) / cs.length).transpose()
                 + (Matrix3::identity() - nnt) * (cs.spring_damper / cs.length);
             let hm = nnt * self.c[i];
-            force[i] = cs.spring_damper * n;
-            let d = &mut dc[i];
-            d.fixed_view_mut::<3, 3>(0, c0(idx::P)).copy_from(&g);
-            d.fixed_view_mut::<3, 3>(0, c0(idx::PD)).copy_from(&hm);
+            let force = cs.spring_damper * n;
             if i == 0 {
-                d.fixed_view_mut::<3, 3>(0, c0(idx::D)).copy_from(&g);
-                d.fixed_view_mut::<3, 3>(0, c0(idx::DD)).copy_from(&hm);
-                let dq1 = -(g * dq(q1, &rho1, false) + hm * dq(q1, &w1.cross(&rho1), false));
-                d.fixed_view_mut::<3, 4>(0, c0(idx::Q1)).copy_from(&dq1);
-                d.fixed_view_mut::<3, 3>(0, c0(idx::W1)).copy_from(&(hm * kin.dcm_n_b1 * skew(&rho1)));
+                let (alpha, beta) = (-1.0 / m1, -1.0 / mp);
+                let t = inv_i1 * skew(&rho1) * kin.dcm_n_b1.transpose();
+                let wr = c0(idx::W1);
+                feed!(g, 3, c0(idx::D), alpha, beta, t, wr);
+                feed!(hm, 3, c0(idx::DD), alpha, beta, t, wr);
+                feed!(g, 3, c0(idx::P), alpha, beta, t, wr);
+                feed!(hm, 3, c0(idx::PD), alpha, beta, t, wr);
+                let bq = -(g * dq(q1, &rho1, false) + hm * dq(q1, &w1.cross(&rho1), false));
+                feed!(bq, 4, c0(idx::Q1), alpha, beta, t, wr);
+                feed!(hm * kin.dcm_n_b1 * skew(&rho1), 3, c0(idx::W1), alpha, beta, t, wr);
+                // The moment arm turns with the tug: ∂(C1ᵀF)/∂q1.
+                let mut v = j.fixed_view_mut::<3, 4>(wr, c0(idx::Q1));
+                v += inv_i1 * skew(&rho1) * dq(q1, &force, true);
             } else {
                 let dj = &self.derived.bridle_points_b2[i - 1];
-                let dq2 = -(g * dq(q2, dj, false) + hm * dq(q2, &w2.cross(dj), false));
-                d.fixed_view_mut::<3, 4>(0, c0(idx::Q2)).copy_from(&dq2);
-                d.fixed_view_mut::<3, 3>(0, c0(idx::W2)).copy_from(&(hm * kin.dcm_n_b2 * skew(dj)));
+                let (alpha, beta) = (1.0 / m2, -(1.0 / mp + 1.0 / m2));
+                let t = inv_i2 * skew(dj) * kin.dcm_n_b2.transpose();
+                let wr = c0(idx::W2);
+                feed!(g, 3, c0(idx::P), alpha, beta, t, wr);
+                feed!(hm, 3, c0(idx::PD), alpha, beta, t, wr);
+                let bq = -(g * dq(q2, dj, false) + hm * dq(q2, &w2.cross(dj), false));
+                feed!(bq, 4, c0(idx::Q2), alpha, beta, t, wr);
+                feed!(hm * kin.dcm_n_b2 * skew(dj), 3, c0(idx::W2), alpha, beta, t, wr);
+                let mut v = j.fixed_view_mut::<3, 4>(wr, c0(idx::Q2));
+                v += inv_i2 * skew(dj) * dq(q2, &force, true);
             }
         }
-        let j = &mut jac.jcc;
         let eye = Matrix3::identity();
-        // ḋ and ṗ rows.
         j.fixed_view_mut::<3, 3>(c0(idx::D), c0(idx::DD)).copy_from(&eye);
         j.fixed_view_mut::<3, 3>(c0(idx::P), c0(idx::PD)).copy_from(&eye);
-        // d̈ and p̈ rows; v̇ rows.
-        let mut dd_rows = -dc[0] / m1;
-        let mut pd_rows = -dc[0] / mp;
-        let mut v_rows = dc[0] / m;
-        for d in &dc[1..] {
-            dd_rows += d / m2;
-            pd_rows -= d * (1.0 / mp + 1.0 / m2);
-            v_rows += d / m;
-        }
-        j.fixed_view_mut::<3, NC>(c0(idx::DD), 0).copy_from(&dd_rows);
-        j.fixed_view_mut::<3, NC>(c0(idx::PD), 0).copy_from(&pd_rows);
-        jac.jvc = v_rows;
-        // Attitudes: q̇ = ½Ω(ω)q, ω̇ = I⁻¹(M − ω × Iω).
+        // Attitudes: q̇ = ½Ω(ω)q, ω̇ ∋ −I⁻¹ ω × Iω.
         let quat_blocks = |q: [f64; 4], w: &Vector3<f64>| {
             let (a, b, c, d) = (q[0], q[1], q[2], q[3]);
             let dqq = nalgebra::Matrix4::new(
@@ -416,43 +440,16 @@ impl Model {
             let dqw = nalgebra::Matrix4x3::new(-b, -c, -d, a, -d, c, d, a, -b, -c, b, a) * 0.5;
             (dqq, dqw)
         };
-        let (dqq, dqw) = quat_blocks(q1, &w1);
-        j.fixed_view_mut::<4, 4>(c0(idx::Q1), c0(idx::Q1)).copy_from(&dqq);
-        j.fixed_view_mut::<4, 3>(c0(idx::Q1), c0(idx::W1)).copy_from(&dqw);
-        let (dqq, dqw) = quat_blocks(q2, &w2);
-        j.fixed_view_mut::<4, 4>(c0(idx::Q2), c0(idx::Q2)).copy_from(&dqq);
-        j.fixed_view_mut::<4, 3>(c0(idx::Q2), c0(idx::W2)).copy_from(&dqw);
-        let inv_i = |i: &Vector3<f64>| Matrix3::from_diagonal(&i.map(|x| 1.0 / x));
         let gyro = |w: &Vector3<f64>, i: &Vector3<f64>| skew(w) * Matrix3::from_diagonal(i) - skew(&i.component_mul(w));
-        // Tug: torque ρ1 × C1ᵀF_0.
-        let mut t1 = skew(&rho1) * kin.dcm_n_b1.transpose() * dc[0];
-        if modes[0] {
-            let dqt = skew(&rho1) * dq(q1, &force[0], true);
-            let mut blk = t1.fixed_view_mut::<3, 4>(0, c0(idx::Q1));
-            blk += dqt;
-        }
+        for (qi, wi, q, w, inv, inertia) in
+            [(idx::Q1, idx::W1, q1, &w1, &inv_i1, &self.inertia1), (idx::Q2, idx::W2, q2, &w2, &inv_i2, &self.inertia2)]
         {
-            let mut blk = t1.fixed_view_mut::<3, 3>(0, c0(idx::W1));
-            blk -= gyro(&w1, &self.inertia1);
+            let (dqq, dqw) = quat_blocks(q, w);
+            j.fixed_view_mut::<4, 4>(c0(qi), c0(qi)).copy_from(&dqq);
+            j.fixed_view_mut::<4, 3>(c0(qi), c0(wi)).copy_from(&dqw);
+            let mut v = j.fixed_view_mut::<3, 3>(c0(wi), c0(wi));
+            v -= inv * gyro(w, inertia);
         }
-        j.fixed_view_mut::<3, NC>(c0(idx::W1), 0).copy_from(&(inv_i(&self.inertia1) * t1));
-        // Target: Σ D_j × C2ᵀF_j.
-        let mut t2 = CoreRows3::zeros();
-        for jb in 0..4 {
-            if !modes[jb + 1] {
-                continue;
-            }
-            let dj = &self.derived.bridle_points_b2[jb];
-            t2 += skew(dj) * kin.dcm_n_b2.transpose() * dc[jb + 1];
-            let dqt = skew(dj) * dq(q2, &force[jb + 1], true);
-            let mut blk = t2.fixed_view_mut::<3, 4>(0, c0(idx::Q2));
-            blk += dqt;
-        }
-        {
-            let mut blk = t2.fixed_view_mut::<3, 3>(0, c0(idx::W2));
-            blk -= gyro(&w2, &self.inertia2);
-        }
-        j.fixed_view_mut::<3, NC>(c0(idx::W2), 0).copy_from(&(inv_i(&self.inertia2) * t2));
         // Terms that cancel by symmetry (the four bridles' moments on an
         // in-plane motion) cancel in the right-hand side exactly but leave
         // ~1e-16 here, summed in another order; in the linear solve they
@@ -468,7 +465,6 @@ impl Model {
                 }
             });
         }
-        jac
     }
 
     /// Gravity-gradient torque in body components: 3μ/|R|⁵ (R_B × I R_B).
@@ -718,27 +714,54 @@ pub const NC: usize = 26;
 type CoreRows3 = SMatrix<f64, 3, NC>;
 
 /// The Jacobian of [`Model::jacobian`] and the solve of (s·I − J) z = x a
-/// linearly implicit stage needs. Structure: the core block (26 states,
-/// dense, one LU per shift s); the centroid velocity rows depend on the
-/// core only (cable forces), its position rows on v and d; the tug mass
-/// row is zero. So z_c = (sI − J_cc)⁻¹ x_c, z_v = (x_v + J_vc z_c)/s,
-/// z_r = (x_r + z_v − η̇1 z_d)/s, z_m = x_m/s.
+/// linearly implicit stage needs.
+///
+/// Structure used by the solve: the tug mass row is zero; the centroid's
+/// velocity rows depend on the core (cable forces) only and its position
+/// rows on v and d; in the core, the position rows are ḋ = ḋ, ṗ = ṗ and
+/// q̇ = ½Ω(ω)q (q and ω of the same body). So the positions are
+/// eliminated: z_d = (x_d + z_ḋ)/s, z_p = (x_p + z_ṗ)/s,
+/// z_q = M⁻¹(x_q + J_qω z_ω) with M = sI − J_qq (4×4), leaving one 12×12
+/// system in the velocities (ḋ, ṗ, ω1, ω2), factorised once per shift s:
+/// S = sI − J_vv − (J_vd E_ḋ + J_vp E_ṗ)/s − Σ J_vq M⁻¹ J_qω E_ω.
 #[derive(Debug, Clone)]
 pub struct FullJacobian {
     pub jcc: SMatrix<f64, NC, NC>,
     pub jvc: CoreRows3,
     pub eta1_dot: f64,
     shift: f64,
-    lu: Option<nalgebra::linalg::LU<f64, nalgebra::Const<NC>, nalgebra::Const<NC>>>,
+    factors: Option<Factors>,
+}
+
+/// Local core indices of the velocity states (ḋ, ṗ, ω1, ω2).
+const VEL: [usize; 12] = [3, 4, 5, 9, 10, 11, 16, 17, 18, 23, 24, 25];
+const LQ1: usize = 12;
+const LQ2: usize = 19;
+
+#[derive(Debug, Clone)]
+struct Factors {
+    lu: nalgebra::linalg::LU<f64, nalgebra::Const<12>, nalgebra::Const<12>>,
+    m1_inv: nalgebra::Matrix4<f64>,
+    m2_inv: nalgebra::Matrix4<f64>,
+    /// J_v,d and J_v,p (12×3), J_v,q1 and J_v,q2 (12×4).
+    jvd: SMatrix<f64, 12, 3>,
+    jvp: SMatrix<f64, 12, 3>,
+    jvq1: SMatrix<f64, 12, 4>,
+    jvq2: SMatrix<f64, 12, 4>,
 }
 
 impl Default for FullJacobian {
     fn default() -> Self {
-        Self { jcc: SMatrix::zeros(), jvc: CoreRows3::zeros(), eta1_dot: 0.0, shift: f64::NAN, lu: None }
+        Self { jcc: SMatrix::zeros(), jvc: CoreRows3::zeros(), eta1_dot: 0.0, shift: f64::NAN, factors: None }
     }
 }
 
 impl FullJacobian {
+    /// Forgets the factorisation (the matrix is about to change).
+    fn invalidate(&mut self) {
+        self.shift = f64::NAN;
+    }
+
     /// The dense 33×33 matrix (tests and diagnostics).
     pub fn dense(&self) -> SMatrix<f64, N, N> {
         let mut j = SMatrix::<f64, N, N>::zeros();
@@ -749,20 +772,84 @@ impl FullJacobian {
         j
     }
 
+    fn factor(&self, s: f64) -> Factors {
+        let j = &self.jcc;
+        let minv = |q0: usize| {
+            let m = nalgebra::Matrix4::identity() * s - j.fixed_view::<4, 4>(q0, q0);
+            m.try_inverse().unwrap_or_else(|| nalgebra::Matrix4::identity() / s)
+        };
+        let (m1_inv, m2_inv) = (minv(LQ1), minv(LQ2));
+        let mut sm = SMatrix::<f64, 12, 12>::zeros();
+        let mut jvd = SMatrix::<f64, 12, 3>::zeros();
+        let mut jvp = SMatrix::<f64, 12, 3>::zeros();
+        let mut jvq1 = SMatrix::<f64, 12, 4>::zeros();
+        let mut jvq2 = SMatrix::<f64, 12, 4>::zeros();
+        for (a, &ra) in VEL.iter().enumerate() {
+            for (b, &cb) in VEL.iter().enumerate() {
+                sm[(a, b)] = -j[(ra, cb)];
+            }
+            sm[(a, a)] += s;
+            for k in 0..3 {
+                jvd[(a, k)] = j[(ra, k)];
+                jvp[(a, k)] = j[(ra, 6 + k)];
+            }
+            for k in 0..4 {
+                jvq1[(a, k)] = j[(ra, LQ1 + k)];
+                jvq2[(a, k)] = j[(ra, LQ2 + k)];
+            }
+        }
+        // Eliminated positions: ḋ columns 0..3, ṗ 3..6, ω1 6..9, ω2 9..12.
+        let c1 = jvq1 * m1_inv * j.fixed_view::<4, 3>(LQ1, 16);
+        let c2 = jvq2 * m2_inv * j.fixed_view::<4, 3>(LQ2, 23);
+        for a in 0..12 {
+            for k in 0..3 {
+                sm[(a, k)] -= jvd[(a, k)] / s;
+                sm[(a, 3 + k)] -= jvp[(a, k)] / s;
+                sm[(a, 6 + k)] -= c1[(a, k)];
+                sm[(a, 9 + k)] -= c2[(a, k)];
+            }
+        }
+        Factors { lu: sm.lu(), m1_inv, m2_inv, jvd, jvp, jvq1, jvq2 }
+    }
+
     /// Solves (s·I − J) z = x in place.
     pub fn solve_shifted(&mut self, s: f64, x: &mut State) {
-        if self.shift != s || self.lu.is_none() {
-            let m = SMatrix::<f64, NC, NC>::identity() * s - self.jcc;
-            self.lu = Some(m.lu());
+        if self.shift != s || self.factors.is_none() {
+            self.factors = Some(self.factor(s));
             self.shift = s;
         }
-        let xc: SVector<f64, NC> = x.fixed_rows::<NC>(CORE0).into_owned();
-        let zc = self.lu.as_ref().and_then(|lu| lu.solve(&xc)).unwrap_or(xc / s);
-        let zv = (v3(x, idx::V) + self.jvc * zc) / s;
-        let zd = zc.fixed_rows::<3>(0).into_owned();
-        let zr = (v3(x, idx::R) + zv - zd * self.eta1_dot) / s;
+        let f = self.factors.as_ref().unwrap();
+        let c = |k: usize| CORE0 + k;
+        let xd = v3(x, idx::D);
+        let xp = v3(x, idx::P);
+        let xq1 = nalgebra::Vector4::new(x[idx::Q1], x[idx::Q1 + 1], x[idx::Q1 + 2], x[idx::Q1 + 3]);
+        let xq2 = nalgebra::Vector4::new(x[idx::Q2], x[idx::Q2 + 1], x[idx::Q2 + 2], x[idx::Q2 + 3]);
+        let mq1 = f.m1_inv * xq1;
+        let mq2 = f.m2_inv * xq2;
+        let mut rhs = SVector::<f64, 12>::from_fn(|a, _| x[c(VEL[a])]);
+        rhs += f.jvd * (xd / s) + f.jvp * (xp / s) + f.jvq1 * mq1 + f.jvq2 * mq2;
+        let zv = f.lu.solve(&rhs).unwrap_or(rhs / s);
+        let zdd = zv.fixed_rows::<3>(0).into_owned();
+        let zpd = zv.fixed_rows::<3>(3).into_owned();
+        let zw1 = zv.fixed_rows::<3>(6).into_owned();
+        let zw2 = zv.fixed_rows::<3>(9).into_owned();
+        let zd = (xd + zdd) / s;
+        let zp = (xp + zpd) / s;
+        let zq1 = mq1 + f.m1_inv * (self.jcc.fixed_view::<4, 3>(LQ1, 16) * zw1);
+        let zq2 = mq2 + f.m2_inv * (self.jcc.fixed_view::<4, 3>(LQ2, 23) * zw2);
+        let mut zc = SVector::<f64, NC>::zeros();
+        zc.fixed_rows_mut::<3>(0).copy_from(&zd);
+        zc.fixed_rows_mut::<3>(3).copy_from(&zdd);
+        zc.fixed_rows_mut::<3>(6).copy_from(&zp);
+        zc.fixed_rows_mut::<3>(9).copy_from(&zpd);
+        zc.fixed_rows_mut::<4>(LQ1).copy_from(&zq1);
+        zc.fixed_rows_mut::<3>(16).copy_from(&zw1);
+        zc.fixed_rows_mut::<4>(LQ2).copy_from(&zq2);
+        zc.fixed_rows_mut::<3>(23).copy_from(&zw2);
+        let zv_c = (v3(x, idx::V) + self.jvc * zc) / s;
+        let zr = (v3(x, idx::R) + zv_c - zd * self.eta1_dot) / s;
         x.fixed_rows_mut::<NC>(CORE0).copy_from(&zc);
-        put3(x, idx::V, &zv);
+        put3(x, idx::V, &zv_c);
         put3(x, idx::R, &zr);
         x[idx::M1] /= s;
     }
@@ -884,6 +971,15 @@ mod tests {
         let mut y = m.initial_state(&s);
         y[idx::P + 1] += 0.003;
         let mut j = m.jacobian(&y, &[true; CABLES]);
+        // The structure the solve relies on: position rows of d and p are
+        // identities on ḋ and ṗ; q rows only see q and ω of the same body.
+        let only = |r: usize, cols: std::ops::Range<usize>| (0..NC).all(|k| cols.contains(&k) || j.jcc[(r, k)] == 0.0);
+        for r in 0..3 {
+            assert!(only(r, 3..6) && only(6 + r, 9..12));
+        }
+        for r in 0..4 {
+            assert!(only(12 + r, 12..19) && only(19 + r, 19..26));
+        }
         let sh = 37.0;
         let a = SMatrix::<f64, N, N>::identity() * sh - j.dense();
         let x = State::from_fn(|i, _| (i as f64 * 0.37).sin());

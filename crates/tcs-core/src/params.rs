@@ -135,19 +135,16 @@ impl Default for Thresholds {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
+    /// Rosenbrock RODAS5P (Steinebach 2023), order 5, L-stable, stiffly
+    /// accurate, with the model's analytic Jacobian: steps set by the
+    /// physics, not by the node's stiff mode.
+    #[default]
+    Rodas5p,
     /// Dormand–Prince 5(4), explicit: held by the node's stiff mode to
     /// steps of ~11 ms whatever the tolerance.
-    #[default]
     Dopri5,
-    /// Rosenbrock-W ROS34PW2, order 3, L-stable, with the node's analytic
-    /// Jacobian block.
+    /// Rosenbrock-W ROS34PW2, order 3, L-stable, with the same Jacobian.
     Ros34pw2,
-    /// IMEX additive Runge–Kutta ARK5(4)8L[2]SA, order 5: the node's stiff
-    /// block implicit (linear), the rest explicit.
-    Ark548l2sa,
-    /// Rosenbrock RODAS5P, order 5, L-stable, with the node's full
-    /// Jacobian rows.
-    Rodas5p,
 }
 
 /// Integration tolerances: the local error of component i must stay below
@@ -170,8 +167,8 @@ impl Default for Tolerance {
     fn default() -> Self {
         Self {
             method: Method::default(),
-            rtol: 1.0e-9,
-            atol: 1.0e-9,
+            rtol: 4.0e-9,
+            atol: 4.0e-9,
             initial_step_s: 1.0e-3,
             max_step_s: 10.0,
             max_steps: 200_000_000,

@@ -25,7 +25,7 @@
 use crate::error::{InputError, NumericalFailure};
 use crate::frames::wrap_pi;
 use crate::integrator::{
-    brent_root, golden_max, Ark, Controller, DenseOutput, Dopri5, Rhs, RosW, Stepper, ARK548L2SA, ROS34PW2,
+    brent_root, golden_max, Controller, DenseOutput, Dopri5, Rhs, RosW, Stepper, RODAS5P, ROS34PW2,
 };
 use crate::metrics::{Final, Metrics, Risks, SolverStats};
 use crate::model::{Model, Modes, Observables, State, CABLES};
@@ -221,7 +221,7 @@ impl Rhs<{ crate::model::N }> for Frozen<'_> {
         self.model.rhs(y, &self.modes, dy);
     }
     fn jacobian(&mut self, _t: f64, y: &State) {
-        self.jac = self.model.jacobian(y, &self.modes);
+        self.model.jacobian_into(y, &self.modes, &mut self.jac);
     }
     fn solve_shifted(&mut self, a: f64, x: &mut State) {
         self.jac.solve_shifted(a, x);
@@ -255,8 +255,7 @@ pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Obse
     match tol.method {
         Method::Dopri5 => drive(scenario, opts, observer, Dopri5::<N>::new(tol.rtol, tol.atol)),
         Method::Ros34pw2 => drive(scenario, opts, observer, RosW::<N>::new(ROS34PW2, tol.rtol, tol.atol)),
-        Method::Rodas5p => drive(scenario, opts, observer, RosW::<N>::new(crate::integrator::RODAS5P, tol.rtol, tol.atol)),
-        Method::Ark548l2sa => drive(scenario, opts, observer, Ark::<N>::new(ARK548L2SA, tol.rtol, tol.atol)),
+        Method::Rodas5p => drive(scenario, opts, observer, RosW::<N>::new(RODAS5P, tol.rtol, tol.atol)),
     }
 }
 

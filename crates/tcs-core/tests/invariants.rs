@@ -1,6 +1,11 @@
 //! Invariants of the model: conservation laws with every dissipative or
 //! external effect switched off, free flight with slack cables, and the
-//! quaternion norm.
+//! quaternion norm. The conservation laws are checked with DOPRI5 at rtol
+//! 1e-11 (explicit, held to small steps by the node): they test the model.
+//! The default RODAS5P is L-stable and its Jacobian leaves out the
+//! gravity gradient (μ/r³ ≈ 5e-9 1/s²), so it neither conserves the energy
+//! of an undamped stiff cable nor the orbit's angular momentum to 1e-11
+//! relative; with the paper's damping that is not its job.
 
 use nalgebra::Vector3;
 use tcs_core::model::{idx, State};
@@ -39,6 +44,7 @@ fn conservative() -> Scenario {
     s.deviation.rel_velocity_m_s = [0.02, -0.03, 0.01];
     s.deviation.target_rate_deg_s = [0.1, 0.2, 0.5];
     s.deviation.tug_rate_deg_s = [0.3, -0.2, 0.1];
+    s.tolerance.method = tcs_core::params::Method::Dopri5;
     s.tolerance.rtol = 1e-11;
     s.tolerance.atol = 1e-11;
     s
@@ -152,20 +158,29 @@ fn slack_cables_mean_free_flight() {
 }
 
 /// The quaternions are integrated without projection: their norm must stay
-/// 1 to 1e-10 over a 3000 s tumbling run (Case 1 with a tug spin too).
+/// 1 to 1e-10 over a 3000 s tumbling run (Case 1 with a tug spin too) with
+/// DOPRI5 at rtol 1e-9, to 1e-8 with the default method and tolerance
+/// (measured 1.2e-9; the rotation matrix normalises q, so the norm's drift
+/// does not reach the physics).
 #[test]
 fn quaternion_norm_preserved() {
     let mut s = Scenario { duration_s: Some(3000.0), ..Default::default() };
     s.deviation.target_rate_deg_s = [0.3, -0.2, 0.5];
     s.deviation.tug_rate_deg_s = [1.0, 0.5, -0.7];
-    let rec = run(&s, 50.0);
-    let mut worst: f64 = 0.0;
-    for (_, y) in &rec.states {
-        for q in [idx::Q1, idx::Q2] {
-            let n = (y[q] * y[q] + y[q + 1] * y[q + 1] + y[q + 2] * y[q + 2] + y[q + 3] * y[q + 3]).sqrt();
-            worst = worst.max((n - 1.0).abs());
+    let mut d = s.clone();
+    d.tolerance.method = tcs_core::params::Method::Dopri5;
+    d.tolerance.rtol = 1e-9;
+    d.tolerance.atol = 1e-9;
+    for (s, bound) in [(d, 1e-10), (s, 1e-8)] {
+        let rec = run(&s, 50.0);
+        let mut worst: f64 = 0.0;
+        for (_, y) in &rec.states {
+            for q in [idx::Q1, idx::Q2] {
+                let n = (y[q] * y[q] + y[q + 1] * y[q + 1] + y[q + 2] * y[q + 2] + y[q + 3] * y[q + 3]).sqrt();
+                worst = worst.max((n - 1.0).abs());
+            }
         }
+        println!("{:?}: quaternion norm error max: {worst:.3e}", s.tolerance.method);
+        assert!(worst < bound, "{worst}");
     }
-    println!("quaternion norm error max: {worst:.3e}");
-    assert!(worst < 1e-10, "{worst}");
 }
