@@ -23,10 +23,13 @@
 //!   (`Model::jacobian`, all rows, checked entry by entry against finite
 //!   differences) and a structured solve (positions eliminated, one 12×12
 //!   LU per step). Dense output: Steinebach's 4th-order interpolant.
-//!   Default rtol = atol = 4e-9: the loosest round value at which every
-//!   metric of S1–S4 and of the reference state stays within 1e-4 of DOPRI5
-//!   at 1000× tighter tolerance (5e-9 missed the reference state's tug
-//!   pitch maximum, 1e-4°, by 1e-6° absolute); figures in README "Speed".
+//!   Default rtol = atol = 3e-9, the node's states weighted 0.1 in the
+//!   error norm (`Tolerance::node_error_weight`): the loosest round values
+//!   at which every metric of S1–S4 and of the reference state stays within
+//!   1e-4 of DOPRI5 at 1000× tighter tolerance with a margin (the binding
+//!   one is the reference state's target-attitude maximum, 1e-4°, held to
+//!   1e-6° absolute: 0.75 of the limit; at 4e-9 it is 1.01); figures in
+//!   README "Speed".
 //! - **DOPRI5** (`tolerance.method = "dopri5"`; Dormand & Prince 1980;
 //!   Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.5) with FSAL,
 //!   Shampine's 4th-order continuous extension (Hairer's `contd5`),
@@ -142,10 +145,23 @@ fn error_norm<const N: usize>(
     rtol: f64,
     atol: f64,
 ) -> f64 {
+    weighted_error_norm(e, y0, y1, rtol, atol, None)
+}
+
+/// [`error_norm`] with component i's error scaled by `w[i]`.
+fn weighted_error_norm<const N: usize>(
+    e: &SVector<f64, N>,
+    y0: &SVector<f64, N>,
+    y1: &SVector<f64, N>,
+    rtol: f64,
+    atol: f64,
+    w: Option<&SVector<f64, N>>,
+) -> f64 {
     let mut sum = 0.0;
     for i in 0..N {
         let sc = atol + rtol * y0[i].abs().max(y1[i].abs());
-        sum += (e[i] / sc) * (e[i] / sc);
+        let r = e[i] / sc * w.map_or(1.0, |w| w[i]);
+        sum += r * r;
     }
     (sum / N as f64).sqrt()
 }
@@ -554,6 +570,8 @@ impl<const N: usize> DenseOutput<N> for HermiteDense<N> {
 pub struct RosW<const N: usize> {
     tab: RosWTableau,
     u: [SVector<f64, N>; 8],
+    /// Per-component weights of the error norm (None: all 1).
+    weights: Option<SVector<f64, N>>,
     rtol: f64,
     atol: f64,
     f0: SVector<f64, N>,
@@ -572,6 +590,7 @@ impl<const N: usize> RosW<N> {
         Self {
             tab,
             u: [SVector::zeros(); 8],
+            weights: None,
             rtol,
             atol,
             f0: SVector::zeros(),
@@ -584,6 +603,12 @@ impl<const N: usize> RosW<N> {
             comp_next: SVector::zeros(),
             counters: Counters::default(),
         }
+    }
+
+    /// Scales component i's local error by `w[i]` in the step-size control.
+    pub fn with_weights(mut self, w: SVector<f64, N>) -> Self {
+        self.weights = Some(w);
+        self
     }
 }
 
@@ -658,7 +683,7 @@ impl<const N: usize> RosW<N> {
         }
         let y1 = y + inc;
         self.comp_next = inc - (y1 - y);
-        let e = error_norm(&err, y, &y1, self.rtol, self.atol);
+        let e = weighted_error_norm(&err, y, &y1, self.rtol, self.atol, self.weights.as_ref());
         self.t = t;
         self.h = h;
         self.y0 = *y;

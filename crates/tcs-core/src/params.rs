@@ -161,17 +161,28 @@ pub struct Tolerance {
     pub max_step_s: f64,
     /// Give up (a numerical failure) after this many steps.
     pub max_steps: u64,
+    /// Weight of the node's six states (p, ṗ) in the local error norm of
+    /// the Rosenbrock methods (DOPRI5 always uses 1). In the stiff limit
+    /// the node is an algebraic variable: a local error in it relaxes at
+    /// −c/m_P2 ≈ −300 1/s instead of propagating, the reason DAE codes
+    /// leave such variables out of the error test (IDA's `suppressalg`).
+    /// Left out entirely (0) the node's switching and slack times drift
+    /// (S1's bridle-slack time by 1.7 ms); 0.1 keeps every S1–S3 metric
+    /// within 1e-4 of the 1000× tighter run at 0.6 of that limit or better
+    /// (README "Speed").
+    pub node_error_weight: f64,
 }
 
 impl Default for Tolerance {
     fn default() -> Self {
         Self {
             method: Method::default(),
-            rtol: 4.0e-9,
-            atol: 4.0e-9,
+            rtol: 3.0e-9,
+            atol: 3.0e-9,
             initial_step_s: 1.0e-3,
             max_step_s: 10.0,
             max_steps: 200_000_000,
+            node_error_weight: 0.1,
         }
     }
 }
@@ -292,6 +303,7 @@ impl Tolerance {
         }
         positive("tolerance.initial_step_s", self.initial_step_s)?;
         positive("tolerance.max_step_s", self.max_step_s)?;
+        non_negative("tolerance.node_error_weight", self.node_error_weight)?;
         if self.max_steps == 0 {
             return Err(InputError::field("tolerance.max_steps", "must be at least 1"));
         }

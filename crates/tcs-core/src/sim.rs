@@ -252,10 +252,18 @@ pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Obse
     scenario.validate()?;
     let tol = &scenario.tolerance;
     const N: usize = crate::model::N;
+    // The node's states weigh `node_error_weight` in the Rosenbrock methods'
+    // error norm (see `Tolerance::node_error_weight`).
+    let mut w = State::from_element(1.0);
+    for i in crate::model::idx::P..crate::model::idx::PD + 3 {
+        w[i] = tol.node_error_weight;
+    }
     match tol.method {
         Method::Dopri5 => drive(scenario, opts, observer, Dopri5::<N>::new(tol.rtol, tol.atol)),
-        Method::Ros34pw2 => drive(scenario, opts, observer, RosW::<N>::new(ROS34PW2, tol.rtol, tol.atol)),
-        Method::Rodas5p => drive(scenario, opts, observer, RosW::<N>::new(RODAS5P, tol.rtol, tol.atol)),
+        Method::Ros34pw2 => {
+            drive(scenario, opts, observer, RosW::<N>::new(ROS34PW2, tol.rtol, tol.atol).with_weights(w))
+        }
+        Method::Rodas5p => drive(scenario, opts, observer, RosW::<N>::new(RODAS5P, tol.rtol, tol.atol).with_weights(w)),
     }
 }
 
