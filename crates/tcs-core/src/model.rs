@@ -372,10 +372,10 @@ impl Model {
         let (j, jv) = (&mut jac.jcc, &mut jac.jvc);
         j.fill(0.0);
         jv.fill(0.0);
-        // Adds D_i's block `blk` at core column `col` to every row it feeds:
-        // d̈ (α), p̈ (β), v̇ (1/m) and the owner's ω̇ (T = I⁻¹[ρ]×Cᵀ).
+        // Adds a block of Σ D_i at core column `col` to the rows it feeds:
+        // d̈ (α), p̈ (β) and v̇ (1/m).
         macro_rules! feed {
-            ($blk:expr, $k:literal, $col:expr, $alpha:expr, $beta:expr, $t:expr, $wrow:expr) => {{
+            ($blk:expr, $k:literal, $col:expr, $alpha:expr, $beta:expr) => {{
                 let blk = $blk;
                 let mut v = j.fixed_view_mut::<3, $k>(c0(idx::DD), $col);
                 v += blk * $alpha;
@@ -383,47 +383,76 @@ impl Model {
                 v += blk * $beta;
                 let mut v = jv.fixed_view_mut::<3, $k>(0, $col);
                 v += blk / m;
-                let mut v = j.fixed_view_mut::<3, $k>($wrow, $col);
-                v += $t * blk;
             }};
         }
-        for (i, cs) in kin.cables.iter().enumerate() {
-            if !modes[i] {
-                continue;
-            }
+        let cable_blocks = |i: usize| {
+            let cs = &kin.cables[i];
             let n = cs.n;
             let nnt = n * n.transpose();
             let g = n * (self.k[i] * n + self.c[i] * (cs.vel - n * cs.rate) / cs.length).transpose()
                 + (Matrix3::identity() - nnt) * (cs.spring_damper / cs.length);
-            let hm = nnt * self.c[i];
-            let force = cs.spring_damper * n;
-            if i == 0 {
-                let (alpha, beta) = (-1.0 / m1, -1.0 / mp);
-                let t = inv_i1 * skew(&rho1) * kin.dcm_n_b1.transpose();
-                let wr = c0(idx::W1);
-                feed!(g, 3, c0(idx::D), alpha, beta, t, wr);
-                feed!(hm, 3, c0(idx::DD), alpha, beta, t, wr);
-                feed!(g, 3, c0(idx::P), alpha, beta, t, wr);
-                feed!(hm, 3, c0(idx::PD), alpha, beta, t, wr);
-                let bq = -(g * dq(q1, &rho1, false) + hm * dq(q1, &w1.cross(&rho1), false));
-                feed!(bq, 4, c0(idx::Q1), alpha, beta, t, wr);
-                feed!(hm * kin.dcm_n_b1 * skew(&rho1), 3, c0(idx::W1), alpha, beta, t, wr);
-                // The moment arm turns with the tug: ∂(C1ᵀF)/∂q1.
-                let mut v = j.fixed_view_mut::<3, 4>(wr, c0(idx::Q1));
-                v += inv_i1 * skew(&rho1) * dq(q1, &force, true);
-            } else {
-                let dj = &self.derived.bridle_points_b2[i - 1];
-                let (alpha, beta) = (1.0 / m2, -(1.0 / mp + 1.0 / m2));
-                let t = inv_i2 * skew(dj) * kin.dcm_n_b2.transpose();
-                let wr = c0(idx::W2);
-                feed!(g, 3, c0(idx::P), alpha, beta, t, wr);
-                feed!(hm, 3, c0(idx::PD), alpha, beta, t, wr);
-                let bq = -(g * dq(q2, dj, false) + hm * dq(q2, &w2.cross(dj), false));
-                feed!(bq, 4, c0(idx::Q2), alpha, beta, t, wr);
-                feed!(hm * kin.dcm_n_b2 * skew(dj), 3, c0(idx::W2), alpha, beta, t, wr);
-                let mut v = j.fixed_view_mut::<3, 4>(wr, c0(idx::Q2));
-                v += inv_i2 * skew(dj) * dq(q2, &force, true);
+            (g, nnt * self.c[i], cs.spring_damper * n)
+        };
+        if modes[0] {
+            let (g, hm, force) = cable_blocks(0);
+            let (alpha, beta) = (-1.0 / m1, -1.0 / mp);
+            let t = inv_i1 * skew(&rho1) * kin.dcm_n_b1.transpose();
+            let bq = -(g * dq(q1, &rho1, false) + hm * dq(q1, &w1.cross(&rho1), false));
+            let bw = hm * kin.dcm_n_b1 * skew(&rho1);
+            for (col, blk) in [(c0(idx::D), &g), (c0(idx::P), &g), (c0(idx::DD), &hm), (c0(idx::PD), &hm)] {
+                feed!(blk, 3, col, alpha, beta);
             }
+            feed!(bq, 4, c0(idx::Q1), alpha, beta);
+            feed!(bw, 3, c0(idx::W1), alpha, beta);
+            let (tg, th) = (t * g, t * hm);
+            let wr = c0(idx::W1);
+            for (col, blk) in [(c0(idx::D), &tg), (c0(idx::P), &tg), (c0(idx::DD), &th), (c0(idx::PD), &th)] {
+                j.fixed_view_mut::<3, 3>(wr, col).copy_from(blk);
+            }
+            // The moment arm turns with the tug: ∂(C1ᵀF)/∂q1.
+            let tq = t * bq + inv_i1 * skew(&rho1) * dq(q1, &force, true);
+            j.fixed_view_mut::<3, 4>(wr, c0(idx::Q1)).copy_from(&tq);
+            j.fixed_view_mut::<3, 3>(wr, c0(idx::W1)).copy_from(&(t * bw));
+        }
+        if modes[1..].iter().any(|x| *x) {
+            // ∂(C2 v)/∂q2 is linear in v: three basis gradients serve all
+            // eight vectors (and three more for C2ᵀ).
+            let basis = |transpose: bool| [Vector3::x(), Vector3::y(), Vector3::z()].map(|e| dq(q2, &e, transpose));
+            let (bn, bt) = (basis(false), basis(true));
+            let dq2 = |b: &[nalgebra::Matrix3x4<f64>; 3], v: &Vector3<f64>| b[0] * v.x + b[1] * v.y + b[2] * v.z;
+            let (alpha, beta) = (1.0 / m2, -(1.0 / mp + 1.0 / m2));
+            let (mut sg, mut sh) = (Matrix3::zeros(), Matrix3::zeros());
+            let mut sq = nalgebra::Matrix3x4::zeros();
+            let mut sw = Matrix3::zeros();
+            let (mut tg, mut th, mut tw) = (Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros());
+            let mut tq = nalgebra::Matrix3x4::zeros();
+            for jb in 0..4 {
+                if !modes[jb + 1] {
+                    continue;
+                }
+                let (g, hm, force) = cable_blocks(jb + 1);
+                let dj = &self.derived.bridle_points_b2[jb];
+                let t = inv_i2 * skew(dj) * kin.dcm_n_b2.transpose();
+                let bq = -(g * dq2(&bn, dj) + hm * dq2(&bn, &w2.cross(dj)));
+                let bw = hm * kin.dcm_n_b2 * skew(dj);
+                sg += g;
+                sh += hm;
+                sq += bq;
+                sw += bw;
+                tg += t * g;
+                th += t * hm;
+                tq += t * bq + inv_i2 * skew(dj) * dq2(&bt, &force);
+                tw += t * bw;
+            }
+            feed!(sg, 3, c0(idx::P), alpha, beta);
+            feed!(sh, 3, c0(idx::PD), alpha, beta);
+            feed!(sq, 4, c0(idx::Q2), alpha, beta);
+            feed!(sw, 3, c0(idx::W2), alpha, beta);
+            let wr = c0(idx::W2);
+            j.fixed_view_mut::<3, 3>(wr, c0(idx::P)).copy_from(&tg);
+            j.fixed_view_mut::<3, 3>(wr, c0(idx::PD)).copy_from(&th);
+            j.fixed_view_mut::<3, 4>(wr, c0(idx::Q2)).copy_from(&tq);
+            j.fixed_view_mut::<3, 3>(wr, c0(idx::W2)).copy_from(&tw);
         }
         let eye = Matrix3::identity();
         j.fixed_view_mut::<3, 3>(c0(idx::D), c0(idx::DD)).copy_from(&eye);
@@ -457,7 +486,18 @@ impl Model {
         // ≈ 0.01 1/s) that the right-hand side itself never excites. Flush
         // entries below 1e-13 of their row's largest or below 1e-12 (SI):
         // the smallest physical entries kept are ~1e-6 (moment arms × c/I2).
-        for mut row in j.row_iter_mut() {
+        // (Only the rows that sum over cables can hold such residues.)
+        for r in [c0(idx::DD), c0(idx::PD), c0(idx::W1), c0(idx::W2)] {
+            for mut row in j.fixed_rows_mut::<3>(r).row_iter_mut() {
+                let small = (1e-13 * row.amax()).max(1e-12);
+                row.apply(|x| {
+                    if x.abs() < small {
+                        *x = 0.0
+                    }
+                });
+            }
+        }
+        for mut row in jv.row_iter_mut() {
             let small = (1e-13 * row.amax()).max(1e-12);
             row.apply(|x| {
                 if x.abs() < small {
@@ -740,7 +780,7 @@ const LQ2: usize = 19;
 
 #[derive(Debug, Clone)]
 struct Factors {
-    lu: nalgebra::linalg::LU<f64, nalgebra::Const<12>, nalgebra::Const<12>>,
+    lu: Lu12,
     m1_inv: nalgebra::Matrix4<f64>,
     m2_inv: nalgebra::Matrix4<f64>,
     /// J_v,d and J_v,p (12×3), J_v,q1 and J_v,q2 (12×4).
@@ -748,6 +788,75 @@ struct Factors {
     jvp: SMatrix<f64, 12, 3>,
     jvq1: SMatrix<f64, 12, 4>,
     jvq2: SMatrix<f64, 12, 4>,
+}
+
+/// LU factorisation with partial pivoting of a 12×12 matrix on plain
+/// arrays (nalgebra's generic LU spent twice as long on this size).
+#[derive(Debug, Clone)]
+struct Lu12 {
+    a: [[f64; 12]; 12],
+    piv: [usize; 12],
+}
+
+impl Lu12 {
+    fn new(m: &SMatrix<f64, 12, 12>) -> Self {
+        let mut a = [[0.0; 12]; 12];
+        for (i, row) in a.iter_mut().enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                *x = m[(i, j)];
+            }
+        }
+        let mut piv = [0; 12];
+        for k in 0..12 {
+            let mut p = k;
+            for i in k + 1..12 {
+                if a[i][k].abs() > a[p][k].abs() {
+                    p = i;
+                }
+            }
+            piv[k] = p;
+            a.swap(k, p);
+            let d = a[k][k];
+            if d == 0.0 {
+                continue;
+            }
+            let (top, rest) = a.split_at_mut(k + 1);
+            let rk = &top[k];
+            for ri in rest.iter_mut() {
+                let l = ri[k] / d;
+                ri[k] = l;
+                if l != 0.0 {
+                    for j in k + 1..12 {
+                        ri[j] -= l * rk[j];
+                    }
+                }
+            }
+        }
+        Self { a, piv }
+    }
+
+    fn solve(&self, b: &SVector<f64, 12>) -> SVector<f64, 12> {
+        let mut x = [0.0; 12];
+        x.copy_from_slice(b.as_slice());
+        for k in 0..12 {
+            x.swap(k, self.piv[k]);
+        }
+        for i in 1..12 {
+            let mut s = x[i];
+            for j in 0..i {
+                s -= self.a[i][j] * x[j];
+            }
+            x[i] = s;
+        }
+        for i in (0..12).rev() {
+            let mut s = x[i];
+            for j in i + 1..12 {
+                s -= self.a[i][j] * x[j];
+            }
+            x[i] = if self.a[i][i] != 0.0 { s / self.a[i][i] } else { s };
+        }
+        SVector::from(x)
+    }
 }
 
 impl Default for FullJacobian {
@@ -809,7 +918,7 @@ impl FullJacobian {
                 sm[(a, 9 + k)] -= c2[(a, k)];
             }
         }
-        Factors { lu: sm.lu(), m1_inv, m2_inv, jvd, jvp, jvq1, jvq2 }
+        Factors { lu: Lu12::new(&sm), m1_inv, m2_inv, jvd, jvp, jvq1, jvq2 }
     }
 
     /// Solves (s·I − J) z = x in place.
@@ -828,7 +937,7 @@ impl FullJacobian {
         let mq2 = f.m2_inv * xq2;
         let mut rhs = SVector::<f64, 12>::from_fn(|a, _| x[c(VEL[a])]);
         rhs += f.jvd * (xd / s) + f.jvp * (xp / s) + f.jvq1 * mq1 + f.jvq2 * mq2;
-        let zv = f.lu.solve(&rhs).unwrap_or(rhs / s);
+        let zv = f.lu.solve(&rhs);
         let zdd = zv.fixed_rows::<3>(0).into_owned();
         let zpd = zv.fixed_rows::<3>(3).into_owned();
         let zw1 = zv.fixed_rows::<3>(6).into_owned();
