@@ -28,7 +28,7 @@
 //!   at which every metric of S1–S4 and of the reference state stays within
 //!   1e-4 of DOPRI5 at 1000× tighter tolerance with a margin (the binding
 //!   one is the reference state's target-attitude maximum, 1e-4°, held to
-//!   1e-6° absolute: 0.75 of the limit; at 4e-9 it is 1.01); figures in
+//!   1e-6° absolute: 0.79 of the limit; at 4e-9 it is 1.01); figures in
 //!   README "Speed".
 //! - **DOPRI5** (`tolerance.method = "dopri5"`; Dormand & Prince 1980;
 //!   Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.5) with FSAL,
@@ -44,15 +44,19 @@
 //!   the 1e-4 self-consistency on a ψ2 maximum of S2 at the default
 //!   tolerance, so it is an option.
 //!
-//! What was measured on the way (`tcs bench --scenario s1 --rtol 1e-9`):
-//! ROS34PW2 with only the node's 6×6 block in J (commit 492995f) took
-//! 232 462 steps; with the node's full rows (its coupling to d, ḋ, the
-//! attitudes and rates) 72 721, and RODAS5P, which as a non-W method loses
-//! its order to an inexact J, 287 281; with the whole Jacobian 32 752 and
-//! 25 534 (now). An IMEX additive Runge–Kutta method (ARK5(4)8L[2]SA, in
-//! commit "RODAS5P and ARK5(4)8L[2]SA …") was dropped: its ESDIRK part has
+//! What was measured on the way: ROS34PW2 with only the node's 6×6 block
+//! in J (commit 492995f, `tcs bench --method ros34pw2 --quick`, rtol 1e-8)
+//! took 232 462 steps for S1, DOPRI5-like; the node's full rows (its
+//! coupling to d, ḋ, the attitudes and rates) cut that by ~3×, and left
+//! RODAS5P, which as a non-W method loses its order to an inexact J, at
+//! DOPRI5's count; only the whole Jacobian let both take the steps the
+//! physics sets. An IMEX additive Runge–Kutta method (ARK5(4)8L[2]SA with
+//! the whole J as its implicit part; commit c7ebf60, `tcs bench --method
+//! ark548l2sa --scenario s1 --rtol 1e-9`) was dropped: its ESDIRK part has
 //! stage order 2, and the node's local error (order reduction) held it at
-//! 32 648 steps with 11 505 rejected (RODAS5P: 25 534 and 74).
+//! 32 648 steps with 11 505 rejected, against RODAS5P's 25 534 and 74 in
+//! the same run. The node's weight in the error norm (0.1) then halved
+//! RODAS5P's steps at unchanged accuracy (`Tolerance::node_error_weight`).
 //!
 //! Entries of J that cancel by symmetry in the right-hand side but not in
 //! J's own sums are flushed (see `Model::jacobian`): they would otherwise
@@ -137,19 +141,9 @@ pub trait Stepper<const N: usize> {
 }
 
 /// Weighted RMS norm of a local error estimate: component i is scaled by
-/// atol + rtol·max(|y0_i|, |y1_i|) (Hairer's dopri5 and ros4).
+/// atol + rtol·max(|y0_i|, |y1_i|) (Hairer's dopri5 and ros4), and by
+/// `w[i]` if given.
 fn error_norm<const N: usize>(
-    e: &SVector<f64, N>,
-    y0: &SVector<f64, N>,
-    y1: &SVector<f64, N>,
-    rtol: f64,
-    atol: f64,
-) -> f64 {
-    weighted_error_norm(e, y0, y1, rtol, atol, None)
-}
-
-/// [`error_norm`] with component i's error scaled by `w[i]`.
-fn weighted_error_norm<const N: usize>(
     e: &SVector<f64, N>,
     y0: &SVector<f64, N>,
     y1: &SVector<f64, N>,
@@ -322,7 +316,7 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
         for i in 0..N {
             e[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
         }
-        let err = error_norm(&e, y, &y1, self.rtol, self.atol);
+        let err = error_norm(&e, y, &y1, self.rtol, self.atol, None);
         self.t = t;
         self.h = h;
         self.y0 = *y;
@@ -683,7 +677,7 @@ impl<const N: usize> RosW<N> {
         }
         let y1 = y + inc;
         self.comp_next = inc - (y1 - y);
-        let e = weighted_error_norm(&err, y, &y1, self.rtol, self.atol, self.weights.as_ref());
+        let e = error_norm(&err, y, &y1, self.rtol, self.atol, self.weights.as_ref());
         self.t = t;
         self.h = h;
         self.y0 = *y;
