@@ -177,6 +177,9 @@ pub struct Model {
     k: [f64; CABLES],
     c: [f64; CABLES],
     natural: [f64; CABLES],
+    /// I⁻¹[r]× for each cable's attachment point r (body frame): the map
+    /// from a body-frame force to the angular acceleration it causes.
+    moment_maps: [Matrix3<f64>; CABLES],
 }
 
 impl Model {
@@ -186,7 +189,14 @@ impl Model {
         let kb = p.bridle_stiffness_n_m;
         let cb = p.bridle_damping_n_s_m;
         let lb = p.bridle_length_m;
+        let skew = |v: &Vector3<f64>| Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0);
+        let inv = |i: [f64; 3]| Matrix3::from_diagonal(&Vector3::from(i).map(|x| 1.0 / x));
+        let mut moment_maps = [inv(p.tug_inertia_kg_m2) * skew(&derived.rho1_b1); CABLES];
+        for (m, dj) in moment_maps[1..].iter_mut().zip(derived.bridle_points_b2.iter()) {
+            *m = inv(p.target_inertia_kg_m2) * skew(dj);
+        }
         Self {
+            moment_maps,
             inertia1: Vector3::from(p.tug_inertia_kg_m2),
             inertia2: Vector3::from(p.target_inertia_kg_m2),
             k: [derived.tether_k, kb, kb, kb, kb],
@@ -396,7 +406,7 @@ impl Model {
         if modes[0] {
             let (g, hm, force) = cable_blocks(0);
             let (alpha, beta) = (-1.0 / m1, -1.0 / mp);
-            let t = inv_i1 * skew(&rho1) * kin.dcm_n_b1.transpose();
+            let t = self.moment_maps[0] * kin.dcm_n_b1.transpose();
             let bq = -(g * dq(q1, &rho1, false) + hm * dq(q1, &w1.cross(&rho1), false));
             let bw = hm * kin.dcm_n_b1 * skew(&rho1);
             for (col, blk) in [(c0(idx::D), &g), (c0(idx::P), &g), (c0(idx::DD), &hm), (c0(idx::PD), &hm)] {
@@ -410,7 +420,7 @@ impl Model {
                 j.fixed_view_mut::<3, 3>(wr, col).copy_from(blk);
             }
             // The moment arm turns with the tug: ∂(C1ᵀF)/∂q1.
-            let tq = t * bq + inv_i1 * skew(&rho1) * dq(q1, &force, true);
+            let tq = t * bq + self.moment_maps[0] * dq(q1, &force, true);
             j.fixed_view_mut::<3, 4>(wr, c0(idx::Q1)).copy_from(&tq);
             j.fixed_view_mut::<3, 3>(wr, c0(idx::W1)).copy_from(&(t * bw));
         }
@@ -432,7 +442,7 @@ impl Model {
                 }
                 let (g, hm, force) = cable_blocks(jb + 1);
                 let dj = &self.derived.bridle_points_b2[jb];
-                let t = inv_i2 * skew(dj) * kin.dcm_n_b2.transpose();
+                let t = self.moment_maps[jb + 1] * kin.dcm_n_b2.transpose();
                 let bq = -(g * dq2(&bn, dj) + hm * dq2(&bn, &w2.cross(dj)));
                 let bw = hm * kin.dcm_n_b2 * skew(dj);
                 sg += g;
@@ -441,7 +451,7 @@ impl Model {
                 sw += bw;
                 tg += t * g;
                 th += t * hm;
-                tq += t * bq + inv_i2 * skew(dj) * dq2(&bt, &force);
+                tq += t * bq + self.moment_maps[jb + 1] * dq2(&bt, &force);
                 tw += t * bw;
             }
             feed!(sg, 3, c0(idx::P), alpha, beta);
@@ -481,30 +491,21 @@ impl Model {
         }
         // Terms that cancel by symmetry (the four bridles' moments on an
         // in-plane motion) cancel in the right-hand side exactly but leave
-        // ~1e-16 here, summed in another order; in the linear solve they
-        // would seed the target's unstable out-of-plane mode (growth
-        // ≈ 0.01 1/s) that the right-hand side itself never excites. Flush
-        // entries below 1e-13 of their row's largest or below 1e-12 (SI):
-        // the smallest physical entries kept are ~1e-6 (moment arms × c/I2).
-        // (Only the rows that sum over cables can hold such residues.)
-        for r in [c0(idx::DD), c0(idx::PD), c0(idx::W1), c0(idx::W2)] {
-            for mut row in j.fixed_rows_mut::<3>(r).row_iter_mut() {
-                let small = (1e-13 * row.amax()).max(1e-12);
-                row.apply(|x| {
-                    if x.abs() < small {
-                        *x = 0.0
-                    }
-                });
+        // ~1e-16 relative here, summed in another order; in the linear solve
+        // they would seed the target's unstable out-of-plane mode (growth
+        // ≈ 0.01 1/s) that the right-hand side itself never excites. Only
+        // the rows that sum over cables hold such residues (< 1e-13 SI: the
+        // largest entries, k/m_P2, are ~2e3); their smallest physical
+        // entries are far above 1e-12 (SI), so those below it are zeroed.
+        let flush = |x: &mut f64| {
+            if x.abs() < 1e-12 {
+                *x = 0.0
             }
+        };
+        for r in [c0(idx::DD), c0(idx::PD), c0(idx::W1), c0(idx::W2)] {
+            j.fixed_rows_mut::<3>(r).apply(flush);
         }
-        for mut row in jv.row_iter_mut() {
-            let small = (1e-13 * row.amax()).max(1e-12);
-            row.apply(|x| {
-                if x.abs() < small {
-                    *x = 0.0
-                }
-            });
-        }
+        jv.apply(flush);
     }
 
     /// Gravity-gradient torque in body components: 3μ/|R|⁵ (R_B × I R_B).
@@ -783,11 +784,12 @@ struct Factors {
     lu: Lu12,
     m1_inv: nalgebra::Matrix4<f64>,
     m2_inv: nalgebra::Matrix4<f64>,
-    /// J_v,d and J_v,p (12×3), J_v,q1 and J_v,q2 (12×4).
-    jvd: SMatrix<f64, 12, 3>,
-    jvp: SMatrix<f64, 12, 3>,
-    jvq1: SMatrix<f64, 12, 4>,
-    jvq2: SMatrix<f64, 12, 4>,
+    /// The positions' right-hand sides into the velocity system:
+    /// [J_vd/s, J_vp/s, J_vq1 M1⁻¹, J_vq2 M2⁻¹] (12×14).
+    kpos: SMatrix<f64, 12, 14>,
+    /// M⁻¹ J_qω for each body (4×3).
+    mw1: nalgebra::Matrix4x3<f64>,
+    mw2: nalgebra::Matrix4x3<f64>,
 }
 
 /// LU factorisation with partial pivoting of a 12×12 matrix on plain
@@ -908,8 +910,10 @@ impl FullJacobian {
             }
         }
         // Eliminated positions: ḋ columns 0..3, ṗ 3..6, ω1 6..9, ω2 9..12.
-        let c1 = jvq1 * m1_inv * j.fixed_view::<4, 3>(LQ1, 16);
-        let c2 = jvq2 * m2_inv * j.fixed_view::<4, 3>(LQ2, 23);
+        let mw1 = m1_inv * j.fixed_view::<4, 3>(LQ1, 16);
+        let mw2 = m2_inv * j.fixed_view::<4, 3>(LQ2, 23);
+        let c1 = jvq1 * mw1;
+        let c2 = jvq2 * mw2;
         for a in 0..12 {
             for k in 0..3 {
                 sm[(a, k)] -= jvd[(a, k)] / s;
@@ -918,7 +922,12 @@ impl FullJacobian {
                 sm[(a, 9 + k)] -= c2[(a, k)];
             }
         }
-        Factors { lu: Lu12::new(&sm), m1_inv, m2_inv, jvd, jvp, jvq1, jvq2 }
+        let mut kpos = SMatrix::<f64, 12, 14>::zeros();
+        kpos.fixed_view_mut::<12, 3>(0, 0).copy_from(&(jvd / s));
+        kpos.fixed_view_mut::<12, 3>(0, 3).copy_from(&(jvp / s));
+        kpos.fixed_view_mut::<12, 4>(0, 6).copy_from(&(jvq1 * m1_inv));
+        kpos.fixed_view_mut::<12, 4>(0, 10).copy_from(&(jvq2 * m2_inv));
+        Factors { lu: Lu12::new(&sm), m1_inv, m2_inv, kpos, mw1, mw2 }
     }
 
     /// Solves (s·I − J) z = x in place.
@@ -933,10 +942,13 @@ impl FullJacobian {
         let xp = v3(x, idx::P);
         let xq1 = nalgebra::Vector4::new(x[idx::Q1], x[idx::Q1 + 1], x[idx::Q1 + 2], x[idx::Q1 + 3]);
         let xq2 = nalgebra::Vector4::new(x[idx::Q2], x[idx::Q2 + 1], x[idx::Q2 + 2], x[idx::Q2 + 3]);
-        let mq1 = f.m1_inv * xq1;
-        let mq2 = f.m2_inv * xq2;
+        let mut xpos = SVector::<f64, 14>::zeros();
+        xpos.fixed_rows_mut::<3>(0).copy_from(&xd);
+        xpos.fixed_rows_mut::<3>(3).copy_from(&xp);
+        xpos.fixed_rows_mut::<4>(6).copy_from(&xq1);
+        xpos.fixed_rows_mut::<4>(10).copy_from(&xq2);
         let mut rhs = SVector::<f64, 12>::from_fn(|a, _| x[c(VEL[a])]);
-        rhs += f.jvd * (xd / s) + f.jvp * (xp / s) + f.jvq1 * mq1 + f.jvq2 * mq2;
+        rhs += f.kpos * xpos;
         let zv = f.lu.solve(&rhs);
         let zdd = zv.fixed_rows::<3>(0).into_owned();
         let zpd = zv.fixed_rows::<3>(3).into_owned();
@@ -944,8 +956,8 @@ impl FullJacobian {
         let zw2 = zv.fixed_rows::<3>(9).into_owned();
         let zd = (xd + zdd) / s;
         let zp = (xp + zpd) / s;
-        let zq1 = mq1 + f.m1_inv * (self.jcc.fixed_view::<4, 3>(LQ1, 16) * zw1);
-        let zq2 = mq2 + f.m2_inv * (self.jcc.fixed_view::<4, 3>(LQ2, 23) * zw2);
+        let zq1 = f.m1_inv * xq1 + f.mw1 * zw1;
+        let zq2 = f.m2_inv * xq2 + f.mw2 * zw2;
         let mut zc = SVector::<f64, NC>::zeros();
         zc.fixed_rows_mut::<3>(0).copy_from(&zd);
         zc.fixed_rows_mut::<3>(3).copy_from(&zdd);
