@@ -52,9 +52,9 @@
 //! DOPRI5's count; only the whole Jacobian let both take the steps the
 //! physics sets. An IMEX additive Runge–Kutta method (ARK5(4)8L[2]SA with
 //! the whole J as its implicit part; commit c7ebf60, `tcs bench --method
-//! ark548l2sa --scenario s1 --rtol 1e-9`) was dropped: its ESDIRK part has
+//! ark548l2sa,rodas5p --scenario s1 --rtol 1e-9 --quick`) was dropped: its ESDIRK part has
 //! stage order 2, and the node's local error (order reduction) held it at
-//! 32 648 steps with 11 505 rejected, against RODAS5P's 25 534 and 74 in
+//! 32 837 steps with 11 789 rejected, against RODAS5P's 25 535 and 74 in
 //! the same run. The node's weight in the error norm (0.1) then halved
 //! RODAS5P's steps at unchanged accuracy (`Tolerance::node_error_weight`).
 //!
