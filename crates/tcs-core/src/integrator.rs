@@ -40,22 +40,22 @@
 //!   the default against it.
 //! - **ROS34PW2** (`"ros34pw2"`; Rang & Angermann, BIT 45 (2005) 761–787):
 //!   a Rosenbrock-W method of order 3 (any Jacobian keeps the order),
-//!   L-stable, with the same Jacobian. Cheaper steps, more of them; it misses
-//!   the 1e-4 self-consistency on a ψ2 maximum of S2 at the default
-//!   tolerance, so it is an option.
+//!   L-stable, with the same Jacobian. Cheaper steps, more of them; at the
+//!   default tolerance it misses the 1e-4 self-consistency on S1's steady
+//!   tension and on the ψ2 maxima of S2 and S4, so it is an option.
 //!
 //! What was measured on the way: ROS34PW2 with only the node's 6×6 block
 //! in J (commit 492995f, `tcs bench --method ros34pw2 --quick`, rtol 1e-8)
 //! took 232 462 steps for S1, DOPRI5-like; the node's full rows (its
-//! coupling to d, ḋ, the attitudes and rates) cut that by ~3×, and left
+//! coupling to d, ḋ, the attitudes and rates) cut that several-fold, and left
 //! RODAS5P, which as a non-W method loses its order to an inexact J, at
 //! DOPRI5's count; only the whole Jacobian let both take the steps the
 //! physics sets. An IMEX additive Runge–Kutta method (ARK5(4)8L[2]SA with
 //! the whole J as its implicit part; commit c7ebf60, `tcs bench --method
-//! ark548l2sa,rodas5p --scenario s1 --rtol 1e-9 --quick`) was dropped: its ESDIRK part has
-//! stage order 2, and the node's local error (order reduction) held it at
-//! 32 837 steps with 11 789 rejected, against RODAS5P's 25 535 and 74 in
-//! the same run. The node's weight in the error norm (0.1) then halved
+//! ark548l2sa,rodas5p --scenario s1 --rtol 1e-9 --quick`) was dropped: its
+//! ESDIRK part has stage order 2, and the node's local error (order
+//! reduction) held it at 32 837 steps with 11 789 rejected, against
+//! RODAS5P's 25 535 and 74 in the same run. The node's weight in the error norm (0.1) then halved
 //! RODAS5P's steps at unchanged accuracy (`Tolerance::node_error_weight`).
 //!
 //! Entries of J that cancel by symmetry in the right-hand side but not in
