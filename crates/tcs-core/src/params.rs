@@ -166,10 +166,10 @@ pub struct Tolerance {
     /// the node is an algebraic variable: a local error in it relaxes at
     /// −c/m_P2 ≈ −300 1/s instead of propagating, the reason DAE codes
     /// leave such variables out of the error test (IDA's `suppressalg`).
-    /// Left out entirely (0) the node's switching and slack times drift
-    /// (S1's bridle-slack time by 1.7 ms); 0.1 keeps every S1–S3 metric
-    /// within 1e-4 of the 1000× tighter run at 0.6 of that limit or better
-    /// (README "Speed").
+    /// Left out entirely (0), the node's slack times drift: Case 1 at the
+    /// default rtol puts its tether- and bridle-slack times 9 and 17 ms off
+    /// the 1000× tighter run. 0.1 keeps every S1–S3 metric within 1e-4 of
+    /// it at 0.5 of that limit or better (README "Speed").
     pub node_error_weight: f64,
 }
 
