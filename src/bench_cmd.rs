@@ -121,7 +121,11 @@ pub fn run(
         ("s3", "S3 Case 3 (-0.1 m/s longitudinal, 2 N, 2000 s)", "case3_longitudinal", 2000.0),
         ("s4", "S4 Table 3 reorbit (0.5 N, 22.59 h)", "table3_0p5n", 0.0),
     ];
+    if let Some(bad) = only.iter().find(|o| !scenarios.iter().any(|(k, ..)| k == o)) {
+        return Err(exit::BadInput(format!("--scenario: unknown scenario `{bad}` (s1, s2, s3, s4)")).into());
+    }
     let ns = rhs_ns();
+    let rtol = rtol_override.unwrap_or(tcs_core::params::Tolerance::default().rtol);
     let mut rows = Vec::new();
     for (key, label, file, dur) in scenarios {
         if (quick && file == "table3_0p5n") || (!only.is_empty() && !only.iter().any(|o| o == key)) {
@@ -131,8 +135,9 @@ pub fn run(
         if dur > 0.0 {
             s.duration_s = Some(dur);
         }
+        // The tight run does not depend on the method under test: one per scenario.
+        let mut reference: Option<Metrics> = None;
         for &method in methods {
-            let rtol = rtol_override.unwrap_or(tcs_core::params::Tolerance::default().rtol);
             let mut sm = s.clone();
             sm.tolerance.method = method;
             sm.tolerance.rtol = rtol;
@@ -146,14 +151,17 @@ pub fn run(
             let (worst, name, ok) = if quick {
                 (None, None, None)
             } else {
-                let mut tight = sm.clone();
-                let f = if file == "table3_0p5n" { 100.0 } else { 1000.0 };
-                tight.tolerance.rtol = (tight.tolerance.rtol / f).max(1e-13);
-                tight.tolerance.atol = (tight.tolerance.atol / f).max(1e-13);
-                tight.tolerance.method = Method::Dopri5;
-                let mt = simulate(&tight, &RunOptions::default(), &mut NoObserver)
-                    .map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
-                let (score, name) = compare(&m, &mt);
+                if reference.is_none() {
+                    let mut tight = sm.clone();
+                    let f = if file == "table3_0p5n" { 100.0 } else { 1000.0 };
+                    tight.tolerance.rtol = (rtol / f).max(1e-13);
+                    tight.tolerance.atol = (rtol / f).max(1e-13);
+                    tight.tolerance.method = Method::Dopri5;
+                    let mt = simulate(&tight, &RunOptions::default(), &mut NoObserver)
+                        .map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+                    reference = Some(mt);
+                }
+                let (score, name) = compare(&m, reference.as_ref().unwrap());
                 (Some(score * METRIC_REL_TOL), Some(name), Some(score <= 1.0))
             };
             let row = BenchRow {

@@ -82,7 +82,7 @@ pub enum Command {
         #[arg(long, value_delimiter = ',')]
         scenario: Vec<String>,
         /// Relative (and absolute) tolerance for every method, instead of
-        /// each method's default.
+        /// the default tolerance.
         #[arg(long)]
         rtol: Option<f64>,
     },
@@ -210,13 +210,6 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                 });
             }
             let repo = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-            for sc in &scenario {
-                if !["s1", "s2", "s3", "s4"].contains(&sc.to_lowercase().as_str()) {
-                    return Err(
-                        crate::exit::BadInput(format!("--scenario: unknown scenario `{sc}` (s1, s2, s3, s4)")).into()
-                    );
-                }
-            }
             if let Some(r) = rtol {
                 if !(r.is_finite() && r > 0.0) {
                     return Err(crate::exit::BadInput(format!("--rtol: must be a positive number, got {r}")).into());

@@ -238,7 +238,9 @@ fn samplers_cover_their_strata() {
 }
 
 /// A run that fails numerically is a result: recorded, counted, and the
-/// campaign goes on.
+/// campaign goes on. The 1e9× stiffer tether is integrated by the default
+/// implicit method (1 991 steps for 50 s, against ~60 for the paper's), so
+/// `max_steps` = 1000 is what makes it fail.
 #[test]
 fn numerical_failure_is_recorded_and_counted() {
     let dir = tmpdir("numfail");

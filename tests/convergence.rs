@@ -1,5 +1,5 @@
 //! Convergence (the performance issue's accuracy floor): every metric of
-//! `metrics.json` with the default method and tolerance (RODAS5P, 5e-9)
+//! `metrics.json` with the default method and tolerance (RODAS5P, 3e-9)
 //! agrees with a run at 1000× tighter tolerance, to 1e-4 relative (1e-6
 //! absolute for values near zero); every risk first-time to 1e-3 s. The
 //! tight run uses the explicit DOPRI5, an independent method whose steps

@@ -122,6 +122,11 @@ pub fn quat_rate(q: [f64; 4], w: &Vector3<f64>) -> [f64; 4] {
     ]
 }
 
+/// The cross-product matrix [v]×: [v]× w = v × w.
+pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
 /// ∂(C v)/∂q (3×4) for C = [`dcm_from_quat`]`(q)` (or its transpose) and a
 /// fixed v, analytic. With q = [a, u], n² = |q|², s = 2/n²:
 /// C v = v + s (a u×v + u×(u×v)) (Cᵀ: a → −a), so

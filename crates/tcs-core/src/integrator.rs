@@ -55,8 +55,9 @@
 //! ark548l2sa,rodas5p --scenario s1 --rtol 1e-9 --quick`) was dropped: its
 //! ESDIRK part has stage order 2, and the node's local error (order
 //! reduction) held it at 32 837 steps with 11 789 rejected, against
-//! RODAS5P's 25 535 and 74 in the same run. The node's weight in the error norm (0.1) then halved
-//! RODAS5P's steps at unchanged accuracy (`Tolerance::node_error_weight`).
+//! RODAS5P's 25 535 and 74 in the same run. The node's weight in the error
+//! norm (0.1) then halved RODAS5P's steps at unchanged accuracy
+//! (`Tolerance::node_error_weight`).
 //!
 //! Entries of J that cancel by symmetry in the right-hand side but not in
 //! J's own sums are flushed (see `Model::jacobian`): they would otherwise
@@ -66,13 +67,14 @@
 
 use nalgebra::SVector;
 
-/// A right-hand side ẏ = f(t, y), with an optional approximate Jacobian
-/// for linearly implicit (W-) methods.
+/// A right-hand side ẏ = f(t, y), with an optional Jacobian for the
+/// linearly implicit methods.
 pub trait Rhs<const N: usize> {
     fn eval(&mut self, t: f64, y: &SVector<f64, N>, dy: &mut SVector<f64, N>);
 
-    /// Prepares an approximation J of ∂f/∂y at (t, y) (W-methods only need
-    /// its stiff part). The default is J = 0.
+    /// Prepares J ≈ ∂f/∂y at (t, y): a W-method keeps its order with any
+    /// J, a Rosenbrock method (RODAS5P) needs the exact one. The default is
+    /// J = 0.
     fn jacobian(&mut self, _t: f64, _y: &SVector<f64, N>) {}
 
     /// Solves (a·I − J) z = x in place for the J of the last `jacobian` call.

@@ -43,7 +43,7 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::frames::{
     angle_between, dcm_bh_from_euler312, dcm_from_quat, dcm_nh, dcm_times_grad, euler312_from_dcm_bh, quat_from_dcm,
-    quat_rate,
+    quat_rate, skew,
 };
 use crate::params::{Derived, Params};
 use crate::scenario::Scenario;
@@ -189,7 +189,6 @@ impl Model {
         let kb = p.bridle_stiffness_n_m;
         let cb = p.bridle_damping_n_s_m;
         let lb = p.bridle_length_m;
-        let skew = |v: &Vector3<f64>| Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0);
         let inv = |i: [f64; 3]| Matrix3::from_diagonal(&Vector3::from(i).map(|x| 1.0 / x));
         let mut moment_maps = [inv(p.tug_inertia_kg_m2) * skew(&derived.rho1_b1); CABLES];
         for (m, dj) in moment_maps[1..].iter_mut().zip(derived.bridle_points_b2.iter()) {
@@ -369,7 +368,6 @@ impl Model {
         let m2 = self.params.target_mass_kg;
         let m = m1 + m2;
         let dq = dcm_times_grad;
-        let skew = |v: &Vector3<f64>| Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0);
         let c0 = |i: usize| i - CORE0;
         let (q1, q2) = (q4(y, idx::Q1), q4(y, idx::Q2));
         let (w1, w2) = (kin.w1, kin.w2);
@@ -932,7 +930,8 @@ impl FullJacobian {
 
     /// Solves (s·I − J) z = x in place.
     pub fn solve_shifted(&mut self, s: f64, x: &mut State) {
-        if self.shift != s || self.factors.is_none() {
+        // `shift` is NaN until the first factorisation and after a new J.
+        if self.shift != s {
             self.factors = Some(self.factor(s));
             self.shift = s;
         }
@@ -1034,8 +1033,6 @@ mod tests {
         assert!((tidal - stable).norm() < 1e-4 * stable.norm());
     }
 
-    /// The analytic node block equals a central finite difference of the
-    /// right-hand side's node acceleration (Case 3 state, all cables taut).
     /// Every entry of the analytic Jacobian against central differences of
     /// the full right-hand side, all cables taut, every attitude and rate
     /// non-zero. Entries left out of J on purpose (gravity gradients, the
