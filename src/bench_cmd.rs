@@ -24,8 +24,10 @@ pub struct BenchRow {
     pub scenario: String,
     pub method: String,
     pub rtol: f64,
+    /// Median wall time of `timed_runs` identical runs (one core).
     pub wall_s_per_run: f64,
     pub runs_per_core_second: f64,
+    pub timed_runs: usize,
     pub steps: u64,
     pub rejected: u64,
     pub rhs_evaluations: u64,
@@ -97,14 +99,21 @@ fn rhs_ns() -> f64 {
     y[tcs_core::model::idx::P + 1] += 1e-3;
     let modes: Modes = [true; 5];
     let mut dy = State::zeros();
-    let n = 2_000_000;
-    let t0 = Instant::now();
-    for i in 0..n {
-        y[0] += (i & 1) as f64 * 1e-9;
-        m.rhs(std::hint::black_box(&y), &modes, &mut dy);
-        std::hint::black_box(&dy);
-    }
-    t0.elapsed().as_secs_f64() * 1e9 / n as f64
+    // The median of five batches of 400 000 evaluations.
+    let n = 400_000;
+    let mut batches: Vec<f64> = (0..5)
+        .map(|_| {
+            let t0 = Instant::now();
+            for i in 0..n {
+                y[0] += (i & 1) as f64 * 1e-9;
+                m.rhs(std::hint::black_box(&y), &modes, &mut dy);
+                std::hint::black_box(&dy);
+            }
+            t0.elapsed().as_secs_f64() * 1e9 / n as f64
+        })
+        .collect();
+    batches.sort_by(f64::total_cmp);
+    batches[2]
 }
 
 pub fn run(
@@ -142,10 +151,21 @@ pub fn run(
             sm.tolerance.method = method;
             sm.tolerance.rtol = rtol;
             sm.tolerance.atol = rtol;
-            let t0 = Instant::now();
-            let m =
-                simulate(&sm, &RunOptions::default(), &mut NoObserver).map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
-            let wall = t0.elapsed().as_secs_f64();
+            let once = || -> anyhow::Result<(Metrics, f64)> {
+                let t0 = Instant::now();
+                let m = simulate(&sm, &RunOptions::default(), &mut NoObserver)
+                    .map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+                Ok((m, t0.elapsed().as_secs_f64()))
+            };
+            // The median of repeated runs (at least 1 s of them, at most 15),
+            // so that one scheduling hiccup does not make the figure.
+            let (m, first) = once()?;
+            let mut walls = vec![first];
+            while walls.len() < 15 && walls.iter().sum::<f64>() < 1.0 {
+                walls.push(once()?.1);
+            }
+            walls.sort_by(f64::total_cmp);
+            let wall = walls[walls.len() / 2];
             // Accuracy: against 1000× tighter (S4: the same check at 100×, the
             // tight run being the costly part).
             let (worst, name, ok) = if quick {
@@ -170,6 +190,7 @@ pub fn run(
                 rtol,
                 wall_s_per_run: wall,
                 runs_per_core_second: 1.0 / wall,
+                timed_runs: walls.len(),
                 steps: m.solver.steps,
                 rejected: m.solver.rejected,
                 rhs_evaluations: m.solver.rhs_evaluations,

@@ -156,6 +156,24 @@ pub fn dcm_times_grad(q: [f64; 4], v: &Vector3<f64>, transpose: bool) -> nalgebr
     out
 }
 
+/// The body-frame rotation δθ that a change δq of the (not necessarily
+/// unit) quaternion q = [a, u] makes, δθ = Ξ(q) δq (3×4):
+/// q + δq = q ⊗ (1, δθ/2) to first order, so δθ = 2 (q̄ ⊗ δq)_vec / |q|² and
+/// Ξ = (2/|q|²) [−u | aI − [u]×]. Ξ q = 0: C(q) does not depend on |q|.
+/// With C = [`dcm_from_quat`]`(q)` (body → N, q̇ = ½ q ⊗ ω):
+/// ∂(C v)/∂q = −C [v]× Ξ and ∂(Cᵀ v)/∂q = [Cᵀ v]× Ξ for a fixed v, the
+/// same gradients as [`dcm_times_grad`] (checked in the tests), at the
+/// price of one 3×3 product per vector once Ξ is known.
+pub fn rotation_of_quat_change(q: [f64; 4]) -> nalgebra::Matrix3x4<f64> {
+    let (a, u) = (q[0], Vector3::new(q[1], q[2], q[3]));
+    let s = 2.0 / (a * a + u.norm_squared());
+    let m = (Matrix3::identity() * a - skew(&u)) * s;
+    let mut xi = nalgebra::Matrix3x4::zeros();
+    xi.set_column(0, &(-s * u));
+    xi.fixed_view_mut::<3, 3>(0, 1).copy_from(&m);
+    xi
+}
+
 /// Angle between two vectors (rad), accurate near 0 and π.
 pub fn angle_between(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
     a.cross(b).norm().atan2(a.dot(b))
@@ -197,6 +215,23 @@ mod tests {
             }
         }
     }
+
+    /// ∂(C v)/∂q = −C[v]×Ξ and ∂(Cᵀv)/∂q = [Cᵀv]×Ξ against the direct
+    /// gradient (itself checked against differences above), off the unit
+    /// sphere.
+    #[test]
+    fn quat_change_rotation_gives_dcm_gradient() {
+        let q = [0.8, -0.3, 0.45, 0.2];
+        let v = Vector3::new(1.3, -0.7, 2.1);
+        let (c, xi) = (dcm_from_quat(q), rotation_of_quat_change(q));
+        let g = -c * skew(&v) * xi;
+        let gt = skew(&(c.transpose() * v)) * xi;
+        assert!((g - dcm_times_grad(q, &v, false)).abs().max() < 1e-14, "{g}");
+        assert!((gt - dcm_times_grad(q, &v, true)).abs().max() < 1e-14, "{gt}");
+        let qv = nalgebra::Vector4::from(q);
+        assert!((xi * qv).norm() < 1e-15);
+    }
+
     use proptest::prelude::*;
 
     fn max_abs(m: &Matrix3<f64>) -> f64 {

@@ -140,6 +140,22 @@ pub trait Stepper<const N: usize> {
     fn count_step(&mut self, accepted: bool);
     /// Order used by the step-size controller (the lower one of the pair + 1).
     fn error_order(&self) -> i32;
+    /// Per-component weights of the error norm from the next attempt on
+    /// (None: all 1). Methods without weights ignore them.
+    fn set_error_weights(&mut self, _w: Option<SVector<f64, N>>) {}
+}
+
+/// acc += Σ_j coef_j u_j, skipping zero coefficients, in plain loops that
+/// vectorise.
+fn add_combination<const N: usize>(acc: &mut SVector<f64, N>, coef: &[f64], u: &[SVector<f64, N>]) {
+    let acc = acc.as_mut_slice();
+    for (c, uj) in coef.iter().zip(u) {
+        if *c != 0.0 {
+            for (a, x) in acc.iter_mut().zip(uj.as_slice()) {
+                *a += c * x;
+            }
+        }
+    }
 }
 
 /// Weighted RMS norm of a local error estimate: component i is scaled by
@@ -572,6 +588,8 @@ pub struct RosW<const N: usize> {
     atol: f64,
     f0: SVector<f64, N>,
     f0_valid: bool,
+    /// The system's Jacobian is the one at (`t`, `y0`).
+    jac_valid: bool,
     t: f64,
     h: f64,
     y0: SVector<f64, N>,
@@ -591,6 +609,7 @@ impl<const N: usize> RosW<N> {
             atol,
             f0: SVector::zeros(),
             f0_valid: false,
+            jac_valid: false,
             t: 0.0,
             h: 0.0,
             y0: SVector::zeros(),
@@ -601,11 +620,6 @@ impl<const N: usize> RosW<N> {
         }
     }
 
-    /// Scales component i's local error by `w[i]` in the step-size control.
-    pub fn with_weights(mut self, w: SVector<f64, N>) -> Self {
-        self.weights = Some(w);
-        self
-    }
 }
 
 /// Dense output of [`RosW`]: the method's own continuous
@@ -644,39 +658,45 @@ impl<const N: usize> RosW<N> {
             self.counters.rhs_evaluations += 1;
             self.f0_valid = true;
         }
-        f.jacobian(t, y);
-        self.counters.jacobians += 1;
+        // A retry after a rejected attempt starts from the same (t, y): its
+        // Jacobian is still the right one (only the shift changes).
+        if !(self.jac_valid && t == self.t && *y == self.y0) {
+            f.jacobian(t, y);
+            self.counters.jacobians += 1;
+            self.jac_valid = true;
+        }
         let Self { tab, u, counters, f0, .. } = self;
         let inv = 1.0 / (tab.gamma * h);
+        let inv_h = 1.0 / h;
         let mut fi = SVector::<f64, N>::zeros();
+        // Σ a_ij u_j is carried from stage to stage: stage i adds
+        // (a_ij − a_{i−1,j}) u_j (RODAS5P's last rows differ from the one
+        // before in one entry: stiffly accurate).
+        let mut dy = SVector::<f64, N>::zeros();
+        let mut prev = [0.0; 8];
         for i in 0..tab.stages {
             let mut rhs = if i == 0 {
                 *f0
             } else {
-                let mut ys = *y;
-                for j in 0..i {
-                    if tab.a[i][j] != 0.0 {
-                        ys.axpy(tab.a[i][j], &u[j], 1.0);
-                    }
-                }
-                f.eval(t, &ys, &mut fi);
+                let d: [f64; 8] = std::array::from_fn(|j| tab.a[i][j] - prev[j]);
+                add_combination(&mut dy, &d[..i], &u[..i]);
+                prev = tab.a[i];
+                f.eval(t, &(y + dy), &mut fi);
                 counters.rhs_evaluations += 1;
                 fi
             };
-            for j in 0..i {
-                if tab.c[i][j] != 0.0 {
-                    rhs.axpy(tab.c[i][j] / h, &u[j], 1.0);
-                }
-            }
+            let c: [f64; 8] = std::array::from_fn(|j| tab.c[i][j] * inv_h);
+            add_combination(&mut rhs, &c[..i], &u[..i]);
             f.solve_shifted(inv, &mut rhs);
             u[i] = rhs;
         }
+        let n = tab.stages;
+        let d: [f64; 8] = std::array::from_fn(|j| tab.b[j] - prev[j]);
+        add_combination(&mut dy, &d[..n], &u[..n]);
         let mut inc = self.comp;
+        inc += dy;
         let mut err = SVector::<f64, N>::zeros();
-        for i in 0..tab.stages {
-            inc.axpy(tab.b[i], &u[i], 1.0);
-            err.axpy(tab.e[i], &u[i], 1.0);
-        }
+        add_combination(&mut err, &tab.e[..n], &u[..n]);
         let y1 = y + inc;
         self.comp_next = inc - (y1 - y);
         let e = error_norm(&err, y, &y1, self.rtol, self.atol, self.weights.as_ref());
@@ -704,20 +724,21 @@ impl<const N: usize> Stepper<N> for RosW<N> {
         dense.hermite = HermiteDense { t0: self.t, h: self.h, y0: self.y0, y1: self.y1, f0: self.f0, f1 };
         dense.own = self.tab.dense.map(|hc| {
             let mut k = [SVector::<f64, N>::zeros(); 3];
+            let n = self.tab.stages;
             for (kr, row) in k.iter_mut().zip(hc.iter()) {
-                for (i, c) in row.iter().enumerate().take(self.tab.stages) {
-                    kr.axpy(*c, &self.u[i], 1.0);
-                }
+                add_combination(kr, &row[..n], &self.u[..n]);
             }
             k
         });
         self.f0 = f1;
         self.f0_valid = true;
+        self.jac_valid = false;
         self.comp = self.comp_next;
     }
 
     fn reset(&mut self) {
         self.f0_valid = false;
+        self.jac_valid = false;
         self.comp = SVector::zeros();
     }
 
@@ -731,6 +752,10 @@ impl<const N: usize> Stepper<N> for RosW<N> {
 
     fn error_order(&self) -> i32 {
         self.tab.error_order
+    }
+
+    fn set_error_weights(&mut self, w: Option<SVector<f64, N>>) {
+        self.weights = w;
     }
 }
 

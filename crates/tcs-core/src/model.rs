@@ -42,7 +42,7 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::frames::{
-    angle_between, dcm_bh_from_euler312, dcm_from_quat, dcm_nh, dcm_times_grad, euler312_from_dcm_bh, quat_from_dcm,
+    angle_between, dcm_bh_from_euler312, dcm_from_quat, dcm_nh, euler312_from_dcm_bh, quat_from_dcm, rotation_of_quat_change,
     quat_rate, skew,
 };
 use crate::params::{Derived, Params};
@@ -99,7 +99,8 @@ pub fn point_mass_gravity_difference(mu: f64, r: &Vector3<f64>, delta: &Vector3<
     let r3 = rn * rn * rn;
     let s3 = s * s * s;
     let r3_minus_s3 = r_minus_s * (rn * rn + rn * s + s * s);
-    -mu * (delta / s3 + r * (r3_minus_s3 / (r3 * s3)))
+    let inv_s3 = 1.0 / s3;
+    -mu * (delta * inv_s3 + r * (r3_minus_s3 * inv_s3 / r3))
 }
 
 /// Geometry and rates of one cable.
@@ -173,6 +174,10 @@ pub struct Model {
     pub thrust_n: f64,
     inertia1: Vector3<f64>,
     inertia2: Vector3<f64>,
+    /// Reciprocals of the principal inertias (the right-hand side
+    /// multiplies: a division costs several multiplications' latency).
+    inv_inertia1: Vector3<f64>,
+    inv_inertia2: Vector3<f64>,
     /// Stiffness and damping per cable.
     k: [f64; CABLES],
     c: [f64; CABLES],
@@ -198,6 +203,8 @@ impl Model {
             moment_maps,
             inertia1: Vector3::from(p.tug_inertia_kg_m2),
             inertia2: Vector3::from(p.target_inertia_kg_m2),
+            inv_inertia1: Vector3::from(p.tug_inertia_kg_m2).map(|x| 1.0 / x),
+            inv_inertia2: Vector3::from(p.target_inertia_kg_m2).map(|x| 1.0 / x),
             k: [derived.tether_k, kb, kb, kb, kb],
             c: [p.tether_damping_n_s_m, cb, cb, cb, cb],
             natural: [p.tether_length_m, lb, lb, lb, lb],
@@ -257,9 +264,10 @@ impl Model {
         let m1 = y[idx::M1];
         let m2 = self.params.target_mass_kg;
         let m = m1 + m2;
-        let eta1 = m1 / m;
-        let eta2 = m2 / m;
-        let eta1_dot = -self.mass_flow() * m2 / (m * m);
+        let inv_m = 1.0 / m;
+        let eta1 = m1 * inv_m;
+        let eta2 = m2 * inv_m;
+        let eta1_dot = -self.mass_flow() * m2 * inv_m * inv_m;
         let r = v3(y, idx::R);
         let v = v3(y, idx::V);
         let d = v3(y, idx::D);
@@ -315,7 +323,7 @@ impl Model {
     /// Eqs. (17)–(18): length, rate and spring-damper value of cable i.
     fn cable(&self, i: usize, vec: &Vector3<f64>, vec_dot: &Vector3<f64>) -> CableState {
         let length = vec.norm();
-        let n = vec / length;
+        let n = vec * (1.0 / length);
         let rate = vec_dot.dot(&n);
         let elongation = length - self.natural[i];
         CableState {
@@ -367,9 +375,10 @@ impl Model {
         let m1 = kin.m1;
         let m2 = self.params.target_mass_kg;
         let m = m1 + m2;
-        let dq = dcm_times_grad;
+        let inv_m = 1.0 / m;
         let c0 = |i: usize| i - CORE0;
         let (q1, q2) = (q4(y, idx::Q1), q4(y, idx::Q2));
+        let (xi1, xi2) = (rotation_of_quat_change(q1), rotation_of_quat_change(q2));
         let (w1, w2) = (kin.w1, kin.w2);
         let rho1 = self.derived.rho1_b1;
         let inv_i = |i: &Vector3<f64>| Matrix3::from_diagonal(&i.map(|x| 1.0 / x));
@@ -378,8 +387,10 @@ impl Model {
         jac.eta1_dot = kin.eta1_dot;
         jac.invalidate();
         let (j, jv) = (&mut jac.jcc, &mut jac.jvc);
-        j.fill(0.0);
-        jv.fill(0.0);
+        // Slices, not `fill`: nalgebra's element iterator took half of this
+        // function's time zeroing 700 entries.
+        j.as_mut_slice().fill(0.0);
+        jv.as_mut_slice().fill(0.0);
         // Adds a block of Σ D_i at core column `col` to the rows it feeds:
         // d̈ (α), p̈ (β) and v̇ (1/m).
         macro_rules! feed {
@@ -390,77 +401,101 @@ impl Model {
                 let mut v = j.fixed_view_mut::<3, $k>(c0(idx::PD), $col);
                 v += blk * $beta;
                 let mut v = jv.fixed_view_mut::<3, $k>(0, $col);
-                v += blk / m;
+                v += blk * inv_m;
             }};
         }
         let cable_blocks = |i: usize| {
             let cs = &kin.cables[i];
             let n = cs.n;
             let nnt = n * n.transpose();
-            let g = n * (self.k[i] * n + self.c[i] * (cs.vel - n * cs.rate) / cs.length).transpose()
-                + (Matrix3::identity() - nnt) * (cs.spring_damper / cs.length);
+            let inv_l = 1.0 / cs.length;
+            let g = n * (self.k[i] * n + (self.c[i] * inv_l) * (cs.vel - n * cs.rate)).transpose()
+                + (Matrix3::identity() - nnt) * (cs.spring_damper * inv_l);
             (g, nnt * self.c[i], cs.spring_damper * n)
         };
+        // hm = c·n nᵀ is of rank one: products with it are taken as
+        // (c n)(nᵀ X).
         if modes[0] {
             let (g, hm, force) = cable_blocks(0);
+            let n = kin.cables[0].n;
+            let cn = self.c[0] * n;
             let (alpha, beta) = (-1.0 / m1, -1.0 / mp);
-            let t = self.moment_maps[0] * kin.dcm_n_b1.transpose();
-            let bq = -(g * dq(q1, &rho1, false) + hm * dq(q1, &w1.cross(&rho1), false));
-            let bw = hm * kin.dcm_n_b1 * skew(&rho1);
+            let c1t = kin.dcm_n_b1.transpose();
+            let t = self.moment_maps[0] * c1t;
+            let c1n = c1t * n;
+            // ∂F/∂q1 = −(g ∂(C1ρ1)/∂q1 + hm ∂(C1(ω1×ρ1))/∂q1) = X Ξ1, with
+            // ∂(C1 v)/∂q1 = −C1[v]×Ξ1, C1[ρ1]× = [ρ1_N]× C1 and
+            // nᵀC1[v]× = ((C1ᵀn) × v)ᵀ.
+            let x_t = g * (skew(&kin.rho1_n) * kin.dcm_n_b1) + cn * c1n.cross(&w1.cross(&rho1)).transpose();
+            let bq = x_t * xi1;
+            // hm·C1·[ρ1]× = c n ((C1ᵀn) × ρ1)ᵀ.
+            let arm = c1n.cross(&rho1);
+            let bw = cn * arm.transpose();
             for (col, blk) in [(c0(idx::D), &g), (c0(idx::P), &g), (c0(idx::DD), &hm), (c0(idx::PD), &hm)] {
                 feed!(blk, 3, col, alpha, beta);
             }
             feed!(bq, 4, c0(idx::Q1), alpha, beta);
             feed!(bw, 3, c0(idx::W1), alpha, beta);
-            let (tg, th) = (t * g, t * hm);
+            let tcn = t * cn;
+            let (tg, th) = (t * g, tcn * n.transpose());
             let wr = c0(idx::W1);
             for (col, blk) in [(c0(idx::D), &tg), (c0(idx::P), &tg), (c0(idx::DD), &th), (c0(idx::PD), &th)] {
                 j.fixed_view_mut::<3, 3>(wr, col).copy_from(blk);
             }
             // The moment arm turns with the tug: ∂(C1ᵀF)/∂q1.
-            let tq = t * bq + self.moment_maps[0] * dq(q1, &force, true);
+            let tq = (t * x_t + self.moment_maps[0] * skew(&(c1t * force))) * xi1;
             j.fixed_view_mut::<3, 4>(wr, c0(idx::Q1)).copy_from(&tq);
-            j.fixed_view_mut::<3, 3>(wr, c0(idx::W1)).copy_from(&(t * bw));
+            j.fixed_view_mut::<3, 3>(wr, c0(idx::W1)).copy_from(&(tcn * arm.transpose()));
         }
         if modes[1..].iter().any(|x| *x) {
-            // ∂(C2 v)/∂q2 is linear in v: three basis gradients serve all
-            // eight vectors (and three more for C2ᵀ).
-            let basis = |transpose: bool| [Vector3::x(), Vector3::y(), Vector3::z()].map(|e| dq(q2, &e, transpose));
-            let (bn, bt) = (basis(false), basis(true));
-            let dq2 = |b: &[nalgebra::Matrix3x4<f64>; 3], v: &Vector3<f64>| b[0] * v.x + b[1] * v.y + b[2] * v.z;
             let (alpha, beta) = (1.0 / m2, -(1.0 / mp + 1.0 / m2));
-            let (mut sg, mut sh) = (Matrix3::zeros(), Matrix3::zeros());
-            let mut sq = nalgebra::Matrix3x4::zeros();
-            let mut sw = Matrix3::zeros();
-            let (mut tg, mut th, mut tw) = (Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros());
-            let mut tq = nalgebra::Matrix3x4::zeros();
+            let c2 = &kin.dcm_n_b2;
+            let c2t = c2.transpose();
+            let (mut sg, mut sh, mut sw, mut sx) = (Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros());
+            // The bridles' moment about the target centroid, taken in N:
+            // τ_B2 = C2ᵀ Σ_j D_j × F_j with D_j = C2 d_j, so its gradient is
+            // C2ᵀ Σ_j ([D_j]× ∂F_j − [F_j]× ∂D_j) + ∂(C2ᵀ τ_N)/∂q2; every
+            // q2 column is a 3×3 block times Ξ2 (∂D_j/∂q2 = −[D_j]× C2 Ξ2).
+            let (mut pg, mut ph, mut pw, mut px) = (Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros());
+            let mut tau_n = Vector3::zeros();
             for jb in 0..4 {
                 if !modes[jb + 1] {
                     continue;
                 }
                 let (g, hm, force) = cable_blocks(jb + 1);
+                let n = kin.cables[jb + 1].n;
+                let cn = self.c[jb + 1] * n;
                 let dj = &self.derived.bridle_points_b2[jb];
-                let t = self.moment_maps[jb + 1] * kin.dcm_n_b2.transpose();
-                let bq = -(g * dq2(&bn, dj) + hm * dq2(&bn, &w2.cross(dj)));
-                let bw = hm * kin.dcm_n_b2 * skew(dj);
+                let big_d = kin.d_n[jb];
+                let sd = skew(&big_d);
+                let dc = sd * c2;
+                let c2n = c2t * n;
+                // ∂F_j/∂q2 = X_j Ξ2.
+                let x_j = g * dc + cn * c2n.cross(&w2.cross(dj)).transpose();
+                let arm = c2n.cross(dj);
+                let bw = cn * arm.transpose();
                 sg += g;
                 sh += hm;
-                sq += bq;
+                sx += x_j;
                 sw += bw;
-                tg += t * g;
-                th += t * hm;
-                tq += t * bq + self.moment_maps[jb + 1] * dq2(&bt, &force);
-                tw += t * bw;
+                let dxn = big_d.cross(&cn);
+                pg += sd * g;
+                ph += dxn * n.transpose();
+                px += sd * x_j + skew(&force) * dc;
+                pw += dxn * arm.transpose();
+                tau_n += big_d.cross(&force);
             }
             feed!(sg, 3, c0(idx::P), alpha, beta);
             feed!(sh, 3, c0(idx::PD), alpha, beta);
-            feed!(sq, 4, c0(idx::Q2), alpha, beta);
+            feed!(sx * xi2, 4, c0(idx::Q2), alpha, beta);
             feed!(sw, 3, c0(idx::W2), alpha, beta);
             let wr = c0(idx::W2);
-            j.fixed_view_mut::<3, 3>(wr, c0(idx::P)).copy_from(&tg);
-            j.fixed_view_mut::<3, 3>(wr, c0(idx::PD)).copy_from(&th);
+            let to_body = inv_i2 * c2t;
+            j.fixed_view_mut::<3, 3>(wr, c0(idx::P)).copy_from(&(to_body * pg));
+            j.fixed_view_mut::<3, 3>(wr, c0(idx::PD)).copy_from(&(to_body * ph));
+            let tq = inv_i2 * (c2t * px + skew(&(c2t * tau_n))) * xi2;
             j.fixed_view_mut::<3, 4>(wr, c0(idx::Q2)).copy_from(&tq);
-            j.fixed_view_mut::<3, 3>(wr, c0(idx::W2)).copy_from(&tw);
+            j.fixed_view_mut::<3, 3>(wr, c0(idx::W2)).copy_from(&(to_body * pw));
         }
         let eye = Matrix3::identity();
         j.fixed_view_mut::<3, 3>(c0(idx::D), c0(idx::DD)).copy_from(&eye);
@@ -500,10 +535,12 @@ impl Model {
                 *x = 0.0
             }
         };
-        for r in [c0(idx::DD), c0(idx::PD), c0(idx::W1), c0(idx::W2)] {
-            j.fixed_rows_mut::<3>(r).apply(flush);
+        for col in j.as_mut_slice().chunks_exact_mut(NC) {
+            for r in [c0(idx::DD), c0(idx::PD), c0(idx::W1), c0(idx::W2)] {
+                col[r..r + 3].iter_mut().for_each(flush);
+            }
         }
-        jv.apply(flush);
+        jv.as_mut_slice().iter_mut().for_each(flush);
     }
 
     /// Gravity-gradient torque in body components: 3μ/|R|⁵ (R_B × I R_B).
@@ -566,13 +603,14 @@ impl Model {
 
         let dd = v3(y, idx::DD);
         let pd = v3(y, idx::PD);
-        let r_ddot_sum = (m1 * g1 + m2 * g2 + f_thrust + f_tether + f_bridles) / m;
+        let (inv_m, inv_m1, inv_m2, inv_mp) = (1.0 / m, 1.0 / m1, 1.0 / m2, 1.0 / mp);
+        let r_ddot_sum = (m1 * g1 + m2 * g2 + f_thrust + f_tether + f_bridles) * inv_m;
         put3(dy, idx::R, &kin.r_dot);
         put3(dy, idx::V, &(r_ddot_sum - kin.eta1_dot * dd));
         put3(dy, idx::D, &dd);
-        put3(dy, idx::DD, &(g21 + f_bridles / m2 - (f_thrust + f_tether) / m1));
+        put3(dy, idx::DD, &(g21 + f_bridles * inv_m2 - (f_thrust + f_tether) * inv_m1));
         put3(dy, idx::P, &pd);
-        put3(dy, idx::PD, &(gp2 - (f_tether + f_bridles) / mp - f_bridles / m2));
+        put3(dy, idx::PD, &(gp2 - (f_tether + f_bridles) * inv_mp - f_bridles * inv_m2));
 
         // Eq. (11)–(12): Euler's equations with tension moments.
         let f_tether_b1 = kin.dcm_n_b1.transpose() * f_tether;
@@ -585,8 +623,8 @@ impl Model {
         m_t2 += self.gravity_gradient_torque(&kin.dcm_n_b2, &kin.r2, &self.inertia2);
         let w1 = kin.w1;
         let w2 = kin.w2;
-        let w1_dot = (m_t1 - w1.cross(&self.inertia1.component_mul(&w1))).component_div(&self.inertia1);
-        let w2_dot = (m_t2 - w2.cross(&self.inertia2.component_mul(&w2))).component_div(&self.inertia2);
+        let w1_dot = (m_t1 - w1.cross(&self.inertia1.component_mul(&w1))).component_mul(&self.inv_inertia1);
+        let w2_dot = (m_t2 - w2.cross(&self.inertia2.component_mul(&w2))).component_mul(&self.inv_inertia2);
         let q1d = quat_rate(q4(y, idx::Q1), &w1);
         let q2d = quat_rate(q4(y, idx::Q2), &w2);
         for i in 0..4 {
@@ -653,6 +691,18 @@ impl Model {
         put3(&mut y, idx::W2, &w2);
         y[idx::M1] = p.tug_mass_kg;
         y
+    }
+
+    /// The tether's physical tension (N) and elongation (m) alone, as
+    /// [`Model::observe`] gives them, at a fraction of its cost.
+    pub fn tether_tension_elongation(&self, y: &State) -> (f64, f64) {
+        let dcm_n_b1 = dcm_from_quat(q4(y, idx::Q1));
+        let rho1 = self.derived.rho1_b1;
+        let w1 = v3(y, idx::W1);
+        let l = v3(y, idx::D) + v3(y, idx::P) - dcm_n_b1 * rho1;
+        let l_dot = v3(y, idx::DD) + v3(y, idx::PD) - dcm_n_b1 * w1.cross(&rho1);
+        let c = self.cable(0, &l, &l_dot);
+        (c.tension(self.k[0]), c.elongation)
     }
 
     /// Everything a user looks at, at one instant.
@@ -769,7 +819,8 @@ pub struct FullJacobian {
     pub jvc: CoreRows3,
     pub eta1_dot: f64,
     shift: f64,
-    factors: Option<Factors>,
+    /// Valid while `shift` is not NaN.
+    factors: Factors,
 }
 
 /// Local core indices of the velocity states (ḋ, ṗ, ω1, ω2).
@@ -777,14 +828,14 @@ const VEL: [usize; 12] = [3, 4, 5, 9, 10, 11, 16, 17, 18, 23, 24, 25];
 const LQ1: usize = 12;
 const LQ2: usize = 19;
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 struct Factors {
     lu: Lu12,
     m1_inv: nalgebra::Matrix4<f64>,
     m2_inv: nalgebra::Matrix4<f64>,
     /// The positions' right-hand sides into the velocity system:
     /// [J_vd/s, J_vp/s, J_vq1 M1⁻¹, J_vq2 M2⁻¹] (12×14).
-    kpos: SMatrix<f64, 12, 14>,
+    kpos: [[f64; 12]; 14],
     /// M⁻¹ J_qω for each body (4×3).
     mw1: nalgebra::Matrix4x3<f64>,
     mw2: nalgebra::Matrix4x3<f64>,
@@ -792,20 +843,22 @@ struct Factors {
 
 /// LU factorisation with partial pivoting of a 12×12 matrix on plain
 /// arrays (nalgebra's generic LU spent twice as long on this size).
-#[derive(Debug, Clone)]
+/// Stored by columns (`col[j][i]` = entry (i, j) of L\U), so that both
+/// substitutions run column-oriented: each step updates the remaining
+/// entries independently (vectorised, pipelined) instead of summing a
+/// dependent chain of products per row, which was latency-bound.
+#[derive(Debug, Clone, Default)]
 struct Lu12 {
-    a: [[f64; 12]; 12],
+    col: [[f64; 12]; 12],
     piv: [usize; 12],
+    /// 1/U_jj (1 where U_jj = 0): the back substitution multiplies, its
+    /// chain of dependent divisions having been the solve's main cost.
+    inv_diag: [f64; 12],
 }
 
 impl Lu12 {
-    fn new(m: &SMatrix<f64, 12, 12>) -> Self {
-        let mut a = [[0.0; 12]; 12];
-        for (i, row) in a.iter_mut().enumerate() {
-            for (j, x) in row.iter_mut().enumerate() {
-                *x = m[(i, j)];
-            }
-        }
+    /// Factorises m into self.
+    fn factor(&mut self, mut a: [[f64; 12]; 12]) {
         let mut piv = [0; 12];
         for k in 0..12 {
             let mut p = k;
@@ -820,10 +873,11 @@ impl Lu12 {
             if d == 0.0 {
                 continue;
             }
+            let inv_d = 1.0 / d;
             let (top, rest) = a.split_at_mut(k + 1);
             let rk = &top[k];
             for ri in rest.iter_mut() {
-                let l = ri[k] / d;
+                let l = ri[k] * inv_d;
                 ri[k] = l;
                 if l != 0.0 {
                     for j in k + 1..12 {
@@ -832,7 +886,16 @@ impl Lu12 {
                 }
             }
         }
-        Self { a, piv }
+        for (i, row) in a.iter().enumerate() {
+            for (j, x) in row.iter().enumerate() {
+                self.col[j][i] = *x;
+            }
+        }
+        self.piv = piv;
+        for (j, d) in self.inv_diag.iter_mut().enumerate() {
+            let u = self.col[j][j];
+            *d = if u != 0.0 { 1.0 / u } else { 1.0 };
+        }
     }
 
     fn solve(&self, b: &SVector<f64, 12>) -> SVector<f64, 12> {
@@ -841,19 +904,22 @@ impl Lu12 {
         for k in 0..12 {
             x.swap(k, self.piv[k]);
         }
-        for i in 1..12 {
-            let mut s = x[i];
-            for j in 0..i {
-                s -= self.a[i][j] * x[j];
+        // L (unit diagonal), column by column.
+        for j in 0..11 {
+            let xj = x[j];
+            let c = &self.col[j];
+            for i in j + 1..12 {
+                x[i] -= c[i] * xj;
             }
-            x[i] = s;
         }
-        for i in (0..12).rev() {
-            let mut s = x[i];
-            for j in i + 1..12 {
-                s -= self.a[i][j] * x[j];
+        // U, column by column from the last.
+        for j in (0..12).rev() {
+            let c = &self.col[j];
+            let xj = x[j] * self.inv_diag[j];
+            x[j] = xj;
+            for i in 0..j {
+                x[i] -= c[i] * xj;
             }
-            x[i] = if self.a[i][i] != 0.0 { s / self.a[i][i] } else { s };
         }
         SVector::from(x)
     }
@@ -861,7 +927,7 @@ impl Lu12 {
 
 impl Default for FullJacobian {
     fn default() -> Self {
-        Self { jcc: SMatrix::zeros(), jvc: CoreRows3::zeros(), eta1_dot: 0.0, shift: f64::NAN, factors: None }
+        Self { jcc: SMatrix::zeros(), jvc: CoreRows3::zeros(), eta1_dot: 0.0, shift: f64::NAN, factors: Factors::default() }
     }
 }
 
@@ -881,97 +947,125 @@ impl FullJacobian {
         j
     }
 
-    fn factor(&self, s: f64) -> Factors {
-        let j = &self.jcc;
+    fn factor(jcc: &SMatrix<f64, NC, NC>, s: f64, out: &mut Factors) {
+        let j = jcc;
+        let inv_s = 1.0 / s;
         let minv = |q0: usize| {
             let m = nalgebra::Matrix4::identity() * s - j.fixed_view::<4, 4>(q0, q0);
             m.try_inverse().unwrap_or_else(|| nalgebra::Matrix4::identity() / s)
         };
         let (m1_inv, m2_inv) = (minv(LQ1), minv(LQ2));
-        let mut sm = SMatrix::<f64, 12, 12>::zeros();
-        let mut jvd = SMatrix::<f64, 12, 3>::zeros();
-        let mut jvp = SMatrix::<f64, 12, 3>::zeros();
-        let mut jvq1 = SMatrix::<f64, 12, 4>::zeros();
-        let mut jvq2 = SMatrix::<f64, 12, 4>::zeros();
-        for (a, &ra) in VEL.iter().enumerate() {
-            for (b, &cb) in VEL.iter().enumerate() {
-                sm[(a, b)] = -j[(ra, cb)];
-            }
-            sm[(a, a)] += s;
-            for k in 0..3 {
-                jvd[(a, k)] = j[(ra, k)];
-                jvp[(a, k)] = j[(ra, 6 + k)];
-            }
-            for k in 0..4 {
-                jvq1[(a, k)] = j[(ra, LQ1 + k)];
-                jvq2[(a, k)] = j[(ra, LQ2 + k)];
-            }
-        }
         // Eliminated positions: ḋ columns 0..3, ṗ 3..6, ω1 6..9, ω2 9..12.
         let mw1 = m1_inv * j.fixed_view::<4, 3>(LQ1, 16);
         let mw2 = m2_inv * j.fixed_view::<4, 3>(LQ2, 23);
-        let c1 = jvq1 * mw1;
-        let c2 = jvq2 * mw2;
-        for a in 0..12 {
+        // Plain loops on the column-major storage (nalgebra's small
+        // temporaries cost more than the arithmetic here).
+        let js = j.as_slice();
+        let at = |r: usize, c: usize| js[c * NC + r];
+        let mut sm = [[0.0; 12]; 12];
+        for (a, &ra) in VEL.iter().enumerate() {
+            let row = &mut sm[a];
+            for (x, &cb) in row.iter_mut().zip(VEL.iter()) {
+                *x = -at(ra, cb);
+            }
+            row[a] += s;
             for k in 0..3 {
-                sm[(a, k)] -= jvd[(a, k)] / s;
-                sm[(a, 3 + k)] -= jvp[(a, k)] / s;
-                sm[(a, 6 + k)] -= c1[(a, k)];
-                sm[(a, 9 + k)] -= c2[(a, k)];
+                let (jd, jp) = (at(ra, k) * inv_s, at(ra, 6 + k) * inv_s);
+                row[k] -= jd;
+                row[3 + k] -= jp;
+                out.kpos[k][a] = jd;
+                out.kpos[3 + k][a] = jp;
+            }
+            let q1r: [f64; 4] = std::array::from_fn(|l| at(ra, LQ1 + l));
+            let q2r: [f64; 4] = std::array::from_fn(|l| at(ra, LQ2 + l));
+            for k in 0..3 {
+                let (mut c1, mut c2) = (0.0, 0.0);
+                for l in 0..4 {
+                    c1 += q1r[l] * mw1[(l, k)];
+                    c2 += q2r[l] * mw2[(l, k)];
+                }
+                row[6 + k] -= c1;
+                row[9 + k] -= c2;
+            }
+            for k in 0..4 {
+                let (mut k1, mut k2) = (0.0, 0.0);
+                for l in 0..4 {
+                    k1 += q1r[l] * m1_inv[(l, k)];
+                    k2 += q2r[l] * m2_inv[(l, k)];
+                }
+                out.kpos[6 + k][a] = k1;
+                out.kpos[10 + k][a] = k2;
             }
         }
-        let mut kpos = SMatrix::<f64, 12, 14>::zeros();
-        kpos.fixed_view_mut::<12, 3>(0, 0).copy_from(&(jvd / s));
-        kpos.fixed_view_mut::<12, 3>(0, 3).copy_from(&(jvp / s));
-        kpos.fixed_view_mut::<12, 4>(0, 6).copy_from(&(jvq1 * m1_inv));
-        kpos.fixed_view_mut::<12, 4>(0, 10).copy_from(&(jvq2 * m2_inv));
-        Factors { lu: Lu12::new(&sm), m1_inv, m2_inv, kpos, mw1, mw2 }
+        out.lu.factor(sm);
+        out.m1_inv = m1_inv;
+        out.m2_inv = m2_inv;
+        out.mw1 = mw1;
+        out.mw2 = mw2;
     }
 
     /// Solves (s·I − J) z = x in place.
     pub fn solve_shifted(&mut self, s: f64, x: &mut State) {
         // `shift` is NaN until the first factorisation and after a new J.
         if self.shift != s {
-            self.factors = Some(self.factor(s));
+            Self::factor(&self.jcc, s, &mut self.factors);
             self.shift = s;
         }
-        let f = self.factors.as_ref().unwrap();
-        let c = |k: usize| CORE0 + k;
-        let xd = v3(x, idx::D);
-        let xp = v3(x, idx::P);
-        let xq1 = nalgebra::Vector4::new(x[idx::Q1], x[idx::Q1 + 1], x[idx::Q1 + 2], x[idx::Q1 + 3]);
-        let xq2 = nalgebra::Vector4::new(x[idx::Q2], x[idx::Q2 + 1], x[idx::Q2 + 2], x[idx::Q2 + 3]);
-        let mut xpos = SVector::<f64, 14>::zeros();
-        xpos.fixed_rows_mut::<3>(0).copy_from(&xd);
-        xpos.fixed_rows_mut::<3>(3).copy_from(&xp);
-        xpos.fixed_rows_mut::<4>(6).copy_from(&xq1);
-        xpos.fixed_rows_mut::<4>(10).copy_from(&xq2);
-        let mut rhs = SVector::<f64, 12>::from_fn(|a, _| x[c(VEL[a])]);
-        rhs += f.kpos * xpos;
-        let zv = f.lu.solve(&rhs);
-        let zdd = zv.fixed_rows::<3>(0).into_owned();
-        let zpd = zv.fixed_rows::<3>(3).into_owned();
-        let zw1 = zv.fixed_rows::<3>(6).into_owned();
-        let zw2 = zv.fixed_rows::<3>(9).into_owned();
-        let zd = (xd + zdd) / s;
-        let zp = (xp + zpd) / s;
-        let zq1 = f.m1_inv * xq1 + f.mw1 * zw1;
-        let zq2 = f.m2_inv * xq2 + f.mw2 * zw2;
-        let mut zc = SVector::<f64, NC>::zeros();
-        zc.fixed_rows_mut::<3>(0).copy_from(&zd);
-        zc.fixed_rows_mut::<3>(3).copy_from(&zdd);
-        zc.fixed_rows_mut::<3>(6).copy_from(&zp);
-        zc.fixed_rows_mut::<3>(9).copy_from(&zpd);
-        zc.fixed_rows_mut::<4>(LQ1).copy_from(&zq1);
-        zc.fixed_rows_mut::<3>(16).copy_from(&zw1);
-        zc.fixed_rows_mut::<4>(LQ2).copy_from(&zq2);
-        zc.fixed_rows_mut::<3>(23).copy_from(&zw2);
-        let zv_c = (v3(x, idx::V) + self.jvc * zc) / s;
-        let zr = (v3(x, idx::R) + zv_c - zd * self.eta1_dot) / s;
-        x.fixed_rows_mut::<NC>(CORE0).copy_from(&zc);
-        put3(x, idx::V, &zv_c);
-        put3(x, idx::R, &zr);
-        x[idx::M1] /= s;
+        let f = &self.factors;
+        // Plain loops over columns (axpy form): they vectorise, where
+        // nalgebra's generic small products did not.
+        let mut xpos = [0.0; 14];
+        xpos[0..3].copy_from_slice(&x.as_slice()[idx::D..idx::D + 3]);
+        xpos[3..6].copy_from_slice(&x.as_slice()[idx::P..idx::P + 3]);
+        xpos[6..10].copy_from_slice(&x.as_slice()[idx::Q1..idx::Q1 + 4]);
+        xpos[10..14].copy_from_slice(&x.as_slice()[idx::Q2..idx::Q2 + 4]);
+        let mut rhs = [0.0; 12];
+        for (r, &k) in rhs.iter_mut().zip(VEL.iter()) {
+            *r = x[CORE0 + k];
+        }
+        for (col, &xk) in f.kpos.iter().zip(xpos.iter()) {
+            for (r, c) in rhs.iter_mut().zip(col.iter()) {
+                *r += c * xk;
+            }
+        }
+        let zv = f.lu.solve(&SVector::from(rhs));
+        let inv_s = 1.0 / s;
+        let mut zc = [0.0; NC];
+        for k in 0..3 {
+            zc[k] = (xpos[k] + zv[k]) * inv_s;
+            zc[3 + k] = zv[k];
+            zc[6 + k] = (xpos[3 + k] + zv[3 + k]) * inv_s;
+            zc[9 + k] = zv[3 + k];
+            zc[16 + k] = zv[6 + k];
+            zc[23 + k] = zv[9 + k];
+        }
+        for r in 0..4 {
+            let mut a = 0.0;
+            let mut b = 0.0;
+            for k in 0..4 {
+                a += f.m1_inv[(r, k)] * xpos[6 + k];
+                b += f.m2_inv[(r, k)] * xpos[10 + k];
+            }
+            for k in 0..3 {
+                a += f.mw1[(r, k)] * zv[6 + k];
+                b += f.mw2[(r, k)] * zv[9 + k];
+            }
+            zc[LQ1 + r] = a;
+            zc[LQ2 + r] = b;
+        }
+        let mut jz = [0.0; 3];
+        for (col, &z) in self.jvc.column_iter().zip(zc.iter()) {
+            for (a, c) in jz.iter_mut().zip(col.iter()) {
+                *a += c * z;
+            }
+        }
+        for k in 0..3 {
+            let zv_c = (x[idx::V + k] + jz[k]) * inv_s;
+            x[idx::R + k] = (x[idx::R + k] + zv_c - zc[k] * self.eta1_dot) * inv_s;
+            x[idx::V + k] = zv_c;
+        }
+        x.as_mut_slice()[CORE0..CORE0 + NC].copy_from_slice(&zc);
+        x[idx::M1] *= inv_s;
     }
 }
 

@@ -162,14 +162,19 @@ pub struct Tolerance {
     /// Give up (a numerical failure) after this many steps.
     pub max_steps: u64,
     /// Weight of the node's six states (p, ṗ) in the local error norm of
-    /// the Rosenbrock methods (DOPRI5 always uses 1). In the stiff limit
-    /// the node is an algebraic variable: a local error in it relaxes at
-    /// −c/m_P2 ≈ −300 1/s instead of propagating, the reason DAE codes
-    /// leave such variables out of the error test (IDA's `suppressalg`).
-    /// Left out entirely (0), the node's slack times drift: Case 1 at the
-    /// default rtol puts its tether- and bridle-slack times 9 and 17 ms off
-    /// the 1000× tighter run. 0.1 keeps every S1–S3 metric within 1e-4 of
-    /// it at 0.5 of that limit or better (README "Speed").
+    /// the Rosenbrock methods while all five cables are taut (DOPRI5
+    /// always uses 1; with any cable slack the node is in free flight on
+    /// that side and its states weigh 1). Held on both sides, the node is
+    /// an algebraic variable in the stiff limit: a local error in it
+    /// relaxes at −c/m_P2 ≈ −300 1/s instead of propagating (an L-stable,
+    /// stiffly accurate step damps it at once), the reason DAE codes leave
+    /// such variables out of the error test (IDA's `suppressalg`). What it
+    /// still moves is the cable tensions, through the damping c·l̇: 0.01
+    /// lets ṗ carry 3e-7 m/s at atol 3e-9, i.e. 3e-5 N through
+    /// c = 104 N s/m, 1e-4 of the smallest steady tension of the standard
+    /// cases (0.5 N at 0.5 N thrust). Applied in every phase (the weight not
+    /// lifted while a cable is slack), 0 put Case 1's tether- and
+    /// bridle-slack times 9 and 17 ms off the 1000× tighter run.
     pub node_error_weight: f64,
 }
 
@@ -182,7 +187,7 @@ impl Default for Tolerance {
             initial_step_s: 1.0e-3,
             max_step_s: 10.0,
             max_steps: 200_000_000,
-            node_error_weight: 0.1,
+            node_error_weight: 0.01,
         }
     }
 }

@@ -161,13 +161,26 @@ impl SteadyMeans {
         Self { cum_t: 0.0, cum_dl: 0.0, checkpoints: vec![(0.0, 0.0, 0.0)], stride: 1, count: 0, pinned: None }
     }
 
-    fn add(&mut self, a: &Observables, b: &Observables) {
-        let dt = b.t_s - a.t_s;
-        self.cum_t += 0.5 * dt * (a.tether_tension_n + b.tether_tension_n);
-        self.cum_dl += 0.5 * dt * (a.tether_elongation_m + b.tether_elongation_m);
+    /// Adds ∫T dt and ∫Δl dt over [a, b] by three-point Gauss–Legendre
+    /// quadrature (exact for degree 5) of `f` = (T, Δl) on the step's dense
+    /// output. A step never straddles a cable switch, so T is smooth on it;
+    /// the trapezoidal rule on the step ends would leave an O(h²) error
+    /// (measured: 5e-5 relative in S1's steady tension at the default
+    /// tolerance) that no tolerance of the integrator controls.
+    fn add(&mut self, a: f64, b: f64, mut f: impl FnMut(f64) -> (f64, f64)) {
+        const X: f64 = 0.774_596_669_241_483_4; // √(3/5)
+        const W_END: f64 = 5.0 / 18.0;
+        const W_MID: f64 = 8.0 / 18.0;
+        let (m, r) = (0.5 * (a + b), 0.5 * (b - a));
+        let (t0, e0) = f(m - r * X);
+        let (t1, e1) = f(m);
+        let (t2, e2) = f(m + r * X);
+        let dt = b - a;
+        self.cum_t += dt * (W_END * (t0 + t2) + W_MID * t1);
+        self.cum_dl += dt * (W_END * (e0 + e2) + W_MID * e1);
         self.count += 1;
         if self.count % self.stride == 0 {
-            self.checkpoints.push((b.t_s, self.cum_t, self.cum_dl));
+            self.checkpoints.push((b, self.cum_t, self.cum_dl));
             if self.checkpoints.len() > Self::CAP {
                 let thinned: Vec<_> = self.checkpoints.iter().copied().step_by(2).collect();
                 self.checkpoints = thinned;
@@ -252,18 +265,12 @@ pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Obse
     scenario.validate()?;
     let tol = &scenario.tolerance;
     const N: usize = crate::model::N;
-    // The node's states weigh `node_error_weight` in the Rosenbrock methods'
-    // error norm (see `Tolerance::node_error_weight`).
-    let mut w = State::from_element(1.0);
-    for i in crate::model::idx::P..crate::model::idx::PD + 3 {
-        w[i] = tol.node_error_weight;
-    }
     match tol.method {
         Method::Dopri5 => drive(scenario, opts, observer, Dopri5::<N>::new(tol.rtol, tol.atol)),
         Method::Ros34pw2 => {
-            drive(scenario, opts, observer, RosW::<N>::new(ROS34PW2, tol.rtol, tol.atol).with_weights(w))
+            drive(scenario, opts, observer, RosW::<N>::new(ROS34PW2, tol.rtol, tol.atol))
         }
-        Method::Rodas5p => drive(scenario, opts, observer, RosW::<N>::new(RODAS5P, tol.rtol, tol.atol).with_weights(w)),
+        Method::Rodas5p => drive(scenario, opts, observer, RosW::<N>::new(RODAS5P, tol.rtol, tol.atol)),
     }
 }
 
@@ -294,8 +301,10 @@ fn drive<S: Stepper<{ crate::model::N }>>(
     let mut t = 0.0_f64;
     let mut ctl = Controller::new(stepper.error_order());
     let mut h = tol.initial_step_s.min(tol.max_step_s);
-    let mut dense_prev = S::Dense::default();
-    let mut dense_cur = S::Dense::default();
+    // The dense outputs of the previous and the current step, swapped by
+    // index (each holds several state vectors: no copy per step).
+    let mut dense_buf = [S::Dense::default(), S::Dense::default()];
+    let mut cur = 0usize;
     let mut have_prev = false;
     let mut mode_switches = 0u64;
     let mut tiny_switches = 0u32;
@@ -328,6 +337,18 @@ fn drive<S: Stepper<{ crate::model::N }>>(
     let mut reached_graveyard = graveyard && obs.perigee_radius_m >= graveyard_radius;
     let mut stop = reached_graveyard || (opts.stop_at_first_risk && risks.iter().any(Option::is_some));
 
+    // The node's states weigh `node_error_weight` in the error norm while
+    // every cable is taut (see `Tolerance::node_error_weight`), 1 otherwise.
+    let node_weights = |modes: &Modes| {
+        let mut w = State::from_element(1.0);
+        if modes.iter().all(|&taut| taut) {
+            for wi in w.iter_mut().take(crate::model::idx::PD + 3).skip(crate::model::idx::P) {
+                *wi = tol.node_error_weight;
+            }
+        }
+        w
+    };
+    stepper.set_error_weights(Some(node_weights(&modes)));
     let mut rhs = Frozen { model: &model, modes, jac: Default::default() };
     // Switching values and risk functions at the current step start, carried
     // over from the previous step's end.
@@ -363,10 +384,11 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             h = h_next;
             continue;
         }
-        stepper.accept(&mut rhs, &mut dense_cur);
+        stepper.accept(&mut rhs, &mut dense_buf[cur]);
+        let (dense_cur, dense_prev) = (&dense_buf[cur], &dense_buf[1 - cur]);
         let t1 = t + h;
         let y1 = attempt.y1;
-        if !y1.iter().all(|x| x.is_finite()) {
+        if !y1.as_slice().iter().all(|x| x.is_finite()) {
             return Err(fail(t, "state became non-finite".into(), &y).into());
         }
         let ev_tol = 1e-12_f64.max(8.0 * f64::EPSILON * t1.abs());
@@ -447,7 +469,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
                     t
                 } else {
                     brent_root(
-                        |s| risk_functions(&observe_at(s, &dense_cur), &rth)[k],
+                        |s| risk_functions(&observe_at(s, dense_cur), &rth)[k],
                         t,
                         t_cut,
                         g_start[k],
@@ -468,7 +490,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
                 if vc + margin > mon.best[k] {
                     let (a, b) = (dense_prev.t0(), t_cut);
                     let val = |s: f64| {
-                        let o = if s <= t { observe_at(s, &dense_prev) } else { observe_at(s, &dense_cur) };
+                        let o = if s <= t { observe_at(s, dense_prev) } else { observe_at(s, dense_cur) };
                         channels(&o)[k]
                     };
                     let (_, v) = golden_max(val, a, b, 1e-9 * (b - a).max(1e-6));
@@ -481,20 +503,20 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         mon.cur = c_end;
 
         // Steady means, with the window start pinned exactly when known.
+        let tether = |s: f64| model.tether_tension_elongation(&dense_cur.eval(s));
         match window_start {
             Some(tw) if tw > t && tw <= t_cut => {
-                let o_w = observe_at(tw, &dense_cur);
-                steady.add(&obs, &o_w);
+                steady.add(t, tw, tether);
                 steady.pin(tw);
-                steady.add(&o_w, &obs_end);
+                steady.add(tw, t_cut, tether);
             }
-            _ => steady.add(&obs, &obs_end),
+            _ => steady.add(t, t_cut, tether),
         }
 
         // Samples at requested times.
         if let Some(dt) = sample_dt {
             while next_sample <= t_cut && next_sample < t_end {
-                observer.sample(&observe_at(next_sample, &dense_cur));
+                observer.sample(&observe_at(next_sample, dense_cur));
                 observer.sample_state(next_sample, &dense_cur.eval(next_sample));
                 sample_index += 1;
                 next_sample = sample_index as f64 * dt;
@@ -510,7 +532,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         sw_start = switch_values(&kin_end);
         theta_raw = raw_end;
         theta_u = obs.theta_rad;
-        std::mem::swap(&mut dense_prev, &mut dense_cur);
+        cur = 1 - cur;
         have_prev = true;
         h = h_next;
         if cut_switch || cut_terminal {
@@ -520,6 +542,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             mode_switches += 1;
             modes = model.consistent_modes(&kin_end);
             rhs.modes = modes;
+            stepper.set_error_weights(Some(node_weights(&modes)));
             if advanced < 1e-9 {
                 tiny_switches += 1;
                 if tiny_switches > 10_000 {
@@ -579,4 +602,35 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             mode_switches,
         },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SteadyMeans;
+
+    /// The steady means' quadrature is three-point Gauss–Legendre: exact
+    /// (to rounding) for degree 5 on uneven steps, with the window start
+    /// pinned inside a step (closed form: the mean of t⁵ over [0.9, 1] is
+    /// (1 − 0.9⁶)/(6·0.1), of t⁴ (1 − 0.9⁵)/(5·0.1)).
+    #[test]
+    fn steady_means_exact_for_quintics() {
+        let f = |t: f64| (t.powi(5), t.powi(4));
+        let mut m = SteadyMeans::new();
+        let cuts = [0.0, 0.13, 0.5, 0.87, 0.95, 1.0];
+        for w in cuts.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            if a < 0.9 && 0.9 <= b {
+                m.add(a, 0.9, f);
+                m.pin(0.9);
+                m.add(0.9, b, f);
+            } else {
+                m.add(a, b, f);
+            }
+        }
+        let (t, dl) = m.means(1.0);
+        let exact_t = (1.0 - 0.9f64.powi(6)) / 0.6;
+        let exact_dl = (1.0 - 0.9f64.powi(5)) / 0.5;
+        assert!((t - exact_t).abs() < 1e-14, "{t} vs {exact_t}");
+        assert!((dl - exact_dl).abs() < 1e-14, "{dl} vs {exact_dl}");
+    }
 }
