@@ -150,8 +150,10 @@ fn numerical_failure_reports_time_and_state() {
 
 /// `tcs bench` with a scenario and a method selected: one row with the
 /// machine-independent counts; S2 (Case 2, 7000 s) stays within 60 000
-/// right-hand-side evaluations with the default method (measured 44 883).
-/// A misspelt scenario or method is bad input (exit 2) naming the option.
+/// right-hand-side evaluations with the default method (measured 40 388);
+/// one Jacobian per accepted step (a retry after a rejected step starts
+/// from the same state and keeps it). A misspelt scenario or method is bad
+/// input (exit 2) naming the option.
 #[test]
 fn bench_selects_scenario_and_method() {
     let out = tcs(&["bench", "--quick", "--json", "--scenario", "s2", "--method", "rodas5p"]);
@@ -163,10 +165,7 @@ fn bench_selects_scenario_and_method() {
     assert!(rows[0]["scenario"].as_str().unwrap().starts_with("S2"));
     let rhs = rows[0]["rhs_evaluations"].as_u64().unwrap();
     assert!(rhs > 0 && rhs < 60_000, "{rhs}");
-    assert_eq!(
-        rows[0]["jacobians"].as_u64().unwrap(),
-        rows[0]["steps"].as_u64().unwrap() + rows[0]["rejected"].as_u64().unwrap()
-    );
+    assert_eq!(rows[0]["jacobians"].as_u64().unwrap(), rows[0]["steps"].as_u64().unwrap());
     for (args, what) in [(["--scenario", "s9"], "--scenario"), (["--method", "rk4"], "--method")] {
         let out = tcs(&["bench", "--quick", args[0], args[1]]);
         assert_eq!(out.status.code(), Some(2));

@@ -335,6 +335,23 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// A sampled value written to runs.jsonl parses back to the same bits,
+    /// so that the sample reruns exactly as a scenario file (without
+    /// serde_json's `float_roundtrip` the value of nightly run 169 came
+    /// back 1 ulp off, and that chaotic run changed its collision verdict).
+    #[test]
+    fn sampled_values_round_trip_through_json() {
+        let mut xs = vec![-1.9163755819899961_f64, 0.1 + 0.2, 1e-300, -5.635125581989996];
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        xs.extend(
+            (0..10_000).map(|_| (rand::RngCore::next_u64(&mut rng) >> 11) as f64 / (1u64 << 53) as f64 * 20.0 - 10.0),
+        );
+        for x in xs {
+            let back: f64 = serde_json::from_str(&serde_json::to_string(&x).unwrap()).unwrap();
+            assert_eq!(x.to_bits(), back.to_bits(), "{x:?} came back as {back:?}");
+        }
+    }
+
     /// Φ(Φ⁻¹(p)) = p to near double precision, and known quantiles.
     #[test]
     fn normal_quantile_inverts_cdf() {

@@ -23,13 +23,13 @@
 //!   (`Model::jacobian`, all rows, checked entry by entry against finite
 //!   differences) and a structured solve (positions eliminated, one 12×12
 //!   LU per step). Dense output: Steinebach's 4th-order interpolant.
-//!   Default rtol = atol = 3e-9, the node's states weighted 0.1 in the
-//!   error norm (`Tolerance::node_error_weight`): the loosest round values
-//!   at which every metric of S1–S4 and of the reference state stays within
-//!   1e-4 of DOPRI5 at 1000× tighter tolerance with a margin (the binding
-//!   one is the reference state's target-attitude maximum, 1e-4°, held to
-//!   1e-6° absolute: 0.79 of the limit; at 4e-9 it is 1.01); figures in
-//!   README "Speed".
+//!   Default rtol = atol = 3e-9, the node's states weighted 0.01 in the
+//!   error norm while every cable is taut (`Tolerance::node_error_weight`):
+//!   3e-9 is the loosest round value at which every metric of S1–S4 and of
+//!   the reference state stays within 1e-4 of DOPRI5 at 1000× tighter
+//!   tolerance (the binding one is the reference state's tug-attitude
+//!   maximum, 1e-4°, held to 1e-6° absolute: 0.79 of the limit at 3e-9,
+//!   1.3 at 5e-9); figures in README "Speed".
 //! - **DOPRI5** (`tolerance.method = "dopri5"`; Dormand & Prince 1980;
 //!   Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.5) with FSAL,
 //!   Shampine's 4th-order continuous extension (Hairer's `contd5`),
@@ -58,6 +58,23 @@
 //! RODAS5P's 25 535 and 74 in the same run. The node's weight in the error
 //! norm (0.1) then halved RODAS5P's steps at unchanged accuracy
 //! (`Tolerance::node_error_weight`).
+//!
+//! The last factor of two (S1 from 10 451 steps and 0.074 s to 6 018 and
+//! 0.030 s) came from three places. (1) The steady means were trapezoidal
+//! sums over the steps, an O(h²) error (5e-5 relative in S1's steady
+//! tension) that bound the tolerance; on the dense output by Gauss–Legendre
+//! they are exact to the interpolant (`sim::SteadyMeans`). (2) The node's
+//! ṗ then bound most steps even at weight 0.1 (S1: 9 547 of 10 451 steps had
+//! it as the largest error component); weighting it only while all cables
+//! are taut — the node in free flight on a slack side weighs 1 — let the
+//! weight drop to 0.01 without moving the slack times (weight 0 in every
+//! phase had put them 9 and 17 ms off). (3) Per step: one Jacobian per
+//! accepted step (a retry after a rejection reuses it), the q-columns of J
+//! as 3×3 blocks times Ξ(q) (`frames::rotation_of_quat_change`), zeroing by
+//! slice (nalgebra's element iterator took half of the Jacobian's time),
+//! and a column-oriented LU solve that multiplies by the reciprocal
+//! diagonal (the back substitution's chain of divisions was the solve's
+//! main cost).
 //!
 //! Entries of J that cancel by symmetry in the right-hand side but not in
 //! J's own sums are flushed (see `Model::jacobian`): they would otherwise
@@ -145,16 +162,40 @@ pub trait Stepper<const N: usize> {
     fn set_error_weights(&mut self, _w: Option<SVector<f64, N>>) {}
 }
 
-/// acc += Σ_j coef_j u_j, skipping zero coefficients, in plain loops that
-/// vectorise.
+/// acc += Σ_j coef_j u_j, skipping zero coefficients: one pass over acc
+/// in blocks of four components (the sums stay in registers; one load of
+/// each u_j per block, one store of acc), the remainder one by one.
 fn add_combination<const N: usize>(acc: &mut SVector<f64, N>, coef: &[f64], u: &[SVector<f64, N>]) {
-    let acc = acc.as_mut_slice();
+    let mut cs = [0.0; 8];
+    let mut us: [&[f64]; 8] = [&[]; 8];
+    let mut n = 0;
     for (c, uj) in coef.iter().zip(u) {
         if *c != 0.0 {
-            for (a, x) in acc.iter_mut().zip(uj.as_slice()) {
-                *a += c * x;
+            cs[n] = *c;
+            us[n] = uj.as_slice();
+            n += 1;
+        }
+    }
+    let (cs, us) = (&cs[..n], &us[..n]);
+    let acc = acc.as_mut_slice();
+    let blocks = N / 4;
+    for b in 0..blocks {
+        let k = 4 * b;
+        let mut s = [acc[k], acc[k + 1], acc[k + 2], acc[k + 3]];
+        for (c, uj) in cs.iter().zip(us) {
+            let x = &uj[k..k + 4];
+            for l in 0..4 {
+                s[l] += c * x[l];
             }
         }
+        acc[k..k + 4].copy_from_slice(&s);
+    }
+    for k in 4 * blocks..N {
+        let mut s = acc[k];
+        for (c, uj) in cs.iter().zip(us) {
+            s += c * uj[k];
+        }
+        acc[k] = s;
     }
 }
 
@@ -619,7 +660,6 @@ impl<const N: usize> RosW<N> {
             counters: Counters::default(),
         }
     }
-
 }
 
 /// Dense output of [`RosW`]: the method's own continuous
@@ -668,27 +708,27 @@ impl<const N: usize> RosW<N> {
         let Self { tab, u, counters, f0, .. } = self;
         let inv = 1.0 / (tab.gamma * h);
         let inv_h = 1.0 / h;
-        let mut fi = SVector::<f64, N>::zeros();
         // Σ a_ij u_j is carried from stage to stage: stage i adds
         // (a_ij − a_{i−1,j}) u_j (RODAS5P's last rows differ from the one
         // before in one entry: stiffly accurate).
         let mut dy = SVector::<f64, N>::zeros();
         let mut prev = [0.0; 8];
         for i in 0..tab.stages {
-            let mut rhs = if i == 0 {
-                *f0
+            // Stage i is built and solved in place in u[i].
+            let (done, rest) = u.split_at_mut(i);
+            let ui = &mut rest[0];
+            if i == 0 {
+                *ui = *f0;
             } else {
                 let d: [f64; 8] = std::array::from_fn(|j| tab.a[i][j] - prev[j]);
-                add_combination(&mut dy, &d[..i], &u[..i]);
+                add_combination(&mut dy, &d[..i], done);
                 prev = tab.a[i];
-                f.eval(t, &(y + dy), &mut fi);
+                f.eval(t, &(y + dy), ui);
                 counters.rhs_evaluations += 1;
-                fi
-            };
+            }
             let c: [f64; 8] = std::array::from_fn(|j| tab.c[i][j] * inv_h);
-            add_combination(&mut rhs, &c[..i], &u[..i]);
-            f.solve_shifted(inv, &mut rhs);
-            u[i] = rhs;
+            add_combination(ui, &c[..i], done);
+            f.solve_shifted(inv, ui);
         }
         let n = tab.stages;
         let d: [f64; 8] = std::array::from_fn(|j| tab.b[j] - prev[j]);

@@ -42,8 +42,8 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::frames::{
-    angle_between, dcm_bh_from_euler312, dcm_from_quat, dcm_nh, euler312_from_dcm_bh, quat_from_dcm, rotation_of_quat_change,
-    quat_rate, skew,
+    angle_between, dcm_bh_from_euler312, dcm_from_quat, dcm_nh, euler312_from_dcm_bh, quat_from_dcm, quat_rate,
+    rotation_of_quat_change, skew,
 };
 use crate::params::{Derived, Params};
 use crate::scenario::Scenario;
@@ -451,12 +451,14 @@ impl Model {
             let (alpha, beta) = (1.0 / m2, -(1.0 / mp + 1.0 / m2));
             let c2 = &kin.dcm_n_b2;
             let c2t = c2.transpose();
-            let (mut sg, mut sh, mut sw, mut sx) = (Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros());
+            let (mut sg, mut sh, mut sw, mut sx) =
+                (Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros());
             // The bridles' moment about the target centroid, taken in N:
             // τ_B2 = C2ᵀ Σ_j D_j × F_j with D_j = C2 d_j, so its gradient is
             // C2ᵀ Σ_j ([D_j]× ∂F_j − [F_j]× ∂D_j) + ∂(C2ᵀ τ_N)/∂q2; every
             // q2 column is a 3×3 block times Ξ2 (∂D_j/∂q2 = −[D_j]× C2 Ξ2).
-            let (mut pg, mut ph, mut pw, mut px) = (Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros());
+            let (mut pg, mut ph, mut pw, mut px) =
+                (Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros());
             let mut tau_n = Vector3::zeros();
             for jb in 0..4 {
                 if !modes[jb + 1] {
@@ -927,7 +929,13 @@ impl Lu12 {
 
 impl Default for FullJacobian {
     fn default() -> Self {
-        Self { jcc: SMatrix::zeros(), jvc: CoreRows3::zeros(), eta1_dot: 0.0, shift: f64::NAN, factors: Factors::default() }
+        Self {
+            jcc: SMatrix::zeros(),
+            jvc: CoreRows3::zeros(),
+            eta1_dot: 0.0,
+            shift: f64::NAN,
+            factors: Factors::default(),
+        }
     }
 }
 

@@ -267,9 +267,7 @@ pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Obse
     const N: usize = crate::model::N;
     match tol.method {
         Method::Dopri5 => drive(scenario, opts, observer, Dopri5::<N>::new(tol.rtol, tol.atol)),
-        Method::Ros34pw2 => {
-            drive(scenario, opts, observer, RosW::<N>::new(ROS34PW2, tol.rtol, tol.atol))
-        }
+        Method::Ros34pw2 => drive(scenario, opts, observer, RosW::<N>::new(ROS34PW2, tol.rtol, tol.atol)),
         Method::Rodas5p => drive(scenario, opts, observer, RosW::<N>::new(RODAS5P, tol.rtol, tol.atol)),
     }
 }
