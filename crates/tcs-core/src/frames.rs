@@ -122,7 +122,7 @@ pub fn quat_rate(q: [f64; 4], w: &Vector3<f64>) -> [f64; 4] {
     ]
 }
 
-/// The cross-product matrix [v]×: [v]× w = v × w.
+/// The cross-product matrix \[v\]×: \[v\]× w = v × w.
 pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
@@ -159,9 +159,9 @@ pub fn dcm_times_grad(q: [f64; 4], v: &Vector3<f64>, transpose: bool) -> nalgebr
 /// The body-frame rotation δθ that a change δq of the (not necessarily
 /// unit) quaternion q = [a, u] makes, δθ = Ξ(q) δq (3×4):
 /// q + δq = q ⊗ (1, δθ/2) to first order, so δθ = 2 (q̄ ⊗ δq)_vec / |q|² and
-/// Ξ = (2/|q|²) [−u | aI − [u]×]. Ξ q = 0: C(q) does not depend on |q|.
+/// Ξ = (2/|q|²) \[−u | aI − \[u\]×\]. Ξ q = 0: C(q) does not depend on |q|.
 /// With C = [`dcm_from_quat`]`(q)` (body → N, q̇ = ½ q ⊗ ω):
-/// ∂(C v)/∂q = −C [v]× Ξ and ∂(Cᵀ v)/∂q = [Cᵀ v]× Ξ for a fixed v, the
+/// ∂(C v)/∂q = −C \[v\]× Ξ and ∂(Cᵀ v)/∂q = \[Cᵀ v\]× Ξ for a fixed v, the
 /// same gradients as [`dcm_times_grad`] (checked in the tests), at the
 /// price of one 3×3 product per vector once Ξ is known.
 pub fn rotation_of_quat_change(q: [f64; 4]) -> nalgebra::Matrix3x4<f64> {

@@ -50,7 +50,7 @@
 //! coupling to d, ḋ, the attitudes and rates) cut that several-fold, and left
 //! RODAS5P, which as a non-W method loses its order to an inexact J, at
 //! DOPRI5's count; only the whole Jacobian let both take the steps the
-//! physics sets. An IMEX additive Runge–Kutta method (ARK5(4)8L[2]SA with
+//! physics sets. An IMEX additive Runge–Kutta method (ARK5(4)8L\[2\]SA with
 //! the whole J as its implicit part; commit c7ebf60, `tcs bench --method
 //! ark548l2sa,rodas5p --scenario s1 --rtol 1e-9 --quick`) was dropped: its
 //! ESDIRK part has stage order 2, and the node's local error (order
@@ -59,11 +59,13 @@
 //! norm (0.1) then halved RODAS5P's steps at unchanged accuracy
 //! (`Tolerance::node_error_weight`).
 //!
-//! The last factor of two (S1 from 10 451 steps and 0.074 s to 6 018 and
-//! 0.030 s) came from three places. (1) The steady means were trapezoidal
-//! sums over the steps, an O(h²) error (5e-5 relative in S1's steady
-//! tension) that bound the tolerance; on the dense output by Gauss–Legendre
-//! they are exact to the interpolant (`sim::SteadyMeans`). (2) The node's
+//! The last factor of 2.7 (S1 from 10 451 steps and 0.074 s to 6 018 and
+//! 0.027 s) came from three places. (1) The steady means were trapezoidal
+//! sums over the steps, an O(h²) error that no tolerance controls and that
+//! bound the tolerance (S1's steady tension 2.6e-5 relative off at the old
+//! default, S3's 1.0e-4 with the node weight at 0.01); on the dense output
+//! by Gauss–Legendre they are exact to the interpolant
+//! (`sim::SteadyMeans`). (2) The node's
 //! ṗ then bound most steps even at weight 0.1 (S1: 9 547 of 10 451 steps had
 //! it as the largest error component); weighting it only while all cables
 //! are taut — the node in free flight on a slack side weighs 1 — let the

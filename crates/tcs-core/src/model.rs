@@ -10,7 +10,7 @@
 //! | 9..12 | ḋ | |
 //! | 12..15 | p | node P2 relative to the target centroid, r_P2 − r2 |
 //! | 15..18 | ṗ | |
-//! | 18..22 | q1 | unit quaternion [w,x,y,z], C(N←B1) |
+//! | 18..22 | q1 | unit quaternion \[w,x,y,z\], C(N←B1) |
 //! | 22..25 | ω1 | absolute angular velocity of the tug, in B1 |
 //! | 25..29 | q2 | C(N←B2) |
 //! | 29..32 | ω2 | absolute angular velocity of the target, in B2 |
@@ -182,9 +182,9 @@ pub struct Model {
     k: [f64; CABLES],
     c: [f64; CABLES],
     natural: [f64; CABLES],
-    /// I⁻¹[r]× for each cable's attachment point r (body frame): the map
-    /// from a body-frame force to the angular acceleration it causes.
-    moment_maps: [Matrix3<f64>; CABLES],
+    /// I1⁻¹[ρ1]× (body frame): the map from a body-frame force at the
+    /// tether's attachment point to the tug's angular acceleration.
+    moment_map1: Matrix3<f64>,
 }
 
 impl Model {
@@ -195,12 +195,8 @@ impl Model {
         let cb = p.bridle_damping_n_s_m;
         let lb = p.bridle_length_m;
         let inv = |i: [f64; 3]| Matrix3::from_diagonal(&Vector3::from(i).map(|x| 1.0 / x));
-        let mut moment_maps = [inv(p.tug_inertia_kg_m2) * skew(&derived.rho1_b1); CABLES];
-        for (m, dj) in moment_maps[1..].iter_mut().zip(derived.bridle_points_b2.iter()) {
-            *m = inv(p.target_inertia_kg_m2) * skew(dj);
-        }
         Self {
-            moment_maps,
+            moment_map1: inv(p.tug_inertia_kg_m2) * skew(&derived.rho1_b1),
             inertia1: Vector3::from(p.tug_inertia_kg_m2),
             inertia2: Vector3::from(p.target_inertia_kg_m2),
             inv_inertia1: Vector3::from(p.tug_inertia_kg_m2).map(|x| 1.0 / x),
@@ -358,8 +354,12 @@ impl Model {
     /// l̇ = ḋ + ṗ − C1(ω1×ρ1); bridle j has u = p − C2D_j,
     /// u̇ = ṗ − C2(ω2×D_j). The rows then follow eqs. (5)–(7), (11)–(12)
     /// and (14): d̈ = ΣF_j/m2 − F_0/m1, p̈ = −F_0/m_P2 − ΣF_j (1/m_P2 + 1/m2),
-    /// ω̇ = I⁻¹(Σ ρ × Cᵀ F − ω × Iω), q̇ = ½Ω(ω)q, v̇ ∋ ΣF/m; ∂(C(q)v)/∂q
-    /// from [`dcm_times_grad`]. Left out, being below 1e-7 1/s²: gravity and J2
+    /// ω̇ = I⁻¹(Σ ρ × Cᵀ F − ω × Iω), q̇ = ½Ω(ω)q, v̇ ∋ ΣF/m; every q
+    /// column as a 3×3 block times Ξ(q), from ∂(C v)/∂q = −C\[v\]×Ξ and
+    /// ∂(Cᵀv)/∂q = \[Cᵀv\]×Ξ ([`crate::frames::rotation_of_quat_change`]).
+    /// The bridles' moments are summed in N, τ = C2ᵀ Σ D_j × F_j, so that
+    /// one C2ᵀ and one Ξ2 product serve the four bridles. Left out, being
+    /// below 1e-7 1/s²: gravity and J2
     /// gradients (μ/r³ ≈ 5e-9), the gravity-gradient torque's gradient, the
     /// thrust direction's dependence on r and ṙ, the tug-mass column.
     pub fn jacobian(&self, y: &State, modes: &Modes) -> FullJacobian {
@@ -421,7 +421,7 @@ impl Model {
             let cn = self.c[0] * n;
             let (alpha, beta) = (-1.0 / m1, -1.0 / mp);
             let c1t = kin.dcm_n_b1.transpose();
-            let t = self.moment_maps[0] * c1t;
+            let t = self.moment_map1 * c1t;
             let c1n = c1t * n;
             // ∂F/∂q1 = −(g ∂(C1ρ1)/∂q1 + hm ∂(C1(ω1×ρ1))/∂q1) = X Ξ1, with
             // ∂(C1 v)/∂q1 = −C1[v]×Ξ1, C1[ρ1]× = [ρ1_N]× C1 and
@@ -443,7 +443,7 @@ impl Model {
                 j.fixed_view_mut::<3, 3>(wr, col).copy_from(blk);
             }
             // The moment arm turns with the tug: ∂(C1ᵀF)/∂q1.
-            let tq = (t * x_t + self.moment_maps[0] * skew(&(c1t * force))) * xi1;
+            let tq = (t * x_t + self.moment_map1 * skew(&(c1t * force))) * xi1;
             j.fixed_view_mut::<3, 4>(wr, c0(idx::Q1)).copy_from(&tq);
             j.fixed_view_mut::<3, 3>(wr, c0(idx::W1)).copy_from(&(tcn * arm.transpose()));
         }

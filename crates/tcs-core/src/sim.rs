@@ -18,6 +18,12 @@
 //! 4. **Extremes.** Peak tensions, minimum distance, max ψ1, ψ2, Euler angles
 //!    and swing angles: a sampled local maximum is refined by golden-section
 //!    search on the dense output of the two steps around it.
+//! 5. **Steady means.** ∫T dt and ∫Δl dt over the last 10% of the run, by
+//!    three-point Gauss–Legendre on each step's dense output.
+//!
+//! The node's states are weighted `tolerance.node_error_weight` in the
+//! error norm while all five cables are taut, 1 otherwise (set at each mode
+//! switch).
 //!
 //! Output goes through [`Observer`], with a no-op default, so that a Monte
 //! Carlo run stores no trace.
@@ -164,9 +170,10 @@ impl SteadyMeans {
     /// Adds ∫T dt and ∫Δl dt over [a, b] by three-point Gauss–Legendre
     /// quadrature (exact for degree 5) of `f` = (T, Δl) on the step's dense
     /// output. A step never straddles a cable switch, so T is smooth on it;
-    /// the trapezoidal rule on the step ends would leave an O(h²) error
-    /// (measured: 5e-5 relative in S1's steady tension at the default
-    /// tolerance) that no tolerance of the integrator controls.
+    /// the trapezoidal rule on the step ends left an O(h²) error that no
+    /// tolerance of the integrator controls (S1's steady tension 2.6e-5
+    /// relative off the tight run at rtol 3e-9, S3's 1.0e-4 with the node
+    /// weight at 0.01).
     fn add(&mut self, a: f64, b: f64, mut f: impl FnMut(f64) -> (f64, f64)) {
         const X: f64 = 0.774_596_669_241_483_4; // √(3/5)
         const W_END: f64 = 5.0 / 18.0;
