@@ -154,6 +154,9 @@ pub trait Stepper<const N: usize> {
     /// (a method may evaluate f at the step's end for it).
     fn accept(&mut self, f: &mut impl Rhs<N>, dense: &mut Self::Dense);
     /// Forget cached derivatives (after a discontinuity or a state change).
+    /// A caller that changes the system itself (the cable modes) must call
+    /// it: the first stage f(y0) and the Jacobian at (t, y0) are kept from
+    /// one attempt to the next otherwise.
     fn reset(&mut self);
     fn counters(&self) -> Counters;
     fn count_step(&mut self, accepted: bool);

@@ -1154,31 +1154,39 @@ mod tests {
         let mut y = m.initial_state(&s);
         y[idx::P] += 0.003;
         y[idx::PD + 2] -= 0.01;
-        let modes = [true; CABLES];
-        let jd = m.jacobian(&y, &modes).dense();
-        let f = |y: &State| {
-            let mut dy = State::zeros();
-            m.rhs(y, &modes, &mut dy);
-            dy
-        };
-        let mut worst = 0.0_f64;
-        for k in 0..N {
-            let h = 1e-6;
-            let (mut yp, mut ym) = (y, y);
-            yp[k] += h;
-            ym[k] -= h;
-            let fd = (f(&yp) - f(&ym)) / (2.0 * h);
-            for i in 0..N {
-                // The tug-mass column (m1 enters through η and 1/m1: entries
-                // ≤ |g|/m ≈ 7e-5 1/(kg s²), while m1 changes by < 1e-5 kg a
-                // step) is left out of J too.
-                let tol = if k == idx::M1 { 1e-4 } else { 1e-5 + 1e-6 * jd[(i, k)].abs() };
-                let e = (fd[i] - jd[(i, k)]).abs();
-                worst = worst.max(e);
-                assert!(e < tol, "J[{i}][{k}]: difference {} vs analytic {}", fd[i], jd[(i, k)]);
+        // All taut, and the mixed modes that take the other branches: the
+        // tether slack with the bridles taut, the tether taut with two
+        // bridles slack, everything slack.
+        let mut mixed = [true; CABLES];
+        mixed[2] = false;
+        mixed[4] = false;
+        let cases = [[true; CABLES], [false, true, true, true, true], mixed, [false; CABLES]];
+        for modes in cases {
+            let jd = m.jacobian(&y, &modes).dense();
+            let f = |y: &State| {
+                let mut dy = State::zeros();
+                m.rhs(y, &modes, &mut dy);
+                dy
+            };
+            let mut worst = 0.0_f64;
+            for k in 0..N {
+                let h = 1e-6;
+                let (mut yp, mut ym) = (y, y);
+                yp[k] += h;
+                ym[k] -= h;
+                let fd = (f(&yp) - f(&ym)) / (2.0 * h);
+                for i in 0..N {
+                    // The tug-mass column (m1 enters through η and 1/m1:
+                    // entries ≤ |g|/m ≈ 7e-5 1/(kg s²), while m1 changes by
+                    // < 1e-5 kg a step) is left out of J too.
+                    let tol = if k == idx::M1 { 1e-4 } else { 1e-5 + 1e-6 * jd[(i, k)].abs() };
+                    let e = (fd[i] - jd[(i, k)]).abs();
+                    worst = worst.max(e);
+                    assert!(e < tol, "modes {modes:?} J[{i}][{k}]: difference {} vs analytic {}", fd[i], jd[(i, k)]);
+                }
             }
+            eprintln!("modes {modes:?}: worst |J − FD| = {worst:.2e}");
         }
-        eprintln!("worst |J − FD| = {worst:.2e}");
     }
 
     /// The structured solve of (sI − J) z = x agrees with a dense LU.
@@ -1200,12 +1208,15 @@ mod tests {
         for r in 0..4 {
             assert!(only(12 + r, 12..19) && only(19 + r, 19..26));
         }
-        let sh = 37.0;
-        let a = SMatrix::<f64, N, N>::identity() * sh - j.dense();
+        // Two shifts on one Jacobian (a retry after a rejected step
+        // refactors the same J), and back.
         let x = State::from_fn(|i, _| (i as f64 * 0.37).sin());
-        let mut z = x;
-        j.solve_shifted(sh, &mut z);
-        assert!((a * z - x).norm() < 1e-12 * x.norm(), "{}", (a * z - x).norm());
+        for sh in [37.0, 4.2, 37.0] {
+            let a = SMatrix::<f64, N, N>::identity() * sh - j.dense();
+            let mut z = x;
+            j.solve_shifted(sh, &mut z);
+            assert!((a * z - x).norm() < 1e-12 * x.norm(), "shift {sh}: {}", (a * z - x).norm());
+        }
     }
 
     /// CONVENTIONS: reference state d = [0, −112.5917, 0] m in H, all cables
