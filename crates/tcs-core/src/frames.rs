@@ -127,43 +127,14 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
-/// ∂(C v)/∂q (3×4) for C = [`dcm_from_quat`]`(q)` (or its transpose) and a
-/// fixed v, analytic. With q = [a, u], n² = |q|², s = 2/n²:
-/// C v = v + s (a u×v + u×(u×v)) (Cᵀ: a → −a), so
-/// ∂/∂a = ±s u×v + K ∂s/∂a and
-/// ∂/∂u_k = s (±a e_k×v + e_k×(u×v) + u×(e_k×v)) + K ∂s/∂u_k,
-/// with K = ±a u×v + u×(u×v) and ∂s/∂q_k = −2 s q_k/n².
-/// Entries that vanish by symmetry vanish exactly (a difference quotient
-/// would leave rounding noise there that seeds out-of-plane motion).
-pub fn dcm_times_grad(q: [f64; 4], v: &Vector3<f64>, transpose: bool) -> nalgebra::Matrix3x4<f64> {
-    let sign = if transpose { -1.0 } else { 1.0 };
-    let a = sign * q[0];
-    let u = Vector3::new(q[1], q[2], q[3]);
-    let n2 = q[0] * q[0] + u.norm_squared();
-    let s = 2.0 / n2;
-    let uxv = u.cross(v);
-    let k = a * uxv + u.cross(&uxv);
-    let ds = |qk: f64| -2.0 * s * qk / n2;
-    let mut out = nalgebra::Matrix3x4::zeros();
-    out.set_column(0, &(sign * s * uxv + k * ds(q[0])));
-    for i in 0..3 {
-        let mut e = Vector3::zeros();
-        e[i] = 1.0;
-        let exv = e.cross(v);
-        let col = s * (a * exv + e.cross(&uxv) + u.cross(&exv)) + k * ds(u[i]);
-        out.set_column(i + 1, &col);
-    }
-    out
-}
-
 /// The body-frame rotation δθ that a change δq of the (not necessarily
 /// unit) quaternion q = [a, u] makes, δθ = Ξ(q) δq (3×4):
 /// q + δq = q ⊗ (1, δθ/2) to first order, so δθ = 2 (q̄ ⊗ δq)_vec / |q|² and
 /// Ξ = (2/|q|²) \[−u | aI − \[u\]×\]. Ξ q = 0: C(q) does not depend on |q|.
 /// With C = [`dcm_from_quat`]`(q)` (body → N, q̇ = ½ q ⊗ ω):
-/// ∂(C v)/∂q = −C \[v\]× Ξ and ∂(Cᵀ v)/∂q = \[Cᵀ v\]× Ξ for a fixed v, the
-/// same gradients as [`dcm_times_grad`] (checked in the tests), at the
-/// price of one 3×3 product per vector once Ξ is known.
+/// ∂(C v)/∂q = −C \[v\]× Ξ and ∂(Cᵀ v)/∂q = \[Cᵀ v\]× Ξ for a fixed v (checked
+/// in the tests against the direct gradient and against differences), at
+/// the price of one 3×3 product per vector once Ξ is known.
 pub fn rotation_of_quat_change(q: [f64; 4]) -> nalgebra::Matrix3x4<f64> {
     let (a, u) = (q[0], Vector3::new(q[1], q[2], q[3]));
     let s = 2.0 / (a * a + u.norm_squared());
@@ -194,6 +165,36 @@ pub fn wrap_pi(x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The direct gradient, the reference for [`rotation_of_quat_change`]:
+    /// ∂(C v)/∂q (3×4) for C = [`dcm_from_quat`]`(q)` (or its transpose) and a
+    /// fixed v, analytic. With q = [a, u], n² = |q|², s = 2/n²:
+    /// C v = v + s (a u×v + u×(u×v)) (Cᵀ: a → −a), so
+    /// ∂/∂a = ±s u×v + K ∂s/∂a and
+    /// ∂/∂u_k = s (±a e_k×v + e_k×(u×v) + u×(e_k×v)) + K ∂s/∂u_k,
+    /// with K = ±a u×v + u×(u×v) and ∂s/∂q_k = −2 s q_k/n².
+    /// Entries that vanish by symmetry vanish exactly (a difference quotient
+    /// would leave rounding noise there that seeds out-of-plane motion).
+    fn dcm_times_grad(q: [f64; 4], v: &Vector3<f64>, transpose: bool) -> nalgebra::Matrix3x4<f64> {
+        let sign = if transpose { -1.0 } else { 1.0 };
+        let a = sign * q[0];
+        let u = Vector3::new(q[1], q[2], q[3]);
+        let n2 = q[0] * q[0] + u.norm_squared();
+        let s = 2.0 / n2;
+        let uxv = u.cross(v);
+        let k = a * uxv + u.cross(&uxv);
+        let ds = |qk: f64| -2.0 * s * qk / n2;
+        let mut out = nalgebra::Matrix3x4::zeros();
+        out.set_column(0, &(sign * s * uxv + k * ds(q[0])));
+        for i in 0..3 {
+            let mut e = Vector3::zeros();
+            e[i] = 1.0;
+            let exv = e.cross(v);
+            let col = s * (a * exv + e.cross(&uxv) + u.cross(&exv)) + k * ds(u[i]);
+            out.set_column(i + 1, &col);
+        }
+        out
+    }
 
     /// The analytic gradient of C(q)v (and C(q)ᵀv) against central
     /// differences, at a quaternion off the unit sphere (the normalisation

@@ -627,6 +627,10 @@ impl<const N: usize> DenseOutput<N> for HermiteDense<N> {
 #[derive(Debug, Clone)]
 pub struct RosW<const N: usize> {
     tab: RosWTableau,
+    /// Increments of Σ a_ij u_j from stage to stage: row i = a_i − a_{i−1},
+    /// row `stages` = b − a_{stages−1} (RODAS5P's last rows differ from the
+    /// one before in one entry: stiffly accurate).
+    a_step: [[f64; 8]; 9],
     u: [SVector<f64, N>; 8],
     /// Per-component weights of the error norm (None: all 1).
     weights: Option<SVector<f64, N>>,
@@ -647,8 +651,14 @@ pub struct RosW<const N: usize> {
 
 impl<const N: usize> RosW<N> {
     pub fn new(tab: RosWTableau, rtol: f64, atol: f64) -> Self {
+        let mut a_step = [[0.0; 8]; 9];
+        for i in 1..=tab.stages {
+            let row = if i < tab.stages { tab.a[i] } else { tab.b };
+            a_step[i] = std::array::from_fn(|j| row[j] - tab.a[i - 1][j]);
+        }
         Self {
             tab,
+            a_step,
             u: [SVector::zeros(); 8],
             weights: None,
             rtol,
@@ -710,14 +720,11 @@ impl<const N: usize> RosW<N> {
             self.counters.jacobians += 1;
             self.jac_valid = true;
         }
-        let Self { tab, u, counters, f0, .. } = self;
+        let Self { tab, a_step, u, counters, f0, .. } = self;
         let inv = 1.0 / (tab.gamma * h);
         let inv_h = 1.0 / h;
-        // Σ a_ij u_j is carried from stage to stage: stage i adds
-        // (a_ij − a_{i−1,j}) u_j (RODAS5P's last rows differ from the one
-        // before in one entry: stiffly accurate).
+        // Σ a_ij u_j, carried from stage to stage by `a_step`.
         let mut dy = SVector::<f64, N>::zeros();
-        let mut prev = [0.0; 8];
         for i in 0..tab.stages {
             // Stage i is built and solved in place in u[i].
             let (done, rest) = u.split_at_mut(i);
@@ -725,9 +732,7 @@ impl<const N: usize> RosW<N> {
             if i == 0 {
                 *ui = *f0;
             } else {
-                let d: [f64; 8] = std::array::from_fn(|j| tab.a[i][j] - prev[j]);
-                add_combination(&mut dy, &d[..i], done);
-                prev = tab.a[i];
+                add_combination(&mut dy, &a_step[i][..i], done);
                 f.eval(t, &(y + dy), ui);
                 counters.rhs_evaluations += 1;
             }
@@ -736,8 +741,7 @@ impl<const N: usize> RosW<N> {
             f.solve_shifted(inv, ui);
         }
         let n = tab.stages;
-        let d: [f64; 8] = std::array::from_fn(|j| tab.b[j] - prev[j]);
-        add_combination(&mut dy, &d[..n], &u[..n]);
+        add_combination(&mut dy, &a_step[n][..n], &u[..n]);
         let mut inc = self.comp;
         inc += dy;
         let mut err = SVector::<f64, N>::zeros();

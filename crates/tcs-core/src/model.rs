@@ -194,13 +194,14 @@ impl Model {
         let kb = p.bridle_stiffness_n_m;
         let cb = p.bridle_damping_n_s_m;
         let lb = p.bridle_length_m;
-        let inv = |i: [f64; 3]| Matrix3::from_diagonal(&Vector3::from(i).map(|x| 1.0 / x));
+        let inv_inertia1 = Vector3::from(p.tug_inertia_kg_m2).map(|x| 1.0 / x);
+        let inv_inertia2 = Vector3::from(p.target_inertia_kg_m2).map(|x| 1.0 / x);
         Self {
-            moment_map1: inv(p.tug_inertia_kg_m2) * skew(&derived.rho1_b1),
+            moment_map1: Matrix3::from_diagonal(&inv_inertia1) * skew(&derived.rho1_b1),
             inertia1: Vector3::from(p.tug_inertia_kg_m2),
             inertia2: Vector3::from(p.target_inertia_kg_m2),
-            inv_inertia1: Vector3::from(p.tug_inertia_kg_m2).map(|x| 1.0 / x),
-            inv_inertia2: Vector3::from(p.target_inertia_kg_m2).map(|x| 1.0 / x),
+            inv_inertia1,
+            inv_inertia2,
             k: [derived.tether_k, kb, kb, kb, kb],
             c: [p.tether_damping_n_s_m, cb, cb, cb, cb],
             natural: [p.tether_length_m, lb, lb, lb, lb],
@@ -381,8 +382,7 @@ impl Model {
         let (xi1, xi2) = (rotation_of_quat_change(q1), rotation_of_quat_change(q2));
         let (w1, w2) = (kin.w1, kin.w2);
         let rho1 = self.derived.rho1_b1;
-        let inv_i = |i: &Vector3<f64>| Matrix3::from_diagonal(&i.map(|x| 1.0 / x));
-        let (inv_i1, inv_i2) = (inv_i(&self.inertia1), inv_i(&self.inertia2));
+        let (inv_i1, inv_i2) = (Matrix3::from_diagonal(&self.inv_inertia1), Matrix3::from_diagonal(&self.inv_inertia2));
 
         jac.eta1_dot = kin.eta1_dot;
         jac.invalidate();
@@ -900,9 +900,7 @@ impl Lu12 {
         }
     }
 
-    fn solve(&self, b: &SVector<f64, 12>) -> SVector<f64, 12> {
-        let mut x = [0.0; 12];
-        x.copy_from_slice(b.as_slice());
+    fn solve(&self, mut x: [f64; 12]) -> [f64; 12] {
         for k in 0..12 {
             x.swap(k, self.piv[k]);
         }
@@ -923,7 +921,7 @@ impl Lu12 {
                 x[i] -= c[i] * xj;
             }
         }
-        SVector::from(x)
+        x
     }
 }
 
@@ -1036,7 +1034,7 @@ impl FullJacobian {
                 *r += c * xk;
             }
         }
-        let zv = f.lu.solve(&SVector::from(rhs));
+        let zv = f.lu.solve(rhs);
         let inv_s = 1.0 / s;
         let mut zc = [0.0; NC];
         for k in 0..3 {
