@@ -59,7 +59,7 @@
 //! norm (0.1) then halved RODAS5P's steps at unchanged accuracy
 //! (`Tolerance::node_error_weight`).
 //!
-//! The last factor of 2.7 (S1 from 10 451 steps and 0.074 s to 6 018 and
+//! The last factor of 2.8 (S1 from 10 451 steps and 0.075 s to 6 018 and
 //! 0.027 s) came from three places. (1) The steady means were trapezoidal
 //! sums over the steps, an O(h²) error that no tolerance controls and that
 //! bound the tolerance (S1's steady tension 2.6e-5 relative off at the old
