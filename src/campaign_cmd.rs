@@ -10,7 +10,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use tcs_campaign::report;
 use tcs_campaign::runner;
 use tcs_campaign::{Campaign, CampaignFile, Progress, RunConfig, RunRecord, RunnerError, Shard};
-use tcs_core::RISK_NAMES;
+use tcs_core::Risk;
 
 use crate::exit::{self, BadInput};
 
@@ -177,7 +177,7 @@ struct CliProgress {
     bar: Mutex<Option<ProgressBar>>,
     done: AtomicU64,
     failed: AtomicU64,
-    counts: [AtomicU64; 7],
+    counts: [AtomicU64; Risk::COUNT],
     total: AtomicU64,
     already: AtomicU64,
     start: Mutex<Instant>,
@@ -201,7 +201,7 @@ impl CliProgress {
 
     fn risk_text(&self) -> String {
         let mut s: Vec<String> =
-            RISK_NAMES.iter().zip(&self.counts).map(|(n, c)| format!("{n} {}", c.load(Ordering::Relaxed))).collect();
+            Risk::ALL.iter().zip(&self.counts).map(|(r, c)| format!("{r} {}", c.load(Ordering::Relaxed))).collect();
         let f = self.failed.load(Ordering::Relaxed);
         if f > 0 {
             s.push(format!("failed {f}"));
@@ -231,10 +231,8 @@ impl Progress for CliProgress {
 
     fn finished(&self, r: &RunRecord) {
         let done = self.done.fetch_add(1, Ordering::Relaxed) + 1;
-        for (k, t) in r.risks.as_array().iter().enumerate() {
-            if t.is_some() {
-                self.counts[k].fetch_add(1, Ordering::Relaxed);
-            }
+        for r in r.risks.occurred().iter() {
+            self.counts[r.index()].fetch_add(1, Ordering::Relaxed);
         }
         if r.status != tcs_campaign::Status::Ok {
             self.failed.fetch_add(1, Ordering::Relaxed);

@@ -1,5 +1,6 @@
 //! `tcs envelope` and `tcs regress`.
 
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -21,7 +22,31 @@ pub fn envelope(file: &Path, out: Option<&Path>, threads: Option<usize>, quiet: 
     }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build()?;
     let t0 = Instant::now();
-    let report = pool.install(|| envelope::run(&env));
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let last = std::sync::Mutex::new(Instant::now());
+    let show = !quiet && std::io::stderr().is_terminal();
+    let on_probe = || {
+        let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        if quiet {
+            return;
+        }
+        let mut l = last.lock().unwrap_or_else(|e| e.into_inner());
+        // A live counter on a terminal, a line every 10 s in a log.
+        let every = if show { 0.2 } else { 10.0 };
+        if l.elapsed().as_secs_f64() >= every {
+            *l = Instant::now();
+            let el = t0.elapsed().as_secs_f64();
+            if show {
+                eprint!("\r{n} simulations, {:.1}/s, {el:.0} s", n as f64 / el.max(1e-9));
+            } else {
+                eprintln!("{n} simulations, {:.1}/s, {el:.0} s", n as f64 / el.max(1e-9));
+            }
+        }
+    };
+    let report = pool.install(|| envelope::run(&env, &on_probe));
+    if show {
+        eprint!("\r\x1b[K");
+    }
     let wall = t0.elapsed().as_secs_f64();
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     write_atomic(&out.join("envelope.json"), (serde_json::to_string_pretty(&report)? + "\n").as_bytes())

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use anyhow::Context;
 use tcs_core::sim::{RunError, RunOptions};
-use tcs_core::{Metrics, Observables, Recorder, Scenario, RISK_NAMES};
+use tcs_core::{Metrics, Observables, Recorder, Scenario};
 
 use crate::exit::{self, BadInput, Numerical};
 
@@ -88,16 +88,17 @@ fn write_timeseries(path: &Path, samples: &[Observables]) -> std::io::Result<()>
 
 fn print_summary(s: &Scenario, m: &Metrics, path: &Path) {
     println!(
-        "{}  (F = {} N, t = {:.1} s)",
+        "{}  (F = {} N, t = {:.1} s, ended by {})",
         s.name.as_deref().unwrap_or(&path.display().to_string()),
         s.thrust_n,
-        m.final_state.t_s
+        m.final_state.t_s,
+        m.end_reason.name()
     );
     println!("risks:");
     let mut any = false;
-    for (name, t) in RISK_NAMES.iter().zip(m.risks.as_array()) {
+    for (r, t) in m.risks.iter() {
         if let Some(t) = t {
-            println!("  {name:<14} first at t = {t:.3} s");
+            println!("  {:<14} first at t = {t:.3} s ({})", r.name(), r.class().name().replace('_', "-"));
             any = true;
         }
     }
@@ -124,6 +125,12 @@ fn print_summary(s: &Scenario, m: &Metrics, path: &Path) {
     let g = m.target_euler_max_abs_deg;
     println!("  tug |euler| max    {:.3} {:.3} {:.3} deg (alpha beta gamma)", e[0], e[1], e[2]);
     println!("  target |euler| max {:.3} {:.3} {:.3} deg", g[0], g[1], g[2]);
+    for (name, sl) in [("tether", &m.tether_slack), ("bridles", &m.bridle_slack)] {
+        println!(
+            "  {name:<7} slack     {} episodes, deepest {:.3e} m, longest {:.3} s, total {:.3} s, severity {:.3}, retaut jump {:.3} N",
+            sl.episodes, sl.depth_max_m, sl.duration_max_s, sl.time_total_s, sl.severity, sl.retaut_jump_max_n
+        );
+    }
     let f = &m.final_state;
     println!("final:");
     println!(

@@ -132,14 +132,16 @@ fn missing_file_is_bad_input() {
 
 /// A run that cannot be completed numerically reports the time and the
 /// state and exits 3; it never panics. Here a tether 1e9 times stiffer than
-/// Table 1 forces the explicit method's step below what `max_steps` allows.
+/// Table 1 forces the explicit method's step below what `max_steps` allows
+/// (the rupture load is lifted: the stiff tether would otherwise end the run
+/// by rupture at once).
 #[test]
 fn numerical_failure_reports_time_and_state() {
     let dir = tmpdir("numfail");
     let p = write(
         &dir,
         "stiff.json",
-        r#"{"params": {"tether_stiffness_n_m": 5.9e11}, "tolerance": {"max_steps": 20000}, "deviation": {"rel_velocity_m_s": [0, -0.1, 0]}}"#,
+        r#"{"params": {"tether_stiffness_n_m": 5.9e11}, "thresholds": {"rupture_load_n": 1e30}, "tolerance": {"max_steps": 20000}, "deviation": {"rel_velocity_m_s": [0, -0.1, 0]}}"#,
     );
     let o = tcs(&["simulate", p.to_str().unwrap()]);
     let e = stderr(&o);

@@ -1,7 +1,9 @@
 //! Convergence (the performance issue's accuracy floor): every metric of
 //! `metrics.json` with the default method and tolerance (RODAS5P, 3e-9)
 //! agrees with a run at 1000× tighter tolerance, to 1e-4 relative (1e-6
-//! absolute for values near zero); every risk first-time to 1e-3 s. The
+//! absolute for values near zero; a slack severity, a ratio to its
+//! thresholds, to 1e-4 absolute: its decision scale is 1); every risk
+//! first-time to 1e-3 s. The
 //! tight run uses the explicit DOPRI5, an independent method whose steps
 //! are held to ~11 ms by the node's stiff mode, so its error is far below
 //! the tolerance (`tcs bench` shows the same check for S1–S4).
@@ -46,6 +48,8 @@ fn check(name: &str) {
                 let err = if k.starts_with(".risks") {
                     assert!((x - y).abs() < RISK_TIME_TOL_S, "{name} {k}: {x} vs {y}");
                     0.0
+                } else if k.ends_with("severity") {
+                    (x - y).abs()
                 } else if y.abs() < ABS_TOL / REL_TOL {
                     (x - y).abs() / ABS_TOL * REL_TOL
                 } else {

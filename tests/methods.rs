@@ -49,7 +49,7 @@ fn dopri5_reference_steady_tension_and_cost() {
 fn rosw_case3_impact_closed_form() {
     let m = run(&rosw(scenario("case3_longitudinal")));
     assert!(rel(m.tether_tension_max_n, 49.196) < 2e-3, "{}", m.tether_tension_max_n);
-    let t = m.risks.tether_slack.unwrap();
+    let t = m.tether_slack.first_episode_t_s.unwrap();
     assert!((t - 4.372).abs() < 0.01, "{t}");
 }
 

@@ -7,6 +7,7 @@
 mod common;
 
 use common::{rel, run, run_sampled, scenario, upward_crossings};
+use tcs_core::Risk;
 use tcs_core::Scenario;
 
 /// Masses of Table 1.
@@ -72,7 +73,7 @@ fn closed_form_steady_bridle_tension() {
 #[test]
 fn paper_fig3_reference_state_stays_quiet() {
     let m = run(&scenario("reference"));
-    assert!(!m.risks.any(), "{:?}", m.risks);
+    assert!(m.risks.occurred().is_empty(), "{:?}", m.risks);
     assert!(m.tether_tension_max_n < 0.7, "{}", m.tether_tension_max_n);
     assert!(m.theta_max_deg.abs() < 0.01 && m.theta_min_deg.abs() < 0.01);
     assert!(m.phi_max_deg.abs() < 1e-6 && m.phi_min_deg.abs() < 1e-6);
@@ -156,10 +157,18 @@ fn paper_case1_target_spin() {
         let slack = samples.iter().any(|o| o.t_s > 0.0 && o.bridle_tension_n[j] == 0.0);
         assert!(slack, "bridle {j} never slack");
     }
-    assert!(m.risks.attitude_loss.is_some());
-    assert!(m.risks.intertwist.is_none() && m.risks.collision.is_none() && m.risks.rupture.is_none());
-    let t_slack = m.risks.tether_slack.expect("the engine finds a brief tether slack, see above");
+    assert!(m.risks.get(Risk::AttitudeLoss).is_some());
+    assert!(
+        m.risks.get(Risk::Intertwist).is_none()
+            && m.risks.get(Risk::Collision).is_none()
+            && m.risks.get(Risk::Rupture).is_none()
+    );
+    let t_slack = m.tether_slack.first_episode_t_s.expect("the engine finds a brief tether slack, see above");
     assert!((7.0..9.0).contains(&t_slack), "{t_slack}");
+    // Sub-millimetre: an operational episode, not the tether-slack risk
+    // (slack_depth_m = 1 cm).
+    assert!(m.tether_slack.depth_max_m < 1e-3, "{}", m.tether_slack.depth_max_m);
+    assert!(m.risks.get(Risk::TetherSlack).is_none());
     let mut pitch = Vec::new();
     for node in [0.1, 10.0] {
         let mut s2 = s.clone();
@@ -181,7 +190,7 @@ fn paper_fig6_intertwist_at_2_deg_s() {
     let mut s = scenario("case1_target_spin");
     s.deviation.target_rate_deg_s = [0.0, 0.0, 2.0];
     let m = run(&s);
-    assert!(m.risks.intertwist.is_some() && m.psi1_max_deg > 90.0, "{}", m.psi1_max_deg);
+    assert!(m.risks.get(Risk::Intertwist).is_some() && m.psi1_max_deg > 90.0, "{}", m.psi1_max_deg);
     let base = run(&scenario("case1_target_spin"));
     assert!(base.psi1_max_deg < 45.0);
 }
@@ -215,8 +224,12 @@ fn paper_case2_transversal_velocity() {
     let period = down[1] - down[0];
     assert!(rel(period, 3020.0) < CASE2_PERIOD_REL_TOL, "{period}");
     assert!(m.tether_tension_max_n < 0.8);
-    assert!(m.risks.tether_slack.is_none() && m.risks.bridle_slack.is_none());
-    assert!(m.risks.collision.is_none() && m.risks.rupture.is_none() && m.risks.spin.is_none());
+    assert!(m.risks.get(Risk::TetherSlack).is_none() && m.risks.get(Risk::BridleSlack).is_none());
+    assert!(
+        m.risks.get(Risk::Collision).is_none()
+            && m.risks.get(Risk::Rupture).is_none()
+            && m.risks.get(Risk::Spin).is_none()
+    );
     assert!(m.psi1_max_deg < 2.0 && m.psi2_max_deg < 2.0);
 }
 
@@ -249,9 +262,9 @@ fn paper_fig9_spin_at_0p6_m_s() {
     let mut s = scenario("case2_transversal");
     s.deviation.rel_velocity_m_s = [0.6, 0.0, 0.0];
     s.duration_s = Some(4000.0);
-    assert!(run(&s).risks.spin.is_some());
+    assert!(run(&s).risks.get(Risk::Spin).is_some());
     s.deviation.rel_velocity_m_s = [0.4, 0.0, 0.0];
-    assert!(run(&s).risks.spin.is_none());
+    assert!(run(&s).risks.get(Risk::Spin).is_none());
 }
 
 /// Case 3 (Fig. 11) closed form of the first impact: with the tether and the
@@ -285,11 +298,13 @@ fn paper_case3_longitudinal_impact() {
     assert!(rel(m.tether_tension_max_n, CASE3_PEAK_CLOSED_FORM_N) < CASE3_PEAK_REL_TOL);
     assert!((end - CASE3_IMPACT_CLOSED_FORM_S).abs() < CASE3_IMPACT_TOL_S, "{end}");
     assert!((end - 4.2).abs() < 0.05, "paper's 4.2 s");
-    // Rebound (tension zero) and repeated impacts: the tether goes slack.
-    assert!(m.risks.tether_slack.is_some());
+    // Rebound (tension zero) and repeated impacts: the tether goes slack,
+    // deep and long enough to be the tether-slack risk.
+    println!("case 3 tether slack: {:?}", m.tether_slack);
+    assert!(m.risks.get(Risk::TetherSlack).is_some());
     assert!(m.solver.mode_switches > 10, "{}", m.solver.mode_switches);
     // The tug's pitch swings beyond the 20° threshold (paper: up to 23°).
-    assert!(m.risks.attitude_loss.is_some());
+    assert!(m.risks.get(Risk::AttitudeLoss).is_some());
 }
 
 /// Repeated impacts settle (Fig. 11(b)): the last slack episode of the
@@ -315,7 +330,7 @@ fn paper_fig11_impacts_settle() {
 #[test]
 fn paper_case_a_rupture() {
     let m = run(&scenario("caseA_rupture"));
-    let t = m.risks.rupture.expect("rupture");
+    let t = m.risks.get(Risk::Rupture).expect("rupture");
     assert!(t < 4.3, "{t}");
     assert!(m.tether_tension_max_n >= 2607.5);
 }
@@ -325,12 +340,12 @@ fn paper_case_a_rupture() {
 #[test]
 fn paper_case_b_collision() {
     let m = run(&scenario("caseB_collision"));
-    assert!(m.risks.collision.is_some());
+    assert!(m.risks.get(Risk::Collision).is_some());
     assert!(m.distance_min_m < 20.0);
-    assert!(m.risks.rupture.is_none());
+    assert!(m.risks.get(Risk::Rupture).is_none());
     let mut s: Scenario = scenario("caseB_collision");
     s.deviation.rel_velocity_m_s = [0.0, -0.5, 0.0];
-    assert!(run(&s).risks.collision.is_none());
+    assert!(run(&s).risks.get(Risk::Collision).is_none());
 }
 
 /// Fig. 13: more thrust, smaller rebound: the minimum distance after the

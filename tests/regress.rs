@@ -109,7 +109,7 @@ fn committed_nightly_baseline_matches_the_campaign_file() {
     assert_eq!(m["complete"], true);
     let map: serde_json::Value = serde_json::from_slice(&std::fs::read(base.join("risk_map.json")).unwrap()).unwrap();
     // Every risk occurs with non-zero probability at some thrust level.
-    for r in tcs_core::RISK_NAMES {
+    for r in tcs_core::Risk::ALL.map(|r| r.name()) {
         let any = map["thrust_levels"].as_array().unwrap().iter().any(|l| l["risks"][r]["count"].as_u64().unwrap() > 0);
         assert!(any, "risk {r} never occurs in the nightly campaign");
     }

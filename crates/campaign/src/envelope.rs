@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 use tcs_core::sim::{simulate, RunOptions};
-use tcs_core::{NoObserver, Risks, Scenario, RISK_NAMES};
+use tcs_core::{NoObserver, RiskSet, Risks, Scenario};
 
 use crate::paths;
 use crate::spec::{CampaignFile, Distribution, NormalSpec, SpecError};
@@ -103,7 +103,7 @@ pub struct EnvelopeFile {
     pub thrust_n: Vec<f64>,
     #[serde(default)]
     pub base: Scenario,
-    /// Risks that count (default: all seven).
+    /// Risks that count (default: the mission-ending and hazardous ones).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub risks: Option<Vec<String>>,
     #[serde(default)]
@@ -118,23 +118,10 @@ fn err(field: impl Into<String>, message: impl Into<String>) -> SpecError {
     SpecError { field: field.into(), message: message.into() }
 }
 
-fn risk_indices(field: &str, names: &Option<Vec<String>>, default: &[usize]) -> Result<Vec<usize>, SpecError> {
+fn risk_set(field: &str, names: &Option<Vec<String>>, default: RiskSet) -> Result<RiskSet, SpecError> {
     match names {
-        None => Ok(default.to_vec()),
-        Some(v) => {
-            let mut out = Vec::new();
-            for n in v {
-                let i = RISK_NAMES
-                    .iter()
-                    .position(|r| r == n)
-                    .ok_or_else(|| err(field, format!("unknown risk `{n}`; risks: {}", RISK_NAMES.join(", "))))?;
-                out.push(i);
-            }
-            if out.is_empty() {
-                return Err(err(field, "needs at least one risk"));
-            }
-            Ok(out)
-        }
+        None => Ok(default),
+        Some(v) => RiskSet::from_names(v).map_err(|m| err(field, m)),
     }
 }
 
@@ -167,9 +154,9 @@ pub struct Envelope {
     pub file: EnvelopeFile,
     pub hash: String,
     base_value: Value,
-    risks: Vec<usize>,
-    axis_risks: Vec<Vec<usize>>,
-    plane_risks: Vec<usize>,
+    risks: RiskSet,
+    axis_risks: Vec<RiskSet>,
+    plane_risks: RiskSet,
 }
 
 impl Envelope {
@@ -184,13 +171,12 @@ impl Envelope {
             let s = Scenario { thrust_n: *f, ..file.base.clone() };
             s.validate().map_err(|e| err(format!("base.{}", e.field), e.message))?;
         }
-        let all: Vec<usize> = (0..RISK_NAMES.len()).collect();
-        let risks = risk_indices("risks", &file.risks, &all)?;
+        let risks = risk_set("risks", &file.risks, RiskSet::default_counted())?;
         let valid = paths::valid_paths();
         let mut axis_risks = Vec::new();
         for (i, a) in file.axes.iter().enumerate() {
             check_axis(&format!("axes[{i}]"), a, &valid)?;
-            axis_risks.push(risk_indices(&format!("axes[{i}].risks"), &a.risks, &risks)?);
+            axis_risks.push(risk_set(&format!("axes[{i}].risks"), &a.risks, risks)?);
         }
         for (i, p) in file.planes.iter().enumerate() {
             check_axis(&format!("planes[{i}].x"), &p.x, &valid)?;
@@ -211,7 +197,7 @@ impl Envelope {
             if !(pr.target > 0.0 && pr.target < 1.0) {
                 return Err(err("probabilistic.target", format!("must be in (0, 1), got {}", pr.target)));
             }
-            risk_indices("probabilistic.risks", &pr.risks, &risks)?;
+            risk_set("probabilistic.risks", &pr.risks, risks)?;
         }
         let base_value = serde_json::to_value(&file.base).map_err(|e| err("base", e.to_string()))?;
         let mut canonical = file.clone();
@@ -220,7 +206,7 @@ impl Envelope {
             .iter()
             .map(|b| format!("{b:02x}"))
             .collect();
-        Ok(Self { hash, base_value, plane_risks: risks.clone(), risks, axis_risks, file })
+        Ok(Self { hash, base_value, plane_risks: risks, risks, axis_risks, file })
     }
 }
 
@@ -233,27 +219,14 @@ struct Probe {
 
 impl Probe {
     /// Unsafe for the given risks? A numerical failure counts as unsafe.
-    fn unsafe_for(&self, risks: &[usize]) -> bool {
-        match &self.risks {
-            Some(r) => {
-                let a = r.as_array();
-                risks.iter().any(|&i| a[i].is_some())
-            }
-            None => true,
-        }
+    fn unsafe_for(&self, risks: RiskSet) -> bool {
+        self.risks.as_ref().is_none_or(|r| r.any_in(risks))
     }
 
-    /// The earliest counted risk and its time.
-    fn first(&self, risks: &[usize]) -> (Option<String>, Option<f64>) {
+    /// The earliest of the given risks and its time.
+    fn first(&self, risks: RiskSet) -> (Option<String>, Option<f64>) {
         match &self.risks {
-            Some(r) => {
-                let a = r.as_array();
-                risks
-                    .iter()
-                    .filter_map(|&i| a[i].map(|t| (RISK_NAMES[i].to_string(), t)))
-                    .min_by(|x, y| x.1.total_cmp(&y.1))
-                    .map_or((None, None), |(n, t)| (Some(n), Some(t)))
-            }
+            Some(r) => r.first_in(risks).map_or((None, None), |(r, t)| (Some(r.name().to_string()), Some(t))),
             None => (Some("numerical_failure".into()), None),
         }
     }
@@ -299,15 +272,23 @@ pub struct Switch {
     pub t_s: Option<f64>,
 }
 
-/// The boundary for one criterion ("any" counted risk, or one risk).
+/// The boundary for one criterion ("any" counted risk, or one risk), from
+/// every probe of the axis.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Boundary {
-    /// The smallest unsafe magnitude in the range (the range's start when
-    /// unsafe there), or null when the whole range is safe.
+    /// The smallest magnitude at which a probe saw the risk (the range's
+    /// start when unsafe there), or null when every probe was clean.
     pub critical: Option<f64>,
+    /// [largest clean probe below `critical`, `critical`] (null below at
+    /// the range's start).
+    pub bracket: Option<[Option<f64>; 2]>,
     pub risk: Option<String>,
     pub t_s: Option<f64>,
+    /// Every safe/unsafe switch between neighbouring probes.
     pub switches: Vec<Switch>,
+    /// Unsafe, then safe again at a larger magnitude: the boundary is not
+    /// monotone and `critical` alone does not describe it.
+    pub non_monotone: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -323,7 +304,8 @@ pub struct AxisResult {
     pub any: Boundary,
     /// Each counted risk on its own.
     pub per_risk: BTreeMap<String, Boundary>,
-    pub scan: Vec<ScanPoint>,
+    /// Every probe of the axis (coarse scan and bisections), by magnitude.
+    pub probes: Vec<ScanPoint>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -388,75 +370,102 @@ fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect()
 }
 
-/// Bisects a switch between `a` (one state) and `b` (the other); returns
-/// the final bracket and the probe at its unsafe end.
-fn bisect(
-    f: &(dyn Fn(f64) -> Probe + Sync),
-    crit: &[usize],
-    a: f64,
-    b: f64,
-    pa: &Probe,
-    pb: &Probe,
-    tol: f64,
-) -> (f64, f64, Probe, u64) {
-    let (mut lo, mut hi) = (a, b);
-    let (mut plo, mut phi) = (pa.clone(), pb.clone());
-    let lo_unsafe = plo.unsafe_for(crit);
-    let mut runs = 0;
-    while (hi - lo).abs() > tol {
-        let m = 0.5 * (lo + hi);
-        let pm = f(m);
-        runs += 1;
-        if pm.unsafe_for(crit) == lo_unsafe {
-            lo = m;
-            plo = pm;
-        } else {
-            hi = m;
-            phi = pm;
-        }
-    }
-    if lo_unsafe {
-        (lo, hi, plo, runs)
-    } else {
-        (lo, hi, phi, runs)
-    }
+/// The midpoint of a bracket, if it lies strictly inside it (a bracket at
+/// floating-point resolution has none).
+fn midpoint(lo: f64, hi: f64) -> Option<f64> {
+    let m = lo + 0.5 * (hi - lo);
+    (lo < m && m < hi).then_some(m)
 }
 
-fn boundary(
-    f: &(dyn Fn(f64) -> Probe + Sync),
-    crit: &[usize],
-    mags: &[f64],
-    probes: &[Probe],
-    tol: f64,
-) -> (Boundary, u64) {
-    let states: Vec<bool> = probes.iter().map(|p| p.unsafe_for(crit)).collect();
-    let pairs: Vec<usize> = (0..mags.len() - 1).filter(|&i| states[i] != states[i + 1]).collect();
-    let results: Vec<(Switch, u64)> = pairs
-        .par_iter()
-        .map(|&i| {
-            let (lo, hi, pu, runs) = bisect(f, crit, mags[i], mags[i + 1], &probes[i], &probes[i + 1], tol);
-            let (risk, t_s) = pu.first(crit);
-            let kind = if states[i] { "unsafe_to_safe" } else { "safe_to_unsafe" };
-            let magnitude = if states[i] { lo } else { hi };
-            (Switch { kind: kind.into(), magnitude, bracket: [lo, hi], risk, t_s }, runs)
+/// At most this many bisection rounds (each halves every open bracket).
+const MAX_ROUNDS: usize = 200;
+
+/// Refines every safe/unsafe switch of every criterion in the pool of
+/// probes until each bracket is narrower than `tol` (or at floating-point
+/// resolution). Each round probes the midpoints of all open brackets of all
+/// criteria at once, in parallel; every probe then serves every criterion.
+fn refine_pool(f: &(dyn Fn(f64) -> Probe + Sync), criteria: &[RiskSet], pool: &mut Vec<(f64, Probe)>, tol: f64) -> u64 {
+    let mut runs = 0;
+    for _ in 0..MAX_ROUNDS {
+        let mut mids: Vec<f64> = Vec::new();
+        for &crit in criteria {
+            for w in pool.windows(2) {
+                let ((a, pa), (b, pb)) = (&w[0], &w[1]);
+                if pa.unsafe_for(crit) != pb.unsafe_for(crit) && b - a > tol {
+                    mids.extend(midpoint(*a, *b));
+                }
+            }
+        }
+        mids.sort_by(f64::total_cmp);
+        mids.dedup();
+        if mids.is_empty() {
+            break;
+        }
+        let probes: Vec<(f64, Probe)> = mids.par_iter().map(|&m| (m, f(m))).collect();
+        runs += probes.len() as u64;
+        pool.extend(probes);
+        pool.sort_by(|x, y| x.0.total_cmp(&y.0));
+    }
+    runs
+}
+
+/// The boundary of one criterion from the pool.
+fn boundary(crit: RiskSet, pool: &[(f64, Probe)]) -> Boundary {
+    let states: Vec<bool> = pool.iter().map(|(_, p)| p.unsafe_for(crit)).collect();
+    let switches: Vec<Switch> = (0..pool.len().saturating_sub(1))
+        .filter(|&i| states[i] != states[i + 1])
+        .map(|i| {
+            let (lo, hi) = (pool[i].0, pool[i + 1].0);
+            let (kind, at) = if states[i] { ("unsafe_to_safe", i) } else { ("safe_to_unsafe", i + 1) };
+            let (risk, t_s) = pool[at].1.first(crit);
+            Switch { kind: kind.into(), magnitude: pool[at].0, bracket: [lo, hi], risk, t_s }
         })
         .collect();
-    let runs = results.iter().map(|r| r.1).sum();
-    let switches: Vec<Switch> = results.into_iter().map(|r| r.0).collect();
-    let (critical, risk, t_s) = if states[0] {
-        let (r, t) = probes[0].first(crit);
-        (Some(mags[0]), r, t)
-    } else {
-        match switches.iter().find(|s| s.kind == "safe_to_unsafe") {
-            Some(s) => (Some(s.magnitude), s.risk.clone(), s.t_s),
-            None => (None, None, None),
+    let first = states.iter().position(|s| *s);
+    let (critical, bracket, risk, t_s) = match first {
+        None => (None, None, None, None),
+        Some(i) => {
+            let (risk, t) = pool[i].1.first(crit);
+            let below = (i > 0).then(|| pool[i - 1].0);
+            (Some(pool[i].0), Some([below, Some(pool[i].0)]), risk, t)
         }
     };
-    (Boundary { critical, risk, t_s, switches }, runs)
+    let non_monotone = switches.iter().any(|s| s.kind == "unsafe_to_safe");
+    Boundary { critical, bracket, risk, t_s, switches, non_monotone }
 }
 
-fn names(ix: &[usize]) -> Vec<String> {
-    ix.iter().map(|&i| RISK_NAMES[i].to_string()).collect()
+/// Bisects a ray between `a` (safe) and `b` (unsafe) to `tol` or to
+/// floating-point resolution; returns the unsafe end and its probe.
+fn bisect_ray(
+    f: &(dyn Fn(f64) -> Probe + Sync),
+    crit: RiskSet,
+    a: f64,
+    b: f64,
+    pb: &Probe,
+    tol: f64,
+) -> (f64, Probe, u64) {
+    let (mut lo, mut hi, mut phi) = (a, b, pb.clone());
+    let mut runs = 0;
+    while hi - lo > tol {
+        let Some(m) = midpoint(lo, hi) else { break };
+        let pm = f(m);
+        runs += 1;
+        if pm.unsafe_for(crit) {
+            hi = m;
+            phi = pm;
+        } else {
+            lo = m;
+        }
+    }
+    (hi, phi, runs)
+}
+
+fn scan_point(m: f64, p: &Probe) -> ScanPoint {
+    ScanPoint {
+        magnitude: m,
+        risks: p.risks.map_or_else(Vec::new, |r| r.occurred().names()),
+        failure: p.failure.clone(),
+    }
 }
 
 /// Scales a distribution's spread about its centre by `s`.
@@ -497,13 +506,15 @@ pub fn scale_distribution(d: &Distribution, s: f64) -> Distribution {
     }
 }
 
-/// Runs the envelope.
-pub fn run(env: &Envelope) -> EnvelopeReport {
+/// Runs the envelope; `on_probe` is called after every simulation (for
+/// progress).
+pub fn run(env: &Envelope, on_probe: &(dyn Fn() + Sync)) -> EnvelopeReport {
     let f = &env.file;
     let base = &env.base_value;
     let mut total_runs = 0u64;
 
-    // Axes: all scan points of all (thrust, axis) pairs in one parallel batch.
+    // Axes: per (thrust, axis) a coarse scan, then every switch of every
+    // criterion refined on one shared pool of probes.
     let jobs: Vec<(usize, usize)> =
         (0..f.thrust_n.len()).flat_map(|t| (0..f.axes.len()).map(move |a| (t, a))).collect();
     let axes: Vec<(AxisResult, u64)> = jobs
@@ -511,37 +522,23 @@ pub fn run(env: &Envelope) -> EnvelopeReport {
         .map(|&(ti, ai)| {
             let thrust = f.thrust_n[ti];
             let a = &f.axes[ai];
-            let crit = &env.axis_risks[ai];
+            let crit = env.axis_risks[ai];
             let field = a.field.clone();
             let dir = a.direction;
-            let eval = move |m: f64| probe(base, thrust, &[(field.as_str(), dir * m)]);
+            let eval = move |m: f64| {
+                let p = probe(base, thrust, &[(field.as_str(), dir * m)]);
+                on_probe();
+                p
+            };
             let mags = linspace(a.range[0], a.range[1], a.scan_points);
-            let probes: Vec<Probe> = mags.par_iter().map(|m| eval(*m)).collect();
-            let mut runs = mags.len() as u64;
-            let (any, r) = boundary(&eval, crit, &mags, &probes, a.tolerance);
-            runs += r;
-            let mut per_risk = BTreeMap::new();
-            for &ri in crit {
-                let (b, r) = boundary(&eval, &[ri], &mags, &probes, a.tolerance);
-                runs += r;
-                per_risk.insert(RISK_NAMES[ri].to_string(), b);
-            }
-            let scan = mags
-                .iter()
-                .zip(&probes)
-                .map(|(m, p)| ScanPoint {
-                    magnitude: *m,
-                    risks: p.risks.map_or_else(Vec::new, |r| {
-                        r.as_array()
-                            .iter()
-                            .zip(RISK_NAMES)
-                            .filter(|(t, _)| t.is_some())
-                            .map(|(_, n)| n.to_string())
-                            .collect()
-                    }),
-                    failure: p.failure.clone(),
-                })
-                .collect();
+            let mut pool: Vec<(f64, Probe)> = mags.par_iter().map(|m| (*m, eval(*m))).collect();
+            let mut runs = pool.len() as u64;
+            let criteria: Vec<RiskSet> =
+                std::iter::once(crit).chain(crit.iter().map(|r| [r].into_iter().collect())).collect();
+            runs += refine_pool(&eval, &criteria, &mut pool, a.tolerance);
+            let any = boundary(crit, &pool);
+            let per_risk: BTreeMap<String, Boundary> =
+                crit.iter().map(|r| (r.name().to_string(), boundary([r].into_iter().collect(), &pool))).collect();
             (
                 AxisResult {
                     name: a.name.clone(),
@@ -553,7 +550,7 @@ pub fn run(env: &Envelope) -> EnvelopeReport {
                     thrust_n: thrust,
                     any,
                     per_risk,
-                    scan,
+                    probes: pool.iter().map(|(m, p)| scan_point(*m, p)).collect(),
                 },
                 runs,
             )
@@ -577,12 +574,14 @@ pub fn run(env: &Envelope) -> EnvelopeReport {
             let at = move |fr: f64| [fr * c * xm, fr * s * ym];
             let eval = move |fr: f64| {
                 let [x, y] = at(fr);
-                probe(base, thrust, &[(xf.as_str(), x), (yf.as_str(), y)])
+                let p = probe(base, thrust, &[(xf.as_str(), x), (yf.as_str(), y)]);
+                on_probe();
+                p
             };
             let fr = linspace(0.0, 1.0, p.scan_points);
             let probes: Vec<Probe> = fr.iter().map(|x| eval(*x)).collect();
             let mut runs = fr.len() as u64;
-            let crit = &env.plane_risks;
+            let crit = env.plane_risks;
             let first = (0..fr.len()).find(|&i| probes[i].unsafe_for(crit));
             let res = match first {
                 None => RayResult { angle_deg: angle, point: None, fraction: None, risk: None },
@@ -593,7 +592,7 @@ pub fn run(env: &Envelope) -> EnvelopeReport {
                     risk: probes[0].first(crit).0,
                 },
                 Some(i) => {
-                    let (_, hi, pu, r) = bisect(&eval, crit, fr[i - 1], fr[i], &probes[i - 1], &probes[i], p.tolerance);
+                    let (hi, pu, r) = bisect_ray(&eval, crit, fr[i - 1], fr[i], &probes[i], p.tolerance);
                     runs += r;
                     RayResult { angle_deg: angle, point: Some(at(hi)), fraction: Some(hi), risk: pu.first(crit).0 }
                 }
@@ -620,22 +619,30 @@ pub fn run(env: &Envelope) -> EnvelopeReport {
     // Probabilistic envelope.
     let mut probabilistic = Vec::new();
     if let Some(pr) = &f.probabilistic {
-        let crit = risk_indices("", &pr.risks, &env.risks).expect("validated");
+        let crit = risk_set("", &pr.risks, env.risks).unwrap_or(env.risks);
+        // The risk map plays no part here (and a scale of 0 fixes its axes).
         let campaigns: Vec<(f64, crate::spec::Campaign)> = pr
             .scales
             .iter()
-            .map(|&s| {
+            .filter_map(|&s| {
                 let mut cf = pr.campaign.clone();
+                cf.risk_map.clear();
                 cf.dispersions = cf.dispersions.iter().map(|(k, d)| (k.clone(), scale_distribution(d, s))).collect();
-                (s, crate::spec::Campaign::new(cf).expect("scaled campaign validates"))
+                crate::spec::Campaign::new(cf).ok().map(|c| (s, c))
             })
             .collect();
         let runs_per: Vec<Vec<Vec<bool>>> = campaigns
             .iter()
             .map(|(_, c)| {
                 let sampler = crate::sampling::Sampler::new(c);
-                let recs: Vec<crate::record::RunRecord> =
-                    (0..c.total_runs()).into_par_iter().map(|i| crate::record::execute(&sampler, i, false)).collect();
+                let recs: Vec<crate::record::RunRecord> = (0..c.total_runs())
+                    .into_par_iter()
+                    .map(|i| {
+                        let r = crate::record::execute(&sampler, i, false);
+                        on_probe();
+                        r
+                    })
+                    .collect();
                 total_runs += recs.len() as u64;
                 c.file
                     .thrust_n
@@ -645,10 +652,7 @@ pub fn run(env: &Envelope) -> EnvelopeReport {
                         recs.iter()
                             .filter(|r| (r.index / c.samples) as usize == ti)
                             .map(|r| match r.status {
-                                crate::record::Status::Ok => {
-                                    let a = r.risks.as_array();
-                                    crit.iter().any(|&i| a[i].is_some())
-                                }
+                                crate::record::Status::Ok => r.risks.any_in(crit),
                                 _ => true,
                             })
                             .collect()
@@ -678,7 +682,7 @@ pub fn run(env: &Envelope) -> EnvelopeReport {
             probabilistic.push(ProbabilisticResult {
                 thrust_n: *thrust,
                 target: pr.target,
-                risks: names(&crit),
+                risks: crit.names(),
                 max_scale,
                 scales,
             });
@@ -691,7 +695,7 @@ pub fn run(env: &Envelope) -> EnvelopeReport {
         name: f.name.clone(),
         hash: env.hash.clone(),
         thrust_n: f.thrust_n.clone(),
-        risks: names(&env.risks),
+        risks: env.risks.names(),
         axes: axes.into_iter().map(|a| a.0).collect(),
         planes,
         probabilistic,

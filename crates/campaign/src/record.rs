@@ -1,11 +1,11 @@
 //! One line of `runs.jsonl`: a run's index, thrust, applied values, status,
-//! risk first-times and margins.
+//! end reason, risk first-times and margins.
 
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 use tcs_core::sim::{simulate, RunError, RunOptions};
-use tcs_core::{Metrics, NoObserver, Risks};
+use tcs_core::{DecidingMargins, EndReason, Metrics, NoObserver, Risks};
 
 use crate::sampling::{RunSpec, Sampler};
 
@@ -22,8 +22,11 @@ pub enum Status {
     InvalidSample,
 }
 
-/// The margins of a run: how close it came to each threshold.
+/// The margins of a run: how close it came to each threshold. Each risk
+/// is flagged exactly when its margin is past its threshold (the rule of
+/// [`tcs_core::Risk::rule`]; [`Margins::deciding`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Margins {
     pub tether_tension_max_n: f64,
     /// Max over the four bridles.
@@ -35,10 +38,25 @@ pub struct Margins {
     /// max(|θ_min|, |θ_max|), θ unwrapped.
     pub theta_max_abs_deg: f64,
     pub phi_max_abs_deg: f64,
+    /// Deepest shortfall below natural length (negative: never short).
+    pub tether_slack_depth_max_m: f64,
+    pub tether_slack_time_s: f64,
+    pub tether_slack_episodes: u64,
+    /// ≥ 1 ⇔ tether slack.
+    pub tether_slack_severity: f64,
+    /// The worst bridle.
+    pub bridle_slack_depth_max_m: f64,
+    pub bridle_slack_time_s: f64,
+    /// Summed over the bridles.
+    pub bridle_slack_episodes: u64,
+    /// ≥ 1 ⇔ bridle slack.
+    pub bridle_slack_severity: f64,
+    /// Largest tension jump when a cable (tether or bridle) went taut again.
+    pub retaut_jump_max_n: f64,
 }
 
 /// Margin names in report order.
-pub const MARGIN_NAMES: [&str; 7] = [
+pub const MARGIN_NAMES: [&str; 16] = [
     "tether_tension_max_n",
     "bridle_tension_max_n",
     "distance_min_m",
@@ -46,23 +64,41 @@ pub const MARGIN_NAMES: [&str; 7] = [
     "tug_euler_max_abs_deg",
     "theta_max_abs_deg",
     "phi_max_abs_deg",
+    "tether_slack_depth_max_m",
+    "tether_slack_time_s",
+    "tether_slack_episodes",
+    "tether_slack_severity",
+    "bridle_slack_depth_max_m",
+    "bridle_slack_time_s",
+    "bridle_slack_episodes",
+    "bridle_slack_severity",
+    "retaut_jump_max_n",
 ];
 
 impl Margins {
     pub fn from_metrics(m: &Metrics) -> Self {
-        let max3 = |a: [f64; 3]| a.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let (t, b) = (&m.tether_slack, &m.bridle_slack);
         Self {
             tether_tension_max_n: m.tether_tension_max_n,
-            bridle_tension_max_n: m.bridle_tension_max_n.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            bridle_tension_max_n: m.bridle_tension_max_all_n(),
             distance_min_m: m.distance_min_m,
             psi1_max_deg: m.psi1_max_deg,
-            tug_euler_max_abs_deg: max3(m.tug_euler_max_abs_deg),
-            theta_max_abs_deg: m.theta_max_deg.abs().max(m.theta_min_deg.abs()),
+            tug_euler_max_abs_deg: m.tug_euler_max_all_deg(),
+            theta_max_abs_deg: m.theta_max_abs_deg(),
             phi_max_abs_deg: m.phi_max_deg.abs().max(m.phi_min_deg.abs()),
+            tether_slack_depth_max_m: t.depth_max_m,
+            tether_slack_time_s: t.time_total_s,
+            tether_slack_episodes: t.episodes,
+            tether_slack_severity: t.severity,
+            bridle_slack_depth_max_m: b.depth_max_m,
+            bridle_slack_time_s: b.time_total_s,
+            bridle_slack_episodes: b.episodes,
+            bridle_slack_severity: b.severity,
+            retaut_jump_max_n: t.retaut_jump_max_n.max(b.retaut_jump_max_n),
         }
     }
 
-    pub fn as_array(&self) -> [f64; 7] {
+    pub fn as_array(&self) -> [f64; 16] {
         [
             self.tether_tension_max_n,
             self.bridle_tension_max_n,
@@ -71,7 +107,29 @@ impl Margins {
             self.tug_euler_max_abs_deg,
             self.theta_max_abs_deg,
             self.phi_max_abs_deg,
+            self.tether_slack_depth_max_m,
+            self.tether_slack_time_s,
+            self.tether_slack_episodes as f64,
+            self.tether_slack_severity,
+            self.bridle_slack_depth_max_m,
+            self.bridle_slack_time_s,
+            self.bridle_slack_episodes as f64,
+            self.bridle_slack_severity,
+            self.retaut_jump_max_n,
         ]
+    }
+
+    /// The margins that decide the risks ([`tcs_core::Risk::rule`]).
+    pub fn deciding(&self) -> DecidingMargins {
+        DecidingMargins {
+            tether_slack_severity: self.tether_slack_severity,
+            bridle_slack_severity: self.bridle_slack_severity,
+            distance_min_m: self.distance_min_m,
+            tension_max_n: self.tether_tension_max_n.max(self.bridle_tension_max_n),
+            psi1_max_deg: self.psi1_max_deg,
+            tug_euler_max_abs_deg: self.tug_euler_max_abs_deg,
+            theta_max_abs_deg: self.theta_max_abs_deg,
+        }
     }
 }
 
@@ -93,6 +151,8 @@ pub struct RunRecord {
     pub status: Status,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub message: Option<String>,
+    /// Why the run ended (null for a dry run's draw or an invalid sample).
+    pub end_reason: Option<EndReason>,
     /// First time (s) of each risk, null if it did not occur.
     pub risks: Risks,
     /// The earliest risk, if any.
@@ -111,6 +171,7 @@ impl RunRecord {
             values: spec.values.iter().cloned().collect(),
             status: Status::Ok,
             message: None,
+            end_reason: None,
             risks: Risks::default(),
             first_risk: None,
             margins: None,
@@ -134,13 +195,15 @@ pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRe
     let opts = RunOptions { stop_at_first_risk, ..Default::default() };
     match simulate(&scenario, &opts, &mut NoObserver) {
         Ok(m) => {
+            rec.end_reason = Some(m.end_reason);
             rec.risks = m.risks;
-            rec.first_risk = m.risks.first().map(|(n, _)| n.to_string());
+            rec.first_risk = m.risks.first().map(|(r, _)| r.name().to_string());
             rec.margins = Some(Margins::from_metrics(&m));
             rec.solver = Some(Work { steps: m.solver.steps, rhs_evaluations: m.solver.rhs_evaluations });
         }
         Err(RunError::Numerical(e)) => {
             rec.status = Status::NumericalFailure;
+            rec.end_reason = Some(EndReason::NumericalFailure);
             rec.message = Some(e.to_string());
         }
         Err(RunError::Input(e)) => {

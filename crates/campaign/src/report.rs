@@ -5,7 +5,7 @@
 //! probability comes with a 95% Wilson score interval.
 
 use serde::{Deserialize, Serialize};
-use tcs_core::RISK_NAMES;
+use tcs_core::{Risk, RiskSet, Risks};
 
 use crate::record::{RunRecord, Status, MARGIN_NAMES};
 use crate::runner::{SCHEMA_VERSION, TCS_VERSION};
@@ -26,9 +26,10 @@ impl RiskStat {
     }
 }
 
-/// Every risk, and `any`.
+/// Every risk, and `any` (a run with at least one counted risk).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RiskSet {
+#[serde(deny_unknown_fields)]
+pub struct RiskStats {
     pub tether_slack: RiskStat,
     pub bridle_slack: RiskStat,
     pub collision: RiskStat,
@@ -39,34 +40,54 @@ pub struct RiskSet {
     pub any: RiskStat,
 }
 
-impl RiskSet {
-    fn new(counts: &[u64; 8], n: u64) -> Self {
+/// Counts of each risk in [`Risk::ALL`] order, then `any`.
+type Counts = [u64; Risk::COUNT + 1];
+
+impl RiskStats {
+    fn new(counts: &Counts, n: u64) -> Self {
         let s = |i: usize| RiskStat::new(counts[i], n);
         Self {
-            tether_slack: s(0),
-            bridle_slack: s(1),
-            collision: s(2),
-            rupture: s(3),
-            intertwist: s(4),
-            attitude_loss: s(5),
-            spin: s(6),
-            any: s(7),
+            tether_slack: s(Risk::TetherSlack.index()),
+            bridle_slack: s(Risk::BridleSlack.index()),
+            collision: s(Risk::Collision.index()),
+            rupture: s(Risk::Rupture.index()),
+            intertwist: s(Risk::Intertwist.index()),
+            attitude_loss: s(Risk::AttitudeLoss.index()),
+            spin: s(Risk::Spin.index()),
+            any: s(Risk::COUNT),
+        }
+    }
+
+    pub fn get(&self, r: Risk) -> RiskStat {
+        match r {
+            Risk::TetherSlack => self.tether_slack,
+            Risk::BridleSlack => self.bridle_slack,
+            Risk::Collision => self.collision,
+            Risk::Rupture => self.rupture,
+            Risk::Intertwist => self.intertwist,
+            Risk::AttitudeLoss => self.attitude_loss,
+            Risk::Spin => self.spin,
         }
     }
 
     /// (name, stat) in report order, `any` last.
-    pub fn entries(&self) -> [(&'static str, RiskStat); 8] {
-        [
-            ("tether_slack", self.tether_slack),
-            ("bridle_slack", self.bridle_slack),
-            ("collision", self.collision),
-            ("rupture", self.rupture),
-            ("intertwist", self.intertwist),
-            ("attitude_loss", self.attitude_loss),
-            ("spin", self.spin),
-            ("any", self.any),
-        ]
+    pub fn entries(&self) -> [(&'static str, RiskStat); Risk::COUNT + 1] {
+        let mut out = [("any", self.any); Risk::COUNT + 1];
+        for r in Risk::ALL {
+            out[r.index()] = (r.name(), self.get(r));
+        }
+        out
     }
+}
+
+/// The flags of one run: each risk, then any counted one.
+fn flags(risks: &Risks, counted: RiskSet) -> Counts {
+    let mut f = [0u64; Risk::COUNT + 1];
+    for (r, t) in risks.iter() {
+        f[r.index()] = t.is_some() as u64;
+    }
+    f[Risk::COUNT] = risks.any_in(counted) as u64;
+    f
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -86,7 +107,7 @@ pub struct Cell {
     /// [lo, hi) of the bin along each axis (the last bin includes hi).
     pub bounds: Vec<[f64; 2]>,
     pub n: u64,
-    pub risks: RiskSet,
+    pub risks: RiskStats,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -98,7 +119,7 @@ pub struct ThrustLevel {
     pub n: u64,
     pub numerical_failures: u64,
     pub invalid_samples: u64,
-    pub risks: RiskSet,
+    pub risks: RiskStats,
     /// Completed runs whose values fall outside the risk map's edges.
     pub outside_map: u64,
     pub cells: Vec<Cell>,
@@ -111,6 +132,10 @@ pub struct RiskMap {
     pub tcs_version: String,
     pub campaign: CampaignInfo,
     pub risk_names: Vec<String>,
+    /// Each risk's class: `mission_ending`, `hazardous` or `operational`.
+    pub risk_classes: std::collections::BTreeMap<String, String>,
+    /// The risks `any` counts.
+    pub counted_risks: Vec<String>,
     pub axes: Vec<AxisOut>,
     pub thrust_levels: Vec<ThrustLevel>,
 }
@@ -165,6 +190,8 @@ pub struct SummaryLevel {
     pub margins: std::collections::BTreeMap<String, MarginStats>,
     /// How often each risk was the first to occur.
     pub first_risk_counts: std::collections::BTreeMap<String, u64>,
+    /// How often each end reason ended a run (failed runs included).
+    pub end_reason_counts: std::collections::BTreeMap<String, u64>,
     /// Mean integrator work per completed run (machine-independent cost).
     pub steps_mean: Option<f64>,
     pub rhs_evaluations_mean: Option<f64>,
@@ -184,11 +211,12 @@ struct Acc {
     n: u64,
     failures: u64,
     invalid: u64,
-    counts: [u64; 8],
-    cells: Vec<(u64, [u64; 8])>,
+    counts: Counts,
+    cells: Vec<(u64, Counts)>,
     outside: u64,
     margins: Vec<Vec<f64>>,
     first: std::collections::BTreeMap<String, u64>,
+    ends: std::collections::BTreeMap<String, u64>,
     steps: u64,
     rhs: u64,
 }
@@ -222,11 +250,12 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
             n: 0,
             failures: 0,
             invalid: 0,
-            counts: [0; 8],
-            cells: vec![(0, [0; 8]); if c.axes.is_empty() { 0 } else { ncells }],
+            counts: [0; Risk::COUNT + 1],
+            cells: vec![(0, [0; Risk::COUNT + 1]); if c.axes.is_empty() { 0 } else { ncells }],
             outside: 0,
             margins: vec![Vec::new(); MARGIN_NAMES.len()],
             first: Default::default(),
+            ends: Default::default(),
             steps: 0,
             rhs: 0,
         })
@@ -235,6 +264,9 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
         let level = (r.index / c.samples) as usize;
         let a = &mut acc[level];
         a.runs += 1;
+        if let Some(e) = r.end_reason {
+            *a.ends.entry(e.name().to_string()).or_insert(0) += 1;
+        }
         match r.status {
             Status::Ok => {}
             Status::NumericalFailure => {
@@ -247,12 +279,7 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
             }
         }
         a.n += 1;
-        let hits = r.risks.as_array().map(|t| t.is_some());
-        let mut flags = [0u64; 8];
-        for k in 0..7 {
-            flags[k] = hits[k] as u64;
-        }
-        flags[7] = hits.iter().any(|h| *h) as u64;
+        let flags = flags(&r.risks, c.counted);
         for (c, f) in a.counts.iter_mut().zip(flags) {
             *c += f;
         }
@@ -304,7 +331,7 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
                     rest /= nb;
                 }
                 let bounds = index.iter().zip(&c.axes).map(|(i, ax)| [ax.edges[*i], ax.edges[*i + 1]]).collect();
-                Cell { index, bounds, n: *n, risks: RiskSet::new(counts, *n) }
+                Cell { index, bounds, n: *n, risks: RiskStats::new(counts, *n) }
             })
             .collect();
         levels.push(ThrustLevel {
@@ -313,7 +340,7 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
             n: a.n,
             numerical_failures: a.failures,
             invalid_samples: a.invalid,
-            risks: RiskSet::new(&a.counts, a.n),
+            risks: RiskStats::new(&a.counts, a.n),
             outside_map: a.outside,
             cells,
         });
@@ -323,6 +350,7 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
             n: a.n,
             margins,
             first_risk_counts: a.first,
+            end_reason_counts: a.ends,
             steps_mean: (a.n > 0).then(|| a.steps as f64 / a.n as f64),
             rhs_evaluations_mean: (a.n > 0).then(|| a.rhs as f64 / a.n as f64),
         });
@@ -331,7 +359,9 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
         schema_version: SCHEMA_VERSION,
         tcs_version: TCS_VERSION.to_string(),
         campaign: info.clone(),
-        risk_names: RISK_NAMES.iter().map(|s| s.to_string()).collect(),
+        risk_names: Risk::ALL.iter().map(|r| r.name().to_string()).collect(),
+        risk_classes: Risk::ALL.iter().map(|r| (r.name().to_string(), r.class().name().to_string())).collect(),
+        counted_risks: c.counted.names(),
         axes: c.axes.iter().map(|a| AxisOut { field: a.field.clone(), edges: a.edges.clone() }).collect(),
         thrust_levels: levels,
     };
@@ -349,8 +379,7 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
 pub fn table(map: &RiskMap) -> String {
     let mut out = String::new();
     let names = ["thrust_n", "n", "fail"];
-    let risk_cols: Vec<&str> =
-        vec!["tether_slack", "bridle_slack", "collision", "rupture", "intertwist", "attitude_loss", "spin", "any"];
+    let risk_cols: Vec<&str> = Risk::ALL.iter().map(|r| r.name()).chain(["any"]).collect();
     out += &format!("{:>8} {:>6} {:>5}", names[0], names[1], names[2]);
     for r in &risk_cols {
         out += &format!(" {:>19}", r);

@@ -23,7 +23,7 @@ use crate::sampling::Sampler;
 use crate::spec::Campaign;
 
 /// Version of the output formats (manifest, records, risk map, summary).
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 pub const TCS_VERSION: &str = env!("CARGO_PKG_VERSION");
 
 pub const MANIFEST: &str = "manifest.json";

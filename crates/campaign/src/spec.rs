@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use sha2::{Digest, Sha256};
-use tcs_core::Scenario;
+use tcs_core::{RiskSet, Scenario};
 
 use crate::paths;
 use crate::sampling::SOBOL_MAX_DIMS;
@@ -92,6 +92,11 @@ pub struct CampaignFile {
     /// Stop each run at its first risk (faster; later risks stay unknown).
     #[serde(default)]
     pub stop_at_first_risk: bool,
+    /// The risks that "any risk" counts (default: the mission-ending and
+    /// hazardous ones). Every risk keeps its own probability whatever this
+    /// says.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub risks: Option<Vec<String>>,
 }
 
 /// A field and value that cannot be used.
@@ -137,6 +142,8 @@ pub struct Campaign {
     pub fixed: Vec<(String, f64)>,
     pub samples: u64,
     pub axes: Vec<Axis>,
+    /// The risks that "any risk" counts.
+    pub counted: RiskSet,
 }
 
 impl Campaign {
@@ -157,6 +164,7 @@ impl Campaign {
                 return Err(err(format!("thrust_n[{i}]"), format!("must be a finite number ≥ 0, got {f}")));
             }
         }
+        let counted = counted_risks("risks", file.risks.as_deref())?;
         let valid = paths::valid_paths();
         let mut dims = Vec::new();
         let mut fixed = Vec::new();
@@ -261,7 +269,16 @@ impl Campaign {
             "dispersions": file.dispersions,
         });
         let draw_key = hex(&Sha256::digest(draws.to_string().as_bytes()));
-        Ok(Self { file, hash, draw_key, base_value, dims, fixed, samples, axes })
+        Ok(Self { file, hash, draw_key, base_value, dims, fixed, samples, axes, counted })
+    }
+}
+
+/// The counted set of a file's `risks` field (default: mission-ending and
+/// hazardous).
+pub fn counted_risks(field: &str, names: Option<&[String]>) -> Result<RiskSet, SpecError> {
+    match names {
+        None => Ok(RiskSet::default_counted()),
+        Some(v) => RiskSet::from_names(v).map_err(|m| err(field, m)),
     }
 }
 

@@ -8,8 +8,12 @@
 //! - [`params`]: Table 1 and CONVENTIONS.md parameters, thresholds, tolerances.
 //! - [`scenario`]: one run's thrust, end, deviations (serde types).
 //! - [`model`]: state, right-hand side (eqs. (3)–(18)), observables.
-//! - [`integrator`]: DOPRI5 with dense output, root and extremum finders.
-//! - [`sim`]: the driver: cable-switch location, risk events, extremes.
+//! - [`integrator`]: RODAS5P (default), ROS34PW2, DOPRI5 with dense output,
+//!   root and extremum finders.
+//! - [`risk`]: the seven risks, their classes, counted sets.
+//! - [`events`]: the event table (channels, levels, slack episodes) and
+//!   the in-step location of extrema and crossings.
+//! - [`sim`]: the driver: steps, cable switches, end conditions, channels.
 //! - [`frames`]: rotations, quaternions, Euler 3-1-2.
 //!
 //! No files, no printing: callers pass data in and get data out.
@@ -19,17 +23,20 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod error;
+pub mod events;
 pub mod frames;
 pub mod integrator;
 pub mod metrics;
 pub mod model;
 pub mod params;
+pub mod risk;
 pub mod scenario;
 pub mod sim;
 
 pub use error::{InputError, NumericalFailure};
-pub use metrics::{Metrics, Risks, RISK_NAMES};
+pub use metrics::{EndReason, Metrics, SlackSummary};
 pub use model::{Model, Observables};
 pub use params::{Params, Thresholds, Tolerance};
+pub use risk::{DecidingMargins, Risk, RiskClass, RiskSet, Risks};
 pub use scenario::{Deviation, End, Scenario};
 pub use sim::{simulate, NoObserver, Observer, Recorder, RunError, RunOptions};

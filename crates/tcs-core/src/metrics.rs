@@ -1,58 +1,80 @@
-//! The result of a run: extremes, steady values, risk first-times, final
-//! orbit and solver work. Key names are stable: users script against them
-//! (`metrics.json`).
+//! The result of a run: extremes, steady values, slack severity, risk
+//! first-times, why it ended, final orbit and solver work. Key names are
+//! stable: users script against them (`metrics.json`).
 
 use serde::{Deserialize, Serialize};
 
-/// First time (s) each risk occurred, or `None`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct Risks {
-    pub tether_slack: Option<f64>,
-    pub bridle_slack: Option<f64>,
-    pub collision: Option<f64>,
-    pub rupture: Option<f64>,
-    pub intertwist: Option<f64>,
-    pub attitude_loss: Option<f64>,
-    pub spin: Option<f64>,
+pub use crate::risk::{DecidingMargins, Risk, RiskClass, RiskSet, Risks};
+
+/// Why a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndReason {
+    /// It reached its `duration_s`.
+    Duration,
+    /// The centroid's perigee reached the graveyard orbit.
+    Graveyard,
+    /// A cable's tension reached the rupture load (mission-ending).
+    Rupture,
+    /// The centroid distance fell below the collision distance
+    /// (mission-ending).
+    Collision,
+    /// `stop_at_first_risk`: stopped at the first risk of any kind.
+    FirstRisk,
+    /// The integration could not go on (campaign records only; `simulate`
+    /// returns the failure as an error with the time and the state).
+    NumericalFailure,
 }
 
-/// Risk names in a fixed order, as they appear in reports.
-pub const RISK_NAMES: [&str; 7] =
-    ["tether_slack", "bridle_slack", "collision", "rupture", "intertwist", "attitude_loss", "spin"];
-
-impl Risks {
-    pub fn as_array(&self) -> [Option<f64>; 7] {
-        [
-            self.tether_slack,
-            self.bridle_slack,
-            self.collision,
-            self.rupture,
-            self.intertwist,
-            self.attitude_loss,
-            self.spin,
-        ]
-    }
-
-    pub fn from_array(a: [Option<f64>; 7]) -> Self {
-        Self {
-            tether_slack: a[0],
-            bridle_slack: a[1],
-            collision: a[2],
-            rupture: a[3],
-            intertwist: a[4],
-            attitude_loss: a[5],
-            spin: a[6],
+impl EndReason {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Duration => "duration",
+            Self::Graveyard => "graveyard",
+            Self::Rupture => "rupture",
+            Self::Collision => "collision",
+            Self::FirstRisk => "first_risk",
+            Self::NumericalFailure => "numerical_failure",
         }
     }
 
-    /// The earliest risk, if any: (name, time).
-    pub fn first(&self) -> Option<(&'static str, f64)> {
-        self.as_array().iter().zip(RISK_NAMES).filter_map(|(t, n)| t.map(|t| (n, t))).min_by(|a, b| a.1.total_cmp(&b.1))
+    /// The end reason of a mission-ending risk.
+    pub fn of_risk(r: Risk) -> Option<Self> {
+        match r {
+            Risk::Rupture => Some(Self::Rupture),
+            Risk::Collision => Some(Self::Collision),
+            _ => None,
+        }
     }
+}
 
-    pub fn any(&self) -> bool {
-        self.as_array().iter().any(Option::is_some)
-    }
+/// How severe the slack of a cable (or the worst of the four bridles) was.
+///
+/// A slack *episode* is an interval where the cable is shorter than its
+/// natural length by more than `thresholds.slack_margin_m`. Its depth is the
+/// largest shortfall in it, its duration its length; its severity is
+/// min(depth / slack_depth_m, duration / slack_duration_s), and slack is a
+/// risk when one episode has severity ≥ 1.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SlackSummary {
+    /// Start of the first episode (s).
+    pub first_episode_t_s: Option<f64>,
+    /// Largest shortfall below natural length over the run (m); negative
+    /// when the cable was stretched throughout (then minus its smallest
+    /// elongation).
+    pub depth_max_m: f64,
+    /// Summed duration of the episodes (s).
+    pub time_total_s: f64,
+    /// The longest episode (s).
+    pub duration_max_s: f64,
+    pub episodes: u64,
+    /// Largest tension jump when the cable went taut again after an episode
+    /// (N): the spring-damper value at the slack→taut switch, c·l̇ when it
+    /// comes taut at natural length with rate l̇.
+    pub retaut_jump_max_n: f64,
+    /// The largest episode severity (0 without an episode); ≥ 1 ⇔ the
+    /// slack risk.
+    pub severity: f64,
 }
 
 /// State at the end of the run.
@@ -73,15 +95,20 @@ pub struct SolverStats {
     pub steps: u64,
     pub rejected: u64,
     pub rhs_evaluations: u64,
-    /// Jacobian approximations (W-methods: the node's stiff block, analytic).
+    /// Jacobian evaluations (Rosenbrock methods: the whole model, analytic).
     pub jacobians: u64,
     /// Located cable slack/taut switches (each restarts the integration).
     pub mode_switches: u64,
+    /// Evaluations of the observables on the dense output for event
+    /// location and extrema (step ends, slope probes, refinements, roots).
+    pub event_evaluations: u64,
 }
 
-/// `metrics.json`.
+/// `metrics.json`. Every extreme covers the run up to `final.t_s`, which is
+/// the first mission-ending event when there is one.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
+    pub end_reason: EndReason,
     pub tether_tension_max_n: f64,
     pub tether_tension_min_n: f64,
     pub bridle_tension_max_n: [f64; 4],
@@ -100,8 +127,38 @@ pub struct Metrics {
     pub theta_max_deg: f64,
     pub phi_min_deg: f64,
     pub phi_max_deg: f64,
+    pub tether_slack: SlackSummary,
+    /// The worst of the four bridles for each field (episodes: their sum).
+    pub bridle_slack: SlackSummary,
     pub risks: Risks,
     #[serde(rename = "final")]
     pub final_state: Final,
     pub solver: SolverStats,
+}
+
+impl Metrics {
+    pub fn bridle_tension_max_all_n(&self) -> f64 {
+        self.bridle_tension_max_n.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    pub fn tug_euler_max_all_deg(&self) -> f64 {
+        self.tug_euler_max_abs_deg.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    pub fn theta_max_abs_deg(&self) -> f64 {
+        self.theta_max_deg.abs().max(self.theta_min_deg.abs())
+    }
+
+    /// The margins that decide the risks.
+    pub fn deciding(&self) -> DecidingMargins {
+        DecidingMargins {
+            tether_slack_severity: self.tether_slack.severity,
+            bridle_slack_severity: self.bridle_slack.severity,
+            distance_min_m: self.distance_min_m,
+            tension_max_n: self.tether_tension_max_n.max(self.bridle_tension_max_all_n()),
+            psi1_max_deg: self.psi1_max_deg,
+            tug_euler_max_abs_deg: self.tug_euler_max_all_deg(),
+            theta_max_abs_deg: self.theta_max_abs_deg(),
+        }
+    }
 }

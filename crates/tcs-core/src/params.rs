@@ -100,12 +100,30 @@ impl Default for Params {
     }
 }
 
-/// Risk thresholds (CONVENTIONS.md, "Risks and their default thresholds").
+/// Default depth of a slack episode that is a risk: 1 cm. A tether of
+/// length L whose ends come δ closer than its natural length can sag by
+/// about √(3Lδ/8) (a parabolic arc of length L on a chord L − δ): 0.6 m for
+/// the 100 m tether at 1 cm, the size of the bodies it could foul, against
+/// 2 cm at 1 µm.
+pub const DEFAULT_SLACK_DEPTH_M: f64 = 0.01;
+/// Default duration of a slack episode that is a risk: 1 s, an eighth of
+/// the towed pair's longitudinal period (8.6 s): a shorter slack is the
+/// bounce of that mode through zero tension, over before the tether can move
+/// sideways by its sag.
+pub const DEFAULT_SLACK_DURATION_S: f64 = 1.0;
+
+/// Risk thresholds (see `docs/model.md`, "Risks").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Thresholds {
-    /// A cable counts as slack when shorter than natural by more than this.
+    /// A slack episode starts when a cable is shorter than natural by more
+    /// than this (keeps round-off at the exactly-natural start from
+    /// counting).
     pub slack_margin_m: f64,
+    /// Slack is a risk when one episode is at least this deep...
+    pub slack_depth_m: f64,
+    /// ... and lasts at least this long (see `docs/model.md`, "Slack").
+    pub slack_duration_s: f64,
     /// Collision when |d| falls below D_safe.
     pub collision_distance_m: f64,
     /// Rupture at or above this tension; `null` means A·σu of the tether.
@@ -122,6 +140,8 @@ impl Default for Thresholds {
     fn default() -> Self {
         Self {
             slack_margin_m: 1.0e-6,
+            slack_depth_m: DEFAULT_SLACK_DEPTH_M,
+            slack_duration_s: DEFAULT_SLACK_DURATION_S,
             collision_distance_m: 20.0,
             rupture_load_n: None,
             intertwist_deg: 90.0,
@@ -288,6 +308,17 @@ impl Params {
 impl Thresholds {
     pub fn validate(&self) -> Result<(), InputError> {
         positive("thresholds.slack_margin_m", self.slack_margin_m)?;
+        positive("thresholds.slack_depth_m", self.slack_depth_m)?;
+        non_negative("thresholds.slack_duration_s", self.slack_duration_s)?;
+        if self.slack_depth_m < self.slack_margin_m {
+            return Err(InputError::field(
+                "thresholds.slack_depth_m",
+                format!(
+                    "must be ≥ slack_margin_m = {} m (an episode starts there), got {}",
+                    self.slack_margin_m, self.slack_depth_m
+                ),
+            ));
+        }
         non_negative("thresholds.collision_distance_m", self.collision_distance_m)?;
         if let Some(f) = self.rupture_load_n {
             positive("thresholds.rupture_load_n", f)?;

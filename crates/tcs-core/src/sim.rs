@@ -1,24 +1,26 @@
-//! The simulation driver: steps the model, keeps every step on one side of
-//! each cable switch, locates events on the dense output and keeps the
-//! running extremes.
+//! The simulation driver: steps the model, walks the event table after
+//! every accepted step and keeps the running extremes.
 //!
-//! Per accepted step [t, t1] (the cable modes frozen, so the right-hand side
-//! is smooth on it):
-//! 1. **Cable switches.** For each cable the switching function
+//! The stepper takes a step and says what happened ([`Step`]: rejected, or
+//! accepted with its dense output). For an accepted step [t, t1] (the cable
+//! modes frozen, so the right-hand side is smooth on it) the driver walks
+//! the events in the order in which they can cut the step:
+//!
+//! 1. **Cable switches** (one per cable): the switching function
 //!    `h = min(k·Δl, k·Δl + c·l̇)` (eqs. (15)–(16): length at natural, and
-//!    spring + damper = 0) must keep the sign of its mode. Where it does not
-//!    at t1, its root is located on the dense output (Brent), the step is cut
-//!    there and the integration restarts with the new modes: no step
-//!    straddles a switch.
-//! 2. **Terminal event.** The graveyard condition a(1 − e) ≥ a0 + ΔH, located
-//!    the same way.
-//! 3. **Risks.** Each threshold of CONVENTIONS.md is an event function on the
-//!    observables; its first crossing is located by root finding on the
-//!    dense output.
-//! 4. **Extremes.** Peak tensions, minimum distance, max ψ1, ψ2, Euler angles
-//!    and swing angles: a sampled local maximum is refined by golden-section
-//!    search on the dense output of the two steps around it.
-//! 5. **Steady means.** ∫T dt and ∫Δl dt over the last 10% of the run, by
+//!    spring + damper = 0) must keep the sign of the cable's mode over the
+//!    step, inside it too: a change of sign at t1, or an interior excursion
+//!    that the slopes at both ends reveal (see [`crate::events`]), is
+//!    located on the dense output (Brent) and the step is cut there. The
+//!    integration restarts with the new modes: no step straddles a switch.
+//! 2. **End conditions**: the graveyard condition a(1 − e) ≥ a0 + ΔH, and
+//!    the mission-ending risks (rupture, collision) whose first crossing
+//!    ends the run: the model has no contact and no broken-tether dynamics,
+//!    so nothing after them would mean anything.
+//! 3. **Channels** ([`crate::events::CHANNELS`]): every tracked quantity's
+//!    extremes on the (possibly cut) step, its risk threshold's first
+//!    crossing and the slack episodes of each cable.
+//! 4. **Steady means**: ∫T dt and ∫Δl dt over the last 10% of the run, by
 //!    three-point Gauss–Legendre on each step's dense output.
 //!
 //! The node's states are weighted `tolerance.node_error_weight` in the
@@ -29,12 +31,13 @@
 //! Carlo run stores no trace.
 
 use crate::error::{InputError, NumericalFailure};
+use crate::events::{self, ch, interior_extremum, locate, Feeds, Level, Levels, Piecewise, Segment, SlackTracker, NCH};
 use crate::frames::wrap_pi;
 use crate::integrator::{
     brent_root, golden_max, Controller, DenseOutput, Dopri5, Rhs, RosW, Stepper, RODAS5P, ROS34PW2,
 };
-use crate::metrics::{Final, Metrics, Risks, SolverStats};
-use crate::model::{Model, Modes, Observables, State, CABLES};
+use crate::metrics::{EndReason, Final, Metrics, Risk, Risks, SolverStats};
+use crate::model::{Kinematics, Model, Modes, Observables, State, CABLES};
 use crate::params::Method;
 use crate::scenario::{End, Scenario};
 
@@ -77,75 +80,6 @@ pub enum RunError {
     Input(#[from] InputError),
     #[error(transparent)]
     Numerical(#[from] NumericalFailure),
-}
-
-const NCH: usize = 19;
-const CH_T: usize = 0;
-const CH_TMIN: usize = 1;
-const CH_BRIDLE: usize = 2;
-const CH_DMIN: usize = 6;
-const CH_PSI1: usize = 7;
-const CH_PSI2: usize = 8;
-const CH_TUG: usize = 9;
-const CH_TGT: usize = 12;
-const CH_THMAX: usize = 15;
-const CH_THMIN: usize = 16;
-const CH_PHMAX: usize = 17;
-const CH_PHMIN: usize = 18;
-
-/// Channel values to maximise (minima are negated).
-fn channels(o: &Observables) -> [f64; NCH] {
-    let mut c = [0.0; NCH];
-    c[CH_T] = o.tether_tension_n;
-    c[CH_TMIN] = -o.tether_tension_n;
-    c[CH_BRIDLE..CH_BRIDLE + 4].copy_from_slice(&o.bridle_tension_n);
-    c[CH_DMIN] = -o.distance_m;
-    c[CH_PSI1] = o.psi1_rad;
-    c[CH_PSI2] = o.psi2_rad;
-    for i in 0..3 {
-        c[CH_TUG + i] = o.tug_euler_rad[i].abs();
-        c[CH_TGT + i] = o.target_euler_rad[i].abs();
-    }
-    c[CH_THMAX] = o.theta_rad;
-    c[CH_THMIN] = -o.theta_rad;
-    c[CH_PHMAX] = o.phi_rad;
-    c[CH_PHMIN] = -o.phi_rad;
-    c
-}
-
-/// Risk event functions: the risk occurs where g > 0 (rupture and spin
-/// where g ≥ 0). Order as [`crate::metrics::RISK_NAMES`].
-fn risk_functions(o: &Observables, th: &ResolvedThresholds) -> [f64; 7] {
-    let bridle_short = o.bridle_elongation_m.iter().fold(f64::NEG_INFINITY, |a, &x| a.max(-x));
-    let t_max = o.bridle_tension_n.iter().fold(o.tether_tension_n, |a, &x| a.max(x));
-    let euler_max = o.tug_euler_rad.iter().fold(0.0_f64, |a, &x| a.max(x.abs()));
-    [
-        -o.tether_elongation_m - th.slack_margin_m,
-        bridle_short - th.slack_margin_m,
-        th.collision_distance_m - o.distance_m,
-        // ≥ F_break counts: nudge so that equality is a crossing.
-        t_max - th.rupture_load_n + f64::MIN_POSITIVE,
-        o.psi1_rad - th.intertwist_rad,
-        euler_max - th.attitude_loss_rad,
-        o.theta_rad.abs() - th.spin_rad + f64::MIN_POSITIVE,
-    ]
-}
-
-#[derive(Debug, Clone)]
-struct ResolvedThresholds {
-    slack_margin_m: f64,
-    collision_distance_m: f64,
-    rupture_load_n: f64,
-    intertwist_rad: f64,
-    attitude_loss_rad: f64,
-    spin_rad: f64,
-}
-
-/// Running extremes with refinement on the dense output.
-struct Monitor {
-    best: [f64; NCH],
-    prev: [f64; NCH],
-    cur: [f64; NCH],
 }
 
 /// Time-weighted means over the last 10% of the run.
@@ -279,57 +213,345 @@ pub fn simulate(scenario: &Scenario, opts: &RunOptions, observer: &mut impl Obse
     }
 }
 
+/// What one step attempt gave.
+#[allow(clippy::large_enum_variant)] // one value per attempt, never stored
+enum Step {
+    Rejected,
+    /// Accepted: the state at its end; the dense output is filled.
+    Accepted(State),
+}
+
+/// The stepper with its step-size controller: takes a step and says what
+/// happened.
+struct Stepping<S> {
+    stepper: S,
+    ctl: Controller,
+    h: f64,
+    h_next: f64,
+}
+
+impl<S: Stepper<{ crate::model::N }>> Stepping<S> {
+    fn step(&mut self, rhs: &mut Frozen<'_>, t: f64, y: &State, dense: &mut S::Dense) -> Step {
+        let attempt = self.stepper.attempt(rhs, t, y, self.h);
+        let (ok, h_next) = self.ctl.next(attempt.err, self.h);
+        self.stepper.count_step(ok);
+        self.h_next = h_next;
+        if !ok {
+            self.h = h_next;
+            return Step::Rejected;
+        }
+        self.stepper.accept(rhs, dense);
+        Step::Accepted(attempt.y1)
+    }
+}
+
+/// Evaluates the model on one step's dense output, θ unwrapped from the
+/// step's start, and counts the evaluations.
+struct DenseProbe<'a, D> {
+    model: &'a Model,
+    dense: &'a D,
+    theta_raw: f64,
+    theta_u: f64,
+    evals: u64,
+}
+
+impl<D: DenseOutput<{ crate::model::N }>> DenseProbe<'_, D> {
+    fn unwrap(&self, o: &mut Observables) {
+        o.theta_rad = self.theta_u + wrap_pi(o.theta_rad - self.theta_raw);
+    }
+
+    /// Kinematics, observables (θ unwrapped) and the wrapped θ at (s, y).
+    fn point_raw(&mut self, s: f64, y: &State) -> (Kinematics, Observables, f64) {
+        self.evals += 1;
+        let kin = self.model.kinematics(y);
+        let mut o = self.model.observe_with(s, &kin);
+        let raw = o.theta_rad;
+        self.unwrap(&mut o);
+        (kin, o, raw)
+    }
+
+    fn point_of(&mut self, s: f64, y: &State) -> (Kinematics, Observables) {
+        let (kin, o, _) = self.point_raw(s, y);
+        (kin, o)
+    }
+
+    fn point(&mut self, s: f64) -> (Kinematics, Observables) {
+        let y = self.dense.eval(s);
+        self.point_of(s, &y)
+    }
+}
+
+impl<D: DenseOutput<{ crate::model::N }>> events::Probe for DenseProbe<'_, D> {
+    fn observe(&mut self, s: f64) -> Observables {
+        self.point(s).1
+    }
+}
+
+/// The offset of the one-sided slope probes on a step [a, b]: 10⁻⁴ of the
+/// step, or half of it where that would be lost in rounding.
+fn slope_offset(a: f64, b: f64) -> f64 {
+    let d = 1e-4 * (b - a);
+    if d > 64.0 * f64::EPSILON * b.abs().max(1.0) {
+        d
+    } else {
+        0.5 * (b - a)
+    }
+}
+
+fn switch_values(model: &Model, kin: &Kinematics) -> [f64; CABLES] {
+    let mut v = [0.0; CABLES];
+    for (c, x) in v.iter_mut().enumerate() {
+        *x = kin.cables[c].switch_value(model.stiffness(c));
+    }
+    v
+}
+
+fn slopes<const M: usize>(lo: &[f64; M], hi: &[f64; M], dt: f64) -> [f64; M] {
+    let mut d = [0.0; M];
+    for i in 0..M {
+        d[i] = (hi[i] - lo[i]) / dt;
+    }
+    d
+}
+
+/// What cut a step short.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Cut {
+    Switch,
+    End(EndReason),
+}
+
+/// The risk levels of a run in channel units.
+fn levels(scenario: &Scenario, model: &Model) -> Levels {
+    let th = &scenario.thresholds;
+    let rupture = model.derived.rupture_load;
+    let risk_level = |r: Risk| match r {
+        Risk::Rupture => Level { value: rupture, inclusive: true },
+        Risk::Collision => Level { value: -th.collision_distance_m, inclusive: false },
+        Risk::Intertwist => Level { value: th.intertwist_deg, inclusive: false },
+        Risk::AttitudeLoss => Level { value: th.attitude_loss_deg, inclusive: false },
+        Risk::Spin => Level { value: th.spin_deg, inclusive: true },
+        // Slack is decided by its episodes, not by a channel threshold.
+        Risk::TetherSlack | Risk::BridleSlack => Level { value: f64::INFINITY, inclusive: false },
+    };
+    Levels::new(risk_level, th.slack_margin_m, th.slack_depth_m, th.slack_duration_s)
+}
+
+/// The running state of the channels: extremes, risks, slack episodes.
+struct Tracks {
+    lv: Levels,
+    best: [f64; NCH],
+    risks: Risks,
+    slack: [SlackTracker; CABLES],
+}
+
+impl Tracks {
+    fn new(lv: Levels, v0: &[f64; NCH]) -> Self {
+        let mut t = Self { lv, best: *v0, risks: Risks::default(), slack: Default::default() };
+        // A risk already present at t = 0 (e.g. a start inside D_safe)
+        // counts at 0; so does a cable already short at the start.
+        for k in 0..NCH {
+            match events::CHANNELS[k].feeds {
+                Feeds::Risk(r) => {
+                    if t.lv.risk[k].is_some_and(|l| l.passes(v0[k])) {
+                        t.risks.set(r, Some(0.0));
+                    }
+                }
+                Feeds::Slack(c) => {
+                    if t.lv.episode.passes(v0[k]) {
+                        t.slack[c].start_at(0.0, v0[k], &t.lv);
+                    }
+                }
+                Feeds::Extreme => {}
+            }
+        }
+        t
+    }
+
+    /// The level below which an interior maximum of channel k cannot
+    /// matter, and the level above which an interior minimum cannot.
+    fn triggers(&self, seg: &Segment, k: usize) -> (f64, Option<f64>) {
+        match events::CHANNELS[k].feeds {
+            Feeds::Slack(_) => {
+                let ep = self.lv.episode;
+                let inside = ep.passes(seg.va[k]) && ep.passes(seg.vb[k]);
+                (self.best[k].min(ep.value), inside.then_some(ep.value))
+            }
+            _ => (self.best[k], None),
+        }
+    }
+
+    fn piecewise(&self, seg: &Segment, k: usize, probe: &mut impl events::Probe) -> Piecewise {
+        let (max_t, min_t) = self.triggers(seg, k);
+        events::piecewise(seg, k, max_t, min_t, probe)
+    }
+
+    /// The first crossing of channel k's risk level on the segment, if the
+    /// risk has not occurred yet and the channel passes it there.
+    fn crossing(&self, k: usize, pw: &Piecewise, probe: &mut impl events::Probe) -> Option<f64> {
+        let Feeds::Risk(r) = events::CHANNELS[k].feeds else { return None };
+        let level = self.lv.risk[k]?;
+        if self.risks.get(r).is_some() {
+            return None;
+        }
+        let i = (0..pw.n).find(|&i| level.passes(pw.v[i]))?;
+        if i == 0 {
+            return Some(pw.t[0]);
+        }
+        Some(locate(k, level, (pw.t[i - 1], pw.v[i - 1]), (pw.t[i], pw.v[i]), true, probe))
+    }
+
+    /// The first mission-ending crossing on the segment, with the channels'
+    /// pieces kept for [`Tracks::commit`].
+    fn mission_end(
+        &self,
+        seg: &Segment,
+        probe: &mut impl events::Probe,
+        cache: &mut [Option<Piecewise>; NCH],
+    ) -> Option<(f64, Risk)> {
+        let mut first: Option<(f64, Risk)> = None;
+        for k in 0..NCH {
+            let Feeds::Risk(r) = events::CHANNELS[k].feeds else { continue };
+            if !r.ends_mission() || self.risks.get(r).is_some() {
+                continue;
+            }
+            let pw = self.piecewise(seg, k, probe);
+            cache[k] = Some(pw);
+            if let Some(t) = self.crossing(k, &pw, probe) {
+                if first.is_none_or(|f| t < f.0) {
+                    first = Some((t, r));
+                }
+            }
+        }
+        first
+    }
+
+    /// Takes in the segment: extremes, risk crossings, slack episodes.
+    fn commit(&mut self, seg: &Segment, probe: &mut impl events::Probe, cache: &[Option<Piecewise>; NCH]) {
+        let mut cand: [Option<f64>; Risk::COUNT] = [None; Risk::COUNT];
+        for k in 0..NCH {
+            let pw = cache[k].unwrap_or_else(|| self.piecewise(seg, k, probe));
+            match events::CHANNELS[k].feeds {
+                Feeds::Risk(r) => {
+                    if let Some(t) = self.crossing(k, &pw, probe) {
+                        let c = &mut cand[r.index()];
+                        *c = Some(c.map_or(t, |x: f64| x.min(t)));
+                    }
+                }
+                Feeds::Slack(c) => self.slack[c].advance(k, &pw, &self.lv, probe),
+                Feeds::Extreme => {}
+            }
+            self.best[k] = self.best[k].max(pw.max());
+        }
+        for r in Risk::ALL {
+            if let Some(t) = cand[r.index()] {
+                self.risks.set(r, Some(t));
+            }
+        }
+        self.slack_risks();
+    }
+
+    fn slack_risks(&mut self) {
+        let min_t = |s: &[SlackTracker]| s.iter().filter_map(|x| x.risk_t).reduce(f64::min);
+        if let Some(t) = self.slack[0].risk_t {
+            self.risks.set(Risk::TetherSlack, Some(t));
+        }
+        if let Some(t) = min_t(&self.slack[1..]) {
+            self.risks.set(Risk::BridleSlack, Some(t));
+        }
+    }
+
+    /// Closes open slack episodes at the end of the run.
+    fn finish(&mut self, t_end: f64) {
+        for (c, s) in self.slack.iter_mut().enumerate() {
+            s.close(t_end, &self.lv);
+            let k = if c == 0 { ch::TETHER_SHORT } else { ch::BRIDLE_SHORT + c - 1 };
+            s.summary.depth_max_m = self.best[k];
+        }
+        self.slack_risks();
+    }
+}
+
+/// Locates a cable switch on [t, t1]: a change of the sign of h from the
+/// cable's mode at t1, or an interior excursion the slopes reveal. Returns
+/// the first point where the new mode holds.
+#[allow(clippy::too_many_arguments)]
+fn cable_switch(
+    g: &mut impl FnMut(f64) -> f64,
+    taut: bool,
+    (t, t1): (f64, f64),
+    (h0, h1): (f64, f64),
+    (d0, d1): (f64, f64),
+    tol: f64,
+) -> Option<f64> {
+    let wrong = |h: f64| (h > 0.0) != taut;
+    let mut end = (t1, h1);
+    if !wrong(h1) {
+        // An excursion inside the step: a taut cable's h dipping to ≤ 0, a
+        // slack cable's rising above 0.
+        let sign = if taut { -1.0 } else { 1.0 };
+        if !interior_extremum(h0, h1, d0, d1, t1 - t, sign, 0.0) {
+            return None;
+        }
+        let (te, ve) = golden_max(|s| sign * g(s), t, t1, 1e-9 * (t1 - t));
+        let he = sign * ve;
+        if !wrong(he) {
+            return None;
+        }
+        end = (te, he);
+    }
+    let mut ts = brent_root(&mut *g, t, end.0, h0, end.1, tol);
+    // Make sure the new mode holds at the restart point.
+    if !wrong(g(ts)) {
+        let (mut a, mut b) = (ts, end.0);
+        while b - a > tol {
+            let m = 0.5 * (a + b);
+            if !wrong(g(m)) {
+                a = m;
+            } else {
+                b = m;
+            }
+        }
+        ts = b;
+    }
+    Some(ts)
+}
+
 fn drive<S: Stepper<{ crate::model::N }>>(
     scenario: &Scenario,
     opts: &RunOptions,
     observer: &mut impl Observer,
-    mut stepper: S,
+    stepper: S,
 ) -> Result<Metrics, RunError> {
     let model = Model::new(scenario);
-    let th = &scenario.thresholds;
-    let rth = ResolvedThresholds {
-        slack_margin_m: th.slack_margin_m,
-        collision_distance_m: th.collision_distance_m,
-        rupture_load_n: model.derived.rupture_load,
-        intertwist_rad: th.intertwist_deg.to_radians(),
-        attitude_loss_rad: th.attitude_loss_deg.to_radians(),
-        spin_rad: th.spin_deg.to_radians(),
-    };
     let tol = &scenario.tolerance;
     let t_end = scenario.t_end_s();
     let graveyard_radius = scenario.params.a0_m + scenario.params.graveyard_raise_m;
     let graveyard = scenario.end == End::Graveyard;
     let window_start = if graveyard { None } else { Some(0.9 * t_end) };
+    let mut evals = 1u64;
 
     let mut y = model.initial_state(scenario);
-    let mut modes: Modes = model.consistent_modes(&model.kinematics(&y));
+    let kin0 = model.kinematics(&y);
+    let mut modes: Modes = model.consistent_modes(&kin0);
     let mut t = 0.0_f64;
-    let mut ctl = Controller::new(stepper.error_order());
-    let mut h = tol.initial_step_s.min(tol.max_step_s);
-    // The dense outputs of the previous and the current step, swapped by
-    // index (each holds several state vectors: no copy per step).
-    let mut dense_buf = [S::Dense::default(), S::Dense::default()];
-    let mut cur = 0usize;
-    let mut have_prev = false;
+    let order = stepper.error_order();
+    let mut st =
+        Stepping { stepper, ctl: Controller::new(order), h: tol.initial_step_s.min(tol.max_step_s), h_next: 0.0 };
+    let mut dense = S::Dense::default();
     let mut mode_switches = 0u64;
     let mut tiny_switches = 0u32;
 
-    let mut obs = model.observe(0.0, &y);
+    let mut obs = model.observe_with(0.0, &kin0);
     // Unwrapped θ at the current time, and the wrapped value it came from.
     let mut theta_raw = obs.theta_rad;
     let mut theta_u = theta_raw;
-    let mut risks: [Option<f64>; 7] = [None; 7];
-    {
-        let g0 = risk_functions(&obs, &rth);
-        // A risk already present at t = 0 (e.g. a start inside D_safe) counts at 0.
-        for (k, g) in g0.iter().enumerate() {
-            if *g > 0.0 {
-                risks[k] = Some(0.0);
-            }
-        }
-    }
-    let c0 = channels(&obs);
-    let mut mon = Monitor { best: c0, prev: c0, cur: c0 };
+    let mut va = events::values(&obs);
+    let mut tracks = Tracks::new(levels(scenario, &model), &va);
+    let mut sw_a = switch_values(&model, &kin0);
+    // Slopes at the current step start: channels and switch functions
+    // (unknown at t = 0 and after a mode switch: probed forward then).
+    let mut slopes_a: Option<([f64; NCH], [f64; CABLES])> = None;
     let mut steady = SteadyMeans::new();
     let sample_dt = opts.sample_every_s.filter(|d| *d > 0.0);
     let mut sample_index = 1u64;
@@ -339,8 +561,16 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         observer.sample_state(0.0, &y);
         next_sample = dt;
     }
-    let mut reached_graveyard = graveyard && obs.perigee_radius_m >= graveyard_radius;
-    let mut stop = reached_graveyard || (opts.stop_at_first_risk && risks.iter().any(Option::is_some));
+    let mut end_reason = None;
+    if graveyard && obs.perigee_radius_m >= graveyard_radius {
+        end_reason = Some(EndReason::Graveyard);
+    }
+    if let Some(r) = Risk::ALL.into_iter().find(|r| r.ends_mission() && tracks.risks.get(*r).is_some()) {
+        end_reason = EndReason::of_risk(r);
+    }
+    if opts.stop_at_first_risk && tracks.risks.first().is_some() {
+        end_reason = end_reason.or(Some(EndReason::FirstRisk));
+    }
 
     // The node's states weigh `node_error_weight` in the error norm while
     // every cable is taut (see `Tolerance::node_error_weight`), 1 otherwise.
@@ -353,84 +583,69 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         }
         w
     };
-    stepper.set_error_weights(Some(node_weights(&modes)));
+    st.stepper.set_error_weights(Some(node_weights(&modes)));
     let mut rhs = Frozen { model: &model, modes, jac: Default::default() };
-    // Switching values and risk functions at the current step start, carried
-    // over from the previous step's end.
-    let switch_values = |kin: &crate::model::Kinematics| {
-        let mut v = [0.0; CABLES];
-        for (c, x) in v.iter_mut().enumerate() {
-            *x = kin.cables[c].switch_value(model.stiffness(c));
-        }
-        v
-    };
-    let mut sw_start = switch_values(&model.kinematics(&y));
-    let mut g_prev = risk_functions(&obs, &rth);
 
     let fail = |t: f64, msg: String, y: &State| NumericalFailure { t_s: t, message: msg, state: state_summary(y) };
 
-    while !stop && t < t_end {
+    while end_reason.is_none() && t < t_end {
         let remaining = t_end - t;
         if remaining <= 4.0 * f64::EPSILON * t_end {
             break;
         }
-        h = h.min(tol.max_step_s).min(remaining);
+        st.h = st.h.min(tol.max_step_s).min(remaining);
         let h_min = 1e-13 * t.abs().max(1.0);
-        if h < h_min {
-            return Err(fail(t, format!("step size underflow (h = {h:.3e} s)"), &y).into());
+        if st.h < h_min {
+            return Err(fail(t, format!("step size underflow (h = {:.3e} s)", st.h), &y).into());
         }
-        if stepper.counters().steps >= tol.max_steps {
+        if st.stepper.counters().steps >= tol.max_steps {
             return Err(fail(t, format!("more than tolerance.max_steps = {} steps", tol.max_steps), &y).into());
         }
-        let attempt = stepper.attempt(&mut rhs, t, &y, h);
-        let (ok, h_next) = ctl.next(attempt.err, h);
-        stepper.count_step(ok);
-        if !ok {
-            h = h_next;
-            continue;
-        }
-        stepper.accept(&mut rhs, &mut dense_buf[cur]);
-        let (dense_cur, dense_prev) = (&dense_buf[cur], &dense_buf[1 - cur]);
-        let t1 = t + h;
-        let y1 = attempt.y1;
+        let y1 = match st.step(&mut rhs, t, &y, &mut dense) {
+            Step::Rejected => continue,
+            Step::Accepted(y1) => y1,
+        };
         if !y1.as_slice().iter().all(|x| x.is_finite()) {
             return Err(fail(t, "state became non-finite".into(), &y).into());
         }
+        let t1 = t + st.h;
         let ev_tol = 1e-12_f64.max(8.0 * f64::EPSILON * t1.abs());
+        let mut probe = DenseProbe { model: &model, dense: &dense, theta_raw, theta_u, evals: 0 };
+
+        // Slopes at the step start, probed forward where not carried over.
+        let (da, dsw_a) = match slopes_a {
+            Some(s) => s,
+            None => {
+                let d = slope_offset(t, t1);
+                let (kin, o) = probe.point(t + d);
+                (slopes(&va, &events::values(&o), d), slopes(&sw_a, &switch_values(&model, &kin), d))
+            }
+        };
+        let (kin1, obs1, raw1) = probe.point_raw(t1, &y1);
+        let d1 = slope_offset(t, t1);
+        let (kin_p, obs_p) = probe.point(t1 - d1);
+        let sw1 = switch_values(&model, &kin1);
+        let dsw1 = slopes(&switch_values(&model, &kin_p), &sw1, d1);
 
         // 1. Cable switches.
         let mut t_cut = t1;
-        let mut cut_switch = false;
-        let kin1 = model.kinematics(&y1);
+        let mut cut = None;
+        let mut switch_evals = 0u64;
         for c in 0..CABLES {
             let k = model.stiffness(c);
-            let g1 = kin1.cables[c].switch_value(k);
-            if (g1 > 0.0) == modes[c] {
-                continue;
-            }
-            let g0 = sw_start[c];
-            let g = |s: f64| model.kinematics(&dense_cur.eval(s)).cables[c].switch_value(k);
-            let mut ts = brent_root(g, t, t1, g0, g1, ev_tol);
-            // Make sure the new mode holds at the restart point.
-            if (g(ts) > 0.0) == modes[c] {
-                let (mut a, mut b) = (ts, t1);
-                while b - a > ev_tol {
-                    let m = 0.5 * (a + b);
-                    if (g(m) > 0.0) == modes[c] {
-                        a = m;
-                    } else {
-                        b = m;
-                    }
+            let mut g = |s: f64| {
+                switch_evals += 1;
+                model.kinematics(&dense.eval(s)).cables[c].switch_value(k)
+            };
+            let found = cable_switch(&mut g, modes[c], (t, t1), (sw_a[c], sw1[c]), (dsw_a[c], dsw1[c]), ev_tol);
+            if let Some(ts) = found {
+                if ts < t_cut {
+                    t_cut = ts;
+                    cut = Some(Cut::Switch);
                 }
-                ts = b;
-            }
-            if ts < t_cut {
-                t_cut = ts;
-                cut_switch = true;
             }
         }
-        // 2. Graveyard.
-        let mut cut_terminal = false;
+        // 2. End conditions: the graveyard...
         if graveyard {
             let rp = |yy: &State| {
                 let kin = model.kinematics(yy);
@@ -440,75 +655,58 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             let g1 = rp(&y1);
             if g1 >= 0.0 {
                 let g0 = rp(&y);
-                let tg = brent_root(|s| rp(&dense_cur.eval(s)), t, t1, g0, g1, ev_tol);
+                let tg = brent_root(|s| rp(&dense.eval(s)), t, t1, g0, g1, ev_tol);
                 if tg <= t_cut {
                     t_cut = tg;
-                    cut_terminal = true;
-                    cut_switch = false;
+                    cut = Some(Cut::End(EndReason::Graveyard));
                 }
             }
         }
-        let y_end = if t_cut < t1 { dense_cur.eval(t_cut) } else { y1 };
-
-        // Observables at the segment end, θ unwrapped continuously.
-        let unwrap_from = |o: &mut Observables, raw_ref: f64, u_ref: f64| {
-            let raw = o.theta_rad;
-            o.theta_rad = u_ref + wrap_pi(raw - raw_ref);
-            raw
+        // The segment [t, t_cut] with its end point and slopes.
+        // (The kinematics at a cut end; at t1 they are kin1.)
+        let at_end = |probe: &mut DenseProbe<'_, S::Dense>, tc: f64| {
+            if tc < t1 {
+                let ye = dense.eval(tc);
+                let (kin, o, raw) = probe.point_raw(tc, &ye);
+                let d = slope_offset(t, tc);
+                let (_, op) = probe.point(tc - d);
+                let vb = events::values(&o);
+                let db = slopes(&events::values(&op), &vb, d);
+                (ye, Some(kin), o, raw, vb, db)
+            } else {
+                let vb = events::values(&obs1);
+                let db = slopes(&events::values(&obs_p), &vb, d1);
+                (y1, None, obs1, raw1, vb, db)
+            }
         };
-        let observe_at = |s: f64, dense: &S::Dense| -> Observables {
-            let mut o = model.observe(s, &dense.eval(s));
-            unwrap_from(&mut o, theta_raw, theta_u);
-            o
-        };
-        let kin_end = if t_cut < t1 { model.kinematics(&y_end) } else { kin1 };
-        let mut obs_end = model.observe_with(t_cut, &kin_end);
-        let raw_end = unwrap_from(&mut obs_end, theta_raw, theta_u);
+        let (mut y_end, mut kin_cut, mut obs_end, mut raw_end, vb, db) = at_end(&mut probe, t_cut);
+        let mut seg = Segment { a: t, b: t_cut, va, da, vb, db };
+        // ... and the mission-ending risks, which end the run where they
+        // first cross.
+        let mut cache = [None; NCH];
+        if let Some((tm, r)) = tracks.mission_end(&seg, &mut probe, &mut cache) {
+            if tm < t_cut {
+                t_cut = tm;
+                let e = at_end(&mut probe, tm);
+                (y_end, kin_cut, obs_end, raw_end) = (e.0, e.1, e.2, e.3);
+                seg = Segment { a: t, b: tm, va, da, vb: e.4, db: e.5 };
+                cache = [None; NCH];
+            }
+            cut = Some(Cut::End(EndReason::of_risk(r).expect("mission-ending")));
+        }
 
-        // 3. Risks: first crossing, located on the dense output.
-        let g_end = risk_functions(&obs_end, &rth);
-        let g_start = g_prev;
-        for k in 0..7 {
-            if risks[k].is_none() && g_end[k] > 0.0 {
-                let tk = if g_start[k] > 0.0 {
-                    t
-                } else {
-                    brent_root(
-                        |s| risk_functions(&observe_at(s, dense_cur), &rth)[k],
-                        t,
-                        t_cut,
-                        g_start[k],
-                        g_end[k],
-                        ev_tol,
-                    )
-                };
-                risks[k] = Some(tk);
+        // 3. Channels: extremes, risk crossings, slack episodes.
+        tracks.commit(&seg, &mut probe, &cache);
+        if let Some(Cut::End(EndReason::Rupture | EndReason::Collision)) = cut {
+            // The end is the crossing itself, located to the event tolerance.
+            let r = if cut == Some(Cut::End(EndReason::Rupture)) { Risk::Rupture } else { Risk::Collision };
+            if tracks.risks.get(r).is_none() {
+                tracks.risks.set(r, Some(t_cut));
             }
         }
 
-        // 4. Extremes, refined over the two steps around a sampled peak.
-        let c_end = channels(&obs_end);
-        for k in 0..NCH {
-            let (vp, vc, vn) = (mon.prev[k], mon.cur[k], c_end[k]);
-            if have_prev && vc >= vp && vc >= vn {
-                let margin = (vc - vp).abs() + (vc - vn).abs();
-                if vc + margin > mon.best[k] {
-                    let (a, b) = (dense_prev.t0(), t_cut);
-                    let val = |s: f64| {
-                        let o = if s <= t { observe_at(s, dense_prev) } else { observe_at(s, dense_cur) };
-                        channels(&o)[k]
-                    };
-                    let (_, v) = golden_max(val, a, b, 1e-9 * (b - a).max(1e-6));
-                    mon.best[k] = mon.best[k].max(v);
-                }
-            }
-            mon.best[k] = mon.best[k].max(vn).max(vc);
-        }
-        mon.prev = mon.cur;
-        mon.cur = c_end;
-
-        // Steady means, with the window start pinned exactly when known.
-        let tether = |s: f64| model.tether_tension_elongation(&dense_cur.eval(s));
+        // 4. Steady means, with the window start pinned exactly when known.
+        let tether = |s: f64| model.tether_tension_elongation(&dense.eval(s));
         match window_start {
             Some(tw) if tw > t && tw <= t_cut => {
                 steady.add(t, tw, tether);
@@ -521,48 +719,58 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         // Samples at requested times.
         if let Some(dt) = sample_dt {
             while next_sample <= t_cut && next_sample < t_end {
-                observer.sample(&observe_at(next_sample, dense_cur));
-                observer.sample_state(next_sample, &dense_cur.eval(next_sample));
+                let mut o = model.observe(next_sample, &dense.eval(next_sample));
+                o.theta_rad = theta_u + wrap_pi(o.theta_rad - theta_raw);
+                observer.sample(&o);
+                observer.sample_state(next_sample, &dense.eval(next_sample));
                 sample_index += 1;
                 next_sample = sample_index as f64 * dt;
             }
         }
 
         // Advance.
+        evals += probe.evals + switch_evals;
+        let kin_end = kin_cut.as_ref().unwrap_or(&kin1);
         let advanced = t_cut - t;
         t = t_cut;
         y = y_end;
-        obs = obs_end;
-        g_prev = g_end;
-        sw_start = switch_values(&kin_end);
         theta_raw = raw_end;
-        theta_u = obs.theta_rad;
-        cur = 1 - cur;
-        have_prev = true;
-        h = h_next;
-        if cut_switch || cut_terminal {
-            stepper.reset();
-        }
-        if cut_switch {
-            mode_switches += 1;
-            modes = model.consistent_modes(&kin_end);
-            rhs.modes = modes;
-            stepper.set_error_weights(Some(node_weights(&modes)));
-            if advanced < 1e-9 {
-                tiny_switches += 1;
-                if tiny_switches > 10_000 {
-                    return Err(fail(t, "cable modes chatter: 10000 switches without progress".into(), &y).into());
-                }
-            } else {
-                tiny_switches = 0;
+        theta_u = obs_end.theta_rad;
+        obs = obs_end;
+        va = seg.vb;
+        sw_a = switch_values(&model, kin_end);
+        slopes_a = None;
+        st.h = st.h_next;
+        match cut {
+            None => {
+                // The slope at the end from the probe serves the next start.
+                slopes_a = Some((seg.db, dsw1));
             }
+            Some(Cut::Switch) => {
+                st.stepper.reset();
+                mode_switches += 1;
+                let new = model.consistent_modes(kin_end);
+                for c in 0..CABLES {
+                    if new[c] && !modes[c] {
+                        tracks.slack[c].retaut(kin_end.cables[c].spring_damper);
+                    }
+                }
+                modes = new;
+                rhs.modes = modes;
+                st.stepper.set_error_weights(Some(node_weights(&modes)));
+                if advanced < 1e-9 {
+                    tiny_switches += 1;
+                    if tiny_switches > 10_000 {
+                        return Err(fail(t, "cable modes chatter: 10000 switches without progress".into(), &y).into());
+                    }
+                } else {
+                    tiny_switches = 0;
+                }
+            }
+            Some(Cut::End(r)) => end_reason = Some(r),
         }
-        if cut_terminal {
-            reached_graveyard = true;
-            stop = true;
-        }
-        if opts.stop_at_first_risk && risks.iter().any(Option::is_some) {
-            stop = true;
+        if opts.stop_at_first_risk && tracks.risks.first().is_some() {
+            end_reason = end_reason.or(Some(EndReason::FirstRisk));
         }
     }
 
@@ -570,26 +778,30 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         observer.sample(&obs);
         observer.sample_state(t, &y);
     }
+    tracks.finish(t);
     let (steady_t, steady_dl) = steady.means(t);
-    let counters = stepper.counters();
-    let deg = f64::to_degrees;
-    let b = &mon.best;
+    let counters = st.stepper.counters();
+    let b = &tracks.best;
+    let bridle_slack = events::worst_of(&tracks.slack[1..]);
     Ok(Metrics {
-        tether_tension_max_n: b[CH_T],
-        tether_tension_min_n: -b[CH_TMIN],
-        bridle_tension_max_n: [b[CH_BRIDLE], b[CH_BRIDLE + 1], b[CH_BRIDLE + 2], b[CH_BRIDLE + 3]],
+        end_reason: end_reason.unwrap_or(EndReason::Duration),
+        tether_tension_max_n: b[ch::TETHER_T],
+        tether_tension_min_n: -b[ch::TETHER_T_NEG],
+        bridle_tension_max_n: std::array::from_fn(|j| b[ch::BRIDLE_T + j]),
         steady_tension_n: steady_t,
         steady_elongation_m: steady_dl,
-        distance_min_m: -b[CH_DMIN],
-        psi1_max_deg: deg(b[CH_PSI1]),
-        psi2_max_deg: deg(b[CH_PSI2]),
-        tug_euler_max_abs_deg: [deg(b[CH_TUG]), deg(b[CH_TUG + 1]), deg(b[CH_TUG + 2])],
-        target_euler_max_abs_deg: [deg(b[CH_TGT]), deg(b[CH_TGT + 1]), deg(b[CH_TGT + 2])],
-        theta_min_deg: -deg(b[CH_THMIN]),
-        theta_max_deg: deg(b[CH_THMAX]),
-        phi_min_deg: -deg(b[CH_PHMIN]),
-        phi_max_deg: deg(b[CH_PHMAX]),
-        risks: Risks::from_array(risks),
+        distance_min_m: -b[ch::DIST_NEG],
+        psi1_max_deg: b[ch::PSI1],
+        psi2_max_deg: b[ch::PSI2],
+        tug_euler_max_abs_deg: std::array::from_fn(|i| b[ch::TUG_EULER + i]),
+        target_euler_max_abs_deg: std::array::from_fn(|i| b[ch::TARGET_EULER + i]),
+        theta_min_deg: -b[ch::THETA_NEG],
+        theta_max_deg: b[ch::THETA],
+        phi_min_deg: -b[ch::PHI_NEG],
+        phi_max_deg: b[ch::PHI],
+        tether_slack: tracks.slack[0].summary,
+        bridle_slack,
+        risks: tracks.risks,
         final_state: Final {
             t_s: t,
             tug_mass_kg: obs.tug_mass_kg,
@@ -597,7 +809,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             a_m: obs.a_m,
             e: obs.e,
             perigee_radius_m: obs.perigee_radius_m,
-            reached_graveyard,
+            reached_graveyard: end_reason == Some(EndReason::Graveyard),
         },
         solver: SolverStats {
             steps: counters.steps,
@@ -605,6 +817,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             rhs_evaluations: counters.rhs_evaluations,
             jacobians: counters.jacobians,
             mode_switches,
+            event_evaluations: evals,
         },
     })
 }

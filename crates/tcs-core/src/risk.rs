@@ -1,0 +1,323 @@
+//! The seven risks of a reorbit, in one place: their names, classes and
+//! which margin decides each of them.
+//!
+//! Classes (see `docs/model.md`, "Risks"):
+//!
+//! | class | risks | meaning |
+//! | --- | --- | --- |
+//! | mission-ending | rupture, collision | the tow is over; a run ends there |
+//! | hazardous | intertwist, spin, attitude loss | the tow may be lost |
+//! | operational | tether slack, bridle slack | the tow goes on; slack counts as a risk only when deep and long |
+//!
+//! "Any risk" in a campaign or an envelope counts a [`RiskSet`], by default
+//! the mission-ending and hazardous risks ([`RiskSet::default_counted`]).
+
+use serde::{Deserialize, Serialize};
+
+use crate::params::Thresholds;
+
+/// One risk. The order is the order of every report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Risk {
+    TetherSlack,
+    BridleSlack,
+    Collision,
+    Rupture,
+    Intertwist,
+    AttitudeLoss,
+    Spin,
+}
+
+/// How bad a risk is for the mission.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RiskClass {
+    /// The tow is over: the run ends at the first one.
+    MissionEnding,
+    /// The tow may be lost.
+    Hazardous,
+    /// The tow goes on.
+    Operational,
+}
+
+impl RiskClass {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::MissionEnding => "mission_ending",
+            Self::Hazardous => "hazardous",
+            Self::Operational => "operational",
+        }
+    }
+}
+
+impl Risk {
+    pub const COUNT: usize = 7;
+    pub const ALL: [Risk; Risk::COUNT] = [
+        Risk::TetherSlack,
+        Risk::BridleSlack,
+        Risk::Collision,
+        Risk::Rupture,
+        Risk::Intertwist,
+        Risk::AttitudeLoss,
+        Risk::Spin,
+    ];
+
+    /// Position in [`Risk::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The key used in every file (`tether_slack`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::TetherSlack => "tether_slack",
+            Self::BridleSlack => "bridle_slack",
+            Self::Collision => "collision",
+            Self::Rupture => "rupture",
+            Self::Intertwist => "intertwist",
+            Self::AttitudeLoss => "attitude_loss",
+            Self::Spin => "spin",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Risk> {
+        Self::ALL.into_iter().find(|r| r.name() == name)
+    }
+
+    pub fn class(self) -> RiskClass {
+        match self {
+            Self::Rupture | Self::Collision => RiskClass::MissionEnding,
+            Self::Intertwist | Self::Spin | Self::AttitudeLoss => RiskClass::Hazardous,
+            Self::TetherSlack | Self::BridleSlack => RiskClass::Operational,
+        }
+    }
+
+    /// A run ends at the first mission-ending risk.
+    pub fn ends_mission(self) -> bool {
+        self.class() == RiskClass::MissionEnding
+    }
+
+    /// The rule, in words, with the margin that decides it (the margin past
+    /// its threshold ⇔ the risk; see [`DecidingMargins::verdicts`]).
+    pub fn rule(self) -> &'static str {
+        match self {
+            Self::TetherSlack => "tether_slack.severity ≥ 1: a slack episode at least slack_depth_m deep and slack_duration_s long",
+            Self::BridleSlack => "bridle_slack.severity ≥ 1: a bridle slack episode at least slack_depth_m deep and slack_duration_s long",
+            Self::Collision => "distance_min_m < collision_distance_m",
+            Self::Rupture => "max(tether_tension_max_n, bridle_tension_max_n) ≥ rupture load",
+            Self::Intertwist => "psi1_max_deg > intertwist_deg",
+            Self::AttitudeLoss => "tug_euler_max_abs_deg > attitude_loss_deg",
+            Self::Spin => "theta_max_abs_deg ≥ spin_deg (θ unwrapped)",
+        }
+    }
+}
+
+impl std::fmt::Display for Risk {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The margins that decide the risks, each compared with its threshold by
+/// [`Risk::rule`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DecidingMargins {
+    pub tether_slack_severity: f64,
+    pub bridle_slack_severity: f64,
+    pub distance_min_m: f64,
+    /// Max over the tether and the four bridles.
+    pub tension_max_n: f64,
+    pub psi1_max_deg: f64,
+    /// Max over the tug's three Euler angles.
+    pub tug_euler_max_abs_deg: f64,
+    pub theta_max_abs_deg: f64,
+}
+
+impl DecidingMargins {
+    /// Each risk's verdict as its margin decides it, with the rupture load
+    /// resolved from the parameters. The engine flags a risk exactly when
+    /// this holds: margins and verdicts come from the same evaluations.
+    pub fn verdicts(&self, th: &Thresholds, rupture_load_n: f64) -> [bool; Risk::COUNT] {
+        Risk::ALL.map(|r| match r {
+            Risk::TetherSlack => self.tether_slack_severity >= 1.0,
+            Risk::BridleSlack => self.bridle_slack_severity >= 1.0,
+            Risk::Collision => self.distance_min_m < th.collision_distance_m,
+            Risk::Rupture => self.tension_max_n >= rupture_load_n,
+            Risk::Intertwist => self.psi1_max_deg > th.intertwist_deg,
+            Risk::AttitudeLoss => self.tug_euler_max_abs_deg > th.attitude_loss_deg,
+            Risk::Spin => self.theta_max_abs_deg >= th.spin_deg,
+        })
+    }
+}
+
+/// A set of risks, e.g. the ones counted for "any risk".
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct RiskSet(u8);
+
+impl RiskSet {
+    pub const EMPTY: RiskSet = RiskSet(0);
+    pub const ALL: RiskSet = RiskSet((1 << Risk::COUNT) - 1);
+
+    /// Mission-ending and hazardous risks: what "any risk" counts unless a
+    /// file says otherwise.
+    pub fn default_counted() -> Self {
+        Risk::ALL.into_iter().filter(|r| r.class() != RiskClass::Operational).collect()
+    }
+
+    pub fn contains(self, r: Risk) -> bool {
+        self.0 & (1 << r.index()) != 0
+    }
+
+    pub fn insert(&mut self, r: Risk) {
+        self.0 |= 1 << r.index();
+    }
+
+    pub fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+
+    pub fn len(self) -> usize {
+        self.0.count_ones() as usize
+    }
+
+    /// The members in report order.
+    pub fn iter(self) -> impl Iterator<Item = Risk> {
+        Risk::ALL.into_iter().filter(move |r| self.contains(*r))
+    }
+
+    pub fn names(self) -> Vec<String> {
+        self.iter().map(|r| r.name().to_string()).collect()
+    }
+
+    /// Parses a list of names; the error names the unknown one.
+    pub fn from_names<S: AsRef<str>>(names: &[S]) -> Result<Self, String> {
+        let mut s = Self::EMPTY;
+        for n in names {
+            let n = n.as_ref();
+            match Risk::from_name(n) {
+                Some(r) if s.contains(r) => return Err(format!("risk `{n}` is listed twice")),
+                Some(r) => s.insert(r),
+                None => {
+                    let all: Vec<&str> = Risk::ALL.iter().map(|r| r.name()).collect();
+                    return Err(format!("unknown risk `{n}`; risks: {}", all.join(", ")));
+                }
+            }
+        }
+        if s.is_empty() {
+            return Err("needs at least one risk".into());
+        }
+        Ok(s)
+    }
+}
+
+impl FromIterator<Risk> for RiskSet {
+    fn from_iter<I: IntoIterator<Item = Risk>>(iter: I) -> Self {
+        let mut s = Self::EMPTY;
+        for r in iter {
+            s.insert(r);
+        }
+        s
+    }
+}
+
+/// First time (s) of each risk in a run, `None` where it did not occur.
+/// In files it is an object with one key per risk.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(from = "RisksJson", into = "RisksJson")]
+pub struct Risks([Option<f64>; Risk::COUNT]);
+
+impl Risks {
+    pub fn get(&self, r: Risk) -> Option<f64> {
+        self.0[r.index()]
+    }
+
+    pub fn set(&mut self, r: Risk, t: Option<f64>) {
+        self.0[r.index()] = t;
+    }
+
+    /// (risk, first time) in report order.
+    pub fn iter(&self) -> impl Iterator<Item = (Risk, Option<f64>)> + '_ {
+        Risk::ALL.into_iter().map(|r| (r, self.get(r)))
+    }
+
+    /// The earliest risk of `set`, if any: (risk, time).
+    pub fn first_in(&self, set: RiskSet) -> Option<(Risk, f64)> {
+        self.iter()
+            .filter(|(r, _)| set.contains(*r))
+            .filter_map(|(r, t)| t.map(|t| (r, t)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    }
+
+    /// The earliest risk of any kind.
+    pub fn first(&self) -> Option<(Risk, f64)> {
+        self.first_in(RiskSet::ALL)
+    }
+
+    /// Did a risk of `set` occur?
+    pub fn any_in(&self, set: RiskSet) -> bool {
+        set.iter().any(|r| self.get(r).is_some())
+    }
+
+    /// The risks that occurred.
+    pub fn occurred(&self) -> RiskSet {
+        self.iter().filter(|(_, t)| t.is_some()).map(|(r, _)| r).collect()
+    }
+}
+
+/// The file form of [`Risks`]: one key per risk, in report order.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RisksJson {
+    tether_slack: Option<f64>,
+    bridle_slack: Option<f64>,
+    collision: Option<f64>,
+    rupture: Option<f64>,
+    intertwist: Option<f64>,
+    attitude_loss: Option<f64>,
+    spin: Option<f64>,
+}
+
+impl From<RisksJson> for Risks {
+    fn from(j: RisksJson) -> Self {
+        Risks([j.tether_slack, j.bridle_slack, j.collision, j.rupture, j.intertwist, j.attitude_loss, j.spin])
+    }
+}
+
+impl From<Risks> for RisksJson {
+    fn from(r: Risks) -> Self {
+        let [tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin] = r.0;
+        RisksJson { tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_classes() {
+        for r in Risk::ALL {
+            assert_eq!(Risk::from_name(r.name()), Some(r));
+            assert_eq!(Risk::ALL[r.index()], r);
+        }
+        let d = RiskSet::default_counted();
+        assert_eq!(d.names(), ["collision", "rupture", "intertwist", "attitude_loss", "spin"]);
+        assert!(RiskSet::from_names(&["spin", "spin"]).is_err());
+        assert!(RiskSet::from_names::<&str>(&[]).is_err());
+        assert!(RiskSet::from_names(&["slack"]).unwrap_err().contains("unknown risk `slack`"));
+    }
+
+    #[test]
+    fn risks_serialise_as_named_keys() {
+        let mut r = Risks::default();
+        r.set(Risk::Spin, Some(2.5));
+        let s = serde_json::to_string(&r).unwrap();
+        assert_eq!(
+            s,
+            r#"{"tether_slack":null,"bridle_slack":null,"collision":null,"rupture":null,"intertwist":null,"attitude_loss":null,"spin":2.5}"#
+        );
+        assert_eq!(serde_json::from_str::<Risks>(&s).unwrap(), r);
+        assert!(serde_json::from_str::<Risks>(r#"{"tether_slack":null,"extra":1}"#).is_err());
+    }
+}
