@@ -1,0 +1,197 @@
+//! Risk verdicts: no crossing inside a step is missed, margins decide the
+//! verdicts in every run, mission-ending events end the run.
+//!
+//! Closed form of the start transient used below: from the reference state
+//! (tether at exactly its natural length, every cable unloaded) the target
+//! is given a small relative velocity v toward the tug along the tether.
+//! While the tether is slack nothing pulls the target, and the tug
+//! accelerates away at a = F/m1 (thrust through its centroid, along the
+//! tether). The tether's length deficit is then δ(t) = v·t − a·t²/2, largest
+//! at t = v/a: δ_max = v²/(2a). It goes slack (a deficit beyond
+//! `slack_margin_m` = ε) iff v > v* = √(2aε). Along the track, Hill's
+//! equations have no tidal term and the Coriolis term 2nv is 1e-8 of a, so
+//! the closed form holds to far better than the 0.5% asserted.
+
+mod common;
+
+use common::{repo, run, scenario};
+use rayon::prelude::*;
+use tcs_campaign::record::Margins;
+use tcs_campaign::sampling::Sampler;
+use tcs_campaign::Campaign;
+use tcs_core::{EndReason, Model, Risk, Scenario};
+
+fn from_json(text: &str) -> Scenario {
+    serde_json::from_str(text).unwrap()
+}
+
+fn rupture_load(s: &Scenario) -> f64 {
+    Model::new(s).derived.rupture_load
+}
+
+/// Every risk is flagged exactly when its margin is past its threshold, in
+/// the metrics and in the run record's margins.
+fn assert_consistent(s: &Scenario, what: &str) {
+    let m = run(s);
+    let occurred = m.risks.occurred();
+    let flags = Risk::ALL.map(|r| occurred.contains(r));
+    let by_metrics = m.deciding().verdicts(&s.thresholds, rupture_load(s));
+    assert_eq!(flags, by_metrics, "{what}: risks {:?} vs margins {:?}", m.risks, m.deciding());
+    let by_record = Margins::from_metrics(&m).deciding().verdicts(&s.thresholds, rupture_load(s));
+    assert_eq!(flags, by_record, "{what}: record margins");
+    // A mission-ending risk ends the run there.
+    if let Some((r, t)) = m.risks.first_in(Risk::ALL.into_iter().filter(|r| r.ends_mission()).collect()) {
+        assert_eq!(Some(m.end_reason), EndReason::of_risk(r), "{what}");
+        assert!((m.final_state.t_s - t).abs() <= 1e-9 * t.max(1.0), "{what}: ends at {} not {t}", m.final_state.t_s);
+    }
+}
+
+/// The issue's first example: at 10 N, 0.16 mm/s toward the tug leaves the
+/// tether 1.28 µm short at t = v/a = 16 ms, all inside one step; the
+/// deficit first exceeds 1 µm at t = (v − √(v² − 2aε))/a = 8.52 ms.
+#[test]
+fn brief_slack_inside_a_step_is_found() {
+    let text = r#"{"thrust_n": 10.0, "duration_s": 300, "deviation": {"rel_velocity_m_s": [0.0, 0.00016, 0.0]}}"#;
+    let s = from_json(text);
+    let (v, a, eps) = (1.6e-4_f64, 10.0 / 1000.0, 1e-6);
+    let t_closed = (v - (v * v - 2.0 * a * eps).sqrt()) / a;
+    let m = run(&s);
+    let sl = m.tether_slack;
+    assert_eq!(sl.episodes, 1, "{sl:?}");
+    let t = sl.first_episode_t_s.unwrap();
+    assert!((t - t_closed).abs() < 1e-5, "episode at {t} s, closed form {t_closed} s");
+    let depth = v * v / (2.0 * a);
+    assert!((sl.depth_max_m - depth).abs() < 1e-3 * depth, "depth {} vs {depth}", sl.depth_max_m);
+    // 1.3 µm for 15 ms is an operational episode, not the slack risk...
+    assert!(m.risks.get(Risk::TetherSlack).is_none());
+    // ... unless the thresholds make every episode one.
+    let mut s0 = s.clone();
+    s0.thresholds.slack_depth_m = 1e-6;
+    s0.thresholds.slack_duration_s = 0.0;
+    let t_risk = run(&s0).risks.get(Risk::TetherSlack).expect("tether slack flagged");
+    assert!((t_risk - t_closed).abs() < 1e-5, "{t_risk} vs {t_closed}");
+    assert_consistent(&s0, "example 1");
+}
+
+/// The issue's second example: a peak tension above the rupture load
+/// inside one step, near 1.81 s, is a rupture, and the run ends there.
+#[test]
+fn rupture_peak_inside_a_step_is_found() {
+    let s = from_json(r#"{"thrust_n": 2.0, "duration_s": 60, "deviation": {"rel_velocity_m_s": [0.0, -5.283632858855815, 0.0]}}"#);
+    let m = run(&s);
+    let t = m.risks.get(Risk::Rupture).expect("rupture");
+    assert!((t - 1.81).abs() < 0.01, "{t}");
+    assert_eq!(m.end_reason, EndReason::Rupture);
+    assert!(m.tether_tension_max_n >= rupture_load(&s));
+    assert_consistent(&s, "example 2");
+}
+
+/// The start-transient slack threshold v* = √(2Fε/m1) at 0.5, 2 and 10 N:
+/// a sweep of 0.25% steps switches from taut to slack once, within 0.5%.
+#[test]
+fn slack_threshold_matches_closed_form() {
+    for f in [0.5, 2.0, 10.0] {
+        let v_star = (2.0 * f / 1000.0 * 1e-6_f64).sqrt();
+        let vs: Vec<f64> = (0..25).map(|i| v_star * (0.97 + 0.0025 * i as f64)).collect();
+        let slack: Vec<bool> = vs
+            .par_iter()
+            .map(|v| {
+                let s = from_json(&format!(
+                    r#"{{"thrust_n": {f}, "duration_s": 1, "deviation": {{"rel_velocity_m_s": [0.0, {v}, 0.0]}}}}"#
+                ));
+                run(&s).tether_slack.episodes > 0
+            })
+            .collect();
+        let switches: Vec<usize> = (1..vs.len()).filter(|&i| slack[i] != slack[i - 1]).collect();
+        assert_eq!(switches.len(), 1, "F = {f} N: {slack:?}");
+        let i = switches[0];
+        assert!(!slack[i - 1] && slack[i], "F = {f} N: slack below the threshold");
+        let (lo, hi) = (vs[i - 1] / v_star, vs[i] / v_star);
+        println!("F = {f} N: v* = {v_star:.6e} m/s, switch in [{lo:.4}, {hi:.4}] v*");
+        assert!(lo > 0.995 && hi < 1.005, "F = {f} N: switch in [{lo}, {hi}] v*");
+    }
+}
+
+/// 200 velocities across the rupture threshold at 2 N (Case A's axis): the
+/// verdict switches once, where the peak tension crosses the rupture load,
+/// and the peak tension grows with the velocity below it.
+#[test]
+fn rupture_verdict_is_monotone_across_the_threshold() {
+    let vs: Vec<f64> = (0..200).map(|i| 5.27 + 0.03 * i as f64 / 199.0).collect();
+    let out: Vec<(bool, f64)> = vs
+        .par_iter()
+        .map(|v| {
+            let s = from_json(&format!(
+                r#"{{"thrust_n": 2.0, "duration_s": 4, "deviation": {{"rel_velocity_m_s": [0.0, -{v}, 0.0]}}}}"#
+            ));
+            let m = run(&s);
+            (m.risks.get(Risk::Rupture).is_some(), m.tether_tension_max_n.max(m.bridle_tension_max_all_n()))
+        })
+        .collect();
+    let load = rupture_load(&Scenario::default());
+    let switches: Vec<usize> = (1..out.len()).filter(|&i| out[i].0 != out[i - 1].0).collect();
+    assert_eq!(switches.len(), 1, "{:?}", out.iter().map(|o| o.0).collect::<Vec<_>>());
+    let i = switches[0];
+    assert!(!out[i - 1].0 && out[i].0);
+    assert!(out[i - 1].1 < load && out[i].1 >= load, "{} / {} vs {load}", out[i - 1].1, out[i].1);
+    for w in out[..i].windows(2) {
+        assert!(w[1].1 > w[0].1, "peak tension not increasing below the threshold: {} then {}", w[0].1, w[1].1);
+    }
+    println!("rupture switch between {} and {} m/s", vs[i - 1], vs[i]);
+}
+
+fn campaign(path: &str) -> Campaign {
+    let text = std::fs::read_to_string(repo().join(path)).unwrap();
+    Campaign::new(serde_json::from_str(&text).unwrap()).unwrap()
+}
+
+/// Margins ⇔ verdicts in every run of the shipped `quick` campaign and in
+/// a spread of runs of every other shipped campaign (their first and last
+/// runs and evenly spaced ones between, at most 24 each), and in every
+/// shipped scenario.
+#[test]
+fn margins_decide_the_verdicts_in_shipped_campaigns() {
+    let mut jobs: Vec<(String, Scenario)> = Vec::new();
+    for (path, cap) in [
+        ("campaigns/quick.json", u64::MAX),
+        ("campaigns/nightly.json", 24),
+        ("campaigns/dispersion.json", 24),
+        ("campaigns/paper_longitudinal_sweep.json", 24),
+        ("campaigns/paper_spin_sweep.json", 12),
+        ("campaigns/paper_thrust_sweep.json", 12),
+        ("campaigns/paper_transversal_sweep.json", 12),
+    ] {
+        let c = campaign(path);
+        let sampler = Sampler::new(&c);
+        let n = c.total_runs();
+        let k = n.min(cap);
+        for j in 0..k {
+            let i = if k > 1 { j * (n - 1) / (k - 1) } else { 0 };
+            if let Ok(s) = sampler.scenario(&sampler.run(i)) {
+                jobs.push((format!("{path} run {i}"), s));
+            }
+        }
+    }
+    for e in std::fs::read_dir(repo().join("campaigns/scenarios")).unwrap() {
+        let p = e.unwrap().path();
+        let mut s: Scenario = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        // Whole reorbits are cut to their first 3000 s.
+        s.duration_s = Some(s.t_end_s().min(3000.0));
+        jobs.push((p.display().to_string(), s));
+    }
+    println!("{} runs", jobs.len());
+    jobs.par_iter().for_each(|(what, s)| assert_consistent(s, what));
+}
+
+/// Case B's collision ends the run at the crossing of D_safe: nothing after
+/// the bodies meet is computed (the model has no contact).
+#[test]
+fn collision_ends_the_run() {
+    let s = scenario("caseB_collision");
+    let m = run(&s);
+    let t = m.risks.get(Risk::Collision).expect("collision");
+    assert_eq!(m.end_reason, EndReason::Collision);
+    assert_eq!(m.final_state.t_s, t);
+    assert!((m.distance_min_m - s.thresholds.collision_distance_m).abs() < 1e-6, "{}", m.distance_min_m);
+    assert_consistent(&s, "case B");
+}
