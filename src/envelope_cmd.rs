@@ -54,8 +54,17 @@ pub fn envelope(file: &Path, out: Option<&Path>, threads: Option<usize>, quiet: 
     let md = envelope::markdown(&report);
     write_atomic(&out.join("envelope.md"), md.as_bytes()).map_err(runner_error)?;
     if !quiet {
-        print!("{md}");
-        println!("\n{} simulations in {wall:.1} s; wrote {}/envelope.json and envelope.md", report.runs, out.display());
+        // A summary: the critical deviations and any non-monotone boundary
+        // (the whole of it is in envelope.md).
+        for t in envelope::tables(&report).iter().filter(|t| t.title != "Each risk on its own") {
+            if t.title == "Critical deviations" || t.title == "Non-monotone boundaries" {
+                println!("{}:", t.title);
+                for r in &t.rows {
+                    println!("  {}", r.join(" | "));
+                }
+            }
+        }
+        println!("{} simulations in {wall:.1} s; wrote {}/envelope.json and envelope.md", report.runs, out.display());
     }
     Ok(exit::OK)
 }

@@ -10,6 +10,7 @@ use anyhow::Context;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::FontStyle;
 
 /// Okabe & Ito (2008), colour-blind safe, black first.
@@ -133,7 +134,36 @@ pub struct Lines {
     pub y_range: Option<(f64, f64)>,
     /// Legend in the lower right corner instead of the upper right.
     pub legend_lower: bool,
+    /// Vertical markers at event times (a run's first-risk times and its
+    /// end), labelled at the top; labels of nearby events are merged.
+    pub events: Vec<(String, f64)>,
 }
+
+/// A run's events as markers: the first time of each risk, and why it
+/// ended when that was not its planned duration.
+pub fn run_events(metrics: &serde_json::Value) -> Vec<(String, f64)> {
+    let mut ev: Vec<(String, f64)> = metrics["risks"]
+        .as_object()
+        .into_iter()
+        .flatten()
+        .filter_map(|(k, v)| Some((k.replace('_', " "), v.as_f64()?)))
+        .collect();
+    if let (Some(r), Some(t)) = (metrics["end_reason"].as_str(), metrics["final"]["t_s"].as_f64()) {
+        let r = r.replace('_', " ");
+        match ev.iter_mut().find(|e| e.0 == r) {
+            // A mission-ending risk ends the run where it occurs.
+            Some(e) => e.0 += ", end of run",
+            None if r != "duration" => ev.push((format!("end: {r}"), t)),
+            None => {}
+        }
+    }
+    ev.sort_by(|a, b| a.1.total_cmp(&b.1));
+    ev
+}
+
+/// Event markers: black dashes, apart from the series' colours and the grey
+/// threshold lines.
+const EVENT: RGBColor = RGBColor(0, 0, 0);
 
 impl Plot for Lines {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Res
@@ -188,11 +218,53 @@ impl Plot for Lines {
                 .label(name.as_str())
                 .legend(swatch(THRESHOLD, 1));
         }
+        // Event markers: dashed verticals, labels merged when closer than
+        // 6% of the time axis, stacked downwards from the top.
+        let mut groups: Vec<(f64, Vec<String>)> = Vec::new();
+        for (name, t) in &self.events {
+            if !(*t >= x0 && *t <= x1) {
+                continue;
+            }
+            match groups.last_mut() {
+                Some((t0, names)) if (t - *t0) < 0.06 * (x1 - x0) => names.push(name.clone()),
+                _ => groups.push((*t, vec![name.clone()])),
+            }
+        }
+        for (gi, (t, names)) in groups.iter().enumerate() {
+            let n = 40;
+            let dashes = (0..n).step_by(2).map(|k| {
+                let ya = y0 + (y1 - y0) * k as f64 / n as f64;
+                let yb = y0 + (y1 - y0) * (k + 1) as f64 / n as f64;
+                PathElement::new(vec![(*t, ya), (*t, yb)], EVENT.stroke_width(1))
+            });
+            // A number at the top of the marker (left of it near the right
+            // edge), the words in the legend.
+            let right = *t > x0 + 0.9 * (x1 - x0);
+            let h = if right { HPos::Right } else { HPos::Left };
+            let font = ("sans-serif", 15).into_font().color(&EVENT).pos(Pos::new(h, VPos::Top));
+            let tag = format!(" {} ", gi + 1);
+            chart.draw_series(std::iter::once(Text::new(tag, (*t, y1 - 0.01 * (y1 - y0)), font)))?;
+            chart
+                .draw_series(dashes)?
+                .label(format!("{}: {} ({})", gi + 1, names.join(", "), fmt_time(*t)))
+                .legend(swatch(EVENT, 1));
+        }
         draw_legend(
             &mut chart,
             if self.legend_lower { SeriesLabelPosition::LowerRight } else { SeriesLabelPosition::UpperRight },
         )?;
         Ok(())
+    }
+}
+
+/// A time for a label: "1.81 s", "428 s".
+fn fmt_time(t: f64) -> String {
+    if t < 10.0 {
+        format!("{t:.2} s")
+    } else if t < 100.0 {
+        format!("{t:.1} s")
+    } else {
+        format!("{t:.0} s")
     }
 }
 

@@ -147,6 +147,7 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
     if tmax > 0.3 * th.rupture_n {
         tension_thr.push((format!("rupture load {:.1} N", th.rupture_n), th.rupture_n));
     }
+    let events = crate::plots::run_events(&metrics);
     let plot = |title: &str, y: &str, s, thr: Vec<(String, f64)>| Lines {
         title: title.into(),
         x_label: "time (s)".into(),
@@ -157,6 +158,7 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
         markers: false,
         y_range: None,
         legend_lower: false,
+        events: events.clone(),
     };
     figs.push(save(
         out,
@@ -362,6 +364,7 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
                     markers: true,
                     y_range: Some((-0.02, 1.02)),
                     legend_lower: false,
+                    events: vec![],
                 },
             )?);
         }
@@ -444,38 +447,7 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
 fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figure>)> {
     let e = read_json(&dir.join("envelope.json"))?;
     let name = e["name"].as_str().unwrap_or("envelope").to_string();
-    let thrusts: Vec<f64> = e["thrust_n"].as_array().into_iter().flatten().filter_map(Value::as_f64).collect();
-    let axes = e["axes"].as_array().cloned().unwrap_or_default();
-    let mut names: Vec<String> = Vec::new();
-    for a in &axes {
-        let n = a["name"].as_str().unwrap_or("").to_string();
-        if !names.contains(&n) {
-            names.push(n);
-        }
-    }
-    let mut header = vec!["deviation".to_string()];
-    header.extend(thrusts.iter().map(|f| format!("F = {f} N")));
-    let rows: Vec<Vec<String>> = names
-        .iter()
-        .map(|n| {
-            let mut r = vec![n.clone()];
-            for f in &thrusts {
-                let a = axes.iter().find(|a| a["name"].as_str() == Some(n) && a["thrust_n"].as_f64() == Some(*f));
-                r.push(match a {
-                    Some(a) => match a["any"]["critical"].as_f64() {
-                        Some(m) => format!(
-                            "{m:.4} {} ({})",
-                            a["unit"].as_str().unwrap_or(""),
-                            a["any"]["risk"].as_str().unwrap_or("?")
-                        ),
-                        None => format!("safe to {} {}", a["range"][1], a["unit"].as_str().unwrap_or("")),
-                    },
-                    None => "—".into(),
-                });
-            }
-            r
-        })
-        .collect();
+    let has_axes = e["axes"].as_array().is_some_and(|a| !a.is_empty());
     let mut figs = Vec::new();
     let planes = e["planes"].as_array().cloned().unwrap_or_default();
     let mut plane_names: Vec<String> = Vec::new();
@@ -517,16 +489,19 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
                 markers: true,
                 y_range: None,
                 legend_lower: true,
+                events: vec![],
             },
         )?);
     }
-    if names.is_empty() && plane_names.is_empty() {
+    if !has_axes && plane_names.is_empty() {
         bail!("{}: envelope.json has no axes or planes", dir.display());
     }
-    let summary = format!(
-        "<h2>Critical deviations (first counted risk: {})</h2>\n{}",
-        esc(&e["risks"].as_array().into_iter().flatten().filter_map(Value::as_str).collect::<Vec<_>>().join(", ")),
-        table(&header, &rows)
-    );
+    // Every table of envelope.md.
+    let typed: tcs_campaign::envelope::EnvelopeReport = serde_json::from_value(e.clone())
+        .map_err(|err| crate::exit::BadInput(format!("{}: not a tcs envelope.json: {err}", dir.display())))?;
+    let mut summary = String::new();
+    for t in tcs_campaign::envelope::tables(&typed) {
+        let _ = write!(summary, "<h2>{}</h2>\n<p>{}</p>\n{}", esc(&t.title), esc(&t.note), table(&t.header, &t.rows));
+    }
     Ok((format!("tcs envelope: {name}"), summary, figs))
 }

@@ -77,7 +77,9 @@ fn brief_slack_inside_a_step_is_found() {
 /// inside one step, near 1.81 s, is a rupture, and the run ends there.
 #[test]
 fn rupture_peak_inside_a_step_is_found() {
-    let s = from_json(r#"{"thrust_n": 2.0, "duration_s": 60, "deviation": {"rel_velocity_m_s": [0.0, -5.283632858855815, 0.0]}}"#);
+    let s = from_json(
+        r#"{"thrust_n": 2.0, "duration_s": 60, "deviation": {"rel_velocity_m_s": [0.0, -5.283632858855815, 0.0]}}"#,
+    );
     let m = run(&s);
     let t = m.risks.get(Risk::Rupture).expect("rupture");
     assert!((t - 1.81).abs() < 0.01, "{t}");

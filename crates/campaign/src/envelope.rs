@@ -713,117 +713,195 @@ fn fmt_mag(x: f64) -> String {
     }
 }
 
-/// `envelope.md`: rows = axes, columns = thrust levels, cells = critical
-/// magnitude with unit and the limiting risk.
-pub fn markdown(r: &EnvelopeReport) -> String {
-    let mut s = format!("# Safe envelope: {}\n\n", r.name);
-    s += &format!("Counted risks: {}. Cells: the smallest deviation at which a counted risk occurs (bisected to the axis tolerance), the risk that occurs first there, and when. `safe to X` = no counted risk up to the end X of the scanned range. Non-monotone boundaries are listed below the table.\n\n", r.risks.join(", "));
-    s += "| deviation |";
-    for f in &r.thrust_n {
-        s += &format!(" F = {f} N |");
+/// One table of an envelope's results: the same tables make `envelope.md`,
+/// the terminal summary and the HTML report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table {
+    pub title: String,
+    pub note: String,
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
+fn with_unit(m: f64, unit: &str) -> String {
+    format!("{} {unit}", fmt_mag(m))
+}
+
+/// A switch list: "unsafe from 1.28, safe from 2.42, unsafe from 2.7".
+fn switch_text(b: &Boundary, unit: &str) -> String {
+    let mut parts = Vec::new();
+    if b.critical.is_some() && b.switches.first().is_none_or(|s| s.kind == "unsafe_to_safe") {
+        parts.push(format!(
+            "unsafe from the range's start {}",
+            b.critical.map(|m| with_unit(m, unit)).unwrap_or_default()
+        ));
     }
-    s += "\n| --- |";
-    for _ in &r.thrust_n {
-        s += " --- |";
+    for s in &b.switches {
+        let what = if s.kind == "safe_to_unsafe" { "unsafe" } else { "safe" };
+        // The first magnitude of the new state.
+        let at = if s.kind == "safe_to_unsafe" { s.magnitude } else { s.bracket[1] };
+        parts.push(format!("{what} from {}", with_unit(at, unit)));
     }
-    s += "\n";
+    parts.join(", ")
+}
+
+/// The tables of an envelope report.
+pub fn tables(r: &EnvelopeReport) -> Vec<Table> {
+    let mut out = Vec::new();
     let mut names: Vec<&str> = Vec::new();
     for a in &r.axes {
         if !names.contains(&a.name.as_str()) {
             names.push(&a.name);
         }
     }
-    for n in &names {
-        let first = r.axes.iter().find(|a| a.name == *n).unwrap();
-        s += &format!("| {} ({}) |", n, first.unit);
-        for f in &r.thrust_n {
-            let cell = match r.axes.iter().find(|a| a.name == *n && a.thrust_n == *f) {
-                Some(a) => match (a.any.critical, &a.any.risk) {
-                    (Some(m), risk) => format!(
-                        " {} {} ({}{}) |",
-                        fmt_mag(m),
-                        a.unit,
-                        risk.as_deref().unwrap_or("?"),
-                        a.any.t_s.map(|t| format!(", t = {t:.0} s")).unwrap_or_default()
-                    ),
-                    (None, _) => format!(" safe to {} {} |", fmt_mag(a.range[1]), a.unit),
-                },
-                None => " — |".into(),
-            };
-            s += &cell;
-        }
-        s += "\n";
-    }
-    s += "\n## Each risk on its own\n\n| deviation | F (N) |";
-    for name in &r.risks {
-        s += &format!(" {name} |");
-    }
-    s += "\n| --- | --- |";
-    for _ in &r.risks {
-        s += " --- |";
-    }
-    s += "\n";
-    for a in &r.axes {
-        s += &format!("| {} ({}) | {} |", a.name, a.unit, a.thrust_n);
-        for name in &r.risks {
-            let cell = match a.per_risk.get(name) {
-                Some(b) => match b.critical {
-                    Some(m) => fmt_mag(m),
+    let find = |n: &str, f: f64| r.axes.iter().find(|a| a.name == n && a.thrust_n == f);
+    let mut header = vec!["deviation".to_string()];
+    header.extend(r.thrust_n.iter().map(|f| format!("F = {f} N")));
+    let rows = names
+        .iter()
+        .map(|n| {
+            let unit = find(n, r.thrust_n[0]).map_or("", |a| a.unit.as_str());
+            let mut row = vec![format!("{n} ({unit})")];
+            for f in &r.thrust_n {
+                row.push(match find(n, *f) {
+                    Some(a) => match a.any.critical {
+                        Some(m) => format!(
+                            "{} ({}{}){}",
+                            with_unit(m, &a.unit),
+                            a.any.risk.as_deref().unwrap_or("?"),
+                            a.any.t_s.map(|t| format!(", t = {t:.0} s")).unwrap_or_default(),
+                            if a.any.non_monotone { " non-monotone" } else { "" }
+                        ),
+                        None => format!("safe to {}", with_unit(a.range[1], &a.unit)),
+                    },
                     None => "—".into(),
-                },
-                None => "n/a".into(),
-            };
-            s += &format!(" {cell} |");
+                });
+            }
+            row
+        })
+        .collect();
+    if !r.axes.is_empty() {
+        out.push(Table {
+            title: "Critical deviations".into(),
+            note: format!(
+                "Counted risks: {}. Each cell: the smallest deviation at which a probe saw a counted risk (bisected to the axis tolerance), the risk that occurs first there, and when; `safe to X` = no counted risk up to the end X of the scanned range; `non-monotone` = safe again at a larger deviation (see below).",
+                r.risks.join(", ")
+            ),
+            header,
+            rows,
+        });
+        let mut header = vec!["deviation".to_string(), "F (N)".to_string()];
+        header.extend(r.risks.iter().cloned());
+        let rows = r
+            .axes
+            .iter()
+            .map(|a| {
+                let mut row = vec![format!("{} ({})", a.name, a.unit), a.thrust_n.to_string()];
+                for name in &r.risks {
+                    row.push(match a.per_risk.get(name) {
+                        Some(b) => match b.critical {
+                            Some(m) => format!("{}{}", fmt_mag(m), if b.non_monotone { "*" } else { "" }),
+                            None => "—".into(),
+                        },
+                        None => "n/a".into(),
+                    });
+                }
+                row
+            })
+            .collect();
+        out.push(Table {
+            title: "Each risk on its own".into(),
+            note: "The smallest deviation at which any probe of the axis saw the risk (every probe of the scan and of every bisection serves every risk); `—` = never seen in the range; `*` = non-monotone.".into(),
+            header,
+            rows,
+        });
+        let mut rows = Vec::new();
+        for a in &r.axes {
+            let crits =
+                std::iter::once(("any counted risk", &a.any)).chain(a.per_risk.iter().map(|(k, b)| (k.as_str(), b)));
+            for (what, b) in crits {
+                if b.non_monotone {
+                    rows.push(vec![a.name.clone(), a.thrust_n.to_string(), what.to_string(), switch_text(b, &a.unit)]);
+                }
+            }
         }
-        s += "\n";
-    }
-    let mut notes = String::new();
-    for a in &r.axes {
-        if a.any.switches.len() > 1 {
-            let sw: Vec<String> = a
-                .any
-                .switches
-                .iter()
-                .map(|w| format!("{} at {} {}", w.kind.replace('_', " "), fmt_mag(w.magnitude), a.unit))
-                .collect();
-            notes += &format!("- {}, F = {} N: {}\n", a.name, a.thrust_n, sw.join("; "));
+        if !rows.is_empty() {
+            out.push(Table {
+                title: "Non-monotone boundaries".into(),
+                note: "Unsafe, then safe again at a larger deviation: the critical value alone does not describe the boundary. Every switch between neighbouring probes:".into(),
+                header: ["deviation", "F (N)", "risk", "switches"].map(String::from).to_vec(),
+                rows,
+            });
         }
-    }
-    if !notes.is_empty() {
-        s += "\n## Non-monotone boundaries (every safe/unsafe switch in the range)\n\n";
-        s += &notes;
     }
     if !r.planes.is_empty() {
-        s += "\n## Planes (boundary polylines, field values)\n\n";
-        for p in &r.planes {
-            let pts: Vec<String> =
-                p.polyline.iter().map(|[x, y]| format!("({}, {})", fmt_mag(*x), fmt_mag(*y))).collect();
-            s += &format!(
-                "- {} at F = {} N ({} × {}): {}\n",
-                p.name,
-                p.thrust_n,
-                p.x_field,
-                p.y_field,
-                if pts.is_empty() { "safe on every ray".into() } else { pts.join(", ") }
-            );
-        }
+        let rows = r
+            .planes
+            .iter()
+            .map(|p| {
+                let pts: Vec<String> =
+                    p.polyline.iter().map(|[x, y]| format!("({}, {})", fmt_mag(*x), fmt_mag(*y))).collect();
+                vec![
+                    p.name.clone(),
+                    p.thrust_n.to_string(),
+                    format!("{} × {}", p.x_field, p.y_field),
+                    if pts.is_empty() { "safe on every ray".into() } else { pts.join(", ") },
+                ]
+            })
+            .collect();
+        out.push(Table {
+            title: "Planes".into(),
+            note: "Boundary polylines in field values, one point per ray from the origin (the first counted risk along the ray).".into(),
+            header: ["plane", "F (N)", "fields", "boundary"].map(String::from).to_vec(),
+            rows,
+        });
     }
     if !r.probabilistic.is_empty() {
-        s += "\n## Probabilistic envelope\n\n| F (N) | target | largest safe scale | scales tried (n, failures, 95% upper bound) |\n| --- | --- | --- | --- |\n";
-        for p in &r.probabilistic {
-            let tried: Vec<String> = p
-                .scales
-                .iter()
-                .map(|x| format!("{}: {}/{} ≤ {:.3}", fmt_mag(x.scale), x.failures, x.n, x.upper95))
-                .collect();
-            s += &format!(
-                "| {} | {} | {} | {} |\n",
-                p.thrust_n,
-                p.target,
-                p.max_scale.map(fmt_mag).unwrap_or_else(|| "none".into()),
-                tried.join("; ")
-            );
-        }
+        let rows = r
+            .probabilistic
+            .iter()
+            .map(|p| {
+                let tried: Vec<String> = p
+                    .scales
+                    .iter()
+                    .map(|x| format!("{}: {}/{} ≤ {:.3}", fmt_mag(x.scale), x.failures, x.n, x.upper95))
+                    .collect();
+                vec![
+                    p.thrust_n.to_string(),
+                    p.target.to_string(),
+                    p.max_scale.map(fmt_mag).unwrap_or_else(|| "none".into()),
+                    tried.join("; "),
+                ]
+            })
+            .collect();
+        out.push(Table {
+            title: "Probabilistic envelope".into(),
+            note: "The largest scale of the dispersions whose one-sided 95% Clopper–Pearson bound on P(counted risk) stays below the target.".into(),
+            header: ["F (N)", "target", "largest safe scale", "scales tried (failures/n ≤ 95% upper bound)"]
+                .map(String::from)
+                .to_vec(),
+            rows,
+        });
+    }
+    out
+}
+
+fn md_table(t: &Table) -> String {
+    let mut s = format!("## {}\n\n{}\n\n| {} |\n|", t.title, t.note, t.header.join(" | "));
+    s += &" --- |".repeat(t.header.len());
+    s.push('\n');
+    for r in &t.rows {
+        s += &format!("| {} |\n", r.join(" | "));
+    }
+    s
+}
+
+/// `envelope.md`: every table of [`tables`].
+pub fn markdown(r: &EnvelopeReport) -> String {
+    let mut s = format!("# Safe envelope: {}\n", r.name);
+    for t in tables(r) {
+        s.push('\n');
+        s += &md_table(&t);
     }
     s
 }
