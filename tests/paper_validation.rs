@@ -1,5 +1,5 @@
 //! Validation against the reference paper's reported numbers
-//! (`shared/reference/CONVENTIONS.md`, "What the paper reports") and against
+//! (`docs/model.md`; the paper's checkpoints) and against
 //! closed forms. Each tolerance is a named constant with its reason. Where
 //! the engine and the paper differ beyond a tolerance, the test says which is
 //! wrong and why, and asserts what can be asserted honestly.

@@ -4,7 +4,7 @@
 //! B to components in frame A (`v_A = dcm_ab * v_B`). Frames: N (inertial),
 //! H (orbital frame of the tug–target centroid), B1 (tug), B2 (target).
 //!
-//! The Euler angles of a body relative to H follow CONVENTIONS.md:
+//! The Euler angles of a body relative to H follow docs/model.md:
 //! `C(B←H) = R2(γ)·R1(β)·R3(α)` with `Rk(x)` the *frame* rotation about axis
 //! k; α is pitch, β yaw, γ roll. With this sequence the body rates obey the
 //! paper's eq. (10). Angles are outputs only; attitude is integrated as a

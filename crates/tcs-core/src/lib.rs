@@ -5,7 +5,7 @@
 //! net-captured GEO debris object through a tether and four bridles, with a
 //! small constant thrust, up to the graveyard orbit.
 //!
-//! - [`params`]: Table 1 and CONVENTIONS.md parameters, thresholds, tolerances.
+//! - [`params`]: Table 1 and docs/model.md parameters, thresholds, tolerances.
 //! - [`scenario`]: one run's thrust, end, deviations (serde types).
 //! - [`model`]: state, right-hand side (eqs. (3)–(18)), observables.
 //! - [`integrator`]: RODAS5P (default), ROS34PW2, DOPRI5 with dense output,

@@ -638,7 +638,7 @@ impl Model {
         dy[idx::M1] = -self.mass_flow();
     }
 
-    /// The initial state of a scenario (CONVENTIONS.md, "Reference state" and
+    /// The initial state of a scenario (docs/model.md, "Reference state" and
     /// "How deviations build the initial state").
     pub fn initial_state(&self, scenario: &Scenario) -> State {
         let p = &self.params;
@@ -1217,7 +1217,7 @@ mod tests {
         }
     }
 
-    /// CONVENTIONS: reference state d = [0, −112.5917, 0] m in H, all cables
+    /// docs/model.md: reference state d = [0, −112.5917, 0] m in H, all cables
     /// at natural length.
     #[test]
     fn reference_state_geometry() {

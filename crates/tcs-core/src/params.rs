@@ -1,4 +1,4 @@
-//! Physical parameters (Table 1 and CONVENTIONS.md), risk thresholds and
+//! Physical parameters (Table 1 and docs/model.md), risk thresholds and
 //! integration tolerances, each with the paper's value as its default.
 //!
 //! Every field name carries its unit, since these cross the scenario file.
@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::InputError;
 
 /// Physical parameters. Defaults are Table 1 of the paper as fixed by
-/// CONVENTIONS.md.
+/// docs/model.md.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Params {
@@ -384,7 +384,7 @@ impl Derived {
 mod tests {
     use super::*;
 
-    /// Table 1 / CONVENTIONS: k = EA/l̃ = 589.05 N/m, F_break = A σu = 2607.5 N,
+    /// Table 1 / docs/model.md: k = EA/l̃ = 589.05 N/m, F_break = A σu = 2607.5 N,
     /// node at [0, 2 + √92, 0] m.
     #[test]
     fn derived_defaults_match_conventions() {

@@ -23,7 +23,7 @@ pub enum End {
     Graveyard,
 }
 
-/// Initial deviations from the reference state (CONVENTIONS.md,
+/// Initial deviations from the reference state (docs/model.md,
 /// "How deviations build the initial state"). Rates are relative to H, in
 /// the body's own frame; Euler angles are 3-1-2 `[α, β, γ]` relative to H.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
