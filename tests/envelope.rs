@@ -113,3 +113,69 @@ fn envelope_validation_names_the_field() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown risk `boom`"));
 }
+
+/// The risk-verdicts issue's example: longitudinal velocity (target moving
+/// away) at 0.5 N with a coarse scan of 6 points over 0–7 m/s. The scan
+/// sees only collisions and ruptures; the narrow intertwist band near
+/// 0.08–0.37 m/s is found by the bisection of the first switch. Every
+/// probe serves every risk, so: each risk's critical value is the smallest
+/// magnitude at which any probe saw it, bracketed below by the largest
+/// probe clean of it; `any` is the minimum over the counted risks; and the
+/// intertwist band's end (collisions end those runs first) is flagged
+/// non-monotone. A ray of a plane along the same axis gives the same
+/// boundary.
+#[test]
+fn every_probe_serves_every_risk() {
+    let dir = tmpdir("pool");
+    let file = dir.join("env.json");
+    let axis = r#"{"name": "longitudinal, away", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s",
+                   "direction": -1, "range": [0, 7], "scan_points": 6, "tolerance": 0.01}"#;
+    let other = r#"{"name": "transversal", "field": "deviation.rel_velocity_m_s.x", "unit": "m/s",
+                    "range": [0, 1], "scan_points": 6, "tolerance": 0.01}"#;
+    std::fs::write(
+        &file,
+        format!(
+            r#"{{"name": "t_pool", "thrust_n": [0.5], "base": {{"duration_s": 1500}},
+                "risks": ["collision", "rupture", "intertwist", "spin"],
+                "axes": [{axis}, {other}],
+                "planes": [{{"name": "p", "x": {axis}, "y": {other}, "rays": 2, "scan_points": 6, "tolerance": 0.001}}]}}"#
+        ),
+    )
+    .unwrap();
+    let r = envelope(&file, &dir.join("out"), "2");
+    for a in r["axes"].as_array().unwrap() {
+        let probes = a["probes"].as_array().unwrap();
+        let mags: Vec<f64> = probes.iter().map(|p| p["magnitude"].as_f64().unwrap()).collect();
+        assert!(mags.windows(2).all(|w| w[0] < w[1]), "probes sorted and distinct");
+        let seen = |risk: &str, p: &serde_json::Value| {
+            p["failure"].is_string() || p["risks"].as_array().unwrap().iter().any(|x| x == risk)
+        };
+        let mut min_any: Option<f64> = None;
+        for (risk, b) in a["per_risk"].as_object().unwrap() {
+            let first = probes.iter().position(|p| seen(risk, p));
+            let crit = b["critical"].as_f64();
+            assert_eq!(crit, first.map(|i| mags[i]), "{risk}: critical is the smallest magnitude that saw it");
+            if let Some(i) = first {
+                let below = b["bracket"][0].as_f64();
+                assert_eq!(below, (i > 0).then(|| mags[i - 1]), "{risk}: bracketed by the probe below");
+                min_any = Some(min_any.map_or(mags[i], |m: f64| m.min(mags[i])));
+            }
+            let flips = probes.windows(2).filter(|w| seen(risk, &w[0]) && !seen(risk, &w[1])).count();
+            assert_eq!(b["non_monotone"].as_bool().unwrap(), flips > 0, "{risk}");
+        }
+        assert_eq!(a["any"]["critical"].as_f64(), min_any, "any = min over the counted risks");
+    }
+    let a = &r["axes"][0];
+    let it = a["per_risk"]["intertwist"]["critical"].as_f64().unwrap();
+    println!("intertwist from {it} m/s; any {}", a["any"]["critical"]);
+    assert!((it - 0.078).abs() < 0.011, "{it}: the README's 0.078 m/s at 0.5 N, to the tolerance");
+    assert_eq!(a["any"]["risk"], "intertwist");
+    assert!(a["per_risk"]["intertwist"]["non_monotone"].as_bool().unwrap());
+    // The plane's ray along the x axis (angle 0) is the same axis.
+    let ray = &r["planes"][0]["rays"][0];
+    assert_eq!(ray["angle_deg"], 0.0);
+    let x = ray["point"][0].as_f64().unwrap().abs();
+    assert!((x - it).abs() < 0.011, "ray boundary {x} vs axis {it}");
+    let md = std::fs::read_to_string(dir.join("out/envelope.md")).unwrap();
+    assert!(md.contains("## Non-monotone boundaries") && md.contains("intertwist | unsafe from 0.07"), "{md}");
+}
