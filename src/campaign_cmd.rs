@@ -161,6 +161,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         );
         println!("risk probabilities (95% Wilson interval), per thrust level:");
         print!("{}", report::table(&map));
+        println!("any = at least one of: {}", map.counted_risks.join(", "));
         if a.shard.is_some() {
             println!("wrote {}/ (this shard's runs; `tcs campaign merge` combines the shards)", out.display());
         } else {

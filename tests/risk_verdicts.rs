@@ -197,3 +197,32 @@ fn collision_ends_the_run() {
     assert!((m.distance_min_m - s.thresholds.collision_distance_m).abs() < 1e-6, "{}", m.distance_min_m);
     assert_consistent(&s, "case B");
 }
+
+/// `after_rupture: "cut"`: Case A's tether breaks at the same instant as
+/// when the run ends there, carries nothing from then on, and the tug,
+/// still thrusting, draws away from the free debris with the relative
+/// acceleration F/m1: the distance's second difference over 50 s steps is
+/// F/m1 · (50 s)² = 5 m, to 1% (the tug's mass falls by 0.1 kg in 200 s,
+/// the gravity gradient over 2 km is 1e-5 of the thrust).
+#[test]
+fn rupture_with_cut_tether_goes_on() {
+    let base = scenario("caseA_rupture");
+    let ended = run(&base);
+    let mut s = base.clone();
+    s.after_rupture = tcs_core::AfterRupture::Cut;
+    s.duration_s = Some(200.0);
+    let (m, samples) = common::run_sampled(&s, 0.5);
+    let t_r = m.risks.get(Risk::Rupture).expect("rupture");
+    assert_eq!(Some(t_r), ended.risks.get(Risk::Rupture));
+    assert_eq!(m.end_reason, EndReason::Duration);
+    assert_eq!(m.final_state.t_s, 200.0);
+    assert!(m.tether_tension_max_n >= rupture_load(&s));
+    for o in samples.iter().filter(|o| o.t_s > t_r) {
+        assert_eq!(o.tether_tension_n, 0.0, "t = {}", o.t_s);
+    }
+    let d = |t: f64| samples.iter().find(|o| o.t_s >= t).unwrap().distance_m;
+    let second = d(200.0) - 2.0 * d(150.0) + d(100.0);
+    let expected = 2.0 / 1000.0 * 50.0 * 50.0;
+    println!("second difference {second} m, F/m1·Δt² = {expected} m");
+    assert!((second - expected).abs() < 0.01 * expected, "{second} vs {expected}");
+}

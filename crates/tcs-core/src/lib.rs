@@ -38,5 +38,5 @@ pub use metrics::{EndReason, Metrics, SlackSummary};
 pub use model::{Model, Observables};
 pub use params::{Params, Thresholds, Tolerance};
 pub use risk::{DecidingMargins, Risk, RiskClass, RiskSet, Risks};
-pub use scenario::{Deviation, End, Scenario};
+pub use scenario::{AfterRupture, Deviation, End, Scenario};
 pub use sim::{simulate, NoObserver, Observer, Recorder, RunError, RunOptions};

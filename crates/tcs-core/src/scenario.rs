@@ -23,6 +23,24 @@ pub enum End {
     Graveyard,
 }
 
+/// What a rupture does to a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AfterRupture {
+    /// The run ends at the first rupture (mission-ending).
+    #[default]
+    End,
+    /// The broken cable is cut (no tension from then on) and the run goes
+    /// on: what the tug and the debris do after the tether breaks.
+    Cut,
+}
+
+impl AfterRupture {
+    fn is_end(&self) -> bool {
+        *self == AfterRupture::End
+    }
+}
+
 /// Initial deviations from the reference state (docs/model.md,
 /// "How deviations build the initial state"). Rates are relative to H, in
 /// the body's own frame; Euler angles are 3-1-2 `[α, β, γ]` relative to H.
@@ -54,6 +72,9 @@ pub struct Scenario {
     pub end: End,
     /// Run length (End::Duration) or cap (End::Graveyard).
     pub duration_s: Option<f64>,
+    /// `"end"` (default) or `"cut"`: see [`AfterRupture`].
+    #[serde(skip_serializing_if = "AfterRupture::is_end")]
+    pub after_rupture: AfterRupture,
     pub deviation: Deviation,
     pub params: Params,
     pub thresholds: Thresholds,
@@ -68,6 +89,7 @@ impl Default for Scenario {
             thrust_n: 0.5,
             end: End::Duration,
             duration_s: None,
+            after_rupture: AfterRupture::End,
             deviation: Deviation::default(),
             params: Params::default(),
             thresholds: Thresholds::default(),

@@ -39,7 +39,7 @@ use crate::integrator::{
 use crate::metrics::{EndReason, Final, Metrics, Risk, Risks, SolverStats};
 use crate::model::{Kinematics, Model, Modes, Observables, State, CABLES};
 use crate::params::Method;
-use crate::scenario::{End, Scenario};
+use crate::scenario::{AfterRupture, End, Scenario};
 
 /// Receives samples of a run. Every method has a no-op default.
 pub trait Observer {
@@ -253,6 +253,7 @@ struct DenseProbe<'a, D> {
     theta_raw: f64,
     theta_u: f64,
     evals: u64,
+    cut: [bool; CABLES],
 }
 
 impl<D: DenseOutput<{ crate::model::N }>> DenseProbe<'_, D> {
@@ -267,6 +268,7 @@ impl<D: DenseOutput<{ crate::model::N }>> DenseProbe<'_, D> {
         let mut o = self.model.observe_with(s, &kin);
         let raw = o.theta_rad;
         self.unwrap(&mut o);
+        mask_cut(&mut o, &self.cut);
         (kin, o, raw)
     }
 
@@ -318,7 +320,31 @@ fn slopes<const M: usize>(lo: &[f64; M], hi: &[f64; M], dt: f64) -> [f64; M] {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Cut {
     Switch,
+    /// A rupture with `after_rupture: "cut"`: this cable is cut.
+    Sever(usize),
     End(EndReason),
+}
+
+/// The cable of a tension or shortfall channel.
+fn cable_of(k: usize) -> Option<usize> {
+    match k {
+        ch::TETHER_T | ch::TETHER_SHORT => Some(0),
+        _ if (ch::BRIDLE_T..ch::BRIDLE_T + 4).contains(&k) => Some(k - ch::BRIDLE_T + 1),
+        _ if (ch::BRIDLE_SHORT..ch::BRIDLE_SHORT + 4).contains(&k) => Some(k - ch::BRIDLE_SHORT + 1),
+        _ => None,
+    }
+}
+
+/// Zero tension in cut cables.
+fn mask_cut(o: &mut Observables, cut: &[bool; CABLES]) {
+    if cut[0] {
+        o.tether_tension_n = 0.0;
+    }
+    for j in 0..4 {
+        if cut[j + 1] {
+            o.bridle_tension_n[j] = 0.0;
+        }
+    }
 }
 
 /// The risk levels of a run in channel units.
@@ -343,11 +369,22 @@ struct Tracks {
     best: [f64; NCH],
     risks: Risks,
     slack: [SlackTracker; CABLES],
+    /// `after_rupture: "cut"`: a rupture cuts its cable instead of ending
+    /// the run; every cable can break once.
+    cut_on_rupture: bool,
+    cut: [bool; CABLES],
 }
 
 impl Tracks {
-    fn new(lv: Levels, v0: &[f64; NCH]) -> Self {
-        let mut t = Self { lv, best: *v0, risks: Risks::default(), slack: Default::default() };
+    fn new(lv: Levels, v0: &[f64; NCH], cut_on_rupture: bool) -> Self {
+        let mut t = Self {
+            lv,
+            best: *v0,
+            risks: Risks::default(),
+            slack: Default::default(),
+            cut_on_rupture,
+            cut: [false; CABLES],
+        };
         // A risk already present at t = 0 (e.g. a start inside D_safe)
         // counts at 0; so does a cable already short at the start.
         for k in 0..NCH {
@@ -387,11 +424,11 @@ impl Tracks {
     }
 
     /// The first crossing of channel k's risk level on the segment, if the
-    /// risk has not occurred yet and the channel passes it there.
-    fn crossing(&self, k: usize, pw: &Piecewise, probe: &mut impl events::Probe) -> Option<f64> {
+    /// risk has not occurred yet (or `again`) and the channel passes it there.
+    fn crossing(&self, k: usize, pw: &Piecewise, probe: &mut impl events::Probe, again: bool) -> Option<f64> {
         let Feeds::Risk(r) = events::CHANNELS[k].feeds else { return None };
         let level = self.lv.risk[k]?;
-        if self.risks.get(r).is_some() {
+        if self.risks.get(r).is_some() && !again {
             return None;
         }
         let i = (0..pw.n).find(|&i| level.passes(pw.v[i]))?;
@@ -401,29 +438,42 @@ impl Tracks {
         Some(locate(k, level, (pw.t[i - 1], pw.v[i - 1]), (pw.t[i], pw.v[i]), true, probe))
     }
 
-    /// The first mission-ending crossing on the segment, with the channels'
-    /// pieces kept for [`Tracks::commit`].
-    fn mission_end(
+    /// The first crossing on the segment of a risk that cuts the step: a
+    /// mission-ending one, or with `cut_on_rupture` a rupture of a cable
+    /// not cut yet. Returns (time, risk, channel); the channels' pieces are
+    /// kept for [`Tracks::commit`].
+    fn cutting_event(
         &self,
         seg: &Segment,
         probe: &mut impl events::Probe,
         cache: &mut [Option<Piecewise>; NCH],
-    ) -> Option<(f64, Risk)> {
-        let mut first: Option<(f64, Risk)> = None;
+    ) -> Option<(f64, Risk, usize)> {
+        let mut first: Option<(f64, Risk, usize)> = None;
         for k in 0..NCH {
             let Feeds::Risk(r) = events::CHANNELS[k].feeds else { continue };
-            if !r.ends_mission() || self.risks.get(r).is_some() {
+            let again = r == Risk::Rupture && self.cut_on_rupture;
+            if !r.ends_mission() || (self.risks.get(r).is_some() && !again) {
+                continue;
+            }
+            if again && cable_of(k).is_some_and(|c| self.cut[c]) {
                 continue;
             }
             let pw = self.piecewise(seg, k, probe);
             cache[k] = Some(pw);
-            if let Some(t) = self.crossing(k, &pw, probe) {
+            if let Some(t) = self.crossing(k, &pw, probe, again) {
                 if first.is_none_or(|f| t < f.0) {
-                    first = Some((t, r));
+                    first = Some((t, r, k));
                 }
             }
         }
         first
+    }
+
+    /// Cuts cable c at t: its tension is zero from then on and its slack no
+    /// longer means anything.
+    fn sever(&mut self, c: usize, t: f64) {
+        self.cut[c] = true;
+        self.slack[c].close(t, &self.lv);
     }
 
     /// Takes in the segment: extremes, risk crossings, slack episodes.
@@ -433,12 +483,13 @@ impl Tracks {
             let pw = cache[k].unwrap_or_else(|| self.piecewise(seg, k, probe));
             match events::CHANNELS[k].feeds {
                 Feeds::Risk(r) => {
-                    if let Some(t) = self.crossing(k, &pw, probe) {
+                    if let Some(t) = self.crossing(k, &pw, probe, false) {
                         let c = &mut cand[r.index()];
                         *c = Some(c.map_or(t, |x: f64| x.min(t)));
                     }
                 }
-                Feeds::Slack(c) => self.slack[c].advance(k, &pw, &self.lv, probe),
+                Feeds::Slack(c) if !self.cut[c] => self.slack[c].advance(k, &pw, &self.lv, probe),
+                Feeds::Slack(_) => {}
                 Feeds::Extreme => {}
             }
             self.best[k] = self.best[k].max(pw.max());
@@ -547,7 +598,18 @@ fn drive<S: Stepper<{ crate::model::N }>>(
     let mut theta_raw = obs.theta_rad;
     let mut theta_u = theta_raw;
     let mut va = events::values(&obs);
-    let mut tracks = Tracks::new(levels(scenario, &model), &va);
+    let cut_on_rupture = scenario.after_rupture == AfterRupture::Cut;
+    let mut tracks = Tracks::new(levels(scenario, &model), &va, cut_on_rupture);
+    if cut_on_rupture && tracks.risks.get(Risk::Rupture).is_some() {
+        // Cables already at the rupture load at the start are cut there.
+        for k in (0..NCH).filter(|k| events::CHANNELS[*k].feeds == Feeds::Risk(Risk::Rupture)) {
+            if tracks.lv.risk[k].is_some_and(|l| l.passes(va[k])) {
+                let c = cable_of(k).expect("a tension channel");
+                tracks.sever(c, 0.0);
+                modes[c] = false;
+            }
+        }
+    }
     let mut sw_a = switch_values(&model, &kin0);
     // Slopes at the current step start: channels and switch functions
     // (unknown at t = 0 and after a mode switch: probed forward then).
@@ -565,7 +627,8 @@ fn drive<S: Stepper<{ crate::model::N }>>(
     if graveyard && obs.perigee_radius_m >= graveyard_radius {
         end_reason = Some(EndReason::Graveyard);
     }
-    if let Some(r) = Risk::ALL.into_iter().find(|r| r.ends_mission() && tracks.risks.get(*r).is_some()) {
+    let ends_now = |r: Risk| r.ends_mission() && !(r == Risk::Rupture && cut_on_rupture);
+    if let Some(r) = Risk::ALL.into_iter().find(|r| ends_now(*r) && tracks.risks.get(*r).is_some()) {
         end_reason = EndReason::of_risk(r);
     }
     if opts.stop_at_first_risk && tracks.risks.first().is_some() {
@@ -610,7 +673,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         }
         let t1 = t + st.h;
         let ev_tol = 1e-12_f64.max(8.0 * f64::EPSILON * t1.abs());
-        let mut probe = DenseProbe { model: &model, dense: &dense, theta_raw, theta_u, evals: 0 };
+        let mut probe = DenseProbe { model: &model, dense: &dense, theta_raw, theta_u, evals: 0, cut: tracks.cut };
 
         // Slopes at the step start, probed forward where not carried over.
         let (da, dsw_a) = match slopes_a {
@@ -631,7 +694,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         let mut t_cut = t1;
         let mut cut = None;
         let mut switch_evals = 0u64;
-        for c in 0..CABLES {
+        for c in (0..CABLES).filter(|c| !tracks.cut[*c]) {
             let k = model.stiffness(c);
             let mut g = |s: f64| {
                 switch_evals += 1;
@@ -682,9 +745,11 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         let (mut y_end, mut kin_cut, mut obs_end, mut raw_end, vb, db) = at_end(&mut probe, t_cut);
         let mut seg = Segment { a: t, b: t_cut, va, da, vb, db };
         // ... and the mission-ending risks, which end the run where they
-        // first cross.
+        // first cross (a rupture cuts its cable instead with
+        // `after_rupture: "cut"`).
         let mut cache = [None; NCH];
-        if let Some((tm, r)) = tracks.mission_end(&seg, &mut probe, &mut cache) {
+        let mut event_risk = None;
+        if let Some((tm, r, k)) = tracks.cutting_event(&seg, &mut probe, &mut cache) {
             if tm < t_cut {
                 t_cut = tm;
                 let e = at_end(&mut probe, tm);
@@ -692,21 +757,28 @@ fn drive<S: Stepper<{ crate::model::N }>>(
                 seg = Segment { a: t, b: tm, va, da, vb: e.4, db: e.5 };
                 cache = [None; NCH];
             }
-            cut = Some(Cut::End(EndReason::of_risk(r).expect("mission-ending")));
+            event_risk = Some(r);
+            cut = Some(match cable_of(k) {
+                Some(c) if r == Risk::Rupture && cut_on_rupture => Cut::Sever(c),
+                _ => Cut::End(EndReason::of_risk(r).expect("mission-ending")),
+            });
         }
 
         // 3. Channels: extremes, risk crossings, slack episodes.
         tracks.commit(&seg, &mut probe, &cache);
-        if let Some(Cut::End(EndReason::Rupture | EndReason::Collision)) = cut {
-            // The end is the crossing itself, located to the event tolerance.
-            let r = if cut == Some(Cut::End(EndReason::Rupture)) { Risk::Rupture } else { Risk::Collision };
+        if let Some(r) = event_risk {
+            // The cut is the crossing itself, located to the event tolerance.
             if tracks.risks.get(r).is_none() {
                 tracks.risks.set(r, Some(t_cut));
             }
         }
 
         // 4. Steady means, with the window start pinned exactly when known.
-        let tether = |s: f64| model.tether_tension_elongation(&dense.eval(s));
+        let tether_cut = tracks.cut[0];
+        let tether = |s: f64| {
+            let (t, dl) = model.tether_tension_elongation(&dense.eval(s));
+            (if tether_cut { 0.0 } else { t }, dl)
+        };
         match window_start {
             Some(tw) if tw > t && tw <= t_cut => {
                 steady.add(t, tw, tether);
@@ -721,6 +793,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             while next_sample <= t_cut && next_sample < t_end {
                 let mut o = model.observe(next_sample, &dense.eval(next_sample));
                 o.theta_rad = theta_u + wrap_pi(o.theta_rad - theta_raw);
+                mask_cut(&mut o, &tracks.cut);
                 observer.sample(&o);
                 observer.sample_state(next_sample, &dense.eval(next_sample));
                 sample_index += 1;
@@ -746,10 +819,19 @@ fn drive<S: Stepper<{ crate::model::N }>>(
                 // The slope at the end from the probe serves the next start.
                 slopes_a = Some((seg.db, dsw1));
             }
-            Some(Cut::Switch) => {
+            Some(Cut::Switch | Cut::Sever(_)) => {
                 st.stepper.reset();
                 mode_switches += 1;
-                let new = model.consistent_modes(kin_end);
+                if let Some(Cut::Sever(c)) = cut {
+                    tracks.sever(c, t);
+                    // From here on the cut cable carries nothing.
+                    mask_cut(&mut obs, &tracks.cut);
+                    va = events::values(&obs);
+                }
+                let mut new = model.consistent_modes(kin_end);
+                for (m, cut) in new.iter_mut().zip(tracks.cut) {
+                    *m &= !cut;
+                }
                 for c in 0..CABLES {
                     if new[c] && !modes[c] {
                         tracks.slack[c].retaut(kin_end.cables[c].spring_damper);
