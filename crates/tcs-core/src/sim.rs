@@ -609,6 +609,8 @@ fn drive<S: Stepper<{ crate::model::N }>>(
                 modes[c] = false;
             }
         }
+        mask_cut(&mut obs, &tracks.cut);
+        va = events::values(&obs);
     }
     let mut sw_a = switch_values(&model, &kin0);
     // Slopes at the current step start: channels and switch functions
