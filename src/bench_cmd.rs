@@ -14,7 +14,9 @@ use tcs_core::{Metrics, NoObserver, Scenario};
 use crate::exit;
 
 /// Relative (or absolute, for values near zero) agreement required of every
-/// metric, and of every risk first-time (s), against the tight run.
+/// metric, and of every risk first-time (s), against the tight run; a slack
+/// severity (a ratio to its thresholds, decision scale 1) to
+/// `METRIC_REL_TOL` absolute.
 pub const METRIC_REL_TOL: f64 = 1e-4;
 pub const METRIC_ABS_TOL: f64 = 1e-6;
 pub const RISK_TIME_TOL_S: f64 = 1e-3;
@@ -79,6 +81,9 @@ pub fn compare(a: &Metrics, b: &Metrics) -> (f64, String) {
             }
         } else if k.starts_with(".risks") {
             (x - y).abs() / RISK_TIME_TOL_S
+        } else if k.ends_with("severity") {
+            // A ratio to its thresholds: its decision scale is 1.
+            (x - y).abs() / METRIC_REL_TOL
         } else {
             (x - y).abs() / (METRIC_REL_TOL * y.abs()).max(METRIC_ABS_TOL)
         };
