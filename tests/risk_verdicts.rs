@@ -150,9 +150,31 @@ fn campaign(path: &str) -> Campaign {
 /// Margins ⇔ verdicts in every run of the shipped `quick` campaign and in
 /// a spread of runs of every other shipped campaign (their first and last
 /// runs and evenly spaced ones between, at most 24 each), and in every
-/// shipped scenario.
+/// shipped scenario. On `quick`, "any counted risk" (mission-ending and
+/// hazardous) means something: it differs between the thrust levels and
+/// stays below 100% at 10 N (README: 100%, 96%, 83% at 0.5, 2, 10 N).
 #[test]
 fn margins_decide_the_verdicts_in_shipped_campaigns() {
+    let quick = campaign("campaigns/quick.json");
+    let qs = Sampler::new(&quick);
+    let any: Vec<(f64, bool)> = (0..quick.total_runs())
+        .into_par_iter()
+        .map(|i| {
+            let s = qs.scenario(&qs.run(i)).unwrap();
+            (s.thrust_n, run(&s).risks.any_in(quick.counted))
+        })
+        .collect();
+    let p: Vec<f64> = quick
+        .file
+        .thrust_n
+        .iter()
+        .map(|f| {
+            let v: Vec<bool> = any.iter().filter(|(t, _)| t == f).map(|x| x.1).collect();
+            v.iter().filter(|x| **x).count() as f64 / v.len() as f64
+        })
+        .collect();
+    println!("quick: P(any counted risk) = {p:?}");
+    assert!(p[0] >= p[1] && p[1] >= p[2] && p[0] > p[2] && p[2] < 1.0, "{p:?}");
     let mut jobs: Vec<(String, Scenario)> = Vec::new();
     for (path, cap) in [
         ("campaigns/quick.json", u64::MAX),
