@@ -10,6 +10,7 @@
 pub mod envelope;
 pub mod merge;
 pub mod paths;
+pub mod rare;
 pub mod record;
 pub mod regress;
 pub mod report;
