@@ -16,6 +16,7 @@ pub mod regress;
 pub mod report;
 pub mod runner;
 pub mod sampling;
+pub mod sensitivity;
 pub mod spec;
 pub mod stats;
 
