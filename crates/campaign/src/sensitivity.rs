@@ -59,8 +59,11 @@ fn base(d: usize, n: usize, seed: u64) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
     (a, b)
 }
 
+/// First-order indices, total indices and the variance.
+type Estimate = (Vec<f64>, Vec<f64>, f64);
+
 /// The indices from the evaluations on a set of rows.
-fn estimate(fa: &[f64], fb: &[f64], fab: &[Vec<f64>], rows: &[usize]) -> (Vec<f64>, Vec<f64>, f64) {
+fn estimate(fa: &[f64], fb: &[f64], fab: &[Vec<f64>], rows: &[usize]) -> Estimate {
     let n = rows.len() as f64;
     let mean = rows.iter().map(|&j| fa[j] + fb[j]).sum::<f64>() / (2.0 * n);
     let var = rows.iter().map(|&j| (fa[j] - mean).powi(2) + (fb[j] - mean).powi(2)).sum::<f64>() / (2.0 * n - 1.0);
@@ -113,9 +116,8 @@ pub fn sobol_indices(
     }
     let mut r = ChaCha8Rng::from_seed(key(seed, b"bootstrp"));
     let resamples: Vec<Vec<usize>> = (0..bootstrap).map(|_| (0..n).map(|_| r.random_range(0..n)).collect()).collect();
-    let boots: Vec<(Vec<f64>, Vec<f64>, f64)> =
-        resamples.par_iter().map(|rows| estimate(&fa, &fb, &fab, rows)).collect();
-    let ci = |pick: &dyn Fn(&(Vec<f64>, Vec<f64>, f64)) -> f64| {
+    let boots: Vec<Estimate> = resamples.par_iter().map(|rows| estimate(&fa, &fb, &fab, rows)).collect();
+    let ci = |pick: &dyn Fn(&Estimate) -> f64| {
         let mut v: Vec<f64> = boots.iter().map(pick).collect();
         if v.is_empty() {
             return [f64::NAN, f64::NAN];
@@ -201,8 +203,8 @@ mod tests {
         let f = move |u: &[f64]| u.iter().zip(c).map(|(x, ci)| ci * x).sum::<f64>();
         let r = sobol_indices(3, 4096, &f, 3, 0).unwrap();
         let sum: f64 = c.iter().map(|x| x * x).sum();
-        for i in 0..3 {
-            let exact = c[i] * c[i] / sum;
+        for (i, ci) in c.iter().enumerate() {
+            let exact = ci * ci / sum;
             assert!((r.first[i] - exact).abs() < 0.01 && (r.total[i] - exact).abs() < 0.01, "{i}: {r:?}");
         }
     }
