@@ -1,4 +1,4 @@
-//! Small failure probabilities by subset simulation (Au & Beck, 2001,
+//! Small failure probabilities: subset simulation (Au & Beck, 2001,
 //! *Estimation of small failure probabilities in high dimensions by subset
 //! simulation*, Probabilistic Engineering Mechanics 16), in standard normal
 //! space.
@@ -37,6 +37,13 @@
 //! correlation (or the conditional-sampling variant with an adaptive
 //! spread) is the next step; until then the interval is optimistic for
 //! P below ~1e-4.
+//!
+//! A second method, [`importance_sampling`], finds the most probable
+//! failure point by FORM (the Hasofer–Lind–Rackwitz–Fiessler iteration)
+//! and samples a unit normal centred there; it is sharp when the failure
+//! domain is concentrated near one design point and loses efficiency when
+//! it widens away from it (the parabolic test below), where subset
+//! simulation does not care.
 //!
 //! Why written here: no Rust crate offers subset simulation (the
 //! reliability toolkits that do are C++/Python/MATLAB); the algorithm is
@@ -291,10 +298,126 @@ fn frac(chains: &[Vec<Sample>], b: f64) -> f64 {
     k as f64 / n as f64
 }
 
+/// The most probable failure point u* of g(u) ≥ 0 in standard normal space
+/// (FORM: the point of the limit state g = 0 nearest to the origin) by the
+/// Hasofer–Lind–Rackwitz–Fiessler iteration with central-difference
+/// gradients, step-halved when it does not bring g closer to 0 along the
+/// way. Returns (u*, β = ‖u*‖, evaluations).
+pub fn design_point(
+    dim: usize,
+    g: &(dyn Fn(&[f64]) -> f64 + Sync),
+    max_iter: usize,
+) -> Result<(Vec<f64>, f64, u64), String> {
+    let mut u = vec![0.0; dim];
+    let mut evals = 0u64;
+    let mut gu = g(&u);
+    evals += 1;
+    for _ in 0..max_iter {
+        // G = −g: the HL-RF step for a limit state G ≤ 0 = failure.
+        let h = 1e-5 * (1.0 + norm(&u));
+        let grad: Vec<f64> = (0..dim)
+            .into_par_iter()
+            .map(|j| {
+                let (mut a, mut b) = (u.clone(), u.clone());
+                a[j] += h;
+                b[j] -= h;
+                -(g(&a) - g(&b)) / (2.0 * h)
+            })
+            .collect();
+        evals += 2 * dim as u64;
+        let n2: f64 = grad.iter().map(|x| x * x).sum();
+        if !(n2.is_finite() && n2 > 0.0) {
+            return Err(format!("the gradient of g vanished or is not finite at u = {u:?}"));
+        }
+        let gdotu: f64 = grad.iter().zip(&u).map(|(a, b)| a * b).sum();
+        let c = (gdotu - (-gu)) / n2;
+        let target: Vec<f64> = grad.iter().map(|x| c * x).collect();
+        // Step-halving on |g| (the iteration can overshoot on curved g).
+        let mut step = 1.0;
+        let (mut next, mut gn);
+        loop {
+            next = u.iter().zip(&target).map(|(a, b)| a + step * (b - a)).collect::<Vec<f64>>();
+            gn = g(&next);
+            evals += 1;
+            if gn.abs() <= gu.abs() + 1e-12 || step < 1e-3 {
+                break;
+            }
+            step *= 0.5;
+        }
+        let moved = norm(&next.iter().zip(&u).map(|(a, b)| a - b).collect::<Vec<_>>());
+        u = next;
+        gu = gn;
+        if moved <= 1e-8 * (1.0 + norm(&u)) && gu.abs() <= 1e-8 * (1.0 + gu.abs()) + 1e-10 {
+            let beta = norm(&u);
+            return Ok((u, beta, evals));
+        }
+    }
+    Err(format!("no design point within {max_iter} iterations (last u = {u:?}, g = {gu})"))
+}
+
+fn norm(u: &[f64]) -> f64 {
+    u.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// An importance-sampling estimate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ImportanceResult {
+    pub probability: f64,
+    pub cov: f64,
+    /// Normal 95% interval, clipped at 0.
+    pub ci95: [f64; 2],
+    pub design_point: Vec<f64>,
+    pub beta: f64,
+    /// Evaluations of g, the design-point search included.
+    pub evaluations: u64,
+}
+
+/// P(g(u) ≥ 0) by importance sampling around the design point: u = u* + z,
+/// z standard normal, weight φ(u)/φ(z) = exp((‖z‖² − ‖u‖²)/2). Each
+/// sample's stream is keyed by (seed, index).
+pub fn importance_sampling(
+    dim: usize,
+    g: &(dyn Fn(&[f64]) -> f64 + Sync),
+    samples: usize,
+    seed: u64,
+) -> Result<ImportanceResult, String> {
+    if samples < 2 {
+        return Err(format!("needs at least 2 samples, got {samples}"));
+    }
+    let (ustar, beta, e0) = design_point(dim, g, 100)?;
+    let terms: Vec<f64> = (0..samples)
+        .into_par_iter()
+        .map(|k| {
+            let mut r = rng(seed, usize::MAX, k);
+            let z: Vec<f64> = (0..dim).map(|_| r.sample(StandardNormal)).collect();
+            let u: Vec<f64> = z.iter().zip(&ustar).map(|(a, b)| a + b).collect();
+            if g(&u) >= 0.0 {
+                (0.5 * (z.iter().map(|x| x * x).sum::<f64>() - u.iter().map(|x| x * x).sum::<f64>())).exp()
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let n = samples as f64;
+    let p = terms.iter().sum::<f64>() / n;
+    let var = terms.iter().map(|t| (t - p).powi(2)).sum::<f64>() / (n - 1.0);
+    let se = (var / n).sqrt();
+    let cov = if p > 0.0 { se / p } else { f64::INFINITY };
+    Ok(ImportanceResult {
+        probability: p,
+        cov,
+        ci95: [(p - 1.96 * se).max(0.0), p + 1.96 * se],
+        design_point: ustar,
+        beta,
+        evaluations: e0 + samples as u64,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::sampling::normal_cdf;
+    use std::f64::consts::PI;
 
     /// Runs `seeds` subset simulations and returns (mean estimate,
     /// how many intervals cover `exact`, mean estimated CoV, observed CoV
@@ -369,6 +492,76 @@ mod tests {
         let (mean, covered, est, obs, evals) = spread(&g, 4, 2000, 40, exact);
         println!("sphere: exact {exact:.3e}, mean {mean:.3e}, covered {covered}/40, CoV estimated {est:.3} observed {obs:.3}, {evals} evaluations");
         assert!(((mean - exact) / exact).abs() < 3.0 * obs / 40f64.sqrt(), "{mean} vs {exact}");
+    }
+
+    /// P(u1 ≥ β − κ u2²) for standard normal u1, u2: a parabolic limit
+    /// state, exact up to a 1-D quadrature, P = ∫ φ(t) Φ(κt² − β) dt
+    /// (composite Simpson on [−12, 12], 4000 intervals: converged to 1e-12
+    /// relative).
+    fn parabola_exact(beta: f64, kappa: f64) -> f64 {
+        let (a, b, m) = (-12.0_f64, 12.0_f64, 4000);
+        let h = (b - a) / m as f64;
+        let f = |t: f64| (-0.5 * t * t).exp() / (2.0 * PI).sqrt() * normal_cdf(kappa * t * t - beta);
+        let mut s = f(a) + f(b);
+        for i in 1..m {
+            s += if i % 2 == 1 { 4.0 } else { 2.0 } * f(a + i as f64 * h);
+        }
+        s * h / 3.0
+    }
+
+    /// FORM finds the design point of the linear limit state exactly
+    /// (β = 4.26 along the diagonal), and importance sampling around it
+    /// estimates Φ(−β) to within its 95% interval, with a CoV below 0.05
+    /// from 2000 samples (brute force would need 2e7 for that CoV).
+    #[test]
+    fn importance_sampling_linear() {
+        let d = 6;
+        let beta = 4.26;
+        let g = move |u: &[f64]| u.iter().sum::<f64>() / (d as f64).sqrt() - beta;
+        let r = importance_sampling(d, &g, 2000, 3).unwrap();
+        let exact = normal_cdf(-beta);
+        println!("IS linear: {:.4e} (CoV {:.3}) vs {exact:.4e}, β {}", r.probability, r.cov, r.beta);
+        assert!((r.beta - beta).abs() < 1e-6, "{}", r.beta);
+        for x in &r.design_point {
+            assert!((x - beta / (d as f64).sqrt()).abs() < 1e-6);
+        }
+        assert!(r.ci95[0] <= exact && exact <= r.ci95[1]);
+        assert!(r.cov < 0.05, "{}", r.cov);
+    }
+
+    /// The parabolic limit state u1 ≥ 3.5 − 0.2 u2² (P = 1.201e-3 by
+    /// quadrature; FORM's Φ(−β) with β = 3.5 would say 2.3e-4, 5× too
+    /// small, as the failure domain widens away from the design point):
+    /// over 20 seeds of 2000 samples (per level for subset simulation),
+    /// the mean of each method is within 3 standard errors of the exact
+    /// value, and the two methods' means agree within their combined 3
+    /// standard errors.
+    #[test]
+    fn parabolic_limit_state_both_methods() {
+        let (beta, kappa) = (3.5, 0.2);
+        let exact = parabola_exact(beta, kappa);
+        let g = move |u: &[f64]| u[0] + kappa * u[1] * u[1] - beta;
+        let stats = |v: &[f64]| {
+            let m = v.iter().sum::<f64>() / v.len() as f64;
+            let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt();
+            (m, sd / (v.len() as f64).sqrt())
+        };
+        let is: Vec<f64> = (0..20).map(|s| importance_sampling(2, &g, 2000, s).unwrap().probability).collect();
+        let ss: Vec<f64> = (0..20)
+            .map(|s| {
+                let o = SubsetOptions { seed: s, samples_per_level: 2000, ..Default::default() };
+                subset_simulation(2, &g, &o).unwrap().probability
+            })
+            .collect();
+        let ((mi, ei), (ms, es)) = (stats(&is), stats(&ss));
+        println!(
+            "parabola: exact {exact:.4e}, IS {mi:.4e} ± {ei:.1e}, SuS {ms:.4e} ± {es:.1e}, FORM Φ(−β) {:.3e}",
+            normal_cdf(-beta)
+        );
+        assert!((exact - 1.201e-3).abs() < 1e-6, "{exact}");
+        assert!((mi - exact).abs() < 3.0 * ei, "IS {mi} vs {exact}");
+        assert!((ms - exact).abs() < 3.0 * es, "SuS {ms} vs {exact}");
+        assert!((mi - ms).abs() < 3.0 * (ei * ei + es * es).sqrt());
     }
 
     #[test]
