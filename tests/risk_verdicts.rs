@@ -248,3 +248,28 @@ fn rupture_with_cut_tether_goes_on() {
     println!("second difference {second} m, F/m1·Δt² = {expected} m");
     assert!((second - expected).abs() < 0.01 * expected, "{second} vs {expected}");
 }
+
+/// A classify-only run stops at its first *counted* risk: Case 3's early
+/// slack (5.4 s, operational) does not stop it, its attitude loss (349 s,
+/// hazardous) does, at the end of that step; stopping at any risk would
+/// have hidden it.
+#[test]
+fn stop_at_first_counted_risk() {
+    use tcs_core::sim::{simulate, RunOptions};
+    use tcs_core::RiskSet;
+    let s = scenario("case3_longitudinal");
+    let full = run(&s);
+    let stop = |set: RiskSet| {
+        let o = RunOptions { stop_at_first_of: Some(set), ..Default::default() };
+        simulate(&s, &o, &mut tcs_core::NoObserver).unwrap()
+    };
+    let counted = stop(RiskSet::default_counted());
+    let t_att = full.risks.get(Risk::AttitudeLoss).unwrap();
+    assert_eq!(counted.end_reason, EndReason::FirstRisk);
+    assert_eq!(counted.risks.get(Risk::AttitudeLoss), Some(t_att));
+    assert!(counted.final_state.t_s >= t_att && counted.final_state.t_s < t_att + 10.0, "{}", counted.final_state.t_s);
+    let any = stop(RiskSet::ALL);
+    let t_slack = full.risks.get(Risk::TetherSlack).unwrap();
+    assert!(t_slack < t_att && any.final_state.t_s < t_slack + 10.0, "{}", any.final_state.t_s);
+    assert!(any.risks.get(Risk::AttitudeLoss).is_none());
+}

@@ -192,7 +192,9 @@ pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRe
             return rec;
         }
     };
-    let opts = RunOptions { stop_at_first_risk, ..Default::default() };
+    // A classify-only campaign stops at its first counted risk: stopping at
+    // an uncounted one (an early slack) would hide the counted ones.
+    let opts = RunOptions { stop_at_first_of: stop_at_first_risk.then_some(sampler.counted()), ..Default::default() };
     match simulate(&scenario, &opts, &mut NoObserver) {
         Ok(m) => {
             rec.end_reason = Some(m.end_reason);

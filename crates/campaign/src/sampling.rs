@@ -250,6 +250,11 @@ fn unit(bits: u64) -> f64 {
 }
 
 impl<'a> Sampler<'a> {
+    /// The campaign's counted risks.
+    pub fn counted(&self) -> tcs_core::RiskSet {
+        self.c.counted
+    }
+
     pub fn new(c: &'a Campaign) -> Self {
         let seed = c.file.seed.to_le_bytes();
         let mut sobol = Vec::new();

@@ -89,7 +89,8 @@ pub struct CampaignFile {
     /// Overrides of the base scenario's risk thresholds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub thresholds: Option<serde_json::Map<String, Value>>,
-    /// Stop each run at its first risk (faster; later risks stay unknown).
+    /// Stop each run at its first counted risk (faster; later risks stay
+    /// unknown).
     #[serde(default)]
     pub stop_at_first_risk: bool,
     /// The risks that "any risk" counts (default: the mission-ending and

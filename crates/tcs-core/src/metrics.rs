@@ -19,7 +19,8 @@ pub enum EndReason {
     /// The centroid distance fell below the collision distance
     /// (mission-ending).
     Collision,
-    /// `stop_at_first_risk`: stopped at the first risk of any kind.
+    /// `stop_at_first_risk`: stopped at the end of the step with the first
+    /// counted risk.
     FirstRisk,
     /// The integration could not go on (campaign records only; `simulate`
     /// returns the failure as an error with the time and the state).

@@ -36,7 +36,7 @@ use crate::frames::wrap_pi;
 use crate::integrator::{
     brent_root, golden_max, Controller, DenseOutput, Dopri5, Rhs, RosW, Stepper, RODAS5P, ROS34PW2,
 };
-use crate::metrics::{EndReason, Final, Metrics, Risk, Risks, SolverStats};
+use crate::metrics::{EndReason, Final, Metrics, Risk, RiskSet, Risks, SolverStats};
 use crate::model::{Kinematics, Model, Modes, Observables, State, CABLES};
 use crate::params::Method;
 use crate::scenario::{AfterRupture, End, Scenario};
@@ -69,8 +69,10 @@ impl Observer for Recorder {
 pub struct RunOptions {
     /// Emit a sample every this many seconds (and at the start and end).
     pub sample_every_s: Option<f64>,
-    /// Stop the run at the first risk (campaigns that only classify).
-    pub stop_at_first_risk: bool,
+    /// Stop the run at the end of the step in which the first risk of this
+    /// set occurs (campaigns that only classify: later risks stay
+    /// unknown).
+    pub stop_at_first_of: Option<RiskSet>,
 }
 
 /// Why a run could not be made.
@@ -633,7 +635,8 @@ fn drive<S: Stepper<{ crate::model::N }>>(
     if let Some(r) = Risk::ALL.into_iter().find(|r| ends_now(*r) && tracks.risks.get(*r).is_some()) {
         end_reason = EndReason::of_risk(r);
     }
-    if opts.stop_at_first_risk && tracks.risks.first().is_some() {
+    let stop_now = |risks: &Risks| opts.stop_at_first_of.is_some_and(|set| risks.any_in(set));
+    if stop_now(&tracks.risks) {
         end_reason = end_reason.or(Some(EndReason::FirstRisk));
     }
 
@@ -853,7 +856,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             }
             Some(Cut::End(r)) => end_reason = Some(r),
         }
-        if opts.stop_at_first_risk && tracks.risks.first().is_some() {
+        if stop_now(&tracks.risks) {
             end_reason = end_reason.or(Some(EndReason::FirstRisk));
         }
     }
