@@ -273,3 +273,19 @@ fn stop_at_first_counted_risk() {
     assert!(t_slack < t_att && any.final_state.t_s < t_slack + 10.0, "{}", any.final_state.t_s);
     assert!(any.risks.get(Risk::AttitudeLoss).is_none());
 }
+
+/// A cable hovering at its switch with a loose tolerance (Case 1 at
+/// rtol = atol = 1e-3) switches without end; the run is a numerical
+/// failure, with the time, within a bounded time (it hung before: steps of
+/// 1e-9 s and more reset the old per-switch progress guard).
+#[test]
+fn chatter_is_a_numerical_failure() {
+    use tcs_core::sim::{simulate, RunError, RunOptions};
+    let s = from_json(
+        r#"{"thrust_n": 0.5, "duration_s": 195, "deviation": {"target_rate_deg_s": [0, 0, 0.5]}, "tolerance": {"rtol": 1e-3, "atol": 1e-3}}"#,
+    );
+    match simulate(&s, &RunOptions::default(), &mut tcs_core::NoObserver) {
+        Err(RunError::Numerical(e)) => assert!(e.message.contains("chatter"), "{e}"),
+        other => panic!("expected a chatter failure, got {other:?}"),
+    }
+}

@@ -194,6 +194,10 @@ impl Envelope {
             if pr.scales.is_empty() || pr.scales.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
                 return Err(err("probabilistic.scales", "needs finite scales ≥ 0"));
             }
+            for (i, &sc) in pr.scales.iter().enumerate() {
+                scaled_campaign(&pr.campaign, sc)
+                    .map_err(|e| err(format!("probabilistic.scales[{i}]"), format!("scale {sc}: {e}")))?;
+            }
             if !(pr.target > 0.0 && pr.target < 1.0) {
                 return Err(err("probabilistic.target", format!("must be in (0, 1), got {}", pr.target)));
             }
@@ -468,6 +472,15 @@ fn scan_point(m: f64, p: &Probe) -> ScanPoint {
     }
 }
 
+/// The campaign with its dispersions scaled by `s` (its risk map plays no
+/// part in the probabilistic envelope, and a scale of 0 fixes its axes).
+fn scaled_campaign(c: &CampaignFile, s: f64) -> Result<crate::spec::Campaign, SpecError> {
+    let mut cf = c.clone();
+    cf.risk_map.clear();
+    cf.dispersions = cf.dispersions.iter().map(|(k, d)| (k.clone(), scale_distribution(d, s))).collect();
+    crate::spec::Campaign::new(cf)
+}
+
 /// Scales a distribution's spread about its centre by `s`.
 pub fn scale_distribution(d: &Distribution, s: f64) -> Distribution {
     match d {
@@ -620,17 +633,9 @@ pub fn run(env: &Envelope, on_probe: &(dyn Fn() + Sync)) -> EnvelopeReport {
     let mut probabilistic = Vec::new();
     if let Some(pr) = &f.probabilistic {
         let crit = risk_set("", &pr.risks, env.risks).unwrap_or(env.risks);
-        // The risk map plays no part here (and a scale of 0 fixes its axes).
-        let campaigns: Vec<(f64, crate::spec::Campaign)> = pr
-            .scales
-            .iter()
-            .filter_map(|&s| {
-                let mut cf = pr.campaign.clone();
-                cf.risk_map.clear();
-                cf.dispersions = cf.dispersions.iter().map(|(k, d)| (k.clone(), scale_distribution(d, s))).collect();
-                crate::spec::Campaign::new(cf).ok().map(|c| (s, c))
-            })
-            .collect();
+        // Every scale validated in `Envelope::new`.
+        let campaigns: Vec<(f64, crate::spec::Campaign)> =
+            pr.scales.iter().filter_map(|&s| scaled_campaign(&pr.campaign, s).ok().map(|c| (s, c))).collect();
         let runs_per: Vec<Vec<Vec<bool>>> = campaigns
             .iter()
             .map(|(_, c)| {

@@ -67,17 +67,19 @@ pub mod ch {
     pub const DIST_NEG: usize = 6;
     pub const PSI1: usize = 7;
     pub const PSI2: usize = 8;
+    /// α, −α, β, −β, γ, −γ of the tug.
     pub const TUG_EULER: usize = 9;
-    pub const TARGET_EULER: usize = 12;
-    pub const THETA: usize = 15;
-    pub const THETA_NEG: usize = 16;
-    pub const PHI: usize = 17;
-    pub const PHI_NEG: usize = 18;
-    pub const TETHER_SHORT: usize = 19;
-    pub const BRIDLE_SHORT: usize = 20;
+    /// The same for the target.
+    pub const TARGET_EULER: usize = 15;
+    pub const THETA: usize = 21;
+    pub const THETA_NEG: usize = 22;
+    pub const PHI: usize = 23;
+    pub const PHI_NEG: usize = 24;
+    pub const TETHER_SHORT: usize = 25;
+    pub const BRIDLE_SHORT: usize = 26;
 }
 
-pub const NCH: usize = 24;
+pub const NCH: usize = 30;
 
 const fn c(name: &'static str, value: fn(&Observables) -> f64, feeds: Feeds) -> ChannelDef {
     ChannelDef { name, value, feeds }
@@ -94,12 +96,20 @@ pub const CHANNELS: [ChannelDef; NCH] = [
     c("-distance_m", |o| -o.distance_m, Feeds::Risk(Risk::Collision)),
     c("psi1_deg", |o| o.psi1_rad.to_degrees(), Feeds::Risk(Risk::Intertwist)),
     c("psi2_deg", |o| o.psi2_rad.to_degrees(), Feeds::Extreme),
-    c("|tug_alpha_deg|", |o| o.tug_euler_rad[0].to_degrees().abs(), Feeds::Risk(Risk::AttitudeLoss)),
-    c("|tug_beta_deg|", |o| o.tug_euler_rad[1].to_degrees().abs(), Feeds::Risk(Risk::AttitudeLoss)),
-    c("|tug_gamma_deg|", |o| o.tug_euler_rad[2].to_degrees().abs(), Feeds::Risk(Risk::AttitudeLoss)),
-    c("|target_alpha_deg|", |o| o.target_euler_rad[0].to_degrees().abs(), Feeds::Extreme),
-    c("|target_beta_deg|", |o| o.target_euler_rad[1].to_degrees().abs(), Feeds::Extreme),
-    c("|target_gamma_deg|", |o| o.target_euler_rad[2].to_degrees().abs(), Feeds::Extreme),
+    // Euler angles as signed pairs, as θ and φ: |α| would add a kink where
+    // α crosses 0, a second extremum in a step that the slopes cannot see.
+    c("tug_alpha_deg", |o| o.tug_euler_rad[0].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
+    c("-tug_alpha_deg", |o| -o.tug_euler_rad[0].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
+    c("tug_beta_deg", |o| o.tug_euler_rad[1].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
+    c("-tug_beta_deg", |o| -o.tug_euler_rad[1].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
+    c("tug_gamma_deg", |o| o.tug_euler_rad[2].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
+    c("-tug_gamma_deg", |o| -o.tug_euler_rad[2].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
+    c("target_alpha_deg", |o| o.target_euler_rad[0].to_degrees(), Feeds::Extreme),
+    c("-target_alpha_deg", |o| -o.target_euler_rad[0].to_degrees(), Feeds::Extreme),
+    c("target_beta_deg", |o| o.target_euler_rad[1].to_degrees(), Feeds::Extreme),
+    c("-target_beta_deg", |o| -o.target_euler_rad[1].to_degrees(), Feeds::Extreme),
+    c("target_gamma_deg", |o| o.target_euler_rad[2].to_degrees(), Feeds::Extreme),
+    c("-target_gamma_deg", |o| -o.target_euler_rad[2].to_degrees(), Feeds::Extreme),
     c("theta_deg", |o| o.theta_rad.to_degrees(), Feeds::Risk(Risk::Spin)),
     c("-theta_deg", |o| -o.theta_rad.to_degrees(), Feeds::Risk(Risk::Spin)),
     c("phi_deg", |o| o.phi_rad.to_degrees(), Feeds::Extreme),
@@ -412,8 +422,10 @@ mod tests {
         assert_eq!(CHANNELS[ch::TETHER_T].name, "tether_tension_n");
         assert_eq!(CHANNELS[ch::DIST_NEG].name, "-distance_m");
         assert_eq!(CHANNELS[ch::PSI1].name, "psi1_deg");
-        assert_eq!(CHANNELS[ch::TUG_EULER].name, "|tug_alpha_deg|");
-        assert_eq!(CHANNELS[ch::TARGET_EULER].name, "|target_alpha_deg|");
+        assert_eq!(CHANNELS[ch::TUG_EULER].name, "tug_alpha_deg");
+        assert_eq!(CHANNELS[ch::TUG_EULER + 5].name, "-tug_gamma_deg");
+        assert_eq!(CHANNELS[ch::TARGET_EULER].name, "target_alpha_deg");
+        assert_eq!(CHANNELS[ch::TARGET_EULER + 5].name, "-target_gamma_deg");
         assert_eq!(CHANNELS[ch::THETA].name, "theta_deg");
         assert_eq!(CHANNELS[ch::PHI_NEG].name, "-phi_deg");
         assert_eq!(CHANNELS[ch::TETHER_SHORT].name, "tether_shortfall_m");

@@ -312,11 +312,21 @@ fn switch_values(model: &Model, kin: &Kinematics) -> [f64; CABLES] {
 
 fn slopes<const M: usize>(lo: &[f64; M], hi: &[f64; M], dt: f64) -> [f64; M] {
     let mut d = [0.0; M];
+    // A zero-length segment (two events at one instant) has no slope.
+    if dt <= 0.0 {
+        return d;
+    }
     for i in 0..M {
         d[i] = (hi[i] - lo[i]) / dt;
     }
     d
 }
+
+/// 10 000 cable switches within this span of simulated time are a stall.
+const CHATTER_SPAN_S: f64 = 1e-4;
+/// At most this many cable switches in one run (a reorbit's rebounds and
+/// node bounces make hundreds to tens of thousands).
+pub const MAX_MODE_SWITCHES: u64 = 1_000_000;
 
 /// What cut a step short.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -494,7 +504,10 @@ impl Tracks {
                 Feeds::Slack(_) => {}
                 Feeds::Extreme => {}
             }
-            self.best[k] = self.best[k].max(pw.max());
+            // A cut cable's shortfall is no longer a slack.
+            if !matches!(events::CHANNELS[k].feeds, Feeds::Slack(c) if self.cut[c]) {
+                self.best[k] = self.best[k].max(pw.max());
+            }
         }
         for r in Risk::ALL {
             if let Some(t) = cand[r.index()] {
@@ -593,7 +606,8 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         Stepping { stepper, ctl: Controller::new(order), h: tol.initial_step_s.min(tol.max_step_s), h_next: 0.0 };
     let mut dense = S::Dense::default();
     let mut mode_switches = 0u64;
-    let mut tiny_switches = 0u32;
+    // (start of the window, switches in it) for the chatter guard.
+    let mut chatter = (0.0_f64, 0u32);
 
     let mut obs = model.observe_with(0.0, &kin0);
     // Unwrapped θ at the current time, and the wrapped value it came from.
@@ -680,14 +694,17 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         let ev_tol = 1e-12_f64.max(8.0 * f64::EPSILON * t1.abs());
         let mut probe = DenseProbe { model: &model, dense: &dense, theta_raw, theta_u, evals: 0, cut: tracks.cut };
 
-        // Slopes at the step start, probed forward where not carried over.
-        let (da, dsw_a) = match slopes_a {
+        // Slopes at the step start, probed forward where not carried over
+        // (and probed again inside a segment that an event shortens).
+        let forward = slopes_a.is_none();
+        let start_slopes = |probe: &mut DenseProbe<'_, S::Dense>, tc: f64| {
+            let d = slope_offset(t, tc);
+            let (kin, o) = probe.point(t + d);
+            (slopes(&va, &events::values(&o), d), slopes(&sw_a, &switch_values(&model, &kin), d))
+        };
+        let (mut da, dsw_a) = match slopes_a {
             Some(s) => s,
-            None => {
-                let d = slope_offset(t, t1);
-                let (kin, o) = probe.point(t + d);
-                (slopes(&va, &events::values(&o), d), slopes(&sw_a, &switch_values(&model, &kin), d))
-            }
+            None => start_slopes(&mut probe, t1),
         };
         let (kin1, obs1, raw1) = probe.point_raw(t1, &y1);
         let d1 = slope_offset(t, t1);
@@ -748,6 +765,9 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             }
         };
         let (mut y_end, mut kin_cut, mut obs_end, mut raw_end, vb, db) = at_end(&mut probe, t_cut);
+        if forward && t_cut < t1 {
+            da = start_slopes(&mut probe, t_cut).0;
+        }
         let mut seg = Segment { a: t, b: t_cut, va, da, vb, db };
         // ... and the mission-ending risks, which end the run where they
         // first cross (a rupture cuts its cable instead with
@@ -755,18 +775,26 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         let mut cache = [None; NCH];
         let mut event_risk = None;
         if let Some((tm, r, k)) = tracks.cutting_event(&seg, &mut probe, &mut cache) {
-            if tm < t_cut {
+            let tie = tm >= t_cut;
+            if !tie {
                 t_cut = tm;
                 let e = at_end(&mut probe, tm);
                 (y_end, kin_cut, obs_end, raw_end) = (e.0, e.1, e.2, e.3);
+                if forward {
+                    da = start_slopes(&mut probe, tm).0;
+                }
                 seg = Segment { a: t, b: tm, va, da, vb: e.4, db: e.5 };
                 cache = [None; NCH];
             }
             event_risk = Some(r);
-            cut = Some(match cable_of(k) {
+            let this = match cable_of(k) {
                 Some(c) if r == Risk::Rupture && cut_on_rupture => Cut::Sever(c),
                 _ => Cut::End(EndReason::of_risk(r).expect("mission-ending")),
-            });
+            };
+            // At a tie an end (the graveyard) stays an end.
+            if !(tie && matches!(cut, Some(Cut::End(_))) && matches!(this, Cut::Sever(_))) {
+                cut = Some(this);
+            }
         }
 
         // 3. Channels: extremes, risk crossings, slack episodes.
@@ -780,9 +808,14 @@ fn drive<S: Stepper<{ crate::model::N }>>(
 
         // 4. Steady means, with the window start pinned exactly when known.
         let tether_cut = tracks.cut[0];
+        // (A cut tether carries nothing and has no length of its own.)
         let tether = |s: f64| {
             let (t, dl) = model.tether_tension_elongation(&dense.eval(s));
-            (if tether_cut { 0.0 } else { t }, dl)
+            if tether_cut {
+                (0.0, 0.0)
+            } else {
+                (t, dl)
+            }
         };
         match window_start {
             Some(tw) if tw > t && tw <= t_cut => {
@@ -809,7 +842,6 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         // Advance.
         evals += probe.evals + switch_evals;
         let kin_end = kin_cut.as_ref().unwrap_or(&kin1);
-        let advanced = t_cut - t;
         t = t_cut;
         y = y_end;
         theta_raw = raw_end;
@@ -845,13 +877,26 @@ fn drive<S: Stepper<{ crate::model::N }>>(
                 modes = new;
                 rhs.modes = modes;
                 st.stepper.set_error_weights(Some(node_weights(&modes)));
-                if advanced < 1e-9 {
-                    tiny_switches += 1;
-                    if tiny_switches > 10_000 {
-                        return Err(fail(t, "cable modes chatter: 10000 switches without progress".into(), &y).into());
-                    }
-                } else {
-                    tiny_switches = 0;
+                // Chatter: the 1 kg node between stiff, damped bridles can
+                // bounce thousands of times in milliseconds and settle (a
+                // result, if a slow one); a cable hovering at its switch
+                // can also switch without end. Stalled: 10 000 switches
+                // within CHATTER_SPAN_S of simulated time; and a run makes at
+                // most MAX_MODE_SWITCHES.
+                if t - chatter.0 > CHATTER_SPAN_S {
+                    chatter = (t, 0);
+                }
+                chatter.1 += 1;
+                if chatter.1 > 10_000 {
+                    return Err(fail(
+                        t,
+                        format!("cable modes chatter: 10000 switches in {:.3e} s of simulated time", t - chatter.0),
+                        &y,
+                    )
+                    .into());
+                }
+                if mode_switches > MAX_MODE_SWITCHES {
+                    return Err(fail(t, format!("more than {MAX_MODE_SWITCHES} cable switches"), &y).into());
                 }
             }
             Some(Cut::End(r)) => end_reason = Some(r),
@@ -880,8 +925,10 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         distance_min_m: -b[ch::DIST_NEG],
         psi1_max_deg: b[ch::PSI1],
         psi2_max_deg: b[ch::PSI2],
-        tug_euler_max_abs_deg: std::array::from_fn(|i| b[ch::TUG_EULER + i]),
-        target_euler_max_abs_deg: std::array::from_fn(|i| b[ch::TARGET_EULER + i]),
+        tug_euler_max_abs_deg: std::array::from_fn(|i| b[ch::TUG_EULER + 2 * i].max(b[ch::TUG_EULER + 2 * i + 1])),
+        target_euler_max_abs_deg: std::array::from_fn(|i| {
+            b[ch::TARGET_EULER + 2 * i].max(b[ch::TARGET_EULER + 2 * i + 1])
+        }),
         theta_min_deg: -b[ch::THETA_NEG],
         theta_max_deg: b[ch::THETA],
         phi_min_deg: -b[ch::PHI_NEG],
