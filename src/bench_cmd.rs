@@ -227,5 +227,15 @@ pub fn run(
     } else {
         println!("right-hand side: {ns:.0} ns per evaluation (single core)");
     }
+    let failed: Vec<String> = report
+        .rows
+        .iter()
+        .filter(|r| r.accuracy_ok == Some(false))
+        .map(|r| format!("{} {}", r.scenario, r.method))
+        .collect();
+    if !failed.is_empty() {
+        eprintln!("error: accuracy check FAILED for {}: {}", failed.len(), failed.join(", "));
+        return Ok(exit::FAILED_RUNS);
+    }
     Ok(exit::OK)
 }

@@ -27,7 +27,7 @@ pub fn default_out(c: &Campaign) -> PathBuf {
 pub fn runner_error(e: RunnerError) -> anyhow::Error {
     match e {
         RunnerError::Conflict(m) => BadInput(m).into(),
-        RunnerError::Io(m) => anyhow::anyhow!(m),
+        RunnerError::Io(m) => exit::Io(m).into(),
     }
 }
 
@@ -38,6 +38,7 @@ pub struct Args {
     pub resume: bool,
     pub dry_run: bool,
     pub quiet: bool,
+    pub allow_failures: bool,
     pub shard: Option<Shard>,
     /// Where the shard came from (printed).
     pub shard_source: Option<String>,
@@ -118,6 +119,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     if a.threads == Some(0) {
         return Err(BadInput("--threads: must be at least 1".into()).into());
     }
+    let _lock = tcs_campaign::fsio::DirLock::acquire(&out).map_err(crate::input::fs_error)?;
     if a.dry_run {
         let n = runner::dry_run(&c, &out, a.shard).map_err(runner_error)?;
         if !a.quiet {
@@ -142,7 +144,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             c.total_runs(),
             c.samples,
             c.file.thrust_n.len(),
-            &c.hash[..12],
+            runner::short_hash(&c.hash),
             out.display()
         );
     }
@@ -167,7 +169,50 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             println!("wrote {}/risk_map.json, summary.json, runs.jsonl, manifest.json", out.display());
         }
     }
-    Ok(exit::OK)
+    let (failed, first) = failed_runs(&out.join(runner::RUNS)).map_err(runner_error)?;
+    Ok(failures_code(failed, &first, outcome.in_scope, a.allow_failures))
+}
+
+/// How many runs of the journal did not complete (numerical failure,
+/// invalid sample, caught panic), and the first few indices.
+pub fn failed_runs(journal: &Path) -> Result<(u64, Vec<u64>), RunnerError> {
+    let mut n = 0;
+    let mut first = Vec::new();
+    let records = report::records(journal).map_err(|e| RunnerError::Io(format!("{}: {e}", journal.display())))?;
+    for r in records {
+        let r = r.map_err(|e| RunnerError::Io(format!("{}: {e}", journal.display())))?;
+        if r.status != tcs_campaign::Status::Ok {
+            n += 1;
+            if first.len() < FIRST_FAILED {
+                first.push(r.index);
+            }
+        }
+    }
+    Ok((n, first))
+}
+
+/// Failed-run indices named in the message.
+pub const FIRST_FAILED: usize = 10;
+
+/// Prints the failed runs on stderr (never silent) and gives the exit code:
+/// 5 when some failed, unless `allow` (then 0 with the same message).
+pub fn failures_code(failed: u64, first: &[u64], of: u64, allow: bool) -> i32 {
+    if failed == 0 {
+        return exit::OK;
+    }
+    let list: Vec<String> = first.iter().map(u64::to_string).collect();
+    let more = if failed as usize > first.len() { ", ..." } else { "" };
+    eprintln!(
+        "{}: {failed} of {of} runs failed (first indices: {}{more}); their records carry the message{}",
+        if allow { "warning" } else { "error" },
+        list.join(", "),
+        if allow { "" } else { "; exit 5 (pass --allow-failures to accept)" }
+    );
+    if allow {
+        exit::OK
+    } else {
+        exit::FAILED_RUNS
+    }
 }
 
 /// Progress on stderr: a bar on a terminal, plain lines every 10 s

@@ -8,7 +8,8 @@ use clap::{Parser, Subcommand};
 #[command(
     name = "tcs",
     version,
-    about = "Risk engine for tether-tugging reorbiting of a net-captured GEO debris object"
+    about = "Risk engine for tether-tugging reorbiting of a net-captured GEO debris object",
+    after_help = crate::exit::HELP
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -48,6 +49,9 @@ pub enum Command {
         threads: Option<usize>,
         #[arg(long)]
         quiet: bool,
+        /// Exit 0 even when some runs failed numerically (otherwise exit 5).
+        #[arg(long)]
+        allow_failures: bool,
     },
     /// Compare two outputs of the same campaign; exit 0 (no change), 1 (significant change), 2 (not comparable).
     Regress {
@@ -114,6 +118,9 @@ pub enum CampaignCommand {
         /// No progress and no table.
         #[arg(long)]
         quiet: bool,
+        /// Exit 0 even when some runs failed (numerical failure, invalid sample); otherwise exit 5.
+        #[arg(long)]
+        allow_failures: bool,
         /// Run only shard K of N (indices i with i mod N = K-1), into OUT/shard-K-of-N.
         /// Without it, Slurm's SLURM_ARRAY_TASK_ID/COUNT or JOB_COMPLETION_INDEX pick the shard.
         #[arg(long, value_name = "K/N")]
@@ -176,8 +183,8 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             }
         }
         Command::Report { dir } => crate::report_cmd::run(&dir),
-        Command::Envelope { file, out, threads, quiet } => {
-            crate::envelope_cmd::envelope(&file, out.as_deref(), threads, quiet)
+        Command::Envelope { file, out, threads, quiet, allow_failures } => {
+            crate::envelope_cmd::envelope(&file, out.as_deref(), threads, quiet, allow_failures)
         }
         Command::Regress { baseline, current, alpha, quantile_tolerance, json } => {
             let ok = alpha > 0.0 && alpha < 1.0 && quantile_tolerance.is_finite() && quantile_tolerance >= 0.0;
@@ -219,7 +226,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             crate::bench_cmd::run(&repo, json, quick, &methods, &scenario, rtol)
         }
         Command::Campaign { command } => match command {
-            CampaignCommand::Run { file, out, threads, resume, dry_run, quiet, shard, shard_count } => {
+            CampaignCommand::Run { file, out, threads, resume, dry_run, quiet, allow_failures, shard, shard_count } => {
                 let (shard, shard_source) = crate::campaign_cmd::resolve_shard(shard.as_deref(), shard_count)?;
                 crate::campaign_cmd::run(crate::campaign_cmd::Args {
                     file,
@@ -228,6 +235,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                     resume,
                     dry_run,
                     quiet,
+                    allow_failures,
                     shard,
                     shard_source,
                 })

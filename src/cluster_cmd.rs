@@ -24,7 +24,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<i32> {
             );
             Ok(exit::OK)
         }
-        Err(MergeError::Io(m)) => Err(anyhow::anyhow!(m)),
+        Err(MergeError::Io(m)) => Err(exit::Io(m).into()),
         Err(e) => Err(BadInput(e.to_string()).into()),
     }
 }
@@ -40,8 +40,22 @@ pub struct SlurmArgs {
     pub wait: bool,
 }
 
-fn shell_quote(s: &str) -> String {
+/// One word for the shell: `'...'`, each `'` written `'\''`.
+pub fn shell_quote(s: &str) -> String {
     format!("'{}'", s.replace('\'', "'\\''"))
+}
+
+/// A value pasted into an `#SBATCH` line (which sbatch reads itself, not
+/// the shell): letters, digits and `._:-` only, else exit 2 naming the option.
+fn sbatch_value(option: &str, v: &str) -> anyhow::Result<()> {
+    if v.is_empty() || !v.chars().all(|c| c.is_ascii_alphanumeric() || "._:-,".contains(c)) {
+        return Err(BadInput(format!(
+            "--{option}: `{}` may only hold letters, digits and . _ : - ,",
+            v.escape_debug()
+        ))
+        .into());
+    }
+    Ok(())
 }
 
 /// The sbatch script: one array task per shard, many runs per task; each
@@ -57,7 +71,15 @@ pub fn script(tcs: &Path, campaign: &Path, out: &Path, name: &str, a: &SlurmArgs
     if let Some(t) = &a.time {
         s += &format!("#SBATCH --time={t}\n");
     }
-    s += &format!("#SBATCH --output={}/slurm-%A_%a.log\n", out.display());
+    // sbatch reads its #SBATCH lines itself: split on white space, with
+    // double quotes for a value holding spaces (slurm() refuses `"` and line
+    // breaks in the folder's path).
+    let log = format!("{}/slurm-%A_%a.log", out.display());
+    if log.chars().all(|c| c.is_ascii_alphanumeric() || "._/%-".contains(c)) {
+        s += &format!("#SBATCH --output={log}\n");
+    } else {
+        s += &format!("#SBATCH --output=\"{log}\"\n");
+    }
     s += "# Written by `tcs campaign slurm`. The shard comes from SLURM_ARRAY_TASK_ID/COUNT.\n";
     s += "set -euo pipefail\n";
     s += &format!(
@@ -71,8 +93,21 @@ pub fn script(tcs: &Path, campaign: &Path, out: &Path, name: &str, a: &SlurmArgs
 
 pub fn slurm(a: SlurmArgs) -> anyhow::Result<i32> {
     let c = load(&a.file)?;
-    if a.shards == 0 {
-        return Err(BadInput("--shards: must be at least 1".into()).into());
+    if a.shards == 0 || a.shards > c.total_runs().max(1) {
+        return Err(BadInput(format!("--shards: must be in 1..={} (the campaign's runs)", c.total_runs())).into());
+    }
+    if let Some(p) = &a.partition {
+        sbatch_value("partition", p)?;
+    }
+    if let Some(t) = &a.time {
+        sbatch_value("time", t)?;
+    }
+    for (what, p) in [("--out", a.out.as_deref()), ("campaign file", Some(a.file.as_path()))] {
+        if p.is_some_and(|p| p.to_string_lossy().contains(['\n', '\r', '"'])) {
+            return Err(
+                BadInput(format!("{what}: a path with a line break or `\"` cannot go into an sbatch script")).into()
+            );
+        }
     }
     if a.wait && !a.submit {
         return Err(BadInput("--wait needs --submit".into()).into());
@@ -83,7 +118,8 @@ pub fn slurm(a: SlurmArgs) -> anyhow::Result<i32> {
     let campaign = a.file.canonicalize()?;
     let tcs = std::env::current_exe()?;
     let path = out.join(format!("{}.sbatch", c.file.name));
-    std::fs::write(&path, script(&tcs, &campaign, &out, &c.file.name, &a))?;
+    tcs_campaign::fsio::write_file(&path, script(&tcs, &campaign, &out, &c.file.name, &a).as_bytes())
+        .map_err(crate::input::fs_error)?;
     println!(
         "wrote {} ({} array tasks, {} runs each on average, shards in {}/shard-K-of-{})",
         path.display(),

@@ -3,40 +3,83 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Context;
-use tcs_campaign::envelope::{self, Envelope, EnvelopeFile};
+use tcs_campaign::envelope::{self, Envelope, EnvelopeFile, EnvelopeReport};
+use tcs_campaign::fsio;
 use tcs_campaign::regress::{self, Options};
 use tcs_campaign::report::{RiskMap, Summary};
-use tcs_campaign::runner::write_atomic;
 
-use crate::campaign_cmd::runner_error;
 use crate::exit::{self, BadInput};
+use crate::input::fs_error;
 
-pub fn envelope(file: &Path, out: Option<&Path>, threads: Option<usize>, quiet: bool) -> anyhow::Result<i32> {
+pub fn envelope(
+    file: &Path,
+    out: Option<&Path>,
+    threads: Option<usize>,
+    quiet: bool,
+    allow_failures: bool,
+) -> anyhow::Result<i32> {
     let f: EnvelopeFile = crate::input::read_json(file)?;
     let env = Envelope::new(f).map_err(|e| BadInput(format!("{}: {e}", file.display())))?;
     let out: PathBuf = out.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("reports").join(&env.file.name));
     if threads == Some(0) {
         return Err(BadInput("--threads: must be at least 1".into()).into());
     }
+    let _lock = fsio::DirLock::acquire(&out).map_err(fs_error)?;
+    fsio::check_targets(&out, &["envelope.json", "envelope.md"]).map_err(fs_error)?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build()?;
     let t0 = Instant::now();
     let report = pool.install(|| envelope::run(&env));
     let wall = t0.elapsed().as_secs_f64();
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    write_atomic(&out.join("envelope.json"), (serde_json::to_string_pretty(&report)? + "\n").as_bytes())
-        .map_err(runner_error)?;
+    fsio::write_file(&out.join("envelope.json"), (serde_json::to_string_pretty(&report)? + "\n").as_bytes())
+        .map_err(fs_error)?;
     let md = envelope::markdown(&report);
-    write_atomic(&out.join("envelope.md"), md.as_bytes()).map_err(runner_error)?;
+    fsio::write_file(&out.join("envelope.md"), md.as_bytes()).map_err(fs_error)?;
     if !quiet {
         print!("{md}");
         println!("\n{} simulations in {wall:.1} s; wrote {}/envelope.json and envelope.md", report.runs, out.display());
     }
-    Ok(exit::OK)
+    let failed = failed_probes(&report);
+    if failed.is_empty() {
+        return Ok(exit::OK);
+    }
+    let first: Vec<&str> = failed.iter().take(crate::campaign_cmd::FIRST_FAILED).map(String::as_str).collect();
+    eprintln!(
+        "{}: {} scan points or rays failed numerically (counted as unsafe): {}{}{}",
+        if allow_failures { "warning" } else { "error" },
+        failed.len(),
+        first.join("; "),
+        if failed.len() > first.len() { "; ..." } else { "" },
+        if allow_failures { "" } else { "; exit 5 (pass --allow-failures to accept)" }
+    );
+    Ok(if allow_failures { exit::OK } else { exit::FAILED_RUNS })
 }
 
-fn read<T: serde::de::DeserializeOwned>(dir: &Path, name: &str) -> anyhow::Result<T> {
-    crate::input::read_json(&dir.join(name))
+/// The scan points and rays of an envelope whose run failed numerically.
+pub fn failed_probes(r: &EnvelopeReport) -> Vec<String> {
+    let mut out = Vec::new();
+    for a in &r.axes {
+        for p in a.scan.iter().filter(|p| p.failure.is_some()) {
+            out.push(format!("axis `{}` at F = {} N, magnitude {}", a.name, a.thrust_n, p.magnitude));
+        }
+    }
+    for p in &r.planes {
+        for ray in p.rays.iter().filter(|ray| ray.risk.as_deref() == Some("numerical_failure")) {
+            out.push(format!("plane `{}` at F = {} N, ray {}°", p.name, p.thrust_n, ray.angle_deg));
+        }
+    }
+    out
+}
+
+fn read<T: serde::de::DeserializeOwned + serde::Serialize>(dir: &Path, name: &str) -> anyhow::Result<T> {
+    let p = dir.join(name);
+    if fsio::check_target(&p).is_err() || !p.is_file() {
+        return Err(BadInput(format!(
+            "{}: missing or not a regular file: not a tcs campaign output folder",
+            p.display()
+        ))
+        .into());
+    }
+    crate::input::read_json(&p)
 }
 
 pub fn regress(baseline: &Path, current: &Path, o: &Options, json: Option<&Path>) -> anyhow::Result<i32> {
@@ -46,10 +89,10 @@ pub fn regress(baseline: &Path, current: &Path, o: &Options, json: Option<&Path>
     let sb: Summary = read(current, "summary.json")?;
     let c = regress::compare((&ma, &sa), (&mb, &sb), o)
         .map_err(|e| BadInput(format!("{} vs {}: not comparable: {e}", baseline.display(), current.display())))?;
-    print!("{}", regress::table(&c, o));
+    // The JSON file first: a closed stdout must not lose it.
     if let Some(p) = json {
-        std::fs::write(p, serde_json::to_string_pretty(&c)? + "\n")
-            .with_context(|| format!("writing {}", p.display()))?;
+        fsio::write_file(p, (serde_json::to_string_pretty(&c)? + "\n").as_bytes()).map_err(fs_error)?;
     }
+    print!("{}", regress::table(&c, o));
     Ok(if c.changed() { exit::CHANGED } else { exit::OK })
 }

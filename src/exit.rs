@@ -1,48 +1,66 @@
-//! Exit codes of `tcs`, documented once.
+//! Exit codes of `tcs`, documented once (also in `tcs --help` and README).
 //!
 //! | code | meaning |
 //! | --- | --- |
-//! | 0 | success |
-//! | 1 | an I/O or internal error |
-//! | 2 | bad input: malformed file, unknown field, wrong type, non-physical value |
-//! | 3 | the run failed numerically (the message gives the time and the state) |
+//! | 0 | success (`regress`: no significant change) |
+//! | 1 | `regress` only: a significant change |
+//! | 2 | bad input: malformed or hostile file, unknown field, wrong type, non-physical value, a limit exceeded, an output folder that is not comparable or not a tcs output folder |
+//! | 3 | `simulate`: the run failed numerically (the message gives the time and the state) |
+//! | 4 | an I/O error (a file cannot be read or written, the output folder is locked by another process) or an internal error |
+//! | 5 | finished, but some runs failed (numerical failure, invalid sample, caught panic) or a benchmark accuracy check failed; `--allow-failures` turns this into 0 |
 //!
-//! `tcs regress` uses 0 (no significant change), 1 (a significant change)
-//! and 2 (not comparable: another campaign, or bad input).
+//! A closed standard output (`tcs ... | head -1`) ends the program quietly.
 
 pub const OK: i32 = 0;
 /// `tcs regress`: a significant change.
 pub const CHANGED: i32 = 1;
-pub const FAILURE: i32 = 1;
 pub const BAD_INPUT: i32 = 2;
 pub const NUMERICAL: i32 = 3;
+pub const IO: i32 = 4;
+pub const FAILED_RUNS: i32 = 5;
+
+/// The table above, for `tcs --help`.
+pub const HELP: &str = "Exit codes:
+  0  success (regress: no significant change)
+  1  regress only: a significant change
+  2  bad input (file, field, limit; an output folder not comparable or not a tcs output)
+  3  simulate: the run failed numerically
+  4  I/O error (or the output folder is locked by another tcs process)
+  5  finished with failed runs (or a bench accuracy FAIL); --allow-failures gives 0";
 
 /// Marks an error as bad input (exit 2).
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
 pub struct BadInput(pub String);
-impl std::fmt::Display for BadInput {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-impl std::error::Error for BadInput {}
 
 /// Marks an error as a numerical failure (exit 3).
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
 pub struct Numerical(pub String);
-impl std::fmt::Display for Numerical {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-impl std::error::Error for Numerical {}
+
+/// Marks an error as I/O (exit 4); unmarked errors are exit 4 too.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Io(pub String);
 
 pub fn code_of(e: &anyhow::Error) -> i32 {
-    if e.chain().any(|c| c.is::<BadInput>()) {
+    if e.chain().any(|c| c.is::<BadInput>() || c.is::<tcs_campaign::SpecError>()) {
         BAD_INPUT
     } else if e.chain().any(|c| c.is::<Numerical>()) {
         NUMERICAL
     } else {
-        FAILURE
+        IO
+    }
+}
+
+/// Ends the process quietly when standard output is closed (a write to a
+/// closed pipe kills it with SIGPIPE, as for any Unix filter), instead of a
+/// panic in `println!`.
+pub fn quiet_broken_pipe() {
+    #[cfg(unix)]
+    // SAFETY: setting a signal's disposition to its default at start-up,
+    // before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }

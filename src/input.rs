@@ -3,25 +3,39 @@
 use std::path::Path;
 
 use serde::de::DeserializeOwned;
+use serde::Serialize;
+use tcs_campaign::fsio::{self, FsError};
+use tcs_campaign::limits::MAX_INPUT_BYTES;
 
-use crate::exit::BadInput;
+use crate::exit::{BadInput, Io};
 
-/// Parses a JSON file into `T`; a failure names the file, the field path
-/// (e.g. `deviation.target_rate_deg_s`) and the line and column.
-pub fn read_json<T: DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
-    let text = std::fs::read_to_string(path).map_err(|e| BadInput(format!("{}: cannot read: {e}", path.display())))?;
+/// A file error as exit 2 (a link, a device, too large) or exit 4 (I/O).
+pub fn fs_error(e: FsError) -> anyhow::Error {
+    if e.is_bad_input() {
+        BadInput(e.to_string()).into()
+    } else {
+        Io(e.to_string()).into()
+    }
+}
+
+/// Reads an input file: a regular file of at most [`MAX_INPUT_BYTES`],
+/// valid UTF-8. A missing or unreadable file is bad input (exit 2).
+pub fn read_text(path: &Path, limit_bytes: u64) -> anyhow::Result<String> {
+    let bytes = fsio::read_limited(path, limit_bytes).map_err(|e| match e {
+        FsError::Io { path, source } => BadInput(format!("{}: cannot read: {source}", path.display())).into(),
+        e => fs_error(e),
+    })?;
+    String::from_utf8(bytes).map_err(|e| BadInput(format!("{}: not UTF-8 text: {e}", path.display())).into())
+}
+
+/// Parses a JSON file into `T` strictly ([`tcs_campaign::json`]); a failure
+/// names the file, the field path (e.g. `deviation.target_rate_deg_s`) and
+/// the line and column.
+pub fn read_json<T: DeserializeOwned + Serialize>(path: &Path) -> anyhow::Result<T> {
+    let text = read_text(path, MAX_INPUT_BYTES)?;
     parse_json(&text, &path.display().to_string())
 }
 
-pub fn parse_json<T: DeserializeOwned>(text: &str, origin: &str) -> anyhow::Result<T> {
-    let de = &mut serde_json::Deserializer::from_str(text);
-    match serde_path_to_error::deserialize::<_, T>(de) {
-        Ok(v) => Ok(v),
-        Err(e) => {
-            let path = e.path().to_string();
-            let inner = e.into_inner();
-            let field = if path.is_empty() || path == "." { String::new() } else { format!(" field `{path}`:") };
-            Err(BadInput(format!("{origin}:{}:{}:{field} {inner}", inner.line(), inner.column())).into())
-        }
-    }
+pub fn parse_json<T: DeserializeOwned + Serialize>(text: &str, origin: &str) -> anyhow::Result<T> {
+    tcs_campaign::json::parse(text, origin).map_err(|e| BadInput(e.to_string()).into())
 }

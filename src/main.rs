@@ -15,6 +15,7 @@ mod simulate_cmd;
 use clap::Parser;
 
 fn main() {
+    exit::quiet_broken_pipe();
     let args = cli::Cli::parse();
     let code = match cli::run(args) {
         Ok(code) => code,

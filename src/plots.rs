@@ -53,6 +53,13 @@ pub trait Plot {
 /// Renders `plot` to DIR/NAME.svg and DIR/NAME.png.
 pub fn save(dir: &Path, name: &str, caption: &str, size: (u32, u32), plot: &impl Plot) -> anyhow::Result<Figure> {
     init_fonts();
+    if std::fs::symlink_metadata(dir).is_ok_and(|m| m.file_type().is_symlink()) {
+        return Err(crate::exit::BadInput(format!(
+            "{}: is a symbolic link; tcs never writes its figures through a link: remove it",
+            dir.display()
+        ))
+        .into());
+    }
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut svg = String::new();
     {
@@ -60,13 +67,15 @@ pub fn save(dir: &Path, name: &str, caption: &str, size: (u32, u32), plot: &impl
         plot.draw(&root)?;
         root.present()?;
     }
-    std::fs::write(dir.join(format!("{name}.svg")), &svg)?;
+    tcs_campaign::fsio::write_file(&dir.join(format!("{name}.svg")), svg.as_bytes()).map_err(crate::input::fs_error)?;
     let png = dir.join(format!("{name}.png"));
+    let tmp = tcs_campaign::fsio::temp_path_for(&png).map_err(crate::input::fs_error)?;
     {
-        let root = BitMapBackend::new(&png, size).into_drawing_area();
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
         plot.draw(&root)?;
         root.present()?;
     }
+    tcs_campaign::fsio::persist(tmp, &png).map_err(crate::input::fs_error)?;
     Ok(Figure { name: name.to_string(), caption: caption.to_string(), svg })
 }
 
@@ -98,7 +107,9 @@ where
 
 fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for v in vals.filter(|v| v.is_finite()) {
+    // Values beyond ±1e300 are left out: a span over f64::MAX would make
+    // the axis infinite (and the tick search endless).
+    for v in vals.filter(|v| v.is_finite() && v.abs() <= 1e300) {
         lo = lo.min(v);
         hi = hi.max(v);
     }

@@ -7,14 +7,33 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use serde_json::Value;
 
 use crate::plots::{save, Figure, Heat, Hist, Lines};
 
+use crate::exit::BadInput;
+use tcs_campaign::fsio;
+use tcs_campaign::limits::{MAX_OUTPUT_READ_BYTES, MAX_SERIES_SAMPLES};
+
+/// Reads one of the folder's own files (no link followed, size-limited);
+/// missing or malformed is exit 2, "not a tcs output folder".
+fn read_text(p: &Path) -> anyhow::Result<String> {
+    let bytes = fsio::read_own(p, MAX_OUTPUT_READ_BYTES)
+        .map_err(crate::input::fs_error)?
+        .ok_or_else(|| BadInput(format!("{}: missing: not a complete tcs output folder", p.display())))?;
+    String::from_utf8(bytes)
+        .map_err(|_| BadInput(format!("{}: not UTF-8: not a tcs output folder", p.display())).into())
+}
+
 fn read_json(p: &Path) -> anyhow::Result<Value> {
-    let t = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-    serde_json::from_str(&t).with_context(|| format!("parsing {}", p.display()))
+    let t = read_text(p)?;
+    let v: Value = tcs_campaign::json::parse(&t, &p.display().to_string())
+        .map_err(|e| BadInput(format!("{e}: not a tcs output folder")))?;
+    if !v.is_object() {
+        return Err(BadInput(format!("{}: not a JSON object: not a tcs output folder", p.display())).into());
+    }
+    Ok(v)
 }
 
 fn esc(s: &str) -> String {
@@ -57,7 +76,7 @@ pub fn run(dir: &Path) -> anyhow::Result<i32> {
     };
     let html = page(&title, &summary, &figures);
     let out = dir.join("report.html");
-    std::fs::write(&out, html).with_context(|| format!("writing {}", out.display()))?;
+    fsio::write_file(&out, html.as_bytes()).map_err(crate::input::fs_error)?;
     println!("wrote {} ({} figures, SVG and PNG in {})", out.display(), figures.len(), figs_dir.display());
     Ok(crate::exit::OK)
 }
@@ -118,15 +137,11 @@ fn table(header: &[String], rows: &[Vec<String>]) -> String {
 // ---------------------------------------------------------------- simulate
 
 fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figure>)> {
-    let text = std::fs::read_to_string(dir.join("timeseries.csv"))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().context("empty timeseries.csv")?.split(',').collect();
-    let mut cols: BTreeMap<&str, Vec<f64>> = header.iter().map(|h| (*h, Vec::new())).collect();
-    for l in lines {
-        for (h, v) in header.iter().zip(l.split(',')) {
-            cols.get_mut(h).unwrap().push(v.parse().unwrap_or(f64::NAN));
-        }
-    }
+    let path = dir.join("timeseries.csv");
+    let text = read_text(&path)?;
+    // metrics.json is written last: without it the output is incomplete.
+    let metrics = read_json(&dir.join("metrics.json"))?;
+    let cols = parse_timeseries(&text, &path)?;
     let col = |n: &str| -> anyhow::Result<&Vec<f64>> {
         cols.get(n).with_context(|| format!("timeseries.csv has no column {n}"))
     };
@@ -139,7 +154,6 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
     };
     let scenario = read_json(&dir.join("scenario.json")).unwrap_or(Value::Null);
     let th = thresholds(&scenario);
-    let metrics = read_json(&dir.join("metrics.json"))?;
     let name = scenario["name"].as_str().unwrap_or("simulation").to_string();
     let mut figs = Vec::new();
     let tmax = metrics["tether_tension_max_n"].as_f64().unwrap_or(0.0);
@@ -265,10 +279,47 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
     Ok((format!("tcs simulation: {name}"), summary, figs))
 }
 
+/// The columns of a timeseries.csv: the header of `tcs simulate`, every row
+/// complete (a cut row means a truncated file), every value a number.
+fn parse_timeseries<'a>(text: &'a str, path: &Path) -> anyhow::Result<BTreeMap<&'a str, Vec<f64>>> {
+    let bad =
+        |line: usize, m: String| BadInput(format!("{}:{line}: {m}: not a complete tcs timeseries", path.display()));
+    if !text.ends_with('\n') {
+        return Err(bad(text.lines().count(), "the last line is cut (no line end)".into()).into());
+    }
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    if header.join(",") != crate::simulate_cmd::TIMESERIES_HEADER {
+        return Err(bad(1, "not the header tcs writes".into()).into());
+    }
+    let mut cols: BTreeMap<&str, Vec<f64>> = header.iter().map(|h| (*h, Vec::new())).collect();
+    for (i, l) in lines.enumerate() {
+        if i as f64 >= MAX_SERIES_SAMPLES {
+            return Err(bad(i + 2, format!("more than {MAX_SERIES_SAMPLES:.0} rows")).into());
+        }
+        let vals: Vec<&str> = l.split(',').collect();
+        if vals.len() != header.len() {
+            return Err(bad(i + 2, format!("{} values, the header has {}", vals.len(), header.len())).into());
+        }
+        for (h, v) in header.iter().zip(vals) {
+            let x: f64 = v.parse().map_err(|_| bad(i + 2, format!("column {h}: `{v}` is not a number")))?;
+            cols.get_mut(h).expect("header column").push(x);
+        }
+    }
+    Ok(cols)
+}
+
 // ---------------------------------------------------------------- campaign
 
 fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figure>)> {
     let map = read_json(&dir.join("risk_map.json"))?;
+    {
+        let p = dir.join("risk_map.json");
+        let typed: tcs_campaign::report::RiskMap = serde_json::from_value(map.clone())
+            .map_err(|e| BadInput(format!("{}: {e}: not a tcs risk map", p.display())))?;
+        tcs_campaign::regress::check_map(&dir.display().to_string(), &typed)
+            .map_err(|e| BadInput(format!("{e}: not a tcs output folder")))?;
+    }
     let camp = read_json(&dir.join("campaign.json")).unwrap_or(Value::Null);
     let mut base = camp["base"].clone();
     if let (Some(over), Some(th)) =
@@ -368,7 +419,8 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     }
     // Margin histograms per thrust level.
     let mut margins: BTreeMap<String, Vec<(f64, [f64; 4])>> = BTreeMap::new();
-    if let Ok(text) = std::fs::read_to_string(dir.join("runs.jsonl")) {
+    if let Ok(Some(text)) = fsio::read_own(&dir.join("runs.jsonl"), MAX_OUTPUT_READ_BYTES) {
+        let text = String::from_utf8_lossy(&text);
         for l in text.lines() {
             let Ok(r) = serde_json::from_str::<Value>(l) else { continue };
             let m = &r["margins"];
@@ -521,7 +573,11 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
         )?);
     }
     if names.is_empty() && plane_names.is_empty() {
-        bail!("{}: envelope.json has no axes or planes", dir.display());
+        return Err(BadInput(format!(
+            "{}: envelope.json has no axes or planes: not a tcs output folder",
+            dir.display()
+        ))
+        .into());
     }
     let summary = format!(
         "<h2>Critical deviations (first counted risk: {})</h2>\n{}",

@@ -3,7 +3,8 @@
 use std::io::Write;
 use std::path::Path;
 
-use anyhow::Context;
+use tcs_campaign::fsio;
+use tcs_campaign::limits::MAX_SERIES_SAMPLES;
 use tcs_core::sim::{RunError, RunOptions};
 use tcs_core::{Metrics, Observables, Recorder, Scenario, RISK_NAMES};
 
@@ -16,6 +17,14 @@ pub fn run(path: &Path, out: Option<&Path>, sample_every: f64, json: bool) -> an
             BadInput(format!("--sample-every: must be a positive number of seconds, got {sample_every}")).into()
         );
     }
+    let rows = scenario.t_end_s() / sample_every;
+    if out.is_some() && (rows.is_nan() || rows > MAX_SERIES_SAMPLES) {
+        return Err(BadInput(format!(
+            "--sample-every: {sample_every} s over a {} s run gives {rows:.3e} samples, more than the limit of {MAX_SERIES_SAMPLES:.0}",
+            scenario.t_end_s()
+        ))
+        .into());
+    }
     let opts = RunOptions { sample_every_s: out.map(|_| sample_every), ..RunOptions::default() };
     let mut rec = Recorder::default();
     let result = tcs_core::simulate(&scenario, &opts, &mut rec);
@@ -25,15 +34,19 @@ pub fn run(path: &Path, out: Option<&Path>, sample_every: f64, json: bool) -> an
         Err(RunError::Numerical(e)) => return Err(Numerical(format!("{}: {e}", path.display())).into()),
     };
     if let Some(dir) = out {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let mpath = dir.join("metrics.json");
-        std::fs::write(&mpath, serde_json::to_string_pretty(&metrics)? + "\n")
-            .with_context(|| format!("writing {}", mpath.display()))?;
+        std::fs::create_dir_all(dir).map_err(|e| crate::exit::Io(format!("creating {}: {e}", dir.display())))?;
+        let names = ["metrics.json", "scenario.json", "timeseries.csv"];
+        fsio::check_targets(dir, &names).map_err(crate::input::fs_error)?;
+        // Each file whole or not at all; metrics.json last, so that a
+        // folder with it holds a complete output.
         let spath = dir.join("scenario.json");
-        std::fs::write(&spath, serde_json::to_string_pretty(&scenario)? + "\n")
-            .with_context(|| format!("writing {}", spath.display()))?;
+        fsio::write_file(&spath, (serde_json::to_string_pretty(&scenario)? + "\n").as_bytes())
+            .map_err(crate::input::fs_error)?;
         let tpath = dir.join("timeseries.csv");
-        write_timeseries(&tpath, &rec.samples).with_context(|| format!("writing {}", tpath.display()))?;
+        fsio::write_with(&tpath, |w| write_timeseries(w, &rec.samples)).map_err(crate::input::fs_error)?;
+        let mpath = dir.join("metrics.json");
+        fsio::write_file(&mpath, (serde_json::to_string_pretty(&metrics)? + "\n").as_bytes())
+            .map_err(crate::input::fs_error)?;
     }
     if json {
         println!("{}", serde_json::to_string_pretty(&metrics)?);
@@ -51,8 +64,7 @@ pub const TIMESERIES_HEADER: &str = "t_s,tether_tension_n,bridle1_tension_n,brid
 tether_elongation_m,theta_deg,phi_deg,tug_alpha_deg,tug_beta_deg,tug_gamma_deg,target_alpha_deg,target_beta_deg,target_gamma_deg,\
 psi1_deg,psi2_deg,distance_m,tug_mass_kg,a_m,e,perigee_radius_m";
 
-fn write_timeseries(path: &Path, samples: &[Observables]) -> std::io::Result<()> {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+fn write_timeseries(w: &mut impl Write, samples: &[Observables]) -> std::io::Result<()> {
     writeln!(w, "{TIMESERIES_HEADER}")?;
     let d = f64::to_degrees;
     for o in samples {
@@ -83,7 +95,7 @@ fn write_timeseries(path: &Path, samples: &[Observables]) -> std::io::Result<()>
             o.perigee_radius_m
         )?;
     }
-    w.flush()
+    Ok(())
 }
 
 fn print_summary(s: &Scenario, m: &Metrics, path: &Path) {

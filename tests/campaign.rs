@@ -248,7 +248,16 @@ fn numerical_failure_is_recorded_and_counted() {
       "dispersions": {"params.tether_stiffness_n_m": {"grid": [589.05, 5.9e11]}}}"#;
     let file = write_campaign(&dir, text);
     let out = dir.join("out");
-    run_campaign(&file, &out, &[]);
+    // Failures are never silent: exit 5 with the count and the first indices.
+    let f = file.to_str().unwrap();
+    let o = tcs(&["campaign", "run", f, "--out", out.to_str().unwrap(), "--quiet"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(5), "{e}");
+    assert!(e.contains("2 of 4 runs failed (first indices: 1, 3)"), "{e}");
+    // Run again with --allow-failures: the same complete folder, exit 0, still said.
+    let o = run_campaign(&file, &out, &["--allow-failures"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("warning: 2 of 4 runs failed"), "{e}");
     let recs: Vec<serde_json::Value> = std::fs::read_to_string(out.join("runs.jsonl"))
         .unwrap()
         .lines()

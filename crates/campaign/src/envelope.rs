@@ -24,6 +24,7 @@ use sha2::{Digest, Sha256};
 use tcs_core::sim::{simulate, RunOptions};
 use tcs_core::{NoObserver, Risks, Scenario, RISK_NAMES};
 
+use crate::limits::{MAX_BISECTIONS, MAX_RAYS, MAX_RUNS, MAX_SCALES, MAX_SCAN_POINTS, MAX_THRUST_LEVELS};
 use crate::paths;
 use crate::spec::{CampaignFile, Distribution, NormalSpec, SpecError};
 use crate::stats::clopper_pearson_upper;
@@ -152,11 +153,25 @@ fn check_axis(field: &str, a: &AxisSpec, valid: &[String]) -> Result<(), SpecErr
     if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi) {
         return Err(err(format!("{field}.range"), format!("needs 0 ≤ lo < hi, got [{lo}, {hi}]")));
     }
-    if a.scan_points < 2 {
-        return Err(err(format!("{field}.scan_points"), format!("must be ≥ 2, got {}", a.scan_points)));
+    if a.scan_points < 2 || a.scan_points > MAX_SCAN_POINTS {
+        return Err(err(
+            format!("{field}.scan_points"),
+            format!("must be in 2..={MAX_SCAN_POINTS}, got {}", a.scan_points),
+        ));
     }
     if !(a.tolerance.is_finite() && a.tolerance > 0.0) {
         return Err(err(format!("{field}.tolerance"), format!("must be > 0, got {}", a.tolerance)));
+    }
+    // Below the spacing of doubles on the range a bisection cannot narrow.
+    let resolution = 8.0 * f64::EPSILON * hi;
+    if a.tolerance < resolution {
+        return Err(err(
+            format!("{field}.tolerance"),
+            format!(
+                "{} is below the floating-point resolution {resolution:.3e} of the range [{lo}, {hi}]",
+                a.tolerance
+            ),
+        ));
     }
     Ok(())
 }
@@ -174,8 +189,15 @@ pub struct Envelope {
 
 impl Envelope {
     pub fn new(file: EnvelopeFile) -> Result<Self, SpecError> {
+        crate::spec::check_name("name", &file.name)?;
         if file.thrust_n.is_empty() {
             return Err(err("thrust_n", "needs at least one thrust level"));
+        }
+        if file.thrust_n.len() > MAX_THRUST_LEVELS {
+            return Err(err(
+                "thrust_n",
+                format!("at most {MAX_THRUST_LEVELS} thrust levels, got {}", file.thrust_n.len()),
+            ));
         }
         for (i, f) in file.thrust_n.iter().enumerate() {
             if !(f.is_finite() && *f >= 0.0) {
@@ -195,11 +217,20 @@ impl Envelope {
         for (i, p) in file.planes.iter().enumerate() {
             check_axis(&format!("planes[{i}].x"), &p.x, &valid)?;
             check_axis(&format!("planes[{i}].y"), &p.y, &valid)?;
-            if p.rays < 2 || p.scan_points < 2 {
-                return Err(err(format!("planes[{i}]"), "needs rays ≥ 2 and scan_points ≥ 2"));
+            if p.rays < 2 || p.rays > MAX_RAYS {
+                return Err(err(format!("planes[{i}].rays"), format!("must be in 2..={MAX_RAYS}, got {}", p.rays)));
             }
-            if !(p.tolerance > 0.0 && p.tolerance < 1.0) {
-                return Err(err(format!("planes[{i}].tolerance"), "must be in (0, 1) (fraction of the ray)"));
+            if p.scan_points < 2 || p.scan_points > MAX_SCAN_POINTS {
+                return Err(err(
+                    format!("planes[{i}].scan_points"),
+                    format!("must be in 2..={MAX_SCAN_POINTS}, got {}", p.scan_points),
+                ));
+            }
+            if !(p.tolerance >= 1e-12 && p.tolerance < 1.0) {
+                return Err(err(
+                    format!("planes[{i}].tolerance"),
+                    format!("must be in [1e-12, 1) (fraction of the ray), got {}", p.tolerance),
+                ));
             }
         }
         if let Some(pr) = &file.probabilistic {
@@ -207,6 +238,26 @@ impl Envelope {
                 .map_err(|e| err(format!("probabilistic.campaign.{}", e.field), e.message))?;
             if pr.scales.is_empty() || pr.scales.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
                 return Err(err("probabilistic.scales", "needs finite scales ≥ 0"));
+            }
+            if pr.scales.len() > MAX_SCALES {
+                return Err(err(
+                    "probabilistic.scales",
+                    format!("at most {MAX_SCALES} scales, got {}", pr.scales.len()),
+                ));
+            }
+            // Every scaled campaign must validate (a scale of 0 collapses a
+            // uniform to a point, which a risk-map axis cannot bin).
+            let mut runs: u64 = 0;
+            for (k, &sc) in pr.scales.iter().enumerate() {
+                let c = crate::spec::Campaign::new(scaled_campaign(&pr.campaign, sc))
+                    .map_err(|e| err(format!("probabilistic.scales[{k}]"), format!("scale {sc}: {e}")))?;
+                runs = runs.saturating_add(c.total_runs());
+            }
+            if runs > MAX_RUNS {
+                return Err(err(
+                    "probabilistic.scales",
+                    format!("{runs} runs over all scales exceed the limit of {MAX_RUNS}"),
+                ));
             }
             if !(pr.target > 0.0 && pr.target < 1.0) {
                 return Err(err("probabilistic.target", format!("must be in (0, 1), got {}", pr.target)));
@@ -403,8 +454,13 @@ fn bisect(
     let (mut plo, mut phi) = (pa.clone(), pb.clone());
     let lo_unsafe = plo.unsafe_for(crit);
     let mut runs = 0;
-    while (hi - lo).abs() > tol {
+    // Bounded: at most MAX_BISECTIONS halvings, and never past the spacing
+    // of doubles (the midpoint equal to an end).
+    while (hi - lo).abs() > tol && runs < MAX_BISECTIONS as u64 {
         let m = 0.5 * (lo + hi);
+        if m == lo || m == hi {
+            break;
+        }
         let pm = f(m);
         runs += 1;
         if pm.unsafe_for(crit) == lo_unsafe {
@@ -460,6 +516,13 @@ fn names(ix: &[usize]) -> Vec<String> {
 }
 
 /// Scales a distribution's spread about its centre by `s`.
+/// The campaign with every dispersion scaled by `s`.
+pub fn scaled_campaign(c: &CampaignFile, s: f64) -> CampaignFile {
+    let mut cf = c.clone();
+    cf.dispersions = cf.dispersions.iter().map(|(k, d)| (k.clone(), scale_distribution(d, s))).collect();
+    cf
+}
+
 pub fn scale_distribution(d: &Distribution, s: f64) -> Distribution {
     match d {
         Distribution::Uniform([lo, hi]) => {
@@ -625,9 +688,7 @@ pub fn run(env: &Envelope) -> EnvelopeReport {
             .scales
             .iter()
             .map(|&s| {
-                let mut cf = pr.campaign.clone();
-                cf.dispersions = cf.dispersions.iter().map(|(k, d)| (k.clone(), scale_distribution(d, s))).collect();
-                (s, crate::spec::Campaign::new(cf).expect("scaled campaign validates"))
+                (s, crate::spec::Campaign::new(scaled_campaign(&pr.campaign, s)).expect("validated in Envelope::new"))
             })
             .collect();
         let runs_per: Vec<Vec<Vec<bool>>> = campaigns

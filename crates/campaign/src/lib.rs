@@ -8,6 +8,9 @@
 //! classifies them into risk maps and margin summaries ([`stats`]).
 
 pub mod envelope;
+pub mod fsio;
+pub mod json;
+pub mod limits;
 pub mod merge;
 pub mod paths;
 pub mod record;

@@ -12,7 +12,8 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::runner::{self, Manifest, RunnerError, CAMPAIGN_COPY, MANIFEST, RUNS};
+use crate::fsio::{self, FsError};
+use crate::runner::{self, short_hash, Manifest, RunnerError, CAMPAIGN_COPY, MANIFEST, RUNS};
 use crate::spec::{Campaign, CampaignFile};
 
 /// Why shards could not be merged.
@@ -26,6 +27,12 @@ pub enum MergeError {
     /// Indices missing or present more than once.
     #[error("{message}")]
     Incomplete { message: String, missing: Vec<u64>, duplicated: Vec<u64> },
+}
+
+impl From<FsError> for MergeError {
+    fn from(e: FsError) -> Self {
+        RunnerError::from(e).into()
+    }
 }
 
 impl From<RunnerError> for MergeError {
@@ -99,8 +106,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
     }
     let first = &shards[0];
     let copy = first.join(CAMPAIGN_COPY);
-    let text = fs::read_to_string(&copy).map_err(|e| MergeError::Io(format!("{}: {e}", copy.display())))?;
-    let file: CampaignFile = serde_json::from_str(&text)
+    let text = fsio::read_own(&copy, crate::limits::MAX_INPUT_BYTES)?.ok_or_else(|| {
+        MergeError::NotComparable(format!("{}: missing: not a tcs campaign output folder", copy.display()))
+    })?;
+    let text = String::from_utf8_lossy(&text);
+    let file: CampaignFile = crate::json::parse(&text, &copy.display().to_string())
         .map_err(|e| MergeError::NotComparable(format!("{}: not a campaign file: {e}", copy.display())))?;
     let c = Campaign::new(file).map_err(|e| MergeError::NotComparable(format!("{}: {e}", copy.display())))?;
     for (d, m) in shards.iter().zip(&manifests) {
@@ -109,10 +119,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
                 "{} belongs to campaign `{}` (hash {}, seed {}), not `{}` (hash {}, seed {}) of {}",
                 d.display(),
                 m.campaign,
-                &m.campaign_hash[..12.min(m.campaign_hash.len())],
+                short_hash(&m.campaign_hash),
                 m.seed,
                 c.file.name,
-                &c.hash[..12],
+                short_hash(&c.hash),
                 c.file.seed,
                 first.display()
             )));
@@ -124,11 +134,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
     let mut seen = vec![0u32; total as usize];
     for d in &shards {
         let p = d.join(RUNS);
-        let bytes = match fs::read(&p) {
-            Ok(b) => b,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
-            Err(e) => return Err(MergeError::Io(format!("{}: {e}", p.display()))),
-        };
+        runner::check_journal_belongs(&c, &p)?;
+        let bytes = fsio::read_own(&p, u64::MAX)?.unwrap_or_default();
         for (n, line) in bytes.split_inclusive(|b| *b == b'\n').enumerate() {
             if line.last() != Some(&b'\n') {
                 break; // a torn last line: that run counts as missing
@@ -164,22 +171,20 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
         msg += ". Rerun the shards that lack them with --resume (same --shard and --out), then merge again.";
         return Err(MergeError::Incomplete { message: msg, missing, duplicated });
     }
-    fs::create_dir_all(out).map_err(|e| MergeError::Io(format!("{}: {e}", out.display())))?;
+    let _lock = fsio::DirLock::acquire(out)?;
+    fsio::check_targets(out, &runner::OUTPUT_NAMES)?;
     let journal = out.join(RUNS);
-    let tmp = journal.with_extension("jsonl.tmp");
-    {
-        let mut w = std::io::BufWriter::new(
-            fs::File::create(&tmp).map_err(|e| MergeError::Io(format!("{}: {e}", tmp.display())))?,
-        );
-        for l in lines.values() {
-            w.write_all(l).map_err(|e| MergeError::Io(format!("{}: {e}", tmp.display())))?;
-        }
-        w.flush().map_err(|e| MergeError::Io(format!("{}: {e}", tmp.display())))?;
+    // An older manifest saying `complete` must not survive a failing merge:
+    // it goes first, and the new one is written last.
+    match fs::remove_file(out.join(MANIFEST)) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(MergeError::Io(format!("{}: {e}", out.join(MANIFEST).display()))),
     }
-    fs::rename(&tmp, &journal).map_err(|e| MergeError::Io(format!("{}: {e}", journal.display())))?;
-    Manifest::new(&c, None, total).write(out)?;
+    fsio::write_with(&journal, |w| lines.values().try_for_each(|l| w.write_all(l)))?;
     runner::write_campaign_copy(&c, out)?;
     runner::write_reports(&c, out)?;
+    Manifest::new(&c, None, total).write(out)?;
     Ok(Merged { shards: shards.len(), runs: total, campaign: c.file.name.clone() })
 }
 

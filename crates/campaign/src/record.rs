@@ -132,7 +132,23 @@ pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRe
         }
     };
     let opts = RunOptions { stop_at_first_risk, ..Default::default() };
-    match simulate(&scenario, &opts, &mut NoObserver) {
+    // A panic inside one run (a bug reached by some hostile value) is that
+    // run's failure, not the campaign's end.
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| simulate(&scenario, &opts, &mut NoObserver)));
+    let result = match result {
+        Ok(r) => r,
+        Err(p) => {
+            let what = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown".into());
+            rec.status = Status::NumericalFailure;
+            rec.message = Some(format!("panic: {what}"));
+            return rec;
+        }
+    };
+    match result {
         Ok(m) => {
             rec.risks = m.risks;
             rec.first_risk = m.risks.first().map(|(n, _)| n.to_string());

@@ -66,10 +66,90 @@ impl Comparison {
     }
 }
 
+/// Checks that a risk map and summary read from files are a consistent tcs
+/// output: counts ≤ n ≤ runs ≤ the limit of runs, finite edges and margin
+/// quantiles, cells inside the map, summary levels matching the map's.
+/// `which` names the folder in the message, which names the field.
+pub fn check_output(which: &str, m: &RiskMap, s: &Summary) -> Result<(), String> {
+    let bad = |field: String, msg: String| Err(format!("{which}: field `{field}`: {msg}"));
+    check_map(which, m)?;
+    if s.thrust_levels.len() != m.thrust_levels.len()
+        || s.thrust_levels.iter().zip(&m.thrust_levels).any(|(a, b)| a.thrust_n.to_bits() != b.thrust_n.to_bits())
+    {
+        return bad("summary.json thrust_levels".into(), "do not match risk_map.json's thrust levels".into());
+    }
+    for (li, l) in s.thrust_levels.iter().enumerate() {
+        for (name, q) in &l.margins {
+            let all = [q.mean, q.min, q.p01, q.p05, q.p25, q.p50, q.p75, q.p95, q.p99, q.max];
+            if all.iter().flatten().any(|x| !x.is_finite()) {
+                return bad(format!("summary.json thrust_levels[{li}].margins.{name}"), "not finite".into());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The risk-map part of [`check_output`] (also used by `tcs report`).
+pub fn check_map(which: &str, m: &RiskMap) -> Result<(), String> {
+    let bad = |field: String, msg: String| Err(format!("{which}: field `{field}`: {msg}"));
+    if m.axes.len() > 2 {
+        return bad("risk_map.json axes".into(), format!("at most two axes, got {}", m.axes.len()));
+    }
+    for (k, a) in m.axes.iter().enumerate() {
+        let span_ok = a.edges.len() >= 2 && (a.edges[a.edges.len() - 1] - a.edges[0]).is_finite();
+        if a.edges.len() > crate::limits::MAX_BINS + 1
+            || !span_ok
+            || a.edges.iter().any(|x| !x.is_finite())
+            || a.edges.windows(2).any(|w| w[0] >= w[1])
+        {
+            return bad(
+                format!("risk_map.json axes[{k}].edges"),
+                "need 2 to MAX_BINS + 1 finite, strictly increasing edges over a finite span".into(),
+            );
+        }
+    }
+    let cells_expected: u64 = m.axes.iter().map(|a| a.edges.len() as u64 - 1).product();
+    for (li, l) in m.thrust_levels.iter().enumerate() {
+        let f = format!("risk_map.json thrust_levels[{li}]");
+        if !l.thrust_n.is_finite() {
+            return bad(format!("{f}.thrust_n"), "not a finite number".into());
+        }
+        if l.runs > crate::limits::MAX_RUNS || l.n > l.runs {
+            return bad(format!("{f}.n"), format!("n {} must be ≤ runs {} ≤ {}", l.n, l.runs, crate::limits::MAX_RUNS));
+        }
+        for (name, r) in l.risks.entries() {
+            if r.count > l.n {
+                return bad(format!("{f}.risks.{name}.count"), format!("{} > n {}", r.count, l.n));
+            }
+        }
+        if !m.axes.is_empty() && l.cells.len() as u64 != cells_expected {
+            return bad(format!("{f}.cells"), format!("{} cells, the axes give {cells_expected}", l.cells.len()));
+        }
+        for (ci, c) in l.cells.iter().enumerate() {
+            let inside =
+                c.index.len() == m.axes.len() && c.index.iter().zip(&m.axes).all(|(i, a)| *i + 1 < a.edges.len());
+            if !inside {
+                return bad(format!("{f}.cells[{ci}].index"), format!("{:?} is not a cell of the axes", c.index));
+            }
+            if c.n > l.n {
+                return bad(format!("{f}.cells[{ci}].n"), format!("{} > the level's n {}", c.n, l.n));
+            }
+            for (name, r) in c.risks.entries() {
+                if r.count > c.n {
+                    return bad(format!("{f}.cells[{ci}].risks.{name}.count"), format!("{} > n {}", r.count, c.n));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Compares two outputs of the same campaign; `Err` when not comparable.
 pub fn compare(base: (&RiskMap, &Summary), cur: (&RiskMap, &Summary), o: &Options) -> Result<Comparison, String> {
     let (ma, sa) = base;
     let (mb, sb) = cur;
+    check_output("baseline", ma, sa)?;
+    check_output("current", mb, sb)?;
     if ma.schema_version != mb.schema_version {
         return Err(format!("schema versions differ: {} vs {}", ma.schema_version, mb.schema_version));
     }
@@ -77,9 +157,9 @@ pub fn compare(base: (&RiskMap, &Summary), cur: (&RiskMap, &Summary), o: &Option
         return Err(format!(
             "different campaigns: baseline `{}` (hash {}) vs current `{}` (hash {})",
             ma.campaign.name,
-            &ma.campaign.hash[..12.min(ma.campaign.hash.len())],
+            crate::runner::short_hash(&ma.campaign.hash),
             mb.campaign.name,
-            &mb.campaign.hash[..12.min(mb.campaign.hash.len())]
+            crate::runner::short_hash(&mb.campaign.hash)
         ));
     }
     if sa.campaign.hash != ma.campaign.hash || sb.campaign.hash != mb.campaign.hash {
@@ -88,6 +168,20 @@ pub fn compare(base: (&RiskMap, &Summary), cur: (&RiskMap, &Summary), o: &Option
     let thrusts = |m: &RiskMap| m.thrust_levels.iter().map(|l| l.thrust_n).collect::<Vec<_>>();
     if thrusts(ma) != thrusts(mb) || ma.axes != mb.axes {
         return Err("thrust levels or risk-map axes differ".into());
+    }
+    // The same cells and the same margins on both sides: a test dropped
+    // from one side must not pass as "no significant change".
+    for (li, (la, lb)) in ma.thrust_levels.iter().zip(&mb.thrust_levels).enumerate() {
+        let ia: Vec<&Vec<usize>> = la.cells.iter().map(|c| &c.index).collect();
+        let ib: Vec<&Vec<usize>> = lb.cells.iter().map(|c| &c.index).collect();
+        if ia != ib {
+            return Err(format!("risk_map.json thrust_levels[{li}].cells: the two sides hold different cells"));
+        }
+    }
+    for (li, (la, lb)) in sa.thrust_levels.iter().zip(&sb.thrust_levels).enumerate() {
+        if la.margins.keys().ne(lb.margins.keys()) {
+            return Err(format!("summary.json thrust_levels[{li}].margins: the two sides hold different margins"));
+        }
     }
     let mut tests = Vec::new();
     for (la, lb) in ma.thrust_levels.iter().zip(&mb.thrust_levels) {
@@ -167,7 +261,7 @@ pub fn table(c: &Comparison, o: &Options) -> String {
     let mut s = format!(
         "campaign {} ({}): {} proportion tests (Holm–Bonferroni, family-wise α = {}), {} margin quantiles (tolerance {}% + {})\n",
         c.campaign,
-        &c.hash[..12.min(c.hash.len())],
+        crate::runner::short_hash(&c.hash),
         c.tests,
         c.alpha,
         c.quantiles_checked,

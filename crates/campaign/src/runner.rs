@@ -10,7 +10,7 @@
 
 use std::collections::BTreeSet;
 use std::fs::{self, File, OpenOptions};
-use std::io::{BufRead, BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+use std::io::{BufRead, BufReader, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
@@ -18,6 +18,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::fsio::{self, FsError};
 use crate::record::{execute, RunRecord};
 use crate::sampling::Sampler;
 use crate::spec::Campaign;
@@ -80,6 +81,24 @@ fn io(path: &Path, e: std::io::Error) -> RunnerError {
     RunnerError::Io(format!("{}: {e}", path.display()))
 }
 
+impl From<FsError> for RunnerError {
+    fn from(e: FsError) -> Self {
+        if e.is_bad_input() {
+            RunnerError::Conflict(e.to_string())
+        } else {
+            RunnerError::Io(e.to_string())
+        }
+    }
+}
+
+/// Every file name tcs writes in a campaign folder: none may be a link.
+pub const OUTPUT_NAMES: [&str; 6] = [MANIFEST, RUNS, SAMPLES, CAMPAIGN_COPY, RISK_MAP, SUMMARY];
+
+/// `&h[..12]` without panicking on a short or non-ASCII (hand-edited) hash.
+pub fn short_hash(h: &str) -> String {
+    h.chars().take(12).collect()
+}
+
 /// Progress callbacks (the CLI draws bars; tests pass [`NoProgress`]).
 pub trait Progress: Sync {
     fn start(&self, _in_scope: u64, _already_done: u64) {}
@@ -130,12 +149,11 @@ impl Manifest {
 
     pub fn read(dir: &Path) -> Result<Option<Self>, RunnerError> {
         let p = dir.join(MANIFEST);
-        match fs::read_to_string(&p) {
-            Ok(t) => serde_json::from_str(&t)
+        match fsio::read_own(&p, crate::limits::MAX_INPUT_BYTES)? {
+            Some(t) => serde_json::from_slice(&t)
                 .map(Some)
                 .map_err(|e| RunnerError::Conflict(format!("{}: not a tcs manifest: {e}", p.display()))),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(io(&p, e)),
+            None => Ok(None),
         }
     }
 
@@ -145,11 +163,10 @@ impl Manifest {
     }
 }
 
-/// Writes a file through a temporary and a rename.
+/// Writes a file through a unique temporary and a rename, never through a
+/// link ([`fsio::write_file`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunnerError> {
-    let tmp = path.with_extension("tmp");
-    fs::write(&tmp, bytes).map_err(|e| io(&tmp, e))?;
-    fs::rename(&tmp, path).map_err(|e| io(path, e))
+    Ok(fsio::write_file(path, bytes)?)
 }
 
 /// The indices in scope, in order.
@@ -162,11 +179,7 @@ pub fn scope(c: &Campaign, shard: Option<Shard>) -> impl Iterator<Item = u64> {
 /// A damaged line anywhere else is an error naming its line number.
 pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool), RunnerError> {
     let mut done = BTreeSet::new();
-    let file = match File::open(path) {
-        Ok(f) => f,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((done, false)),
-        Err(e) => return Err(io(path, e)),
-    };
+    let Some(file) = fsio::open_own(path)? else { return Ok((done, false)) };
     let mut reader = BufReader::new(file);
     let mut good_len: u64 = 0;
     let mut line = Vec::new();
@@ -210,6 +223,7 @@ pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool
         }
     }
     if torn {
+        fsio::check_target(path)?;
         let f = OpenOptions::new().write(true).open(path).map_err(|e| io(path, e))?;
         f.set_len(good_len).map_err(|e| io(path, e))?;
     }
@@ -218,7 +232,7 @@ pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool
 
 /// Rewrites the journal in index order, one line per index (first wins).
 pub fn compact(path: &Path) -> Result<(), RunnerError> {
-    let file = File::open(path).map_err(|e| io(path, e))?;
+    let file = fsio::open_own(path)?.ok_or_else(|| RunnerError::Io(format!("{}: missing", path.display())))?;
     let mut reader = BufReader::new(file);
     let mut spans: Vec<(u64, u64, usize)> = Vec::new();
     let mut offset = 0u64;
@@ -240,26 +254,92 @@ pub fn compact(path: &Path) -> Result<(), RunnerError> {
     }
     spans.sort_by_key(|s| s.0);
     spans.dedup_by_key(|s| s.0);
-    let tmp = path.with_extension("jsonl.tmp");
-    {
-        let mut src = File::open(path).map_err(|e| io(path, e))?;
-        let mut out = BufWriter::new(File::create(&tmp).map_err(|e| io(&tmp, e))?);
+    let mut src = File::open(path).map_err(|e| io(path, e))?;
+    fsio::write_with(path, |out| {
         let mut buf = Vec::new();
         for (_, off, len) in spans {
             buf.resize(len, 0);
-            src.seek(SeekFrom::Start(off)).map_err(|e| io(path, e))?;
-            src.read_exact(&mut buf).map_err(|e| io(path, e))?;
-            out.write_all(&buf).map_err(|e| io(&tmp, e))?;
+            src.seek(SeekFrom::Start(off))?;
+            src.read_exact(&mut buf)?;
+            out.write_all(&buf)?;
         }
-        out.flush().map_err(|e| io(&tmp, e))?;
+        Ok(())
+    })?;
+    Ok(())
+}
+
+/// Complete lines of a journal (what `--resume` would keep), without
+/// changing the file.
+fn journal_lines(path: &Path) -> Result<u64, RunnerError> {
+    let Some(f) = fsio::open_own(path)? else { return Ok(0) };
+    let mut n = 0;
+    let mut r = BufReader::new(f);
+    let mut line = Vec::new();
+    loop {
+        line.clear();
+        if r.read_until(b'\n', &mut line).map_err(|e| io(path, e))? == 0 {
+            return Ok(n);
+        }
+        if line.last() == Some(&b'\n') && !line.iter().all(u8::is_ascii_whitespace) {
+            n += 1;
+        }
     }
-    fs::rename(&tmp, path).map_err(|e| io(path, e))
+}
+
+/// Checks that every record of the journal is the run this campaign makes
+/// at its index (thrust level, sample and every drawn value), so that a
+/// journal of another seed or dispersion cannot be resumed or reported
+/// under this campaign. Names the line and the field that differ.
+pub fn check_journal_belongs(c: &Campaign, path: &Path) -> Result<(), RunnerError> {
+    let Some(f) = fsio::open_own(path)? else { return Ok(()) };
+    let sampler = Sampler::new(c);
+    let mut r = BufReader::new(f);
+    let mut line = Vec::new();
+    let mut no = 0u64;
+    loop {
+        line.clear();
+        if r.read_until(b'\n', &mut line).map_err(|e| io(path, e))? == 0 {
+            return Ok(());
+        }
+        no += 1;
+        if line.last() != Some(&b'\n') {
+            return Ok(()); // a torn last line: dropped by the reader
+        }
+        let Ok(rec) = serde_json::from_slice::<RunRecord>(&line) else { continue };
+        if rec.index >= c.total_runs() {
+            continue; // reported by read_journal
+        }
+        let spec = sampler.run(rec.index);
+        let values: std::collections::BTreeMap<String, f64> = spec.values.iter().cloned().collect();
+        let field = if rec.thrust_n.to_bits() != spec.thrust_n.to_bits() {
+            Some("thrust_n")
+        } else if rec.sample != spec.sample {
+            Some("sample")
+        } else if rec.values.len() != values.len()
+            || rec.values.iter().zip(&values).any(|(a, b)| a.0 != b.0 || a.1.to_bits() != b.1.to_bits())
+        {
+            Some("values")
+        } else {
+            None
+        };
+        if let Some(field) = field {
+            return Err(RunnerError::Conflict(format!(
+                "{}:{no}: field `{field}` of run {} is not what campaign `{}` (hash {}, seed {}) draws: not comparable, the journal belongs to another campaign or seed",
+                path.display(),
+                rec.index,
+                c.file.name,
+                short_hash(&c.hash),
+                c.file.seed
+            )));
+        }
+    }
 }
 
 /// Checks that `dir` can hold this campaign: empty, or (with `resume`) the
 /// same campaign.
 fn prepare(c: &Campaign, cfg: &RunConfig) -> Result<(), RunnerError> {
     fs::create_dir_all(&cfg.out).map_err(|e| io(&cfg.out, e))?;
+    fsio::check_targets(&cfg.out, &OUTPUT_NAMES)?;
     let existing = Manifest::read(&cfg.out)?;
     let journal = cfg.out.join(RUNS);
     match existing {
@@ -269,11 +349,11 @@ fn prepare(c: &Campaign, cfg: &RunConfig) -> Result<(), RunnerError> {
                     "{} holds campaign `{}` (hash {}, seed {}, shard {:?}), not `{}` (hash {}, seed {}, shard {:?}): use another --out",
                     cfg.out.display(),
                     m.campaign,
-                    &m.campaign_hash[..12.min(m.campaign_hash.len())],
+                    short_hash(&m.campaign_hash),
                     m.seed,
                     m.shard,
                     c.file.name,
-                    &c.hash[..12],
+                    short_hash(&c.hash),
                     c.file.seed,
                     cfg.shard
                 )));
@@ -284,10 +364,11 @@ fn prepare(c: &Campaign, cfg: &RunConfig) -> Result<(), RunnerError> {
                 return Err(RunnerError::Conflict(format!(
                     "{} already holds {} of {} runs of this campaign: add --resume to finish it, or use another --out",
                     cfg.out.display(),
-                    m.runs_done,
+                    journal_lines(&journal)?.min(m.runs_in_scope),
                     m.runs_in_scope
                 )));
             }
+            check_journal_belongs(c, &journal)?;
         }
         None => {
             if journal.exists() {
@@ -307,9 +388,9 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
     prepare(c, cfg)?;
     let journal = cfg.out.join(RUNS);
     let (done, torn) = read_journal(&journal, c.total_runs())?;
-    let missing: Vec<u64> = scope(c, cfg.shard).filter(|i| !done.contains(i)).collect();
     let in_scope = scope(c, cfg.shard).count() as u64;
-    let already = in_scope - missing.len() as u64;
+    let already = scope(c, cfg.shard).filter(|i| done.contains(i)).count() as u64;
+    let to_run = in_scope - already;
     Manifest::new(c, cfg.shard, already).write(&cfg.out)?;
     write_campaign_copy(c, &cfg.out)?;
 
@@ -318,24 +399,42 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
         .num_threads(threads)
         .build()
         .map_err(|e| RunnerError::Io(format!("thread pool: {e}")))?;
-    let file = OpenOptions::new().create(true).append(true).open(&journal).map_err(|e| io(&journal, e))?;
-    let writer = Mutex::new(file);
+    let file = fsio::open_append(&journal)?;
+    let writer = Mutex::new((file, already, Instant::now()));
     let write_error: Mutex<Option<RunnerError>> = Mutex::new(None);
     let sampler = Sampler::new(c);
     progress.start(in_scope, already);
     let t0 = Instant::now();
     pool.install(|| {
-        missing.par_iter().with_max_len(1).for_each(|&i| {
+        // The missing indices are streamed to the pool, never collected.
+        scope(c, cfg.shard).filter(|i| !done.contains(i)).par_bridge().for_each(|i| {
             if write_error.lock().unwrap().is_some() {
                 return;
             }
             let rec = execute(&sampler, i, c.file.stop_at_first_risk);
-            let line = serde_json::to_string(&rec).expect("record serialises") + "\n";
-            let res = writer.lock().unwrap().write_all(line.as_bytes());
-            if let Err(e) = res {
+            let line = match serde_json::to_string(&rec) {
+                Ok(l) => l + "\n",
+                Err(e) => {
+                    *write_error.lock().unwrap() = Some(RunnerError::Io(format!("run {i}: record: {e}")));
+                    return;
+                }
+            };
+            let mut w = writer.lock().unwrap();
+            if let Err(e) = w.0.write_all(line.as_bytes()) {
                 *write_error.lock().unwrap() = Some(io(&journal, e));
                 return;
             }
+            // The manifest's progress counter, at most once a second, so
+            // that it is right (to a second) after an interrupt.
+            w.1 += 1;
+            if w.2.elapsed().as_secs_f64() >= 1.0 {
+                w.2 = Instant::now();
+                if let Err(e) = Manifest::new(c, cfg.shard, w.1).write(&cfg.out) {
+                    *write_error.lock().unwrap() = Some(e);
+                    return;
+                }
+            }
+            drop(w);
             progress.finished(&rec);
         })
     });
@@ -349,7 +448,7 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
     let (done, _) = read_journal(&journal, c.total_runs())?;
     let done_in_scope = scope(c, cfg.shard).filter(|i| done.contains(i)).count() as u64;
     Manifest::new(c, cfg.shard, done_in_scope).write(&cfg.out)?;
-    Ok(Outcome { in_scope, already_done: already, ran: missing.len() as u64, wall_s, threads, dropped_torn_line: torn })
+    Ok(Outcome { in_scope, already_done: already, ran: to_run, wall_s, threads, dropped_torn_line: torn })
 }
 
 /// Writes the draws of every run in scope to `DIR/samples.jsonl`, without
@@ -357,25 +456,23 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
 pub fn dry_run(c: &Campaign, out: &Path, shard: Option<Shard>) -> Result<u64, RunnerError> {
     fs::create_dir_all(out).map_err(|e| io(out, e))?;
     let path = out.join(SAMPLES);
-    let tmp = path.with_extension("jsonl.tmp");
     let sampler = Sampler::new(c);
-    let mut w = BufWriter::new(File::create(&tmp).map_err(|e| io(&tmp, e))?);
     let mut n = 0;
-    for i in scope(c, shard) {
-        let spec = sampler.run(i);
-        let mut rec = RunRecord::planned(&spec);
-        rec.status = crate::record::Status::Planned;
-        if let Err(e) = sampler.scenario(&spec) {
-            rec.status = crate::record::Status::InvalidSample;
-            rec.message = Some(e);
+    fsio::write_with(&path, |w| {
+        for i in scope(c, shard) {
+            let spec = sampler.run(i);
+            let mut rec = RunRecord::planned(&spec);
+            rec.status = crate::record::Status::Planned;
+            if let Err(e) = sampler.scenario(&spec) {
+                rec.status = crate::record::Status::InvalidSample;
+                rec.message = Some(e);
+            }
+            serde_json::to_writer(&mut *w, &rec)?;
+            w.write_all(b"\n")?;
+            n += 1;
         }
-        serde_json::to_writer(&mut w, &rec).map_err(|e| RunnerError::Io(e.to_string()))?;
-        w.write_all(b"\n").map_err(|e| io(&tmp, e))?;
-        n += 1;
-    }
-    w.flush().map_err(|e| io(&tmp, e))?;
-    drop(w);
-    fs::rename(&tmp, &path).map_err(|e| io(&path, e))?;
+        Ok(())
+    })?;
     Ok(n)
 }
 

@@ -8,6 +8,7 @@ use serde_json::Value;
 use sha2::{Digest, Sha256};
 use tcs_core::Scenario;
 
+use crate::limits::{MAX_BINS, MAX_CELLS, MAX_GRID_POINTS, MAX_GRID_VALUES, MAX_RUNS, MAX_THRUST_LEVELS};
 use crate::paths;
 use crate::sampling::SOBOL_MAX_DIMS;
 
@@ -141,16 +142,21 @@ pub struct Campaign {
 
 impl Campaign {
     pub fn total_runs(&self) -> u64 {
+        // Checked against MAX_RUNS in `new`: cannot overflow.
         self.samples * self.file.thrust_n.len() as u64
     }
 
     /// Validates a parsed file.
     pub fn new(file: CampaignFile) -> Result<Self, SpecError> {
-        if file.name.trim().is_empty() {
-            return Err(err("name", "must not be empty"));
-        }
+        check_name("name", &file.name)?;
         if file.thrust_n.is_empty() {
             return Err(err("thrust_n", "needs at least one thrust level"));
+        }
+        if file.thrust_n.len() > MAX_THRUST_LEVELS {
+            return Err(err(
+                "thrust_n",
+                format!("at most {MAX_THRUST_LEVELS} thrust levels, got {}", file.thrust_n.len()),
+            ));
         }
         for (i, f) in file.thrust_n.iter().enumerate() {
             if !(f.is_finite() && *f >= 0.0) {
@@ -179,7 +185,14 @@ impl Campaign {
                 let mut n: u64 = 1;
                 for d in &dims {
                     match &d.dist {
-                        Distribution::Grid(v) => n = n.saturating_mul(v.len() as u64),
+                        Distribution::Grid(v) => {
+                            n = n.checked_mul(v.len() as u64).filter(|n| *n <= MAX_GRID_POINTS).ok_or_else(|| {
+                                err(
+                                    "dispersions",
+                                    format!("the grid's full factorial exceeds the limit of {MAX_GRID_POINTS} points"),
+                                )
+                            })?
+                        }
                         _ => {
                             return Err(err(
                                 format!("dispersions.{}", d.path),
@@ -202,6 +215,18 @@ impl Campaign {
                 Some(s) => s,
             },
         };
+        match samples.checked_mul(file.thrust_n.len() as u64) {
+            Some(n) if n <= MAX_RUNS => {}
+            _ => {
+                return Err(err(
+                    "samples",
+                    format!(
+                        "{samples} samples × {} thrust levels exceeds the limit of {MAX_RUNS} runs",
+                        file.thrust_n.len()
+                    ),
+                ))
+            }
+        }
         if file.sampler == SamplerKind::Sobol && dims.len() > SOBOL_MAX_DIMS {
             return Err(err(
                 "sampler",
@@ -217,8 +242,13 @@ impl Campaign {
                 th.insert(k.clone(), v.clone());
             }
         }
-        let merged: Scenario =
-            serde_json::from_value(base_value.clone()).map_err(|e| err("thresholds", e.to_string()))?;
+        let merged: Scenario = serde_path_to_error::deserialize(base_value.clone()).map_err(|e| {
+            let path = e.path().to_string();
+            err(
+                if path.starts_with("thresholds") { path } else { format!("thresholds ({path})") },
+                e.into_inner().to_string(),
+            )
+        })?;
         for f in &file.thrust_n {
             let s = Scenario { thrust_n: *f, ..merged.clone() };
             s.validate().map_err(|e| err(format!("base.{}", e.field), e.message))?;
@@ -236,6 +266,12 @@ impl Campaign {
             })?;
             let edges = match (&a.edges, a.bins) {
                 (Some(e), None) => {
+                    if e.len() > MAX_BINS + 1 {
+                        return Err(err(
+                            format!("{field}.edges"),
+                            format!("at most {} edges, got {}", MAX_BINS + 1, e.len()),
+                        ));
+                    }
                     if e.len() < 2 || e.windows(2).any(|w| w[0] >= w[1]) || e.iter().any(|x| !x.is_finite()) {
                         return Err(err(
                             format!("{field}.edges"),
@@ -244,11 +280,27 @@ impl Campaign {
                     }
                     e.clone()
                 }
-                (None, Some(n)) if n > 0 => equal_bins(&dim.dist, n),
+                (None, Some(n)) if n > MAX_BINS => {
+                    return Err(err(format!("{field}.bins"), format!("at most {MAX_BINS} bins, got {n}")))
+                }
+                (None, Some(n)) if n > 0 => {
+                    let e = equal_bins(&dim.dist, n);
+                    if e.iter().any(|x| !x.is_finite()) || e.windows(2).any(|w| w[0] >= w[1]) {
+                        return Err(err(
+                            format!("{field}.bins"),
+                            format!("{n} equal bins over the range of `{}` are not finite, strictly increasing edges; give `edges`", a.field),
+                        ));
+                    }
+                    e
+                }
                 (None, Some(_)) => return Err(err(format!("{field}.bins"), "must be > 0")),
                 _ => return Err(err(field, "give exactly one of `edges` and `bins`")),
             };
             axes.push(Axis { field: a.field.clone(), edges });
+        }
+        let cells = axes.iter().map(|a| a.edges.len() as u64 - 1).product::<u64>();
+        if cells > MAX_CELLS {
+            return Err(err("risk_map", format!("{cells} cells exceed the limit of {MAX_CELLS}")));
         }
 
         let mut canonical = file.clone();
@@ -262,6 +314,27 @@ impl Campaign {
         });
         let draw_key = hex(&Sha256::digest(draws.to_string().as_bytes()));
         Ok(Self { file, hash, draw_key, base_value, dims, fixed, samples, axes })
+    }
+}
+
+/// A name that becomes a folder (`reports/<name>`) and a job name: one path
+/// component of letters, digits, `.`, `_` and `-`, not `.` or `..`.
+pub fn check_name(field: &str, name: &str) -> Result<(), SpecError> {
+    let ok = !name.is_empty()
+        && name.len() <= 128
+        && name != "."
+        && name != ".."
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'));
+    if ok {
+        Ok(())
+    } else {
+        Err(err(
+            field,
+            format!(
+                "`{}` must be one path component of letters, digits, `.`, `_` and `-` (at most 128, not `.` or `..`)",
+                name.escape_debug()
+            ),
+        ))
     }
 }
 
@@ -300,6 +373,10 @@ fn equal_bins(d: &Distribution, n: usize) -> Vec<f64> {
     (0..=n).map(|i| lo + (hi - lo) * i as f64 / n as f64).collect()
 }
 
+/// How many standard deviations from the mean a draw or a bin edge can
+/// reach, with margin (the smallest unit draw gives about 8.3σ).
+const NORMAL_REACH: f64 = 10.0;
+
 fn check_distribution(field: &str, d: &Distribution) -> Result<(), SpecError> {
     let fin = |x: f64, what: &str| {
         if x.is_finite() {
@@ -315,6 +392,13 @@ fn check_distribution(field: &str, d: &Distribution) -> Result<(), SpecError> {
             if lo >= hi {
                 return Err(err(format!("{field}.uniform"), format!("needs lo < hi, got [{lo}, {hi}]")));
             }
+            // Draws are lo + u·(hi − lo): the width must be finite too.
+            if !(hi - lo).is_finite() {
+                return Err(err(
+                    format!("{field}.uniform"),
+                    format!("the width hi − lo of [{lo}, {hi}] is not finite"),
+                ));
+            }
         }
         Distribution::LogUniform([lo, hi]) => {
             if !(lo.is_finite() && hi.is_finite() && *lo > 0.0 && lo < hi) {
@@ -326,6 +410,15 @@ fn check_distribution(field: &str, d: &Distribution) -> Result<(), SpecError> {
             if !(n.std.is_finite() && n.std > 0.0) {
                 return Err(err(format!("{field}.normal.std"), format!("must be > 0, got {}", n.std)));
             }
+            // Draws reach about ±8.3σ (the quantile of the smallest unit
+            // draw) and bins ±3σ: all must be finite numbers.
+            let far = n.std * NORMAL_REACH;
+            if n.truncate.is_none() && !(far.is_finite() && (n.mean - far).is_finite() && (n.mean + far).is_finite()) {
+                return Err(err(
+                    format!("{field}.normal.std"),
+                    format!("mean ± {NORMAL_REACH}·std must be finite numbers, got mean {} and std {}", n.mean, n.std),
+                ));
+            }
             if let Some([lo, hi]) = n.truncate {
                 if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                     return Err(err(format!("{field}.normal.truncate"), format!("needs lo < hi, got [{lo}, {hi}]")));
@@ -335,6 +428,9 @@ fn check_distribution(field: &str, d: &Distribution) -> Result<(), SpecError> {
         Distribution::Grid(v) => {
             if v.is_empty() {
                 return Err(err(format!("{field}.grid"), "needs at least one value"));
+            }
+            if v.len() > MAX_GRID_VALUES {
+                return Err(err(format!("{field}.grid"), format!("at most {MAX_GRID_VALUES} values, got {}", v.len())));
             }
             for (i, x) in v.iter().enumerate() {
                 fin(*x, &format!("grid[{i}]"))?;

@@ -1,0 +1,303 @@
+//! Safe file writing and reading for every output and input of tcs.
+//!
+//! - An output file is written to a unique temporary file created
+//!   exclusively in the target folder (`tempfile`), then renamed over the
+//!   final name: a reader never sees half a file, two processes never share
+//!   a temporary name, and nothing is written through a link planted at a
+//!   fixed temporary name.
+//! - A final name that is a symbolic link (or anything but a regular file)
+//!   is refused, never followed.
+//! - The append-only journal is opened with `O_NOFOLLOW`.
+//! - Inputs are read only from regular files, up to a size limit, so
+//!   `/dev/zero` or a FIFO cannot hang or exhaust memory.
+//! - [`DirLock`] is an advisory `flock` on `DIR/.tcs.lock` holding the pid.
+
+use std::fs::{self, File, OpenOptions};
+use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+/// Name of the lock file in an output folder.
+pub const LOCK_FILE: &str = ".tcs.lock";
+
+/// Why a file could not be read or written safely.
+#[derive(Debug, thiserror::Error)]
+pub enum FsError {
+    #[error("{}: {source}", path.display())]
+    Io { path: PathBuf, source: std::io::Error },
+    /// A symbolic link where tcs writes or reads one of its files.
+    #[error("{}: is a symbolic link; tcs never writes or reads its files through a link: remove it", path.display())]
+    Symlink { path: PathBuf },
+    #[error("{}: not a regular file", path.display())]
+    NotRegular { path: PathBuf },
+    #[error("{}: larger than the limit of {limit_bytes} bytes", path.display())]
+    TooLarge { path: PathBuf, limit_bytes: u64 },
+    #[error("{}: the output folder is in use by another tcs process (pid {pid}); wait for it or use another --out", path.display())]
+    Locked { path: PathBuf, pid: String },
+}
+
+impl FsError {
+    /// Bad input (a planted link, a device, a huge file) rather than an I/O failure.
+    pub fn is_bad_input(&self) -> bool {
+        matches!(self, FsError::Symlink { .. } | FsError::NotRegular { .. } | FsError::TooLarge { .. })
+    }
+}
+
+fn io(path: &Path, source: std::io::Error) -> FsError {
+    FsError::Io { path: path.to_path_buf(), source }
+}
+
+/// Refuses `path` when it exists and is not a regular file (a link, a
+/// folder, a device). A missing path is fine.
+pub fn check_target(path: &Path) -> Result<(), FsError> {
+    match fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_symlink() => Err(FsError::Symlink { path: path.to_path_buf() }),
+        Ok(m) if !m.is_file() => Err(FsError::NotRegular { path: path.to_path_buf() }),
+        Ok(_) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(io(path, e)),
+    }
+}
+
+/// Refuses if any of `names` in `dir` is a link or not a regular file.
+pub fn check_targets(dir: &Path, names: &[&str]) -> Result<(), FsError> {
+    names.iter().try_for_each(|n| check_target(&dir.join(n)))
+}
+
+fn parent(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
+/// Writes `path` through `f` on a unique temporary file in the same folder,
+/// then renames it into place. The temporary file is removed on any error.
+pub fn write_with(path: &Path, f: impl FnOnce(&mut BufWriter<&File>) -> std::io::Result<()>) -> Result<(), FsError> {
+    check_target(path)?;
+    let dir = parent(path);
+    let stem = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    // The suffix keeps the extension (an image encoder picks its format by it).
+    let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+    let tmp = tempfile::Builder::new()
+        .prefix(&format!(".{stem}."))
+        .suffix(&format!(".tmp{ext}"))
+        .tempfile_in(dir)
+        .map_err(|e| io(dir, e))?;
+    {
+        let mut w = BufWriter::new(tmp.as_file());
+        f(&mut w).map_err(|e| io(path, e))?;
+        w.flush().map_err(|e| io(path, e))?;
+    }
+    tmp.as_file().sync_data().map_err(|e| io(path, e))?;
+    check_target(path)?;
+    tmp.persist(path).map_err(|e| io(path, e.error))?;
+    Ok(())
+}
+
+/// Writes `bytes` to `path` atomically (see [`write_with`]).
+pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), FsError> {
+    write_with(path, |w| w.write_all(bytes))
+}
+
+/// A unique temporary path with `path`'s extension in its folder, for
+/// writers that need a path (an image encoder); [`persist`] renames it.
+pub fn temp_path_for(path: &Path) -> Result<tempfile::TempPath, FsError> {
+    check_target(path)?;
+    let dir = parent(path);
+    let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+    let tmp = tempfile::Builder::new().prefix(".tcs-").suffix(&format!(".tmp{ext}")).tempfile_in(dir);
+    Ok(tmp.map_err(|e| io(dir, e))?.into_temp_path())
+}
+
+/// Renames a temporary path from [`temp_path_for`] over `path`.
+pub fn persist(tmp: tempfile::TempPath, path: &Path) -> Result<(), FsError> {
+    check_target(path)?;
+    tmp.persist(path).map_err(|e| io(path, e.error))
+}
+
+#[cfg(unix)]
+fn nofollow(o: &mut OpenOptions) -> &mut OpenOptions {
+    use std::os::unix::fs::OpenOptionsExt;
+    o.custom_flags(libc::O_NOFOLLOW)
+}
+#[cfg(not(unix))]
+fn nofollow(o: &mut OpenOptions) -> &mut OpenOptions {
+    o
+}
+
+fn open_error(path: &Path, e: std::io::Error) -> FsError {
+    #[cfg(unix)]
+    if e.raw_os_error() == Some(libc::ELOOP) {
+        return FsError::Symlink { path: path.to_path_buf() };
+    }
+    io(path, e)
+}
+
+/// Opens (creating) an append-only file without following a link.
+pub fn open_append(path: &Path) -> Result<File, FsError> {
+    check_target(path)?;
+    let f = nofollow(OpenOptions::new().create(true).append(true)).open(path).map_err(|e| open_error(path, e))?;
+    regular(&f, path)?;
+    Ok(f)
+}
+
+/// Opens one of tcs's own files for reading without following a link;
+/// `None` when it does not exist.
+pub fn open_own(path: &Path) -> Result<Option<File>, FsError> {
+    match nofollow(OpenOptions::new().read(true)).open(path) {
+        Ok(f) => {
+            regular(&f, path)?;
+            Ok(Some(f))
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            // A dangling link is NotFound for open() but still a link.
+            check_target(path)?;
+            Ok(None)
+        }
+        Err(e) => Err(open_error(path, e)),
+    }
+}
+
+fn regular(f: &File, path: &Path) -> Result<(), FsError> {
+    let m = f.metadata().map_err(|e| io(path, e))?;
+    if m.is_file() {
+        Ok(())
+    } else {
+        Err(FsError::NotRegular { path: path.to_path_buf() })
+    }
+}
+
+/// Reads a whole input file: a regular file (links to one are fine: the
+/// user named it), at most `limit_bytes`.
+pub fn read_limited(path: &Path, limit_bytes: u64) -> Result<Vec<u8>, FsError> {
+    let f = File::open(path).map_err(|e| io(path, e))?;
+    regular(&f, path)?;
+    let mut buf = Vec::new();
+    f.take(limit_bytes.saturating_add(1)).read_to_end(&mut buf).map_err(|e| io(path, e))?;
+    if buf.len() as u64 > limit_bytes {
+        return Err(FsError::TooLarge { path: path.to_path_buf(), limit_bytes });
+    }
+    Ok(buf)
+}
+
+/// Reads one of tcs's own output files (no link followed, size limit);
+/// `None` when it does not exist.
+pub fn read_own(path: &Path, limit_bytes: u64) -> Result<Option<Vec<u8>>, FsError> {
+    let Some(f) = open_own(path)? else { return Ok(None) };
+    let mut buf = Vec::new();
+    f.take(limit_bytes.saturating_add(1)).read_to_end(&mut buf).map_err(|e| io(path, e))?;
+    if buf.len() as u64 > limit_bytes {
+        return Err(FsError::TooLarge { path: path.to_path_buf(), limit_bytes });
+    }
+    Ok(Some(buf))
+}
+
+/// An advisory exclusive lock on an output folder, released on drop.
+#[derive(Debug)]
+pub struct DirLock {
+    _file: File,
+}
+
+impl DirLock {
+    /// Takes the lock on `dir` (created if needed) without waiting; the
+    /// error names the pid written by the holder.
+    pub fn acquire(dir: &Path) -> Result<Self, FsError> {
+        fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+        let path = dir.join(LOCK_FILE);
+        check_target(&path)?;
+        let mut f = nofollow(OpenOptions::new().read(true).write(true).create(true).truncate(false))
+            .open(&path)
+            .map_err(|e| open_error(&path, e))?;
+        regular(&f, &path)?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::io::AsRawFd;
+            // SAFETY: flock on a file descriptor this function owns.
+            let rc = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+            if rc != 0 {
+                let e = std::io::Error::last_os_error();
+                if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
+                    let mut pid = String::new();
+                    let _ = (&f).take(64).read_to_string(&mut pid);
+                    let pid = pid.trim();
+                    return Err(FsError::Locked {
+                        path,
+                        pid: if pid.is_empty() { "unknown".into() } else { pid.to_string() },
+                    });
+                }
+                return Err(io(&path, e));
+            }
+        }
+        f.set_len(0).map_err(|e| io(&path, e))?;
+        f.seek(SeekFrom::Start(0)).map_err(|e| io(&path, e))?;
+        writeln!(f, "{}", std::process::id()).map_err(|e| io(&path, e))?;
+        Ok(Self { _file: f })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("tcs-fsio-{}-{name}", std::process::id()));
+        let _ = fs::remove_dir_all(&d);
+        fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn write_refuses_a_link_and_leaves_its_target_alone() {
+        let d = tmp("link");
+        fs::write(d.join("victim.txt"), "keep").unwrap();
+        std::os::unix::fs::symlink(d.join("victim.txt"), d.join("out.json")).unwrap();
+        let e = write_file(&d.join("out.json"), b"x").unwrap_err();
+        assert!(matches!(e, FsError::Symlink { .. }), "{e}");
+        assert!(e.to_string().contains("out.json: is a symbolic link"), "{e}");
+        assert_eq!(fs::read_to_string(d.join("victim.txt")).unwrap(), "keep");
+        // No temporary file left behind.
+        assert_eq!(fs::read_dir(&d).unwrap().count(), 2);
+    }
+
+    #[test]
+    fn append_refuses_a_dangling_link() {
+        let d = tmp("dangling");
+        std::os::unix::fs::symlink(d.join("elsewhere"), d.join("runs.jsonl")).unwrap();
+        let e = open_append(&d.join("runs.jsonl")).unwrap_err();
+        assert!(matches!(e, FsError::Symlink { .. }), "{e}");
+        assert!(!d.join("elsewhere").exists());
+        assert!(matches!(open_own(&d.join("runs.jsonl")), Err(FsError::Symlink { .. })));
+    }
+
+    #[test]
+    fn write_replaces_a_regular_file() {
+        let d = tmp("replace");
+        write_file(&d.join("a.json"), b"one").unwrap();
+        write_file(&d.join("a.json"), b"two").unwrap();
+        assert_eq!(fs::read_to_string(d.join("a.json")).unwrap(), "two");
+        assert_eq!(fs::read_dir(&d).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn read_limited_refuses_devices_and_big_files() {
+        let e = read_limited(Path::new("/dev/zero"), 1024).unwrap_err();
+        assert!(matches!(e, FsError::NotRegular { .. }), "{e}");
+        let d = tmp("big");
+        fs::write(d.join("big"), vec![b' '; 2000]).unwrap();
+        let e = read_limited(&d.join("big"), 1000).unwrap_err();
+        assert_eq!(e.to_string(), format!("{}: larger than the limit of 1000 bytes", d.join("big").display()));
+        assert_eq!(read_limited(&d.join("big"), 2000).unwrap().len(), 2000);
+    }
+
+    #[test]
+    fn second_lock_names_the_holder() {
+        let d = tmp("lock");
+        let _held = DirLock::acquire(&d).unwrap();
+        // flock locks belong to the open file description: a second open in
+        // the same process conflicts like another process would.
+        let e = DirLock::acquire(&d).unwrap_err();
+        assert!(e.to_string().contains(&format!("pid {}", std::process::id())), "{e}");
+        drop(_held);
+        DirLock::acquire(&d).unwrap();
+    }
+}

@@ -1,0 +1,32 @@
+//! Documented limits on sizes and counts, checked before anything is
+//! allocated or run: a tiny hostile file must not make tcs exhaust memory or
+//! run for ever. Beyond a limit tcs exits 2 naming the field.
+
+/// Runs of one campaign (samples × thrust levels).
+pub const MAX_RUNS: u64 = 10_000_000;
+/// Thrust levels of a campaign or envelope.
+pub const MAX_THRUST_LEVELS: usize = 1_000;
+/// Points of a `grid` sampler's full factorial (= samples per thrust level).
+pub const MAX_GRID_POINTS: u64 = 10_000_000;
+/// Values of one `grid` distribution.
+pub const MAX_GRID_VALUES: usize = 100_000;
+/// Bins (or edges − 1) of one risk-map axis.
+pub const MAX_BINS: usize = 10_000;
+/// Cells of a risk map (product of the axes' bins).
+pub const MAX_CELLS: u64 = 1_000_000;
+/// Coarse-scan points of an envelope axis or along a plane's ray.
+pub const MAX_SCAN_POINTS: usize = 10_000;
+/// Rays of an envelope plane.
+pub const MAX_RAYS: usize = 10_000;
+/// Bisection steps of an envelope switch (more than enough to reach the
+/// spacing of doubles on any range).
+pub const MAX_BISECTIONS: u32 = 200;
+/// Scales of a probabilistic envelope.
+pub const MAX_SCALES: usize = 1_000;
+/// Samples of one time series (`simulate --sample-every`): duration_s / sample_every_s.
+pub const MAX_SERIES_SAMPLES: f64 = 10_000_000.0;
+/// Size of an input file (scenario, campaign, envelope) in bytes.
+pub const MAX_INPUT_BYTES: u64 = 16 * 1024 * 1024;
+/// Size of an output file read back (risk_map.json, summary.json, envelope.json,
+/// metrics.json, timeseries.csv) in bytes.
+pub const MAX_OUTPUT_READ_BYTES: u64 = 1024 * 1024 * 1024;
