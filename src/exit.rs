@@ -26,7 +26,8 @@ pub const HELP: &str = "Exit codes:
   2  bad input (file, field, limit; an output folder not comparable or not a tcs output)
   3  simulate: the run failed numerically
   4  I/O error (or the output folder is locked by another tcs process)
-  5  finished with failed runs (or a bench accuracy FAIL); --allow-failures gives 0";
+  5  finished with failed runs (or a bench accuracy FAIL); --allow-failures gives 0
+";
 
 /// Marks an error as bad input (exit 2).
 #[derive(Debug, thiserror::Error)]

@@ -159,6 +159,12 @@ fn check_axis(field: &str, a: &AxisSpec, valid: &[String]) -> Result<(), SpecErr
             format!("must be in 2..={MAX_SCAN_POINTS}, got {}", a.scan_points),
         ));
     }
+    if !((hi - lo) * a.scan_points as f64).is_finite() {
+        return Err(err(
+            format!("{field}.range"),
+            format!("[{lo:?}, {hi:?}] is too wide: the scan magnitudes would not be finite numbers"),
+        ));
+    }
     if !(a.tolerance.is_finite() && a.tolerance > 0.0) {
         return Err(err(format!("{field}.tolerance"), format!("must be > 0, got {}", a.tolerance)));
     }
@@ -168,7 +174,7 @@ fn check_axis(field: &str, a: &AxisSpec, valid: &[String]) -> Result<(), SpecErr
         return Err(err(
             format!("{field}.tolerance"),
             format!(
-                "{} is below the floating-point resolution {resolution:.3e} of the range [{lo}, {hi}]",
+                "{:?} is below the floating-point resolution {resolution:.3e} of the range [{lo}, {hi}]",
                 a.tolerance
             ),
         ));

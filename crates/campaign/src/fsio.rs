@@ -63,6 +63,19 @@ pub fn check_targets(dir: &Path, names: &[&str]) -> Result<(), FsError> {
     names.iter().try_for_each(|n| check_target(&dir.join(n)))
 }
 
+/// Temporary files with the permissions of a plain `create` (0666 less the
+/// umask), not tempfile's private 0600: outputs on a shared cluster stay
+/// readable by the group as before.
+fn builder() -> tempfile::Builder<'static, 'static> {
+    let mut b = tempfile::Builder::new();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        b.permissions(fs::Permissions::from_mode(0o666));
+    }
+    b
+}
+
 fn parent(path: &Path) -> &Path {
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
@@ -78,7 +91,7 @@ pub fn write_with(path: &Path, f: impl FnOnce(&mut BufWriter<&File>) -> std::io:
     let stem = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     // The suffix keeps the extension (an image encoder picks its format by it).
     let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
-    let tmp = tempfile::Builder::new()
+    let tmp = builder()
         .prefix(&format!(".{stem}."))
         .suffix(&format!(".tmp{ext}"))
         .tempfile_in(dir)
@@ -105,7 +118,7 @@ pub fn temp_path_for(path: &Path) -> Result<tempfile::TempPath, FsError> {
     check_target(path)?;
     let dir = parent(path);
     let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
-    let tmp = tempfile::Builder::new().prefix(".tcs-").suffix(&format!(".tmp{ext}")).tempfile_in(dir);
+    let tmp = builder().prefix(".tcs-").suffix(&format!(".tmp{ext}")).tempfile_in(dir);
     Ok(tmp.map_err(|e| io(dir, e))?.into_temp_path())
 }
 

@@ -10,7 +10,7 @@ use serde_json::Value;
 
 /// Why a JSON text was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{origin}:{line}:{column}:{} {message}", if field.is_empty() { String::new() } else { format!(" field `{field}`:") })]
+#[error("{origin}{}:{} {message}", if *line == 0 { String::new() } else { format!(":{line}:{column}") }, if field.is_empty() { String::new() } else { format!(" field `{field}`:") })]
 pub struct JsonError {
     pub origin: String,
     pub line: usize,

@@ -396,7 +396,7 @@ fn check_distribution(field: &str, d: &Distribution) -> Result<(), SpecError> {
             if !(hi - lo).is_finite() {
                 return Err(err(
                     format!("{field}.uniform"),
-                    format!("the width hi − lo of [{lo}, {hi}] is not finite"),
+                    format!("the width hi − lo of [{lo:?}, {hi:?}] is not finite"),
                 ));
             }
         }
@@ -416,7 +416,10 @@ fn check_distribution(field: &str, d: &Distribution) -> Result<(), SpecError> {
             if n.truncate.is_none() && !(far.is_finite() && (n.mean - far).is_finite() && (n.mean + far).is_finite()) {
                 return Err(err(
                     format!("{field}.normal.std"),
-                    format!("mean ± {NORMAL_REACH}·std must be finite numbers, got mean {} and std {}", n.mean, n.std),
+                    format!(
+                        "mean ± {NORMAL_REACH}·std must be finite numbers, got mean {:?} and std {:?}",
+                        n.mean, n.std
+                    ),
                 ));
             }
             if let Some([lo, hi]) = n.truncate {

@@ -1,0 +1,125 @@
+//! The hostile-input corpus: every case of `tests/hostile/cases.tsv` (made
+//! by `tests/hostile/gen.py`) runs the `tcs` binary on its input under a
+//! wall-clock limit and must exit with the expected code and a message
+//! holding the expected fragment, without a panic, a hang or an abort.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// No case may take longer (a hang); validation failures take milliseconds.
+pub const CASE_LIMIT: Duration = Duration::from_secs(30);
+
+/// Runs `tcs args` with a wall-clock kill; (exit code, stdout + stderr, seconds).
+pub fn run_limited(args: &[String], cwd: &Path) -> (Option<i32>, String, f64) {
+    let t0 = Instant::now();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tcs"))
+        .args(args)
+        .current_dir(cwd)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run tcs");
+    // Read both pipes on threads so that a chatty child never blocks.
+    let mut out = child.stdout.take().unwrap();
+    let mut err = child.stderr.take().unwrap();
+    let to = std::thread::spawn(move || {
+        let mut s = String::new();
+        std::io::Read::read_to_string(&mut out, &mut s).ok();
+        s
+    });
+    let te = std::thread::spawn(move || {
+        let mut s = String::new();
+        std::io::Read::read_to_string(&mut err, &mut s).ok();
+        s
+    });
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break Some(s);
+        }
+        if t0.elapsed() > CASE_LIMIT {
+            child.kill().ok();
+            child.wait().ok();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let text = to.join().unwrap() + &te.join().unwrap();
+    (status.and_then(|s| s.code()), text, t0.elapsed().as_secs_f64())
+}
+
+struct Case {
+    input: String,
+    command: String,
+    code: i32,
+    fragment: String,
+}
+
+fn cases() -> Vec<Case> {
+    let text = std::fs::read_to_string(common::repo().join("tests/hostile/cases.tsv")).unwrap();
+    text.lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .map(|l| {
+            let f: Vec<&str> = l.split('\t').collect();
+            assert_eq!(f.len(), 4, "cases.tsv: {l}");
+            Case { input: f[0].into(), command: f[1].into(), code: f[2].parse().unwrap(), fragment: f[3].into() }
+        })
+        .collect()
+}
+
+#[test]
+fn corpus_has_at_least_150_cases_with_their_files() {
+    let c = cases();
+    assert!(c.len() >= 150, "{} cases", c.len());
+    for k in &c {
+        assert!(common::repo().join("tests/hostile/inputs").join(&k.input).is_file(), "{}", k.input);
+    }
+}
+
+#[test]
+fn every_hostile_input_gives_its_exit_code_and_message() {
+    let all = cases();
+    let root = common::tmpdir("hostile");
+    let inputs = common::repo().join("tests/hostile/inputs");
+    let failures = std::sync::Mutex::new(Vec::new());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    std::thread::scope(|s| {
+        for _ in 0..2 {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(c) = all.get(i) else { break };
+                let out: PathBuf = root.join(format!("out-{i}"));
+                std::fs::create_dir_all(&out).unwrap();
+                let args: Vec<String> = c
+                    .command
+                    .split(' ')
+                    .map(|a| {
+                        a.replace("{file}", inputs.join(&c.input).to_str().unwrap())
+                            .replace("{out}", out.to_str().unwrap())
+                    })
+                    .collect();
+                let (code, text, secs) = run_limited(&args, &out);
+                let ok = code == Some(c.code)
+                    && text.contains(&c.fragment)
+                    && !text.contains("panicked")
+                    && !text.contains("RUST_BACKTRACE");
+                if !ok {
+                    failures.lock().unwrap().push(format!(
+                        "{} `{}`: expected exit {} with {:?}, got {:?} after {secs:.1} s:\n{}",
+                        c.input,
+                        c.command,
+                        c.code,
+                        c.fragment,
+                        code,
+                        text.chars().take(600).collect::<String>()
+                    ));
+                }
+            });
+        }
+    });
+    let f = failures.into_inner().unwrap();
+    assert!(f.is_empty(), "{} of {} cases failed:\n{}", f.len(), all.len(), f.join("\n"));
+}
