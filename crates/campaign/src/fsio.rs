@@ -157,7 +157,20 @@ pub fn open_append(path: &Path) -> Result<File, FsError> {
 /// Opens one of tcs's own files for reading without following a link;
 /// `None` when it does not exist.
 pub fn open_own(path: &Path) -> Result<Option<File>, FsError> {
-    match nofollow(OpenOptions::new().read(true)).open(path) {
+    #[cfg(unix)]
+    let flags = {
+        use std::os::unix::fs::OpenOptionsExt;
+        let mut o = OpenOptions::new();
+        o.read(true).custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK);
+        o
+    };
+    #[cfg(not(unix))]
+    let flags = {
+        let mut o = OpenOptions::new();
+        o.read(true);
+        o
+    };
+    match flags.open(path) {
         Ok(f) => {
             regular(&f, path)?;
             Ok(Some(f))
@@ -183,7 +196,16 @@ fn regular(f: &File, path: &Path) -> Result<(), FsError> {
 /// Reads a whole input file: a regular file (links to one are fine: the
 /// user named it), at most `limit_bytes`.
 pub fn read_limited(path: &Path, limit_bytes: u64) -> Result<Vec<u8>, FsError> {
-    let f = File::open(path).map_err(|e| io(path, e))?;
+    // O_NONBLOCK: opening a FIFO must not wait for a writer (a hang); it
+    // changes nothing for a regular file, and anything else is refused.
+    let mut o = OpenOptions::new();
+    o.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        o.custom_flags(libc::O_NONBLOCK);
+    }
+    let f = o.open(path).map_err(|e| io(path, e))?;
     regular(&f, path)?;
     let mut buf = Vec::new();
     f.take(limit_bytes.saturating_add(1)).read_to_end(&mut buf).map_err(|e| io(path, e))?;
@@ -292,9 +314,18 @@ mod tests {
     }
 
     #[test]
-    fn read_limited_refuses_devices_and_big_files() {
+    fn read_limited_refuses_devices_fifos_and_big_files() {
         let e = read_limited(Path::new("/dev/zero"), 1024).unwrap_err();
         assert!(matches!(e, FsError::NotRegular { .. }), "{e}");
+        let d = tmp("fifo");
+        let fifo = d.join("f.json");
+        let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        // SAFETY: mkfifo on a NUL-terminated path.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        // Returns at once (no writer needed), refused.
+        let e = read_limited(&fifo, 1024).unwrap_err();
+        assert!(matches!(e, FsError::NotRegular { .. }), "{e}");
+        assert!(matches!(open_own(&fifo), Err(FsError::NotRegular { .. })));
         let d = tmp("big");
         fs::write(d.join("big"), vec![b' '; 2000]).unwrap();
         let e = read_limited(&d.join("big"), 1000).unwrap_err();

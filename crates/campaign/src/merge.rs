@@ -140,11 +140,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
             if line.last() != Some(&b'\n') {
                 break; // a torn last line: that run counts as missing
             }
-            #[derive(serde::Deserialize)]
-            struct Idx {
-                index: u64,
-            }
-            let idx: Idx = serde_json::from_slice(line)
+            // The whole record must read back (the reports read it next).
+            let idx: crate::record::RunRecord = serde_json::from_slice(line)
                 .map_err(|e| MergeError::NotComparable(format!("{}:{}: not a run record: {e}", p.display(), n + 1)))?;
             if idx.index >= total {
                 return Err(MergeError::NotComparable(format!(

@@ -1,0 +1,664 @@
+//! Hostile and damaged output folders, planted links, locks and failing
+//! runs: the readers (`report`, `regress`, `merge`, `--resume`) and the
+//! writers must give exit 2 (or the documented code) with the file and the
+//! field, a correct result, never a panic or a hang, and never write through
+//! a link. Each case counts in the corpus figure of the issue's closing note.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use serde_json::Value;
+
+fn s(p: &Path) -> String {
+    p.to_str().unwrap().to_string()
+}
+
+fn run(args: &[&str], cwd: &Path) -> (Option<i32>, String) {
+    let args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
+    let (code, text, secs) = hostile_run(&args, cwd);
+    assert!(secs < 30.0, "{args:?} ran {secs} s");
+    assert!(!text.contains("panicked"), "{args:?}: {text}");
+    (code, text)
+}
+
+fn hostile_run(args: &[String], cwd: &Path) -> (Option<i32>, String, f64) {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let t0 = Instant::now();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tcs"))
+        .args(args)
+        .current_dir(cwd)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = child.stdout.take().unwrap();
+    let mut err = child.stderr.take().unwrap();
+    let to = std::thread::spawn(move || {
+        let mut s = String::new();
+        std::io::Read::read_to_string(&mut out, &mut s).ok();
+        s
+    });
+    let te = std::thread::spawn(move || {
+        let mut s = String::new();
+        std::io::Read::read_to_string(&mut err, &mut s).ok();
+        s
+    });
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break Some(st);
+        }
+        if t0.elapsed() > Duration::from_secs(30) {
+            child.kill().ok();
+            child.wait().ok();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    (status.and_then(|s| s.code()), to.join().unwrap() + &te.join().unwrap(), t0.elapsed().as_secs_f64())
+}
+
+fn expect(args: &[&str], cwd: &Path, code: i32, fragment: &str) -> String {
+    let (c, text) = run(args, cwd);
+    assert_eq!(c, Some(code), "{args:?}: {text}");
+    assert!(text.contains(fragment), "{args:?}: expected {fragment:?} in: {text}");
+    text
+}
+
+const CAMPAIGN: &str = r#"{"name": "hz", "seed": 5, "samples": 6, "thrust_n": [0.5, 2],
+  "base": {"duration_s": 20},
+  "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0, 1]},
+                  "deviation.rel_velocity_m_s.y": {"uniform": [-0.5, 0.2]}},
+  "risk_map": [{"field": "deviation.target_rate_deg_s.z", "bins": 2}]}"#;
+
+/// A finished campaign folder and its campaign file, made once.
+fn fixture() -> &'static (PathBuf, PathBuf) {
+    static F: OnceLock<(PathBuf, PathBuf)> = OnceLock::new();
+    F.get_or_init(|| {
+        let d = common::tmpdir("hostile-out-fixture");
+        let file = d.join("c.json");
+        std::fs::write(&file, CAMPAIGN).unwrap();
+        let out = d.join("base");
+        let (c, t) = run(&["campaign", "run", &s(&file), "--out", &s(&out), "--quiet"], &d);
+        assert_eq!(c, Some(0), "{t}");
+        (file, out)
+    })
+}
+
+/// A copy of the fixture's output folder.
+fn copy(name: &str) -> (PathBuf, PathBuf) {
+    let (file, base) = fixture();
+    let d = common::tmpdir(name);
+    let out = d.join("o");
+    std::fs::create_dir_all(&out).unwrap();
+    for e in std::fs::read_dir(base).unwrap() {
+        let e = e.unwrap();
+        if e.file_type().unwrap().is_file() && e.file_name() != ".tcs.lock" {
+            std::fs::copy(e.path(), out.join(e.file_name())).unwrap();
+        }
+    }
+    let f = d.join("c.json");
+    std::fs::copy(file, &f).unwrap();
+    (f, out)
+}
+
+fn edit(p: &Path, f: impl FnOnce(&mut Value)) {
+    let mut v: Value = serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap();
+    f(&mut v);
+    std::fs::write(p, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+}
+
+fn regress(cur: &Path) -> Vec<String> {
+    vec!["regress".into(), "--baseline".into(), s(&fixture().1), "--current".into(), s(cur)]
+}
+
+fn expect_regress(name: &str, mutate: impl FnOnce(&Path), code: i32, fragment: &str) {
+    let (_, out) = copy(name);
+    mutate(&out);
+    let a = regress(&out);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    expect(&a, out.parent().unwrap(), code, fragment);
+}
+
+#[test]
+fn regress_refuses_damaged_or_incomparable_outputs() {
+    let rm = |o: &Path| o.join("risk_map.json");
+    let sm = |o: &Path| o.join("summary.json");
+    expect_regress("r-same", |_| {}, 0, "no significant change");
+    expect_regress(
+        "r-count",
+        |o| edit(&rm(o), |v| v["thrust_levels"][0]["risks"]["collision"]["count"] = 999.into()),
+        2,
+        "thrust_levels[0].risks.collision.count`: 999 > n",
+    );
+    expect_regress(
+        "r-cell-count",
+        |o| edit(&rm(o), |v| v["thrust_levels"][1]["cells"][0]["risks"]["any"]["count"] = 100.into()),
+        2,
+        "cells[0].risks.any.count",
+    );
+    expect_regress(
+        "r-cell-deleted",
+        |o| edit(&rm(o), |v| v["thrust_levels"][0]["cells"].as_array_mut().unwrap().truncate(1)),
+        2,
+        "risk_map.json thrust_levels[0].cells`: 1 cells, the axes give 2",
+    );
+    expect_regress(
+        "r-margin-deleted",
+        |o| {
+            edit(&sm(o), |v| {
+                v["thrust_levels"][0]["margins"].as_object_mut().unwrap().remove("distance_min_m");
+            })
+        },
+        2,
+        "margins: the two sides hold different margins",
+    );
+    expect_regress(
+        "r-utf8-hash",
+        |o| {
+            for f in [rm(o), sm(o)] {
+                edit(&f, |v| v["campaign"]["hash"] = "ééééééééééééééé".into());
+            }
+        },
+        2,
+        "(hash éééééééééééé)",
+    );
+    expect_regress(
+        "r-n-over-runs",
+        |o| edit(&rm(o), |v| v["thrust_levels"][0]["n"] = 1000.into()),
+        2,
+        "thrust_levels[0].n`",
+    );
+    expect_regress(
+        "r-huge-counts",
+        |o| {
+            edit(&rm(o), |v| {
+                let l = &mut v["thrust_levels"][0];
+                l["runs"] = 10_000_000_000_000_000_000u64.into();
+                l["n"] = 10_000_000_000_000_000_000u64.into();
+                l["risks"]["any"]["count"] = 9_000_000_000_000_000_000u64.into();
+            })
+        },
+        2,
+        "≤ 10000000",
+    );
+    expect_regress(
+        "r-trailing",
+        |o| std::fs::write(rm(o), std::fs::read_to_string(rm(o)).unwrap() + "\n{}").unwrap(),
+        2,
+        "trailing content",
+    );
+    expect_regress(
+        "r-symlink",
+        |o| {
+            std::fs::rename(rm(o), o.join("real.json")).unwrap();
+            std::os::unix::fs::symlink(o.join("real.json"), rm(o)).unwrap();
+        },
+        2,
+        "not a regular file",
+    );
+    expect_regress("r-missing-summary", |o| std::fs::remove_file(sm(o)).unwrap(), 2, "summary.json: missing");
+    expect_regress(
+        "r-edges-reversed",
+        |o| edit(&rm(o), |v| v["axes"][0]["edges"] = serde_json::json!([1.0, 0.5, 0.0])),
+        2,
+        "axes[0].edges",
+    );
+    expect_regress(
+        "r-schema",
+        |o| {
+            for f in [rm(o), sm(o)] {
+                edit(&f, |v| v["schema_version"] = 99.into());
+            }
+        },
+        2,
+        "schema versions differ",
+    );
+    expect_regress(
+        "r-summary-level-deleted",
+        |o| edit(&sm(o), |v| v["thrust_levels"].as_array_mut().unwrap().truncate(1)),
+        2,
+        "summary.json thrust_levels",
+    );
+    expect_regress(
+        "r-margin-inf-text",
+        |o| {
+            let t = std::fs::read_to_string(sm(o)).unwrap();
+            let t = t.replacen("\"p50\": ", "\"p50\": 1e999, \"x\": ", 1);
+            std::fs::write(sm(o), t).unwrap();
+        },
+        2,
+        "number out of range",
+    );
+    expect_regress("r-array", |o| std::fs::write(rm(o), "[]").unwrap(), 2, "risk_map.json:");
+}
+
+#[test]
+fn regress_json_io_error_is_exit_4_and_closed_stdout_keeps_the_file() {
+    let (_, out) = copy("r-json");
+    let mut a = regress(&out);
+    a.extend(["--json".into(), "/nonexistent/x.json".into()]);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    let t = expect(&a, &out, 4, "/nonexistent");
+    assert!(!t.contains("no significant change"), "{t}");
+    // stdout closed at once: the JSON is still written, and no panic.
+    let json = out.join("r.json");
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_tcs"));
+    cmd.args(regress(&out)).arg("--json").arg(&json).stdout(std::process::Stdio::piped());
+    let mut child = cmd.stderr(std::process::Stdio::piped()).spawn().unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!e.contains("panicked"), "{e}");
+    let v: Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(v["campaign"], "hz");
+}
+
+#[test]
+fn report_refuses_damaged_maps_and_timeseries() {
+    let rm = |o: &Path| o.join("risk_map.json");
+    let cases: Vec<(&str, Box<dyn Fn(&Path)>, &str)> = vec![
+        (
+            "p-cell-index",
+            Box::new(move |o: &Path| {
+                edit(&rm(o), |v| v["thrust_levels"][0]["cells"][1]["index"] = serde_json::json!([7]))
+            }),
+            "cells[1].index`: [7] is not a cell",
+        ),
+        (
+            "p-edges-one",
+            Box::new(move |o: &Path| edit(&rm(o), |v| v["axes"][0]["edges"] = serde_json::json!([0.0]))),
+            "axes[0].edges",
+        ),
+        (
+            "p-edges-span",
+            Box::new(move |o: &Path| edit(&rm(o), |v| v["axes"][0]["edges"] = serde_json::json!([-1e308, 0.0, 1e308]))),
+            "finite span",
+        ),
+        ("p-array", Box::new(move |o: &Path| std::fs::write(rm(o), "[]").unwrap()), "not a JSON object"),
+        ("p-garbage", Box::new(move |o: &Path| std::fs::write(rm(o), "{\"x\": ").unwrap()), "risk_map.json:1:"),
+        (
+            "p-three-axes",
+            Box::new(move |o: &Path| {
+                edit(&rm(o), |v| {
+                    let a = v["axes"][0].clone();
+                    v["axes"] = serde_json::json!([a.clone(), a.clone(), a]);
+                })
+            }),
+            "at most two axes",
+        ),
+        (
+            "p-report-link",
+            Box::new(|o: &Path| {
+                std::fs::write(o.join("victim.txt"), "keep").unwrap();
+                std::os::unix::fs::symlink(o.join("victim.txt"), o.join("report.html")).unwrap();
+            }),
+            "report.html: is a symbolic link",
+        ),
+        (
+            "p-figures-link",
+            Box::new(|o: &Path| {
+                std::fs::create_dir_all(o.join("elsewhere")).unwrap();
+                std::os::unix::fs::symlink(o.join("elsewhere"), o.join("figures")).unwrap();
+            }),
+            "figures: is a symbolic link",
+        ),
+    ];
+    for (name, mutate, fragment) in cases {
+        let (_, out) = copy(name);
+        mutate(&out);
+        expect(&["report", &s(&out)], &out, 2, fragment);
+        if name == "p-report-link" {
+            assert_eq!(std::fs::read_to_string(out.join("victim.txt")).unwrap(), "keep");
+        }
+        if name == "p-figures-link" {
+            assert_eq!(std::fs::read_dir(out.join("elsewhere")).unwrap().count(), 0);
+        }
+    }
+}
+
+/// Margins spanning more than f64::MAX: drawn (huge values left out of the
+/// axis), no hang, exit 0.
+#[test]
+fn report_on_margins_beyond_f64_max_span_ends() {
+    let (_, out) = copy("p-huge-margins");
+    let t = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    let mut lines: Vec<String> = t.lines().map(String::from).collect();
+    for (i, l) in lines.iter_mut().enumerate() {
+        let mut v: Value = serde_json::from_str(l).unwrap();
+        if !v["margins"].is_null() {
+            v["margins"]["distance_min_m"] = if i % 2 == 0 { 1.7e308 } else { -1.7e308 }.into();
+        }
+        *l = v.to_string();
+    }
+    std::fs::write(out.join("runs.jsonl"), lines.join("\n") + "\n").unwrap();
+    expect(&["report", &s(&out)], &out, 0, "report.html");
+}
+
+fn simulate_fixture(name: &str) -> PathBuf {
+    let d = common::tmpdir(name);
+    std::fs::write(d.join("s.json"), r#"{"duration_s": 20}"#).unwrap();
+    let out = d.join("o");
+    let (c, t) = run(&["simulate", &s(&d.join("s.json")), "--out", &s(&out), "--sample-every", "1"], &d);
+    assert_eq!(c, Some(0), "{t}");
+    out
+}
+
+#[test]
+fn report_refuses_partial_simulation_outputs() {
+    let ts = |o: &Path| o.join("timeseries.csv");
+    let cases: Vec<(&str, Box<dyn Fn(&Path)>, &str)> = vec![
+        (
+            "t-truncated",
+            Box::new(move |o: &Path| {
+                let t = std::fs::read_to_string(ts(o)).unwrap();
+                std::fs::write(ts(o), &t[..t.len() - 25]).unwrap();
+            }),
+            "the last line is cut",
+        ),
+        (
+            "t-short-row",
+            Box::new(move |o: &Path| {
+                let t = std::fs::read_to_string(ts(o)).unwrap();
+                std::fs::write(ts(o), t + "1,2,3\n").unwrap();
+            }),
+            "timeseries.csv:23: 3 values, the header has 22",
+        ),
+        (
+            "t-bad-number",
+            Box::new(move |o: &Path| {
+                let t = std::fs::read_to_string(ts(o)).unwrap();
+                std::fs::write(ts(o), t.replacen("\n0,", "\nzero,", 1)).unwrap();
+            }),
+            "column t_s: `zero` is not a number",
+        ),
+        (
+            "t-header",
+            Box::new(move |o: &Path| std::fs::write(ts(o), "a,b\n1,2\n").unwrap()),
+            "not the header tcs writes",
+        ),
+        (
+            "t-no-metrics",
+            Box::new(|o: &Path| std::fs::remove_file(o.join("metrics.json")).unwrap()),
+            "metrics.json: missing",
+        ),
+    ];
+    for (name, mutate, fragment) in cases {
+        let out = simulate_fixture(name);
+        mutate(&out);
+        expect(&["report", &s(&out)], &out, 2, fragment);
+    }
+}
+
+#[test]
+fn simulate_never_writes_through_a_link() {
+    let d = common::tmpdir("sim-link");
+    std::fs::write(d.join("s.json"), r#"{"duration_s": 5}"#).unwrap();
+    std::fs::write(d.join("victim.txt"), "keep").unwrap();
+    for name in ["metrics.json", "timeseries.csv", "scenario.json"] {
+        let out = d.join(format!("o-{name}"));
+        std::fs::create_dir_all(&out).unwrap();
+        std::os::unix::fs::symlink(d.join("victim.txt"), out.join(name)).unwrap();
+        expect(&["simulate", &s(&d.join("s.json")), "--out", &s(&out)], &d, 2, &format!("{name}: is a symbolic link"));
+        assert_eq!(std::fs::read_to_string(d.join("victim.txt")).unwrap(), "keep");
+    }
+}
+
+fn run_args(f: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut a: Vec<String> =
+        ["campaign", "run", &s(f), "--out", &s(out), "--quiet"].iter().map(|x| x.to_string()).collect();
+    a.extend(extra.iter().map(|x| x.to_string()));
+    a
+}
+
+fn expect_run(f: &Path, out: &Path, extra: &[&str], code: i32, fragment: &str) -> String {
+    let a = run_args(f, out, extra);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    expect(&a, out.parent().unwrap(), code, fragment)
+}
+
+#[test]
+fn campaign_run_refuses_planted_links_and_foreign_journals() {
+    // A link at a fixed temporary name of old versions: never touched.
+    let (f, out) = copy("l-tmp");
+    std::fs::write(out.parent().unwrap().join("victim.txt"), "keep").unwrap();
+    for n in ["manifest.tmp", "runs.jsonl.tmp", "risk_map.tmp", "summary.tmp"] {
+        std::os::unix::fs::symlink(out.parent().unwrap().join("victim.txt"), out.join(n)).unwrap();
+    }
+    expect_run(&f, &out, &[], 0, "");
+    assert_eq!(std::fs::read_to_string(out.parent().unwrap().join("victim.txt")).unwrap(), "keep");
+
+    for (i, name) in
+        ["manifest.json", "risk_map.json", "summary.json", "campaign.json", "samples.jsonl"].iter().enumerate()
+    {
+        let (f, out) = copy(&format!("l-final-{i}"));
+        let victim = out.parent().unwrap().join("victim.txt");
+        std::fs::write(&victim, "keep").unwrap();
+        let _ = std::fs::remove_file(out.join(name));
+        std::os::unix::fs::symlink(&victim, out.join(name)).unwrap();
+        expect_run(&f, &out, &[], 2, &format!("{name}: is a symbolic link"));
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
+    }
+
+    // A dangling runs.jsonl: the journal is not put where it points.
+    let d = common::tmpdir("l-dangling");
+    let f = d.join("c.json");
+    std::fs::write(&f, CAMPAIGN).unwrap();
+    let out = d.join("o");
+    std::fs::create_dir_all(&out).unwrap();
+    std::os::unix::fs::symlink(d.join("elsewhere.jsonl"), out.join("runs.jsonl")).unwrap();
+    expect_run(&f, &out, &[], 2, "runs.jsonl: is a symbolic link");
+    assert!(!d.join("elsewhere.jsonl").exists());
+
+    // A journal of another seed under this campaign's manifest.
+    let (f, out) = copy("l-foreign");
+    let other = out.parent().unwrap().join("other");
+    let f2 = out.parent().unwrap().join("c2.json");
+    std::fs::write(&f2, CAMPAIGN.replace("\"seed\": 5", "\"seed\": 6")).unwrap();
+    expect_run(&f2, &other, &[], 0, "");
+    std::fs::copy(other.join("runs.jsonl"), out.join("runs.jsonl")).unwrap();
+    edit(&out.join("manifest.json"), |v| v["complete"] = false.into());
+    expect_run(&f, &out, &["--resume"], 2, "field `values` of run 0 is not what campaign `hz`");
+    // Complete, not resumed: reported again only after the same check.
+    edit(&out.join("manifest.json"), |v| v["complete"] = true.into());
+    expect_run(&f, &out, &[], 2, "another campaign or seed");
+
+    // Index outside the campaign.
+    let (f, out) = copy("l-index");
+    let mut t = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    let mut v: Value = serde_json::from_str(t.lines().next().unwrap()).unwrap();
+    v["index"] = 99.into();
+    t.push_str(&(v.to_string() + "\n"));
+    std::fs::write(out.join("runs.jsonl"), t).unwrap();
+    edit(&out.join("manifest.json"), |v| v["complete"] = false.into());
+    expect_run(&f, &out, &["--resume"], 2, "run index 99 is outside this campaign's 0..12");
+
+    // A damaged manifest.
+    let (f, out) = copy("l-manifest");
+    std::fs::write(out.join("manifest.json"), "{\"schema_version\": ").unwrap();
+    expect_run(&f, &out, &[], 2, "not a tcs manifest");
+
+    // The progress count comes from the journal: 3 of 12 are there.
+    let (f, out) = copy("l-count");
+    let t = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    let three: String = t.lines().take(3).map(|l| format!("{l}\n")).collect();
+    std::fs::write(out.join("runs.jsonl"), three).unwrap();
+    edit(&out.join("manifest.json"), |v| {
+        v["complete"] = false.into();
+        v["runs_done"] = 0.into();
+    });
+    expect_run(&f, &out, &[], 2, "already holds 3 of 12 runs");
+    // and --resume finishes it to the same bytes as the fixture.
+    expect_run(&f, &out, &["--resume"], 0, "");
+    assert_eq!(std::fs::read(out.join("runs.jsonl")).unwrap(), std::fs::read(fixture().1.join("runs.jsonl")).unwrap());
+}
+
+#[test]
+fn a_locked_folder_names_the_holder() {
+    let (f, out) = copy("lock");
+    let _held = tcs_campaign::fsio::DirLock::acquire(&out).unwrap();
+    let t = expect_run(&f, &out, &[], 4, &format!("in use by another tcs process (pid {})", std::process::id()));
+    assert!(t.contains(".tcs.lock"), "{t}");
+    let (c, _) = run(&["campaign", "merge", &s(&out), "--out", &s(&out)], &out);
+    assert_eq!(c, Some(4));
+}
+
+#[test]
+fn merge_refuses_foreign_and_damaged_shards_and_never_leaves_a_complete_manifest() {
+    let d = common::tmpdir("m-shards");
+    let f = d.join("c.json");
+    std::fs::write(&f, CAMPAIGN).unwrap();
+    let sh = d.join("sh");
+    for k in 1..=2 {
+        let a = run_args(&f, &sh, &["--shard", &format!("{k}/2")]);
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        expect(&a, &d, 0, "");
+    }
+    let merged = d.join("merged");
+    expect(&["campaign", "merge", &s(&sh), "--out", &s(&merged)], &d, 0, "every index once");
+    assert_eq!(
+        std::fs::read(merged.join("runs.jsonl")).unwrap(),
+        std::fs::read(fixture().1.join("runs.jsonl")).unwrap()
+    );
+
+    // A damaged line in a shard.
+    let bad = d.join("bad");
+    std::fs::create_dir_all(bad.join("shard-1-of-2")).unwrap();
+    for k in 1..=2 {
+        let from = sh.join(format!("shard-{k}-of-2"));
+        let to = bad.join(format!("shard-{k}-of-2"));
+        std::fs::create_dir_all(&to).unwrap();
+        for n in ["manifest.json", "campaign.json", "runs.jsonl"] {
+            std::fs::copy(from.join(n), to.join(n)).unwrap();
+        }
+    }
+    let j = bad.join("shard-2-of-2/runs.jsonl");
+    let good = std::fs::read_to_string(&j).unwrap();
+    // A complete manifest always comes with its risk map: a failing merge
+    // leaves the previous complete output as it was, or no manifest.
+    let consistent = |dir: &Path| {
+        if let Ok(t) = std::fs::read_to_string(dir.join("manifest.json")) {
+            assert!(!t.contains("\"complete\": true") || dir.join("risk_map.json").is_file(), "{t}");
+        }
+    };
+    for line in ["{\"index\": \"x\"}", "{}", "{\"index\": 3}", "{\"index\": 3, \"garbage\": 1}"] {
+        std::fs::write(&j, format!("{good}{line}\n")).unwrap();
+        expect(&["campaign", "merge", &s(&bad), "--out", &s(&d.join("m-bad"))], &d, 2, "not a run record");
+        consistent(&d.join("m-bad"));
+        expect(&["campaign", "merge", &s(&bad), "--out", &s(&merged)], &d, 2, "not a run record");
+        consistent(&merged);
+    }
+
+    // Missing indices after a complete merge: the manifest goes.
+    expect(&["campaign", "merge", &s(&sh), "--out", &s(&merged)], &d, 0, "every index once");
+    expect(&["campaign", "merge", &s(&sh.join("shard-1-of-2")), "--out", &s(&merged)], &d, 2, "missing run indices");
+
+    // A shard of another seed (its manifest says so).
+    let f2 = d.join("c2.json");
+    std::fs::write(&f2, CAMPAIGN.replace("\"seed\": 5", "\"seed\": 6")).unwrap();
+    let other = d.join("other");
+    let a = run_args(&f2, &other, &["--shard", "2/2"]);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    expect(&a, &d, 0, "");
+    expect(
+        &["campaign", "merge", &s(&sh.join("shard-1-of-2")), &s(&other), "--out", &s(&d.join("m2"))],
+        &d,
+        2,
+        "belongs to campaign `hz`",
+    );
+    // Another seed's journal under this campaign's manifest.
+    let mixed = d.join("mixed");
+    for k in 1..=2 {
+        let to = mixed.join(format!("shard-{k}-of-2"));
+        std::fs::create_dir_all(&to).unwrap();
+        for n in ["manifest.json", "campaign.json", "runs.jsonl"] {
+            std::fs::copy(sh.join(format!("shard-{k}-of-2")).join(n), to.join(n)).unwrap();
+        }
+    }
+    std::fs::copy(other.join("shard-2-of-2/runs.jsonl"), mixed.join("shard-2-of-2/runs.jsonl")).unwrap();
+    expect(&["campaign", "merge", &s(&mixed), "--out", &s(&d.join("m3"))], &d, 2, "another campaign or seed");
+    // A merge output whose journal is a link.
+    let m4 = d.join("m4");
+    std::fs::create_dir_all(&m4).unwrap();
+    std::os::unix::fs::symlink(d.join("victim"), m4.join("runs.jsonl")).unwrap();
+    expect(&["campaign", "merge", &s(&sh), "--out", &s(&m4)], &d, 2, "runs.jsonl: is a symbolic link");
+    assert!(!d.join("victim").exists());
+}
+
+#[test]
+fn failures_are_never_silent() {
+    let d = common::tmpdir("fail");
+    let f = d.join("c.json");
+    std::fs::write(
+        &f,
+        r#"{"name": "allfail", "seed": 1, "samples": 3, "thrust_n": [0.5],
+            "base": {"duration_s": 100, "tolerance": {"max_steps": 2}},
+            "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0, 1]}}}"#,
+    )
+    .unwrap();
+    let out = d.join("o");
+    let t = expect_run(&f, &out, &[], 5, "error: 3 of 3 runs failed (first indices: 0, 1, 2)");
+    assert!(t.contains("--allow-failures"), "{t}");
+    let t = expect_run(&f, &out, &["--allow-failures"], 0, "warning: 3 of 3 runs failed");
+    assert!(!t.contains("exit 5"), "{t}");
+    // Without --quiet the table is printed, and the failure said after it.
+    let a = ["campaign", "run", &s(&f), "--out", &s(&out)];
+    let (c, t) = run(&a, &d);
+    assert_eq!(c, Some(5), "{t}");
+    assert!(t.contains("3 of 3 runs failed"), "{t}");
+
+    let e = d.join("e.json");
+    std::fs::write(
+        &e,
+        r#"{"name": "efail", "thrust_n": [0.5], "base": {"duration_s": 100, "tolerance": {"max_steps": 2}},
+            "axes": [{"name": "v", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s", "range": [0, 1],
+                      "scan_points": 2, "tolerance": 0.5}]}"#,
+    )
+    .unwrap();
+    let a = ["envelope", &s(&e), "--out", &s(&d.join("eo")), "--quiet"];
+    expect(&a, &d, 5, "2 scan points or rays failed numerically");
+    let a = ["envelope", &s(&e), "--out", &s(&d.join("eo")), "--quiet", "--allow-failures"];
+    expect(&a, &d, 0, "warning: 2 scan points");
+}
+
+#[test]
+fn inputs_must_be_small_regular_files() {
+    let d = common::tmpdir("inputs");
+    let big = d.join("big.json");
+    let mut text = String::from("{\"name\": \"");
+    text.push_str(&"x".repeat(17 * 1024 * 1024));
+    text.push_str("\"}");
+    std::fs::write(&big, text).unwrap();
+    expect(&["simulate", &s(&big)], &d, 2, "larger than the limit of 16777216 bytes");
+    expect(&["simulate", &s(&d)], &d, 2, "not a regular file");
+    expect(&["simulate", "/dev/zero"], &d, 2, "/dev/zero: not a regular file");
+    expect(&["campaign", "run", "/dev/zero", "--out", &s(&d.join("o"))], &d, 2, "/dev/zero: not a regular file");
+    expect(&["envelope", "/dev/urandom", "--out", &s(&d.join("o"))], &d, 2, "not a regular file");
+    expect(&["simulate", &s(&d.join("missing.json"))], &d, 2, "cannot read");
+    let fifo = d.join("fifo.json");
+    assert!(std::process::Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    expect(&["simulate", &s(&fifo)], &d, 2, "fifo.json: not a regular file");
+    let bin = d.join("bin.json");
+    std::fs::write(&bin, [0xff, 0xfe, 0x7b, 0x7d]).unwrap();
+    expect(&["simulate", &s(&bin)], &d, 2, "not UTF-8");
+}
+
+#[test]
+fn slurm_script_quotes_paths_and_refuses_line_breaks() {
+    let d = common::tmpdir("slurm q");
+    let f = d.join("c.json");
+    std::fs::write(&f, CAMPAIGN).unwrap();
+    let out = d.join("out dir 'x'");
+    expect(&["campaign", "slurm", &s(&f), "--shards", "2", "--out", &s(&out)], &d, 0, "hz.sbatch");
+    let script = std::fs::read_to_string(out.join("hz.sbatch")).unwrap();
+    let canon = s(&out.canonicalize().unwrap());
+    let quoted = format!("'{}'", canon.replace('\'', "'\\''"));
+    assert!(script.contains(&format!("--out {quoted} --threads")), "{script}");
+    assert!(script.contains(&format!("#SBATCH --output=\"{canon}/slurm-%A_%a.log\"")), "{script}");
+    assert_eq!(script.lines().filter(|l| !l.starts_with('#')).count(), 2, "{script}");
+    let bad = d.join("a\nb");
+    expect(&["campaign", "slurm", &s(&f), "--shards", "2", "--out", &s(&bad)], &d, 2, "line break");
+}
