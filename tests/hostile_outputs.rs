@@ -111,6 +111,9 @@ fn edit(p: &Path, f: impl FnOnce(&mut Value)) {
     std::fs::write(p, serde_json::to_string_pretty(&v).unwrap()).unwrap();
 }
 
+/// A named damage to an output folder, and the message fragment it must give.
+type Case = (&'static str, Box<dyn Fn(&Path)>, &'static str);
+
 fn regress(cur: &Path) -> Vec<String> {
     vec!["regress".into(), "--baseline".into(), s(&fixture().1), "--current".into(), s(cur)]
 }
@@ -260,7 +263,7 @@ fn regress_json_io_error_is_exit_4_and_closed_stdout_keeps_the_file() {
 #[test]
 fn report_refuses_damaged_maps_and_timeseries() {
     let rm = |o: &Path| o.join("risk_map.json");
-    let cases: Vec<(&str, Box<dyn Fn(&Path)>, &str)> = vec![
+    let cases: Vec<Case> = vec![
         (
             "p-cell-index",
             Box::new(move |o: &Path| {
@@ -350,7 +353,7 @@ fn simulate_fixture(name: &str) -> PathBuf {
 #[test]
 fn report_refuses_partial_simulation_outputs() {
     let ts = |o: &Path| o.join("timeseries.csv");
-    let cases: Vec<(&str, Box<dyn Fn(&Path)>, &str)> = vec![
+    let cases: Vec<Case> = vec![
         (
             "t-truncated",
             Box::new(move |o: &Path| {
@@ -461,6 +464,23 @@ fn campaign_run_refuses_planted_links_and_foreign_journals() {
     expect_run(&f2, &other, &[], 0, "");
     std::fs::copy(other.join("runs.jsonl"), out.join("runs.jsonl")).unwrap();
     edit(&out.join("manifest.json"), |v| v["complete"] = false.into());
+    expect_run(&f, &out, &["--resume"], 2, "field `campaign_hash` of run 0 is not what campaign `hz`");
+    // With the hash rewritten to this campaign's, the draws still give it away.
+    let hash = serde_json::from_str::<Value>(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap()
+        ["campaign_hash"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let forged: String = std::fs::read_to_string(out.join("runs.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: Value = serde_json::from_str(l).unwrap();
+            v["campaign_hash"] = hash.clone().into();
+            v.to_string() + "\n"
+        })
+        .collect();
+    std::fs::write(out.join("runs.jsonl"), forged).unwrap();
     expect_run(&f, &out, &["--resume"], 2, "field `values` of run 0 is not what campaign `hz`");
     // Complete, not resumed: reported again only after the same check.
     edit(&out.join("manifest.json"), |v| v["complete"] = true.into());

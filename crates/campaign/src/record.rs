@@ -86,6 +86,9 @@ pub struct Work {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunRecord {
     pub index: u64,
+    /// The campaign this run belongs to (`Campaign::hash`): readers refuse
+    /// records of another campaign (`--resume`, `merge`).
+    pub campaign_hash: String,
     pub thrust_n: f64,
     pub sample: u64,
     /// Applied value of every dispersed field.
@@ -106,6 +109,7 @@ impl RunRecord {
     pub fn planned(spec: &RunSpec) -> Self {
         Self {
             index: spec.index,
+            campaign_hash: String::new(),
             thrust_n: spec.thrust_n,
             sample: spec.sample,
             values: spec.values.iter().cloned().collect(),
@@ -123,6 +127,7 @@ impl RunRecord {
 pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRecord {
     let spec = sampler.run(index);
     let mut rec = RunRecord::planned(&spec);
+    rec.campaign_hash = sampler.campaign_hash().to_string();
     let scenario = match sampler.scenario(&spec) {
         Ok(s) => s,
         Err(e) => {

@@ -311,7 +311,9 @@ pub fn check_journal_belongs(c: &Campaign, path: &Path) -> Result<(), RunnerErro
         }
         let spec = sampler.run(rec.index);
         let values: std::collections::BTreeMap<String, f64> = spec.values.iter().cloned().collect();
-        let field = if rec.thrust_n.to_bits() != spec.thrust_n.to_bits() {
+        let field = if rec.campaign_hash != c.hash {
+            Some("campaign_hash")
+        } else if rec.thrust_n.to_bits() != spec.thrust_n.to_bits() {
             Some("thrust_n")
         } else if rec.sample != spec.sample {
             Some("sample")
@@ -462,6 +464,7 @@ pub fn dry_run(c: &Campaign, out: &Path, shard: Option<Shard>) -> Result<u64, Ru
         for i in scope(c, shard) {
             let spec = sampler.run(i);
             let mut rec = RunRecord::planned(&spec);
+            rec.campaign_hash = c.hash.clone();
             rec.status = crate::record::Status::Planned;
             if let Err(e) = sampler.scenario(&spec) {
                 rec.status = crate::record::Status::InvalidSample;

@@ -303,6 +303,11 @@ impl<'a> Sampler<'a> {
         }
     }
 
+    /// The hash of the campaign whose runs this sampler makes.
+    pub fn campaign_hash(&self) -> &str {
+        &self.c.hash
+    }
+
     pub fn run(&self, index: u64) -> RunSpec {
         let c = self.c;
         let thrust_index = (index / c.samples) as usize;
