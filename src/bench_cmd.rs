@@ -154,7 +154,7 @@ pub fn run(
             let once = || -> anyhow::Result<(Metrics, f64)> {
                 let t0 = Instant::now();
                 let m = simulate(&sm, &RunOptions::default(), &mut NoObserver)
-                    .map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+                    .map_err(|e| exit::Numerical(format!("{file}: {e}")))?;
                 Ok((m, t0.elapsed().as_secs_f64()))
             };
             // The median of repeated runs (at least 1 s of them, at most 15),
@@ -178,7 +178,7 @@ pub fn run(
                     tight.tolerance.atol = (rtol / f).max(1e-13);
                     tight.tolerance.method = Method::Dopri5;
                     let mt = simulate(&tight, &RunOptions::default(), &mut NoObserver)
-                        .map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+                        .map_err(|e| exit::Numerical(format!("{file}: {e}")))?;
                     reference = Some(mt);
                 }
                 let (score, name) = compare(&m, reference.as_ref().unwrap());

@@ -157,7 +157,7 @@ fn regress_refuses_damaged_or_incomparable_outputs() {
             })
         },
         2,
-        "margins: the two sides hold different margins",
+        "thrust_levels[0].margins`: the two sides hold different margins",
     );
     expect_regress(
         "r-utf8-hash",

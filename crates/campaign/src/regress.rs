@@ -66,12 +66,23 @@ impl Comparison {
     }
 }
 
+/// Why two outputs cannot be compared, or why one is not a consistent tcs
+/// output: the side (`baseline`, `current`, a folder; empty for both), the
+/// file and field, and what is wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}field `{field}`: {message}", if side.is_empty() { String::new() } else { format!("{side}: ") })]
+pub struct NotComparable {
+    pub side: String,
+    pub field: String,
+    pub message: String,
+}
+
 /// Checks that a risk map and summary read from files are a consistent tcs
 /// output: counts ≤ n ≤ runs ≤ the limit of runs, finite edges and margin
 /// quantiles, cells inside the map, summary levels matching the map's.
 /// `which` names the folder in the message, which names the field.
-pub fn check_output(which: &str, m: &RiskMap, s: &Summary) -> Result<(), String> {
-    let bad = |field: String, msg: String| Err(format!("{which}: field `{field}`: {msg}"));
+pub fn check_output(which: &str, m: &RiskMap, s: &Summary) -> Result<(), NotComparable> {
+    let bad = |field: String, message: String| Err(NotComparable { side: which.to_string(), field, message });
     check_map(which, m)?;
     if s.thrust_levels.len() != m.thrust_levels.len()
         || s.thrust_levels.iter().zip(&m.thrust_levels).any(|(a, b)| a.thrust_n.to_bits() != b.thrust_n.to_bits())
@@ -90,8 +101,8 @@ pub fn check_output(which: &str, m: &RiskMap, s: &Summary) -> Result<(), String>
 }
 
 /// The risk-map part of [`check_output`] (also used by `tcs report`).
-pub fn check_map(which: &str, m: &RiskMap) -> Result<(), String> {
-    let bad = |field: String, msg: String| Err(format!("{which}: field `{field}`: {msg}"));
+pub fn check_map(which: &str, m: &RiskMap) -> Result<(), NotComparable> {
+    let bad = |field: String, message: String| Err(NotComparable { side: which.to_string(), field, message });
     if m.axes.len() > 2 {
         return bad("risk_map.json axes".into(), format!("at most two axes, got {}", m.axes.len()));
     }
@@ -145,29 +156,40 @@ pub fn check_map(which: &str, m: &RiskMap) -> Result<(), String> {
 }
 
 /// Compares two outputs of the same campaign; `Err` when not comparable.
-pub fn compare(base: (&RiskMap, &Summary), cur: (&RiskMap, &Summary), o: &Options) -> Result<Comparison, String> {
+pub fn compare(
+    base: (&RiskMap, &Summary),
+    cur: (&RiskMap, &Summary),
+    o: &Options,
+) -> Result<Comparison, NotComparable> {
+    let both = |field: &str, message: String| NotComparable { side: String::new(), field: field.into(), message };
     let (ma, sa) = base;
     let (mb, sb) = cur;
     check_output("baseline", ma, sa)?;
     check_output("current", mb, sb)?;
     if ma.schema_version != mb.schema_version {
-        return Err(format!("schema versions differ: {} vs {}", ma.schema_version, mb.schema_version));
+        return Err(both(
+            "schema_version",
+            format!("schema versions differ: {} vs {}", ma.schema_version, mb.schema_version),
+        ));
     }
     if ma.campaign.hash != mb.campaign.hash {
-        return Err(format!(
-            "different campaigns: baseline `{}` (hash {}) vs current `{}` (hash {})",
-            ma.campaign.name,
-            crate::runner::short_hash(&ma.campaign.hash),
-            mb.campaign.name,
-            crate::runner::short_hash(&mb.campaign.hash)
+        return Err(both(
+            "campaign.hash",
+            format!(
+                "different campaigns: baseline `{}` (hash {}) vs current `{}` (hash {})",
+                ma.campaign.name,
+                crate::runner::short_hash(&ma.campaign.hash),
+                mb.campaign.name,
+                crate::runner::short_hash(&mb.campaign.hash)
+            ),
         ));
     }
     if sa.campaign.hash != ma.campaign.hash || sb.campaign.hash != mb.campaign.hash {
-        return Err("a summary.json and its risk_map.json belong to different campaigns".into());
+        return Err(both("campaign.hash", "a summary.json and its risk_map.json belong to different campaigns".into()));
     }
     let thrusts = |m: &RiskMap| m.thrust_levels.iter().map(|l| l.thrust_n).collect::<Vec<_>>();
     if thrusts(ma) != thrusts(mb) || ma.axes != mb.axes {
-        return Err("thrust levels or risk-map axes differ".into());
+        return Err(both("thrust_levels", "thrust levels or risk-map axes differ".into()));
     }
     // The same cells and the same margins on both sides: a test dropped
     // from one side must not pass as "no significant change".
@@ -175,12 +197,18 @@ pub fn compare(base: (&RiskMap, &Summary), cur: (&RiskMap, &Summary), o: &Option
         let ia: Vec<&Vec<usize>> = la.cells.iter().map(|c| &c.index).collect();
         let ib: Vec<&Vec<usize>> = lb.cells.iter().map(|c| &c.index).collect();
         if ia != ib {
-            return Err(format!("risk_map.json thrust_levels[{li}].cells: the two sides hold different cells"));
+            return Err(both(
+                &format!("risk_map.json thrust_levels[{li}].cells"),
+                "the two sides hold different cells".into(),
+            ));
         }
     }
     for (li, (la, lb)) in sa.thrust_levels.iter().zip(&sb.thrust_levels).enumerate() {
         if la.margins.keys().ne(lb.margins.keys()) {
-            return Err(format!("summary.json thrust_levels[{li}].margins: the two sides hold different margins"));
+            return Err(both(
+                &format!("summary.json thrust_levels[{li}].margins"),
+                "the two sides hold different margins".into(),
+            ));
         }
     }
     let mut tests = Vec::new();

@@ -413,7 +413,7 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
             if write_error.lock().unwrap().is_some() {
                 return;
             }
-            let rec = execute(&sampler, i, c.file.stop_at_first_risk);
+            let rec = readable(execute(&sampler, i, c.file.stop_at_first_risk));
             let line = match serde_json::to_string(&rec) {
                 Ok(l) => l + "\n",
                 Err(e) => {
@@ -451,6 +451,26 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
     let done_in_scope = scope(c, cfg.shard).filter(|i| done.contains(i)).count() as u64;
     Manifest::new(c, cfg.shard, done_in_scope).write(&cfg.out)?;
     Ok(Outcome { in_scope, already_done: already, ran: to_run, wall_s, threads, dropped_torn_line: torn })
+}
+
+/// A record that reads back: JSON has no inf or NaN (serde_json writes them
+/// as null, which a number field cannot read), so a run with a non-finite
+/// margin or risk time is recorded as a numerical failure instead of a line
+/// that would make the journal unreadable.
+pub fn readable(mut rec: RunRecord) -> RunRecord {
+    let times = rec.risks.as_array();
+    // (Draws and thrust levels are finite by validation.)
+    let finite = rec.margins.is_none_or(|m| m.as_array().iter().all(|x| x.is_finite()))
+        && times.iter().flatten().all(|t| t.is_finite());
+    if !finite {
+        let what = format!("non-finite result (margins {:?}, risk times {:?})", rec.margins, times);
+        rec.status = crate::record::Status::NumericalFailure;
+        rec.message = Some(what);
+        rec.margins = None;
+        rec.risks = tcs_core::Risks::default();
+        rec.first_risk = None;
+    }
+    rec
 }
 
 /// Writes the draws of every run in scope to `DIR/samples.jsonl`, without
@@ -503,4 +523,43 @@ pub fn write_reports(c: &Campaign, dir: &Path) -> Result<crate::report::RiskMap,
     write_atomic(&dir.join(RISK_MAP), (serde_json::to_string_pretty(&map).expect("map") + "\n").as_bytes())?;
     write_atomic(&dir.join(SUMMARY), (serde_json::to_string_pretty(&summary).expect("summary") + "\n").as_bytes())?;
     Ok(map)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::{Margins, Status};
+
+    #[test]
+    fn a_non_finite_margin_becomes_a_readable_failure() {
+        let mut rec = RunRecord {
+            index: 3,
+            campaign_hash: "h".into(),
+            thrust_n: 0.5,
+            sample: 3,
+            values: [("deviation.swing_deg.theta".to_string(), 1.0)].into_iter().collect(),
+            status: Status::Ok,
+            message: None,
+            risks: tcs_core::Risks::default(),
+            first_risk: None,
+            margins: Some(Margins {
+                tether_tension_max_n: f64::INFINITY,
+                bridle_tension_max_n: 1.0,
+                distance_min_m: f64::NAN,
+                psi1_max_deg: 0.0,
+                tug_euler_max_abs_deg: 0.0,
+                theta_max_abs_deg: 0.0,
+                phi_max_abs_deg: 0.0,
+            }),
+            solver: None,
+        };
+        // As written before: a line that cannot be read back.
+        let line = serde_json::to_string(&rec).unwrap();
+        assert!(serde_json::from_str::<RunRecord>(&line).is_err(), "{line}");
+        rec = readable(rec);
+        assert_eq!(rec.status, Status::NumericalFailure);
+        assert!(rec.message.as_deref().unwrap().starts_with("non-finite result"));
+        let line = serde_json::to_string(&rec).unwrap();
+        assert_eq!(serde_json::from_str::<RunRecord>(&line).unwrap(), rec);
+    }
 }

@@ -284,7 +284,7 @@ fn mutated_outputs_are_refused_or_compared() {
                 true
             }
             Err(e) => {
-                assert!(!e.is_empty());
+                assert!(!e.field.is_empty() && !e.message.is_empty(), "{e}");
                 false
             }
         }
