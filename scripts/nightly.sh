@@ -6,7 +6,8 @@
 #                                          with reports/baselines/nightly, keep the
 #                                          report (regress.txt, regress.json);
 #                                          exit 0 no change, 1 significant change,
-#                                          2 not comparable
+#                                          2 not comparable, 4 I/O error, 5 runs
+#                                          failed (see src/exit.rs)
 #   scripts/nightly.sh --refresh-baseline  after a deliberate, reviewed change of
 #                                          the physics: run, and make the result the
 #                                          new baseline (then commit it)

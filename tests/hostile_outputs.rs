@@ -682,3 +682,12 @@ fn slurm_script_quotes_paths_and_refuses_line_breaks() {
     let bad = d.join("a\nb");
     expect(&["campaign", "slurm", &s(&f), "--shards", "2", "--out", &s(&bad)], &d, 2, "line break");
 }
+
+/// `tcs bench` used to exit 0 after printing an accuracy FAIL. S3 with
+/// DOPRI5 at rtol 0.03 misses the steady tension by ~60% (about 20 s).
+#[test]
+fn bench_accuracy_fail_is_exit_5() {
+    let d = common::tmpdir("bench-fail");
+    let t = expect(&["bench", "--scenario", "s3", "--method", "dopri5", "--rtol", "0.03"], &d, 5, "accuracy FAIL");
+    assert!(t.contains("error: accuracy check FAILED for 1: S3"), "{t}");
+}
