@@ -691,3 +691,31 @@ fn bench_accuracy_fail_is_exit_5() {
     let t = expect(&["bench", "--scenario", "s3", "--method", "dopri5", "--rtol", "0.03"], &d, 5, "accuracy FAIL");
     assert!(t.contains("error: accuracy check FAILED for 1: S3"), "{t}");
 }
+
+/// `tcs ... | head -1`: a closed standard output ends the program quietly
+/// (by SIGPIPE, as any Unix filter), never with a panic message.
+#[test]
+fn closed_stdout_ends_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let (file, _) = fixture();
+    let d = common::tmpdir("pipe");
+    std::fs::write(d.join("s.json"), r#"{"duration_s": 5}"#).unwrap();
+    let runs: [Vec<String>; 3] = [
+        vec!["simulate".into(), s(&d.join("s.json")), "--json".into()],
+        vec!["campaign".into(), "run".into(), s(file), "--out".into(), s(&d.join("o"))],
+        vec!["--help".into()],
+    ];
+    for args in runs {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_tcs"))
+            .args(&args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(!e.contains("panicked") && !e.contains("Broken pipe"), "{args:?}: {e}");
+        assert!(o.status.success() || o.status.signal() == Some(13), "{args:?}: {:?} {e}", o.status);
+    }
+}
