@@ -163,11 +163,11 @@ fn regress_refuses_damaged_or_incomparable_outputs() {
         "r-utf8-hash",
         |o| {
             for f in [rm(o), sm(o)] {
-                edit(&f, |v| v["campaign"]["hash"] = "ééééééééééééééé".into());
+                edit(&f, |v| v["campaign"]["hash"] = "xéééééééééééééééééééé".into());
             }
         },
         2,
-        "(hash éééééééééééé)",
+        "(hash xééééééééééé)",
     );
     expect_regress(
         "r-n-over-runs",
@@ -718,4 +718,15 @@ fn closed_stdout_ends_quietly() {
         assert!(!e.contains("panicked") && !e.contains("Broken pipe"), "{args:?}: {e}");
         assert!(o.status.success() || o.status.signal() == Some(13), "{args:?}: {:?} {e}", o.status);
     }
+}
+
+/// A hand-edited hash with multi-byte characters used to be sliced by
+/// bytes (a panic in regress, --resume and merge).
+#[test]
+fn multibyte_hashes_are_named_not_sliced() {
+    let (f, out) = copy("utf8-resume");
+    edit(&out.join("manifest.json"), |v| v["campaign_hash"] = "xéééééééééééééééééééé".into());
+    expect_run(&f, &out, &["--resume"], 2, "(hash xééééééééééé, seed 5, shard None), not `hz`");
+    let m = out.parent().unwrap().join("m");
+    expect(&["campaign", "merge", &s(&out), "--out", &s(&m)], &out, 2, "belongs to campaign `hz` (hash xééééééééééé");
 }
