@@ -148,6 +148,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             out.display()
         );
     }
+    on_interrupt_write_manifest(&c, a.shard, &out);
     let outcome = runner::run(&c, &cfg, &progress).map_err(runner_error)?;
     let map = runner::write_reports(&c, &out).map_err(runner_error)?;
     if !a.quiet {
@@ -172,6 +173,49 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     let (failed, first) = failed_runs(&out.join(runner::RUNS)).map_err(runner_error)?;
     Ok(failures_code(failed, &first, outcome.in_scope, a.allow_failures))
 }
+
+/// SIGINT and SIGTERM (Ctrl-C, `scancel`, a batch time limit): the manifest
+/// gets the journal's count at once, then the process exits 128 + signal.
+/// The signals are blocked in every thread and taken by one waiting thread,
+/// so no run is cut inside a write.
+#[cfg(unix)]
+fn on_interrupt_write_manifest(c: &Campaign, shard: Option<Shard>, out: &Path) {
+    // SAFETY: plain libc calls on a local signal set; the mask is set
+    // before the worker threads exist, which inherit it.
+    let set = unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        libc::sigaddset(&mut set, libc::SIGINT);
+        libc::sigaddset(&mut set, libc::SIGTERM);
+        libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
+        set
+    };
+    let (c, out) = (c.clone(), out.to_path_buf());
+    std::thread::spawn(move || {
+        let mut sig: libc::c_int = 0;
+        // SAFETY: waits on the set blocked above.
+        if unsafe { libc::sigwait(&set, &mut sig) } != 0 {
+            return;
+        }
+        match runner::write_interrupted_manifest(&c, shard, &out) {
+            Ok((done, _guard)) => {
+                eprintln!(
+                    "interrupted: {} holds {done} runs; finish with --resume (same --out{})",
+                    out.display(),
+                    if shard.is_some() { " and --shard" } else { "" }
+                );
+                std::process::exit(128 + sig);
+            }
+            Err(e) => {
+                eprintln!("interrupted: {e}");
+                std::process::exit(128 + sig);
+            }
+        }
+    });
+}
+
+#[cfg(not(unix))]
+fn on_interrupt_write_manifest(_: &Campaign, _: Option<Shard>, _: &Path) {}
 
 /// How many runs of the journal did not complete (numerical failure,
 /// invalid sample, caught panic), and the first few indices.

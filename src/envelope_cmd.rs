@@ -54,12 +54,21 @@ pub fn envelope(
     Ok(if allow_failures { exit::OK } else { exit::FAILED_RUNS })
 }
 
-/// The scan points and rays of an envelope whose run failed numerically.
+/// The scan points, bisection steps of the `any` boundary and rays of an
+/// envelope whose run failed numerically. (Runs of the probabilistic
+/// envelope that fail count as unsafe in its `failures`, not here.)
 pub fn failed_probes(r: &EnvelopeReport) -> Vec<String> {
     let mut out = Vec::new();
     for a in &r.axes {
         for p in a.scan.iter().filter(|p| p.failure.is_some()) {
             out.push(format!("axis `{}` at F = {} N, magnitude {}", a.name, a.thrust_n, p.magnitude));
+        }
+        // A bisection step that failed (its switch names the failure).
+        let scanned = |m: f64| a.scan.iter().any(|p| p.magnitude == m);
+        for w in a.any.switches.iter().filter(|w| w.risk.as_deref() == Some("numerical_failure")) {
+            if !scanned(w.magnitude) {
+                out.push(format!("axis `{}` at F = {} N, bisection at magnitude {}", a.name, a.thrust_n, w.magnitude));
+            }
         }
     }
     for p in &r.planes {

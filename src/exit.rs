@@ -10,6 +10,8 @@
 //! | 5 | finished, but some runs failed (numerical failure, invalid sample, caught panic) or a benchmark accuracy check failed; `--allow-failures` turns this into 0 |
 //!
 //! A closed standard output (`tcs ... | head -1`) ends the program quietly.
+//! `campaign run` interrupted by SIGINT or SIGTERM writes the manifest's
+//! count of the runs in the journal, then exits 128 + signal (130, 143).
 
 pub const OK: i32 = 0;
 /// `tcs regress`: a significant change.
@@ -27,6 +29,7 @@ pub const HELP: &str = "Exit codes:
   3  simulate: the run failed numerically
   4  I/O error (or the output folder is locked by another tcs process)
   5  finished with failed runs (or a bench accuracy FAIL); --allow-failures gives 0
+  130/143  campaign run interrupted (SIGINT/SIGTERM): manifest updated, finish with --resume
 ";
 
 /// Marks an error as bad input (exit 2).

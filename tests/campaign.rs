@@ -92,6 +92,45 @@ fn same_bytes_on_1_and_2_threads() {
     }
 }
 
+/// SIGTERM (Ctrl-C is SIGINT, the same path): the manifest's counter is
+/// the journal's at once, exit 143, and --resume finishes to the same bytes.
+#[test]
+fn sigterm_writes_the_progress_counter_then_resume_is_identical() {
+    let dir = tmpdir("sigterm");
+    let file = write_campaign(&dir, SMALL);
+    let reference = dir.join("ref");
+    run_campaign(&file, &reference, &["--threads", "1"]);
+    let out = dir.join("termed");
+    let child = Command::new(env!("CARGO_BIN_EXE_tcs"))
+        .args(["campaign", "run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--threads", "2"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    loop {
+        let n = std::fs::read_to_string(out.join("runs.jsonl")).map(|t| t.lines().count()).unwrap_or(0);
+        if n >= 5 || t0.elapsed() > Duration::from_secs(60) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let st = Command::new("kill").arg("-TERM").arg(child.id().to_string()).status().unwrap();
+    assert!(st.success());
+    let o = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    let journal = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    let kept = journal.lines().count() as u64;
+    assert!(kept < 36, "finished before the signal: make the campaign longer");
+    assert_eq!(o.status.code(), Some(143), "{e}");
+    assert!(e.contains(&format!("interrupted: {} holds {kept} runs", out.display())), "{e}");
+    let m: serde_json::Value = serde_json::from_slice(&read(&out.join("manifest.json"))).unwrap();
+    assert_eq!(m["runs_done"], kept);
+    assert_eq!(m["complete"], false);
+    run_campaign(&file, &out, &["--resume"]);
+    assert_same(&reference, &out);
+}
+
 #[test]
 fn interrupt_then_resume_gives_the_same_bytes() {
     let dir = tmpdir("resume");

@@ -158,9 +158,47 @@ impl Manifest {
     }
 
     pub fn write(&self, dir: &Path) -> Result<(), RunnerError> {
+        let _one_at_a_time = MANIFEST_WRITE.lock().unwrap_or_else(|e| e.into_inner());
         let p = dir.join(MANIFEST);
         write_atomic(&p, (serde_json::to_string_pretty(self).expect("manifest") + "\n").as_bytes())
     }
+}
+
+/// Held while a manifest is written; [`write_interrupted_manifest`] keeps
+/// it until the process exits, so that no older count lands after its own.
+static MANIFEST_WRITE: Mutex<()> = Mutex::new(());
+/// Held around each journal append; [`write_interrupted_manifest`] keeps it
+/// too, so that the journal holds exactly the runs its manifest counts.
+static JOURNAL_WRITE: Mutex<()> = Mutex::new(());
+
+/// Keeps journal appends and manifest writes out until dropped (the
+/// process exits first).
+pub struct Guards {
+    _journal: std::sync::MutexGuard<'static, ()>,
+    _manifest: std::sync::MutexGuard<'static, ()>,
+}
+
+/// On an interrupt (SIGINT, SIGTERM): writes the manifest with the runs the
+/// journal holds now and returns the guard that keeps any other manifest
+/// write out until the caller exits. The journal itself needs nothing: each
+/// line is one write, and a torn last line is dropped by `--resume`.
+pub fn write_interrupted_manifest(
+    c: &Campaign,
+    shard: Option<Shard>,
+    dir: &Path,
+) -> Result<(u64, Guards), RunnerError> {
+    let journal_guard = JOURNAL_WRITE.lock().unwrap_or_else(|e| e.into_inner());
+    let guard = MANIFEST_WRITE.lock().unwrap_or_else(|e| e.into_inner());
+    let m = Manifest::new(c, shard, 0);
+    let done = journal_lines(&dir.join(RUNS))?.min(m.runs_in_scope);
+    // Every run done: the runner has written (or is about to write) the
+    // final manifest after compacting; leave it.
+    if done < m.runs_in_scope {
+        let m = Manifest::new(c, shard, done);
+        let p = dir.join(MANIFEST);
+        write_atomic(&p, (serde_json::to_string_pretty(&m).expect("manifest") + "\n").as_bytes())?;
+    }
+    Ok((done, Guards { _journal: journal_guard, _manifest: guard }))
 }
 
 /// Writes a file through a unique temporary and a rename, never through a
@@ -270,7 +308,7 @@ pub fn compact(path: &Path) -> Result<(), RunnerError> {
 
 /// Complete lines of a journal (what `--resume` would keep), without
 /// changing the file.
-fn journal_lines(path: &Path) -> Result<u64, RunnerError> {
+pub fn journal_lines(path: &Path) -> Result<u64, RunnerError> {
     let Some(f) = fsio::open_own(path)? else { return Ok(0) };
     let mut n = 0;
     let mut r = BufReader::new(f);
@@ -422,7 +460,11 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
                 }
             };
             let mut w = writer.lock().unwrap();
-            if let Err(e) = w.0.write_all(line.as_bytes()) {
+            let appended = {
+                let _one = JOURNAL_WRITE.lock().unwrap_or_else(|e| e.into_inner());
+                w.0.write_all(line.as_bytes())
+            };
+            if let Err(e) = appended {
                 *write_error.lock().unwrap() = Some(io(&journal, e));
                 return;
             }
