@@ -328,9 +328,10 @@ fn probe(base: &Value, thrust: f64, sets: &[(&str, f64)]) -> Probe {
         Ok(s) => s,
         Err(e) => return Probe { risks: None, failure: Some(e.to_string()) },
     };
-    match simulate(&s, &RunOptions::default(), &mut NoObserver) {
-        Ok(m) => Probe { risks: Some(m.risks), failure: None },
-        Err(e) => Probe { risks: None, failure: Some(e.to_string()) },
+    match crate::guard::catch_panic(|| simulate(&s, &RunOptions::default(), &mut NoObserver)) {
+        Ok(Ok(m)) => Probe { risks: Some(m.risks), failure: None },
+        Ok(Err(e)) => Probe { risks: None, failure: Some(e.to_string()) },
+        Err(panic) => Probe { risks: None, failure: Some(panic) },
     }
 }
 

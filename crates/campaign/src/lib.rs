@@ -9,6 +9,7 @@
 
 pub mod envelope;
 pub mod fsio;
+pub mod guard;
 pub mod json;
 pub mod limits;
 pub mod merge;

@@ -139,17 +139,11 @@ pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRe
     let opts = RunOptions { stop_at_first_risk, ..Default::default() };
     // A panic inside one run (a bug reached by some hostile value) is that
     // run's failure, not the campaign's end.
-    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| simulate(&scenario, &opts, &mut NoObserver)));
-    let result = match result {
+    let result = match crate::guard::catch_panic(|| simulate(&scenario, &opts, &mut NoObserver)) {
         Ok(r) => r,
-        Err(p) => {
-            let what = p
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| p.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown".into());
+        Err(what) => {
             rec.status = Status::NumericalFailure;
-            rec.message = Some(format!("panic: {what}"));
+            rec.message = Some(what);
             return rec;
         }
     };

@@ -1,0 +1,30 @@
+//! A panic inside one run is that run's failure, not the campaign's end.
+
+/// Runs `f`; a panic becomes `Err("panic: <message>")`. (The panic hook
+/// still prints the message and location on stderr.)
+pub fn catch_panic<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|p| {
+        let what = p
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown".into());
+        format!("panic: {what}")
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::catch_panic;
+
+    #[test]
+    fn a_panic_becomes_a_message() {
+        assert_eq!(catch_panic(|| 7), Ok(7));
+        let v: Vec<u32> = Vec::new();
+        let i = v.len() + 3;
+        let e = catch_panic(|| v[i]).unwrap_err();
+        assert_eq!(e, "panic: index out of bounds: the len is 0 but the index is 3");
+        let e = catch_panic(|| -> u8 { panic!("custom {}", 5) }).unwrap_err();
+        assert_eq!(e, "panic: custom 5");
+    }
+}
