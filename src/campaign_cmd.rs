@@ -116,9 +116,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         Some(s) => shard_folder(&base_out, s),
         None => base_out,
     };
-    if a.threads == Some(0) {
-        return Err(BadInput("--threads: must be at least 1".into()).into());
-    }
+    crate::input::check_threads(a.threads)?;
     let _lock = tcs_campaign::fsio::DirLock::acquire(&out).map_err(crate::input::fs_error)?;
     if a.dry_run {
         let n = runner::dry_run(&c, &out, a.shard).map_err(runner_error)?;

@@ -21,9 +21,7 @@ pub fn envelope(
     let f: EnvelopeFile = crate::input::read_json(file)?;
     let env = Envelope::new(f).map_err(|e| BadInput(format!("{}: {e}", file.display())))?;
     let out: PathBuf = out.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("reports").join(&env.file.name));
-    if threads == Some(0) {
-        return Err(BadInput("--threads: must be at least 1".into()).into());
-    }
+    crate::input::check_threads(threads)?;
     let _lock = fsio::DirLock::acquire(&out).map_err(fs_error)?;
     fsio::check_targets(&out, &["envelope.json", "envelope.md"]).map_err(fs_error)?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build()?;

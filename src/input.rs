@@ -39,3 +39,12 @@ pub fn read_json<T: DeserializeOwned + Serialize>(path: &Path) -> anyhow::Result
 pub fn parse_json<T: DeserializeOwned + Serialize>(text: &str, origin: &str) -> anyhow::Result<T> {
     tcs_campaign::json::parse(text, origin).map_err(|e| BadInput(e.to_string()).into())
 }
+
+/// `--threads N`: 1 ..= [`tcs_campaign::limits::MAX_THREADS`].
+pub fn check_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    let max = tcs_campaign::limits::MAX_THREADS;
+    match threads {
+        Some(n) if n == 0 || n > max => Err(BadInput(format!("--threads: must be in 1..={max}, got {n}")).into()),
+        _ => Ok(()),
+    }
+}

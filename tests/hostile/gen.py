@@ -214,6 +214,7 @@ case("riskmap-normal-huge-bins",
      camp(dispersions={Z: {"normal": {"mean": 0, "std": 1e306}}}, risk_map=[{"field": Z, "bins": 3}]), RUN, 5,
      "4 of 4 runs failed (first indices: 0, 1, 2, 3)")
 case("campaign-threads-zero", camp(), RUN + " --threads 0", 2, "--threads")
+case("campaign-threads-huge", camp(), RUN + " --threads 1000000", 2, "--threads: must be in 1..=4096")
 for s, frag in [("0/4", "--shard"), ("5/4", "--shard"), ("x", "--shard"), ("1/0", "--shard"), ("1-4", "--shard")]:
     case("campaign-shard-" + s.replace("/", "-of-"), camp(), RUN + " --shard " + s, 2, frag)
 case("slurm-shards-zero", camp(), "campaign slurm {file} --shards 0 --out {out}", 2, "--shards")
@@ -262,6 +263,7 @@ for name, kw, frag in [
     ("unknown-field", dict(axis=[]), "unknown field `axis`"),
 ]:
     case("envelope-" + name, env(**kw), ENV, 2, frag)
+case("envelope-threads-huge", env(), ENV + " --threads 99999999", 2, "--threads: must be in 1..=4096")
 def plane(**kw):
     p = {"name": "p", "x": axis()[0], "y": dict(axis()[0], field=Z, name="w"), "tolerance": 0.01}
     p.update(kw)

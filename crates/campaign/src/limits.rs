@@ -30,3 +30,5 @@ pub const MAX_INPUT_BYTES: u64 = 16 * 1024 * 1024;
 /// Size of an output file read back (risk_map.json, summary.json, envelope.json,
 /// metrics.json, timeseries.csv) in bytes.
 pub const MAX_OUTPUT_READ_BYTES: u64 = 1024 * 1024 * 1024;
+/// Worker threads (`--threads`): each is a real thread with its own stack.
+pub const MAX_THREADS: usize = 4096;
