@@ -28,6 +28,7 @@ pub fn runner_error(e: RunnerError) -> anyhow::Error {
     match e {
         RunnerError::Conflict(m) => BadInput(m).into(),
         RunnerError::Io(m) => exit::Io(m).into(),
+        RunnerError::File(e) => crate::input::fs_error(e),
     }
 }
 

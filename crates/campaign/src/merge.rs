@@ -24,15 +24,11 @@ pub enum MergeError {
     /// Different campaigns, a damaged folder, or no shards.
     #[error("{0}")]
     NotComparable(String),
+    #[error(transparent)]
+    File(#[from] FsError),
     /// Indices missing or present more than once.
     #[error("{message}")]
     Incomplete { message: String, missing: Vec<u64>, duplicated: Vec<u64> },
-}
-
-impl From<FsError> for MergeError {
-    fn from(e: FsError) -> Self {
-        RunnerError::from(e).into()
-    }
 }
 
 impl From<RunnerError> for MergeError {
@@ -40,6 +36,7 @@ impl From<RunnerError> for MergeError {
         match e {
             RunnerError::Io(m) => MergeError::Io(m),
             RunnerError::Conflict(m) => MergeError::NotComparable(m),
+            RunnerError::File(e) => MergeError::File(e),
         }
     }
 }

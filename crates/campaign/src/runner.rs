@@ -75,20 +75,14 @@ pub enum RunnerError {
     /// The output folder belongs to something else, or its files are damaged.
     #[error("{0}")]
     Conflict(String),
+    /// A file that cannot be read or written safely (a planted link, a
+    /// device, too large, a locked folder, or an I/O error).
+    #[error(transparent)]
+    File(#[from] FsError),
 }
 
 fn io(path: &Path, e: std::io::Error) -> RunnerError {
     RunnerError::Io(format!("{}: {e}", path.display()))
-}
-
-impl From<FsError> for RunnerError {
-    fn from(e: FsError) -> Self {
-        if e.is_bad_input() {
-            RunnerError::Conflict(e.to_string())
-        } else {
-            RunnerError::Io(e.to_string())
-        }
-    }
 }
 
 /// Every file name tcs writes in a campaign folder: none may be a link.
