@@ -27,7 +27,8 @@ pub fn default_out(c: &Campaign) -> PathBuf {
 pub fn runner_error(e: RunnerError) -> anyhow::Error {
     match e {
         RunnerError::Conflict(m) => BadInput(m).into(),
-        RunnerError::Io(m) => anyhow::anyhow!(m),
+        RunnerError::Io(m) => exit::Io(m).into(),
+        RunnerError::File(e) => crate::input::fs_error(e),
     }
 }
 
@@ -38,6 +39,7 @@ pub struct Args {
     pub resume: bool,
     pub dry_run: bool,
     pub quiet: bool,
+    pub allow_failures: bool,
     pub shard: Option<Shard>,
     /// Where the shard came from (printed).
     pub shard_source: Option<String>,
@@ -115,9 +117,8 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         Some(s) => shard_folder(&base_out, s),
         None => base_out,
     };
-    if a.threads == Some(0) {
-        return Err(BadInput("--threads: must be at least 1".into()).into());
-    }
+    crate::input::check_threads(a.threads)?;
+    let _lock = tcs_campaign::fsio::DirLock::acquire(&out).map_err(crate::input::fs_error)?;
     if a.dry_run {
         let n = runner::dry_run(&c, &out, a.shard).map_err(runner_error)?;
         if !a.quiet {
@@ -142,10 +143,11 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             c.total_runs(),
             c.samples,
             c.file.thrust_n.len(),
-            &c.hash[..12],
+            runner::short_hash(&c.hash),
             out.display()
         );
     }
+    on_interrupt_write_manifest(&c, a.shard, &out);
     let outcome = runner::run(&c, &cfg, &progress).map_err(runner_error)?;
     let map = runner::write_reports(&c, &out).map_err(runner_error)?;
     if !a.quiet {
@@ -168,7 +170,93 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             println!("wrote {}/risk_map.json, summary.json, runs.jsonl, manifest.json", out.display());
         }
     }
-    Ok(exit::OK)
+    let (failed, first) = failed_runs(&out.join(runner::RUNS)).map_err(runner_error)?;
+    Ok(failures_code(failed, &first, outcome.in_scope, a.allow_failures))
+}
+
+/// SIGINT and SIGTERM (Ctrl-C, `scancel`, a batch time limit): the manifest
+/// gets the journal's count at once, then the process exits 128 + signal.
+/// The signals are blocked in every thread and taken by one waiting thread,
+/// so no run is cut inside a write.
+#[cfg(unix)]
+fn on_interrupt_write_manifest(c: &Campaign, shard: Option<Shard>, out: &Path) {
+    // SAFETY: plain libc calls on a local signal set; the mask is set
+    // before the worker threads exist, which inherit it.
+    let set = unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        libc::sigaddset(&mut set, libc::SIGINT);
+        libc::sigaddset(&mut set, libc::SIGTERM);
+        libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
+        set
+    };
+    let (c, out) = (c.clone(), out.to_path_buf());
+    std::thread::spawn(move || {
+        let mut sig: libc::c_int = 0;
+        // SAFETY: waits on the set blocked above.
+        if unsafe { libc::sigwait(&set, &mut sig) } != 0 {
+            return;
+        }
+        match runner::write_interrupted_manifest(&c, shard, &out) {
+            Ok((done, _guard)) => {
+                eprintln!(
+                    "interrupted: {} holds {done} runs; finish with --resume (same --out{})",
+                    out.display(),
+                    if shard.is_some() { " and --shard" } else { "" }
+                );
+                std::process::exit(128 + sig);
+            }
+            Err(e) => {
+                eprintln!("interrupted: {e}");
+                std::process::exit(128 + sig);
+            }
+        }
+    });
+}
+
+#[cfg(not(unix))]
+fn on_interrupt_write_manifest(_: &Campaign, _: Option<Shard>, _: &Path) {}
+
+/// How many runs of the journal did not complete (numerical failure,
+/// invalid sample, caught panic), and the first few indices.
+pub fn failed_runs(journal: &Path) -> Result<(u64, Vec<u64>), RunnerError> {
+    let mut n = 0;
+    let mut first = Vec::new();
+    let records = report::records(journal).map_err(|e| RunnerError::Io(format!("{}: {e}", journal.display())))?;
+    for r in records {
+        let r = r.map_err(|e| RunnerError::Io(format!("{}: {e}", journal.display())))?;
+        if r.status != tcs_campaign::Status::Ok {
+            n += 1;
+            if first.len() < FIRST_FAILED {
+                first.push(r.index);
+            }
+        }
+    }
+    Ok((n, first))
+}
+
+/// Failed-run indices named in the message.
+pub const FIRST_FAILED: usize = 10;
+
+/// Prints the failed runs on stderr (never silent) and gives the exit code:
+/// 5 when some failed, unless `allow` (then 0 with the same message).
+pub fn failures_code(failed: u64, first: &[u64], of: u64, allow: bool) -> i32 {
+    if failed == 0 {
+        return exit::OK;
+    }
+    let list: Vec<String> = first.iter().map(u64::to_string).collect();
+    let more = if failed as usize > first.len() { ", ..." } else { "" };
+    eprintln!(
+        "{}: {failed} of {of} runs failed (first indices: {}{more}); their records carry the message{}",
+        if allow { "warning" } else { "error" },
+        list.join(", "),
+        if allow { "" } else { "; exit 5 (pass --allow-failures to accept)" }
+    );
+    if allow {
+        exit::OK
+    } else {
+        exit::FAILED_RUNS
+    }
 }
 
 /// Progress on stderr: a bar on a terminal, plain lines every 10 s

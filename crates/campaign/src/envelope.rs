@@ -24,6 +24,7 @@ use sha2::{Digest, Sha256};
 use tcs_core::sim::{simulate, RunOptions};
 use tcs_core::{NoObserver, RiskSet, Risks, Scenario};
 
+use crate::limits::{MAX_BISECTIONS, MAX_RAYS, MAX_RUNS, MAX_SCALES, MAX_SCAN_POINTS, MAX_THRUST_LEVELS};
 use crate::paths;
 use crate::spec::{CampaignFile, Distribution, NormalSpec, SpecError};
 use crate::stats::clopper_pearson_upper;
@@ -139,11 +140,31 @@ fn check_axis(field: &str, a: &AxisSpec, valid: &[String]) -> Result<(), SpecErr
     if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi) {
         return Err(err(format!("{field}.range"), format!("needs 0 ≤ lo < hi, got [{lo}, {hi}]")));
     }
-    if a.scan_points < 2 {
-        return Err(err(format!("{field}.scan_points"), format!("must be ≥ 2, got {}", a.scan_points)));
+    if a.scan_points < 2 || a.scan_points > MAX_SCAN_POINTS {
+        return Err(err(
+            format!("{field}.scan_points"),
+            format!("must be in 2..={MAX_SCAN_POINTS}, got {}", a.scan_points),
+        ));
+    }
+    if !((hi - lo) * a.scan_points as f64).is_finite() {
+        return Err(err(
+            format!("{field}.range"),
+            format!("[{lo:?}, {hi:?}] is too wide: the scan magnitudes would not be finite numbers"),
+        ));
     }
     if !(a.tolerance.is_finite() && a.tolerance > 0.0) {
         return Err(err(format!("{field}.tolerance"), format!("must be > 0, got {}", a.tolerance)));
+    }
+    // Below the spacing of doubles on the range a bisection cannot narrow.
+    let resolution = 8.0 * f64::EPSILON * hi;
+    if a.tolerance < resolution {
+        return Err(err(
+            format!("{field}.tolerance"),
+            format!(
+                "{:?} is below the floating-point resolution {resolution:.3e} of the range [{lo}, {hi}]",
+                a.tolerance
+            ),
+        ));
     }
     Ok(())
 }
@@ -161,8 +182,15 @@ pub struct Envelope {
 
 impl Envelope {
     pub fn new(file: EnvelopeFile) -> Result<Self, SpecError> {
+        crate::spec::check_name("name", &file.name)?;
         if file.thrust_n.is_empty() {
             return Err(err("thrust_n", "needs at least one thrust level"));
+        }
+        if file.thrust_n.len() > MAX_THRUST_LEVELS {
+            return Err(err(
+                "thrust_n",
+                format!("at most {MAX_THRUST_LEVELS} thrust levels, got {}", file.thrust_n.len()),
+            ));
         }
         for (i, f) in file.thrust_n.iter().enumerate() {
             if !(f.is_finite() && *f >= 0.0) {
@@ -181,11 +209,20 @@ impl Envelope {
         for (i, p) in file.planes.iter().enumerate() {
             check_axis(&format!("planes[{i}].x"), &p.x, &valid)?;
             check_axis(&format!("planes[{i}].y"), &p.y, &valid)?;
-            if p.rays < 2 || p.scan_points < 2 {
-                return Err(err(format!("planes[{i}]"), "needs rays ≥ 2 and scan_points ≥ 2"));
+            if p.rays < 2 || p.rays > MAX_RAYS {
+                return Err(err(format!("planes[{i}].rays"), format!("must be in 2..={MAX_RAYS}, got {}", p.rays)));
             }
-            if !(p.tolerance > 0.0 && p.tolerance < 1.0) {
-                return Err(err(format!("planes[{i}].tolerance"), "must be in (0, 1) (fraction of the ray)"));
+            if p.scan_points < 2 || p.scan_points > MAX_SCAN_POINTS {
+                return Err(err(
+                    format!("planes[{i}].scan_points"),
+                    format!("must be in 2..={MAX_SCAN_POINTS}, got {}", p.scan_points),
+                ));
+            }
+            if !(p.tolerance >= 1e-12 && p.tolerance < 1.0) {
+                return Err(err(
+                    format!("planes[{i}].tolerance"),
+                    format!("must be in [1e-12, 1) (fraction of the ray), got {}", p.tolerance),
+                ));
             }
         }
         if let Some(pr) = &file.probabilistic {
@@ -194,9 +231,25 @@ impl Envelope {
             if pr.scales.is_empty() || pr.scales.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
                 return Err(err("probabilistic.scales", "needs finite scales ≥ 0"));
             }
-            for (i, &sc) in pr.scales.iter().enumerate() {
-                scaled_campaign(&pr.campaign, sc)
-                    .map_err(|e| err(format!("probabilistic.scales[{i}]"), format!("scale {sc}: {e}")))?;
+            if pr.scales.len() > MAX_SCALES {
+                return Err(err(
+                    "probabilistic.scales",
+                    format!("at most {MAX_SCALES} scales, got {}", pr.scales.len()),
+                ));
+            }
+            // Every scaled campaign must validate (a scale of 0 collapses a
+            // uniform to a point, which a risk-map axis cannot bin).
+            let mut runs: u64 = 0;
+            for (k, &sc) in pr.scales.iter().enumerate() {
+                let c = crate::spec::Campaign::new(scaled_campaign(&pr.campaign, sc))
+                    .map_err(|e| err(format!("probabilistic.scales[{k}]"), format!("scale {sc}: {e}")))?;
+                runs = runs.saturating_add(c.total_runs());
+            }
+            if runs > MAX_RUNS {
+                return Err(err(
+                    "probabilistic.scales",
+                    format!("{runs} runs over all scales exceed the limit of {MAX_RUNS}"),
+                ));
             }
             if !(pr.target > 0.0 && pr.target < 1.0) {
                 return Err(err("probabilistic.target", format!("must be in (0, 1), got {}", pr.target)));
@@ -248,9 +301,10 @@ fn probe(base: &Value, thrust: f64, sets: &[(&str, f64)]) -> Probe {
         Ok(s) => s,
         Err(e) => return Probe { risks: None, failure: Some(e.to_string()) },
     };
-    match simulate(&s, &RunOptions::default(), &mut NoObserver) {
-        Ok(m) => Probe { risks: Some(m.risks), failure: None },
-        Err(e) => Probe { risks: None, failure: Some(e.to_string()) },
+    match crate::guard::catch_panic(|| simulate(&s, &RunOptions::default(), &mut NoObserver)) {
+        Ok(Ok(m)) => Probe { risks: Some(m.risks), failure: None },
+        Ok(Err(e)) => Probe { risks: None, failure: Some(e.to_string()) },
+        Err(panic) => Probe { risks: None, failure: Some(panic) },
     }
 }
 
@@ -382,7 +436,7 @@ fn midpoint(lo: f64, hi: f64) -> Option<f64> {
 }
 
 /// At most this many bisection rounds (each halves every open bracket).
-const MAX_ROUNDS: usize = 200;
+const MAX_ROUNDS: usize = MAX_BISECTIONS as usize;
 
 /// Refines every safe/unsafe switch of every criterion in the pool of
 /// probes until each bracket is narrower than `tol` (or at floating-point
@@ -450,7 +504,7 @@ fn bisect_ray(
 ) -> (f64, Probe, u64) {
     let (mut lo, mut hi, mut phi) = (a, b, pb.clone());
     let mut runs = 0;
-    while hi - lo > tol {
+    while hi - lo > tol && runs < MAX_BISECTIONS as u64 {
         let Some(m) = midpoint(lo, hi) else { break };
         let pm = f(m);
         runs += 1;
@@ -472,13 +526,11 @@ fn scan_point(m: f64, p: &Probe) -> ScanPoint {
     }
 }
 
-/// The campaign with its dispersions scaled by `s` (its risk map plays no
-/// part in the probabilistic envelope, and a scale of 0 fixes its axes).
-fn scaled_campaign(c: &CampaignFile, s: f64) -> Result<crate::spec::Campaign, SpecError> {
+/// The campaign with every dispersion scaled by `s`.
+pub fn scaled_campaign(c: &CampaignFile, s: f64) -> CampaignFile {
     let mut cf = c.clone();
-    cf.risk_map.clear();
     cf.dispersions = cf.dispersions.iter().map(|(k, d)| (k.clone(), scale_distribution(d, s))).collect();
-    crate::spec::Campaign::new(cf)
+    cf
 }
 
 /// Scales a distribution's spread about its centre by `s`.
@@ -634,8 +686,11 @@ pub fn run(env: &Envelope, on_probe: &(dyn Fn() + Sync)) -> EnvelopeReport {
     if let Some(pr) = &f.probabilistic {
         let crit = risk_set("", &pr.risks, env.risks).unwrap_or(env.risks);
         // Every scale validated in `Envelope::new`.
-        let campaigns: Vec<(f64, crate::spec::Campaign)> =
-            pr.scales.iter().filter_map(|&s| scaled_campaign(&pr.campaign, s).ok().map(|c| (s, c))).collect();
+        let campaigns: Vec<(f64, crate::spec::Campaign)> = pr
+            .scales
+            .iter()
+            .filter_map(|&s| crate::spec::Campaign::new(scaled_campaign(&pr.campaign, s)).ok().map(|c| (s, c)))
+            .collect();
         let runs_per: Vec<Vec<Vec<bool>>> = campaigns
             .iter()
             .map(|(_, c)| {

@@ -8,6 +8,10 @@
 //! classifies them into risk maps and margin summaries ([`stats`]).
 
 pub mod envelope;
+pub mod fsio;
+pub mod guard;
+pub mod json;
+pub mod limits;
 pub mod merge;
 pub mod paths;
 pub mod rare;

@@ -144,6 +144,9 @@ pub struct Work {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunRecord {
     pub index: u64,
+    /// The campaign this run belongs to (`Campaign::hash`): readers refuse
+    /// records of another campaign (`--resume`, `merge`).
+    pub campaign_hash: String,
     pub thrust_n: f64,
     pub sample: u64,
     /// Applied value of every dispersed field.
@@ -166,6 +169,7 @@ impl RunRecord {
     pub fn planned(spec: &RunSpec) -> Self {
         Self {
             index: spec.index,
+            campaign_hash: String::new(),
             thrust_n: spec.thrust_n,
             sample: spec.sample,
             values: spec.values.iter().cloned().collect(),
@@ -184,6 +188,7 @@ impl RunRecord {
 pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRecord {
     let spec = sampler.run(index);
     let mut rec = RunRecord::planned(&spec);
+    rec.campaign_hash = sampler.campaign_hash().to_string();
     let scenario = match sampler.scenario(&spec) {
         Ok(s) => s,
         Err(e) => {
@@ -195,7 +200,18 @@ pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRe
     // A classify-only campaign stops at its first counted risk: stopping at
     // an uncounted one (an early slack) would hide the counted ones.
     let opts = RunOptions { stop_at_first_of: stop_at_first_risk.then_some(sampler.counted()), ..Default::default() };
-    match simulate(&scenario, &opts, &mut NoObserver) {
+    // A panic inside one run (a bug reached by some hostile value) is that
+    // run's failure, not the campaign's end.
+    let result = match crate::guard::catch_panic(|| simulate(&scenario, &opts, &mut NoObserver)) {
+        Ok(r) => r,
+        Err(what) => {
+            rec.status = Status::NumericalFailure;
+            rec.end_reason = Some(EndReason::NumericalFailure);
+            rec.message = Some(what);
+            return rec;
+        }
+    };
+    match result {
         Ok(m) => {
             rec.end_reason = Some(m.end_reason);
             rec.risks = m.risks;

@@ -322,6 +322,11 @@ fn slopes<const M: usize>(lo: &[f64; M], hi: &[f64; M], dt: f64) -> [f64; M] {
     d
 }
 
+/// An interior excursion of a cable's switching function counts as a switch
+/// when it passes 0 by more than k times this length (1 nm: a thousandth of
+/// the 1 µm slack margin).
+const EXCURSION_M: f64 = 1e-9;
+
 /// 10 000 cable switches within this span of simulated time are a stall.
 const CHATTER_SPAN_S: f64 = 1e-4;
 /// At most this many cable switches in one run (a reorbit's rebounds and
@@ -539,8 +544,9 @@ impl Tracks {
 }
 
 /// Locates a cable switch on [t, t1]: a change of the sign of h from the
-/// cable's mode at t1, or an interior excursion the slopes reveal. Returns
-/// the first point where the new mode holds.
+/// cable's mode at t1, or an interior excursion the slopes reveal that
+/// passes 0 by more than `excursion_n`. Returns the first point where the
+/// new mode holds.
 #[allow(clippy::too_many_arguments)]
 fn cable_switch(
     g: &mut impl FnMut(f64) -> f64,
@@ -549,6 +555,7 @@ fn cable_switch(
     (h0, h1): (f64, f64),
     (d0, d1): (f64, f64),
     tol: f64,
+    excursion_n: f64,
 ) -> Option<f64> {
     let wrong = |h: f64| (h > 0.0) != taut;
     let mut end = (t1, h1);
@@ -561,7 +568,10 @@ fn cable_switch(
         }
         let (te, ve) = golden_max(|s| sign * g(s), t, t1, 1e-9 * (t1 - t));
         let he = sign * ve;
-        if !wrong(he) {
+        // An excursion of a nanometre's spring force is no switch: a cable
+        // just switched sits at h = 0, and the dense output's error alone
+        // would make it ping-pong between its modes.
+        if !wrong(he) || he.abs() < excursion_n {
             return None;
         }
         end = (te, he);
@@ -722,7 +732,9 @@ fn drive<S: Stepper<{ crate::model::N }>>(
                 switch_evals += 1;
                 model.kinematics(&dense.eval(s)).cables[c].switch_value(k)
             };
-            let found = cable_switch(&mut g, modes[c], (t, t1), (sw_a[c], sw1[c]), (dsw_a[c], dsw1[c]), ev_tol);
+            let excursion_n = k * EXCURSION_M;
+            let found =
+                cable_switch(&mut g, modes[c], (t, t1), (sw_a[c], sw1[c]), (dsw_a[c], dsw1[c]), ev_tol, excursion_n);
             if let Some(ts) = found {
                 if ts < t_cut {
                     t_cut = ts;
