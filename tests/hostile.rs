@@ -6,49 +6,15 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// No case may take longer (a hang); validation failures take milliseconds.
 pub const CASE_LIMIT: Duration = Duration::from_secs(30);
 
 /// Runs `tcs args` with a wall-clock kill; (exit code, stdout + stderr, seconds).
 pub fn run_limited(args: &[String], cwd: &Path) -> (Option<i32>, String, f64) {
-    let t0 = Instant::now();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tcs"))
-        .args(args)
-        .current_dir(cwd)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("run tcs");
-    // Read both pipes on threads so that a chatty child never blocks.
-    let mut out = child.stdout.take().unwrap();
-    let mut err = child.stderr.take().unwrap();
-    let to = std::thread::spawn(move || {
-        let mut s = String::new();
-        std::io::Read::read_to_string(&mut out, &mut s).ok();
-        s
-    });
-    let te = std::thread::spawn(move || {
-        let mut s = String::new();
-        std::io::Read::read_to_string(&mut err, &mut s).ok();
-        s
-    });
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break Some(s);
-        }
-        if t0.elapsed() > CASE_LIMIT {
-            child.kill().ok();
-            child.wait().ok();
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    };
-    let text = to.join().unwrap() + &te.join().unwrap();
-    (status.and_then(|s| s.code()), text, t0.elapsed().as_secs_f64())
+    let (status, out, err, secs) = common::tcs_limited(args, Some(cwd), CASE_LIMIT);
+    (status.and_then(|s| s.code()), out + &err, secs)
 }
 
 struct Case {

@@ -24,41 +24,8 @@ fn run(args: &[&str], cwd: &Path) -> (Option<i32>, String) {
 }
 
 fn hostile_run(args: &[String], cwd: &Path) -> (Option<i32>, String, f64) {
-    use std::process::{Command, Stdio};
-    use std::time::{Duration, Instant};
-    let t0 = Instant::now();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tcs"))
-        .args(args)
-        .current_dir(cwd)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut out = child.stdout.take().unwrap();
-    let mut err = child.stderr.take().unwrap();
-    let to = std::thread::spawn(move || {
-        let mut s = String::new();
-        std::io::Read::read_to_string(&mut out, &mut s).ok();
-        s
-    });
-    let te = std::thread::spawn(move || {
-        let mut s = String::new();
-        std::io::Read::read_to_string(&mut err, &mut s).ok();
-        s
-    });
-    let status = loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            break Some(st);
-        }
-        if t0.elapsed() > Duration::from_secs(30) {
-            child.kill().ok();
-            child.wait().ok();
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    };
-    (status.and_then(|s| s.code()), to.join().unwrap() + &te.join().unwrap(), t0.elapsed().as_secs_f64())
+    let (status, out, err, secs) = common::tcs_limited(args, Some(cwd), std::time::Duration::from_secs(30));
+    (status.and_then(|s| s.code()), out + &err, secs)
 }
 
 fn expect(args: &[&str], cwd: &Path, code: i32, fragment: &str) -> String {

@@ -7,8 +7,7 @@
 mod common;
 
 use std::path::Path;
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use proptest::prelude::*;
 
@@ -17,34 +16,9 @@ pub const CASES: u32 = 48;
 const LIMIT: Duration = Duration::from_secs(30);
 
 fn run(args: &[&str]) -> (Option<i32>, String) {
-    let t0 = Instant::now();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tcs"))
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut err = child.stderr.take().unwrap();
-    let te = std::thread::spawn(move || {
-        let mut s = String::new();
-        std::io::Read::read_to_string(&mut err, &mut s).ok();
-        s
-    });
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break Some(s);
-        }
-        if t0.elapsed() > LIMIT {
-            child.kill().ok();
-            child.wait().ok();
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    };
-    let text = te.join().unwrap();
+    let (status, _, err, _) = common::tcs_limited(args, None, LIMIT);
     assert!(status.is_some(), "{args:?} did not end within {LIMIT:?}");
-    (status.and_then(|s| s.code()), text)
+    (status.and_then(|s| s.code()), err)
 }
 
 fn numbers(text: &str) -> Vec<(usize, usize)> {

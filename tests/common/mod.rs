@@ -11,6 +11,45 @@ pub fn tcs(args: &[&str]) -> std::process::Output {
     std::process::Command::new(env!("CARGO_BIN_EXE_tcs")).args(args).output().expect("run tcs")
 }
 
+/// Runs `tcs args` (in `cwd`, when given) with a wall-clock kill after
+/// `limit`: (exit status, None when killed at the limit; stdout; stderr;
+/// seconds). Both pipes are read on threads, so a chatty child never blocks.
+pub fn tcs_limited<S: AsRef<std::ffi::OsStr>>(
+    args: &[S],
+    cwd: Option<&std::path::Path>,
+    limit: std::time::Duration,
+) -> (Option<std::process::ExitStatus>, String, String, f64) {
+    use std::process::{Command, Stdio};
+    let t0 = std::time::Instant::now();
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tcs"));
+    cmd.args(args).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
+    if let Some(d) = cwd {
+        cmd.current_dir(d);
+    }
+    let mut child = cmd.spawn().expect("run tcs");
+    let read = |mut r: Box<dyn std::io::Read + Send>| {
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            r.read_to_string(&mut s).ok();
+            s
+        })
+    };
+    let to = read(Box::new(child.stdout.take().unwrap()));
+    let te = read(Box::new(child.stderr.take().unwrap()));
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break Some(st);
+        }
+        if t0.elapsed() > limit {
+            child.kill().ok();
+            child.wait().ok();
+            break None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    (status, to.join().unwrap(), te.join().unwrap(), t0.elapsed().as_secs_f64())
+}
+
 /// A fresh temporary folder, unique to this test process and `name`.
 pub fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("tcs-test-{}-{name}", std::process::id()));
