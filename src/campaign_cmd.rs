@@ -27,7 +27,9 @@ pub fn default_out(c: &Campaign) -> PathBuf {
 pub fn runner_error(e: RunnerError) -> anyhow::Error {
     match e {
         RunnerError::Conflict(m) => BadInput(m).into(),
-        RunnerError::Io(m) => exit::Io(m).into(),
+        e @ (RunnerError::Io { .. } | RunnerError::ThreadPool(_) | RunnerError::Record { .. }) => {
+            exit::Io(e.to_string()).into()
+        }
         RunnerError::File(e) => crate::input::fs_error(e),
     }
 }
@@ -222,9 +224,9 @@ fn on_interrupt_write_manifest(_: &Campaign, _: Option<Shard>, _: &Path) {}
 pub fn failed_runs(journal: &Path) -> Result<(u64, Vec<u64>), RunnerError> {
     let mut n = 0;
     let mut first = Vec::new();
-    let records = report::records(journal).map_err(|e| RunnerError::Io(format!("{}: {e}", journal.display())))?;
+    let records = report::records(journal).map_err(|e| RunnerError::Io { path: journal.to_path_buf(), source: e })?;
     for r in records {
-        let r = r.map_err(|e| RunnerError::Io(format!("{}: {e}", journal.display())))?;
+        let r = r.map_err(|e| RunnerError::Io { path: journal.to_path_buf(), source: e })?;
         if r.status != tcs_campaign::Status::Ok {
             n += 1;
             if first.len() < FIRST_FAILED {

@@ -24,7 +24,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<i32> {
             );
             Ok(exit::OK)
         }
-        Err(MergeError::Io(m)) => Err(exit::Io(m).into()),
+        Err(e @ MergeError::Io { .. }) => Err(exit::Io(e.to_string()).into()),
         Err(MergeError::File(e)) => Err(crate::input::fs_error(e)),
         Err(e) => Err(BadInput(e.to_string()).into()),
     }

@@ -19,8 +19,13 @@ use crate::spec::{Campaign, CampaignFile};
 /// Why shards could not be merged.
 #[derive(Debug, thiserror::Error)]
 pub enum MergeError {
-    #[error("{0}")]
-    Io(String),
+    /// Reading or writing `path` failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
     /// Different campaigns, a damaged folder, or no shards.
     #[error("{0}")]
     NotComparable(String),
@@ -34,8 +39,9 @@ pub enum MergeError {
 impl From<RunnerError> for MergeError {
     fn from(e: RunnerError) -> Self {
         match e {
-            RunnerError::Io(m) => MergeError::Io(m),
+            RunnerError::Io { path, source } => MergeError::Io { path, source },
             RunnerError::Conflict(m) => MergeError::NotComparable(m),
+            e @ (RunnerError::ThreadPool(_) | RunnerError::Record { .. }) => MergeError::NotComparable(e.to_string()),
             RunnerError::File(e) => MergeError::File(e),
         }
     }
@@ -69,7 +75,7 @@ pub fn shard_dirs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>, MergeError> {
                     p.is_dir() && p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("shard-"))
                 })
                 .collect(),
-            Err(e) => return Err(MergeError::Io(format!("{}: {e}", d.display()))),
+            Err(e) => return Err(MergeError::Io { path: d.to_path_buf(), source: e }),
         };
         subs.sort();
         if subs.is_empty() {
@@ -173,7 +179,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
     match fs::remove_file(out.join(MANIFEST)) {
         Ok(()) => {}
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-        Err(e) => return Err(MergeError::Io(format!("{}: {e}", out.join(MANIFEST).display()))),
+        Err(e) => return Err(MergeError::Io { path: out.join(MANIFEST), source: e }),
     }
     fsio::write_with(&journal, |w| lines.values().try_for_each(|l| w.write_all(l)))?;
     runner::write_campaign_copy(&c, out)?;

@@ -70,8 +70,19 @@ pub struct Manifest {
 /// Why a campaign could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum RunnerError {
-    #[error("{0}")]
-    Io(String),
+    /// Reading or writing `path` failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The worker pool could not be started.
+    #[error("thread pool: {0}")]
+    ThreadPool(String),
+    /// Run `index`'s record could not be serialised.
+    #[error("run {index}: record: {message}")]
+    Record { index: u64, message: String },
     /// The output folder belongs to something else, or its files are damaged.
     #[error("{0}")]
     Conflict(String),
@@ -82,7 +93,7 @@ pub enum RunnerError {
 }
 
 fn io(path: &Path, e: std::io::Error) -> RunnerError {
-    RunnerError::Io(format!("{}: {e}", path.display()))
+    RunnerError::Io { path: path.to_path_buf(), source: e }
 }
 
 /// Every file name tcs writes in a campaign folder: none may be a link.
@@ -264,7 +275,8 @@ pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool
 
 /// Rewrites the journal in index order, one line per index (first wins).
 pub fn compact(path: &Path) -> Result<(), RunnerError> {
-    let file = fsio::open_own(path)?.ok_or_else(|| RunnerError::Io(format!("{}: missing", path.display())))?;
+    let file =
+        fsio::open_own(path)?.ok_or_else(|| io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "missing")))?;
     let mut reader = BufReader::new(file);
     let mut spans: Vec<(u64, u64, usize)> = Vec::new();
     let mut offset = 0u64;
@@ -432,7 +444,7 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| RunnerError::Io(format!("thread pool: {e}")))?;
+        .map_err(|e| RunnerError::ThreadPool(e.to_string()))?;
     let file = fsio::open_append(&journal)?;
     let writer = Mutex::new((file, already, Instant::now()));
     let write_error: Mutex<Option<RunnerError>> = Mutex::new(None);
@@ -449,7 +461,7 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
             let line = match serde_json::to_string(&rec) {
                 Ok(l) => l + "\n",
                 Err(e) => {
-                    *write_error.lock().unwrap() = Some(RunnerError::Io(format!("run {i}: record: {e}")));
+                    *write_error.lock().unwrap() = Some(RunnerError::Record { index: i, message: e.to_string() });
                     return;
                 }
             };
