@@ -130,7 +130,7 @@ pub fn slurm(a: SlurmArgs) -> anyhow::Result<i32> {
         a.shards
     );
     if !a.submit {
-        println!("submit with: sbatch {}", path.display());
+        println!("submit with: sbatch {}", shell_quote(&path.display().to_string()));
         return Ok(exit::OK);
     }
     let o = Command::new("sbatch").arg("--parsable").arg(&path).output().context("running sbatch")?;

@@ -76,7 +76,7 @@ pub fn envelope(
     }
     let first: Vec<&str> = failed.iter().take(crate::campaign_cmd::FIRST_FAILED).map(String::as_str).collect();
     eprintln!(
-        "{}: {} scan points or rays failed numerically (counted as unsafe): {}{}{}",
+        "{}: {} scan points or rays failed (numerically, or a value the model refuses; counted as unsafe): {}{}{}",
         if allow_failures { "warning" } else { "error" },
         failed.len(),
         first.join("; "),
@@ -116,6 +116,17 @@ fn read<T: serde::de::DeserializeOwned + serde::Serialize>(dir: &Path, name: &st
     crate::input::read_json(&p)
 }
 
+/// The tcs file of one of `dirs` that `p` would overwrite, if any.
+fn input_file(p: &Path, dirs: &[&Path]) -> Option<PathBuf> {
+    let canon = |q: &Path| -> Option<PathBuf> {
+        let parent = q.parent().filter(|x| !x.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        Some(std::fs::canonicalize(parent).ok()?.join(q.file_name()?))
+    };
+    let target = canon(p)?;
+    const FILES: [&str; 5] = ["risk_map.json", "summary.json", "manifest.json", "runs.jsonl", "campaign.json"];
+    dirs.iter().flat_map(|d| FILES.iter().map(move |f| d.join(f))).find(|f| canon(f).as_ref() == Some(&target))
+}
+
 pub fn regress(baseline: &Path, current: &Path, o: &Options, json: Option<&Path>) -> anyhow::Result<i32> {
     let ma: RiskMap = read(baseline, "risk_map.json")?;
     let sa: Summary = read(baseline, "summary.json")?;
@@ -123,8 +134,17 @@ pub fn regress(baseline: &Path, current: &Path, o: &Options, json: Option<&Path>
     let sb: Summary = read(current, "summary.json")?;
     let c = regress::compare((&ma, &sa), (&mb, &sb), o)
         .map_err(|e| BadInput(format!("{} vs {}: not comparable: {e}", baseline.display(), current.display())))?;
-    // The JSON file first: a closed stdout must not lose it.
+    // The JSON file first: a closed stdout must not lose it. Never over a
+    // file of the folders being compared.
     if let Some(p) = json {
+        if let Some(clash) = input_file(p, &[baseline, current]) {
+            return Err(BadInput(format!(
+                "--json {}: that is {}, an input of this comparison; write the report elsewhere",
+                p.display(),
+                clash.display()
+            ))
+            .into());
+        }
         fsio::write_file(p, (serde_json::to_string_pretty(&c)? + "\n").as_bytes()).map_err(fs_error)?;
     }
     print!("{}", regress::table(&c, o));

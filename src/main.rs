@@ -16,13 +16,25 @@ use clap::Parser;
 
 fn main() {
     exit::quiet_broken_pipe();
+    exit::quiet_stdio_panics();
     let args = cli::Cli::parse();
-    let code = match cli::run(args) {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("error: {e:#}");
+    let outcome = std::panic::catch_unwind(|| cli::run(args));
+    let code = match outcome {
+        Ok(Ok(code)) => code,
+        Ok(Err(e)) => {
+            // (A failed write of the message itself changes nothing.)
+            use std::io::Write;
+            let _ = writeln!(std::io::stderr(), "error: {e:#}");
             exit::code_of(&e)
         }
+        Err(p) => match exit::stdio_failure(p.as_ref()) {
+            Some(m) => {
+                use std::io::Write;
+                let _ = writeln!(std::io::stderr(), "error: {m}");
+                exit::IO
+            }
+            None => std::panic::resume_unwind(p),
+        },
     };
     std::process::exit(code);
 }

@@ -321,6 +321,24 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
             .map_err(|e| BadInput(format!("{}: {e}: not a tcs risk map", p.display())))?;
         tcs_campaign::regress::check_map(&dir.display().to_string(), &typed)
             .map_err(|e| BadInput(format!("{e}: not a tcs output folder")))?;
+        // Every file of the folder belongs to the risk map's campaign.
+        let hash = typed.campaign.hash.as_str();
+        for (file, key) in [("summary.json", "/campaign/hash"), ("manifest.json", "/campaign_hash")] {
+            let q = dir.join(file);
+            if q.exists() {
+                let v = read_json(&q)?;
+                let h = v.pointer(key).and_then(Value::as_str).unwrap_or("");
+                if h != hash {
+                    return Err(BadInput(format!(
+                        "{}: belongs to campaign {} but risk_map.json to {}: not one tcs output folder",
+                        q.display(),
+                        tcs_campaign::runner::short_hash(h),
+                        tcs_campaign::runner::short_hash(hash)
+                    ))
+                    .into());
+                }
+            }
+        }
     }
     let camp = read_json(&dir.join("campaign.json")).unwrap_or(Value::Null);
     let mut base = camp["base"].clone();
@@ -545,9 +563,10 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
             },
         )?);
     }
-    if !has_axes && plane_names.is_empty() {
+    let has_prob = e["probabilistic"].as_array().is_some_and(|a| !a.is_empty());
+    if !has_axes && plane_names.is_empty() && !has_prob {
         return Err(BadInput(format!(
-            "{}: envelope.json has no axes or planes: not a tcs output folder",
+            "{}: envelope.json has no axes, planes or probabilistic results: not a tcs output folder",
             dir.display()
         ))
         .into());

@@ -606,7 +606,7 @@ fn failures_are_never_silent() {
     )
     .unwrap();
     let a = ["envelope", &s(&e), "--out", &s(&d.join("eo")), "--quiet"];
-    expect(&a, &d, 5, "2 scan points or rays failed numerically");
+    expect(&a, &d, 5, "2 scan points or rays failed (numerically");
     let a = ["envelope", &s(&e), "--out", &s(&d.join("eo")), "--quiet", "--allow-failures"];
     expect(&a, &d, 0, "warning: 2 scan points");
 }
@@ -698,4 +698,63 @@ fn multibyte_hashes_are_named_not_sliced() {
     expect_run(&f, &out, &["--resume"], 2, "(hash xééééééééééé, seed 5, shard None), not `hz`");
     let m = out.parent().unwrap().join("m");
     expect(&["campaign", "merge", &s(&out), "--out", &s(&m)], &out, 2, "belongs to campaign `hz` (hash xééééééééééé");
+}
+
+/// Found by a hostile-input hunt after the corpus: a full device on stdout
+/// (`> /dev/full`) is an I/O error, exit 4, not a panic; `regress --json`
+/// onto a file of a compared folder is refused (it would destroy the
+/// baseline); `report` refuses a folder whose files belong to two
+/// campaigns; an envelope with only a probabilistic part reports, and one
+/// with nothing to compute is refused.
+#[test]
+fn found_by_the_hunt() {
+    let (file, out) = fixture();
+    let d = common::tmpdir("hunt");
+    // /dev/full.
+    std::fs::write(d.join("s.json"), r#"{"duration_s": 5}"#).unwrap();
+    let full = std::fs::File::create("/dev/full").unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_tcs"))
+        .args(["simulate", &s(&d.join("s.json"))])
+        .stdout(full)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(4), "{e}");
+    assert!(e.contains("No space left on device") && !e.contains("panicked"), "{e}");
+    // regress --json onto its own baseline.
+    let rm = out.join("risk_map.json");
+    let before = std::fs::read(&rm).unwrap();
+    expect(
+        &["regress", "--baseline", &s(out), "--current", &s(out), "--json", &s(&rm)],
+        &d,
+        2,
+        "an input of this comparison",
+    );
+    assert_eq!(std::fs::read(&rm).unwrap(), before);
+    // A folder that mixes two campaigns.
+    let other = d.join("other.json");
+    std::fs::write(&other, std::fs::read_to_string(file).unwrap().replace("\"seed\": 5", "\"seed\": 6")).unwrap();
+    let o2 = d.join("o2");
+    expect(&["campaign", "run", &s(&other), "--out", &s(&o2), "--quiet"], &d, 0, "");
+    let mixed = d.join("mixed");
+    std::fs::create_dir_all(&mixed).unwrap();
+    for f in ["summary.json", "manifest.json", "runs.jsonl", "campaign.json"] {
+        std::fs::copy(out.join(f), mixed.join(f)).unwrap();
+    }
+    std::fs::copy(o2.join("risk_map.json"), mixed.join("risk_map.json")).unwrap();
+    expect(&["report", &s(&mixed)], &d, 2, "not one tcs output folder");
+    // Envelopes: probabilistic only, and nothing at all.
+    let prob = d.join("prob.json");
+    std::fs::write(
+        &prob,
+        r#"{"name": "p", "thrust_n": [0.5], "base": {"duration_s": 5}, "probabilistic": {"campaign": {"name": "pp", "seed": 1,
+            "samples": 3, "thrust_n": [0.5], "base": {"duration_s": 5}, "dispersions": {"deviation.rel_velocity_m_s.y": {"fixed": 0.1}}},
+            "scales": [0, 1], "target": 0.5}}"#,
+    )
+    .unwrap();
+    expect(&["envelope", &s(&prob), "--out", &s(&d.join("eo")), "--quiet"], &d, 0, "");
+    expect(&["report", &s(&d.join("eo"))], &d, 0, "report.html");
+    let empty = d.join("empty.json");
+    std::fs::write(&empty, r#"{"name": "e", "thrust_n": [0.5], "axes": []}"#).unwrap();
+    expect(&["envelope", &s(&empty), "--out", &s(&d.join("ee")), "--quiet"], &d, 2, "nothing to compute");
 }

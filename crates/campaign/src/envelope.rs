@@ -256,6 +256,9 @@ impl Envelope {
             }
             risk_set("probabilistic.risks", &pr.risks, risks)?;
         }
+        if file.axes.is_empty() && file.planes.is_empty() && file.probabilistic.is_none() {
+            return Err(err("axes", "nothing to compute: give at least one of `axes`, `planes` and `probabilistic`"));
+        }
         let base_value = serde_json::to_value(&file.base).map_err(|e| err("base", e.to_string()))?;
         let mut canonical = file.clone();
         canonical.description = None;

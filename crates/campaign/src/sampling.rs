@@ -200,26 +200,41 @@ pub fn normal_quantile(p: f64) -> f64 {
     x - u / (1.0 + 0.5 * x * u)
 }
 
+/// The standard normal truncated to [a, b] at u in (0, 1), increasing in u.
+/// An interval above the mean is sampled as the mirror image of its lower
+/// tail: Φ near 1 has lost the digits that set the draw (beyond ~8σ every
+/// draw would land on b).
+fn truncated_standard(u: f64, a: f64, b: f64) -> f64 {
+    if a > 0.0 {
+        let (pa, pb) = (normal_cdf(-b), normal_cdf(-a));
+        -normal_quantile(pb - u * (pb - pa))
+    } else {
+        let (pa, pb) = (normal_cdf(a), normal_cdf(b));
+        normal_quantile(pa + u * (pb - pa))
+    }
+}
+
+/// The probability the standard normal puts in [a, b], computed in the
+/// tail that keeps its digits.
+pub fn standard_mass(a: f64, b: f64) -> f64 {
+    if a > 0.0 {
+        normal_cdf(-a) - normal_cdf(-b)
+    } else {
+        normal_cdf(b) - normal_cdf(a)
+    }
+}
+
 /// Maps u in (0, 1) to the distribution's value.
 pub fn quantile(d: &Distribution, u: f64) -> f64 {
     match d {
         Distribution::Uniform([lo, hi]) => lo + u * (hi - lo),
         Distribution::LogUniform([lo, hi]) => (lo.ln() + u * (hi.ln() - lo.ln())).exp(),
-        Distribution::Normal(NormalSpec { mean, std, truncate }) => {
-            let p = match truncate {
-                Some([lo, hi]) => {
-                    let a = normal_cdf((lo - mean) / std);
-                    let b = normal_cdf((hi - mean) / std);
-                    a + u * (b - a)
-                }
-                None => u,
-            };
-            let x = mean + std * normal_quantile(p);
-            match truncate {
-                Some([lo, hi]) => x.clamp(*lo, *hi),
-                None => x,
+        Distribution::Normal(NormalSpec { mean, std, truncate }) => match truncate {
+            Some([lo, hi]) => {
+                (mean + std * truncated_standard(u, (lo - mean) / std, (hi - mean) / std)).clamp(*lo, *hi)
             }
-        }
+            None => mean + std * normal_quantile(u),
+        },
         Distribution::Grid(v) => v[((u * v.len() as f64) as usize).min(v.len() - 1)],
         Distribution::Fixed(x) => *x,
     }
@@ -342,6 +357,27 @@ impl<'a> Sampler<'a> {
 
 #[cfg(test)]
 mod tests {
+
+    /// A normal truncated far in its upper tail: mean 0, std 1 on [9, 10].
+    /// Its median solves Φ̄(z) = (Φ̄(9) + Φ̄(10))/2; Φ̄(10) is 7e-5 of Φ̄(9),
+    /// so z = Φ̄⁻¹(Φ̄(9)/2) = 9.0757 to 1e-4 (the tail is nearly
+    /// exponential with rate ~9.1: median ≈ 9 + ln 2/9.1). The draws were all
+    /// 10 before (Φ near 1 had lost its digits); the mirror case is exact.
+    #[test]
+    fn far_upper_tail_truncation_keeps_its_shape() {
+        let d = Distribution::Normal(NormalSpec { mean: 0.0, std: 1.0, truncate: Some([9.0, 10.0]) });
+        let m = quantile(&d, 0.5);
+        let exact = -normal_quantile(0.5 * normal_cdf(-9.0));
+        assert!((m - exact).abs() < 1e-4 && (m - 9.0757).abs() < 1e-3, "{m} vs {exact}");
+        let lower = Distribution::Normal(NormalSpec { mean: 0.0, std: 1.0, truncate: Some([-10.0, -9.0]) });
+        assert!((quantile(&lower, 0.5) + m).abs() < 1e-9);
+        let us = [1e-6, 0.1, 0.5, 0.9, 1.0 - 1e-6];
+        let xs: Vec<f64> = us.iter().map(|u| quantile(&d, *u)).collect();
+        assert!(xs.windows(2).all(|w| w[0] < w[1]) && xs[0] >= 9.0 && xs[4] <= 10.0, "{xs:?}");
+        // An interval with no probability in double precision is refused.
+        assert!(standard_mass(40.0, 41.0) == 0.0 && standard_mass(9.0, 10.0) > 0.0);
+    }
+
     use super::*;
     use proptest::prelude::*;
 

@@ -444,6 +444,16 @@ fn check_distribution(field: &str, d: &Distribution) -> Result<(), SpecError> {
                 if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                     return Err(err(format!("{field}.normal.truncate"), format!("needs lo < hi, got [{lo}, {hi}]")));
                 }
+                let mass = crate::sampling::standard_mass((lo - n.mean) / n.std, (hi - n.mean) / n.std);
+                if mass.is_nan() || mass <= 0.0 {
+                    return Err(err(
+                        format!("{field}.normal.truncate"),
+                        format!(
+                            "[{lo}, {hi}] lies so far in the tail of mean {} and std {} that it holds no probability in double precision",
+                            n.mean, n.std
+                        ),
+                    ));
+                }
             }
         }
         Distribution::Grid(v) => {
