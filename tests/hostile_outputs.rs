@@ -705,7 +705,8 @@ fn multibyte_hashes_are_named_not_sliced() {
 /// onto a file of a compared folder is refused (it would destroy the
 /// baseline); `report` refuses a folder whose files belong to two
 /// campaigns; an envelope with only a probabilistic part reports, and one
-/// with nothing to compute is refused.
+/// with nothing to compute is refused; an orbit inside the Earth is bad
+/// input.
 #[test]
 fn found_by_the_hunt() {
     let (file, out) = fixture();
@@ -757,4 +758,7 @@ fn found_by_the_hunt() {
     let empty = d.join("empty.json");
     std::fs::write(&empty, r#"{"name": "e", "thrust_n": [0.5], "axes": []}"#).unwrap();
     expect(&["envelope", &s(&empty), "--out", &s(&d.join("ee")), "--quiet"], &d, 2, "nothing to compute");
+    // An orbit inside the Earth is bad input, not a numerical failure.
+    std::fs::write(d.join("a0.json"), r#"{"duration_s": 10, "params": {"a0_m": 1}}"#).unwrap();
+    expect(&["simulate", &s(&d.join("a0.json"))], &d, 2, "params.a0_m");
 }

@@ -245,6 +245,15 @@ impl Params {
         non_negative(&p("mu_m3_s2"), self.mu_m3_s2)?;
         finite(&p("j2"), self.j2)?;
         positive(&p("earth_radius_m"), self.earth_radius_m)?;
+        if self.a0_m <= self.earth_radius_m {
+            return Err(InputError::field(
+                &p("a0_m"),
+                format!(
+                    "the orbit radius {} m must exceed earth_radius_m = {} m (an orbit inside the Earth)",
+                    self.a0_m, self.earth_radius_m
+                ),
+            ));
+        }
         positive(&p("g_e_m_s2"), self.g_e_m_s2)?;
         positive(&p("isp_s"), self.isp_s)?;
         positive(&p("tug_mass_kg"), self.tug_mass_kg)?;
