@@ -142,6 +142,17 @@ fn rupture_verdict_is_monotone_across_the_threshold() {
     println!("rupture switch between {} and {} m/s", vs[i - 1], vs[i]);
 }
 
+/// `tests/campaign.rs`'s campaign: target spin and a truncated normal of
+/// the longitudinal velocity at the three thrust levels, 300 s.
+const SMALL_TEST_CAMPAIGN: &str = r#"{
+  "name": "small", "seed": 7, "samples": 12, "thrust_n": [0.5, 2, 10], "sampler": "random",
+  "base": { "duration_s": 300 },
+  "dispersions": {
+    "deviation.target_rate_deg_s.z": { "uniform": [0.0, 2.5] },
+    "deviation.rel_velocity_m_s.y": { "normal": { "mean": -0.3, "std": 0.3, "truncate": [-1.0, 0.2] } }
+  }
+}"#;
+
 fn campaign(path: &str) -> Campaign {
     let text = std::fs::read_to_string(repo().join(path)).unwrap();
     Campaign::new(serde_json::from_str(&text).unwrap()).unwrap()
@@ -149,8 +160,8 @@ fn campaign(path: &str) -> Campaign {
 
 /// Margins ⇔ verdicts in every run of the shipped `quick` campaign and in
 /// a spread of runs of every other shipped campaign (their first and last
-/// runs and evenly spaced ones between, at most 24 each), and in every
-/// shipped scenario. On `quick`, "any counted risk" (mission-ending and
+/// runs and evenly spaced ones between, at most 24 each), in every run of
+/// the end-to-end tests' campaign, and in every shipped scenario. On `quick`, "any counted risk" (mission-ending and
 /// hazardous) means something: it differs between the thrust levels and
 /// stays below 100% at 10 N (README: 100%, 96%, 83% at 0.5, 2, 10 N).
 #[test]
@@ -195,6 +206,12 @@ fn margins_decide_the_verdicts_in_shipped_campaigns() {
                 jobs.push((format!("{path} run {i}"), s));
             }
         }
+    }
+    // The campaign of the end-to-end tests (`tests/campaign.rs`), every run.
+    let small = Campaign::new(serde_json::from_str(SMALL_TEST_CAMPAIGN).unwrap()).unwrap();
+    let ss = Sampler::new(&small);
+    for i in 0..small.total_runs() {
+        jobs.push((format!("test campaign run {i}"), ss.scenario(&ss.run(i)).unwrap()));
     }
     for e in std::fs::read_dir(repo().join("campaigns/scenarios")).unwrap() {
         let p = e.unwrap().path();
