@@ -55,6 +55,16 @@ fn assert_same(a: &Path, b: &Path) {
     }
 }
 
+/// Waits until the journal in `out` holds `n` runs (60 s at most).
+fn wait_for_runs(out: &Path, n: usize) {
+    let t0 = Instant::now();
+    while std::fs::read_to_string(out.join("runs.jsonl")).map(|t| t.lines().count()).unwrap_or(0) < n
+        && t0.elapsed() < Duration::from_secs(60)
+    {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 #[test]
 fn same_bytes_on_1_and_2_threads() {
     let dir = tmpdir("threads");
@@ -107,14 +117,7 @@ fn sigterm_writes_the_progress_counter_then_resume_is_identical() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let t0 = Instant::now();
-    loop {
-        let n = std::fs::read_to_string(out.join("runs.jsonl")).map(|t| t.lines().count()).unwrap_or(0);
-        if n >= 5 || t0.elapsed() > Duration::from_secs(60) {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_for_runs(&out, 5);
     let st = Command::new("kill").arg("-TERM").arg(child.id().to_string()).status().unwrap();
     assert!(st.success());
     let o = child.wait_with_output().unwrap();
@@ -145,14 +148,7 @@ fn interrupt_then_resume_gives_the_same_bytes() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let t0 = Instant::now();
-    loop {
-        let n = std::fs::read_to_string(out.join("runs.jsonl")).map(|t| t.lines().count()).unwrap_or(0);
-        if n >= 5 || t0.elapsed() > Duration::from_secs(60) {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_for_runs(&out, 5);
     child.kill().unwrap();
     child.wait().unwrap();
     let partial = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
