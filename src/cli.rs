@@ -90,6 +90,38 @@ pub enum Command {
         #[arg(long)]
         rtol: Option<f64>,
     },
+    /// Small risk probabilities per thrust level (subset simulation or
+    /// importance sampling) from a study file: a campaign file with a `rare` block.
+    Rare {
+        /// Study file (JSON).
+        file: PathBuf,
+        /// Output folder for rare.json, evaluations.jsonl and failures/ (default reports/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Finish an interrupted study in the same --out folder (its runs are replayed from the journal).
+        #[arg(long)]
+        resume: bool,
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Sobol' sensitivity indices of every margin and risk per dispersed input,
+    /// from a study file: a campaign file with a `sensitivity` block.
+    Sensitivity {
+        /// Study file (JSON).
+        file: PathBuf,
+        /// Output folder for sensitivity.json and evaluations.jsonl (default reports/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Finish an interrupted study in the same --out folder.
+        #[arg(long)]
+        resume: bool,
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Dispersion campaigns.
     Campaign {
         #[command(subcommand)]
@@ -128,6 +160,15 @@ pub enum CampaignCommand {
         /// Shard count for JOB_COMPLETION_INDEX (Kubernetes Indexed Jobs); or set TCS_SHARD_COUNT.
         #[arg(long)]
         shard_count: Option<u64>,
+    },
+    /// Rank the dispersed inputs of a finished campaign by what drives each margin and
+    /// risk (Spearman rank correlations, logistic fits), without new runs; writes rank.json.
+    Rank {
+        /// Campaign output folder (campaign.json, runs.jsonl).
+        dir: PathBuf,
+        /// Where to write rank.json (default DIR/rank.json).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Merge shard folders into the outputs of a single-machine run.
     Merge {
@@ -225,7 +266,14 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             let scenario: Vec<String> = scenario.iter().map(|s| s.to_lowercase()).collect();
             crate::bench_cmd::run(&repo, json, quick, &methods, &scenario, rtol)
         }
+        Command::Rare { file, out, threads, resume, quiet } => {
+            crate::study_cmd::rare(crate::study_cmd::Args { file, out, threads, resume, quiet })
+        }
+        Command::Sensitivity { file, out, threads, resume, quiet } => {
+            crate::study_cmd::sensitivity(crate::study_cmd::Args { file, out, threads, resume, quiet })
+        }
         Command::Campaign { command } => match command {
+            CampaignCommand::Rank { dir, out } => crate::rank_cmd::rank(&dir, out.as_deref()),
             CampaignCommand::Run { file, out, threads, resume, dry_run, quiet, allow_failures, shard, shard_count } => {
                 let (shard, shard_source) = crate::campaign_cmd::resolve_shard(shard.as_deref(), shard_count)?;
                 crate::campaign_cmd::run(crate::campaign_cmd::Args {

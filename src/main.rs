@@ -9,8 +9,10 @@ mod envelope_cmd;
 mod exit;
 mod input;
 mod plots;
+mod rank_cmd;
 mod report_cmd;
 mod simulate_cmd;
+mod study_cmd;
 
 use clap::Parser;
 

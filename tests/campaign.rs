@@ -75,7 +75,7 @@ fn same_bytes_on_1_and_2_threads() {
     assert_same(&dir.join("t1"), &dir.join("t2"));
     assert_same(&dir.join("t1"), &dir.join("t3"));
     let map: serde_json::Value = serde_json::from_slice(&read(&dir.join("t1/risk_map.json"))).unwrap();
-    assert_eq!(map["schema_version"], 2);
+    assert_eq!(map["schema_version"], 3);
     let levels = map["thrust_levels"].as_array().unwrap();
     assert_eq!(levels.len(), 3);
     for l in levels {

@@ -17,9 +17,10 @@ mod common;
 use common::{repo, run, scenario};
 use rayon::prelude::*;
 use tcs_campaign::record::Margins;
+use tcs_campaign::record::PerformanceValues;
 use tcs_campaign::sampling::Sampler;
 use tcs_campaign::Campaign;
-use tcs_core::{EndReason, Model, Risk, Scenario};
+use tcs_core::{EndReason, Model, Risk, RiskSet, Scenario};
 
 fn from_json(text: &str) -> Scenario {
     serde_json::from_str(text).unwrap()
@@ -39,6 +40,14 @@ fn assert_consistent(s: &Scenario, what: &str) {
     assert_eq!(flags, by_metrics, "{what}: risks {:?} vs margins {:?}", m.risks, m.deciding());
     let by_record = Margins::from_metrics(&m).deciding().verdicts(&s.thresholds, rupture_load(s));
     assert_eq!(flags, by_record, "{what}: record margins");
+    // The performance values (the rare-event limit state) have the
+    // verdicts' signs, and "any" is ≥ 0 exactly when a counted risk occurred.
+    let perf =
+        PerformanceValues::new(&Margins::from_metrics(&m), &s.thresholds, rupture_load(s), RiskSet::default_counted());
+    for r in Risk::ALL {
+        assert_eq!(perf.get(r) >= 0.0, flags[r.index()], "{what}: performance of {r} = {}", perf.get(r));
+    }
+    assert_eq!(perf.any >= 0.0, m.risks.any_in(RiskSet::default_counted()), "{what}: performance of any");
     // A mission-ending risk ends the run there.
     if let Some((r, t)) = m.risks.first_in(Risk::ALL.into_iter().filter(|r| r.ends_mission()).collect()) {
         assert_eq!(Some(m.end_reason), EndReason::of_risk(r), "{what}");

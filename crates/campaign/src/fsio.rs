@@ -58,6 +58,18 @@ pub fn check_target(path: &Path) -> Result<(), FsError> {
     }
 }
 
+/// Refuses `path` when it exists and is not a real folder (a link to one
+/// included). A missing path is fine.
+pub fn check_target_dir(path: &Path) -> Result<(), FsError> {
+    match fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_symlink() => Err(FsError::Symlink { path: path.to_path_buf() }),
+        Ok(m) if !m.is_dir() => Err(FsError::NotRegular { path: path.to_path_buf() }),
+        Ok(_) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(io(path, e)),
+    }
+}
+
 /// Refuses if any of `names` in `dir` is a link or not a regular file.
 pub fn check_targets(dir: &Path, names: &[&str]) -> Result<(), FsError> {
     names.iter().try_for_each(|n| check_target(&dir.join(n)))

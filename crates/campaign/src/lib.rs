@@ -14,6 +14,7 @@ pub mod json;
 pub mod limits;
 pub mod merge;
 pub mod paths;
+pub mod rank;
 pub mod rare;
 pub mod record;
 pub mod regress;
@@ -23,6 +24,7 @@ pub mod sampling;
 pub mod sensitivity;
 pub mod spec;
 pub mod stats;
+pub mod study;
 
 pub use record::{RunRecord, Status};
 pub use runner::{Manifest, NoProgress, Outcome, Progress, RunConfig, RunnerError, Shard};

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 use tcs_core::sim::{simulate, RunError, RunOptions};
-use tcs_core::{DecidingMargins, EndReason, Metrics, NoObserver, Risks};
+use tcs_core::{DecidingMargins, EndReason, Metrics, NoObserver, Risk, RiskSet, Risks};
 
 use crate::sampling::{RunSpec, Sampler};
 
@@ -133,6 +133,53 @@ impl Margins {
     }
 }
 
+/// Each risk's performance value ([`DecidingMargins::performance`]: the
+/// normalised distance of its margin past its threshold, ≥ 0 exactly when
+/// the risk occurred) and that of "any" counted risk (the largest over the
+/// campaign's counted set). The limit-state function of `tcs rare`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerformanceValues {
+    pub tether_slack: f64,
+    pub bridle_slack: f64,
+    pub collision: f64,
+    pub rupture: f64,
+    pub intertwist: f64,
+    pub attitude_loss: f64,
+    pub spin: f64,
+    /// Over the counted risks.
+    pub any: f64,
+}
+
+impl PerformanceValues {
+    /// From a run's margins, its scenario's thresholds and rupture load.
+    pub fn new(m: &Margins, th: &tcs_core::params::Thresholds, rupture_load_n: f64, counted: RiskSet) -> Self {
+        let d = m.deciding();
+        let [tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin] =
+            d.performance(th, rupture_load_n);
+        let any = d.performance_of(counted, th, rupture_load_n);
+        Self { tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin, any }
+    }
+
+    /// The value of one risk.
+    pub fn get(&self, r: Risk) -> f64 {
+        match r {
+            Risk::TetherSlack => self.tether_slack,
+            Risk::BridleSlack => self.bridle_slack,
+            Risk::Collision => self.collision,
+            Risk::Rupture => self.rupture,
+            Risk::Intertwist => self.intertwist,
+            Risk::AttitudeLoss => self.attitude_loss,
+            Risk::Spin => self.spin,
+        }
+    }
+
+    /// The largest value over `set` (the performance of "any risk of the set").
+    pub fn of(&self, set: RiskSet) -> f64 {
+        set.iter().map(|r| self.get(r)).fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
 /// Integrator work of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Work {
@@ -161,6 +208,8 @@ pub struct RunRecord {
     /// The earliest risk, if any.
     pub first_risk: Option<String>,
     pub margins: Option<Margins>,
+    /// Null where `margins` is.
+    pub performance: Option<PerformanceValues>,
     pub solver: Option<Work>,
 }
 
@@ -179,6 +228,7 @@ impl RunRecord {
             risks: Risks::default(),
             first_risk: None,
             margins: None,
+            performance: None,
             solver: None,
         }
     }
@@ -187,9 +237,16 @@ impl RunRecord {
 /// Builds the scenario of run `index` and simulates it.
 pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRecord {
     let spec = sampler.run(index);
-    let mut rec = RunRecord::planned(&spec);
+    let stop = stop_at_first_risk.then_some(sampler.counted());
+    execute_spec(sampler, &spec, stop)
+}
+
+/// Simulates the run `spec` (its thrust and values applied to the
+/// campaign's base), stopping at the first risk of `stop_at_first_of`.
+pub fn execute_spec(sampler: &Sampler, spec: &RunSpec, stop_at_first_of: Option<RiskSet>) -> RunRecord {
+    let mut rec = RunRecord::planned(spec);
     rec.campaign_hash = sampler.campaign_hash().to_string();
-    let scenario = match sampler.scenario(&spec) {
+    let scenario = match sampler.scenario(spec) {
         Ok(s) => s,
         Err(e) => {
             rec.status = Status::InvalidSample;
@@ -199,7 +256,7 @@ pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRe
     };
     // A classify-only campaign stops at its first counted risk: stopping at
     // an uncounted one (an early slack) would hide the counted ones.
-    let opts = RunOptions { stop_at_first_of: stop_at_first_risk.then_some(sampler.counted()), ..Default::default() };
+    let opts = RunOptions { stop_at_first_of, ..Default::default() };
     // A panic inside one run (a bug reached by some hostile value) is that
     // run's failure, not the campaign's end.
     let result = match crate::guard::catch_panic(|| simulate(&scenario, &opts, &mut NoObserver)) {
@@ -216,7 +273,10 @@ pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRe
             rec.end_reason = Some(m.end_reason);
             rec.risks = m.risks;
             rec.first_risk = m.risks.first().map(|(r, _)| r.name().to_string());
-            rec.margins = Some(Margins::from_metrics(&m));
+            let margins = Margins::from_metrics(&m);
+            let load = tcs_core::params::Derived::new(&scenario.params, &scenario.thresholds).rupture_load;
+            rec.performance = Some(PerformanceValues::new(&margins, &scenario.thresholds, load, sampler.counted()));
+            rec.margins = Some(margins);
             rec.solver = Some(Work { steps: m.solver.steps, rhs_evaluations: m.solver.rhs_evaluations });
         }
         Err(RunError::Numerical(e)) => {

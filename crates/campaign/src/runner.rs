@@ -22,9 +22,10 @@ use crate::fsio::{self, FsError};
 use crate::record::{execute, RunRecord};
 use crate::sampling::Sampler;
 use crate::spec::Campaign;
+use tcs_core::Risk;
 
 /// Version of the output formats (manifest, records, risk map, summary).
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 pub const TCS_VERSION: &str = env!("CARGO_PKG_VERSION");
 
 pub const MANIFEST: &str = "manifest.json";
@@ -508,14 +509,16 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
 pub fn readable(mut rec: RunRecord) -> RunRecord {
     let times: Vec<f64> = rec.risks.iter().filter_map(|(_, t)| t).collect();
     // (Draws and thrust levels are finite by validation.)
-    let finite =
-        rec.margins.is_none_or(|m| m.as_array().iter().all(|x| x.is_finite())) && times.iter().all(|t| t.is_finite());
+    let finite = rec.margins.is_none_or(|m| m.as_array().iter().all(|x| x.is_finite()))
+        && rec.performance.is_none_or(|p| Risk::ALL.iter().all(|r| p.get(*r).is_finite()) && p.any.is_finite())
+        && times.iter().all(|t| t.is_finite());
     if !finite {
         let what = format!("non-finite result (margins {:?}, risk times {:?})", rec.margins, times);
         rec.status = crate::record::Status::NumericalFailure;
         rec.end_reason = Some(tcs_core::EndReason::NumericalFailure);
         rec.message = Some(what);
         rec.margins = None;
+        rec.performance = None;
         rec.risks = tcs_core::Risks::default();
         rec.first_risk = None;
     }
@@ -610,6 +613,7 @@ mod tests {
                 bridle_slack_severity: 0.0,
                 retaut_jump_max_n: 0.0,
             }),
+            performance: None,
             solver: None,
         };
         // As written before: a line that cannot be read back.

@@ -79,6 +79,73 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
     v[i]
 }
 
+fn check(d: usize, n: usize) -> Result<(), String> {
+    if d == 0 || d > MAX_INPUTS {
+        return Err(format!("needs 1 to {MAX_INPUTS} inputs, got {d}"));
+    }
+    if n < 2 {
+        return Err(format!("needs at least 2 base points, got {n}"));
+    }
+    Ok(())
+}
+
+/// Saltelli's design on the unit cube: N(d + 2) points, in the order A (N
+/// rows), B (N rows), then A_B^(i) (A with column i from B) for i = 1..d.
+pub fn saltelli_points(d: usize, n: usize, seed: u64) -> Result<Vec<Vec<f64>>, String> {
+    check(d, n)?;
+    let (a, b) = base(d, n, seed);
+    let mut out = Vec::with_capacity(n * (d + 2));
+    out.extend(a.iter().cloned());
+    out.extend(b.iter().cloned());
+    for i in 0..d {
+        for j in 0..n {
+            let mut x = a[j].clone();
+            x[i] = b[j][i];
+            out.push(x);
+        }
+    }
+    Ok(out)
+}
+
+/// The indices from the values of f on [`saltelli_points`] (same order),
+/// with `bootstrap` resamples for the intervals.
+pub fn sobol_from_values(
+    d: usize,
+    n: usize,
+    values: &[f64],
+    seed: u64,
+    bootstrap: usize,
+) -> Result<SobolIndices, String> {
+    check(d, n)?;
+    if values.len() != n * (d + 2) {
+        return Err(format!("needs {} values, got {}", n * (d + 2), values.len()));
+    }
+    if let Some(x) = values.iter().find(|x| !x.is_finite()) {
+        return Err(format!("a value is not finite ({x})"));
+    }
+    let (fa, rest) = values.split_at(n);
+    let (fb, rest) = rest.split_at(n);
+    let fab: Vec<Vec<f64>> = rest.chunks(n).map(<[f64]>::to_vec).collect();
+    let all: Vec<usize> = (0..n).collect();
+    let (first, total, variance) = estimate(fa, fb, &fab, &all);
+    if !(variance.is_finite() && variance > 0.0) {
+        return Err(format!("the output's variance is {variance}: no index is defined"));
+    }
+    let mut r = ChaCha8Rng::from_seed(key(seed, b"bootstrp"));
+    let resamples: Vec<Vec<usize>> = (0..bootstrap).map(|_| (0..n).map(|_| r.random_range(0..n)).collect()).collect();
+    let boots: Vec<Estimate> = resamples.par_iter().map(|rows| estimate(fa, fb, &fab, rows)).collect();
+    let ci = |pick: &dyn Fn(&Estimate) -> f64| {
+        let mut v: Vec<f64> = boots.iter().map(pick).filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            return [f64::NAN, f64::NAN];
+        }
+        [percentile(&mut v, 0.025), percentile(&mut v, 0.975)]
+    };
+    let first_ci95 = (0..d).map(|i| ci(&|b| b.0[i])).collect();
+    let total_ci95 = (0..d).map(|i| ci(&|b| b.1[i])).collect();
+    Ok(SobolIndices { first, total, first_ci95, total_ci95, variance, evaluations: (n * (d + 2)) as u64 })
+}
+
 /// First-order and total Sobol' indices of `f` on the unit cube [0, 1]^d
 /// with N base points and `bootstrap` resamples for the intervals.
 pub fn sobol_indices(
@@ -88,45 +155,9 @@ pub fn sobol_indices(
     seed: u64,
     bootstrap: usize,
 ) -> Result<SobolIndices, String> {
-    if d == 0 || d > MAX_INPUTS {
-        return Err(format!("needs 1 to {MAX_INPUTS} inputs, got {d}"));
-    }
-    if n < 2 {
-        return Err(format!("needs at least 2 base points, got {n}"));
-    }
-    let (a, b) = base(d, n, seed);
-    let fa: Vec<f64> = a.par_iter().map(|x| f(x)).collect();
-    let fb: Vec<f64> = b.par_iter().map(|x| f(x)).collect();
-    let fab: Vec<Vec<f64>> = (0..d)
-        .map(|i| {
-            (0..n)
-                .into_par_iter()
-                .map(|j| {
-                    let mut x = a[j].clone();
-                    x[i] = b[j][i];
-                    f(&x)
-                })
-                .collect()
-        })
-        .collect();
-    let all: Vec<usize> = (0..n).collect();
-    let (first, total, variance) = estimate(&fa, &fb, &fab, &all);
-    if !(variance.is_finite() && variance > 0.0) {
-        return Err(format!("the output's variance is {variance}: no index is defined"));
-    }
-    let mut r = ChaCha8Rng::from_seed(key(seed, b"bootstrp"));
-    let resamples: Vec<Vec<usize>> = (0..bootstrap).map(|_| (0..n).map(|_| r.random_range(0..n)).collect()).collect();
-    let boots: Vec<Estimate> = resamples.par_iter().map(|rows| estimate(&fa, &fb, &fab, rows)).collect();
-    let ci = |pick: &dyn Fn(&Estimate) -> f64| {
-        let mut v: Vec<f64> = boots.iter().map(pick).collect();
-        if v.is_empty() {
-            return [f64::NAN, f64::NAN];
-        }
-        [percentile(&mut v, 0.025), percentile(&mut v, 0.975)]
-    };
-    let first_ci95 = (0..d).map(|i| ci(&|b| b.0[i])).collect();
-    let total_ci95 = (0..d).map(|i| ci(&|b| b.1[i])).collect();
-    Ok(SobolIndices { first, total, first_ci95, total_ci95, variance, evaluations: (n * (d + 2)) as u64 })
+    let points = saltelli_points(d, n, seed)?;
+    let values: Vec<f64> = points.par_iter().map(|x| f(x)).collect();
+    sobol_from_values(d, n, &values, seed, bootstrap)
 }
 
 /// Ranks 1..=n, ties given their average rank.

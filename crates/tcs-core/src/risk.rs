@@ -151,6 +151,56 @@ impl DecidingMargins {
     }
 }
 
+impl DecidingMargins {
+    /// Each risk's performance value: a continuous, dimensionless distance
+    /// of its deciding margin past its threshold, ≥ 0 exactly when the risk
+    /// occurred (the sign is [`DecidingMargins::verdicts`]; at a margin equal
+    /// to the threshold of a strict rule the value is −[`f64::MIN_POSITIVE`]).
+    /// In threshold units:
+    ///
+    /// | risk | performance |
+    /// | --- | --- |
+    /// | tether, bridle slack | severity − 1 |
+    /// | collision | (collision_distance_m − distance_min_m) / collision_distance_m (1 m when that is 0) |
+    /// | rupture | tension_max_n / rupture load − 1 |
+    /// | intertwist | psi1_max_deg / intertwist_deg − 1 |
+    /// | attitude loss | tug_euler_max_abs_deg / attitude_loss_deg − 1 |
+    /// | spin | theta_max_abs_deg / spin_deg − 1 |
+    ///
+    /// This is the limit-state function of the rare-event estimates; "any
+    /// risk" of a set is the largest value over the set
+    /// ([`DecidingMargins::performance_of`]).
+    pub fn performance(&self, th: &Thresholds, rupture_load_n: f64) -> [f64; Risk::COUNT] {
+        let verdicts = self.verdicts(th, rupture_load_n);
+        let collision_scale = if th.collision_distance_m > 0.0 { th.collision_distance_m } else { 1.0 };
+        Risk::ALL.map(|r| {
+            let raw = match r {
+                Risk::TetherSlack => self.tether_slack_severity - 1.0,
+                Risk::BridleSlack => self.bridle_slack_severity - 1.0,
+                Risk::Collision => (th.collision_distance_m - self.distance_min_m) / collision_scale,
+                Risk::Rupture => self.tension_max_n / rupture_load_n - 1.0,
+                Risk::Intertwist => self.psi1_max_deg / th.intertwist_deg - 1.0,
+                Risk::AttitudeLoss => self.tug_euler_max_abs_deg / th.attitude_loss_deg - 1.0,
+                Risk::Spin => self.theta_max_abs_deg / th.spin_deg - 1.0,
+            };
+            // Rounding (or a margin exactly at a strict threshold) must not
+            // contradict the verdict.
+            if verdicts[r.index()] {
+                raw.max(0.0)
+            } else {
+                raw.min(-f64::MIN_POSITIVE)
+            }
+        })
+    }
+
+    /// The performance of "any risk of `set`": the largest over the set
+    /// (≥ 0 ⇔ some risk of the set occurred); −∞ for an empty set.
+    pub fn performance_of(&self, set: RiskSet, th: &Thresholds, rupture_load_n: f64) -> f64 {
+        let p = self.performance(th, rupture_load_n);
+        set.iter().map(|r| p[r.index()]).fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
 /// A set of risks, e.g. the ones counted for "any risk".
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub struct RiskSet(u8);
@@ -306,6 +356,59 @@ mod tests {
         assert!(RiskSet::from_names(&["spin", "spin"]).is_err());
         assert!(RiskSet::from_names::<&str>(&[]).is_err());
         assert!(RiskSet::from_names(&["slack"]).unwrap_err().contains("unknown risk `slack`"));
+    }
+
+    /// The performance values' signs are the verdicts, also at a margin
+    /// equal to its threshold (strict rules: collision, intertwist,
+    /// attitude loss) and for values one ulp either side; the values are the
+    /// normalised distances of the table in [`DecidingMargins::performance`].
+    #[test]
+    fn performance_sign_is_the_verdict() {
+        let th = Thresholds::default();
+        let load = 2607.5;
+        let at = DecidingMargins {
+            tether_slack_severity: 1.0,
+            bridle_slack_severity: 0.5,
+            distance_min_m: th.collision_distance_m,
+            tension_max_n: load,
+            psi1_max_deg: th.intertwist_deg,
+            tug_euler_max_abs_deg: th.attitude_loss_deg,
+            theta_max_abs_deg: th.spin_deg,
+        };
+        let p = at.performance(&th, load);
+        assert_eq!(p[Risk::TetherSlack.index()], 0.0);
+        assert_eq!(p[Risk::BridleSlack.index()], -0.5);
+        assert_eq!(p[Risk::Rupture.index()], 0.0);
+        assert_eq!(p[Risk::Spin.index()], 0.0);
+        for r in [Risk::Collision, Risk::Intertwist, Risk::AttitudeLoss] {
+            assert_eq!(p[r.index()], -f64::MIN_POSITIVE, "{r}");
+        }
+        let up = |x: f64| f64::from_bits(x.to_bits() + 1);
+        let down = |x: f64| f64::from_bits(x.to_bits() - 1);
+        for m in [
+            at,
+            DecidingMargins { tension_max_n: down(load), psi1_max_deg: up(th.intertwist_deg), ..at },
+            DecidingMargins {
+                distance_min_m: down(th.collision_distance_m),
+                theta_max_abs_deg: down(th.spin_deg),
+                ..at
+            },
+            DecidingMargins {
+                tether_slack_severity: down(1.0),
+                tug_euler_max_abs_deg: 2.0 * th.attitude_loss_deg,
+                ..at
+            },
+        ] {
+            let (p, v) = (m.performance(&th, load), m.verdicts(&th, load));
+            for r in Risk::ALL {
+                assert_eq!(p[r.index()] >= 0.0, v[r.index()], "{r}: {} vs {}", p[r.index()], v[r.index()]);
+            }
+        }
+        let m = DecidingMargins { tug_euler_max_abs_deg: 2.0 * th.attitude_loss_deg, ..at };
+        assert_eq!(m.performance(&th, load)[Risk::AttitudeLoss.index()], 1.0);
+        let any = m.performance_of(RiskSet::default_counted(), &th, load);
+        assert_eq!(any, 1.0);
+        assert_eq!(at.performance_of(RiskSet::from_names(&["collision"]).unwrap(), &th, load), -f64::MIN_POSITIVE);
     }
 
     #[test]

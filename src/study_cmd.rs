@@ -1,0 +1,244 @@
+//! `tcs rare` and `tcs sensitivity`: rare-event and sensitivity studies.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use tcs_campaign::study::{self, Study, StudyConfig, StudyError, StudyProgress};
+
+use crate::exit::{self, BadInput};
+
+pub struct Args {
+    pub file: PathBuf,
+    pub out: Option<PathBuf>,
+    pub threads: Option<usize>,
+    pub resume: bool,
+    pub quiet: bool,
+}
+
+fn load(path: &Path, block: &str) -> anyhow::Result<Study> {
+    let v: serde_json::Value = crate::input::read_json(path)?;
+    Study::from_value(v, block).map_err(|e| BadInput(format!("{}: {e}", path.display())).into())
+}
+
+fn study_error(e: StudyError) -> anyhow::Result<i32> {
+    match e {
+        StudyError::Runner(e) => Err(crate::campaign_cmd::runner_error(e)),
+        StudyError::Stopped(m) => {
+            eprintln!("error: the study stopped: {m}\n(the journal keeps every run made; fix the cause, then rerun with --resume)");
+            Ok(exit::FAILED_RUNS)
+        }
+    }
+}
+
+/// Runs counted on stderr: a spinner on a terminal, a line every 10 s
+/// otherwise, nothing with --quiet.
+struct Counter {
+    quiet: bool,
+    bar: Mutex<Option<ProgressBar>>,
+    ran: AtomicU64,
+    replayed: AtomicU64,
+    last: Mutex<Instant>,
+    start: Mutex<Instant>,
+}
+
+impl Counter {
+    fn new(quiet: bool) -> Self {
+        Self {
+            quiet,
+            bar: Mutex::new(None),
+            ran: AtomicU64::new(0),
+            replayed: AtomicU64::new(0),
+            last: Mutex::new(Instant::now()),
+            start: Mutex::new(Instant::now()),
+        }
+    }
+}
+
+impl StudyProgress for Counter {
+    fn level_start(&self, thrust_n: f64, max_runs: u64) {
+        if self.quiet {
+            return;
+        }
+        *self.start.lock().unwrap() = Instant::now();
+        self.ran.store(0, Ordering::Relaxed);
+        self.replayed.store(0, Ordering::Relaxed);
+        if std::io::stderr().is_terminal() {
+            let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+            bar.set_style(
+                ProgressStyle::with_template("{spinner} {prefix} {pos} runs, {per_sec} | {msg}")
+                    .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+            );
+            bar.set_prefix(format!("{thrust_n} N:"));
+            bar.set_message(format!("at most {max_runs}"));
+            *self.bar.lock().unwrap() = Some(bar);
+        } else {
+            eprintln!("{thrust_n} N: at most {max_runs} runs");
+        }
+    }
+
+    fn run_done(&self, cached: bool) {
+        if cached {
+            self.replayed.fetch_add(1, Ordering::Relaxed);
+        } else {
+            self.ran.fetch_add(1, Ordering::Relaxed);
+        }
+        if self.quiet {
+            return;
+        }
+        if let Some(bar) = self.bar.lock().unwrap().as_ref() {
+            bar.inc(1);
+            return;
+        }
+        let mut last = self.last.lock().unwrap();
+        if last.elapsed() >= Duration::from_secs(10) {
+            *last = Instant::now();
+            let ran = self.ran.load(Ordering::Relaxed);
+            let el = self.start.lock().unwrap().elapsed().as_secs_f64().max(1e-9);
+            eprintln!(
+                "  {ran} runs made, {} replayed, {:.3} runs/s",
+                self.replayed.load(Ordering::Relaxed),
+                ran as f64 / el
+            );
+        }
+    }
+
+    fn level_end(&self, summary: &str) {
+        if let Some(bar) = self.bar.lock().unwrap().take() {
+            bar.finish_and_clear();
+        }
+        if !self.quiet {
+            eprintln!("{summary}");
+        }
+    }
+}
+
+fn prepare(a: &Args, s: &Study) -> anyhow::Result<(PathBuf, tcs_campaign::fsio::DirLock)> {
+    crate::input::check_threads(a.threads)?;
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("reports").join(&s.campaign.file.name));
+    let lock = tcs_campaign::fsio::DirLock::acquire(&out).map_err(crate::input::fs_error)?;
+    Ok((out, lock))
+}
+
+fn sig(x: f64) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else if (1e-3..1e4).contains(&x.abs()) {
+        format!("{}", (x * 1e3).round() / 1e3)
+    } else {
+        format!("{x:.2e}")
+    }
+}
+
+/// `tcs rare FILE`.
+pub fn rare(a: Args) -> anyhow::Result<i32> {
+    let s = load(&a.file, "rare")?;
+    let (out, _lock) = prepare(&a, &s)?;
+    let study::StudyKind::Rare(block) = &s.kind else { unreachable!("loaded as a rare study") };
+    if !a.quiet {
+        eprintln!(
+            "rare {}: P({}) by {} at {} thrust levels, {} dispersed inputs, hash {}, output {}",
+            s.campaign.file.name,
+            if s.risk_name == "any" { format!("any of {}", s.risks.names().join(", ")) } else { s.risk_name.clone() },
+            serde_json::to_value(block.method).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default(),
+            s.campaign.file.thrust_n.len(),
+            s.campaign.dims.len(),
+            tcs_campaign::runner::short_hash(&s.hash),
+            out.display()
+        );
+    }
+    let cfg = StudyConfig { out: out.clone(), threads: a.threads, resume: a.resume };
+    let t0 = Instant::now();
+    let (report, outcome) = match study::run_rare(&s, &cfg, &Counter::new(a.quiet)) {
+        Ok(x) => x,
+        Err(e) => return study_error(e),
+    };
+    if !a.quiet {
+        println!(
+            "{} runs made, {} replayed from the journal, {:.1} s on {} thread{}",
+            outcome.ran,
+            outcome.replayed,
+            t0.elapsed().as_secs_f64(),
+            outcome.threads,
+            if outcome.threads == 1 { "" } else { "s" }
+        );
+        println!("| F (N) | P({}) | CoV | 95% interval | runs | brute force, same CoV |", report.risk);
+        println!("| --- | --- | --- | --- | --- | --- |");
+        for r in &report.results {
+            println!(
+                "| {} | {}{} | {:.2} | [{}, {}] | {} | {} |",
+                r.thrust_n,
+                sig(r.probability),
+                if r.converged { "" } else { " (not converged: an upper bound)" },
+                r.cov,
+                sig(r.ci95[0]),
+                sig(r.ci95[1]),
+                r.runs,
+                r.brute_force_runs_same_cov.map_or("—".into(), |b| format!("{:.0}", b))
+            );
+        }
+        println!("wrote {}/rare.json, evaluations.jsonl, failures/ (scenario files for tcs simulate)", out.display());
+    }
+    Ok(exit::OK)
+}
+
+/// `tcs sensitivity FILE`.
+pub fn sensitivity(a: Args) -> anyhow::Result<i32> {
+    let s = load(&a.file, "sensitivity")?;
+    let (out, _lock) = prepare(&a, &s)?;
+    let study::StudyKind::Sensitivity(block) = &s.kind else { unreachable!("loaded as a sensitivity study") };
+    let d = s.campaign.dims.len();
+    if !a.quiet {
+        eprintln!(
+            "sensitivity {}: {} inputs, N = {}, {} runs per thrust level × {}, hash {}, output {}",
+            s.campaign.file.name,
+            d,
+            block.samples,
+            block.samples * (d + 2),
+            s.campaign.file.thrust_n.len(),
+            tcs_campaign::runner::short_hash(&s.hash),
+            out.display()
+        );
+    }
+    let cfg = StudyConfig { out: out.clone(), threads: a.threads, resume: a.resume };
+    let t0 = Instant::now();
+    let (report, outcome) = match study::run_sensitivity(&s, &cfg, &Counter::new(a.quiet)) {
+        Ok(x) => x,
+        Err(e) => return study_error(e),
+    };
+    if !a.quiet {
+        println!(
+            "{} runs made, {} replayed from the journal, {:.1} s on {} thread{}",
+            outcome.ran,
+            outcome.replayed,
+            t0.elapsed().as_secs_f64(),
+            outcome.threads,
+            if outcome.threads == 1 { "" } else { "s" }
+        );
+        println!("largest total Sobol' indices (first-order in brackets) of each risk's performance:");
+        for r in &report.results {
+            println!("{} N:", r.thrust_n);
+            for o in r.outputs.iter().filter(|o| o.output.starts_with("performance.")) {
+                if let Some(note) = &o.note {
+                    println!("  {:<28} {}", o.output, note);
+                    continue;
+                }
+                let mut v: Vec<(&String, f64)> = o.total.iter().map(|(k, x)| (k, *x)).collect();
+                v.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(b.0)));
+                let top: Vec<String> =
+                    v.iter().take(3).map(|(k, x)| format!("{} {:.2} ({:.2})", short_path(k), x, o.first[*k])).collect();
+                println!("  {:<28} {}", o.output, top.join(", "));
+            }
+        }
+        println!("wrote {}/sensitivity.json, evaluations.jsonl", out.display());
+    }
+    Ok(exit::OK)
+}
+
+/// `deviation.target_rate_deg_s.z` → `target_rate_deg_s.z`.
+pub fn short_path(p: &str) -> &str {
+    p.strip_prefix("deviation.").unwrap_or(p)
+}
