@@ -428,3 +428,86 @@ impl Plot for Hist {
         Ok(())
     }
 }
+
+/// A tornado chart: per input a horizontal bar of its total Sobol' index
+/// and, inside it, its first-order index, each with its 95% interval;
+/// inputs sorted by total index, largest on top.
+pub struct Tornado {
+    pub title: String,
+    pub x_label: String,
+    /// (input label, first, total, first interval, total interval).
+    pub rows: Vec<(String, f64, f64, [f64; 2], [f64; 2])>,
+}
+
+impl Plot for Tornado {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Res
+    where
+        DB::ErrorType: 'static,
+    {
+        root.fill(&WHITE)?;
+        let mut rows = self.rows.clone();
+        rows.sort_by(|a, b| b.2.total_cmp(&a.2).then(a.0.cmp(&b.0)));
+        let n = rows.len().max(1);
+        let xmax = rows
+            .iter()
+            .flat_map(|r| [r.2, r.4[1], r.1, r.3[1]])
+            .filter(|x| x.is_finite())
+            .fold(0.0_f64, f64::max)
+            .clamp(0.1, 1.2)
+            * 1.05;
+        let label_width = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(10) as u32 * 8 + 16;
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(48)
+            .y_label_area_size(label_width.min(360))
+            .build_cartesian_2d(0.0..xmax, 0.0..n as f64)?;
+        chart
+            .configure_mesh()
+            .disable_y_mesh()
+            .y_labels(0)
+            .x_desc(&self.x_label)
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .draw()?;
+        // Input names left of their bars, right-aligned at the axis.
+        let font = ("sans-serif", 14).into_font().color(&BLACK).pos(Pos::new(HPos::Right, VPos::Center));
+        for (i, r) in rows.iter().enumerate() {
+            let (px, py) = chart.backend_coord(&(0.0, (n - i) as f64 - 0.5));
+            root.draw(&Text::new(r.0.clone(), (px - 8, py), font.clone()))?;
+        }
+        let (total_c, first_c) = (PALETTE[0], PALETTE[1]);
+        for (i, r) in rows.iter().enumerate() {
+            let top = (n - i) as f64 - 0.15;
+            let bottom = (n - i - 1) as f64 + 0.15;
+            let mid = 0.5 * (top + bottom);
+            let total = r.2.max(0.0);
+            let first = r.1.max(0.0);
+            let bar = chart.draw_series(std::iter::once(Rectangle::new([(0.0, bottom), (total, top)], total_c.mix(0.35).filled())))?;
+            if i == 0 {
+                bar.label("total index S_T").legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], total_c.mix(0.35).filled()));
+            }
+            let inner = chart.draw_series(std::iter::once(Rectangle::new(
+                [(0.0, mid - 0.15), (first, mid + 0.15)],
+                first_c.filled(),
+            )))?;
+            if i == 0 {
+                inner.label("first-order index S").legend(move |(x, y)| Rectangle::new([(x, y - 3), (x + 20, y + 3)], first_c.filled()));
+            }
+            for (ci, y, c) in [(r.4, mid + 0.25, total_c), (r.3, mid, BLACK)] {
+                if ci[0].is_finite() && ci[1].is_finite() {
+                    let (a, b) = (ci[0].clamp(0.0, xmax), ci[1].clamp(0.0, xmax));
+                    chart.draw_series(std::iter::once(PathElement::new(vec![(a, y), (b, y)], c.stroke_width(2))))?;
+                    for x in [a, b] {
+                        chart.draw_series(std::iter::once(PathElement::new(
+                            vec![(x, y - 0.06), (x, y + 0.06)],
+                            c.stroke_width(2),
+                        )))?;
+                    }
+                }
+            }
+        }
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
+        Ok(())
+    }
+}

@@ -1,7 +1,7 @@
 //! `tcs report DIR`: figures (SVG + PNG in DIR/figures/) and a
 //! self-contained DIR/report.html (figures inlined, no external assets) for
-//! the output folder of `tcs simulate --out`, `tcs campaign run` or
-//! `tcs envelope`.
+//! the output folder of `tcs simulate --out`, `tcs campaign run`,
+//! `tcs envelope`, `tcs rare` or `tcs sensitivity`.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -10,7 +10,7 @@ use std::path::Path;
 use anyhow::Context;
 use serde_json::Value;
 
-use crate::plots::{save, Figure, Heat, Hist, Lines};
+use crate::plots::{save, Figure, Heat, Hist, Lines, Tornado};
 
 use crate::exit::BadInput;
 use tcs_campaign::fsio;
@@ -63,13 +63,17 @@ pub fn run(dir: &Path) -> anyhow::Result<i32> {
     let figs_dir = dir.join("figures");
     let (title, summary, figures) = if dir.join("risk_map.json").exists() {
         campaign(dir, &figs_dir)?
+    } else if dir.join("sensitivity.json").exists() {
+        sensitivity(dir, &figs_dir)?
+    } else if dir.join("rare.json").exists() {
+        rare(dir, &figs_dir)?
     } else if dir.join("envelope.json").exists() {
         envelope(dir, &figs_dir)?
     } else if dir.join("timeseries.csv").exists() {
         simulation(dir, &figs_dir)?
     } else {
         return Err(crate::exit::BadInput(format!(
-            "{}: no risk_map.json, envelope.json or timeseries.csv: not a tcs output folder",
+            "{}: no risk_map.json, envelope.json, rare.json, sensitivity.json or timeseries.csv: not a tcs output folder",
             dir.display()
         ))
         .into());
@@ -579,4 +583,159 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
         let _ = write!(summary, "<h2>{}</h2>\n<p>{}</p>\n{}", esc(&t.title), esc(&t.note), table(&t.header, &t.rows));
     }
     Ok((format!("tcs envelope: {name}"), summary, figs))
+}
+
+// ---------------------------------------------------------------- studies
+
+/// A number with 3 significant digits, in scientific notation when small.
+fn sig3(x: f64) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else if (1e-2..1e4).contains(&x.abs()) {
+        format!("{:.3}", x).trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{x:.2e}")
+    }
+}
+
+fn rare(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figure>)> {
+    let v = read_json(&dir.join("rare.json"))?;
+    let r: tcs_campaign::study::RareReport = serde_json::from_value(v)
+        .map_err(|e| BadInput(format!("{}: not a tcs rare.json: {e}", dir.display())))?;
+    let mut summary = String::new();
+    let _ = writeln!(
+        summary,
+        "<p>P({}) by {} over {} dispersed inputs (risks: {}). Brute force: the runs plain Monte Carlo would need for the same coefficient of variation, (1 − p)/(p·CoV²).</p>",
+        esc(&r.risk),
+        if r.method == tcs_campaign::study::RareMethod::SubsetSimulation { "subset simulation" } else { "importance sampling" },
+        r.inputs.len(),
+        esc(&r.risks.join(", "))
+    );
+    let header: Vec<String> =
+        ["F (N)", "P", "CoV", "95% interval", "runs", "brute force, same CoV", "converged"].map(String::from).to_vec();
+    let rows: Vec<Vec<String>> = r
+        .results
+        .iter()
+        .map(|x| {
+            vec![
+                sig3(x.thrust_n),
+                sig3(x.probability),
+                format!("{:.2}", x.cov),
+                format!("[{}, {}]", sig3(x.ci95[0]), sig3(x.ci95[1])),
+                x.runs.to_string(),
+                x.brute_force_runs_same_cov.map_or("—".into(), |b| format!("{b:.0}")),
+                if x.converged { "yes".into() } else { "no (upper bound)".into() },
+            ]
+        })
+        .collect();
+    summary += &table(&header, &rows);
+    let mut figs = Vec::new();
+    // Subset simulation's levels: each threshold b_i of the performance
+    // against log10 of the probability reached, ending at 0 (failure).
+    let series: Vec<(String, Vec<(f64, f64)>)> = r
+        .results
+        .iter()
+        .filter_map(|x| {
+            let levels = x.levels.as_ref()?;
+            let mut p = 1.0;
+            let pts = levels
+                .iter()
+                .map(|l| {
+                    p *= l.conditional_probability;
+                    (p.max(1e-300).log10(), l.threshold)
+                })
+                .collect();
+            Some((format!("F = {} N", sig3(x.thrust_n)), pts))
+        })
+        .collect();
+    if !series.is_empty() {
+        figs.push(save(
+            out,
+            "rare_levels",
+            "Subset simulation's levels: the performance threshold of each level against the probability of reaching it (log10); the last point is the failure level (performance 0) at the estimated probability.",
+            (900, 560),
+            &Lines {
+                title: format!("Levels towards P({})", r.risk),
+                x_label: "log10 of the probability of reaching the level".into(),
+                y_label: "performance threshold (threshold units)".into(),
+                series,
+                bands: vec![],
+                thresholds: vec![("failure (performance 0)".into(), 0.0)],
+                markers: true,
+                y_range: None,
+                legend_lower: false,
+                events: vec![],
+            },
+        )?);
+    }
+    Ok((format!("tcs rare: {}", r.study), summary, figs))
+}
+
+fn sensitivity(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figure>)> {
+    let v = read_json(&dir.join("sensitivity.json"))?;
+    let r: tcs_campaign::study::SensitivityReport = serde_json::from_value(v)
+        .map_err(|e| BadInput(format!("{}: not a tcs sensitivity.json: {e}", dir.display())))?;
+    let short = |p: &str| crate::study_cmd::short_path(p).to_string();
+    let mut summary = String::new();
+    let _ = writeln!(
+        summary,
+        "<p>First-order (S) and total (S<sub>T</sub>) Sobol' indices from N = {} base points ({} runs per thrust level), 95% bootstrap intervals over {} resamples. S is the share of an output's variance that an input explains alone, S<sub>T</sub> with all its interactions.</p>",
+        r.samples,
+        r.results.first().map_or(0, |x| x.runs),
+        r.bootstrap
+    );
+    let mut figs = Vec::new();
+    for (li, l) in r.results.iter().enumerate() {
+        let _ = writeln!(summary, "<h2>F = {} N</h2>", sig3(l.thrust_n));
+        let mut header = vec!["output".to_string()];
+        header.extend(r.inputs.iter().map(|p| format!("{} S_T (S)", short(p))));
+        let rows: Vec<Vec<String>> = l
+            .outputs
+            .iter()
+            .filter(|o| !o.output.starts_with("risk.") || o.note.is_none())
+            .map(|o| {
+                let mut row = vec![o.output.clone()];
+                for p in &r.inputs {
+                    row.push(match (o.total.get(p), o.first.get(p)) {
+                        (Some(t), Some(f)) => format!("{:.2} ({:.2})", t, f),
+                        _ => o.note.clone().map_or("—".into(), |_| "constant".into()),
+                    });
+                }
+                row
+            })
+            .collect();
+        summary += &table(&header, &rows);
+        for name in ["performance.any", "distance_min_m"] {
+            let Some(o) = l.outputs.iter().find(|o| o.output == name) else { continue };
+            if o.note.is_some() {
+                continue;
+            }
+            let nan = [f64::NAN, f64::NAN];
+            let rows = r
+                .inputs
+                .iter()
+                .map(|p| {
+                    (
+                        short(p),
+                        o.first[p],
+                        o.total[p],
+                        o.first_ci95.get(p).copied().unwrap_or(nan),
+                        o.total_ci95.get(p).copied().unwrap_or(nan),
+                    )
+                })
+                .collect();
+            let what = if name == "performance.any" { "the performance of any counted risk" } else { "the minimum distance" };
+            figs.push(save(
+                out,
+                &format!("tornado_{li}_{}", name.replace('.', "_")),
+                &format!(
+                    "What drives {what} at {} N: total Sobol' index (wide bar) and first-order index (narrow bar) of each input, with 95% bootstrap intervals; inputs by total index.",
+                    sig3(l.thrust_n)
+                ),
+                (900, 150 + 44 * r.inputs.len() as u32),
+                &Tornado { title: format!("{name} at F = {} N", sig3(l.thrust_n)), x_label: "Sobol' index".into(), rows },
+            )?);
+        }
+    }
+    Ok((format!("tcs sensitivity: {}", r.study), summary, figs))
 }

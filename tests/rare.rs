@@ -119,6 +119,9 @@ fn rare_estimates_match_the_one_dimensional_reference() {
         let y = x["values"]["deviation.rel_velocity_m_s.y"].as_f64().unwrap();
         assert!(y >= a || y <= b, "failure at y = {y} between the thresholds");
     }
+    let o = tcs(&["report", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("figures/rare_levels.png").exists());
     let scen = out.join(fails[0]["scenario"].as_str().unwrap());
     let o = tcs(&["simulate", scen.to_str().unwrap(), "--json"]);
     assert_eq!(o.status.code(), Some(0));
@@ -262,6 +265,15 @@ fn sensitivity_indices_on_the_engine() {
     }
     let spin = outs.iter().find(|o| o["output"] == "risk.spin").unwrap();
     assert!(spin["note"].as_str().unwrap().contains("variance"), "{spin}");
+    // The report: a tornado figure per thrust level for the counted risks'
+    // performance and for the minimum distance.
+    let o = tcs(&["report", a.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["tornado_0_performance_any.png", "tornado_0_distance_min_m.png"] {
+        assert!(a.join("figures").join(f).exists(), "{f}");
+    }
+    let html = std::fs::read_to_string(a.join("report.html")).unwrap();
+    assert!(html.contains("tcs sensitivity: sens_test") && html.contains("distance_min_m"));
 }
 
 /// `tcs campaign rank` on a finished campaign where the longitudinal

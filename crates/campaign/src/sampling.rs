@@ -93,7 +93,7 @@ pub fn sobol_point(dirs: &[u32; 32], j: u64) -> u32 {
     x
 }
 
-fn key(parts: &[&[u8]]) -> [u8; 32] {
+pub(crate) fn key(parts: &[&[u8]]) -> [u8; 32] {
     let mut h = Sha256::new();
     for p in parts {
         h.update((p.len() as u64).to_le_bytes());

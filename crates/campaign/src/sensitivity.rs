@@ -11,7 +11,9 @@
 //!   (Jansen 1999), V the variance of f over A and B together. A and B are
 //!   the two halves of a digitally shifted Sobol' sequence in 2d dimensions
 //!   (Joe–Kuo directions, as the campaign sampler), so the estimates
-//!   converge faster than with independent draws. 95% intervals by a
+//!   converge faster than with independent draws; beyond 10 inputs (the
+//!   shipped directions cover 21 dimensions) two independent Latin
+//!   hypercubes. 95% intervals by a
 //!   bootstrap over the rows (percentile method), with a keyed stream.
 //! - [`spearman`]: Spearman's rank correlation (average ranks for ties),
 //!   a first ranking of inputs from a finished campaign without new runs.
@@ -24,7 +26,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::sampling::{sobol_directions, sobol_point, SOBOL_MAX_DIMS};
+use crate::sampling::{sobol_directions, sobol_point, Permutation, SOBOL_MAX_DIMS};
 
 /// Sobol' indices of one output.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -38,8 +40,8 @@ pub struct SobolIndices {
     pub evaluations: u64,
 }
 
-/// At most this many inputs (the Sobol' sequence has 2·this dimensions).
-pub const MAX_INPUTS: usize = SOBOL_MAX_DIMS / 2;
+/// At most this many inputs.
+pub const MAX_INPUTS: usize = 64;
 
 fn key(seed: u64, what: &[u8; 8]) -> [u8; 32] {
     let mut k = [0u8; 32];
@@ -48,8 +50,29 @@ fn key(seed: u64, what: &[u8; 8]) -> [u8; 32] {
     k
 }
 
-/// The base matrices A and B (rows of the unit cube, open interval).
+/// The base matrices A and B (rows of the unit cube, open interval): the
+/// two halves of a digitally shifted Sobol' sequence in 2d dimensions
+/// while 2d ≤ 21 (the direction numbers shipped), else two independent
+/// Latin hypercubes (a keyed permutation of the N strata per column and a
+/// keyed uniform inside each), which converge at the Monte Carlo rate
+/// with less spread.
 fn base(d: usize, n: usize, seed: u64) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    if 2 * d > SOBOL_MAX_DIMS {
+        let matrix = |m: u8| -> Vec<Vec<f64>> {
+            let cols: Vec<Vec<f64>> = (0..d)
+                .map(|k| {
+                    // A full-width key per (matrix, column): permutations whose
+                    // keys differ in a few bytes only come out correlated.
+                    let kk = crate::sampling::key(&[&seed.to_le_bytes(), b"lhsbase", &[m], &(k as u64).to_le_bytes()]);
+                    let perm = Permutation::new(n as u64, kk);
+                    let mut r = ChaCha8Rng::from_seed(kk);
+                    (0..n).map(|j| (perm.apply(j as u64) as f64 + r.random::<f64>().clamp(1e-12, 1.0 - 1e-12)) / n as f64).collect()
+                })
+                .collect();
+            (0..n).map(|j| (0..d).map(|k| cols[k][j]).collect()).collect()
+        };
+        return (matrix(0), matrix(1));
+    }
     let mut r = ChaCha8Rng::from_seed(key(seed, b"sobolshf"));
     let dims: Vec<([u32; 32], u32)> = (0..2 * d).map(|k| (sobol_directions(k), r.random::<u32>())).collect();
     let point = |j: u64, k: usize| (f64::from(sobol_point(&dims[k].0, j) ^ dims[k].1) + 0.5) / 4_294_967_296.0;
@@ -226,6 +249,31 @@ mod tests {
         assert_eq!(r.evaluations, 50_000);
     }
 
+    /// Beyond 10 inputs the base is two Latin hypercubes: Ishigami's three
+    /// inputs plus nine that f ignores (d = 12) at N = 10⁴ give the same
+    /// analytic indices to ±0.04 (measured over 20 seeds: unbiased, spread
+    /// 0.004–0.013, so ±0.04 is 3 spreads), and the ignored inputs' total
+    /// indices below 0.01 (exactly 0: f(A) = f(A_B) then). With column
+    /// keys that differed in a few bytes only, the keyed permutations came
+    /// out correlated and every index was 3–5% high (S_T1 0.581 ± 0.003).
+    #[test]
+    fn ishigami_with_many_inputs() {
+        let f = |u: &[f64]| {
+            let x: Vec<f64> = u.iter().take(3).map(|v| PI * (2.0 * v - 1.0)).collect();
+            x[0].sin() + 7.0 * x[1].sin().powi(2) + 0.1 * x[2].powi(4) * x[0].sin()
+        };
+        let r = sobol_indices(12, 10_000, &f, 4, 0).unwrap();
+        let (s, st) = ([0.3139, 0.4424, 0.0], [0.5576, 0.4424, 0.2437]);
+        println!("S {:?}\nST {:?}", r.first, r.total);
+        for i in 0..3 {
+            assert!((r.first[i] - s[i]).abs() < 0.04, "S{}: {} vs {}", i + 1, r.first[i], s[i]);
+            assert!((r.total[i] - st[i]).abs() < 0.04, "ST{}: {} vs {}", i + 1, r.total[i], st[i]);
+        }
+        for i in 3..12 {
+            assert!(r.total[i].abs() < 0.01 && r.first[i].abs() < 0.04, "{i}: {} {}", r.first[i], r.total[i]);
+        }
+    }
+
     /// An additive linear function f = Σ c_i x_i of independent uniforms
     /// has S_i = S_Ti = c_i² / Σ c_j² (no interactions).
     #[test]
@@ -265,6 +313,7 @@ mod tests {
         let b = sobol_indices(2, 512, &f, 5, 50).unwrap();
         assert_eq!(a, b);
         assert!(sobol_indices(0, 512, &f, 5, 0).is_err());
+        assert!(sobol_indices(MAX_INPUTS + 1, 512, &f, 5, 0).is_err());
         assert!(sobol_indices(2, 1, &f, 5, 0).is_err());
         assert!(sobol_indices(2, 64, &|_: &[f64]| 1.0, 5, 0).is_err());
     }
