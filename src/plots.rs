@@ -483,16 +483,22 @@ impl Plot for Tornado {
             let mid = 0.5 * (top + bottom);
             let total = r.2.max(0.0);
             let first = r.1.max(0.0);
-            let bar = chart.draw_series(std::iter::once(Rectangle::new([(0.0, bottom), (total, top)], total_c.mix(0.35).filled())))?;
+            let bar = chart.draw_series(std::iter::once(Rectangle::new(
+                [(0.0, bottom), (total, top)],
+                total_c.mix(0.35).filled(),
+            )))?;
             if i == 0 {
-                bar.label("total index S_T").legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], total_c.mix(0.35).filled()));
+                bar.label("total index S_T")
+                    .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], total_c.mix(0.35).filled()));
             }
             let inner = chart.draw_series(std::iter::once(Rectangle::new(
                 [(0.0, mid - 0.15), (first, mid + 0.15)],
                 first_c.filled(),
             )))?;
             if i == 0 {
-                inner.label("first-order index S").legend(move |(x, y)| Rectangle::new([(x, y - 3), (x + 20, y + 3)], first_c.filled()));
+                inner
+                    .label("first-order index S")
+                    .legend(move |(x, y)| Rectangle::new([(x, y - 3), (x + 20, y + 3)], first_c.filled()));
             }
             for (ci, y, c) in [(r.4, mid + 0.25, total_c), (r.3, mid, BLACK)] {
                 if ci[0].is_finite() && ci[1].is_finite() {

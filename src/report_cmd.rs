@@ -600,8 +600,8 @@ fn sig3(x: f64) -> String {
 
 fn rare(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figure>)> {
     let v = read_json(&dir.join("rare.json"))?;
-    let r: tcs_campaign::study::RareReport = serde_json::from_value(v)
-        .map_err(|e| BadInput(format!("{}: not a tcs rare.json: {e}", dir.display())))?;
+    let r: tcs_campaign::study::RareReport =
+        serde_json::from_value(v).map_err(|e| BadInput(format!("{}: not a tcs rare.json: {e}", dir.display())))?;
     let mut summary = String::new();
     let _ = writeln!(
         summary,
@@ -724,7 +724,8 @@ fn sensitivity(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fi
                     )
                 })
                 .collect();
-            let what = if name == "performance.any" { "the performance of any counted risk" } else { "the minimum distance" };
+            let what =
+                if name == "performance.any" { "the performance of any counted risk" } else { "the minimum distance" };
             figs.push(save(
                 out,
                 &format!("tornado_{li}_{}", name.replace('.', "_")),

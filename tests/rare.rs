@@ -317,3 +317,64 @@ fn rank_orders_the_inputs_of_a_finished_campaign() {
     let o = tcs(&["campaign", "rank", repo().join("campaigns").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// A study folder is guarded like a campaign folder: a journal that is not
+/// this study's (another study's manifest, a garbage line, a link, an
+/// endless line) is exit 2 naming the file, and nothing is written through
+/// the link; a campaign folder is not a study folder.
+#[test]
+fn study_folders_are_guarded() {
+    let d = tmpdir("rare-guard");
+    let small = |seed: u64| {
+        let mut v = study(
+            "guard",
+            json!({"normal": {"mean": 0.0, "std": 0.2}}),
+            json!({"risk": "collision", "subset": {"samples_per_level": 100, "max_levels": 2}}),
+        );
+        v["base"]["duration_s"] = json!(20.0);
+        v["seed"] = json!(seed);
+        v
+    };
+    let f = write(&d, "a.json", &small(1));
+    let out = d.join("out");
+    let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    // The same folder for another seed: refused, nothing changed.
+    let before = std::fs::read(out.join("evaluations.jsonl")).unwrap();
+    let g = write(&d, "b.json", &small(2));
+    let o = tcs(&["rare", &g, "--out", out.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("use another --out"));
+    assert!(std::fs::read(out.join("evaluations.jsonl")).unwrap() == before);
+    // A damaged journal line.
+    let mut m = read(&out.join("study.json"));
+    m["complete"] = json!(false);
+    std::fs::write(out.join("study.json"), m.to_string()).unwrap();
+    let mut text = String::from_utf8(before.clone()).unwrap();
+    text.insert_str(0, "{\"not\": \"a run\"}\n");
+    std::fs::write(out.join("evaluations.jsonl"), &text).unwrap();
+    let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("evaluations.jsonl:1: not a study evaluation"), "{e}");
+    // An endless line.
+    std::fs::write(out.join("evaluations.jsonl"), vec![b'x'; 2 << 20]).unwrap();
+    let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("a line longer than"));
+    // A link where the journal goes.
+    std::fs::remove_file(out.join("evaluations.jsonl")).unwrap();
+    std::fs::write(d.join("victim"), "keep").unwrap();
+    std::os::unix::fs::symlink(d.join("victim"), out.join("evaluations.jsonl")).unwrap();
+    let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("symbolic link"));
+    assert_eq!(std::fs::read_to_string(d.join("victim")).unwrap(), "keep");
+    // A campaign's folder.
+    let camp = d.join("camp");
+    std::fs::create_dir_all(&camp).unwrap();
+    std::fs::write(camp.join("manifest.json"), "{}").unwrap();
+    let o = tcs(&["rare", &f, "--out", camp.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("holds a campaign"));
+}

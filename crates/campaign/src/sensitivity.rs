@@ -66,7 +66,9 @@ fn base(d: usize, n: usize, seed: u64) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
                     let kk = crate::sampling::key(&[&seed.to_le_bytes(), b"lhsbase", &[m], &(k as u64).to_le_bytes()]);
                     let perm = Permutation::new(n as u64, kk);
                     let mut r = ChaCha8Rng::from_seed(kk);
-                    (0..n).map(|j| (perm.apply(j as u64) as f64 + r.random::<f64>().clamp(1e-12, 1.0 - 1e-12)) / n as f64).collect()
+                    (0..n)
+                        .map(|j| (perm.apply(j as u64) as f64 + r.random::<f64>().clamp(1e-12, 1.0 - 1e-12)) / n as f64)
+                        .collect()
                 })
                 .collect();
             (0..n).map(|j| (0..d).map(|k| cols[k][j]).collect()).collect()

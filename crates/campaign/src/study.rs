@@ -37,7 +37,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs;
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
@@ -304,7 +304,7 @@ impl Study {
             if !(i.max_step.is_finite() && i.max_step > 0.0 && i.max_step <= 10.0) {
                 return Err(err("rare.importance.max_step", format!("in (0, 10], got {}", i.max_step)));
             }
-            let form = i.max_iter as u128 * (2 * d as u128 + 12);
+            let form = i.max_iter as u128 * (2 * d as u128 + 24) + 1;
             runs_limit((i.samples as u128 + form) * levels, "rare.importance")?;
             if r.failure_scenarios > MAX_FAILURE_SCENARIOS {
                 return Err(err("rare.failure_scenarios", format!("at most {MAX_FAILURE_SCENARIOS}")));
@@ -333,6 +333,11 @@ impl Study {
         Ok(Self { campaign, kind, risks, risk_name, hash, value })
     }
 
+    /// Runs of the whole study at most.
+    pub fn max_runs(&self) -> u64 {
+        self.max_runs_per_level().saturating_mul(self.campaign.file.thrust_n.len() as u64)
+    }
+
     /// Runs per thrust level at most (for progress bars).
     pub fn max_runs_per_level(&self) -> u64 {
         let d = self.campaign.dims.len() as u64;
@@ -340,7 +345,7 @@ impl Study {
             StudyKind::Rare(r) => match r.method {
                 RareMethod::SubsetSimulation => r.subset.samples_per_level as u64 * (r.subset.max_levels as u64 + 1),
                 RareMethod::ImportanceSampling => {
-                    r.importance.samples as u64 + r.importance.max_iter as u64 * (2 * d + 12)
+                    r.importance.samples as u64 + r.importance.max_iter as u64 * (2 * d + 24) + 1
                 }
             },
             StudyKind::Sensitivity(s) => s.samples as u64 * (d + 2),
@@ -406,6 +411,9 @@ fn io(path: &Path, e: std::io::Error) -> RunnerError {
     RunnerError::Io { path: path.to_path_buf(), source: e }
 }
 
+/// The longest line of a study journal (a run record is about 2 kB).
+pub const MAX_LINE_BYTES: u64 = 1 << 20;
+
 /// The journal: what was run (read on resume) and the appender.
 struct Journal {
     path: PathBuf,
@@ -418,7 +426,10 @@ struct Journal {
 }
 
 impl Journal {
-    fn open(path: &Path) -> Result<Self, RunnerError> {
+    /// Reads the journal at `path` (at most `max_runs` lines of at most
+    /// [`MAX_LINE_BYTES`] each: a planted or damaged file cannot exhaust
+    /// memory) and opens it for appending.
+    fn open(path: &Path, max_runs: u64) -> Result<Self, RunnerError> {
         let mut cache = HashMap::new();
         if let Some(f) = fsio::open_own(path)? {
             let mut r = BufReader::new(f);
@@ -427,9 +438,22 @@ impl Journal {
             let mut good_len = 0u64;
             loop {
                 line.clear();
-                let n = r.read_until(b'\n', &mut line).map_err(|e| io(path, e))?;
+                let n = (&mut r).take(MAX_LINE_BYTES + 1).read_until(b'\n', &mut line).map_err(|e| io(path, e))?;
                 if n == 0 {
                     break;
+                }
+                if n as u64 > MAX_LINE_BYTES {
+                    return Err(RunnerError::Conflict(format!(
+                        "{}:{}: a line longer than {MAX_LINE_BYTES} bytes: not a study journal",
+                        path.display(),
+                        no + 1
+                    )));
+                }
+                if no >= max_runs {
+                    return Err(RunnerError::Conflict(format!(
+                        "{}: more than the {max_runs} runs this study can make: not this study's journal",
+                        path.display()
+                    )));
                 }
                 no += 1;
                 if line.last() != Some(&b'\n') {
@@ -775,7 +799,7 @@ pub fn run_rare(
     };
     prepare(study, cfg)?;
     let journal_path = cfg.out.join(EVALUATIONS);
-    let journal = Journal::open(&journal_path)?;
+    let journal = Journal::open(&journal_path, study.max_runs())?;
     let replayable = journal.cache.len() as u64;
     write_manifest(study, &cfg.out, replayable, false)?;
     fsio::write_file(
@@ -1010,7 +1034,7 @@ pub fn run_sensitivity(
     };
     prepare(study, cfg)?;
     let journal_path = cfg.out.join(EVALUATIONS);
-    let journal = Journal::open(&journal_path)?;
+    let journal = Journal::open(&journal_path, study.max_runs())?;
     write_manifest(study, &cfg.out, journal.cache.len() as u64, false)?;
     fsio::write_file(
         &cfg.out.join("study_file.json"),
