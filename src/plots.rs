@@ -429,14 +429,16 @@ impl Plot for Hist {
     }
 }
 
+/// (input label, first, total, first interval, total interval).
+pub type TornadoRow = (String, f64, f64, [f64; 2], [f64; 2]);
+
 /// A tornado chart: per input a horizontal bar of its total Sobol' index
 /// and, inside it, its first-order index, each with its 95% interval;
 /// inputs sorted by total index, largest on top.
 pub struct Tornado {
     pub title: String,
     pub x_label: String,
-    /// (input label, first, total, first interval, total interval).
-    pub rows: Vec<(String, f64, f64, [f64; 2], [f64; 2])>,
+    pub rows: Vec<TornadoRow>,
 }
 
 impl Plot for Tornado {
