@@ -378,3 +378,51 @@ fn study_folders_are_guarded() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("holds a campaign"));
 }
+
+/// A study killed (SIGKILL) while it runs, then resumed, ends with the same
+/// bytes as an uninterrupted one: no run is lost or made twice.
+#[test]
+fn killed_study_resumes_to_the_same_bytes() {
+    use std::process::{Command, Stdio};
+    let d = tmpdir("rare-kill");
+    let f = write(
+        &d,
+        "k.json",
+        &study(
+            "rare_kill",
+            json!({"normal": {"mean": 0.0, "std": SIGMA_Y}}),
+            json!({"risk": "collision", "subset": {"samples_per_level": 300}}),
+        ),
+    );
+    let reference = d.join("ref");
+    let o = tcs(&["rare", &f, "--out", reference.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let total = std::fs::read_to_string(reference.join("evaluations.jsonl")).unwrap().lines().count();
+    let out = d.join("killed");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tcs"))
+        .args(["rare", &f, "--out", out.to_str().unwrap(), "--quiet"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    loop {
+        let n = std::fs::read_to_string(out.join("evaluations.jsonl")).map(|t| t.lines().count()).unwrap_or(0);
+        if n >= total / 3 || t0.elapsed().as_secs() > 120 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let kept = std::fs::read_to_string(out.join("evaluations.jsonl")).unwrap().lines().count();
+    assert!(kept >= total / 3 && kept < total, "killed after {kept} of {total} runs");
+    let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    for name in ["rare.json", "evaluations.jsonl"] {
+        assert!(
+            std::fs::read(reference.join(name)).unwrap() == std::fs::read(out.join(name)).unwrap(),
+            "{name} differs after kill and resume"
+        );
+    }
+}
