@@ -775,6 +775,35 @@ mod tests {
         assert!(covered >= 34, "covered {covered}/40");
     }
 
+    /// The four-branch series system of the reliability literature
+    /// (Waarts 2000; Schöbi et al. 2017): failure when the smallest of
+    /// 3 + 0.1(x1 − x2)² ∓ (x1 + x2)/√2 and ±(x1 − x2) + 6/√2 is ≤ 0,
+    /// four failure regions around the origin. Published P = 4.460e-3
+    /// (Monte Carlo with 10⁸ samples, Schöbi et al. 2017). Over 40 seeds of
+    /// N = 2000 per level the mean estimate is within 3 of its standard
+    /// errors of it, and the intervals cover it in at least 34 of 40.
+    #[test]
+    fn four_branch_series_system() {
+        let g = |x: &[f64]| {
+            let (a, b) = (x[0], x[1]);
+            let s2 = std::f64::consts::SQRT_2;
+            let f = [
+                3.0 + 0.1 * (a - b).powi(2) - (a + b) / s2,
+                3.0 + 0.1 * (a - b).powi(2) + (a + b) / s2,
+                (a - b) + 6.0 / s2,
+                (b - a) + 6.0 / s2,
+            ]
+            .into_iter()
+            .fold(f64::INFINITY, f64::min);
+            -f
+        };
+        let published = 4.460e-3;
+        let (mean, covered, est, obs, evals) = spread(&g, 2, 2000, 40, published, Mcmc::default());
+        println!("four-branch: published {published:.3e}, mean {mean:.3e}, covered {covered}/40, CoV estimated {est:.3} observed {obs:.3}, {evals} evaluations");
+        assert!(((mean - published) / published).abs() < 3.0 * obs / 40f64.sqrt(), "{mean} vs {published}");
+        assert!(covered >= 34, "covered {covered}/40");
+    }
+
     /// P(u1 ≥ β − κ u2²) for standard normal u1, u2: a parabolic limit
     /// state, exact up to a 1-D quadrature, P = ∫ φ(t) Φ(κt² − β) dt
     /// (composite Simpson on [−12, 12], 4000 intervals: converged to 1e-12
