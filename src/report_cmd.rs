@@ -620,11 +620,11 @@ fn rare(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figure>)>
             vec![
                 sig3(x.thrust_n),
                 sig3(x.probability),
-                format!("{:.2}", x.cov),
-                format!("[{}, {}]", sig3(x.ci95[0]), sig3(x.ci95[1])),
+                x.cov.map_or("—".into(), |c| format!("{c:.2}")),
+                format!("[{}, {}]", x.ci95[0].map_or("—".into(), sig3), x.ci95[1].map_or("—".into(), sig3)),
                 x.runs.to_string(),
                 x.brute_force_runs_same_cov.map_or("—".into(), |b| format!("{b:.0}")),
-                if x.converged { "yes".into() } else { "no (upper bound)".into() },
+                if x.converged { "yes".into() } else { "no".into() },
             ]
         })
         .collect();

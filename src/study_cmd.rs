@@ -169,13 +169,13 @@ pub fn rare(a: Args) -> anyhow::Result<i32> {
         println!("| --- | --- | --- | --- | --- | --- |");
         for r in &report.results {
             println!(
-                "| {} | {}{} | {:.2} | [{}, {}] | {} | {} |",
+                "| {} | {}{} | {} | [{}, {}] | {} | {} |",
                 r.thrust_n,
                 sig(r.probability),
-                if r.converged { "" } else { " (not converged: an upper bound)" },
-                r.cov,
-                sig(r.ci95[0]),
-                sig(r.ci95[1]),
+                if r.converged { "" } else { " (not converged)" },
+                r.cov.map_or("—".into(), |c| format!("{c:.2}")),
+                r.ci95[0].map_or("—".into(), sig),
+                r.ci95[1].map_or("—".into(), sig),
                 r.runs,
                 r.brute_force_runs_same_cov.map_or("—".into(), |b| format!("{:.0}", b))
             );

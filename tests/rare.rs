@@ -104,6 +104,7 @@ fn rare_estimates_match_the_one_dimensional_reference() {
     let res = &r["results"][0];
     let (p, lo, hi) =
         (res["probability"].as_f64().unwrap(), res["ci95"][0].as_f64().unwrap(), res["ci95"][1].as_f64().unwrap());
+    assert!(res["cov"].as_f64().unwrap() > 0.0);
     println!("subset simulation: {p:.4e} [{lo:.3e}, {hi:.3e}], CoV {}, {} runs", res["cov"], res["runs"]);
     assert!(lo <= exact && exact <= hi, "{exact} outside [{lo}, {hi}]");
     assert!(res["converged"].as_bool().unwrap());

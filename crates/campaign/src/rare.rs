@@ -110,8 +110,8 @@ pub struct SubsetOptions {
     /// Spread s of the modified Metropolis proposal; the starting scale λ
     /// of adaptive conditional sampling.
     pub proposal_std: f64,
-    /// At most this many intermediate levels (then the estimate is an upper
-    /// bound, flagged `converged: false`).
+    /// At most this many intermediate levels (then the last level's failing
+    /// fraction is taken as it is, flagged `converged: false`).
     pub max_levels: usize,
     pub seed: u64,
 }

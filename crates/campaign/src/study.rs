@@ -712,16 +712,22 @@ pub struct FailureOut {
 pub struct RareResult {
     pub thrust_n: f64,
     pub probability: f64,
-    pub cov: f64,
-    pub ci95: [f64; 2],
+    /// Null when no sample failed (the CoV is then undefined).
+    pub cov: Option<f64>,
+    /// With no failing sample: [0, a 95% upper bound] (subset simulation:
+    /// the probability of the last level reached times 3/N, the rule of
+    /// three; importance sampling: 3/samples times the largest weight
+    /// possible, which FORM does not bound, so the upper end is null).
+    pub ci95: [Option<f64>; 2],
     /// Simulations this estimate used.
     pub runs: u64,
     /// Runs a brute-force Monte Carlo estimate would need for the same CoV:
     /// (1 − p)/(p·CoV²) (null when p = 0).
     pub brute_force_runs_same_cov: Option<f64>,
-    /// False when subset simulation reached `max_levels` (the estimate is
-    /// then an upper bound of the last level's kind, not converged) or
-    /// importance sampling saw no failure.
+    /// False when subset simulation reached `max_levels` before p0·N
+    /// samples of a level failed (the last level's failing fraction is then
+    /// taken as it is: fewer failures, a larger CoV, none at all: 0 with the
+    /// upper bound in `ci95`) or importance sampling saw no failure.
     pub converged: bool,
     /// Subset simulation's levels (null for importance sampling).
     pub levels: Option<Vec<SubsetLevel>>,
@@ -879,10 +885,23 @@ pub fn run_rare(
             .as_ref()
             .map(|(u, _)| dims.iter().zip(u).map(|(d, x)| (d.path.clone(), standard_to_value(&d.dist, *x))).collect());
         let brute = (p > 0.0 && cov.is_finite() && cov > 0.0).then(|| (1.0 - p) / (p * cov * cov));
+        let (cov, ci95) = if p > 0.0 && cov.is_finite() && ci95.iter().all(|x| x.is_finite()) {
+            (Some(cov), [Some(ci95[0]), Some(ci95[1])])
+        } else {
+            // No failing sample: 0 with an upper bound where one is known.
+            let upper = match (&levels, block.method) {
+                (Some(l), RareMethod::SubsetSimulation) => {
+                    let reached: f64 = l.iter().rev().skip(1).map(|x| x.conditional_probability).product();
+                    Some(reached * 3.0 / block.subset.samples_per_level as f64)
+                }
+                _ => None,
+            };
+            (None, [Some(0.0), upper])
+        };
         let r = RareResult {
             thrust_n: thrust,
             probability: p,
-            cov: if cov.is_finite() { cov } else { f64::MAX },
+            cov,
             ci95,
             runs,
             brute_force_runs_same_cov: brute,
@@ -893,12 +912,13 @@ pub fn run_rare(
             failures_total,
             failures,
         };
+        let show = |x: Option<f64>| x.map_or("—".to_string(), |v| format!("{v:.2e}"));
         progress.level_end(&format!(
-            "{thrust} N: P = {:.3e}, CoV {:.2}, 95% [{:.2e}, {:.2e}], {runs} runs{}",
+            "{thrust} N: P = {:.3e}, CoV {}, 95% [{}, {}], {runs} runs{}",
             r.probability,
-            r.cov,
-            r.ci95[0],
-            r.ci95[1],
+            r.cov.map_or("—".to_string(), |c| format!("{c:.2}")),
+            show(r.ci95[0]),
+            show(r.ci95[1]),
             if r.converged { "" } else { " (not converged)" }
         ));
         results.push(r);
