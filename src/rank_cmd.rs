@@ -25,14 +25,18 @@ fn load(dir: &Path) -> anyhow::Result<(Campaign, Vec<tcs_campaign::RunRecord>)> 
     Ok((c, records))
 }
 
-/// The top `k` names of a ranking with their values.
-fn top(ranking: &[String], value: &dyn Fn(&str) -> f64, k: usize) -> String {
-    ranking
-        .iter()
-        .take(k)
-        .map(|p| format!("{} {:+.2}", crate::study_cmd::short_path(p), value(p)))
-        .collect::<Vec<_>>()
-        .join(", ")
+/// `prefix` and the top (at most 3) names of a ranking with their values,
+/// as many as fit in 100 columns.
+fn line(prefix: &str, ranking: &[String], value: &dyn Fn(&str) -> f64) -> String {
+    let mut out = prefix.to_string();
+    for (i, p) in ranking.iter().take(3).enumerate() {
+        let item = format!("{}{} {:+.2}", if i > 0 { ", " } else { "" }, crate::study_cmd::short_path(p), value(p));
+        if out.chars().count() + item.chars().count() > 100 {
+            break;
+        }
+        out += &item;
+    }
+    out
 }
 
 pub fn rank(dir: &Path, out: Option<&Path>) -> anyhow::Result<i32> {
@@ -50,10 +54,8 @@ pub fn rank(dir: &Path, out: Option<&Path>) -> anyhow::Result<i32> {
         "tug_euler_max_abs_deg",
         "theta_max_abs_deg",
     ];
-    println!(
-        "campaign {}: the three strongest inputs (Spearman ρ of each deciding margin; log-odds per σ of each risk)",
-        c.file.name
-    );
+    println!("campaign {}: the strongest inputs of each deciding margin (Spearman ρ)", c.file.name);
+    println!("and of each risk (log-odds per standard deviation of the input, ridge logistic fit)");
     for l in &report.levels {
         println!(
             "{} N ({} runs{}):",
@@ -63,16 +65,15 @@ pub fn rank(dir: &Path, out: Option<&Path>) -> anyhow::Result<i32> {
         );
         for m in DECIDING {
             let r = &l.margins[m];
-            println!("  {m:<24} {}", top(&r.ranking, &|p| r.spearman[p].unwrap_or(f64::NAN), 3));
+            println!("{}", line(&format!("  {m:<24} "), &r.ranking, &|p| r.spearman[p].unwrap_or(f64::NAN)));
         }
         for (name, f) in &l.risks {
             match &f.note {
                 Some(_) => {}
                 None => println!(
-                    "  risk {:<19} {} (in {} runs)",
-                    name,
-                    top(&f.ranking, &|p| f.coefficients[p], 3),
-                    f.occurred
+                    "{}",
+                    line(&format!("  {:<24} ", format!("{name} ({} runs)", f.occurred)), &f.ranking, &|p| f
+                        .coefficients[p])
                 ),
             }
         }

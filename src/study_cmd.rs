@@ -218,12 +218,12 @@ pub fn sensitivity(a: Args) -> anyhow::Result<i32> {
             outcome.threads,
             if outcome.threads == 1 { "" } else { "s" }
         );
-        println!("largest total Sobol' indices (first-order in brackets) of each risk's performance:");
+        println!("largest total Sobol' indices (first-order in brackets) of each risk's performance value:");
         for r in &report.results {
             println!("{} N:", r.thrust_n);
             for o in r.outputs.iter().filter(|o| o.output.starts_with("performance.")) {
-                if let Some(note) = &o.note {
-                    println!("  {:<28} {}", o.output, note);
+                if o.note.is_some() {
+                    println!("  {:<22} constant: no index", o.output.trim_start_matches("performance."));
                     continue;
                 }
                 let mut v: Vec<(&String, f64)> = o.total.iter().map(|(k, x)| (k, *x)).collect();
