@@ -243,7 +243,7 @@ impl Study {
         }
         let runs_limit = |runs: u128, what: &str| {
             if runs > MAX_RUNS as u128 {
-                Err(err(block, format!("{what}: at most {runs} runs exceed the limit of {MAX_RUNS}")))
+                Err(err(what, format!("at most {runs} runs exceed the limit of {MAX_RUNS}")))
             } else {
                 Ok(())
             }
@@ -374,8 +374,14 @@ pub fn standard_to_value(d: &Distribution, u: f64) -> f64 {
             };
             -quantile(&m, normal_cdf(-u))
         }
-        Distribution::Uniform([lo, hi]) if u > 0.0 => hi - normal_cdf(-u) * (hi - lo),
-        Distribution::LogUniform([lo, hi]) if u > 0.0 => (hi.ln() - normal_cdf(-u) * (hi.ln() - lo.ln())).exp(),
+        // (exp∘ln can land an ulp outside the bounds: clamped.)
+        Distribution::Uniform([lo, hi]) if u > 0.0 => (hi - normal_cdf(-u) * (hi - lo)).clamp(*lo, *hi),
+        Distribution::LogUniform([lo, hi]) if u > 0.0 => {
+            (hi.ln() - normal_cdf(-u) * (hi.ln() - lo.ln())).exp().clamp(*lo, *hi)
+        }
+        Distribution::Uniform([lo, hi]) | Distribution::LogUniform([lo, hi]) => {
+            quantile(d, normal_cdf(u)).clamp(*lo, *hi)
+        }
         d => quantile(d, normal_cdf(u)),
     }
 }
@@ -1179,7 +1185,9 @@ mod tests {
         }
         let l = Distribution::LogUniform([0.1, 10.0]);
         assert!((standard_to_value(&l, 0.0) - 1.0).abs() < 1e-12);
-        assert!(standard_to_value(&l, 9.0) < 10.0);
+        // Φ(−9) = 1e-19 is below the resolution of ln 10: the bound itself.
+        let top = standard_to_value(&l, 9.0);
+        assert!(top <= 10.0 && top > 9.999_999, "{top}");
     }
 
     fn study(extra: Value) -> Result<Study, SpecError> {
@@ -1193,7 +1201,7 @@ mod tests {
         for (k, x) in extra.as_object().unwrap() {
             v[k] = x.clone();
         }
-        let block = if v.get("sensitivity").is_some() { "sensitivity" } else { "rare" };
+        let block = if v.get("rare").is_some() || v.get("sensitivity").is_none() { "rare" } else { "sensitivity" };
         Study::from_value(v, block)
     }
 
