@@ -6,48 +6,39 @@ use std::path::Path;
 use tcs_campaign::fsio;
 use tcs_campaign::limits::MAX_SERIES_SAMPLES;
 use tcs_core::sim::{RunError, RunOptions};
-use tcs_core::{Metrics, Observables, Recorder, Scenario};
+use tcs_core::{Metrics, NoObserver, Observables, Observer, Scenario};
 
 use crate::exit::{self, BadInput, Numerical};
 
 pub fn run(path: &Path, out: Option<&Path>, sample_every: f64, json: bool) -> anyhow::Result<i32> {
     let scenario: Scenario = crate::input::read_json(path)?;
-    if !(sample_every.is_finite() && sample_every > 0.0) {
-        return Err(
-            BadInput(format!("--sample-every: must be a positive number of seconds, got {sample_every}")).into()
-        );
-    }
-    let rows = scenario.t_end_s() / sample_every;
-    if out.is_some() && (rows.is_nan() || rows > MAX_SERIES_SAMPLES) {
-        return Err(BadInput(format!(
-            "--sample-every: {sample_every} s over a {} s run gives {rows:.3e} samples, more than the limit of {MAX_SERIES_SAMPLES:.0}",
-            scenario.t_end_s()
-        ))
-        .into());
-    }
-    let opts = RunOptions { sample_every_s: out.map(|_| sample_every), ..RunOptions::default() };
-    let mut rec = Recorder::default();
-    let result = tcs_core::simulate(&scenario, &opts, &mut rec);
-    let metrics = match result {
-        Ok(m) => m,
-        Err(RunError::Input(e)) => return Err(BadInput(format!("{}: {e}", path.display())).into()),
-        Err(RunError::Numerical(e)) => return Err(Numerical(format!("{}: {e}", path.display())).into()),
+    // The row limit binds only where rows are written.
+    check_sample_every(sample_every, if out.is_some() { scenario.t_end_s() } else { 0.0 })?;
+    let map_err = |e: RunError| -> anyhow::Error {
+        match e {
+            RunError::Input(e) => BadInput(format!("{}: {e}", path.display())).into(),
+            RunError::Numerical(e) => Numerical(format!("{}: {e}", path.display())).into(),
+        }
     };
-    if let Some(dir) = out {
-        std::fs::create_dir_all(dir).map_err(|e| crate::exit::Io(format!("creating {}: {e}", dir.display())))?;
-        let names = ["metrics.json", "scenario.json", "timeseries.csv"];
-        fsio::check_targets(dir, &names).map_err(crate::input::fs_error)?;
-        // Each file whole or not at all; metrics.json last, so that a
-        // folder with it holds a complete output.
-        let spath = dir.join("scenario.json");
-        fsio::write_file(&spath, (serde_json::to_string_pretty(&scenario)? + "\n").as_bytes())
-            .map_err(crate::input::fs_error)?;
-        let tpath = dir.join("timeseries.csv");
-        fsio::write_with(&tpath, |w| write_timeseries(w, &rec.samples)).map_err(crate::input::fs_error)?;
-        let mpath = dir.join("metrics.json");
-        fsio::write_file(&mpath, (serde_json::to_string_pretty(&metrics)? + "\n").as_bytes())
-            .map_err(crate::input::fs_error)?;
-    }
+    let metrics = match out {
+        None => tcs_core::simulate(&scenario, &RunOptions::default(), &mut NoObserver).map_err(map_err)?,
+        Some(dir) => {
+            prepare_out(dir)?;
+            let opts = RunOptions { sample_every_s: Some(sample_every), ..RunOptions::default() };
+            // The rows go to the file as the run makes them; the file is
+            // renamed into place only when the run succeeds.
+            let result = stream_timeseries(&dir.join("timeseries.csv"), |ts| {
+                let r = tcs_core::simulate(&scenario, &opts, ts);
+                let ok = r.is_ok();
+                (r, ok)
+            })?;
+            let metrics = result.map_err(map_err)?;
+            // Each file whole or not at all; metrics.json last, so that a
+            // folder with it holds a complete output.
+            write_scenario_and_metrics(dir, &scenario, Some(&metrics))?;
+            metrics
+        }
+    };
     if json {
         println!("{}", serde_json::to_string_pretty(&metrics)?);
     } else {
@@ -59,43 +50,140 @@ pub fn run(path: &Path, out: Option<&Path>, sample_every: f64, json: bool) -> an
     Ok(exit::OK)
 }
 
+/// The names `simulate --out` (and `campaign rerun`) write.
+pub const OUTPUT_NAMES: [&str; 3] = ["metrics.json", "scenario.json", "timeseries.csv"];
+
+/// `--sample-every`: a positive number of seconds, and at most
+/// [`MAX_SERIES_SAMPLES`] rows over a run of `duration_s`.
+pub fn check_sample_every(sample_every: f64, duration_s: f64) -> anyhow::Result<()> {
+    if !(sample_every.is_finite() && sample_every > 0.0) {
+        return Err(
+            BadInput(format!("--sample-every: must be a positive number of seconds, got {sample_every}")).into()
+        );
+    }
+    let rows = duration_s / sample_every;
+    if rows.is_nan() || rows > MAX_SERIES_SAMPLES {
+        return Err(BadInput(format!(
+            "--sample-every: {sample_every} s over a {duration_s} s run gives {rows:.3e} samples, more than the limit of {MAX_SERIES_SAMPLES:.0}"
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+/// Creates the output folder and refuses it when one of its files is a link.
+pub fn prepare_out(dir: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| crate::exit::Io(format!("creating {}: {e}", dir.display())))?;
+    fsio::check_targets(dir, &OUTPUT_NAMES).map_err(crate::input::fs_error)
+}
+
+/// Writes `scenario.json` and then, when given, `metrics.json`.
+pub fn write_scenario_and_metrics(dir: &Path, scenario: &Scenario, metrics: Option<&Metrics>) -> anyhow::Result<()> {
+    let spath = dir.join("scenario.json");
+    fsio::write_file(&spath, (serde_json::to_string_pretty(scenario)? + "\n").as_bytes())
+        .map_err(crate::input::fs_error)?;
+    if let Some(m) = metrics {
+        let mpath = dir.join("metrics.json");
+        fsio::write_file(&mpath, (serde_json::to_string_pretty(m)? + "\n").as_bytes())
+            .map_err(crate::input::fs_error)?;
+    }
+    Ok(())
+}
+
 /// Column names of timeseries.csv (units in the names).
 pub const TIMESERIES_HEADER: &str = "t_s,tether_tension_n,bridle1_tension_n,bridle2_tension_n,bridle3_tension_n,bridle4_tension_n,\
 tether_elongation_m,theta_deg,phi_deg,tug_alpha_deg,tug_beta_deg,tug_gamma_deg,target_alpha_deg,target_beta_deg,target_gamma_deg,\
 psi1_deg,psi2_deg,distance_m,tug_mass_kg,a_m,e,perigee_radius_m";
 
-fn write_timeseries(w: &mut impl Write, samples: &[Observables]) -> std::io::Result<()> {
-    writeln!(w, "{TIMESERIES_HEADER}")?;
-    let d = f64::to_degrees;
-    for o in samples {
-        writeln!(
-            w,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            o.t_s,
-            o.tether_tension_n,
-            o.bridle_tension_n[0],
-            o.bridle_tension_n[1],
-            o.bridle_tension_n[2],
-            o.bridle_tension_n[3],
-            o.tether_elongation_m,
-            d(o.theta_rad),
-            d(o.phi_rad),
-            d(o.tug_euler_rad[0]),
-            d(o.tug_euler_rad[1]),
-            d(o.tug_euler_rad[2]),
-            d(o.target_euler_rad[0]),
-            d(o.target_euler_rad[1]),
-            d(o.target_euler_rad[2]),
-            d(o.psi1_rad),
-            d(o.psi2_rad),
-            o.distance_m,
-            o.tug_mass_kg,
-            o.a_m,
-            o.e,
-            o.perigee_radius_m
-        )?;
+/// An observer that writes each sample as a row of timeseries.csv at once
+/// (nothing is kept in memory); the first write error is kept and returned
+/// by [`TimeseriesCsv::finish`], later samples are dropped.
+pub struct TimeseriesCsv<W: Write> {
+    w: W,
+    error: Option<std::io::Error>,
+}
+
+impl<W: Write> TimeseriesCsv<W> {
+    pub fn new(mut w: W) -> std::io::Result<Self> {
+        writeln!(w, "{TIMESERIES_HEADER}")?;
+        Ok(Self { w, error: None })
     }
-    Ok(())
+
+    pub fn finish(self) -> std::io::Result<()> {
+        self.error.map_or(Ok(()), Err)
+    }
+}
+
+impl<W: Write> Observer for TimeseriesCsv<W> {
+    fn sample(&mut self, o: &Observables) {
+        if self.error.is_none() {
+            if let Err(e) = write_row(&mut self.w, o) {
+                self.error = Some(e);
+            }
+        }
+    }
+}
+
+/// The buffered writer of an output file being written ([`fsio::write_with`]).
+pub type OutWriter<'a, 'b> = &'a mut std::io::BufWriter<&'b std::fs::File>;
+
+/// Writes `path` (timeseries.csv) from the samples of `run`, streamed
+/// through a unique temporary file; `run` returns its result and whether
+/// to keep the file (renamed into place) or drop it.
+pub fn stream_timeseries<T>(
+    path: &Path,
+    run: impl FnOnce(&mut TimeseriesCsv<OutWriter<'_, '_>>) -> (T, bool),
+) -> anyhow::Result<T> {
+    let mut result = None;
+    let mut dropped = false;
+    let written = fsio::write_with(path, |w| {
+        let mut ts = TimeseriesCsv::new(w)?;
+        let (r, keep) = run(&mut ts);
+        result = Some(r);
+        ts.finish()?;
+        if keep {
+            Ok(())
+        } else {
+            dropped = true;
+            Err(std::io::Error::other("run failed: file dropped"))
+        }
+    });
+    match (written, result) {
+        (Ok(()), Some(r)) => Ok(r),
+        (Err(_), Some(r)) if dropped => Ok(r),
+        (Err(e), _) => Err(crate::input::fs_error(e)),
+        (Ok(()), None) => Err(crate::exit::Io(format!("{}: nothing written", path.display())).into()),
+    }
+}
+
+fn write_row(w: &mut impl Write, o: &Observables) -> std::io::Result<()> {
+    let d = f64::to_degrees;
+    writeln!(
+        w,
+        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+        o.t_s,
+        o.tether_tension_n,
+        o.bridle_tension_n[0],
+        o.bridle_tension_n[1],
+        o.bridle_tension_n[2],
+        o.bridle_tension_n[3],
+        o.tether_elongation_m,
+        d(o.theta_rad),
+        d(o.phi_rad),
+        d(o.tug_euler_rad[0]),
+        d(o.tug_euler_rad[1]),
+        d(o.tug_euler_rad[2]),
+        d(o.target_euler_rad[0]),
+        d(o.target_euler_rad[1]),
+        d(o.target_euler_rad[2]),
+        d(o.psi1_rad),
+        d(o.psi2_rad),
+        o.distance_m,
+        o.tug_mass_kg,
+        o.a_m,
+        o.e,
+        o.perigee_radius_m
+    )
 }
 
 fn print_summary(s: &Scenario, m: &Metrics, path: &Path) {

@@ -4,8 +4,9 @@
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
+use tcs_core::sim::Observer;
 use tcs_core::sim::{simulate, RunError, RunOptions};
-use tcs_core::{DecidingMargins, EndReason, Metrics, NoObserver, Risks};
+use tcs_core::{DecidingMargins, EndReason, Metrics, NoObserver, Risks, Scenario};
 
 use crate::sampling::{RunSpec, Sampler};
 
@@ -186,6 +187,28 @@ impl RunRecord {
 
 /// Builds the scenario of run `index` and simulates it.
 pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRecord {
+    execute_observed(sampler, index, stop_at_first_risk, None, &mut NoObserver).record
+}
+
+/// What [`execute_observed`] made: the record, and the scenario and metrics
+/// behind it (`None` for an invalid sample, resp. a failed run).
+#[derive(Debug, Clone)]
+pub struct Executed {
+    pub record: RunRecord,
+    pub scenario: Option<Scenario>,
+    pub metrics: Option<Metrics>,
+}
+
+/// [`execute`] with an observer that gets a sample every `sample_every_s`
+/// (read off the dense output: the steps, and so the record, are the same
+/// as without it).
+pub fn execute_observed(
+    sampler: &Sampler,
+    index: u64,
+    stop_at_first_risk: bool,
+    sample_every_s: Option<f64>,
+    observer: &mut impl Observer,
+) -> Executed {
     let spec = sampler.run(index);
     let mut rec = RunRecord::planned(&spec);
     rec.campaign_hash = sampler.campaign_hash().to_string();
@@ -194,23 +217,24 @@ pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRe
         Err(e) => {
             rec.status = Status::InvalidSample;
             rec.message = Some(e);
-            return rec;
+            return Executed { record: rec, scenario: None, metrics: None };
         }
     };
     // A classify-only campaign stops at its first counted risk: stopping at
     // an uncounted one (an early slack) would hide the counted ones.
-    let opts = RunOptions { stop_at_first_of: stop_at_first_risk.then_some(sampler.counted()), ..Default::default() };
+    let opts = RunOptions { stop_at_first_of: stop_at_first_risk.then_some(sampler.counted()), sample_every_s };
     // A panic inside one run (a bug reached by some hostile value) is that
     // run's failure, not the campaign's end.
-    let result = match crate::guard::catch_panic(|| simulate(&scenario, &opts, &mut NoObserver)) {
+    let result = match crate::guard::catch_panic(|| simulate(&scenario, &opts, observer)) {
         Ok(r) => r,
         Err(what) => {
             rec.status = Status::NumericalFailure;
             rec.end_reason = Some(EndReason::NumericalFailure);
             rec.message = Some(what);
-            return rec;
+            return Executed { record: rec, scenario: Some(scenario), metrics: None };
         }
     };
+    let mut metrics = None;
     match result {
         Ok(m) => {
             rec.end_reason = Some(m.end_reason);
@@ -218,6 +242,7 @@ pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRe
             rec.first_risk = m.risks.first().map(|(r, _)| r.name().to_string());
             rec.margins = Some(Margins::from_metrics(&m));
             rec.solver = Some(Work { steps: m.solver.steps, rhs_evaluations: m.solver.rhs_evaluations });
+            metrics = Some(m);
         }
         Err(RunError::Numerical(e)) => {
             rec.status = Status::NumericalFailure;
@@ -229,5 +254,5 @@ pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRe
             rec.message = Some(e.to_string());
         }
     }
-    rec
+    Executed { record: rec, scenario: Some(scenario), metrics }
 }
