@@ -47,7 +47,8 @@ fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
-const OUTPUTS: [&str; 4] = ["runs.jsonl", "risk_map.json", "summary.json", "manifest.json"];
+/// (runs.csv too: the flat table must be as deterministic as the journal.)
+const OUTPUTS: [&str; 5] = ["runs.jsonl", "risk_map.json", "summary.json", "manifest.json", "runs.csv"];
 
 fn assert_same(a: &Path, b: &Path) {
     for f in OUTPUTS {

@@ -23,6 +23,7 @@ pub mod sampling;
 pub mod sensitivity;
 pub mod spec;
 pub mod stats;
+pub mod table;
 
 pub use record::{RunRecord, Status};
 pub use runner::{Manifest, NoProgress, Outcome, Progress, RunConfig, RunnerError, Shard};

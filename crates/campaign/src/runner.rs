@@ -97,7 +97,7 @@ fn io(path: &Path, e: std::io::Error) -> RunnerError {
 }
 
 /// Every file name tcs writes in a campaign folder: none may be a link.
-pub const OUTPUT_NAMES: [&str; 6] = [MANIFEST, RUNS, SAMPLES, CAMPAIGN_COPY, RISK_MAP, SUMMARY];
+pub const OUTPUT_NAMES: [&str; 7] = [MANIFEST, RUNS, SAMPLES, CAMPAIGN_COPY, RISK_MAP, SUMMARY, crate::table::RUNS_CSV];
 
 /// `&h[..12]` without panicking on a short or non-ASCII (hand-edited) hash.
 pub fn short_hash(h: &str) -> String {
@@ -554,7 +554,8 @@ pub fn write_campaign_copy(c: &Campaign, dir: &Path) -> Result<(), RunnerError> 
     write_atomic(&dir.join(CAMPAIGN_COPY), text.as_bytes())
 }
 
-/// Builds `risk_map.json` and `summary.json` from the journal in `dir`.
+/// Builds `risk_map.json`, `summary.json` and `runs.csv` (the journal as a
+/// flat table, [`crate::table`]) from the journal in `dir`.
 pub fn write_reports(c: &Campaign, dir: &Path) -> Result<crate::report::RiskMap, RunnerError> {
     let journal = dir.join(RUNS);
     let mut error = None;
@@ -571,6 +572,12 @@ pub fn write_reports(c: &Campaign, dir: &Path) -> Result<crate::report::RiskMap,
     }
     write_atomic(&dir.join(RISK_MAP), (serde_json::to_string_pretty(&map).expect("map") + "\n").as_bytes())?;
     write_atomic(&dir.join(SUMMARY), (serde_json::to_string_pretty(&summary).expect("summary") + "\n").as_bytes())?;
+    let csv = dir.join(crate::table::RUNS_CSV);
+    crate::table::write_csv(c, &journal, &csv).map_err(|e| match e.on(&csv) {
+        crate::table::TableError::Bad(m) => RunnerError::Conflict(m),
+        crate::table::TableError::Io { path, source } => RunnerError::Io { path, source },
+        crate::table::TableError::Write(source) => RunnerError::Io { path: csv.clone(), source },
+    })?;
     Ok(map)
 }
 
