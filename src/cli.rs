@@ -137,6 +137,34 @@ pub enum CampaignCommand {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Rerun run N of a campaign folder bit for bit (from its campaign.json) with a time series;
+    /// check it against runs.jsonl (exit 1 when it differs); write metrics.json, timeseries.csv, scenario.json.
+    Rerun {
+        /// Campaign output folder (campaign.json, runs.jsonl).
+        dir: PathBuf,
+        /// Run index (as in runs.jsonl).
+        #[arg(long)]
+        index: u64,
+        /// Output folder (default DIR/runs/run-N).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Time series sample interval (s).
+        #[arg(long, default_value_t = 1.0)]
+        sample_every: f64,
+        /// Also draw the time histories (figures/ and report.html in the output folder).
+        #[arg(long)]
+        plot: bool,
+    },
+    /// Write a campaign folder's runs.jsonl as a flat table (CSV or Parquet), one row per run.
+    Export {
+        /// Campaign output folder (campaign.json, runs.jsonl).
+        dir: PathBuf,
+        #[arg(long, value_enum)]
+        format: crate::rerun_cmd::Format,
+        /// Output file (default DIR/runs.csv or DIR/runs.parquet).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Write (and optionally submit) a Slurm job-array script for a campaign.
     Slurm {
         file: PathBuf,
@@ -241,6 +269,10 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                 })
             }
             CampaignCommand::Merge { dirs, out } => crate::cluster_cmd::merge(&dirs, &out),
+            CampaignCommand::Rerun { dir, index, out, sample_every, plot } => {
+                crate::rerun_cmd::rerun(crate::rerun_cmd::RerunArgs { dir, index, out, sample_every, plot })
+            }
+            CampaignCommand::Export { dir, format, out } => crate::rerun_cmd::export(&dir, format, out.as_deref()),
             CampaignCommand::Slurm { file, shards, out, partition, time, cpus_per_task, submit, wait } => {
                 crate::cluster_cmd::slurm(crate::cluster_cmd::SlurmArgs {
                     file,

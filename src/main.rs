@@ -10,6 +10,7 @@ mod exit;
 mod input;
 mod plots;
 mod report_cmd;
+mod rerun_cmd;
 mod simulate_cmd;
 
 use clap::Parser;

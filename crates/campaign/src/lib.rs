@@ -13,6 +13,7 @@ pub mod guard;
 pub mod json;
 pub mod limits;
 pub mod merge;
+pub mod parquet_out;
 pub mod paths;
 pub mod rare;
 pub mod record;

@@ -1,0 +1,299 @@
+//! `tcs campaign rerun DIR --index N` and `tcs campaign export DIR`.
+//!
+//! Rerun rebuilds run N of a campaign folder from its `campaign.json` (the
+//! runner's copy) with the campaign's own sampler, reruns it with a time
+//! series, writes what `tcs simulate --out` writes (plus the full scenario,
+//! ready to edit and feed to `tcs simulate`) and checks that the margins,
+//! risk times, end reason, status and solver work equal the journal's line
+//! for N, value for value as serialised.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+use tcs_campaign::record::{execute_observed, RunRecord};
+use tcs_campaign::runner::{self, readable, RUNS};
+use tcs_campaign::sampling::Sampler;
+use tcs_campaign::table::{self, TableError};
+use tcs_campaign::{fsio, Campaign};
+
+use crate::exit::{self, BadInput};
+use crate::simulate_cmd;
+
+fn table_error(e: TableError) -> anyhow::Error {
+    match e {
+        TableError::Bad(m) => BadInput(m).into(),
+        e @ (TableError::Io { .. } | TableError::Write(_)) => exit::Io(e.to_string()).into(),
+    }
+}
+
+/// The journal's record of run `index`, if the journal holds it (the first
+/// line with that index, as every reader takes). A damaged line other than
+/// a torn last one is an error naming the line.
+fn journal_record(journal: &Path, index: u64) -> anyhow::Result<Option<(u64, RunRecord)>> {
+    let file = fsio::open_own(journal)
+        .map_err(crate::input::fs_error)?
+        .ok_or_else(|| BadInput(format!("{}: missing: not a campaign output folder", journal.display())))?;
+    #[derive(serde::Deserialize)]
+    struct Idx {
+        index: u64,
+    }
+    let mut r = BufReader::new(file);
+    let mut line = Vec::new();
+    let mut no = 0u64;
+    loop {
+        line.clear();
+        let n = r.read_until(b'\n', &mut line).map_err(|e| exit::Io(format!("{}: {e}", journal.display())))?;
+        if n == 0 || line.last() != Some(&b'\n') {
+            return Ok(None); // the end, or a torn last line
+        }
+        no += 1;
+        if line.iter().all(u8::is_ascii_whitespace) {
+            continue;
+        }
+        let idx: Idx = serde_json::from_slice(&line)
+            .map_err(|e| BadInput(format!("{}:{no}: not a run record: {e}", journal.display())))?;
+        if idx.index == index {
+            let rec: RunRecord = serde_json::from_slice(&line)
+                .map_err(|e| BadInput(format!("{}:{no}: not a run record: {e}", journal.display())))?;
+            return Ok(Some((no, rec)));
+        }
+    }
+}
+
+/// Creates `dir/runs/run-N` (the default output), refusing a link at
+/// either level: nothing is written outside the campaign folder.
+fn default_out(dir: &Path, index: u64) -> anyhow::Result<PathBuf> {
+    let runs = dir.join("runs");
+    let out = runs.join(format!("run-{index}"));
+    for p in [&runs, &out] {
+        match std::fs::symlink_metadata(p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                return Err(BadInput(format!(
+                    "{}: is a symbolic link; tcs never writes through a link: remove it",
+                    p.display()
+                ))
+                .into())
+            }
+            Ok(m) if !m.is_dir() => return Err(BadInput(format!("{}: not a folder", p.display())).into()),
+            Ok(_) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                std::fs::create_dir(p).map_err(|e| exit::Io(format!("creating {}: {e}", p.display())))?
+            }
+            Err(e) => return Err(exit::Io(format!("{}: {e}", p.display())).into()),
+        }
+    }
+    Ok(out)
+}
+
+/// The compared fields of a record as (name, serialised value): the 16
+/// margins, the 7 risk times, end reason, first risk, status, message and
+/// the solver's work.
+fn compared(r: &RunRecord) -> anyhow::Result<Vec<(String, Value)>> {
+    let v = serde_json::to_value(r)?;
+    let mut out = Vec::new();
+    for m in tcs_campaign::record::MARGIN_NAMES {
+        out.push((format!("margins.{m}"), v["margins"].get(m).cloned().unwrap_or(Value::Null)));
+    }
+    for risk in tcs_core::Risk::ALL {
+        let n = risk.name();
+        out.push((format!("risks.{n}"), v["risks"].get(n).cloned().unwrap_or(Value::Null)));
+    }
+    for k in ["end_reason", "first_risk", "status", "message"] {
+        out.push((k.to_string(), v.get(k).cloned().unwrap_or(Value::Null)));
+    }
+    for k in ["steps", "rhs_evaluations"] {
+        out.push((format!("solver.{k}"), v["solver"].get(k).cloned().unwrap_or(Value::Null)));
+    }
+    Ok(out)
+}
+
+pub struct RerunArgs {
+    pub dir: PathBuf,
+    pub index: u64,
+    pub out: Option<PathBuf>,
+    pub sample_every: f64,
+    pub plot: bool,
+}
+
+pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
+    let c: Campaign = table::folder_campaign(&a.dir).map_err(table_error)?;
+    let total = c.total_runs();
+    if a.index >= total {
+        return Err(BadInput(format!(
+            "--index {}: campaign `{}` of {} has runs 0..{} ({} in all)",
+            a.index,
+            c.file.name,
+            a.dir.display(),
+            total.saturating_sub(1),
+            total
+        ))
+        .into());
+    }
+    let journal = a.dir.join(RUNS);
+    let found = journal_record(&journal, a.index)?;
+    let sampler = Sampler::new(&c);
+    if let Some((no, rec)) = &found {
+        // The line must be this campaign's run at this index.
+        let spec = sampler.run(a.index);
+        let same_values = rec.values.len() == spec.values.len()
+            && rec.values.iter().zip(&spec.values).all(|(x, y)| x.0 == &y.0 && x.1.to_bits() == y.1.to_bits());
+        let field = if rec.campaign_hash != c.hash {
+            Some("campaign_hash")
+        } else if rec.thrust_n.to_bits() != spec.thrust_n.to_bits() {
+            Some("thrust_n")
+        } else if rec.sample != spec.sample {
+            Some("sample")
+        } else if !same_values {
+            Some("values")
+        } else {
+            None
+        };
+        if let Some(f) = field {
+            return Err(BadInput(format!(
+                "{}:{no}: field `{f}` of run {} is not what campaign `{}` ({}) draws: the journal belongs to another campaign",
+                journal.display(),
+                a.index,
+                c.file.name,
+                runner::short_hash(&c.hash)
+            ))
+            .into());
+        }
+    }
+    let scenario_preview = sampler.scenario(&sampler.run(a.index));
+    let duration = scenario_preview.as_ref().map(|s| s.t_end_s()).unwrap_or(0.0);
+    simulate_cmd::check_sample_every(a.sample_every, duration)?;
+    let out = match &a.out {
+        Some(o) => o.clone(),
+        None => default_out(&a.dir, a.index)?,
+    };
+    simulate_cmd::prepare_out(&out)?;
+    let stop = c.file.stop_at_first_risk;
+    let executed = simulate_cmd::stream_timeseries(&out.join("timeseries.csv"), |ts| {
+        let e = execute_observed(&sampler, a.index, stop, Some(a.sample_every), ts);
+        let keep = e.scenario.is_some();
+        (e, keep)
+    })?;
+    let record = readable(executed.record);
+    if let Some(s) = &executed.scenario {
+        simulate_cmd::write_scenario_and_metrics(&out, s, executed.metrics.as_ref())?;
+    }
+    let mut wrote: Vec<&str> = Vec::new();
+    if executed.metrics.is_some() {
+        wrote.push("metrics.json");
+    }
+    if executed.scenario.is_some() {
+        wrote.extend(["timeseries.csv", "scenario.json"]);
+    }
+    println!(
+        "campaign {} run {}: thrust {} N, sample {}, {}",
+        c.file.name,
+        a.index,
+        record.thrust_n,
+        record.sample,
+        record.values.iter().map(|(k, v)| format!("{k} = {v}")).collect::<Vec<_>>().join(", ")
+    );
+    println!(
+        "  status {}, end reason {}, first risk {}",
+        serde_json::to_value(record.status)?.as_str().unwrap_or("?"),
+        record.end_reason.map_or("none", |e| e.name()),
+        record.first_risk.as_deref().unwrap_or("none")
+    );
+    if let Some(m) = &record.message {
+        println!("  message: {m}");
+    }
+    if wrote.is_empty() {
+        println!("  wrote nothing (the sample is invalid: no scenario)");
+    } else {
+        println!("  wrote {}/{}", out.display(), wrote.join(", "));
+    }
+    if stop {
+        println!(
+            "  note: the campaign stops each run at its first counted risk (stop_at_first_risk); `tcs simulate` of scenario.json runs to the end"
+        );
+    }
+    let code = match &found {
+        None => {
+            println!("run {} is not in {} yet (a partial campaign): nothing to compare", a.index, journal.display());
+            exit::OK
+        }
+        Some((no, journal_rec)) => {
+            let (want, got) = (compared(journal_rec)?, compared(&record)?);
+            let diffs: Vec<String> = want
+                .iter()
+                .zip(&got)
+                .filter(|(w, g)| w.1 != g.1)
+                .map(|(w, g)| format!("{} (runs.jsonl {}, rerun {})", w.0, w.1, g.1))
+                .collect();
+            if diffs.is_empty() {
+                let margins = if record.margins.is_some() { "16 margins" } else { "no margins (a failed run)" };
+                println!(
+                    "run {} reproduced: {margins}, {} risk times, end reason, status and solver work equal {}:{no}",
+                    a.index,
+                    tcs_core::Risk::COUNT,
+                    journal.display()
+                );
+                exit::OK
+            } else {
+                eprintln!(
+                    "error: run {} differs from {}:{no} in {} fields: {}; exit {}",
+                    a.index,
+                    journal.display(),
+                    diffs.len(),
+                    diffs.join("; "),
+                    exit::CHANGED
+                );
+                exit::CHANGED
+            }
+        }
+    };
+    if a.plot && !wrote.is_empty() && executed.metrics.is_some() {
+        let plot = crate::report_cmd::run(&out)?;
+        return Ok(if code != exit::OK { code } else { plot });
+    }
+    Ok(code)
+}
+
+/// Output formats of `campaign export`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    Csv,
+    Parquet,
+}
+
+pub fn export(dir: &Path, format: Format, out: Option<&Path>) -> anyhow::Result<i32> {
+    let c: Campaign = table::folder_campaign(dir).map_err(table_error)?;
+    let journal = dir.join(RUNS);
+    let default = match format {
+        Format::Csv => table::RUNS_CSV,
+        Format::Parquet => tcs_campaign::parquet_out::RUNS_PARQUET,
+    };
+    let out = out.map(Path::to_path_buf).unwrap_or_else(|| dir.join(default));
+    // Never over one of the folder's own files (the journal is being read).
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let same_folder = match (std::fs::canonicalize(parent), std::fs::canonicalize(dir)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    let name = out.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    if same_folder && name != default && runner::OUTPUT_NAMES.contains(&name) {
+        return Err(BadInput(format!("--out {}: would overwrite the folder's {name}", out.display())).into());
+    }
+    let t0 = std::time::Instant::now();
+    let rows = match format {
+        Format::Csv => table::write_csv(&c, &journal, &out),
+        Format::Parquet => tcs_campaign::parquet_out::write_parquet(&c, &journal, &out),
+    }
+    .map_err(table_error)?;
+    println!(
+        "exported {rows} runs of campaign {} to {} ({} columns) in {:.2} s",
+        c.file.name,
+        out.display(),
+        table::columns(&c).len(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(exit::OK)
+}
