@@ -169,7 +169,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         if a.shard.is_some() {
             println!("wrote {}/ (this shard's runs; `tcs campaign merge` combines the shards)", out.display());
         } else {
-            println!("wrote {}/risk_map.json, summary.json, runs.jsonl, manifest.json", out.display());
+            println!("wrote {}/risk_map.json, summary.json, runs.jsonl, runs.csv, manifest.json", out.display());
         }
     }
     let (failed, first) = failed_runs(&out.join(runner::RUNS)).map_err(runner_error)?;

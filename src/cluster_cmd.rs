@@ -15,7 +15,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<i32> {
     match merge::merge(dirs, out) {
         Ok(m) => {
             println!(
-                "merged {} shard folders of campaign {}: {} runs, every index once, in {:.2} s; wrote {}/risk_map.json, summary.json, runs.jsonl, manifest.json",
+                "merged {} shard folders of campaign {}: {} runs, every index once, in {:.2} s; wrote {}/risk_map.json, summary.json, runs.jsonl, runs.csv, manifest.json",
                 m.shards,
                 m.campaign,
                 m.runs,

@@ -3,7 +3,7 @@
 //! | code | meaning |
 //! | --- | --- |
 //! | 0 | success (`regress`: no significant change) |
-//! | 1 | `regress` only: a significant change |
+//! | 1 | a difference found: `regress`, a significant change; `campaign rerun`, a rerun that differs from its line of runs.jsonl (the fields are named) |
 //! | 2 | bad input: malformed or hostile file, unknown field, wrong type, non-physical value, a limit exceeded, an output folder that is not comparable or not a tcs output folder |
 //! | 3 | `simulate`: the run failed numerically (the message gives the time and the state) |
 //! | 4 | an I/O error (a file cannot be read or written, the output folder is locked by another process) or an internal error |
@@ -14,7 +14,8 @@
 //! count of the runs in the journal, then exits 128 + signal (130, 143).
 
 pub const OK: i32 = 0;
-/// `tcs regress`: a significant change.
+/// `tcs regress`: a significant change; `tcs campaign rerun`: the rerun
+/// differs from the journal.
 pub const CHANGED: i32 = 1;
 pub const BAD_INPUT: i32 = 2;
 pub const NUMERICAL: i32 = 3;
@@ -24,7 +25,7 @@ pub const FAILED_RUNS: i32 = 5;
 /// The table above, for `tcs --help`.
 pub const HELP: &str = "Exit codes:
   0  success (regress: no significant change)
-  1  regress only: a significant change
+  1  a difference: regress, a significant change; campaign rerun, the run differs from runs.jsonl
   2  bad input (file, field, limit; an output folder not comparable or not a tcs output)
   3  simulate: the run failed numerically
   4  I/O error (or the output folder is locked by another tcs process)
