@@ -64,7 +64,7 @@ pub fn check_sample_every(sample_every: f64, duration_s: f64) -> anyhow::Result<
     let rows = duration_s / sample_every;
     if rows.is_nan() || rows > MAX_SERIES_SAMPLES {
         return Err(BadInput(format!(
-            "--sample-every: {sample_every} s over a {duration_s} s run gives {rows:.3e} samples, more than the limit of {MAX_SERIES_SAMPLES:.0}"
+            "--sample-every: {sample_every} s over a {duration_s} s run gives {rows:.3e} rows of timeseries.csv, more than the limit of {MAX_SERIES_SAMPLES:.0} rows (duration / --sample-every)"
         ))
         .into());
     }

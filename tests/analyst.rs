@@ -145,7 +145,7 @@ fn rerun_refuses_bad_folders_indices_and_journals() {
     assert!(e.contains(&format!("{}: missing", dir.join("campaign.json").display())), "{e}");
     let (c, e) = code(&["campaign", "rerun", s(&out), "--index", "0", "--sample-every", "1e-6"]);
     assert_eq!(c, Some(2));
-    assert!(e.contains("--sample-every: 0.000001 s over a 300 s run gives 3.000e8 samples"), "{e}");
+    assert!(e.contains("--sample-every: 0.000001 s over a 300 s run gives 3.000e8 rows of timeseries.csv, more than the limit of 1000000 rows"), "{e}");
     // runs/ planted as a link: refused, the target untouched.
     let victim = dir.join("victim");
     std::fs::create_dir_all(&victim).unwrap();
@@ -181,6 +181,31 @@ fn rerun_refuses_bad_folders_indices_and_journals() {
     assert_eq!(o.status.code(), Some(0), "{stderr}");
     assert!(stdout.contains("run 8 is not in") && stdout.contains("nothing to compare"), "{stdout}");
     assert!(out.join("runs/run-8/metrics.json").exists());
+}
+
+/// `simulate --sample-every`: at most 1 000 000 rows (limits.rs); the
+/// shipped default scenario runs 3000 s, so 0.0025 s (1.2e6 rows) is
+/// refused before anything runs or is written, 1 s gives 3001 rows.
+#[test]
+fn simulate_bounds_and_streams_its_time_series() {
+    let dir = tmpdir("analyst-series");
+    let scen = common::repo().join("campaigns/scenarios/reference.json");
+    let out = dir.join("o");
+    let o = tcs(&["simulate", s(&scen), "--out", s(&out), "--sample-every", "0.0025"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = text(&o).1;
+    assert!(e.contains("--sample-every: 0.0025 s over a 3000 s run gives 1.200e6 rows of timeseries.csv, more than the limit of 1000000 rows"), "{e}");
+    assert!(!out.exists());
+    let o = tcs(&["simulate", s(&scen), "--out", s(&out), "--sample-every", "1"]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    let ts = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    assert_eq!(ts.lines().count(), 1 + 3001);
+    assert!(ts.lines().nth(3001).unwrap().starts_with("3000,"));
+    // No temporary file left beside the outputs.
+    let mut names: Vec<String> =
+        std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    assert_eq!(names, ["metrics.json", "scenario.json", "timeseries.csv"]);
 }
 
 /// Parses a CSV line without quotes (every cell of these runs is plain).

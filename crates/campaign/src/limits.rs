@@ -23,8 +23,11 @@ pub const MAX_RAYS: usize = 10_000;
 pub const MAX_BISECTIONS: u32 = 200;
 /// Scales of a probabilistic envelope.
 pub const MAX_SCALES: usize = 1_000;
-/// Samples of one time series (`simulate --sample-every`): duration_s / sample_every_s.
-pub const MAX_SERIES_SAMPLES: f64 = 10_000_000.0;
+/// Rows of one time series (`simulate`, `campaign rerun`: duration_s /
+/// `--sample-every`). timeseries.csv is streamed, so memory does not bind;
+/// the file does: a million rows are ~360 MB, within what `tcs report`
+/// reads back ([`MAX_OUTPUT_READ_BYTES`]), so `--plot` works up to the limit.
+pub const MAX_SERIES_SAMPLES: f64 = 1_000_000.0;
 /// Size of an input file (scenario, campaign, envelope) in bytes.
 pub const MAX_INPUT_BYTES: u64 = 16 * 1024 * 1024;
 /// Size of an output file read back (risk_map.json, summary.json, envelope.json,
