@@ -155,13 +155,13 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     if !a.quiet {
         let rate = if outcome.wall_s > 0.0 { outcome.ran as f64 / outcome.wall_s } else { 0.0 };
         println!(
-            "{} runs made ({} already done{}), {:.1} s on {} threads, {:.2} runs/s",
-            outcome.ran,
+            "{} made ({} already done{}), {:.1} s on {}, {} runs/s",
+            crate::term::count(outcome.ran, "run"),
             outcome.already_done,
             if outcome.dropped_torn_line { ", a torn last line dropped" } else { "" },
             outcome.wall_s,
-            outcome.threads,
-            rate
+            crate::term::count(outcome.threads as u64, "thread"),
+            crate::term::sig3(rate)
         );
         println!("risk probabilities (95% Wilson interval), per thrust level:");
         print!("{}", report::table(&map));
@@ -261,6 +261,30 @@ pub fn failures_code(failed: u64, first: &[u64], of: u64, allow: bool) -> i32 {
     }
 }
 
+/// Columns of a plain progress line: it must not wrap on an 80-column terminal.
+pub const PROGRESS_WIDTH: usize = 79;
+
+/// `head | counts`, with as many of the comma-separated counts as fit in
+/// [`PROGRESS_WIDTH`] columns (the rest cut, marked `...`).
+fn progress_line(head: &str, counts: &str) -> String {
+    let parts: Vec<&str> = counts.split(", ").filter(|p| !p.is_empty()).collect();
+    let mut line = head.to_string();
+    for (i, part) in parts.iter().enumerate() {
+        let sep = if i == 0 { " | " } else { ", " };
+        // Room for ", ..." unless this is the last count.
+        let reserve = if i + 1 == parts.len() { 0 } else { 5 };
+        if crate::term::width(&line) + sep.len() + crate::term::width(part) + reserve > PROGRESS_WIDTH {
+            if i > 0 {
+                line += ", ...";
+            }
+            break;
+        }
+        line += sep;
+        line += part;
+    }
+    line
+}
+
 /// Progress on stderr: a bar on a terminal, plain lines every 10 s
 /// otherwise, nothing with --quiet.
 struct CliProgress {
@@ -312,7 +336,8 @@ impl Progress for CliProgress {
         }
         let bar = ProgressBar::with_draw_target(Some(in_scope), ProgressDrawTarget::stderr());
         bar.set_style(
-            ProgressStyle::with_template("{bar:30} {pos}/{len} runs, {per_sec}, ETA {eta} | {msg}")
+            // wide_msg: the risk counts are cut at the terminal's width.
+            ProgressStyle::with_template("{bar:20} {pos}/{len} runs, ETA {eta} | {wide_msg}")
                 .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         bar.set_position(already);
@@ -344,15 +369,15 @@ impl Progress for CliProgress {
             let el = self.start.lock().unwrap().elapsed().as_secs_f64();
             let rate = done as f64 / el.max(1e-9);
             let left = total.saturating_sub(done + already) as f64 / rate.max(1e-9);
-            eprintln!(
-                "runs {}/{} ({:.0}%), {:.2} runs/s, ETA {:.0} s | {}",
+            let head = format!(
+                "runs {}/{} ({:.0}%), {} runs/s, ETA {:.0} s",
                 done + already,
                 total,
                 100.0 * (done + already) as f64 / total.max(1) as f64,
-                rate,
-                left,
-                self.risk_text()
+                crate::term::sig3(rate),
+                left
             );
+            eprintln!("{}", progress_line(&head, &self.risk_text()));
         }
     }
 
@@ -360,5 +385,24 @@ impl Progress for CliProgress {
         if let Some(bar) = self.bar.lock().unwrap().take() {
             bar.finish_and_clear();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn progress_lines_fit_in_80_columns() {
+        let counts =
+            "tether_slack 71, bridle_slack 72, collision 10, rupture 0, intertwist 40, attitude_loss 59, spin 2";
+        let l = progress_line("runs 72/72 (100%), 11.7 runs/s, ETA 0 s", counts);
+        assert_eq!(l, "runs 72/72 (100%), 11.7 runs/s, ETA 0 s | tether_slack 71, bridle_slack 72, ...");
+        assert!(crate::term::width(&l) <= PROGRESS_WIDTH, "{l}");
+        // A long head keeps only itself; a short list is whole.
+        let head = "runs 9999999/10000000 (100%), 12.3 runs/s, ETA 81234 s";
+        assert_eq!(progress_line(head, "tether_slack 9999999, spin 2"), head);
+        let short = progress_line("runs 1/2 (50%), 1.00 runs/s, ETA 1 s", "spin 0");
+        assert_eq!(short, "runs 1/2 (50%), 1.00 runs/s, ETA 1 s | spin 0");
     }
 }

@@ -61,10 +61,29 @@ pub fn envelope(
         // A summary: the critical deviations and any non-monotone boundary
         // (the whole of it is in envelope.md).
         for t in envelope::tables(&report).iter().filter(|t| t.title != "Each risk on its own") {
-            if t.title == "Critical deviations" || t.title == "Non-monotone boundaries" {
+            if t.title == "Critical deviations" {
+                println!("{}:", t.title);
+                // One line per deviation when it fits, else one per thrust level.
+                for r in &t.rows {
+                    let cells: Vec<String> =
+                        t.header.iter().skip(1).zip(r.iter().skip(1)).map(|(h, c)| format!("{h}: {c}")).collect();
+                    let one = format!("  {}: {}", r[0], cells.join("; "));
+                    if crate::term::width(&one) <= crate::term::WIDTH {
+                        println!("{one}");
+                    } else {
+                        print!("{}", crate::term::wrap(&format!("{}:", r[0]), "  ", "    "));
+                        for c in &cells {
+                            print!("{}", crate::term::wrap(c, "    ", "      "));
+                        }
+                    }
+                }
+            } else if t.title == "Non-monotone boundaries" {
                 println!("{}:", t.title);
                 for r in &t.rows {
-                    println!("  {}", r.join(" | "));
+                    // deviation, F (N), risk, switches
+                    let head = format!("{}, F = {} N, {}:", r[0], r[1], r[2]);
+                    print!("{}", crate::term::wrap(&head, "  ", "    "));
+                    print!("{}", crate::term::wrap(&r[3..].join(" "), "    ", "    "));
                 }
             }
         }

@@ -12,6 +12,7 @@ mod plots;
 mod report_cmd;
 mod rerun_cmd;
 mod simulate_cmd;
+mod term;
 
 use clap::Parser;
 

@@ -214,7 +214,11 @@ pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
     }
     let code = match &found {
         None => {
-            println!("run {} is not in {} yet (a partial campaign): nothing to compare", a.index, journal.display());
+            println!(
+                "run {} is not in {} (a partial campaign, or another shard's run): nothing to compare",
+                a.index,
+                journal.display()
+            );
             exit::OK
         }
         Some((no, journal_rec)) => {

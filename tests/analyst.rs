@@ -208,6 +208,35 @@ fn simulate_bounds_and_streams_its_time_series() {
     assert_eq!(names, ["metrics.json", "scenario.json", "timeseries.csv"]);
 }
 
+/// The terminal: the campaign summary fits in 100 columns (apart from the
+/// output path it names), each plain
+/// progress line in 79 (no wrap at 80), "1 thread", 3 significant digits.
+#[test]
+fn campaign_terminal_output_fits_the_terminal() {
+    let dir = tmpdir("analyst-term");
+    let file = dir.join("c.json");
+    std::fs::write(&file, CAMPAIGN).unwrap();
+    let out = dir.join("out");
+    let o = tcs(&["campaign", "run", s(&file), "--out", s(&out), "--threads", "1"]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stderr}");
+    // (Paths are the user's: counted as the 3 columns of "DIR".)
+    let widest = |t: &str| t.replace(s(&out), "DIR").lines().map(|l| l.chars().count()).max().unwrap_or(0);
+    assert!(widest(&stdout) <= 100, "{stdout}");
+    let progress: Vec<&str> = stderr.lines().filter(|l| l.starts_with("runs ")).collect();
+    assert!(!progress.is_empty() && progress.iter().all(|l| l.chars().count() <= 79), "{stderr}");
+    assert!(progress.last().unwrap().starts_with("runs 12/12 (100%), "), "{stderr}");
+    let made = stdout.lines().next().unwrap();
+    assert!(made.starts_with("12 runs made (0 already done), ") && made.contains(" s on 1 thread, "), "{made}");
+    // The rate: 3 significant digits (e.g. 12.3 runs/s, 0.987 runs/s).
+    let rate = made.rsplit(", ").next().unwrap().trim_end_matches(" runs/s");
+    let digits = rate.chars().filter(char::is_ascii_digit).collect::<String>();
+    assert!(digits.trim_start_matches('0').len() == 3 || rate.parse::<f64>().unwrap() >= 1000.0, "{made}");
+    // The table: one column per thrust level, one row per risk and any.
+    assert!(stdout.contains("F = 0.5 N") && stdout.contains("F = 2 N") && stdout.contains("n (failed)"), "{stdout}");
+    assert_eq!(stdout.lines().filter(|l| l.starts_with("any  ")).count(), 1, "{stdout}");
+}
+
 /// Parses a CSV line without quotes (every cell of these runs is plain).
 fn cells(line: &str) -> Vec<&str> {
     assert!(!line.contains('"'), "{line}");

@@ -374,30 +374,47 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
     (map, summary)
 }
 
-/// A readable table of a risk map: one row per thrust level, one column per
-/// risk, each cell `p% [lo–hi]` (95% Wilson).
+/// A readable table of a risk map that fits in 100 columns: one column per
+/// thrust level (in blocks of [`TABLE_LEVELS`]), one row per risk and
+/// `any`, each cell `p% [lo-hi]` (95% Wilson); first the completed runs
+/// (the denominator) and, in parentheses, the failed ones.
 pub fn table(map: &RiskMap) -> String {
     let mut out = String::new();
-    let names = ["thrust_n", "n", "fail"];
-    let risk_cols: Vec<&str> = Risk::ALL.iter().map(|r| r.name()).chain(["any"]).collect();
-    out += &format!("{:>8} {:>6} {:>5}", names[0], names[1], names[2]);
-    for r in &risk_cols {
-        out += &format!(" {:>19}", r);
-    }
-    out.push('\n');
-    for l in &map.thrust_levels {
-        out += &format!("{:>8} {:>6} {:>5}", l.thrust_n, l.n, l.numerical_failures + l.invalid_samples);
-        for (_, s) in l.risks.entries() {
-            let cell = match (s.probability, s.wilson95) {
-                (Some(p), Some([lo, hi])) => format!("{:5.1}% [{:4.1}-{:5.1}]", 100.0 * p, 100.0 * lo, 100.0 * hi),
-                _ => "-".to_string(),
-            };
-            out += &format!(" {cell:>19}");
+    for (b, block) in map.thrust_levels.chunks(TABLE_LEVELS).enumerate() {
+        if b > 0 {
+            out.push('\n');
+        }
+        out += &format!("{:<13}", "");
+        for l in block {
+            out += &format!("  {:>19}", format!("F = {} N", l.thrust_n));
         }
         out.push('\n');
+        out += &format!("{:<13}", "n (failed)");
+        for l in block {
+            out += &format!("  {:>19}", format!("{} ({})", l.n, l.numerical_failures + l.invalid_samples));
+        }
+        out.push('\n');
+        let names: Vec<&str> = block.first().map(|l| l.risks.entries().map(|e| e.0).to_vec()).unwrap_or_default();
+        for (k, name) in names.iter().enumerate() {
+            out += &format!("{name:<13}");
+            for l in block {
+                let s = l.risks.entries()[k].1;
+                let cell = match (s.probability, s.wilson95) {
+                    (Some(p), Some([lo, hi])) => {
+                        format!("{:5.1}% [{:4.1}-{:5.1}]", 100.0 * p, 100.0 * lo, 100.0 * hi)
+                    }
+                    _ => "-".to_string(),
+                };
+                out += &format!("  {cell:>19}");
+            }
+            out.push('\n');
+        }
     }
     out
 }
+
+/// Thrust levels per block of [`table`]: 13 + 4 × 21 = 97 columns.
+pub const TABLE_LEVELS: usize = 4;
 
 /// Reads records from a journal file, in file order, one line at a time
 /// (memory does not grow with the number of runs).
