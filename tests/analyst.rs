@@ -358,6 +358,14 @@ fn parquet_export_reads_back_as_the_journal() {
     let o = tcs(&["campaign", "export", s(&dir), "--format", "parquet"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o).1.contains("campaign.json: missing"), "{}", text(&o).1);
+    // An output that is a link: refused, its target untouched.
+    let victim = dir.join("victim.txt");
+    std::fs::write(&victim, "keep").unwrap();
+    std::os::unix::fs::symlink(&victim, dir.join("linked.parquet")).unwrap();
+    let o = tcs(&["campaign", "export", s(&out), "--format", "parquet", "--out", s(&dir.join("linked.parquet"))]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).1.contains("linked.parquet: is a symbolic link"), "{}", text(&o).1);
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
     let o = tcs(&["campaign", "export", s(&out), "--format", "csv", "--out", s(&out.join("runs.jsonl"))]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o).1.contains("would overwrite the folder's runs.jsonl"), "{}", text(&o).1);
