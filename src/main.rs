@@ -9,9 +9,11 @@ mod envelope_cmd;
 mod exit;
 mod input;
 mod plots;
+mod rank_cmd;
 mod report_cmd;
 mod rerun_cmd;
 mod simulate_cmd;
+mod study_cmd;
 mod term;
 
 use clap::Parser;

@@ -15,6 +15,7 @@ pub mod limits;
 pub mod merge;
 pub mod parquet_out;
 pub mod paths;
+pub mod rank;
 pub mod rare;
 pub mod record;
 pub mod regress;
@@ -24,6 +25,7 @@ pub mod sampling;
 pub mod sensitivity;
 pub mod spec;
 pub mod stats;
+pub mod study;
 pub mod table;
 
 pub use record::{RunRecord, Status};
