@@ -4,8 +4,8 @@
 //! runner's copy) with the campaign's own sampler, reruns it with a time
 //! series, writes what `tcs simulate --out` writes (plus the full scenario,
 //! ready to edit and feed to `tcs simulate`) and checks that the margins,
-//! risk times, end reason, status and solver work equal the journal's line
-//! for N, value for value as serialised.
+//! performance values, risk times, end reason, status and solver work
+//! equal the journal's line for N, value for value as serialised.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -87,8 +87,9 @@ fn default_out(dir: &Path, index: u64) -> anyhow::Result<PathBuf> {
 }
 
 /// The compared fields of a record as (name, serialised value): the 16
-/// margins, the 7 risk times, end reason, first risk, status, message and
-/// the solver's work.
+/// margins, the 7 risk times, the 8 performance values (each risk's and
+/// any counted one's), end reason, first risk, status, message and the
+/// solver's work.
 fn compared(r: &RunRecord) -> anyhow::Result<Vec<(String, Value)>> {
     let v = serde_json::to_value(r)?;
     let mut out = Vec::new();
@@ -98,6 +99,9 @@ fn compared(r: &RunRecord) -> anyhow::Result<Vec<(String, Value)>> {
     for risk in tcs_core::Risk::ALL {
         let n = risk.name();
         out.push((format!("risks.{n}"), v["risks"].get(n).cloned().unwrap_or(Value::Null)));
+    }
+    for n in tcs_core::Risk::ALL.iter().map(|r| r.name()).chain(["any"]) {
+        out.push((format!("performance.{n}"), v["performance"].get(n).cloned().unwrap_or(Value::Null)));
     }
     for k in ["end_reason", "first_risk", "status", "message"] {
         out.push((k.to_string(), v.get(k).cloned().unwrap_or(Value::Null)));
@@ -230,7 +234,11 @@ pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
                 .map(|(w, g)| format!("{} (runs.jsonl {}, rerun {})", w.0, w.1, g.1))
                 .collect();
             if diffs.is_empty() {
-                let margins = if record.margins.is_some() { "16 margins" } else { "no margins (a failed run)" };
+                let margins = if record.margins.is_some() {
+                    format!("16 margins, {} performance values", tcs_core::Risk::COUNT + 1)
+                } else {
+                    "no margins (a failed run)".to_string()
+                };
                 println!(
                     "run {} reproduced: {margins}, {} risk times, end reason, status and solver work equal {}:{no}",
                     a.index,

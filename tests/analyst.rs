@@ -65,7 +65,7 @@ fn rerun_reproduces_its_journal_line_and_simulate_reproduces_the_rerun() {
         assert_eq!(o.status.code(), Some(0), "{stdout}{stderr}");
         assert!(
             stdout.contains(&format!(
-                "run {index} reproduced: 16 margins, 7 risk times, end reason, status and solver work equal"
+                "run {index} reproduced: 16 margins, 8 performance values, 7 risk times, end reason, status and solver work equal"
             )),
             "{stdout}"
         );
@@ -251,6 +251,7 @@ fn journal_number(col: &str, rec: &Value) -> Option<f64> {
         "solver_steps" => &rec["solver"]["steps"],
         "solver_rhs_evaluations" => &rec["solver"]["rhs_evaluations"],
         c if c.ends_with("_first_time_s") => &rec["risks"][c.trim_end_matches("_first_time_s")],
+        c if c.ends_with("_performance") => &rec["performance"][c.trim_end_matches("_performance")],
         c if rec["values"].get(c).is_some() => &rec["values"][c],
         c => &rec["margins"][c],
     };
@@ -268,8 +269,8 @@ fn runs_csv_and_the_csv_export_are_the_journal_as_a_table() {
     let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().collect();
     let header = cells(rows[0]);
-    // 3 + 3 values + 3 + 7 risks + 16 margins + 2 solver + message.
-    assert_eq!(header.len(), 35, "{header:?}");
+    // 3 + 3 values + 3 + 7 risks + 16 margins + 8 performance values + 2 solver + message.
+    assert_eq!(header.len(), 43, "{header:?}");
     assert_eq!(
         header[..6],
         [
@@ -330,7 +331,7 @@ fn parquet_export_reads_back_as_the_journal() {
     let (mut nulls, mut numbers) = (0, 0);
     for (row, rec) in rows.iter().zip(&lines) {
         let cols: Vec<(&String, &Field)> = row.get_column_iter().collect();
-        assert_eq!(cols.len(), 35);
+        assert_eq!(cols.len(), 43);
         for (name, field) in cols {
             let name = name.as_str();
             if TEXT_COLUMNS.contains(&name) {
@@ -351,7 +352,7 @@ fn parquet_export_reads_back_as_the_journal() {
             numbers += 1;
         }
     }
-    assert!(nulls > 0 && numbers == 12 * 31, "{nulls} nulls, {numbers} numbers");
+    assert!(nulls > 0 && numbers == 12 * 39, "{nulls} nulls, {numbers} numbers");
     // Integers are INT64, numbers DOUBLE.
     assert!(matches!(rows[0].get_column_iter().next().unwrap().1, Field::Long(0)));
     // Refused: no campaign folder; an output onto the journal.

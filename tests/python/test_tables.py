@@ -45,7 +45,7 @@ def test_csv_and_parquet_are_numeric_tables_of_the_journal(tmp_path):
     journal = [json.loads(l) for l in (out / "runs.jsonl").read_text().splitlines()]
     csv = pd.read_csv(out / "runs.csv")
     par = pd.read_parquet(out / "runs.parquet")
-    assert csv.shape == par.shape == (10, 35)
+    assert csv.shape == par.shape == (10, 43)
     assert list(csv.columns) == list(par.columns)
     text = {"status", "end_reason", "first_risk", "message"}
     for col in csv.columns:
@@ -62,6 +62,12 @@ def test_csv_and_parquet_are_numeric_tables_of_the_journal(tmp_path):
             assert csv[col][i] == v and par[col][i] == v, (i, k)
         for k, v in rec["margins"].items():
             assert csv[k][i] == v and par[k][i] == v, (i, k)
+        for k, v in rec["performance"].items():
+            col = k + "_performance"
+            assert csv[col][i] == v and par[col][i] == v, (i, k)
+            if k != "any":
+                # >= 0 exactly when the risk occurred.
+                assert (v >= 0) == (rec["risks"][k] is not None), (i, k)
         for k, v in rec["risks"].items():
             col = k + "_first_time_s"
             if v is None:

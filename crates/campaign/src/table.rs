@@ -90,6 +90,9 @@ pub fn columns(c: &Campaign) -> Vec<Column> {
     for m in MARGIN_NAMES {
         v.push(col(m, if m.ends_with("_episodes") { Kind::U64 } else { Kind::F64 }, true));
     }
+    // Performance values: dimensionless, ≥ 0 exactly when the risk occurred.
+    v.extend(Risk::ALL.iter().map(|r| col(&format!("{}_performance", r.name()), Kind::F64, true)));
+    v.push(col("any_performance", Kind::F64, true));
     v.push(col("solver_steps", Kind::U64, true));
     v.push(col("solver_rhs_evaluations", Kind::U64, true));
     v.push(col("message", Kind::Text, true));
@@ -129,6 +132,13 @@ pub fn row(paths: &[String], r: &RunRecord) -> Result<Vec<Cell>, String> {
             }
         }
         None => v.extend(MARGIN_NAMES.iter().map(|_| Cell::Null)),
+    }
+    match &r.performance {
+        Some(p) => {
+            v.extend(Risk::ALL.iter().map(|k| Cell::F64(p.get(*k))));
+            v.push(Cell::F64(p.any));
+        }
+        None => v.extend((0..=Risk::COUNT).map(|_| Cell::Null)),
     }
     match &r.solver {
         Some(w) => v.extend([Cell::U64(w.steps), Cell::U64(w.rhs_evaluations)]),
@@ -326,8 +336,8 @@ mod tests {
         sorted.sort();
         sorted.dedup();
         assert_eq!(sorted.len(), names.len(), "{names:?}");
-        // 3 + 2 values + 3 + 7 risks + 16 margins + 2 solver + message.
-        assert_eq!(names.len(), 34);
+        // 3 + 2 values + 3 + 7 risks + 16 margins + 8 performance + 2 solver + message.
+        assert_eq!(names.len(), 42);
         assert_eq!(names[3..5], ["params.j2_1", "params.node_mass_kg"]);
         assert!(names.contains(&"tether_slack_first_time_s".to_string()));
         assert!(names.contains(&"tether_slack_time_s".to_string()));
