@@ -104,6 +104,7 @@ fn rare_estimates_match_the_one_dimensional_reference() {
     let res = &r["results"][0];
     let (p, lo, hi) =
         (res["probability"].as_f64().unwrap(), res["ci95"][0].as_f64().unwrap(), res["ci95"][1].as_f64().unwrap());
+    assert!(res["cov"].as_f64().unwrap() > 0.0);
     println!("subset simulation: {p:.4e} [{lo:.3e}, {hi:.3e}], CoV {}, {} runs", res["cov"], res["runs"]);
     assert!(lo <= exact && exact <= hi, "{exact} outside [{lo}, {hi}]");
     assert!(res["converged"].as_bool().unwrap());
@@ -119,6 +120,9 @@ fn rare_estimates_match_the_one_dimensional_reference() {
         let y = x["values"]["deviation.rel_velocity_m_s.y"].as_f64().unwrap();
         assert!(y >= a || y <= b, "failure at y = {y} between the thresholds");
     }
+    let o = tcs(&["report", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("figures/rare_levels.png").exists());
     let scen = out.join(fails[0]["scenario"].as_str().unwrap());
     let o = tcs(&["simulate", scen.to_str().unwrap(), "--json"]);
     assert_eq!(o.status.code(), Some(0));
@@ -262,6 +266,15 @@ fn sensitivity_indices_on_the_engine() {
     }
     let spin = outs.iter().find(|o| o["output"] == "risk.spin").unwrap();
     assert!(spin["note"].as_str().unwrap().contains("variance"), "{spin}");
+    // The report: a tornado figure per thrust level for the counted risks'
+    // performance and for the minimum distance.
+    let o = tcs(&["report", a.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["tornado_0_performance_any.png", "tornado_0_distance_min_m.png"] {
+        assert!(a.join("figures").join(f).exists(), "{f}");
+    }
+    let html = std::fs::read_to_string(a.join("report.html")).unwrap();
+    assert!(html.contains("tcs sensitivity: sens_test") && html.contains("distance_min_m"));
 }
 
 /// `tcs campaign rank` on a finished campaign where the longitudinal
@@ -304,4 +317,113 @@ fn rank_orders_the_inputs_of_a_finished_campaign() {
     assert!(c["coefficients"][y].as_f64().unwrap() > 1.0, "{c}");
     let o = tcs(&["campaign", "rank", repo().join("campaigns").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
+}
+
+/// A study folder is guarded like a campaign folder: a journal that is not
+/// this study's (another study's manifest, a garbage line, a link, an
+/// endless line) is exit 2 naming the file, and nothing is written through
+/// the link; a campaign folder is not a study folder.
+#[test]
+fn study_folders_are_guarded() {
+    let d = tmpdir("rare-guard");
+    let small = |seed: u64| {
+        let mut v = study(
+            "guard",
+            json!({"normal": {"mean": 0.0, "std": 0.2}}),
+            json!({"risk": "collision", "subset": {"samples_per_level": 100, "max_levels": 2}}),
+        );
+        v["base"]["duration_s"] = json!(20.0);
+        v["seed"] = json!(seed);
+        v
+    };
+    let f = write(&d, "a.json", &small(1));
+    let out = d.join("out");
+    let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    // The same folder for another seed: refused, nothing changed.
+    let before = std::fs::read(out.join("evaluations.jsonl")).unwrap();
+    let g = write(&d, "b.json", &small(2));
+    let o = tcs(&["rare", &g, "--out", out.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("use another --out"));
+    assert!(std::fs::read(out.join("evaluations.jsonl")).unwrap() == before);
+    // A damaged journal line.
+    let mut m = read(&out.join("study.json"));
+    m["complete"] = json!(false);
+    std::fs::write(out.join("study.json"), m.to_string()).unwrap();
+    let mut text = String::from_utf8(before.clone()).unwrap();
+    text.insert_str(0, "{\"not\": \"a run\"}\n");
+    std::fs::write(out.join("evaluations.jsonl"), &text).unwrap();
+    let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("evaluations.jsonl:1: not a study evaluation"), "{e}");
+    // An endless line.
+    std::fs::write(out.join("evaluations.jsonl"), vec![b'x'; 2 << 20]).unwrap();
+    let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("a line longer than"));
+    // A link where the journal goes.
+    std::fs::remove_file(out.join("evaluations.jsonl")).unwrap();
+    std::fs::write(d.join("victim"), "keep").unwrap();
+    std::os::unix::fs::symlink(d.join("victim"), out.join("evaluations.jsonl")).unwrap();
+    let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("symbolic link"));
+    assert_eq!(std::fs::read_to_string(d.join("victim")).unwrap(), "keep");
+    // A campaign's folder.
+    let camp = d.join("camp");
+    std::fs::create_dir_all(&camp).unwrap();
+    std::fs::write(camp.join("manifest.json"), "{}").unwrap();
+    let o = tcs(&["rare", &f, "--out", camp.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("holds a campaign"));
+}
+
+/// A study killed (SIGKILL) while it runs, then resumed, ends with the same
+/// bytes as an uninterrupted one: no run is lost or made twice.
+#[test]
+fn killed_study_resumes_to_the_same_bytes() {
+    use std::process::{Command, Stdio};
+    let d = tmpdir("rare-kill");
+    let f = write(
+        &d,
+        "k.json",
+        &study(
+            "rare_kill",
+            json!({"normal": {"mean": 0.0, "std": SIGMA_Y}}),
+            json!({"risk": "collision", "subset": {"samples_per_level": 300}}),
+        ),
+    );
+    let reference = d.join("ref");
+    let o = tcs(&["rare", &f, "--out", reference.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let total = std::fs::read_to_string(reference.join("evaluations.jsonl")).unwrap().lines().count();
+    let out = d.join("killed");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tcs"))
+        .args(["rare", &f, "--out", out.to_str().unwrap(), "--quiet"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    loop {
+        let n = std::fs::read_to_string(out.join("evaluations.jsonl")).map(|t| t.lines().count()).unwrap_or(0);
+        if n >= total / 3 || t0.elapsed().as_secs() > 120 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let kept = std::fs::read_to_string(out.join("evaluations.jsonl")).unwrap().lines().count();
+    assert!(kept >= total / 3 && kept < total, "killed after {kept} of {total} runs");
+    let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    for name in ["rare.json", "evaluations.jsonl"] {
+        assert!(
+            std::fs::read(reference.join(name)).unwrap() == std::fs::read(out.join(name)).unwrap(),
+            "{name} differs after kill and resume"
+        );
+    }
 }

@@ -37,7 +37,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs;
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
@@ -304,7 +304,7 @@ impl Study {
             if !(i.max_step.is_finite() && i.max_step > 0.0 && i.max_step <= 10.0) {
                 return Err(err("rare.importance.max_step", format!("in (0, 10], got {}", i.max_step)));
             }
-            let form = i.max_iter as u128 * (2 * d as u128 + 12);
+            let form = i.max_iter as u128 * (2 * d as u128 + 24) + 1;
             runs_limit((i.samples as u128 + form) * levels, "rare.importance")?;
             if r.failure_scenarios > MAX_FAILURE_SCENARIOS {
                 return Err(err("rare.failure_scenarios", format!("at most {MAX_FAILURE_SCENARIOS}")));
@@ -333,6 +333,11 @@ impl Study {
         Ok(Self { campaign, kind, risks, risk_name, hash, value })
     }
 
+    /// Runs of the whole study at most.
+    pub fn max_runs(&self) -> u64 {
+        self.max_runs_per_level().saturating_mul(self.campaign.file.thrust_n.len() as u64)
+    }
+
     /// Runs per thrust level at most (for progress bars).
     pub fn max_runs_per_level(&self) -> u64 {
         let d = self.campaign.dims.len() as u64;
@@ -340,7 +345,7 @@ impl Study {
             StudyKind::Rare(r) => match r.method {
                 RareMethod::SubsetSimulation => r.subset.samples_per_level as u64 * (r.subset.max_levels as u64 + 1),
                 RareMethod::ImportanceSampling => {
-                    r.importance.samples as u64 + r.importance.max_iter as u64 * (2 * d + 12)
+                    r.importance.samples as u64 + r.importance.max_iter as u64 * (2 * d + 24) + 1
                 }
             },
             StudyKind::Sensitivity(s) => s.samples as u64 * (d + 2),
@@ -406,6 +411,9 @@ fn io(path: &Path, e: std::io::Error) -> RunnerError {
     RunnerError::Io { path: path.to_path_buf(), source: e }
 }
 
+/// The longest line of a study journal (a run record is about 2 kB).
+pub const MAX_LINE_BYTES: u64 = 1 << 20;
+
 /// The journal: what was run (read on resume) and the appender.
 struct Journal {
     path: PathBuf,
@@ -418,7 +426,10 @@ struct Journal {
 }
 
 impl Journal {
-    fn open(path: &Path) -> Result<Self, RunnerError> {
+    /// Reads the journal at `path` (at most `max_runs` lines of at most
+    /// [`MAX_LINE_BYTES`] each: a planted or damaged file cannot exhaust
+    /// memory) and opens it for appending.
+    fn open(path: &Path, max_runs: u64) -> Result<Self, RunnerError> {
         let mut cache = HashMap::new();
         if let Some(f) = fsio::open_own(path)? {
             let mut r = BufReader::new(f);
@@ -427,9 +438,22 @@ impl Journal {
             let mut good_len = 0u64;
             loop {
                 line.clear();
-                let n = r.read_until(b'\n', &mut line).map_err(|e| io(path, e))?;
+                let n = (&mut r).take(MAX_LINE_BYTES + 1).read_until(b'\n', &mut line).map_err(|e| io(path, e))?;
                 if n == 0 {
                     break;
+                }
+                if n as u64 > MAX_LINE_BYTES {
+                    return Err(RunnerError::Conflict(format!(
+                        "{}:{}: a line longer than {MAX_LINE_BYTES} bytes: not a study journal",
+                        path.display(),
+                        no + 1
+                    )));
+                }
+                if no >= max_runs {
+                    return Err(RunnerError::Conflict(format!(
+                        "{}: more than the {max_runs} runs this study can make: not this study's journal",
+                        path.display()
+                    )));
                 }
                 no += 1;
                 if line.last() != Some(&b'\n') {
@@ -688,16 +712,22 @@ pub struct FailureOut {
 pub struct RareResult {
     pub thrust_n: f64,
     pub probability: f64,
-    pub cov: f64,
-    pub ci95: [f64; 2],
+    /// Null when no sample failed (the CoV is then undefined).
+    pub cov: Option<f64>,
+    /// With no failing sample: [0, a 95% upper bound] (subset simulation:
+    /// the probability of the last level reached times 3/N, the rule of
+    /// three; importance sampling: 3/samples times the largest weight
+    /// possible, which FORM does not bound, so the upper end is null).
+    pub ci95: [Option<f64>; 2],
     /// Simulations this estimate used.
     pub runs: u64,
     /// Runs a brute-force Monte Carlo estimate would need for the same CoV:
     /// (1 − p)/(p·CoV²) (null when p = 0).
     pub brute_force_runs_same_cov: Option<f64>,
-    /// False when subset simulation reached `max_levels` (the estimate is
-    /// then an upper bound of the last level's kind, not converged) or
-    /// importance sampling saw no failure.
+    /// False when subset simulation reached `max_levels` before p0·N
+    /// samples of a level failed (the last level's failing fraction is then
+    /// taken as it is: fewer failures, a larger CoV, none at all: 0 with the
+    /// upper bound in `ci95`) or importance sampling saw no failure.
     pub converged: bool,
     /// Subset simulation's levels (null for importance sampling).
     pub levels: Option<Vec<SubsetLevel>>,
@@ -775,7 +805,7 @@ pub fn run_rare(
     };
     prepare(study, cfg)?;
     let journal_path = cfg.out.join(EVALUATIONS);
-    let journal = Journal::open(&journal_path)?;
+    let journal = Journal::open(&journal_path, study.max_runs())?;
     let replayable = journal.cache.len() as u64;
     write_manifest(study, &cfg.out, replayable, false)?;
     fsio::write_file(
@@ -855,10 +885,23 @@ pub fn run_rare(
             .as_ref()
             .map(|(u, _)| dims.iter().zip(u).map(|(d, x)| (d.path.clone(), standard_to_value(&d.dist, *x))).collect());
         let brute = (p > 0.0 && cov.is_finite() && cov > 0.0).then(|| (1.0 - p) / (p * cov * cov));
+        let (cov, ci95) = if p > 0.0 && cov.is_finite() && ci95.iter().all(|x| x.is_finite()) {
+            (Some(cov), [Some(ci95[0]), Some(ci95[1])])
+        } else {
+            // No failing sample: 0 with an upper bound where one is known.
+            let upper = match (&levels, block.method) {
+                (Some(l), RareMethod::SubsetSimulation) => {
+                    let reached: f64 = l.iter().rev().skip(1).map(|x| x.conditional_probability).product();
+                    Some(reached * 3.0 / block.subset.samples_per_level as f64)
+                }
+                _ => None,
+            };
+            (None, [Some(0.0), upper])
+        };
         let r = RareResult {
             thrust_n: thrust,
             probability: p,
-            cov: if cov.is_finite() { cov } else { f64::MAX },
+            cov,
             ci95,
             runs,
             brute_force_runs_same_cov: brute,
@@ -869,12 +912,13 @@ pub fn run_rare(
             failures_total,
             failures,
         };
+        let show = |x: Option<f64>| x.map_or("—".to_string(), |v| format!("{v:.2e}"));
         progress.level_end(&format!(
-            "{thrust} N: P = {:.3e}, CoV {:.2}, 95% [{:.2e}, {:.2e}], {runs} runs{}",
+            "{thrust} N: P = {:.3e}, CoV {}, 95% [{}, {}], {runs} runs{}",
             r.probability,
-            r.cov,
-            r.ci95[0],
-            r.ci95[1],
+            r.cov.map_or("—".to_string(), |c| format!("{c:.2}")),
+            show(r.ci95[0]),
+            show(r.ci95[1]),
             if r.converged { "" } else { " (not converged)" }
         ));
         results.push(r);
@@ -1010,7 +1054,7 @@ pub fn run_sensitivity(
     };
     prepare(study, cfg)?;
     let journal_path = cfg.out.join(EVALUATIONS);
-    let journal = Journal::open(&journal_path)?;
+    let journal = Journal::open(&journal_path, study.max_runs())?;
     write_manifest(study, &cfg.out, journal.cache.len() as u64, false)?;
     fsio::write_file(
         &cfg.out.join("study_file.json"),
