@@ -41,8 +41,14 @@ pub fn sig3(x: f64) -> String {
     if !x.is_finite() || x == 0.0 {
         return format!("{x}");
     }
-    let digits = (2 - x.abs().log10().floor() as i32).clamp(0, 12) as usize;
-    format!("{x:.digits$}")
+    let magnitude = x.abs().log10().floor() as i32;
+    let digits = (2 - magnitude).clamp(0, 12) as usize;
+    let s = format!("{x:.digits$}");
+    // 99.96 rounds to 100.0: one decade up, one decimal fewer.
+    match s.parse::<f64>() {
+        Ok(r) if digits > 0 && r.abs() >= 10f64.powi(magnitude + 1) => format!("{x:.prec$}", prec = digits - 1),
+        _ => s,
+    }
 }
 
 /// `n thing` or `n things`.
@@ -78,6 +84,9 @@ mod tests {
         assert_eq!(sig3(1.234), "1.23");
         assert_eq!(sig3(432.6), "433");
         assert_eq!(sig3(12345.6), "12346");
+        assert_eq!(sig3(99.96), "100");
+        assert_eq!(sig3(9.996), "10.0");
+        assert_eq!(sig3(0.09996), "0.100");
         assert_eq!(count(1, "thread"), "1 thread");
         assert_eq!(count(2, "thread"), "2 threads");
     }
