@@ -235,6 +235,21 @@ fn campaign_terminal_output_fits_the_terminal() {
     // The table: one column per thrust level, one row per risk and any.
     assert!(stdout.contains("F = 0.5 N") && stdout.contains("F = 2 N") && stdout.contains("n (failed)"), "{stdout}");
     assert_eq!(stdout.lines().filter(|l| l.starts_with("any  ")).count(), 1, "{stdout}");
+
+    // Six thrust levels: two blocks (4 + 2 columns), still within 100 columns.
+    let six = CAMPAIGN
+        .replace(r#""thrust_n": [0.5, 2]"#, r#""thrust_n": [0.5, 1, 2, 3, 5, 10]"#)
+        .replace(r#""samples": 6"#, r#""samples": 2"#)
+        .replace(r#""duration_s": 300"#, r#""duration_s": 60"#);
+    std::fs::write(&file, six).unwrap();
+    let out = dir.join("six");
+    let o = tcs(&["campaign", "run", s(&file), "--out", s(&out)]);
+    let stdout = text(&o).0.replace(s(&out), "DIR");
+    assert!(o.status.success(), "{}", text(&o).1);
+    assert!(stdout.lines().all(|l| l.chars().count() <= 100), "{stdout}");
+    assert_eq!(stdout.lines().filter(|l| l.starts_with("n (failed)")).count(), 2, "{stdout}");
+    assert!(stdout.contains("F = 5 N") && stdout.contains("F = 10 N"), "{stdout}");
+    assert_eq!(stdout.lines().filter(|l| l.starts_with("any  ")).count(), 2, "{stdout}");
 }
 
 /// Parses a CSV line without quotes (every cell of these runs is plain).
