@@ -11,8 +11,10 @@ mod input;
 mod plots;
 mod rank_cmd;
 mod report_cmd;
+mod rerun_cmd;
 mod simulate_cmd;
 mod study_cmd;
+mod term;
 
 use clap::Parser;
 

@@ -13,6 +13,7 @@ pub mod guard;
 pub mod json;
 pub mod limits;
 pub mod merge;
+pub mod parquet_out;
 pub mod paths;
 pub mod rank;
 pub mod rare;
@@ -25,6 +26,7 @@ pub mod sensitivity;
 pub mod spec;
 pub mod stats;
 pub mod study;
+pub mod table;
 
 pub use record::{RunRecord, Status};
 pub use runner::{Manifest, NoProgress, Outcome, Progress, RunConfig, RunnerError, Shard};
