@@ -92,41 +92,32 @@ pub enum Command {
     },
     /// Small risk probabilities per thrust level (subset simulation or
     /// importance sampling) from a study file: a campaign file with a `rare` block.
-    Rare {
-        /// Study file (JSON).
-        file: PathBuf,
-        /// Output folder for rare.json, evaluations.jsonl and failures/ (default reports/<name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Finish an interrupted study in the same --out folder (its runs are replayed from the journal).
-        #[arg(long)]
-        resume: bool,
-        #[arg(long)]
-        quiet: bool,
-    },
+    Rare(StudyArgs),
     /// Sobol' sensitivity indices of every margin and risk per dispersed input,
     /// from a study file: a campaign file with a `sensitivity` block.
-    Sensitivity {
-        /// Study file (JSON).
-        file: PathBuf,
-        /// Output folder for sensitivity.json and evaluations.jsonl (default reports/<name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Finish an interrupted study in the same --out folder.
-        #[arg(long)]
-        resume: bool,
-        #[arg(long)]
-        quiet: bool,
-    },
+    Sensitivity(StudyArgs),
     /// Dispersion campaigns.
     Campaign {
         #[command(subcommand)]
         command: CampaignCommand,
     },
+}
+
+/// The arguments of `tcs rare` and `tcs sensitivity`.
+#[derive(clap::Args, Debug)]
+pub struct StudyArgs {
+    /// Study file (JSON).
+    pub file: PathBuf,
+    /// Output folder for the study's results and evaluations.jsonl (default reports/<name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Finish an interrupted study in the same --out folder (its runs are replayed from the journal).
+    #[arg(long)]
+    pub resume: bool,
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -294,12 +285,8 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             let scenario: Vec<String> = scenario.iter().map(|s| s.to_lowercase()).collect();
             crate::bench_cmd::run(&repo, json, quick, &methods, &scenario, rtol)
         }
-        Command::Rare { file, out, threads, resume, quiet } => {
-            crate::study_cmd::rare(crate::study_cmd::Args { file, out, threads, resume, quiet })
-        }
-        Command::Sensitivity { file, out, threads, resume, quiet } => {
-            crate::study_cmd::sensitivity(crate::study_cmd::Args { file, out, threads, resume, quiet })
-        }
+        Command::Rare(a) => crate::study_cmd::rare(a),
+        Command::Sensitivity(a) => crate::study_cmd::sensitivity(a),
         Command::Campaign { command } => match command {
             CampaignCommand::Rank { dir, out } => crate::rank_cmd::rank(&dir, out.as_deref()),
             CampaignCommand::Run { file, out, threads, resume, dry_run, quiet, allow_failures, shard, shard_count } => {

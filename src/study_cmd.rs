@@ -11,13 +11,7 @@ use tcs_campaign::study::{self, Study, StudyConfig, StudyError, StudyProgress};
 
 use crate::exit::{self, BadInput};
 
-pub struct Args {
-    pub file: PathBuf,
-    pub out: Option<PathBuf>,
-    pub threads: Option<usize>,
-    pub resume: bool,
-    pub quiet: bool,
-}
+pub use crate::cli::StudyArgs as Args;
 
 fn load(path: &Path, block: &str) -> anyhow::Result<Study> {
     let v: serde_json::Value = crate::input::read_json(path)?;
@@ -133,6 +127,17 @@ fn sig(x: f64) -> String {
     }
 }
 
+fn print_outcome(o: &study::StudyOutcome, t0: Instant) {
+    println!(
+        "{} runs made, {} replayed from the journal, {:.1} s on {} thread{}",
+        o.ran,
+        o.replayed,
+        t0.elapsed().as_secs_f64(),
+        o.threads,
+        if o.threads == 1 { "" } else { "s" }
+    );
+}
+
 /// `tcs rare FILE`.
 pub fn rare(a: Args) -> anyhow::Result<i32> {
     let s = load(&a.file, "rare")?;
@@ -157,14 +162,7 @@ pub fn rare(a: Args) -> anyhow::Result<i32> {
         Err(e) => return study_error(e),
     };
     if !a.quiet {
-        println!(
-            "{} runs made, {} replayed from the journal, {:.1} s on {} thread{}",
-            outcome.ran,
-            outcome.replayed,
-            t0.elapsed().as_secs_f64(),
-            outcome.threads,
-            if outcome.threads == 1 { "" } else { "s" }
-        );
+        print_outcome(&outcome, t0);
         println!("| F (N) | P({}) | CoV | 95% interval | runs | brute force, same CoV |", report.risk);
         println!("| --- | --- | --- | --- | --- | --- |");
         for r in &report.results {
@@ -210,14 +208,7 @@ pub fn sensitivity(a: Args) -> anyhow::Result<i32> {
         Err(e) => return study_error(e),
     };
     if !a.quiet {
-        println!(
-            "{} runs made, {} replayed from the journal, {:.1} s on {} thread{}",
-            outcome.ran,
-            outcome.replayed,
-            t0.elapsed().as_secs_f64(),
-            outcome.threads,
-            if outcome.threads == 1 { "" } else { "s" }
-        );
+        print_outcome(&outcome, t0);
         println!("largest total Sobol' indices (first-order in brackets) of each risk's performance value:");
         for r in &report.results {
             println!("{} N:", r.thrust_n);

@@ -765,6 +765,44 @@ pub struct RareReport {
     pub results: Vec<RareResult>,
 }
 
+/// A study's start: the folder checked, the journal read and opened, the
+/// manifest (not complete) and the copy of the file written.
+fn begin(study: &Study, cfg: &StudyConfig) -> Result<(PathBuf, Journal), RunnerError> {
+    prepare(study, cfg)?;
+    let journal_path = cfg.out.join(EVALUATIONS);
+    let journal = Journal::open(&journal_path, study.max_runs())?;
+    write_manifest(study, &cfg.out, journal.cache.len() as u64, false)?;
+    fsio::write_file(
+        &cfg.out.join("study_file.json"),
+        (serde_json::to_string_pretty(&study.value).expect("json") + "\n").as_bytes(),
+    )?;
+    Ok((journal_path, journal))
+}
+
+/// A study's end: a journal error reported, the journal compacted, the
+/// result written as `name`, the manifest complete.
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    study: &Study,
+    cfg: &StudyConfig,
+    journal: Journal,
+    journal_path: &Path,
+    name: &str,
+    report: &impl Serialize,
+    replayed: u64,
+    threads: usize,
+) -> Result<StudyOutcome, StudyError> {
+    let ran = journal.new_runs.load(Ordering::Relaxed);
+    if let Some(e) = journal.error.lock().unwrap_or_else(|p| p.into_inner()).take() {
+        return Err(e.into());
+    }
+    journal.compact()?;
+    let total = crate::runner::journal_lines(journal_path)?;
+    fsio::write_file(&cfg.out.join(name), (serde_json::to_string_pretty(report).expect("report") + "\n").as_bytes())?;
+    write_manifest(study, &cfg.out, total, true)?;
+    Ok(StudyOutcome { ran, replayed, threads })
+}
+
 /// The per-level seed: the study's seed and thrust index.
 fn level_seed(seed: u64, ti: usize) -> u64 {
     let h = Sha256::digest([seed.to_le_bytes(), (ti as u64).to_le_bytes()].concat());
@@ -809,15 +847,7 @@ pub fn run_rare(
     let StudyKind::Rare(block) = &study.kind else {
         return Err(StudyError::Stopped("not a rare study".into()));
     };
-    prepare(study, cfg)?;
-    let journal_path = cfg.out.join(EVALUATIONS);
-    let journal = Journal::open(&journal_path, study.max_runs())?;
-    let replayable = journal.cache.len() as u64;
-    write_manifest(study, &cfg.out, replayable, false)?;
-    fsio::write_file(
-        &cfg.out.join("study_file.json"),
-        (serde_json::to_string_pretty(&study.value).expect("json") + "\n").as_bytes(),
-    )?;
+    let (journal_path, journal) = begin(study, cfg)?;
     let c = &study.campaign;
     let sampler = Sampler::new(c);
     let pool = pool(cfg.threads)?;
@@ -943,18 +973,9 @@ pub fn run_rare(
         inputs: dims.iter().map(|d| d.path.clone()).collect(),
         results,
     };
-    let ran = journal.new_runs.load(Ordering::Relaxed);
-    if let Some(e) = journal.error.lock().unwrap_or_else(|p| p.into_inner()).take() {
-        return Err(e.into());
-    }
-    journal.compact()?;
-    let total = crate::runner::journal_lines(&journal_path)?;
-    fsio::write_file(
-        &cfg.out.join(RARE_JSON),
-        (serde_json::to_string_pretty(&report).expect("rare.json") + "\n").as_bytes(),
-    )?;
-    write_manifest(study, &cfg.out, total, true)?;
-    Ok((report, StudyOutcome { ran, replayed: replayed.load(Ordering::Relaxed), threads }))
+    let outcome =
+        finish(study, cfg, journal, &journal_path, RARE_JSON, &report, replayed.load(Ordering::Relaxed), threads)?;
+    Ok((report, outcome))
 }
 
 /// The name of a failure's scenario file.
@@ -1058,14 +1079,7 @@ pub fn run_sensitivity(
     let StudyKind::Sensitivity(block) = &study.kind else {
         return Err(StudyError::Stopped("not a sensitivity study".into()));
     };
-    prepare(study, cfg)?;
-    let journal_path = cfg.out.join(EVALUATIONS);
-    let journal = Journal::open(&journal_path, study.max_runs())?;
-    write_manifest(study, &cfg.out, journal.cache.len() as u64, false)?;
-    fsio::write_file(
-        &cfg.out.join("study_file.json"),
-        (serde_json::to_string_pretty(&study.value).expect("json") + "\n").as_bytes(),
-    )?;
+    let (journal_path, journal) = begin(study, cfg)?;
     let c = &study.campaign;
     let sampler = Sampler::new(c);
     let pool = pool(cfg.threads)?;
@@ -1144,18 +1158,17 @@ pub fn run_sensitivity(
         inputs,
         results,
     };
-    let ran = journal.new_runs.load(Ordering::Relaxed);
-    if let Some(e) = journal.error.lock().unwrap_or_else(|p| p.into_inner()).take() {
-        return Err(e.into());
-    }
-    journal.compact()?;
-    let total = crate::runner::journal_lines(&journal_path)?;
-    fsio::write_file(
-        &cfg.out.join(SENSITIVITY_JSON),
-        (serde_json::to_string_pretty(&report).expect("sensitivity.json") + "\n").as_bytes(),
+    let outcome = finish(
+        study,
+        cfg,
+        journal,
+        &journal_path,
+        SENSITIVITY_JSON,
+        &report,
+        replayed.load(Ordering::Relaxed),
+        threads,
     )?;
-    write_manifest(study, &cfg.out, total, true)?;
-    Ok((report, StudyOutcome { ran, replayed: replayed.load(Ordering::Relaxed), threads }))
+    Ok((report, outcome))
 }
 
 #[cfg(test)]
