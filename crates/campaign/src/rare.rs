@@ -735,7 +735,7 @@ mod tests {
         let d = 6;
         for (mcmc, min_cover, max_ratio) in [(Mcmc::AdaptiveConditional, 90, 1.5), (Mcmc::ModifiedMetropolis, 75, 1.6)]
         {
-            for beta in [3.09, 4.26, 4.75] {
+            for beta in [3.09, 3.719, 4.26, 4.75] {
                 let exact = normal_cdf(-beta);
                 let g = move |u: &[f64]| u.iter().sum::<f64>() / (d as f64).sqrt() - beta;
                 let (mean, covered, est, obs, evals) = spread(&g, d, 1000, 100, exact, mcmc);
@@ -753,6 +753,26 @@ mod tests {
                 );
                 assert!(covered >= min_cover, "{mcmc:?} β = {beta}: covered {covered}/100");
             }
+        }
+    }
+
+    /// The rare-event issue's performance target, on the observed spread of
+    /// 200 estimates of the linear limit state (6 dimensions): P = 1e-4
+    /// (β = 3.719) at CoV ≤ 0.3 in at most 5 000 evaluations and P = 1e-6
+    /// (β = 4.753) at CoV ≤ 0.5 in at most 10 000, with the study default
+    /// N = 1100 per level. Measured: CoV 0.289 in 4 609 evaluations and
+    /// 0.43 in 6 584. (N = 1000 gives 0.32 in 4 200 at 1e-4; N = 1200
+    /// gives 0.256 but 5 077 evaluations; p0 = 0.2 was no better per
+    /// evaluation.)
+    #[test]
+    fn performance_target() {
+        let d = 6;
+        for (beta, max_cov, max_evals) in [(3.719, 0.3, 5000), (4.753, 0.5, 10_000)] {
+            let exact = normal_cdf(-beta);
+            let g = move |u: &[f64]| u.iter().sum::<f64>() / (d as f64).sqrt() - beta;
+            let (mean, covered, est, obs, evals) = spread(&g, d, 1100, 200, exact, Mcmc::default());
+            println!("β = {beta}: exact {exact:.3e}, mean {mean:.3e}, covered {covered}/200, CoV estimated {est:.3} observed {obs:.3}, {evals} evaluations");
+            assert!(obs <= max_cov && evals <= max_evals, "β = {beta}: CoV {obs}, {evals} evaluations");
         }
     }
 

@@ -103,7 +103,10 @@ impl Default for SubsetSettings {
     fn default() -> Self {
         let o = SubsetOptions::default();
         Self {
-            samples_per_level: o.samples_per_level,
+            // 1100, not the library's 1000: the smallest N that meets
+            // P ≈ 1e-4 at CoV ≤ 0.3 within 5 000 runs (rare.rs,
+            // `performance_target`).
+            samples_per_level: 1100,
             p0: o.p0,
             mcmc: o.mcmc,
             proposal_std: o.proposal_std,
