@@ -214,14 +214,22 @@ pub fn sensitivity(a: Args) -> anyhow::Result<i32> {
             println!("{} N:", r.thrust_n);
             for o in r.outputs.iter().filter(|o| o.output.starts_with("performance.")) {
                 if o.note.is_some() {
-                    println!("  {:<22} constant: no index", o.output.trim_start_matches("performance."));
+                    println!("  {:<15} constant: no index", o.output.trim_start_matches("performance."));
                     continue;
                 }
                 let mut v: Vec<(&String, f64)> = o.total.iter().map(|(k, x)| (k, *x)).collect();
                 v.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(b.0)));
-                let top: Vec<String> =
-                    v.iter().take(3).map(|(k, x)| format!("{} {:.2} ({:.2})", short_path(k), x, o.first[*k])).collect();
-                println!("  {:<28} {}", o.output, top.join(", "));
+                // As many of the top three as fit in 100 columns.
+                let mut line = format!("  {:<15} ", o.output.trim_start_matches("performance."));
+                for (i, (k, x)) in v.iter().take(3).enumerate() {
+                    let item =
+                        format!("{}{} {:.2} ({:.2})", if i > 0 { ", " } else { "" }, short_path(k), x, o.first[*k]);
+                    if line.chars().count() + item.chars().count() > 100 {
+                        break;
+                    }
+                    line += &item;
+                }
+                println!("{line}");
             }
         }
         println!("wrote {}/sensitivity.json, evaluations.jsonl", out.display());

@@ -6,8 +6,8 @@
 //!   *Variance based sensitivity analysis of model output*, Computer
 //!   Physics Communications 181): two N × d matrices A and B, and for each
 //!   input i the matrix A_B^(i) = A with its column i from B; N(d + 2)
-//!   evaluations. First order S_i = mean(f(B)·(f(A_B^(i)) − f(A)))/V
-//!   (Saltelli 2010), total S_Ti = mean((f(A) − f(A_B^(i)))²)/(2V)
+//!   evaluations. First order S_i = mean((f(B) − f̄)·(f(A_B^(i)) − f(A)))/V
+//!   (Saltelli 2010, with f(B) centred), total S_Ti = mean((f(A) − f(A_B^(i)))²)/(2V)
 //!   (Jansen 1999), V the variance of f over A and B together. A and B are
 //!   the two halves of a digitally shifted Sobol' sequence in 2d dimensions
 //!   (Joe–Kuo directions, as the campaign sampler), so the estimates
@@ -92,7 +92,11 @@ fn estimate(fa: &[f64], fb: &[f64], fab: &[Vec<f64>], rows: &[usize]) -> Estimat
     let n = rows.len() as f64;
     let mean = rows.iter().map(|&j| fa[j] + fb[j]).sum::<f64>() / (2.0 * n);
     let var = rows.iter().map(|&j| (fa[j] - mean).powi(2) + (fb[j] - mean).powi(2)).sum::<f64>() / (2.0 * n - 1.0);
-    let first = fab.iter().map(|f| rows.iter().map(|&j| fb[j] * (f[j] - fa[j])).sum::<f64>() / n / var).collect();
+    // f(B) centred on the mean: the same expectation (E[f(A_B) − f(A)] = 0),
+    // a far smaller spread for an output with a large mean (a distance of
+    // ~100 m gave bootstrap intervals of ±7 on a first-order index).
+    let first =
+        fab.iter().map(|f| rows.iter().map(|&j| (fb[j] - mean) * (f[j] - fa[j])).sum::<f64>() / n / var).collect();
     let total =
         fab.iter().map(|f| rows.iter().map(|&j| (fa[j] - f[j]).powi(2)).sum::<f64>() / (2.0 * n) / var).collect();
     (first, total, var)
