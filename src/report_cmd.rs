@@ -444,6 +444,7 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     }
     // Margin histograms per thrust level.
     let mut margins: BTreeMap<String, Vec<(f64, [f64; 4])>> = BTreeMap::new();
+    let mut drill = Drill::default();
     if let Ok(Some(text)) = fsio::read_own(&dir.join("runs.jsonl"), MAX_OUTPUT_READ_BYTES) {
         let text = String::from_utf8_lossy(&text);
         for l in text.lines() {
@@ -452,6 +453,7 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
             if m.is_null() {
                 continue;
             }
+            drill.add(&r, &risks);
             let g = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
             margins.entry(format!("{} N", r["thrust_n"])).or_default().push((
                 r["thrust_n"].as_f64().unwrap_or(0.0),
@@ -512,8 +514,105 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
             r
         })
         .collect();
-    let summary = format!("<h2>Risk probabilities (95% Wilson interval)</h2>\n{}", table(&header, &rows));
+    let mut summary = format!("<h2>Risk probabilities (95% Wilson interval)</h2>\n{}", table(&header, &rows));
+    summary += &drill.html(dir);
     Ok((format!("tcs campaign: {name}"), summary, figs))
+}
+
+/// The runs to look at first, per thrust level: the worst run of each
+/// deciding margin and the first runs of each risk (earliest first time).
+#[derive(Default)]
+struct Drill {
+    /// thrust → margin → (value, index, values).
+    worst: BTreeMap<u64, BTreeMap<&'static str, RunRef>>,
+    /// thrust → risk → [(first time, index, values)], earliest 3.
+    first: BTreeMap<u64, BTreeMap<String, Vec<RunRef>>>,
+}
+
+/// (a value, the run's index, its applied values as text).
+type RunRef = (f64, u64, String);
+
+/// Deciding margins, and whether larger is worse.
+const DRILL_MARGINS: [(&str, bool); 7] = [
+    ("distance_min_m", false),
+    ("tether_tension_max_n", true),
+    ("psi1_max_deg", true),
+    ("tug_euler_max_abs_deg", true),
+    ("theta_max_abs_deg", true),
+    ("tether_slack_severity", true),
+    ("bridle_slack_severity", true),
+];
+
+impl Drill {
+    fn add(&mut self, r: &Value, risks: &[String]) {
+        let (Some(idx), Some(f)) = (r["index"].as_u64(), r["thrust_n"].as_f64()) else { return };
+        let values: Vec<String> = r["values"]
+            .as_object()
+            .into_iter()
+            .flatten()
+            .filter_map(|(k, v)| Some(format!("{} = {}", crate::study_cmd::short_path(k), sig3(v.as_f64()?))))
+            .collect();
+        let values = values.join(", ");
+        let key = f.to_bits();
+        let w = self.worst.entry(key).or_default();
+        for (m, larger_worse) in DRILL_MARGINS {
+            let Some(x) = r["margins"][m].as_f64() else { continue };
+            let e = w.entry(m).or_insert((x, idx, values.clone()));
+            let worse = if larger_worse { x > e.0 } else { x < e.0 };
+            if worse || (x == e.0 && idx < e.1) {
+                *e = (x, idx, values.clone());
+            }
+        }
+        let fr = self.first.entry(key).or_default();
+        for risk in risks {
+            let Some(t) = r["risks"][risk].as_f64() else { continue };
+            let v = fr.entry(risk.clone()).or_default();
+            v.push((t, idx, values.clone()));
+            v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            v.truncate(3);
+        }
+    }
+
+    fn html(&self, dir: &Path) -> String {
+        if self.worst.is_empty() {
+            return String::new();
+        }
+        let mut h = String::from(
+            "<h2>Runs to look at</h2>\n<p>Per thrust level, the worst run of each deciding margin and the first runs of each risk (earliest first time). Rerun any of them, with its time series and scenario file, by the command given.</p>\n",
+        );
+        let cmd = |i: u64| format!("tcs campaign rerun {} --index {i} --plot", dir.display());
+        for (key, w) in &self.worst {
+            let f = f64::from_bits(*key);
+            let _ = writeln!(h, "<h3>F = {} N</h3>", sig3(f));
+            let header: Vec<String> = ["what", "value", "run", "applied values", "rerun"].map(String::from).to_vec();
+            let mut rows: Vec<Vec<String>> = DRILL_MARGINS
+                .iter()
+                .filter_map(|(m, larger)| {
+                    let (x, i, v) = w.get(m)?;
+                    Some(vec![
+                        format!("{} {m}", if *larger { "largest" } else { "smallest" }),
+                        sig3(*x),
+                        i.to_string(),
+                        v.clone(),
+                        cmd(*i),
+                    ])
+                })
+                .collect();
+            for (risk, runs) in self.first.get(key).into_iter().flatten() {
+                for (t, i, v) in runs {
+                    rows.push(vec![
+                        format!("first {risk}"),
+                        format!("t = {} s", sig3(*t)),
+                        i.to_string(),
+                        v.clone(),
+                        cmd(*i),
+                    ]);
+                }
+            }
+            h += &table(&header, &rows);
+        }
+        h
+    }
 }
 
 // ---------------------------------------------------------------- envelope

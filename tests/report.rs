@@ -77,6 +77,25 @@ fn campaign_report_draws_heatmaps_and_margin_histograms() {
     );
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("Risk probabilities (95% Wilson interval)"));
+    // The runs to look at: the smallest distance of the journal, with its
+    // index and the command that reruns it.
+    let journal = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    let (mut best, mut at) = (f64::INFINITY, 0);
+    for l in journal.lines() {
+        let r: serde_json::Value = serde_json::from_str(l).unwrap();
+        let d = r["margins"]["distance_min_m"].as_f64().unwrap();
+        if d < best {
+            (best, at) = (d, r["index"].as_u64().unwrap());
+        }
+    }
+    assert!(html.contains("Runs to look at"));
+    let row = "<td>smallest distance_min_m</td><td>";
+    let i = html.find(row).expect("a row for the smallest distance");
+    let rest = &html[i + row.len()..];
+    let cells: Vec<&str> = rest.split("</td><td>").take(3).collect();
+    assert_eq!(cells[1], at.to_string(), "{rest:.300}");
+    assert!(cells[2].contains("rel_velocity_m_s.y = "), "{}", cells[2]);
+    assert!(html.contains(&format!("tcs campaign rerun {} --index {at} --plot", out.display())));
 }
 
 #[test]
