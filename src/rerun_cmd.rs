@@ -139,21 +139,7 @@ pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
     let sampler = Sampler::new(&c);
     if let Some((no, rec)) = &found {
         // The line must be this campaign's run at this index.
-        let spec = sampler.run(a.index);
-        let same_values = rec.values.len() == spec.values.len()
-            && rec.values.iter().zip(&spec.values).all(|(x, y)| x.0 == &y.0 && x.1.to_bits() == y.1.to_bits());
-        let field = if rec.campaign_hash != c.hash {
-            Some("campaign_hash")
-        } else if rec.thrust_n.to_bits() != spec.thrust_n.to_bits() {
-            Some("thrust_n")
-        } else if rec.sample != spec.sample {
-            Some("sample")
-        } else if !same_values {
-            Some("values")
-        } else {
-            None
-        };
-        if let Some(f) = field {
+        if let Some(f) = tcs_campaign::runner::draw_mismatch(&c, &sampler, rec) {
             return Err(BadInput(format!(
                 "{}:{no}: field `{f}` of run {} is not what campaign `{}` ({}) draws: the journal belongs to another campaign",
                 journal.display(),

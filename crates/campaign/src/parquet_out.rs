@@ -157,9 +157,6 @@ pub fn write_parquet(c: &Campaign, journal: &Path, out: &Path) -> Result<u64, Ta
         Ok(())
     });
     let rows = result.map_err(|e| e.on(out))?;
-    written.map_err(|e| match e {
-        crate::fsio::FsError::Io { path, source } => TableError::Io { path, source },
-        e => TableError::Bad(e.to_string()),
-    })?;
+    written?;
     Ok(rows)
 }

@@ -111,7 +111,12 @@ pub fn logistic_fit(x: &[Vec<f64>], y: &[bool], lambda: f64) -> Result<(f64, Vec
         let p = eta.map(|e| 1.0 / (1.0 + (-e).exp()));
         let w = p.map(|q| (q * (1.0 - q)).max(1e-12));
         let grad = design.transpose() * (&yv - &p) - pen.component_mul(&beta);
-        let mut h = design.transpose() * DMatrix::from_diagonal(&w) * &design;
+        // XᵀWX with the rows of X scaled by w (not an n × n diagonal).
+        let mut wx = design.clone();
+        for (i, mut row) in wx.row_iter_mut().enumerate() {
+            row *= w[i];
+        }
+        let mut h = design.transpose() * wx;
         for j in 0..=d {
             h[(j, j)] += pen[j];
         }

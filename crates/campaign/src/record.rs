@@ -155,11 +155,11 @@ pub struct PerformanceValues {
 impl PerformanceValues {
     /// From a run's margins, its scenario's thresholds and rupture load.
     pub fn new(m: &Margins, th: &tcs_core::params::Thresholds, rupture_load_n: f64, counted: RiskSet) -> Self {
-        let d = m.deciding();
         let [tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin] =
-            d.performance(th, rupture_load_n);
-        let any = d.performance_of(counted, th, rupture_load_n);
-        Self { tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin, any }
+            m.deciding().performance(th, rupture_load_n);
+        let mut p = Self { tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin, any: 0.0 };
+        p.any = p.of(counted);
+        p
     }
 
     /// The value of one risk.

@@ -333,6 +333,25 @@ pub fn journal_lines(path: &Path) -> Result<u64, RunnerError> {
 
 /// Checks that every record of the journal is the run this campaign makes
 /// at its index (thrust level, sample and every drawn value), so that a
+/// The first field of `rec` that is not what campaign `c` draws for its
+/// index (its hash, thrust level, sample, values bit for bit), if any.
+pub fn draw_mismatch(c: &Campaign, sampler: &Sampler, rec: &RunRecord) -> Option<&'static str> {
+    let spec = sampler.run(rec.index);
+    let same_values = rec.values.len() == spec.values.len()
+        && rec.values.iter().zip(&spec.values).all(|(x, y)| x.0 == &y.0 && x.1.to_bits() == y.1.to_bits());
+    if rec.campaign_hash != c.hash {
+        Some("campaign_hash")
+    } else if rec.thrust_n.to_bits() != spec.thrust_n.to_bits() {
+        Some("thrust_n")
+    } else if rec.sample != spec.sample {
+        Some("sample")
+    } else if !same_values {
+        Some("values")
+    } else {
+        None
+    }
+}
+
 /// journal of another seed or dispersion cannot be resumed or reported
 /// under this campaign. Names the line and the field that differ.
 pub fn check_journal_belongs(c: &Campaign, path: &Path) -> Result<(), RunnerError> {
@@ -354,22 +373,7 @@ pub fn check_journal_belongs(c: &Campaign, path: &Path) -> Result<(), RunnerErro
         if rec.index >= c.total_runs() {
             continue; // reported by read_journal
         }
-        let spec = sampler.run(rec.index);
-        let values: std::collections::BTreeMap<String, f64> = spec.values.iter().cloned().collect();
-        let field = if rec.campaign_hash != c.hash {
-            Some("campaign_hash")
-        } else if rec.thrust_n.to_bits() != spec.thrust_n.to_bits() {
-            Some("thrust_n")
-        } else if rec.sample != spec.sample {
-            Some("sample")
-        } else if rec.values.len() != values.len()
-            || rec.values.iter().zip(&values).any(|(a, b)| a.0 != b.0 || a.1.to_bits() != b.1.to_bits())
-        {
-            Some("values")
-        } else {
-            None
-        };
-        if let Some(field) = field {
+        if let Some(field) = draw_mismatch(c, &sampler, &rec) {
             return Err(RunnerError::Conflict(format!(
                 "{}:{no}: field `{field}` of run {} is not what campaign `{}` (hash {}, seed {}) draws: not comparable, the journal belongs to another campaign or seed",
                 path.display(),

@@ -432,6 +432,8 @@ struct Journal {
     file: Mutex<fs::File>,
     error: Mutex<Option<RunnerError>>,
     new_runs: AtomicU64,
+    /// Runs this process took from the journal.
+    replayed: AtomicU64,
 }
 
 impl Journal {
@@ -440,11 +442,12 @@ impl Journal {
     /// memory) and opens it for appending.
     fn open(path: &Path, max_runs: u64) -> Result<Self, RunnerError> {
         let mut cache = HashMap::new();
+        let mut good_len = None;
         if let Some(f) = fsio::open_own(path)? {
             let mut r = BufReader::new(f);
             let mut line = Vec::new();
             let mut no = 0u64;
-            let mut good_len = 0u64;
+            let mut len = 0u64;
             loop {
                 line.clear();
                 let n = (&mut r).take(MAX_LINE_BYTES + 1).read_until(b'\n', &mut line).map_err(|e| io(path, e))?;
@@ -471,14 +474,16 @@ impl Journal {
                 let e: Evaluation = serde_json::from_slice(&line).map_err(|e| {
                     RunnerError::Conflict(format!("{}:{no}: not a study evaluation: {e}", path.display()))
                 })?;
-                good_len += n as u64;
+                len += n as u64;
                 cache.insert((e.thrust_index, e.key), e);
             }
-            // Drop a torn tail so that appends start on a fresh line.
-            let f = fsio::open_append(path)?;
-            f.set_len(good_len).map_err(|e| io(path, e))?;
+            good_len = Some(len);
         }
         let file = fsio::open_append(path)?;
+        if let Some(len) = good_len {
+            // Drop a torn tail so that appends start on a fresh line.
+            file.set_len(len).map_err(|e| io(path, e))?;
+        }
         Ok(Self {
             path: path.to_path_buf(),
             cache,
@@ -486,6 +491,7 @@ impl Journal {
             file: Mutex::new(file),
             error: Mutex::new(None),
             new_runs: AtomicU64::new(0),
+            replayed: AtomicU64::new(0),
         })
     }
 
@@ -581,7 +587,8 @@ fn bits(u: &[f64]) -> Vec<u64> {
     u.iter().map(|x| x.to_bits()).collect()
 }
 
-/// Evaluates run `key` at thrust level `ti`: replayed from the journal
+/// Evaluates run `key` at thrust level `ti` with coordinates `u` (each
+/// input's value `to_value(distribution, u_i)`): replayed from the journal
 /// when it is there (same coordinates, bit for bit), else simulated and
 /// journaled. Returns the run's record.
 #[allow(clippy::too_many_arguments)]
@@ -593,7 +600,7 @@ fn evaluate(
     ti: usize,
     key: Key,
     u: &[f64],
-    values: Vec<(String, f64)>,
+    to_value: fn(&Distribution, f64) -> f64,
     stop: Option<RiskSet>,
     g_of: &dyn Fn(&RunRecord) -> Option<f64>,
 ) -> Result<RunRecord, String> {
@@ -604,11 +611,13 @@ fn evaluate(
                 journal.path.display()
             ));
         }
+        journal.replayed.fetch_add(1, Ordering::Relaxed);
         progress.run_done(true);
         return failed_or(e.record.clone());
     }
     let c = &study.campaign;
-    let mut values = values;
+    let mut values: Vec<(String, f64)> =
+        c.dims.iter().zip(u).map(|(d, x)| (d.path.clone(), to_value(&d.dist, *x))).collect();
     values.extend(c.fixed.iter().cloned());
     values.sort_by(|a, b| a.0.cmp(&b.0));
     let spec = RunSpec { index: 0, thrust_index: ti, thrust_n: c.file.thrust_n[ti], sample: 0, values };
@@ -792,10 +801,10 @@ fn finish(
     journal_path: &Path,
     name: &str,
     report: &impl Serialize,
-    replayed: u64,
     threads: usize,
 ) -> Result<StudyOutcome, StudyError> {
     let ran = journal.new_runs.load(Ordering::Relaxed);
+    let replayed = journal.replayed.load(Ordering::Relaxed);
     if let Some(e) = journal.error.lock().unwrap_or_else(|p| p.into_inner()).take() {
         return Err(e.into());
     }
@@ -858,17 +867,13 @@ pub fn run_rare(
     let risks = study.risks;
     let dims = &c.dims;
     let mut results = Vec::new();
-    let replayed = AtomicU64::new(0);
     for (ti, &thrust) in c.file.thrust_n.iter().enumerate() {
         progress.level_start(thrust, study.max_runs_per_level());
         let g = |u: &[f64], key: Key| -> Result<f64, String> {
-            let values = dims.iter().zip(u).map(|(d, x)| (d.path.clone(), standard_to_value(&d.dist, *x))).collect();
-            if journal.cache.contains_key(&(ti, key)) {
-                replayed.fetch_add(1, Ordering::Relaxed);
-            }
-            let rec = evaluate(study, &sampler, &journal, progress, ti, key, u, values, Some(risks), &|r| {
-                r.performance.map(|p| p.of(risks))
-            })?;
+            let rec =
+                evaluate(study, &sampler, &journal, progress, ti, key, u, standard_to_value, Some(risks), &|r| {
+                    r.performance.map(|p| p.of(risks))
+                })?;
             Ok(rec.performance.expect("an ok record has performance values").of(risks))
         };
         let seed = level_seed(c.file.seed, ti);
@@ -976,8 +981,7 @@ pub fn run_rare(
         inputs: dims.iter().map(|d| d.path.clone()).collect(),
         results,
     };
-    let outcome =
-        finish(study, cfg, journal, &journal_path, RARE_JSON, &report, replayed.load(Ordering::Relaxed), threads)?;
+    let outcome = finish(study, cfg, journal, &journal_path, RARE_JSON, &report, threads)?;
     Ok((report, outcome))
 }
 
@@ -1090,7 +1094,6 @@ pub fn run_sensitivity(
     let (d, n) = (c.dims.len(), block.samples);
     let names = output_names();
     let inputs: Vec<String> = c.dims.iter().map(|x| x.path.clone()).collect();
-    let replayed = AtomicU64::new(0);
     let mut results = Vec::new();
     for (ti, &thrust) in c.file.thrust_n.iter().enumerate() {
         progress.level_start(thrust, study.max_runs_per_level());
@@ -1103,12 +1106,7 @@ pub fn run_sensitivity(
                 .enumerate()
                 .map(|(j, x)| {
                     let key = [(j / n) as u64, (j % n) as u64, 0];
-                    if journal.cache.contains_key(&(ti, key)) {
-                        replayed.fetch_add(1, Ordering::Relaxed);
-                    }
-                    let values =
-                        c.dims.iter().zip(x).map(|(dm, u)| (dm.path.clone(), quantile(&dm.dist, *u))).collect();
-                    let rec = evaluate(study, &sampler, &journal, progress, ti, key, x, values, None, &|_| None)?;
+                    let rec = evaluate(study, &sampler, &journal, progress, ti, key, x, quantile, None, &|_| None)?;
                     Ok(outputs_of(&rec, c.counted))
                 })
                 .collect()
@@ -1161,16 +1159,7 @@ pub fn run_sensitivity(
         inputs,
         results,
     };
-    let outcome = finish(
-        study,
-        cfg,
-        journal,
-        &journal_path,
-        SENSITIVITY_JSON,
-        &report,
-        replayed.load(Ordering::Relaxed),
-        threads,
-    )?;
+    let outcome = finish(study, cfg, journal, &journal_path, SENSITIVITY_JSON, &report, threads)?;
     Ok((report, outcome))
 }
 

@@ -194,6 +194,15 @@ pub enum TableError {
     Write(std::io::Error),
 }
 
+impl From<crate::fsio::FsError> for TableError {
+    fn from(e: crate::fsio::FsError) -> Self {
+        match e {
+            crate::fsio::FsError::Io { path, source } => TableError::Io { path, source },
+            e => TableError::Bad(e.to_string()),
+        }
+    }
+}
+
 impl TableError {
     /// A [`TableError::Write`] as an I/O error on `out`.
     pub fn on(self, out: &Path) -> Self {
@@ -298,10 +307,7 @@ pub fn write_csv(c: &Campaign, journal: &Path, out: &Path) -> Result<u64, TableE
         }
     });
     let rows = result.map_err(|e| e.on(out))?;
-    written.map_err(|e| match e {
-        crate::fsio::FsError::Io { path, source } => TableError::Io { path, source },
-        e => TableError::Bad(e.to_string()),
-    })?;
+    written?;
     Ok(rows)
 }
 
