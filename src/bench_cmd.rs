@@ -11,15 +11,9 @@ use tcs_core::params::Method;
 use tcs_core::sim::{simulate, RunOptions};
 use tcs_core::{Metrics, NoObserver, Scenario};
 
-use crate::exit;
+use tcs_campaign::accuracy;
 
-/// Relative (or absolute, for values near zero) agreement required of every
-/// metric, and of every risk first-time (s), against the tight run; a slack
-/// severity (a ratio to its thresholds, decision scale 1) to
-/// `METRIC_REL_TOL` absolute.
-pub const METRIC_REL_TOL: f64 = 1e-4;
-pub const METRIC_ABS_TOL: f64 = 1e-6;
-pub const RISK_TIME_TOL_S: f64 = 1e-3;
+use crate::exit;
 
 #[derive(Debug, Serialize)]
 pub struct BenchRow {
@@ -28,6 +22,9 @@ pub struct BenchRow {
     pub rtol: f64,
     /// Median wall time of `timed_runs` identical runs (one core).
     pub wall_s_per_run: f64,
+    /// Median CPU time of this thread per run: what "per core-second"
+    /// counts, unaffected by other processes sharing the machine.
+    pub cpu_s_per_run: f64,
     pub runs_per_core_second: f64,
     pub timed_runs: usize,
     pub steps: u64,
@@ -35,63 +32,70 @@ pub struct BenchRow {
     pub rhs_evaluations: u64,
     pub jacobians: u64,
     pub mode_switches: u64,
-    /// Worst relative difference of a metric against the 1000× tighter run.
-    pub accuracy_worst_rel: Option<f64>,
-    pub accuracy_worst_metric: Option<String>,
-    pub accuracy_ok: Option<bool>,
+    pub event_evaluations: u64,
+    /// The accuracy contract (`tcs_campaign::accuracy`): null with `--quick`.
+    pub accuracy: Option<Accuracy>,
+}
+
+/// The contract's outcome for one row.
+#[derive(Debug, Serialize)]
+pub struct Accuracy {
+    pub ok: bool,
+    pub ensemble_members: usize,
+    /// The largest |value − tight| / tol over the well-conditioned metrics
+    /// (≤ 1 passes) and its metric.
+    pub worst_score: f64,
+    pub worst_metric: String,
+    /// Metrics whose ensemble of perturbed tight runs spreads wider than
+    /// their tol: each must lie within the ensemble's range.
+    pub ill_conditioned: Vec<IllConditioned>,
+    /// Metrics that break the contract.
+    pub failures: Vec<accuracy::MetricCheck>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct IllConditioned {
+    pub metric: String,
+    pub value: Option<f64>,
+    pub ensemble_range: Option<(f64, f64)>,
+    pub tol: Option<f64>,
+    pub ok: bool,
 }
 
 #[derive(Debug, Serialize)]
 pub struct BenchReport {
     pub rhs_ns_per_evaluation: f64,
     pub rows: Vec<BenchRow>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verdicts: Option<accuracy::VerdictReport>,
+}
+
+/// What `tcs bench` runs.
+pub struct BenchOptions<'a> {
+    pub json: bool,
+    pub quick: bool,
+    pub methods: &'a [Method],
+    pub only: &'a [String],
+    pub rtol: Option<f64>,
+    /// Members of each conditioning ensemble (the tight run included).
+    pub ensemble: usize,
+    /// A campaign file whose every run's verdict is checked.
+    pub verdicts: Option<&'a Path>,
 }
 
 fn load(repo: &Path, name: &str) -> anyhow::Result<Scenario> {
     crate::input::read_json(&repo.join("campaigns/scenarios").join(format!("{name}.json")))
 }
 
-fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, f64)>) {
-    match v {
-        serde_json::Value::Object(m) => m.iter().for_each(|(k, x)| flatten(&format!("{prefix}.{k}"), x, out)),
-        serde_json::Value::Array(a) => {
-            a.iter().enumerate().for_each(|(i, x)| flatten(&format!("{prefix}[{i}]"), x, out))
-        }
-        serde_json::Value::Number(n) => out.push((prefix.to_string(), n.as_f64().unwrap())),
-        serde_json::Value::Null => out.push((prefix.to_string(), f64::NAN)),
-        _ => {}
+/// CPU time of the calling thread (s).
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return f64::NAN;
     }
-}
-
-/// Worst normalised difference (≤ 1 passes) and its metric name.
-pub fn compare(a: &Metrics, b: &Metrics) -> (f64, String) {
-    let (mut fa, mut fb) = (Vec::new(), Vec::new());
-    flatten("", &serde_json::to_value(a).unwrap(), &mut fa);
-    flatten("", &serde_json::to_value(b).unwrap(), &mut fb);
-    let mut worst = (0.0_f64, String::new());
-    for ((k, x), (_, y)) in fa.iter().zip(&fb) {
-        if k.starts_with(".solver") {
-            continue;
-        }
-        let score = if x.is_nan() || y.is_nan() {
-            if x.is_nan() && y.is_nan() {
-                0.0
-            } else {
-                f64::INFINITY
-            }
-        } else if k.starts_with(".risks") {
-            (x - y).abs() / RISK_TIME_TOL_S
-        } else if k.ends_with("severity") {
-            // A ratio to its thresholds: its decision scale is 1.
-            (x - y).abs() / METRIC_REL_TOL
-        } else {
-            (x - y).abs() / (METRIC_REL_TOL * y.abs()).max(METRIC_ABS_TOL)
-        };
-        if score > worst.0 {
-            worst = (score, k.clone());
-        }
-    }
-    worst
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
 fn rhs_ns() -> f64 {
@@ -121,113 +125,152 @@ fn rhs_ns() -> f64 {
     batches[2]
 }
 
-pub fn run(
-    repo: &Path,
-    json: bool,
-    quick: bool,
-    methods: &[Method],
-    only: &[String],
-    rtol_override: Option<f64>,
-) -> anyhow::Result<i32> {
+pub fn run(repo: &Path, o: &BenchOptions) -> anyhow::Result<i32> {
     let scenarios: Vec<(&str, &str, &str, f64)> = vec![
         ("s1", "S1 Case 1 (0.5 deg/s, 0.5 N, 3000 s)", "case1_target_spin", 3000.0),
         ("s2", "S2 Case 2 (0.1 m/s transversal, 0.5 N, 7000 s)", "case2_transversal", 7000.0),
         ("s3", "S3 Case 3 (-0.1 m/s longitudinal, 2 N, 2000 s)", "case3_longitudinal", 2000.0),
         ("s4", "S4 Table 3 reorbit (0.5 N, 22.59 h)", "table3_0p5n", 0.0),
     ];
-    if let Some(bad) = only.iter().find(|o| !scenarios.iter().any(|(k, ..)| k == o)) {
+    if let Some(bad) = o.only.iter().find(|x| !scenarios.iter().any(|(k, ..)| k == x)) {
         return Err(exit::BadInput(format!("--scenario: unknown scenario `{bad}` (s1, s2, s3, s4)")).into());
     }
     let ns = rhs_ns();
-    let rtol = rtol_override.unwrap_or(tcs_core::params::Tolerance::default().rtol);
+    let rtol = o.rtol.unwrap_or(tcs_core::params::Tolerance::default().rtol);
     let mut rows = Vec::new();
     for (key, label, file, dur) in scenarios {
-        if (quick && file == "table3_0p5n") || (!only.is_empty() && !only.iter().any(|o| o == key)) {
+        if (o.quick && file == "table3_0p5n") || (!o.only.is_empty() && !o.only.iter().any(|x| x == key)) {
             continue;
         }
         let mut s = load(repo, file)?;
         if dur > 0.0 {
             s.duration_s = Some(dur);
         }
-        // The tight run does not depend on the method under test: one per scenario.
-        let mut reference: Option<Metrics> = None;
-        for &method in methods {
+        // The ensemble does not depend on the method under test: one per
+        // scenario (its tight runs at 1000× the tolerance under test).
+        let mut ensemble: Option<Vec<Metrics>> = None;
+        for &method in o.methods {
             let mut sm = s.clone();
             sm.tolerance.method = method;
             sm.tolerance.rtol = rtol;
             sm.tolerance.atol = rtol;
-            let once = || -> anyhow::Result<(Metrics, f64)> {
-                let t0 = Instant::now();
+            let once = || -> anyhow::Result<(Metrics, f64, f64)> {
+                let (t0, c0) = (Instant::now(), thread_cpu_s());
                 let m = simulate(&sm, &RunOptions::default(), &mut NoObserver)
                     .map_err(|e| exit::Numerical(format!("{file}: {e}")))?;
-                Ok((m, t0.elapsed().as_secs_f64()))
+                Ok((m, t0.elapsed().as_secs_f64(), thread_cpu_s() - c0))
             };
             // The median of repeated runs (at least 1 s of them, at most 15),
             // so that one scheduling hiccup does not make the figure.
-            let (m, first) = once()?;
-            let mut walls = vec![first];
+            let (m, w, c) = once()?;
+            let (mut walls, mut cpus) = (vec![w], vec![c]);
             while walls.len() < 15 && walls.iter().sum::<f64>() < 1.0 {
-                walls.push(once()?.1);
+                let (_, w, c) = once()?;
+                walls.push(w);
+                cpus.push(c);
             }
-            walls.sort_by(f64::total_cmp);
-            let wall = walls[walls.len() / 2];
-            // Accuracy: against 1000× tighter (S4: the same check at 100×, the
-            // tight run being the costly part).
-            let (worst, name, ok) = if quick {
-                (None, None, None)
+            let median = |v: &mut Vec<f64>| {
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
+            let (wall, cpu) = (median(&mut walls), median(&mut cpus));
+            let acc = if o.quick {
+                None
             } else {
-                if reference.is_none() {
-                    let mut tight = sm.clone();
-                    let f = if file == "table3_0p5n" { 100.0 } else { 1000.0 };
-                    tight.tolerance.rtol = (rtol / f).max(1e-13);
-                    tight.tolerance.atol = (rtol / f).max(1e-13);
-                    tight.tolerance.method = Method::Dopri5;
-                    let mt = simulate(&tight, &RunOptions::default(), &mut NoObserver)
-                        .map_err(|e| exit::Numerical(format!("{file}: {e}")))?;
-                    reference = Some(mt);
+                if ensemble.is_none() {
+                    // S4's tight runs are the costly part: fewer members.
+                    let members = if file == "table3_0p5n" { o.ensemble.min(3) } else { o.ensemble };
+                    ensemble = Some(
+                        accuracy::ensemble(&sm, members, &RunOptions::default())
+                            .map_err(|e| exit::Numerical(format!("{file} (tight run): {e}")))?,
+                    );
                 }
-                let (score, name) = compare(&m, reference.as_ref().unwrap());
-                (Some(score * METRIC_REL_TOL), Some(name), Some(score <= 1.0))
+                let r = accuracy::check(&m, ensemble.as_ref().unwrap());
+                let worst = r.worst();
+                Some(Accuracy {
+                    ok: r.ok(),
+                    ensemble_members: r.ensemble_members,
+                    worst_score: worst.map_or(0.0, |c| c.score),
+                    worst_metric: worst.map_or(String::new(), |c| c.metric.clone()),
+                    ill_conditioned: r
+                        .ill_conditioned()
+                        .map(|c| IllConditioned {
+                            metric: c.metric.clone(),
+                            value: c.value,
+                            ensemble_range: c.ensemble_range,
+                            tol: c.tol,
+                            ok: c.ok,
+                        })
+                        .collect(),
+                    failures: r.failures().cloned().collect(),
+                })
             };
             let row = BenchRow {
                 scenario: label.to_string(),
                 method: format!("{method:?}").to_lowercase(),
                 rtol,
                 wall_s_per_run: wall,
-                runs_per_core_second: 1.0 / wall,
+                cpu_s_per_run: cpu,
+                runs_per_core_second: 1.0 / cpu,
                 timed_runs: walls.len(),
                 steps: m.solver.steps,
                 rejected: m.solver.rejected,
                 rhs_evaluations: m.solver.rhs_evaluations,
                 jacobians: m.solver.jacobians,
                 mode_switches: m.solver.mode_switches,
-                accuracy_worst_rel: worst,
-                accuracy_worst_metric: name,
-                accuracy_ok: ok,
+                event_evaluations: m.solver.event_evaluations,
+                accuracy: acc,
             };
-            if !json {
-                println!(
-                    "{:<48} {:<9} rtol {:>6.0e}: {:>8.3} s/run {:>8.2} runs/core-s {:>9} steps {:>5} rej {:>10} rhs {:>8} jac  accuracy {}",
-                    row.scenario,
-                    row.method,
-                    row.rtol,
-                    row.wall_s_per_run,
-                    row.runs_per_core_second,
-                    row.steps,
-                    row.rejected,
-                    row.rhs_evaluations,
-                    row.jacobians,
-                    match (&row.accuracy_ok, row.accuracy_worst_rel, &row.accuracy_worst_metric) {
-                        (Some(ok), Some(w), Some(n)) => format!("{} (worst {w:.1e} {n})", if *ok { "ok" } else { "FAIL" }),
-                        _ => "not checked".into(),
-                    }
-                );
+            if !o.json {
+                print_row(&row);
             }
             rows.push(row);
         }
     }
-    let report = BenchReport { rhs_ns_per_evaluation: ns, rows };
-    if json {
+    let verdicts = match o.verdicts {
+        None => None,
+        Some(path) => {
+            let c = crate::campaign_cmd::load(path)?;
+            let mut c = c;
+            if let Some(r) = o.rtol {
+                // The campaign's base at the tolerance under test.
+                set_rtol(&mut c, r)?;
+            }
+            let done = std::sync::atomic::AtomicU64::new(0);
+            let total = c.total_runs();
+            let quiet = o.json;
+            let rep = accuracy::verdict_check(&c, o.ensemble, &|_| {
+                let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                if !quiet && (k % 50 == 0 || k == total) {
+                    eprint!("\rverdicts: {k}/{total} runs");
+                }
+            });
+            if !o.json {
+                eprintln!();
+                println!(
+                    "verdicts of {}: {} runs, {} differ from the tight run ({} ill-conditioned, {} violations), {} not compared",
+                    path.display(),
+                    rep.runs,
+                    rep.differences.len(),
+                    rep.differences.len() - rep.violations(),
+                    rep.violations(),
+                    rep.not_compared.len()
+                );
+                for d in &rep.differences {
+                    println!(
+                        "  run {}: [{}] vs tight [{}]{}",
+                        d.index,
+                        d.run.join(", "),
+                        d.tight.join(", "),
+                        if d.ill_conditioned { " (ill-conditioned: an ensemble member agrees)" } else { " VIOLATION" }
+                    );
+                }
+            }
+            Some(rep)
+        }
+    };
+    let report = BenchReport { rhs_ns_per_evaluation: ns, rows, verdicts };
+    if o.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         println!("right-hand side: {ns:.0} ns per evaluation (single core)");
@@ -235,12 +278,73 @@ pub fn run(
     let failed: Vec<String> = report
         .rows
         .iter()
-        .filter(|r| r.accuracy_ok == Some(false))
+        .filter(|r| r.accuracy.as_ref().is_some_and(|a| !a.ok))
         .map(|r| format!("{} {}", r.scenario, r.method))
         .collect();
-    if !failed.is_empty() {
-        eprintln!("error: accuracy check FAILED for {}: {}", failed.len(), failed.join(", "));
+    let verdict_violations = report.verdicts.as_ref().map_or(0, |v| v.violations());
+    if !failed.is_empty() || verdict_violations > 0 {
+        if !failed.is_empty() {
+            eprintln!("error: accuracy contract FAILED for {}: {}", failed.len(), failed.join(", "));
+        }
+        if verdict_violations > 0 {
+            eprintln!("error: {verdict_violations} verdicts differ from the tight run's and are not ill-conditioned");
+        }
         return Ok(exit::FAILED_RUNS);
     }
     Ok(exit::OK)
+}
+
+/// Sets the base scenario's rtol and atol of a loaded campaign.
+fn set_rtol(c: &mut tcs_campaign::Campaign, r: f64) -> anyhow::Result<()> {
+    let base = c.base_value.as_object_mut().ok_or_else(|| anyhow::anyhow!("campaign base is not an object"))?;
+    let tol = base.entry("tolerance").or_insert_with(|| serde_json::json!({}));
+    if let Some(t) = tol.as_object_mut() {
+        t.insert("rtol".into(), serde_json::json!(r));
+        t.insert("atol".into(), serde_json::json!(r));
+    }
+    Ok(())
+}
+
+fn print_row(row: &BenchRow) {
+    println!("{} — {} at rtol {:.0e}", row.scenario, row.method, row.rtol);
+    println!(
+        "  {:.4} s/run ({:.1} runs/core-s; wall {:.4} s), {} steps, {} rejected, {} RHS, {} Jacobians",
+        row.cpu_s_per_run,
+        row.runs_per_core_second,
+        row.wall_s_per_run,
+        row.steps,
+        row.rejected,
+        row.rhs_evaluations,
+        row.jacobians
+    );
+    match &row.accuracy {
+        None => println!("  accuracy not checked (--quick)"),
+        Some(a) => {
+            println!(
+                "  accuracy {} (worst {:.2} of tol at {}; ensemble of {})",
+                if a.ok { "ok" } else { "FAIL" },
+                a.worst_score,
+                a.worst_metric,
+                a.ensemble_members
+            );
+            for c in &a.ill_conditioned {
+                if let (Some(v), Some((lo, hi))) = (c.value, c.ensemble_range) {
+                    println!(
+                        "    ill-conditioned: {} = {v:.6} in [{lo:.6}, {hi:.6}] {}",
+                        c.metric,
+                        if c.ok { "ok" } else { "FAIL" }
+                    );
+                } else {
+                    println!(
+                        "    ill-conditioned: {} (differs between members) {}",
+                        c.metric,
+                        if c.ok { "ok" } else { "FAIL" }
+                    );
+                }
+            }
+            for c in a.failures.iter().filter(|c| !c.ill_conditioned) {
+                println!("    FAIL {}: {:?} vs tight {:?} (tol {:?})", c.metric, c.value, c.tight, c.tol);
+            }
+        }
+    }
 }

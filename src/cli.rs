@@ -89,6 +89,15 @@ pub enum Command {
         /// the default tolerance.
         #[arg(long)]
         rtol: Option<f64>,
+        /// Members of each conditioning ensemble of the accuracy contract:
+        /// the tight run and this many minus one perturbed by 1e-9 relative
+        /// (S4: at most 3).
+        #[arg(long, default_value_t = 8)]
+        ensemble: usize,
+        /// Also check the contract's verdict part on every run of this
+        /// campaign file (e.g. campaigns/nightly.json; minutes).
+        #[arg(long, value_name = "CAMPAIGN")]
+        verdicts: Option<PathBuf>,
     },
     /// Small risk probabilities per thrust level (subset simulation or
     /// importance sampling) from a study file: a campaign file with a `rare` block.
@@ -257,7 +266,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                 tcs_campaign::regress::Options { alpha, quantile_rel_tol: quantile_tolerance, ..Default::default() };
             crate::envelope_cmd::regress(&baseline, &current, &o, json.as_deref())
         }
-        Command::Bench { json, quick, method, scenario, rtol } => {
+        Command::Bench { json, quick, method, scenario, rtol, ensemble, verdicts } => {
             let mut methods = Vec::new();
             for m in if method.is_empty() {
                 vec!["dopri5".to_string(), "ros34pw2".to_string(), "rodas5p".to_string()]
@@ -283,7 +292,19 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                 }
             }
             let scenario: Vec<String> = scenario.iter().map(|s| s.to_lowercase()).collect();
-            crate::bench_cmd::run(&repo, json, quick, &methods, &scenario, rtol)
+            if !(1..=64).contains(&ensemble) {
+                return Err(crate::exit::BadInput(format!("--ensemble: must be 1 to 64, got {ensemble}")).into());
+            }
+            let o = crate::bench_cmd::BenchOptions {
+                json,
+                quick,
+                methods: &methods,
+                only: &scenario,
+                rtol,
+                ensemble,
+                verdicts: verdicts.as_deref(),
+            };
+            crate::bench_cmd::run(&repo, &o)
         }
         Command::Rare(a) => crate::study_cmd::rare(a),
         Command::Sensitivity(a) => crate::study_cmd::sensitivity(a),

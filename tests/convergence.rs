@@ -1,69 +1,39 @@
-//! Convergence (the performance issue's accuracy floor): every metric of
-//! `metrics.json` with the default method and tolerance (RODAS5P, 3e-9)
-//! agrees with a run at 1000× tighter tolerance, to 1e-4 relative (1e-6
-//! absolute for values near zero; a slack severity, a ratio to its
-//! thresholds, to 1e-4 absolute: its decision scale is 1); every risk
-//! first-time to 1e-3 s. The
-//! tight run uses the explicit DOPRI5, an independent method whose steps
-//! are held to ~11 ms by the node's stiff mode, so its error is far below
-//! the tolerance (`tcs bench` shows the same check for S1–S4).
+//! Convergence: the accuracy contract (`tcs_campaign::accuracy`, stated in
+//! its module doc and README "Speed") on the paper's reference state and
+//! Cases 1–3 at the default method and tolerance. Every metric of
+//! `metrics.json` lies within max(1e-4 relative, its kind's decision-scale
+//! floor: 1e-3°, 1e-4 N, 1e-4 m, 1e-3 s, ...) of a tight run (DOPRI5, an
+//! independent explicit method, at 1000× tighter tolerance), and every
+//! discrete result is the tight run's; a metric that an ensemble of tight
+//! runs with 1e-9 relative perturbations of the initial state spreads
+//! wider than its tolerance (ill-conditioned) must lie in the ensemble's
+//! range widened by it. `tcs bench` runs the same check on S1–S4 with 8
+//! members; here 4, to keep CI short. A last test shows the check is not
+//! vacuous: 100× the default tolerance breaks it on Case 3.
 
 mod common;
 
-use common::{run, scenario};
-use serde_json::Value;
+use common::scenario;
+use tcs_campaign::accuracy;
 
-const REL_TOL: f64 = 1e-4;
-const ABS_TOL: f64 = 1e-6;
-const RISK_TIME_TOL_S: f64 = 1e-3;
+const MEMBERS: usize = 4;
 
-fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
-    match v {
-        Value::Object(m) => m.iter().for_each(|(k, x)| flatten(&format!("{prefix}.{k}"), x, out)),
-        Value::Array(a) => a.iter().enumerate().for_each(|(i, x)| flatten(&format!("{prefix}[{i}]"), x, out)),
-        _ => out.push((prefix.to_string(), v.clone())),
-    }
-}
-
-fn check(name: &str) {
+fn check(name: &str) -> accuracy::ContractReport {
     let s = scenario(name);
     assert_eq!(s.tolerance.method, tcs_core::params::Method::Rodas5p, "the default method");
-    let mut tight = s.clone();
-    tight.tolerance.rtol /= 1000.0;
-    tight.tolerance.atol /= 1000.0;
-    tight.tolerance.method = tcs_core::params::Method::Dopri5;
-    let a = serde_json::to_value(run(&s)).unwrap();
-    let b = serde_json::to_value(run(&tight)).unwrap();
-    let (mut fa, mut fb) = (Vec::new(), Vec::new());
-    flatten("", &a, &mut fa);
-    flatten("", &b, &mut fb);
-    let mut worst = (String::new(), 0.0_f64);
-    for ((k, x), (_, y)) in fa.iter().zip(fb.iter()) {
-        if k.starts_with(".solver") {
-            continue;
-        }
-        match (x, y) {
-            (Value::Number(x), Value::Number(y)) => {
-                let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
-                let err = if k.starts_with(".risks") {
-                    assert!((x - y).abs() < RISK_TIME_TOL_S, "{name} {k}: {x} vs {y}");
-                    0.0
-                } else if k.ends_with("severity") {
-                    (x - y).abs()
-                } else if y.abs() < ABS_TOL / REL_TOL {
-                    (x - y).abs() / ABS_TOL * REL_TOL
-                } else {
-                    ((x - y) / y).abs()
-                };
-                if err > worst.1 {
-                    worst = (k.clone(), err);
-                }
-                assert!(err <= REL_TOL, "{name} {k}: {x} (default) vs {y} (1000× tighter)");
-            }
-            (x, y) => assert_eq!(x, y, "{name} {k}"),
-        }
+    assert_eq!(s.tolerance, tcs_core::Tolerance::default(), "{name}: the default tolerance");
+    let (_, r) = accuracy::run_and_check(&s, MEMBERS).expect("runs");
+    let w = r.worst().expect("metrics");
+    println!(
+        "{name}: worst {:.3} of tol at {} (value {:?}, tight {:?}, tol {:?})",
+        w.score, w.metric, w.value, w.tight, w.tol
+    );
+    for c in r.ill_conditioned() {
+        println!("{name}: ill-conditioned {} = {:?} in {:?} (tol {:?})", c.metric, c.value, c.ensemble_range, c.tol);
     }
-    println!("{name}: worst relative difference {:.2e} at {}", worst.1, worst.0);
+    let bad: Vec<_> = r.failures().collect();
+    assert!(bad.is_empty(), "{name}: the accuracy contract fails for {bad:#?}");
+    r
 }
 
 #[test]
@@ -84,4 +54,26 @@ fn convergence_case2_transversal() {
 #[test]
 fn convergence_case3_repeated_slack() {
     check("case3_longitudinal");
+}
+
+/// At 100× the default rtol and atol the contract fails on Case 3 (its
+/// repeated slack: the summed bridle slack time and the tug-attitude
+/// maximum move by several tolerances; `tcs bench --rtol 3e-7` shows the
+/// same on S1–S3).
+#[test]
+fn the_contract_fails_at_100_times_the_default_tolerance() {
+    let mut s = scenario("case3_longitudinal");
+    let d = tcs_core::Tolerance::default();
+    let m = tcs_core::simulate(&s, &Default::default(), &mut tcs_core::NoObserver).expect("run");
+    s.tolerance.rtol = 100.0 * d.rtol;
+    s.tolerance.atol = 100.0 * d.atol;
+    let loose = tcs_core::simulate(&s, &Default::default(), &mut tcs_core::NoObserver).expect("run");
+    let mut base = s.clone();
+    base.tolerance = d;
+    let e = accuracy::ensemble(&base, MEMBERS, &Default::default()).expect("runs");
+    assert!(accuracy::check(&m, &e).ok(), "the default passes");
+    let r = accuracy::check(&loose, &e);
+    let bad: Vec<_> = r.failures().map(|c| (c.metric.clone(), c.score)).collect();
+    println!("case3 at 100× the tolerance: {bad:?}");
+    assert!(bad.iter().any(|(k, s)| k == "bridle_slack.time_total_s" && *s > 2.0), "{bad:?}");
 }

@@ -7,6 +7,7 @@
 //! append-only journal that survives interrupts and resumes; [`report`]
 //! classifies them into risk maps and margin summaries ([`stats`]).
 
+pub mod accuracy;
 pub mod envelope;
 pub mod fsio;
 pub mod guard;

@@ -292,7 +292,7 @@ pub fn execute_spec_observed(
     };
     // A classify-only campaign stops at its first counted risk: stopping at
     // an uncounted one (an early slack) would hide the counted ones.
-    let opts = RunOptions { stop_at_first_of, sample_every_s };
+    let opts = RunOptions { stop_at_first_of, sample_every_s, ..RunOptions::default() };
     // A panic inside one run (a bug reached by some hostile value) is that
     // run's failure, not the campaign's end.
     let result = match crate::guard::catch_panic(|| simulate(&scenario, &opts, observer)) {

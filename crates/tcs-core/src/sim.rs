@@ -73,6 +73,40 @@ pub struct RunOptions {
     /// set occurs (campaigns that only classify: later risks stay
     /// unknown).
     pub stop_at_first_of: Option<RiskSet>,
+    /// Perturb the initial state before integrating (the accuracy
+    /// contract's conditioning ensembles; `None` for every real run).
+    pub perturb_initial_state: Option<Perturbation>,
+}
+
+/// A relative perturbation of the initial state: component i is
+/// multiplied by 1 + `rel`·ξᵢ, ξᵢ ∈ [−1, 1) a hash of (`seed`, i), and
+/// both quaternions renormalised. Zero components stay zero, so a
+/// symmetry of the initial state (an in-plane case) is kept.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Perturbation {
+    pub rel: f64,
+    pub seed: u64,
+}
+
+impl Perturbation {
+    /// ξ ∈ [−1, 1) for component `i` (SplitMix64 of seed and index).
+    fn xi(&self, i: usize) -> f64 {
+        let mut z = self.seed.wrapping_add((i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+
+    pub fn apply(&self, y: &mut State) {
+        for i in 0..y.len() {
+            y[i] *= 1.0 + self.rel * self.xi(i);
+        }
+        for q in [crate::model::idx::Q1, crate::model::idx::Q2] {
+            let n = (q..q + 4).map(|k| y[k] * y[k]).sum::<f64>().sqrt();
+            (q..q + 4).for_each(|k| y[k] /= n);
+        }
+    }
 }
 
 /// Why a run could not be made.
@@ -608,6 +642,9 @@ fn drive<S: Stepper<{ crate::model::N }>>(
     let mut evals = 1u64;
 
     let mut y = model.initial_state(scenario);
+    if let Some(p) = &opts.perturb_initial_state {
+        p.apply(&mut y);
+    }
     let kin0 = model.kinematics(&y);
     let mut modes: Modes = model.consistent_modes(&kin0);
     let mut t = 0.0_f64;

@@ -1,0 +1,458 @@
+//! The accuracy contract: what "accurate enough" means for a run, in the
+//! terms an analyst decides by, checked by `tcs bench`, by the convergence
+//! tests and, for verdicts, over a whole campaign (`tcs bench --verdicts`).
+//!
+//! # The contract
+//! A run at the default tolerance is compared with a **tight run** of the
+//! same scenario (DOPRI5, an independent explicit method, at 1000× tighter
+//! rtol and atol; `tight`). Every metric of `metrics.json` (the solver's
+//! work counts aside) must lie within
+//!
+//! > tol = max(1e-4 · |tight value|, floor of its kind)
+//!
+//! of the tight value, where the floor is the decision scale of the kind
+//! of quantity, read off the unit in the metric's name:
+//!
+//! | kind | names | floor |
+//! |---|---|---|
+//! | angle | `…_deg` | 1e-3 ° |
+//! | tension | `…_n` | 1e-4 N |
+//! | distance | `…_m` | 1e-4 m |
+//! | time | `…_s`, risk first-times | 1e-3 s |
+//! | mass | `…_kg` | 1e-6 kg |
+//! | ratio | slack `severity` (to its thresholds, whose scale is 1), `e` | 1e-4, 1e-6 |
+//! | count | `episodes` | exact (0.5) |
+//!
+//! and every discrete result (end reason, whether a value exists, e.g. a
+//! first slack time, graveyard reached) must be the tight run's.
+//!
+//! **Ill-conditioned metrics.** Some metrics are not decided by the
+//! integrator at all: the tug-attitude maximum of a longitudinal bounce is
+//! chaotic (a 1e-3° change of the initial pitch moves it by 14°). An
+//! ensemble of tight runs whose initial states are perturbed by 1e-9
+//! relative ([`tcs_core::sim::Perturbation`]; the tight run is a member)
+//! measures that: a metric whose ensemble spread (max − min) exceeds its
+//! tol, or whose discrete value differs between members, is
+//! **ill-conditioned** — no tolerance can pin it below what a 1e-9 change
+//! of the initial state does — and it must then lie within the ensemble's
+//! range widened by its tol. `tcs bench` lists them.
+//!
+//! **Verdicts.** Over a campaign (the nightly one), each run's set of risks
+//! at the default tolerance must be the tight run's, apart from runs whose
+//! own ensemble shows the verdict itself to be ill-conditioned (members
+//! disagree on it) — [`verdict_check`].
+
+use rayon::prelude::*;
+use serde::Serialize;
+use serde_json::Value;
+use tcs_core::params::Method;
+use tcs_core::sim::Perturbation;
+use tcs_core::{simulate, Metrics, NoObserver, RiskSet, RunError, RunOptions, Scenario};
+
+/// Relative part of every metric's tolerance.
+pub const REL_TOL: f64 = 1e-4;
+/// Relative size of the initial-state perturbations of the ensemble.
+pub const PERTURBATION_REL: f64 = 1e-9;
+/// The tight run's tolerance: this many times tighter than the run's.
+pub const TIGHTER: f64 = 1000.0;
+
+/// The kind of a metric, from the unit in its name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    Angle,
+    Tension,
+    Distance,
+    Time,
+    Mass,
+    Ratio,
+    Count,
+    /// Dimensionless orbit quantities (eccentricity).
+    Dimensionless,
+}
+
+impl Kind {
+    /// The decision-scale floor of the tolerance (SI, degrees for angles).
+    pub fn floor(self) -> f64 {
+        match self {
+            Kind::Angle => 1e-3,
+            Kind::Tension => 1e-4,
+            Kind::Distance => 1e-4,
+            Kind::Time => 1e-3,
+            Kind::Mass => 1e-6,
+            Kind::Ratio => 1e-4,
+            Kind::Count => 0.5,
+            Kind::Dimensionless => 1e-6,
+        }
+    }
+
+    /// The kind of the flattened metric `name` (e.g. `tether_slack.depth_max_m`,
+    /// `tug_euler_max_abs_deg[1]`, `risks.collision`), or `None` for one
+    /// outside the contract (the solver's counts).
+    pub fn of(name: &str) -> Option<Kind> {
+        if name.starts_with("solver.") {
+            return None;
+        }
+        if name.starts_with("risks.") {
+            return Some(Kind::Time);
+        }
+        let base = name.split('[').next().unwrap_or(name);
+        let leaf = base.rsplit('.').next().unwrap_or(base);
+        Some(if leaf.ends_with("_deg") {
+            Kind::Angle
+        } else if leaf.ends_with("_n") {
+            Kind::Tension
+        } else if leaf.ends_with("_m") {
+            Kind::Distance
+        } else if leaf.ends_with("_s") {
+            Kind::Time
+        } else if leaf.ends_with("_kg") {
+            Kind::Mass
+        } else if leaf == "severity" {
+            Kind::Ratio
+        } else if leaf == "episodes" {
+            Kind::Count
+        } else {
+            Kind::Dimensionless
+        })
+    }
+}
+
+/// One metric's value: a number, or something discrete (text, a flag,
+/// null).
+#[derive(Debug, Clone, PartialEq)]
+enum Val {
+    Num(f64),
+    Discrete(String),
+}
+
+fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Val)>) {
+    let key = |k: &str| if prefix.is_empty() { k.to_string() } else { format!("{prefix}.{k}") };
+    match v {
+        Value::Object(m) => m.iter().for_each(|(k, x)| flatten(&key(k), x, out)),
+        Value::Array(a) => a.iter().enumerate().for_each(|(i, x)| flatten(&format!("{prefix}[{i}]"), x, out)),
+        Value::Number(n) => out.push((prefix.to_string(), Val::Num(n.as_f64().unwrap_or(f64::NAN)))),
+        other => out.push((prefix.to_string(), Val::Discrete(other.to_string()))),
+    }
+}
+
+fn values(m: &Metrics) -> Vec<(String, Kind, Val)> {
+    let mut flat = Vec::new();
+    flatten("", &serde_json::to_value(m).expect("metrics serialise"), &mut flat);
+    flat.into_iter().filter_map(|(k, v)| Kind::of(&k).map(|kind| (k, kind, v))).collect()
+}
+
+/// The check of one metric.
+#[derive(Debug, Clone, Serialize)]
+pub struct MetricCheck {
+    pub metric: String,
+    pub kind: Kind,
+    /// The run's value (numbers; `null` for a discrete metric).
+    pub value: Option<f64>,
+    pub tight: Option<f64>,
+    /// The tolerance, max(1e-4·|tight|, floor).
+    pub tol: Option<f64>,
+    /// (min, max) over the ensemble (numbers only; the tight run included).
+    pub ensemble_range: Option<(f64, f64)>,
+    pub ill_conditioned: bool,
+    /// |value − tight| / tol for a well-conditioned metric; the distance
+    /// outside the widened ensemble range / tol for an ill-conditioned one
+    /// (≤ 1 passes); ∞ for a discrete mismatch.
+    pub score: f64,
+    pub ok: bool,
+}
+
+/// A run checked against the contract.
+#[derive(Debug, Clone, Serialize)]
+pub struct ContractReport {
+    pub ensemble_members: usize,
+    pub checks: Vec<MetricCheck>,
+}
+
+impl ContractReport {
+    pub fn ok(&self) -> bool {
+        self.checks.iter().all(|c| c.ok)
+    }
+
+    /// The check with the largest score among the well-conditioned metrics.
+    pub fn worst(&self) -> Option<&MetricCheck> {
+        self.checks.iter().filter(|c| !c.ill_conditioned).max_by(|a, b| a.score.total_cmp(&b.score))
+    }
+
+    pub fn ill_conditioned(&self) -> impl Iterator<Item = &MetricCheck> {
+        self.checks.iter().filter(|c| c.ill_conditioned)
+    }
+
+    pub fn failures(&self) -> impl Iterator<Item = &MetricCheck> {
+        self.checks.iter().filter(|c| !c.ok)
+    }
+}
+
+/// The tight version of `s`: DOPRI5 at [`TIGHTER`]× tighter rtol and atol
+/// (not below 1e-13).
+pub fn tight(s: &Scenario) -> Scenario {
+    let mut t = s.clone();
+    t.tolerance.method = Method::Dopri5;
+    t.tolerance.rtol = (s.tolerance.rtol / TIGHTER).max(1e-13);
+    t.tolerance.atol = (s.tolerance.atol / TIGHTER).max(1e-13);
+    t
+}
+
+/// The ensemble's perturbation `k` (k = 1, 2, …; member 0 is unperturbed).
+pub fn perturbation(k: usize) -> Perturbation {
+    Perturbation { rel: PERTURBATION_REL, seed: 0x7463_735f_656e_736d ^ k as u64 }
+}
+
+/// Runs the tight run of `s` and `members − 1` perturbed tight runs
+/// (in parallel), with `opts` (the perturbation set here).
+pub fn ensemble(s: &Scenario, members: usize, opts: &RunOptions) -> Result<Vec<Metrics>, RunError> {
+    let t = tight(s);
+    (0..members.max(1))
+        .into_par_iter()
+        .map(|k| {
+            let o = RunOptions { perturb_initial_state: (k > 0).then(|| perturbation(k)), ..opts.clone() };
+            simulate(&t, &o, &mut NoObserver)
+        })
+        .collect()
+}
+
+/// Checks `run` against the tight run `ensemble[0]` and the ensemble.
+pub fn check(run: &Metrics, ensemble: &[Metrics]) -> ContractReport {
+    assert!(!ensemble.is_empty(), "the ensemble holds at least the tight run");
+    let mine = values(run);
+    let members: Vec<_> = ensemble.iter().map(values).collect();
+    let mut checks = Vec::with_capacity(mine.len());
+    for (i, (name, kind, v)) in mine.into_iter().enumerate() {
+        // The names line up: the same struct serialised.
+        let column: Vec<&Val> = members.iter().map(|m| &m[i].2).collect();
+        let tight = column[0];
+        let all_num: Option<Vec<f64>> = column
+            .iter()
+            .map(|x| match x {
+                Val::Num(f) if f.is_finite() => Some(*f),
+                _ => None,
+            })
+            .collect();
+        let c = match (&v, tight, all_num) {
+            (Val::Num(x), Val::Num(y), Some(nums)) if x.is_finite() => {
+                let tol = (REL_TOL * y.abs()).max(kind.floor());
+                let (lo, hi) = nums.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| (a.min(z), b.max(z)));
+                let ill = hi - lo > tol;
+                let score = if ill { ((lo - tol - x).max(x - hi - tol).max(0.0)) / tol } else { (x - y).abs() / tol };
+                let ok = if ill { score == 0.0 } else { score <= 1.0 };
+                MetricCheck {
+                    metric: name,
+                    kind,
+                    value: Some(*x),
+                    tight: Some(*y),
+                    tol: Some(tol),
+                    ensemble_range: Some((lo, hi)),
+                    ill_conditioned: ill,
+                    score,
+                    ok,
+                }
+            }
+            _ => {
+                // Discrete, or a number in some members and not in others.
+                let ill = column.iter().any(|m| !same(m, tight));
+                let ok = if ill { column.iter().any(|m| same(m, &v)) } else { same(&v, tight) };
+                let num = |x: &Val| if let Val::Num(f) = x { Some(*f) } else { None };
+                MetricCheck {
+                    metric: name,
+                    kind,
+                    value: num(&v),
+                    tight: num(tight),
+                    tol: None,
+                    ensemble_range: None,
+                    ill_conditioned: ill,
+                    score: if ok { 0.0 } else { f64::INFINITY },
+                    ok,
+                }
+            }
+        };
+        checks.push(c);
+    }
+    ContractReport { ensemble_members: ensemble.len(), checks }
+}
+
+fn same(a: &Val, b: &Val) -> bool {
+    match (a, b) {
+        (Val::Num(x), Val::Num(y)) => x == y || (x.is_nan() && y.is_nan()),
+        (Val::Discrete(x), Val::Discrete(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// Runs `s` as given and checks it against an ensemble of `members` tight
+/// runs: the run's metrics and the report.
+pub fn run_and_check(s: &Scenario, members: usize) -> Result<(Metrics, ContractReport), RunError> {
+    let m = simulate(s, &RunOptions::default(), &mut NoObserver)?;
+    let e = ensemble(s, members, &RunOptions::default())?;
+    let r = check(&m, &e);
+    Ok((m, r))
+}
+
+/// One campaign run whose verdict (the set of risks that occurred)
+/// differs between the default and the tight run.
+#[derive(Debug, Clone, Serialize)]
+pub struct VerdictDifference {
+    pub index: u64,
+    pub run: Vec<String>,
+    pub tight: Vec<String>,
+    /// Some ensemble member has the run's verdict: the verdict is
+    /// ill-conditioned, allowed by the contract.
+    pub ill_conditioned: bool,
+}
+
+/// The verdict part of the contract over a campaign.
+#[derive(Debug, Clone, Serialize)]
+pub struct VerdictReport {
+    pub runs: u64,
+    /// Runs that could not be compared (invalid sample, numerical failure
+    /// in either run), by index.
+    pub not_compared: Vec<u64>,
+    pub differences: Vec<VerdictDifference>,
+    pub ensemble_members: usize,
+}
+
+impl VerdictReport {
+    pub fn violations(&self) -> usize {
+        self.differences.iter().filter(|d| !d.ill_conditioned).count()
+    }
+}
+
+fn verdict(m: &Metrics) -> Vec<String> {
+    m.risks.iter().filter(|(_, t)| t.is_some()).map(|(r, _)| r.name().to_string()).collect()
+}
+
+/// Runs every run of `c` at its own tolerance and tight, and for each run
+/// whose risk set differs, an ensemble of `members` tight runs. A run that
+/// stops at its first risk (`stop_at_first_risk`) is compared on the risks
+/// found up to there.
+pub fn verdict_check(c: &crate::Campaign, members: usize, on_run: &(dyn Fn(u64) + Sync)) -> VerdictReport {
+    let sampler = crate::sampling::Sampler::new(c);
+    let stop: Option<RiskSet> = c.file.stop_at_first_risk.then_some(sampler.counted());
+    let opts = RunOptions { stop_at_first_of: stop, ..RunOptions::default() };
+    let results: Vec<(u64, Option<Option<VerdictDifference>>)> = (0..c.total_runs())
+        .into_par_iter()
+        .map(|i| {
+            let spec = sampler.run(i);
+            let r = (|| {
+                let s = sampler.scenario(&spec).ok()?;
+                let m = simulate(&s, &opts, &mut NoObserver).ok()?;
+                let t = simulate(&tight(&s), &opts, &mut NoObserver).ok()?;
+                let (a, b) = (verdict(&m), verdict(&t));
+                if a == b {
+                    return Some(None);
+                }
+                let e = ensemble(&s, members, &opts).ok()?;
+                let ill = e.iter().any(|x| verdict(x) == a);
+                Some(Some(VerdictDifference { index: i, run: a, tight: b, ill_conditioned: ill }))
+            })();
+            on_run(i);
+            (i, r)
+        })
+        .collect();
+    let mut rep = VerdictReport {
+        runs: c.total_runs(),
+        not_compared: Vec::new(),
+        differences: Vec::new(),
+        ensemble_members: members,
+    };
+    for (i, r) in results {
+        match r {
+            None => rep.not_compared.push(i),
+            Some(Some(d)) => rep.differences.push(d),
+            Some(None) => {}
+        }
+    }
+    rep
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kinds_come_from_the_units_in_the_names() {
+        assert_eq!(Kind::of("psi1_max_deg"), Some(Kind::Angle));
+        assert_eq!(Kind::of("tug_euler_max_abs_deg[2]"), Some(Kind::Angle));
+        assert_eq!(Kind::of("bridle_tension_max_n[0]"), Some(Kind::Tension));
+        assert_eq!(Kind::of("tether_slack.depth_max_m"), Some(Kind::Distance));
+        assert_eq!(Kind::of("tether_slack.retaut_jump_max_n"), Some(Kind::Tension));
+        assert_eq!(Kind::of("bridle_slack.first_episode_t_s"), Some(Kind::Time));
+        assert_eq!(Kind::of("risks.collision"), Some(Kind::Time));
+        assert_eq!(Kind::of("final.fuel_used_kg"), Some(Kind::Mass));
+        assert_eq!(Kind::of("tether_slack.severity"), Some(Kind::Ratio));
+        assert_eq!(Kind::of("tether_slack.episodes"), Some(Kind::Count));
+        assert_eq!(Kind::of("final.e"), Some(Kind::Dimensionless));
+        assert_eq!(Kind::of("solver.steps"), None);
+    }
+
+    fn metrics() -> Metrics {
+        let s = Scenario { duration_s: Some(20.0), ..Default::default() };
+        simulate(&s, &RunOptions::default(), &mut NoObserver).unwrap()
+    }
+
+    #[test]
+    fn a_metric_within_tol_passes_and_one_past_it_fails() {
+        let tight = metrics();
+        let mut run = tight.clone();
+        // psi1 at 0.9 and 1.1 of its tolerance (floor 1e-3° or 1e-4 rel).
+        let tol = (REL_TOL * tight.psi1_max_deg.abs()).max(1e-3);
+        run.psi1_max_deg = tight.psi1_max_deg + 0.9 * tol;
+        let r = check(&run, std::slice::from_ref(&tight));
+        assert!(r.ok(), "{:?}", r.failures().collect::<Vec<_>>());
+        run.psi1_max_deg = tight.psi1_max_deg + 1.1 * tol;
+        let r = check(&run, std::slice::from_ref(&tight));
+        let f: Vec<_> = r.failures().map(|c| c.metric.as_str()).collect();
+        assert_eq!(f, ["psi1_max_deg"]);
+    }
+
+    #[test]
+    fn an_ill_conditioned_metric_must_lie_in_the_widened_range() {
+        let tight = metrics();
+        let mut wide = tight.clone();
+        wide.distance_min_m += 0.5; // ensemble spread 0.5 m ≫ 1e-4·d or 1e-4 m
+        let ensemble = [tight.clone(), wide];
+        let mut run = tight.clone();
+        run.distance_min_m += 0.3;
+        let r = check(&run, &ensemble);
+        let c = r.checks.iter().find(|c| c.metric == "distance_min_m").unwrap();
+        assert!(c.ill_conditioned && c.ok, "{c:?}");
+        run.distance_min_m = tight.distance_min_m + 0.6;
+        let r = check(&run, &ensemble);
+        let c = r.checks.iter().find(|c| c.metric == "distance_min_m").unwrap();
+        assert!(c.ill_conditioned && !c.ok, "{c:?}");
+    }
+
+    #[test]
+    fn a_discrete_difference_fails_unless_the_ensemble_shows_it() {
+        let tight = metrics();
+        let mut run = tight.clone();
+        run.tether_slack.first_episode_t_s = Some(3.0);
+        let r = check(&run, std::slice::from_ref(&tight));
+        assert!(!r.ok());
+        let mut other = tight.clone();
+        other.tether_slack.first_episode_t_s = Some(3.0);
+        let r = check(&run, &[tight.clone(), other]);
+        assert!(r.ok(), "{:?}", r.failures().collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn the_perturbation_is_relative_and_keeps_unit_quaternions() {
+        let s = Scenario::default();
+        let m = tcs_core::Model::new(&s);
+        let y0 = m.initial_state(&s);
+        let mut y = y0;
+        perturbation(3).apply(&mut y);
+        for i in 0..y.len() {
+            assert!((y[i] - y0[i]).abs() <= 2e-9 * y0[i].abs() + 1e-15, "component {i}");
+        }
+        for q in [tcs_core::model::idx::Q1, tcs_core::model::idx::Q2] {
+            let n: f64 = (q..q + 4).map(|k| y[k] * y[k]).sum();
+            assert!((n - 1.0).abs() < 1e-15);
+        }
+        assert_ne!(y, y0);
+    }
+}
