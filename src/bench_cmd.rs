@@ -242,7 +242,7 @@ pub fn run(repo: &Path, o: &BenchOptions) -> anyhow::Result<i32> {
             let rep = accuracy::verdict_check(&c, o.ensemble, &|_| {
                 let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 if !quiet && (k % 50 == 0 || k == total) {
-                    eprint!("\rverdicts: {k}/{total} runs");
+                    eprint!("\rverdicts: {k}/{total} runs ");
                 }
             });
             if !o.json {
@@ -262,8 +262,11 @@ pub fn run(repo: &Path, o: &BenchOptions) -> anyhow::Result<i32> {
                         d.index,
                         d.run.join(", "),
                         d.tight.join(", "),
-                        if d.ill_conditioned { " (ill-conditioned: an ensemble member agrees)" } else { " VIOLATION" }
+                        if d.ill_conditioned { " (ill-conditioned)" } else { " VIOLATION" }
                     );
+                    for e in &d.evidence {
+                        println!("    {e}");
+                    }
                 }
             }
             Some(rep)

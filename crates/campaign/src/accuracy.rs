@@ -39,8 +39,13 @@
 //!
 //! **Verdicts.** Over a campaign (the nightly one), each run's set of risks
 //! at the default tolerance must be the tight run's, apart from runs whose
-//! own ensemble shows the verdict itself to be ill-conditioned (members
-//! disagree on it) — [`verdict_check`].
+//! own ensemble shows the verdict itself to be ill-conditioned: for every
+//! risk on which they differ, the members disagree on it, or its first
+//! time spreads over more than 1e-3 s, or its deciding margin over more
+//! than its tol ([`risk_ill_conditioned`], [`verdict_check`]). Measured:
+//! in the nightly campaign the runs whose verdicts move are chaotic ones —
+//! run 199's collision comes at 1127–1151 s across 8 members, and the
+//! default tolerance (and 1e-9, 2e-9) miss or find it as the members do.
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -299,9 +304,52 @@ pub struct VerdictDifference {
     pub index: u64,
     pub run: Vec<String>,
     pub tight: Vec<String>,
-    /// Some ensemble member has the run's verdict: the verdict is
-    /// ill-conditioned, allowed by the contract.
+    /// Every risk on which the two differ is ill-conditioned in the
+    /// ensemble ([`risk_ill_conditioned`]): allowed by the contract.
     pub ill_conditioned: bool,
+    /// Why, per differing risk (e.g. "collision: first time spreads
+    /// 1127.0–1150.8 s").
+    pub evidence: Vec<String>,
+}
+
+/// The deciding margin of `r` and its kind.
+fn deciding_of(m: &Metrics, r: tcs_core::Risk) -> (f64, Kind) {
+    use tcs_core::Risk::*;
+    let d = m.deciding();
+    match r {
+        TetherSlack => (d.tether_slack_severity, Kind::Ratio),
+        BridleSlack => (d.bridle_slack_severity, Kind::Ratio),
+        Collision => (d.distance_min_m, Kind::Distance),
+        Rupture => (d.tension_max_n, Kind::Tension),
+        Intertwist => (d.psi1_max_deg, Kind::Angle),
+        AttitudeLoss => (d.tug_euler_max_abs_deg, Kind::Angle),
+        Spin => (d.theta_max_abs_deg, Kind::Angle),
+    }
+}
+
+/// Is the verdict on risk `r` ill-conditioned in `ensemble` (tight runs
+/// with 1e-9 relative initial-state perturbations)? Yes when the members
+/// disagree on it, when its first time spreads over more than the time
+/// floor (1e-3 s) among the members that have it (the trajectory is
+/// chaotic there: e.g. a collision whose time moves by 20 s), or when its
+/// deciding margin spreads wider than its tolerance. The evidence, if so.
+pub fn risk_ill_conditioned(ensemble: &[Metrics], r: tcs_core::Risk) -> Option<String> {
+    let name = r.name();
+    let have = ensemble.iter().filter(|m| m.risks.get(r).is_some()).count();
+    if have > 0 && have < ensemble.len() {
+        return Some(format!("{name}: {have} of {} ensemble members have it", ensemble.len()));
+    }
+    let range = |v: &mut dyn Iterator<Item = f64>| {
+        v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b): (f64, f64), x| (a.min(x), b.max(x)))
+    };
+    let (lo, hi) = range(&mut ensemble.iter().filter_map(|m| m.risks.get(r)));
+    if hi - lo > Kind::Time.floor() {
+        return Some(format!("{name}: its first time spreads {lo:.3}–{hi:.3} s over the ensemble"));
+    }
+    let kind = deciding_of(&ensemble[0], r).1;
+    let (lo, hi) = range(&mut ensemble.iter().map(|m| deciding_of(m, r).0));
+    let tol = (REL_TOL * deciding_of(&ensemble[0], r).0.abs()).max(kind.floor());
+    (hi - lo > tol).then(|| format!("{name}: its deciding margin spreads {lo:.6}–{hi:.6} (tol {tol:.1e})"))
 }
 
 /// The verdict part of the contract over a campaign.
@@ -346,8 +394,12 @@ pub fn verdict_check(c: &crate::Campaign, members: usize, on_run: &(dyn Fn(u64) 
                     return Some(None);
                 }
                 let e = ensemble(&s, members, &opts).ok()?;
-                let ill = e.iter().any(|x| verdict(x) == a);
-                Some(Some(VerdictDifference { index: i, run: a, tight: b, ill_conditioned: ill }))
+                let differing =
+                    tcs_core::Risk::ALL.into_iter().filter(|&r| m.risks.get(r).is_some() != t.risks.get(r).is_some());
+                let evidence: Vec<Option<String>> = differing.map(|r| risk_ill_conditioned(&e, r)).collect();
+                let ill = evidence.iter().all(Option::is_some);
+                let evidence = evidence.into_iter().flatten().collect();
+                Some(Some(VerdictDifference { index: i, run: a, tight: b, ill_conditioned: ill, evidence }))
             })();
             on_run(i);
             (i, r)

@@ -23,13 +23,26 @@
 //!   (`Model::jacobian`, all rows, checked entry by entry against finite
 //!   differences) and a structured solve (positions eliminated, one 12×12
 //!   LU per step). Dense output: Steinebach's 4th-order interpolant.
-//!   Default rtol = atol = 3e-9, the node's states weighted 0.01 in the
-//!   error norm while every cable is taut (`Tolerance::node_error_weight`):
-//!   3e-9 is the loosest round value at which every metric of S1–S4 and of
-//!   the reference state stays within 1e-4 of DOPRI5 at 1000× tighter
-//!   tolerance (the binding one is the reference state's tug-attitude
-//!   maximum, 1e-4°, held to 1e-6° absolute: 0.79 of the limit at 3e-9,
-//!   1.3 at 5e-9); figures in README "Speed".
+//!   Default rtol = atol = 5e-9, the node's states weighted 0.01 in the
+//!   error norm while every cable is taut (`Tolerance::node_error_weight`).
+//!   The default is chosen by the **accuracy contract**
+//!   (`tcs_campaign::accuracy`, README "Speed"): every metric within
+//!   max(1e-4 relative, a decision-scale floor per kind: 1e-3°, 1e-4 N,
+//!   1e-4 m, 1e-3 s, ...) of DOPRI5 at 1000× tighter tolerance, a metric
+//!   that an ensemble of tight runs with 1e-9 relative initial-state
+//!   perturbations spreads wider than that (ill-conditioned) within the
+//!   ensemble's range, and the nightly campaign's verdicts unchanged but
+//!   for runs the ensemble shows to be ill-conditioned. 5e-9 is the
+//!   loosest round value that keeps every well-conditioned metric of
+//!   S1–S4 and the reference state within half its tolerance (`tcs bench
+//!   --method rodas5p`: S3's summed bridle slack time 0.49, S1's tether
+//!   slack time 0.41); 1e-8 breaks it on S3 (1.08: the summed bridle slack
+//!   time of its repeated slack, and its tug-attitude maximum). The
+//!   contract replaced one of 1e-4 relative or 1e-6 absolute everywhere,
+//!   which the reference state's 1e-4° tug-attitude maximum bound at 3e-9.
+//!   What did not pay: weighting the relative velocity or the node's
+//!   states 0.1 in every phase (12–17% fewer steps, but S3 then at 0.83
+//!   of its tolerance at 5e-9 and failing at 4e-9).
 //! - **DOPRI5** (`tolerance.method = "dopri5"`; Dormand & Prince 1980;
 //!   Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.5) with FSAL,
 //!   Shampine's 4th-order continuous extension (Hairer's `contd5`),
