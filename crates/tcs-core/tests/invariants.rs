@@ -159,9 +159,11 @@ fn slack_cables_mean_free_flight() {
 
 /// The quaternions are integrated without projection: their norm must stay
 /// 1 to 1e-10 over a 3000 s tumbling run (Case 1 with a tug spin too) with
-/// DOPRI5 at rtol 1e-9 (measured 5e-15), to 5e-8 with the default method
-/// and tolerance (measured 1.05e-8: its steps are ~30× longer; the rotation
-/// matrix normalises q, so the norm's drift does not reach the physics).
+/// DOPRI5 at rtol 1e-9 (measured 5e-15), to 2e-7 with the default method
+/// and tolerance (measured 6.7e-8 at 5e-9, 1.05e-8 at the earlier default
+/// 3e-9, whose bound was 5e-8: its steps are ~30× longer; the rotation
+/// matrix normalises q, so the norm's drift does not reach the physics,
+/// and the accuracy contract on the metrics is what sets the tolerance).
 #[test]
 fn quaternion_norm_preserved() {
     let mut s = Scenario { duration_s: Some(3000.0), ..Default::default() };
@@ -171,7 +173,7 @@ fn quaternion_norm_preserved() {
     d.tolerance.method = tcs_core::params::Method::Dopri5;
     d.tolerance.rtol = 1e-9;
     d.tolerance.atol = 1e-9;
-    for (s, bound) in [(d, 1e-10), (s, 5e-8)] {
+    for (s, bound) in [(d, 1e-10), (s, 2e-7)] {
         let rec = run(&s, 50.0);
         let mut worst: f64 = 0.0;
         for (_, y) in &rec.states {
