@@ -150,8 +150,8 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         );
     }
     on_interrupt_write_manifest(&c, a.shard, &out);
-    let outcome = runner::run(&c, &cfg, &progress).map_err(runner_error)?;
-    let map = runner::write_reports(&c, &out).map_err(runner_error)?;
+    let runner::Finished { outcome, map, failed, first_failed } =
+        runner::run_and_report(&c, &cfg, &progress).map_err(runner_error)?;
     if !a.quiet {
         let rate = if outcome.wall_s > 0.0 { outcome.ran as f64 / outcome.wall_s } else { 0.0 };
         println!(
@@ -172,8 +172,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             println!("wrote {}/risk_map.json, summary.json, runs.jsonl, runs.csv, manifest.json", out.display());
         }
     }
-    let (failed, first) = failed_runs(&out.join(runner::RUNS)).map_err(runner_error)?;
-    Ok(failures_code(failed, &first, outcome.in_scope, a.allow_failures))
+    Ok(failures_code(failed, &first_failed, outcome.in_scope, a.allow_failures))
 }
 
 /// SIGINT and SIGTERM (Ctrl-C, `scancel`, a batch time limit): the manifest
@@ -219,26 +218,8 @@ fn on_interrupt_write_manifest(c: &Campaign, shard: Option<Shard>, out: &Path) {
 #[cfg(not(unix))]
 fn on_interrupt_write_manifest(_: &Campaign, _: Option<Shard>, _: &Path) {}
 
-/// How many runs of the journal did not complete (numerical failure,
-/// invalid sample, caught panic), and the first few indices.
-pub fn failed_runs(journal: &Path) -> Result<(u64, Vec<u64>), RunnerError> {
-    let mut n = 0;
-    let mut first = Vec::new();
-    let records = report::records(journal).map_err(|e| RunnerError::Io { path: journal.to_path_buf(), source: e })?;
-    for r in records {
-        let r = r.map_err(|e| RunnerError::Io { path: journal.to_path_buf(), source: e })?;
-        if r.status != tcs_campaign::Status::Ok {
-            n += 1;
-            if first.len() < FIRST_FAILED {
-                first.push(r.index);
-            }
-        }
-    }
-    Ok((n, first))
-}
-
 /// Failed-run indices named in the message.
-pub const FIRST_FAILED: usize = 10;
+pub use tcs_campaign::runner::FIRST_FAILED;
 
 /// Prints the failed runs on stderr (never silent) and gives the exit code:
 /// 5 when some failed, unless `allow` (then 0 with the same message).

@@ -295,7 +295,7 @@ fn parse_timeseries<'a>(text: &'a str, path: &Path) -> anyhow::Result<BTreeMap<&
     }
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-    if header.join(",") != crate::simulate_cmd::TIMESERIES_HEADER {
+    if header.join(",") != crate::simulate_cmd::timeseries_header() {
         return Err(bad(1, "not the header tcs writes".into()).into());
     }
     let mut cols: BTreeMap<&str, Vec<f64>> = header.iter().map(|h| (*h, Vec::new())).collect();

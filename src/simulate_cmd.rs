@@ -4,7 +4,7 @@ use std::io::Write;
 use std::path::Path;
 
 use tcs_campaign::fsio;
-use tcs_campaign::limits::MAX_SERIES_SAMPLES;
+use tcs_campaign::series;
 use tcs_core::sim::{RunError, RunOptions};
 use tcs_core::{Metrics, NoObserver, Observables, Observer, Scenario};
 
@@ -54,21 +54,10 @@ pub fn run(path: &Path, out: Option<&Path>, sample_every: f64, json: bool) -> an
 pub const OUTPUT_NAMES: [&str; 3] = ["metrics.json", "scenario.json", "timeseries.csv"];
 
 /// `--sample-every`: a positive number of seconds, and at most
-/// [`MAX_SERIES_SAMPLES`] rows over a run of `duration_s`.
+/// [`tcs_campaign::limits::MAX_SERIES_SAMPLES`] rows over a run of
+/// `duration_s` ([`series::check_sample_every`]).
 pub fn check_sample_every(sample_every: f64, duration_s: f64) -> anyhow::Result<()> {
-    if !(sample_every.is_finite() && sample_every > 0.0) {
-        return Err(
-            BadInput(format!("--sample-every: must be a positive number of seconds, got {sample_every}")).into()
-        );
-    }
-    let rows = duration_s / sample_every;
-    if rows.is_nan() || rows > MAX_SERIES_SAMPLES {
-        return Err(BadInput(format!(
-            "--sample-every: {sample_every} s over a {duration_s} s run gives {rows:.3e} rows of timeseries.csv, more than the limit of {MAX_SERIES_SAMPLES:.0} rows (duration / --sample-every)"
-        ))
-        .into());
-    }
-    Ok(())
+    series::check_sample_every("--sample-every", sample_every, duration_s).map_err(|m| BadInput(m).into())
 }
 
 /// Creates the output folder and refuses it when one of its files is a link.
@@ -90,10 +79,10 @@ pub fn write_scenario_and_metrics(dir: &Path, scenario: &Scenario, metrics: Opti
     Ok(())
 }
 
-/// Column names of timeseries.csv (units in the names).
-pub const TIMESERIES_HEADER: &str = "t_s,tether_tension_n,bridle1_tension_n,bridle2_tension_n,bridle3_tension_n,bridle4_tension_n,\
-tether_elongation_m,theta_deg,phi_deg,tug_alpha_deg,tug_beta_deg,tug_gamma_deg,target_alpha_deg,target_beta_deg,target_gamma_deg,\
-psi1_deg,psi2_deg,distance_m,tug_mass_kg,a_m,e,perigee_radius_m";
+/// Column names of timeseries.csv (units in the names, [`series::COLUMNS`]).
+pub fn timeseries_header() -> String {
+    series::COLUMNS.join(",")
+}
 
 /// An observer that writes each sample as a row of timeseries.csv at once
 /// (nothing is kept in memory); the first write error is kept and returned
@@ -105,7 +94,7 @@ pub struct TimeseriesCsv<W: Write> {
 
 impl<W: Write> TimeseriesCsv<W> {
     pub fn new(mut w: W) -> std::io::Result<Self> {
-        writeln!(w, "{TIMESERIES_HEADER}")?;
+        writeln!(w, "{}", timeseries_header())?;
         Ok(Self { w, error: None })
     }
 
@@ -157,33 +146,13 @@ pub fn stream_timeseries<T>(
 }
 
 fn write_row(w: &mut impl Write, o: &Observables) -> std::io::Result<()> {
-    let d = f64::to_degrees;
-    writeln!(
-        w,
-        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-        o.t_s,
-        o.tether_tension_n,
-        o.bridle_tension_n[0],
-        o.bridle_tension_n[1],
-        o.bridle_tension_n[2],
-        o.bridle_tension_n[3],
-        o.tether_elongation_m,
-        d(o.theta_rad),
-        d(o.phi_rad),
-        d(o.tug_euler_rad[0]),
-        d(o.tug_euler_rad[1]),
-        d(o.tug_euler_rad[2]),
-        d(o.target_euler_rad[0]),
-        d(o.target_euler_rad[1]),
-        d(o.target_euler_rad[2]),
-        d(o.psi1_rad),
-        d(o.psi2_rad),
-        o.distance_m,
-        o.tug_mass_kg,
-        o.a_m,
-        o.e,
-        o.perigee_radius_m
-    )
+    for (i, x) in series::row(o).iter().enumerate() {
+        if i > 0 {
+            w.write_all(b",")?;
+        }
+        write!(w, "{x}")?;
+    }
+    w.write_all(b"\n")
 }
 
 fn print_summary(s: &Scenario, m: &Metrics, path: &Path) {

@@ -23,6 +23,7 @@ pub mod report;
 pub mod runner;
 pub mod sampling;
 pub mod sensitivity;
+pub mod series;
 pub mod spec;
 pub mod stats;
 pub mod study;

@@ -588,6 +588,50 @@ pub fn write_reports(c: &Campaign, dir: &Path) -> Result<crate::report::RiskMap,
     Ok(map)
 }
 
+/// A campaign run to its end, as `tcs campaign run` and the Python binding
+/// make it: the runs ([`run`]), then the reports ([`write_reports`]), then
+/// the count of failed runs in the journal ([`failed_runs`]).
+#[derive(Debug, Clone)]
+pub struct Finished {
+    pub outcome: Outcome,
+    pub map: crate::report::RiskMap,
+    /// Runs of the journal that did not complete (numerical failure,
+    /// invalid sample, caught panic).
+    pub failed: u64,
+    /// The first [`FIRST_FAILED`] of their indices.
+    pub first_failed: Vec<u64>,
+}
+
+/// Runs the campaign into `cfg.out` and writes its reports; the caller holds
+/// the folder's lock ([`fsio::DirLock`]).
+pub fn run_and_report(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Finished, RunnerError> {
+    let outcome = run(c, cfg, progress)?;
+    let map = write_reports(c, &cfg.out)?;
+    let (failed, first_failed) = failed_runs(&cfg.out.join(RUNS))?;
+    Ok(Finished { outcome, map, failed, first_failed })
+}
+
+/// Failed-run indices named in messages.
+pub const FIRST_FAILED: usize = 10;
+
+/// How many runs of the journal did not complete (numerical failure,
+/// invalid sample, caught panic), and the first [`FIRST_FAILED`] indices.
+pub fn failed_runs(journal: &Path) -> Result<(u64, Vec<u64>), RunnerError> {
+    let mut n = 0;
+    let mut first = Vec::new();
+    let records = crate::report::records(journal).map_err(|e| io(journal, e))?;
+    for r in records {
+        let r = r.map_err(|e| io(journal, e))?;
+        if r.status != crate::record::Status::Ok {
+            n += 1;
+            if first.len() < FIRST_FAILED {
+                first.push(r.index);
+            }
+        }
+    }
+    Ok((n, first))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

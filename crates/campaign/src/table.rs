@@ -311,6 +311,16 @@ pub fn write_csv(c: &Campaign, journal: &Path, out: &Path) -> Result<u64, TableE
     Ok(rows)
 }
 
+/// The journal of a campaign as the bytes of `runs.csv` (header and rows),
+/// in memory: what `tcs.load_campaign` reads (the same text as
+/// [`write_csv`] writes).
+pub fn csv_bytes(c: &Campaign, journal: &Path) -> Result<Vec<u8>, TableError> {
+    let mut buf = Vec::new();
+    write_csv_header(&mut buf, &columns(c)).map_err(TableError::Write)?;
+    for_each_row(c, journal, |cells| write_csv_row(&mut buf, cells))?;
+    Ok(buf)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
