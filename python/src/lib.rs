@@ -1,0 +1,255 @@
+//! `tcs._native`: the Rust half of the Python package `tcs` (see
+//! `python/tcs/__init__.py` for the documented functions).
+//!
+//! Every function runs the engine's own code paths (`tcs_core::simulate`,
+//! `tcs_campaign::runner::run_and_report`, `tcs_campaign::table`) with the
+//! GIL released, and turns every failure into one of the package's
+//! exceptions with the message `tcs` prints: bad input is `tcs.InputError`
+//! (the CLI's exit 2), a numerical failure `tcs.NumericalError` (exit 3), a
+//! file that cannot be read or written `tcs.FileError` (exit 4). A panic is
+//! caught and raised as `tcs.InternalError`, never unwound into Python.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
+
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+
+use tcs_campaign::fsio::{self, FsError};
+use tcs_campaign::limits::{MAX_INPUT_BYTES, MAX_THREADS};
+use tcs_campaign::runner::{self, RunConfig, RunnerError};
+use tcs_campaign::table::{self, TableError};
+use tcs_campaign::{series, Campaign, CampaignFile, NoProgress};
+use tcs_core::sim::{RunError, RunOptions};
+use tcs_core::{Observables, Observer, Scenario};
+
+/// A failure, by the class of the CLI's exit code.
+#[derive(Debug)]
+enum Error {
+    /// Exit 2: malformed input, a limit, a folder that is not comparable.
+    Input(String),
+    /// Exit 3: the run failed numerically.
+    Numerical(String),
+    /// Exit 4: reading or writing a file failed.
+    File(String),
+    /// A caught panic (a bug).
+    Internal(String),
+}
+
+impl Error {
+    fn into_py(self, py: Python<'_>) -> PyErr {
+        let (class, message) = match self {
+            Error::Input(m) => ("InputError", m),
+            Error::Numerical(m) => ("NumericalError", m),
+            Error::File(m) => ("FileError", m),
+            Error::Internal(m) => ("InternalError", m),
+        };
+        // The classes are defined in Python (tcs/__init__.py), which imports
+        // this module first.
+        let made = py
+            .import("tcs")
+            .and_then(|m| m.getattr(class))
+            .and_then(|c| c.call1((message.clone(),)))
+            .map(PyErr::from_value);
+        made.unwrap_or_else(|_| PyRuntimeError::new_err(message))
+    }
+}
+
+type Result<T> = std::result::Result<T, Error>;
+
+fn fs_error(e: FsError) -> Error {
+    if e.is_bad_input() {
+        Error::Input(e.to_string())
+    } else {
+        Error::File(e.to_string())
+    }
+}
+
+fn runner_error(e: RunnerError) -> Error {
+    match e {
+        RunnerError::Conflict(m) => Error::Input(m),
+        RunnerError::File(e) => fs_error(e),
+        e => Error::File(e.to_string()),
+    }
+}
+
+fn table_error(e: TableError) -> Error {
+    match e {
+        TableError::Bad(m) => Error::Input(m),
+        e => Error::File(e.to_string()),
+    }
+}
+
+/// Runs `f` without the GIL, a panic caught as [`Error::Internal`], and
+/// raises its error as the package's exception.
+fn detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> Result<T> + Send) -> PyResult<T> {
+    let outcome = py.detach(move || {
+        catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|p| {
+            let text = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            Err(Error::Internal(format!("internal error (a bug in tcs, please report it): {text}")))
+        })
+    });
+    outcome.map_err(|e| e.into_py(py))
+}
+
+/// An input file as `tcs` reads it: a regular file of at most
+/// [`MAX_INPUT_BYTES`], UTF-8 (the messages of `src/input.rs`).
+fn read_text(path: &Path) -> Result<String> {
+    let bytes = fsio::read_limited(path, MAX_INPUT_BYTES).map_err(|e| match e {
+        FsError::Io { path, source } => Error::Input(format!("{}: cannot read: {source}", path.display())),
+        e => fs_error(e),
+    })?;
+    String::from_utf8(bytes).map_err(|e| Error::Input(format!("{}: not UTF-8 text: {e}", path.display())))
+}
+
+/// Where an input document comes from: a file, or JSON text made from a
+/// Python dict (named `origin` in messages).
+enum Source {
+    Path(PathBuf),
+    Text { text: String, origin: String },
+}
+
+impl Source {
+    fn new(path: Option<PathBuf>, text: Option<String>, origin: String) -> Result<Self> {
+        match (path, text) {
+            (Some(p), None) => Ok(Source::Path(p)),
+            (None, Some(text)) => Ok(Source::Text { text, origin }),
+            _ => Err(Error::Internal("internal error: give exactly one of path and text".into())),
+        }
+    }
+
+    /// The name messages give the document (the file's path, as the CLI).
+    fn origin(&self) -> String {
+        match self {
+            Source::Path(p) => p.display().to_string(),
+            Source::Text { origin, .. } => origin.clone(),
+        }
+    }
+
+    /// Parses the document strictly ([`tcs_campaign::json`]): errors name
+    /// the origin, line, column and field path.
+    fn parse<T: DeserializeOwned + Serialize>(&self) -> Result<T> {
+        let owned;
+        let text = match self {
+            Source::Path(p) => {
+                owned = read_text(p)?;
+                &owned
+            }
+            Source::Text { text, .. } => text,
+        };
+        tcs_campaign::json::parse(text, &self.origin()).map_err(|e| Error::Input(e.to_string()))
+    }
+}
+
+/// Keeps every sample as one row of [`series::COLUMNS`].
+struct Rows(Vec<f64>);
+
+impl Observer for Rows {
+    fn sample(&mut self, o: &Observables) {
+        self.0.extend_from_slice(&series::row(o));
+    }
+}
+
+/// `simulate(path=None, text=None, origin="", sample_every_s=1.0)` ->
+/// `(metrics.json text, column names, rows as native-endian f64 bytes)`.
+#[pyfunction]
+#[pyo3(signature = (path=None, text=None, origin=String::new(), sample_every_s=1.0))]
+fn simulate<'py>(
+    py: Python<'py>,
+    path: Option<PathBuf>,
+    text: Option<String>,
+    origin: String,
+    sample_every_s: f64,
+) -> PyResult<(String, Vec<&'static str>, Bound<'py, PyBytes>)> {
+    let (metrics, rows) = detached(py, move || {
+        let source = Source::new(path, text, origin)?;
+        let scenario: Scenario = source.parse()?;
+        series::check_sample_every("sample_every", sample_every_s, scenario.t_end_s()).map_err(Error::Input)?;
+        let opts = RunOptions { sample_every_s: Some(sample_every_s), ..RunOptions::default() };
+        let mut rows = Rows(Vec::new());
+        // The messages of `tcs simulate`: the origin, then the engine's.
+        let metrics = tcs_core::simulate(&scenario, &opts, &mut rows).map_err(|e| match e {
+            RunError::Input(e) => Error::Input(format!("{}: {e}", source.origin())),
+            RunError::Numerical(e) => Error::Numerical(format!("{}: {e}", source.origin())),
+        })?;
+        let json = serde_json::to_string_pretty(&metrics).map_err(|e| Error::Internal(e.to_string()))?;
+        let bytes: Vec<u8> = rows.0.iter().flat_map(|x| x.to_ne_bytes()).collect();
+        Ok((json, bytes))
+    })?;
+    Ok((metrics, series::COLUMNS.to_vec(), PyBytes::new(py, &rows)))
+}
+
+/// `run_campaign(path=None, text=None, origin="", out=None, threads=None,
+/// resume=False)` -> a dict: `out` (the folder), `in_scope`,
+/// `already_done`, `ran`, `wall_s`, `threads`, `dropped_torn_line`,
+/// `failed`, `first_failed`.
+#[pyfunction]
+#[pyo3(signature = (path=None, text=None, origin=String::new(), out=None, threads=None, resume=false))]
+#[allow(clippy::too_many_arguments)]
+fn run_campaign<'py>(
+    py: Python<'py>,
+    path: Option<PathBuf>,
+    text: Option<String>,
+    origin: String,
+    out: Option<PathBuf>,
+    threads: Option<usize>,
+    resume: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (out, f) = detached(py, move || {
+        let source = Source::new(path, text, origin)?;
+        // As `tcs campaign run` (src/campaign_cmd.rs): load, the default
+        // folder, the thread bound, the folder's lock, then the library's run.
+        let file: CampaignFile = source.parse()?;
+        let c = Campaign::new(file).map_err(|e| Error::Input(format!("{}: {e}", source.origin())))?;
+        let out = out.unwrap_or_else(|| PathBuf::from("reports").join(&c.file.name));
+        if let Some(n) = threads {
+            if n == 0 || n > MAX_THREADS {
+                return Err(Error::Input(format!("threads: must be in 1..={MAX_THREADS}, got {n}")));
+            }
+        }
+        let _lock = fsio::DirLock::acquire(&out).map_err(fs_error)?;
+        let cfg = RunConfig { out: out.clone(), threads, resume, shard: None };
+        let f = runner::run_and_report(&c, &cfg, &NoProgress).map_err(runner_error)?;
+        Ok((out, f))
+    })?;
+    let d = PyDict::new(py);
+    d.set_item("out", out)?;
+    d.set_item("in_scope", f.outcome.in_scope)?;
+    d.set_item("already_done", f.outcome.already_done)?;
+    d.set_item("ran", f.outcome.ran)?;
+    d.set_item("wall_s", f.outcome.wall_s)?;
+    d.set_item("threads", f.outcome.threads)?;
+    d.set_item("dropped_torn_line", f.outcome.dropped_torn_line)?;
+    d.set_item("failed", f.failed)?;
+    d.set_item("first_failed", f.first_failed)?;
+    Ok(d)
+}
+
+/// `runs_csv(dir)` -> the bytes of the folder's `runs.csv`, made from its
+/// journal and `campaign.json` ([`table::csv_bytes`]).
+#[pyfunction]
+fn runs_csv<'py>(py: Python<'py>, dir: PathBuf) -> PyResult<Bound<'py, PyBytes>> {
+    let bytes = detached(py, move || {
+        let c = table::folder_campaign(&dir).map_err(table_error)?;
+        table::csv_bytes(&c, &dir.join(runner::RUNS)).map_err(table_error)
+    })?;
+    Ok(PyBytes::new(py, &bytes))
+}
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(run_campaign, m)?)?;
+    m.add_function(wrap_pyfunction!(runs_csv, m)?)?;
+    m.add("TIMESERIES_COLUMNS", series::COLUMNS.to_vec())?;
+    m.add("MAX_SERIES_SAMPLES", tcs_campaign::limits::MAX_SERIES_SAMPLES)?;
+    m.add("VERSION", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
