@@ -218,5 +218,10 @@ def load_campaign(dir: PathLike) -> pd.DataFrame:
     ``runs.jsonl``), made from the folder's journal, so it works on a folder
     still being written too (its finished runs)."""
     data = _native.runs_csv(os.fspath(dir))
-    # round_trip: each number parses to the bits of the journal's value.
-    return pd.read_csv(io.BytesIO(data), float_precision="round_trip")
+    return pd.read_csv(io.BytesIO(data), **_EXACT_FLOATS)
+
+
+# Each number of a CSV parses to the bits of the value written (the shortest
+# round-trip text): pandas 3's default parser does; pandas 2 needs
+# float_precision="round_trip" (deprecated in 3).
+_EXACT_FLOATS = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
