@@ -148,12 +148,13 @@ impl Source {
     }
 }
 
-/// Keeps every sample as one row of [`series::COLUMNS`].
-struct Rows(Vec<f64>);
+/// Keeps every sample as one row of [`series::COLUMNS`], as native-endian
+/// f64 bytes (what numpy reads without a conversion).
+struct Rows(Vec<u8>);
 
 impl Observer for Rows {
     fn sample(&mut self, o: &Observables) {
-        self.0.extend_from_slice(&series::row(o));
+        self.0.extend(series::row(o).iter().flat_map(|x| x.to_ne_bytes()));
     }
 }
 
@@ -180,8 +181,7 @@ fn simulate<'py>(
             RunError::Numerical(e) => Error::Numerical(format!("{}: {e}", source.origin())),
         })?;
         let json = serde_json::to_string_pretty(&metrics).map_err(|e| Error::Internal(e.to_string()))?;
-        let bytes: Vec<u8> = rows.0.iter().flat_map(|x| x.to_ne_bytes()).collect();
-        Ok((json, bytes))
+        Ok((json, rows.0))
     })?;
     Ok((metrics, series::COLUMNS.to_vec(), PyBytes::new(py, &rows)))
 }
@@ -199,7 +199,7 @@ fn run_campaign<'py>(
     text: Option<String>,
     origin: String,
     out: Option<PathBuf>,
-    threads: Option<usize>,
+    threads: Option<i64>,
     resume: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (out, f) = detached(py, move || {
@@ -209,11 +209,14 @@ fn run_campaign<'py>(
         let file: CampaignFile = source.parse()?;
         let c = Campaign::new(file).map_err(|e| Error::Input(format!("{}: {e}", source.origin())))?;
         let out = out.unwrap_or_else(|| PathBuf::from("reports").join(&c.file.name));
-        if let Some(n) = threads {
-            if n == 0 || n > MAX_THREADS {
-                return Err(Error::Input(format!("threads: must be in 1..={MAX_THREADS}, got {n}")));
-            }
-        }
+        // The bound of `--threads` (src/input.rs).
+        let threads = match threads {
+            None => None,
+            Some(n) => match usize::try_from(n) {
+                Ok(n) if (1..=MAX_THREADS).contains(&n) => Some(n),
+                _ => return Err(Error::Input(format!("threads: must be in 1..={MAX_THREADS}, got {n}"))),
+            },
+        };
         let _lock = fsio::DirLock::acquire(&out).map_err(fs_error)?;
         let cfg = RunConfig { out: out.clone(), threads, resume, shard: None };
         let f = runner::run_and_report(&c, &cfg, &NoProgress).map_err(runner_error)?;
@@ -249,6 +252,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run_campaign, m)?)?;
     m.add_function(wrap_pyfunction!(runs_csv, m)?)?;
     m.add("TIMESERIES_COLUMNS", series::COLUMNS.to_vec())?;
+    m.add("MAX_THREADS", MAX_THREADS)?;
     m.add("MAX_SERIES_SAMPLES", tcs_campaign::limits::MAX_SERIES_SAMPLES)?;
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;
     Ok(())

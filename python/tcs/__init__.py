@@ -96,6 +96,13 @@ MAX_SERIES_SAMPLES: int = int(_native.MAX_SERIES_SAMPLES)
 PathLike = Union[str, "os.PathLike[str]"]
 
 
+def _plain(x: Any) -> Any:
+    """numpy scalars and arrays in a dict, as JSON numbers and lists."""
+    if isinstance(x, (np.generic, np.ndarray)):
+        return x.tolist()
+    raise TypeError(f"Object of type {type(x).__name__} is not JSON serializable")
+
+
 def _source(doc: Union[PathLike, Mapping[str, Any]], what: str) -> dict:
     """The native functions' input: a file path (read as the CLI reads it,
     messages name the file) or a dict (sent as JSON, messages name
@@ -104,7 +111,7 @@ def _source(doc: Union[PathLike, Mapping[str, Any]], what: str) -> dict:
         try:
             # One key per line, so that a message's line points at the key;
             # NaN and infinities are not JSON.
-            text = json.dumps(doc, indent=2, allow_nan=False)
+            text = json.dumps(doc, indent=2, allow_nan=False, default=_plain)
         except (TypeError, ValueError) as e:
             raise InputError(f"<{what} dict>: not representable as JSON: {e}") from None
         return {"text": text, "origin": f"<{what} dict>"}
@@ -126,9 +133,11 @@ def simulate(
     the column names). ``sample_every`` must be positive and give at most
     ``MAX_SERIES_SAMPLES`` rows, as the CLI's ``--sample-every``.
     """
-    metrics, columns, data = _native.simulate(
-        **_source(scenario, "scenario"), sample_every_s=float(sample_every)
-    )
+    try:
+        sample_every_s = float(sample_every)
+    except (TypeError, ValueError):
+        raise InputError(f"sample_every: expected a number of seconds, got {sample_every!r}") from None
+    metrics, columns, data = _native.simulate(**_source(scenario, "scenario"), sample_every_s=sample_every_s)
     rows = np.frombuffer(data, dtype=np.float64).reshape(-1, len(columns))
     return json.loads(metrics), pd.DataFrame(rows.copy(), columns=list(columns))
 
@@ -183,8 +192,13 @@ def run_campaign(
     folder. When some runs failed, raises :class:`RunsFailedError` (whose
     ``.result`` is the returned value) unless ``allow_failures``.
     """
-    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)):
-        raise InputError(f"threads: expected a whole number, got {threads!r}")
+    if threads is not None:
+        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)):
+            raise InputError(f"threads: expected a whole number, got {threads!r}")
+        threads = int(threads)
+        # The native side checks the bound; it receives 64-bit numbers.
+        if not -(2**63) <= threads < 2**63:
+            raise InputError(f"threads: must be in 1..={_native.MAX_THREADS}, got {threads}")
     d = _native.run_campaign(
         **_source(campaign, "campaign"),
         out=None if out is None else os.fspath(out),

@@ -80,6 +80,19 @@ def test_simulate_equals_the_cli_output(tmp_path):
     assert {k for k, v in metrics["risks"].items() if v is not None} == {"attitude_loss"}
 
 
+def test_numpy_values_in_a_dict_are_numbers():
+    """A scenario built with numpy (np.int64 is not a Python int) runs as the
+    same scenario written with plain numbers."""
+    import numpy as np
+
+    plain = {"thrust_n": 2, "duration_s": 50, "deviation": {"rel_velocity_m_s": [0.0, -0.1, 0.0]}}
+    numpy = {"thrust_n": np.int64(2), "duration_s": np.float32(50), "deviation": {"rel_velocity_m_s": np.array([0.0, -0.1, 0.0])}}
+    m1, ts1 = tcs.simulate(plain)
+    m2, ts2 = tcs.simulate(numpy)
+    assert m1 == m2
+    pd.testing.assert_frame_equal(ts1, ts2, check_exact=True)
+
+
 def test_sample_every_has_the_cli_bound(tmp_path):
     """The row limit of `--sample-every` (MAX_SERIES_SAMPLES rows), with the
     CLI's message (the option named as in Python)."""
@@ -137,6 +150,8 @@ def test_bad_dicts_name_the_field():
         tcs.simulate({"thrust_n": object()})
     with pytest.raises(tcs.InputError, match="expected a dict or a path"):
         tcs.simulate(42)
+    with pytest.raises(tcs.InputError, match="sample_every: expected a number of seconds"):
+        tcs.simulate({}, sample_every="often")
     with pytest.raises(tcs.InputError, match="cannot read"):
         tcs.simulate("/nonexistent/scenario.json")
 
@@ -226,6 +241,9 @@ def test_campaign_errors_carry_the_cli_message(tmp_path):
         tcs.run_campaign(bad, out=tmp_path / "py")
     with pytest.raises(tcs.InputError, match=r"threads: must be in 1..=4096, got 0"):
         tcs.run_campaign(CAMPAIGN, out=tmp_path / "py", threads=0)
+    for bad in (-1, 4097, 10**30):
+        with pytest.raises(tcs.InputError, match=rf"^threads: must be in 1..=4096, got {bad}$"):
+            tcs.run_campaign(CAMPAIGN, out=tmp_path / "py", threads=bad)
     with pytest.raises(tcs.InputError, match="threads: expected a whole number"):
         tcs.run_campaign(CAMPAIGN, out=tmp_path / "py", threads=1.5)
     # A folder of another campaign is refused, as by the CLI.
@@ -238,6 +256,41 @@ def test_campaign_errors_carry_the_cli_message(tmp_path):
     with pytest.raises(tcs.InputError) as e:
         tcs.run_campaign(of, out=tmp_path / "one")
     assert str(e.value) == msg
+
+
+FAILING = {
+    "name": "pyfail",
+    "seed": 3,
+    "samples": 2,
+    "thrust_n": [0.5],
+    # tests/cli.rs's stiff tether, with few steps: every run fails numerically.
+    "base": {
+        "duration_s": 300,
+        "params": {"tether_stiffness_n_m": 5.9e11},
+        "thresholds": {"rupture_load_n": 1e30},
+        "tolerance": {"max_steps": 2000},
+        "deviation": {"rel_velocity_m_s": [0, -0.1, 0]},
+    },
+    "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0.0, 2.5]}},
+}
+
+
+def test_failed_runs_raise_unless_allowed(tmp_path):
+    """The CLI exits 5 when runs failed; Python raises RunsFailedError (the
+    folder written all the same, the same journal) unless allow_failures."""
+    f = tmp_path / "f.json"
+    f.write_text(json.dumps(FAILING))
+    msg, code = cli_error("campaign", "run", f, "--out", tmp_path / "cli", "--quiet")
+    assert code == 5 and msg.startswith("2 of 2 runs failed (first indices: 0, 1)")
+    with pytest.raises(tcs.RunsFailedError, match=r"^2 of 2 runs failed \(first indices: 0, 1\)") as e:
+        tcs.run_campaign(FAILING, out=tmp_path / "py")
+    assert (e.value.result.failed, e.value.result.first_failed) == (2, (0, 1))
+    assert (tmp_path / "py" / "runs.jsonl").read_bytes() == (tmp_path / "cli" / "runs.jsonl").read_bytes()
+    r = tcs.run_campaign(FAILING, out=tmp_path / "py", allow_failures=True)
+    assert (r.failed, r.already_done) == (2, 2)
+    runs = tcs.load_campaign(r.out)
+    assert list(runs["status"]) == ["numerical_failure"] * 2
+    assert runs["message"].str.startswith("numerical failure at t = ").all()
 
 
 def test_load_campaign_is_runs_csv(tmp_path):
