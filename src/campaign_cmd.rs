@@ -27,9 +27,10 @@ pub fn default_out(c: &Campaign) -> PathBuf {
 pub fn runner_error(e: RunnerError) -> anyhow::Error {
     match e {
         RunnerError::Conflict(m) => BadInput(m).into(),
-        e @ (RunnerError::Io { .. } | RunnerError::ThreadPool(_) | RunnerError::Record { .. }) => {
-            exit::Io(e.to_string()).into()
-        }
+        e @ (RunnerError::Io { .. }
+        | RunnerError::ThreadPool(_)
+        | RunnerError::Record { .. }
+        | RunnerError::Stopped { .. }) => exit::Io(e.to_string()).into(),
         RunnerError::File(e) => crate::input::fs_error(e),
     }
 }

@@ -7,10 +7,14 @@
 //! exceptions with the message `tcs` prints: bad input is `tcs.InputError`
 //! (the CLI's exit 2), a numerical failure `tcs.NumericalError` (exit 3), a
 //! file that cannot be read or written `tcs.FileError` (exit 4). A panic is
-//! caught and raised as `tcs.InternalError`, never unwound into Python.
+//! caught and raised as `tcs.InternalError`, never unwound into Python. A
+//! KeyboardInterrupt during a campaign stops it as SIGINT stops
+//! `tcs campaign run` (manifest written; `resume=True` finishes it).
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
@@ -22,7 +26,7 @@ use tcs_campaign::fsio::{self, FsError};
 use tcs_campaign::limits::{MAX_INPUT_BYTES, MAX_THREADS};
 use tcs_campaign::runner::{self, RunConfig, RunnerError};
 use tcs_campaign::table::{self, TableError};
-use tcs_campaign::{series, Campaign, CampaignFile, NoProgress};
+use tcs_campaign::{series, Campaign, CampaignFile, Progress};
 use tcs_core::sim::{RunError, RunOptions};
 use tcs_core::{Observables, Observer, Scenario};
 
@@ -37,6 +41,8 @@ enum Error {
     File(String),
     /// A caught panic (a bug).
     Internal(String),
+    /// A Python exception raised while the run waited (a KeyboardInterrupt).
+    Py(PyErr),
 }
 
 impl Error {
@@ -46,6 +52,7 @@ impl Error {
             Error::Numerical(m) => ("NumericalError", m),
             Error::File(m) => ("FileError", m),
             Error::Internal(m) => ("InternalError", m),
+            Error::Py(e) => return e,
         };
         // The classes are defined in Python (tcs/__init__.py), which imports
         // this module first.
@@ -76,6 +83,50 @@ fn runner_error(e: RunnerError) -> Error {
     }
 }
 
+/// Asks the runner to stop once Python has seen a signal (Ctrl-C, a
+/// Jupyter kernel interrupt).
+struct StopOnSignal(AtomicBool);
+
+impl Progress for StopOnSignal {
+    fn stop_requested(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
+/// How often a waiting campaign lets Python handle its signals.
+const SIGNAL_POLL: Duration = Duration::from_millis(50);
+
+/// Runs the campaign on its own thread while this one (without the GIL)
+/// lets Python run its signal handlers every [`SIGNAL_POLL`]: a
+/// KeyboardInterrupt stops the runner (the runs in flight finish and stay
+/// in the journal, the manifest is written) and is raised.
+fn run_interruptibly(c: &Campaign, cfg: &RunConfig) -> Result<runner::Finished> {
+    let stop = StopOnSignal(AtomicBool::new(false));
+    let mut signal = None;
+    let joined = std::thread::scope(|s| {
+        let h = s.spawn(|| runner::run_and_report(c, cfg, &stop));
+        while !h.is_finished() {
+            std::thread::sleep(SIGNAL_POLL);
+            if signal.is_none() {
+                if let Err(e) = Python::attach(|py| py.check_signals()) {
+                    signal = Some(e);
+                    stop.0.store(true, Ordering::Relaxed);
+                }
+            }
+        }
+        h.join()
+    });
+    let finished = joined.map_err(|p| Error::Internal(format!("internal error: {}", panic_text(p.as_ref()))))?;
+    match signal {
+        Some(e) => Err(Error::Py(e)),
+        None => finished.map_err(runner_error),
+    }
+}
+
+fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+    p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_default()
+}
+
 fn table_error(e: TableError) -> Error {
     match e {
         TableError::Bad(m) => Error::Input(m),
@@ -88,12 +139,7 @@ fn table_error(e: TableError) -> Error {
 fn detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> Result<T> + Send) -> PyResult<T> {
     let outcome = py.detach(move || {
         catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|p| {
-            let text = p
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| p.downcast_ref::<String>().cloned())
-                .unwrap_or_default();
-            Err(Error::Internal(format!("internal error (a bug in tcs, please report it): {text}")))
+            Err(Error::Internal(format!("internal error (a bug in tcs, please report it): {}", panic_text(p.as_ref()))))
         })
     });
     outcome.map_err(|e| e.into_py(py))
@@ -219,7 +265,7 @@ fn run_campaign<'py>(
         };
         let _lock = fsio::DirLock::acquire(&out).map_err(fs_error)?;
         let cfg = RunConfig { out: out.clone(), threads, resume, shard: None };
-        let f = runner::run_and_report(&c, &cfg, &NoProgress).map_err(runner_error)?;
+        let f = run_interruptibly(&c, &cfg)?;
         Ok((out, f))
     })?;
     let d = PyDict::new(py);

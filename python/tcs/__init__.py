@@ -191,6 +191,11 @@ def run_campaign(
     campaign, whatever ``threads``. ``resume=True`` finishes an interrupted
     folder. When some runs failed, raises :class:`RunsFailedError` (whose
     ``.result`` is the returned value) unless ``allow_failures``.
+
+    Ctrl-C (a KeyboardInterrupt, a Jupyter kernel interrupt) stops the
+    campaign as SIGINT stops the CLI: the runs in flight finish and stay in
+    the journal, the manifest counts them, KeyboardInterrupt is raised, and
+    ``resume=True`` finishes the folder.
     """
     if threads is not None:
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)):

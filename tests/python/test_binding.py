@@ -339,6 +339,33 @@ def test_the_gil_is_released_while_a_campaign_runs(tmp_path):
     assert len(during) >= (end - start) / 0.005 / 5, (len(during), end - start)
 
 
+def test_keyboard_interrupt_stops_a_campaign_and_resume_finishes_it(tmp_path):
+    """Ctrl-C (here _thread.interrupt_main, what SIGINT does) stops a running
+    campaign as SIGINT stops the CLI: KeyboardInterrupt, the manifest counts
+    the journal's runs; resume=True then finishes it to the CLI's bytes."""
+    import _thread
+
+    big = dict(CAMPAIGN, samples=100)  # 200 runs of 300 s: seconds on 1 thread
+    timer = threading.Timer(0.3, _thread.interrupt_main)
+    timer.start()
+    start = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        tcs.run_campaign(big, out=tmp_path / "py", threads=1)
+    timer.join()
+    # Stopped soon after the interrupt (runs in flight finish), not at the end.
+    assert time.monotonic() - start < 5
+    manifest = json.loads((tmp_path / "py" / "manifest.json").read_text())
+    lines = (tmp_path / "py" / "runs.jsonl").read_text().splitlines()
+    assert not manifest["complete"] and 0 < manifest["runs_done"] == len(lines) < 200
+    r = tcs.run_campaign(big, out=tmp_path / "py", resume=True)
+    assert (r.already_done, r.ran) == (len(lines), 200 - len(lines))
+    f = tmp_path / "big.json"
+    f.write_text(json.dumps(big))
+    cli("campaign", "run", f, "--out", tmp_path / "cli", "--quiet")
+    for name in FOLDER_FILES:
+        assert (tmp_path / "py" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
+
+
 # --- the notebook-style example ----------------------------------------------
 
 

@@ -41,7 +41,9 @@ impl From<RunnerError> for MergeError {
         match e {
             RunnerError::Io { path, source } => MergeError::Io { path, source },
             RunnerError::Conflict(m) => MergeError::NotComparable(m),
-            e @ (RunnerError::ThreadPool(_) | RunnerError::Record { .. }) => MergeError::NotComparable(e.to_string()),
+            e @ (RunnerError::ThreadPool(_) | RunnerError::Record { .. } | RunnerError::Stopped { .. }) => {
+                MergeError::NotComparable(e.to_string())
+            }
             RunnerError::File(e) => MergeError::File(e),
         }
     }

@@ -91,6 +91,10 @@ pub enum RunnerError {
     /// device, too large, a locked folder, or an I/O error).
     #[error(transparent)]
     File(#[from] FsError),
+    /// [`Progress::stop_requested`] stopped the campaign with `done` of its
+    /// `in_scope` runs in the journal.
+    #[error("stopped with {done} of {in_scope} runs in the journal; finish with resume")]
+    Stopped { done: u64, in_scope: u64 },
 }
 
 fn io(path: &Path, e: std::io::Error) -> RunnerError {
@@ -110,6 +114,13 @@ pub trait Progress: Sync {
     fn start(&self, _in_scope: u64, _already_done: u64) {}
     fn finished(&self, _r: &RunRecord) {}
     fn end(&self) {}
+    /// Asked before each run: `true` stops the campaign (the CLI never
+    /// asks; the Python binding on a KeyboardInterrupt). The runs in flight
+    /// finish and stay in the journal; [`run`] then writes the manifest and
+    /// returns [`RunnerError::Stopped`], and a resume finishes the folder.
+    fn stop_requested(&self) -> bool {
+        false
+    }
 }
 
 pub struct NoProgress;
@@ -459,7 +470,7 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
     pool.install(|| {
         // The missing indices are streamed to the pool, never collected.
         scope(c, cfg.shard).filter(|i| !done.contains(i)).par_bridge().for_each(|i| {
-            if write_error.lock().unwrap().is_some() {
+            if write_error.lock().unwrap().is_some() || progress.stop_requested() {
                 return;
             }
             let rec = readable(execute(&sampler, i, c.file.stop_at_first_risk));
@@ -499,6 +510,16 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
         return Err(e);
     }
     drop(writer);
+    if progress.stop_requested() {
+        // Stopped: the journal as written (a resume compacts it), the
+        // manifest with its count.
+        let (done, _) = read_journal(&journal, c.total_runs())?;
+        let done_in_scope = scope(c, cfg.shard).filter(|i| done.contains(i)).count() as u64;
+        if done_in_scope < in_scope {
+            Manifest::new(c, cfg.shard, done_in_scope).write(&cfg.out)?;
+            return Err(RunnerError::Stopped { done: done_in_scope, in_scope });
+        }
+    }
     compact(&journal)?;
     let (done, _) = read_journal(&journal, c.total_runs())?;
     let done_in_scope = scope(c, cfg.shard).filter(|i| done.contains(i)).count() as u64;
