@@ -702,4 +702,51 @@ mod tests {
         let line = serde_json::to_string(&rec).unwrap();
         assert_eq!(serde_json::from_str::<RunRecord>(&line).unwrap(), rec);
     }
+
+    /// Asks to stop once `after` runs have finished.
+    struct StopAfter {
+        after: u64,
+        seen: std::sync::atomic::AtomicU64,
+    }
+
+    impl Progress for StopAfter {
+        fn finished(&self, _r: &RunRecord) {
+            self.seen.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        }
+        fn stop_requested(&self) -> bool {
+            self.seen.load(std::sync::atomic::Ordering::SeqCst) >= self.after
+        }
+    }
+
+    /// A stop request (the Python binding's Ctrl-C) ends the run with
+    /// `Stopped` and a manifest that counts the journal; a resume finishes it
+    /// to the bytes of an uninterrupted run. A request that comes after the
+    /// last run changes nothing.
+    #[test]
+    fn a_stop_request_leaves_a_resumable_folder() {
+        let file: crate::spec::CampaignFile = serde_json::from_str(
+            r#"{"name": "stop", "seed": 2, "samples": 6, "thrust_n": [0.5, 2], "base": {"duration_s": 50},
+                "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0, 2]}}}"#,
+        )
+        .unwrap();
+        let c = Campaign::new(file).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let cfg = |dir: &str, resume| RunConfig { out: tmp.path().join(dir), threads: Some(1), resume, shard: None };
+        run(&c, &cfg("full", false), &NoProgress).unwrap();
+        let stop = StopAfter { after: 5, seen: Default::default() };
+        match run(&c, &cfg("cut", false), &stop) {
+            Err(RunnerError::Stopped { done: 5, in_scope: 12 }) => {}
+            other => panic!("{other:?}"),
+        }
+        let m = Manifest::read(&tmp.path().join("cut")).unwrap().unwrap();
+        assert_eq!((m.runs_done, m.complete), (5, false));
+        assert_eq!(journal_lines(&tmp.path().join("cut").join(RUNS)).unwrap(), 5);
+        let o = run(&c, &cfg("cut", true), &NoProgress).unwrap();
+        assert_eq!((o.already_done, o.ran), (5, 7));
+        let read = |d: &str| std::fs::read(tmp.path().join(d).join(RUNS)).unwrap();
+        assert_eq!(read("cut"), read("full"));
+        let late = StopAfter { after: 12, seen: Default::default() };
+        run(&c, &cfg("late", false), &late).unwrap();
+        assert_eq!(read("late"), read("full"));
+    }
 }
