@@ -91,6 +91,10 @@ pub enum RunnerError {
     /// device, too large, a locked folder, or an I/O error).
     #[error(transparent)]
     File(#[from] FsError),
+    /// [`Progress::stop_requested`] stopped the campaign with `done` of its
+    /// `in_scope` runs in the journal.
+    #[error("stopped with {done} of {in_scope} runs in the journal; finish with resume")]
+    Stopped { done: u64, in_scope: u64 },
 }
 
 fn io(path: &Path, e: std::io::Error) -> RunnerError {
@@ -110,6 +114,13 @@ pub trait Progress: Sync {
     fn start(&self, _in_scope: u64, _already_done: u64) {}
     fn finished(&self, _r: &RunRecord) {}
     fn end(&self) {}
+    /// Asked before each run: `true` stops the campaign (the CLI never
+    /// asks; the Python binding on a KeyboardInterrupt). The runs in flight
+    /// finish and stay in the journal; [`run`] then writes the manifest and
+    /// returns [`RunnerError::Stopped`], and a resume finishes the folder.
+    fn stop_requested(&self) -> bool {
+        false
+    }
 }
 
 pub struct NoProgress;
@@ -459,7 +470,7 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
     pool.install(|| {
         // The missing indices are streamed to the pool, never collected.
         scope(c, cfg.shard).filter(|i| !done.contains(i)).par_bridge().for_each(|i| {
-            if write_error.lock().unwrap().is_some() {
+            if write_error.lock().unwrap().is_some() || progress.stop_requested() {
                 return;
             }
             let rec = readable(execute(&sampler, i, c.file.stop_at_first_risk));
@@ -499,6 +510,16 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
         return Err(e);
     }
     drop(writer);
+    if progress.stop_requested() {
+        // Stopped: the journal as written (a resume compacts it), the
+        // manifest with its count.
+        let (done, _) = read_journal(&journal, c.total_runs())?;
+        let done_in_scope = scope(c, cfg.shard).filter(|i| done.contains(i)).count() as u64;
+        if done_in_scope < in_scope {
+            Manifest::new(c, cfg.shard, done_in_scope).write(&cfg.out)?;
+            return Err(RunnerError::Stopped { done: done_in_scope, in_scope });
+        }
+    }
     compact(&journal)?;
     let (done, _) = read_journal(&journal, c.total_runs())?;
     let done_in_scope = scope(c, cfg.shard).filter(|i| done.contains(i)).count() as u64;
@@ -588,6 +609,50 @@ pub fn write_reports(c: &Campaign, dir: &Path) -> Result<crate::report::RiskMap,
     Ok(map)
 }
 
+/// A campaign run to its end, as `tcs campaign run` and the Python binding
+/// make it: the runs ([`run`]), then the reports ([`write_reports`]), then
+/// the count of failed runs in the journal ([`failed_runs`]).
+#[derive(Debug, Clone)]
+pub struct Finished {
+    pub outcome: Outcome,
+    pub map: crate::report::RiskMap,
+    /// Runs of the journal that did not complete (numerical failure,
+    /// invalid sample, caught panic).
+    pub failed: u64,
+    /// The first [`FIRST_FAILED`] of their indices.
+    pub first_failed: Vec<u64>,
+}
+
+/// Runs the campaign into `cfg.out` and writes its reports; the caller holds
+/// the folder's lock ([`fsio::DirLock`]).
+pub fn run_and_report(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Finished, RunnerError> {
+    let outcome = run(c, cfg, progress)?;
+    let map = write_reports(c, &cfg.out)?;
+    let (failed, first_failed) = failed_runs(&cfg.out.join(RUNS))?;
+    Ok(Finished { outcome, map, failed, first_failed })
+}
+
+/// Failed-run indices named in messages.
+pub const FIRST_FAILED: usize = 10;
+
+/// How many runs of the journal did not complete (numerical failure,
+/// invalid sample, caught panic), and the first [`FIRST_FAILED`] indices.
+pub fn failed_runs(journal: &Path) -> Result<(u64, Vec<u64>), RunnerError> {
+    let mut n = 0;
+    let mut first = Vec::new();
+    let records = crate::report::records(journal).map_err(|e| io(journal, e))?;
+    for r in records {
+        let r = r.map_err(|e| io(journal, e))?;
+        if r.status != crate::record::Status::Ok {
+            n += 1;
+            if first.len() < FIRST_FAILED {
+                first.push(r.index);
+            }
+        }
+    }
+    Ok((n, first))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -636,5 +701,52 @@ mod tests {
         assert!(rec.message.as_deref().unwrap().starts_with("non-finite result"));
         let line = serde_json::to_string(&rec).unwrap();
         assert_eq!(serde_json::from_str::<RunRecord>(&line).unwrap(), rec);
+    }
+
+    /// Asks to stop once `after` runs have finished.
+    struct StopAfter {
+        after: u64,
+        seen: std::sync::atomic::AtomicU64,
+    }
+
+    impl Progress for StopAfter {
+        fn finished(&self, _r: &RunRecord) {
+            self.seen.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        }
+        fn stop_requested(&self) -> bool {
+            self.seen.load(std::sync::atomic::Ordering::SeqCst) >= self.after
+        }
+    }
+
+    /// A stop request (the Python binding's Ctrl-C) ends the run with
+    /// `Stopped` and a manifest that counts the journal; a resume finishes it
+    /// to the bytes of an uninterrupted run. A request that comes after the
+    /// last run changes nothing.
+    #[test]
+    fn a_stop_request_leaves_a_resumable_folder() {
+        let file: crate::spec::CampaignFile = serde_json::from_str(
+            r#"{"name": "stop", "seed": 2, "samples": 6, "thrust_n": [0.5, 2], "base": {"duration_s": 50},
+                "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0, 2]}}}"#,
+        )
+        .unwrap();
+        let c = Campaign::new(file).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let cfg = |dir: &str, resume| RunConfig { out: tmp.path().join(dir), threads: Some(1), resume, shard: None };
+        run(&c, &cfg("full", false), &NoProgress).unwrap();
+        let stop = StopAfter { after: 5, seen: Default::default() };
+        match run(&c, &cfg("cut", false), &stop) {
+            Err(RunnerError::Stopped { done: 5, in_scope: 12 }) => {}
+            other => panic!("{other:?}"),
+        }
+        let m = Manifest::read(&tmp.path().join("cut")).unwrap().unwrap();
+        assert_eq!((m.runs_done, m.complete), (5, false));
+        assert_eq!(journal_lines(&tmp.path().join("cut").join(RUNS)).unwrap(), 5);
+        let o = run(&c, &cfg("cut", true), &NoProgress).unwrap();
+        assert_eq!((o.already_done, o.ran), (5, 7));
+        let read = |d: &str| std::fs::read(tmp.path().join(d).join(RUNS)).unwrap();
+        assert_eq!(read("cut"), read("full"));
+        let late = StopAfter { after: 12, seen: Default::default() };
+        run(&c, &cfg("late", false), &late).unwrap();
+        assert_eq!(read("late"), read("full"));
     }
 }
