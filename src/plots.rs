@@ -8,6 +8,7 @@ use std::sync::Once;
 
 use anyhow::Context;
 use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -51,8 +52,15 @@ pub trait Plot {
         DB::ErrorType: 'static;
 }
 
-/// Renders `plot` to DIR/NAME.svg and DIR/NAME.png.
-pub fn save(dir: &Path, name: &str, caption: &str, size: (u32, u32), plot: &impl Plot) -> anyhow::Result<Figure> {
+/// Renders `plot` to DIR/NAME.svg and DIR/NAME.png, and its data to
+/// DIR/NAME.json.
+pub fn save(
+    dir: &Path,
+    name: &str,
+    caption: &str,
+    size: (u32, u32),
+    plot: &(impl Plot + Data),
+) -> anyhow::Result<Figure> {
     init_fonts();
     if std::fs::symlink_metadata(dir).is_ok_and(|m| m.file_type().is_symlink()) {
         return Err(crate::exit::BadInput(format!(
@@ -77,18 +85,21 @@ pub fn save(dir: &Path, name: &str, caption: &str, size: (u32, u32), plot: &impl
         root.present()?;
     }
     tcs_campaign::fsio::persist(tmp, &png).map_err(crate::input::fs_error)?;
+    let data = serde_json::to_vec_pretty(&plot.data())?;
+    tcs_campaign::fsio::write_file(&dir.join(format!("{name}.json")), &data).map_err(crate::input::fs_error)?;
     Ok(Figure { name: name.to_string(), caption: caption.to_string(), svg })
 }
 
-/// Grey of threshold lines.
-const THRESHOLD: RGBColor = RGBColor(120, 120, 120);
+/// Threshold lines: black, long dashes, wider than the axes' lines, so that
+/// they never read as grid lines.
+const THRESHOLD: RGBColor = RGBColor(0, 0, 0);
+/// Event markers: dark grey, short dashes, thin.
+const EVENT: RGBColor = RGBColor(90, 90, 90);
+/// Verdict colours of sweep points: Okabe–Ito vermillion (risk) and blue.
+pub const RISK: RGBColor = RGBColor(213, 94, 0);
+pub const NO_RISK: RGBColor = RGBColor(0, 114, 178);
 
-/// A legend swatch: a short line in `c`.
-fn swatch(c: RGBColor, width: u32) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
-    move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(width))
-}
-
-/// The legend box every figure uses.
+/// The legend box the tornado chart uses (inside its empty corner).
 fn draw_legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
     pos: SeriesLabelPosition,
@@ -104,6 +115,38 @@ where
         .position(pos)
         .draw()?;
     Ok(())
+}
+
+/// A number for a label: at most 5 significant digits ("2607.5").
+pub fn num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return tick(&v);
+    }
+    let digits = 4 - v.abs().log10().floor() as i32;
+    let f = 10f64.powi(digits.max(0));
+    tick(&((v * f).round() / f))
+}
+
+/// A tick label: the shortest decimal that names the tick ("500", not
+/// "500.0"; "0.25"), never "-0".
+pub fn tick(v: &f64) -> String {
+    let v = *v;
+    if !v.is_finite() {
+        return String::new();
+    }
+    if v != 0.0 && (v.abs() >= 1e6 || v.abs() < 1e-4) {
+        let s = format!("{v:.3e}");
+        let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
+        let m = if m.contains('.') { m.trim_end_matches('0').trim_end_matches('.') } else { m };
+        return format!("{m}e{e}");
+    }
+    let s = format!("{v:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" {
+        "0".into()
+    } else {
+        s.to_string()
+    }
 }
 
 fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -130,107 +173,118 @@ pub type Series = (String, Vec<(f64, f64)>);
 /// A band (x, lo, hi) drawn in the colour of series `usize`.
 pub type Band = (usize, Vec<(f64, f64, f64)>);
 
-/// Lines (x, y) with optional shaded bands (x, lo, hi) and horizontal
-/// threshold lines.
+/// How one series is drawn.
+#[derive(Clone, Copy, Default)]
+pub struct Style {
+    /// None: the palette colour of the series' position.
+    pub color: Option<RGBColor>,
+    /// Markers only, no connecting line.
+    pub scatter: bool,
+    /// A thin line (a connection drawn under markers).
+    pub thin: bool,
+}
+
+/// What a legend entry shows.
+#[derive(Clone)]
+enum Mark {
+    Line(RGBColor, u32),
+    Dashed(RGBColor, u32),
+    Dot(RGBColor),
+    LineDot(RGBColor),
+    Fill(RGBAColor),
+}
+
+/// Lines (x, y) with optional bands (x, lo, hi) or error bars, threshold
+/// lines (horizontal and vertical, dashed) and event markers; the legend
+/// lies beside the plot, never over the data. Series with an empty name
+/// have no legend entry.
+#[derive(Default)]
 pub struct Lines {
     pub title: String,
     pub x_label: String,
     pub y_label: String,
     pub series: Vec<Series>,
+    /// Per series (missing: default).
+    pub styles: Vec<Style>,
     pub bands: Vec<Band>,
+    /// Draw the bands as error bars at each point instead of shading.
+    pub whiskers: bool,
+    /// Horizontal thresholds y = value.
     pub thresholds: Vec<(String, f64)>,
+    /// Vertical thresholds x = value.
+    pub vthresholds: Vec<(String, f64)>,
     /// Draw markers at the points (for sparse data).
     pub markers: bool,
-    /// Fixed y range.
+    /// Fixed ranges.
+    pub x_range: Option<(f64, f64)>,
     pub y_range: Option<(f64, f64)>,
-    /// Legend in the lower right corner instead of the upper right.
-    pub legend_lower: bool,
     /// Vertical markers at event times (a run's first-risk times and its
-    /// end), labelled at the top; labels of nearby events are merged.
+    /// end), numbered at the top and named in the legend; events closer
+    /// than 6% of the axis share a marker.
     pub events: Vec<(String, f64)>,
+    /// Shaded polygons (data coordinates) with their legend names, drawn
+    /// first (the unsafe region of an envelope plane).
+    pub regions: Vec<(String, Vec<(f64, f64)>)>,
+    /// A note under the legend (e.g. a threshold off the axis).
+    pub note: String,
+    /// Break a series where consecutive values differ by more than this
+    /// (a wrapped angle's jump from +180° to −180° is not motion).
+    pub break_jumps: Option<f64>,
+    /// Name the horizontal thresholds on the plot, not in the legend.
+    pub inline_labels: bool,
 }
 
-/// A run's events as markers: the first time of each risk, and why it
-/// ended when that was not its planned duration.
-pub fn run_events(metrics: &serde_json::Value) -> Vec<(String, f64)> {
-    let mut ev: Vec<(String, f64)> = metrics["risks"]
-        .as_object()
-        .into_iter()
-        .flatten()
-        .filter_map(|(k, v)| Some((k.replace('_', " "), v.as_f64()?)))
-        .collect();
-    if let (Some(r), Some(t)) = (metrics["end_reason"].as_str(), metrics["final"]["t_s"].as_f64()) {
-        let r = r.replace('_', " ");
-        match ev.iter_mut().find(|e| e.0 == r) {
-            // A mission-ending risk ends the run where it occurs.
-            Some(e) => e.0 += ", end of run",
-            None if r != "duration" => ev.push((format!("end: {r}"), t)),
-            None => {}
-        }
+/// The data behind a figure, written as NAME.json next to it (what the
+/// tests compare, and what an analyst can replot).
+pub trait Data {
+    fn data(&self) -> serde_json::Value;
+}
+
+impl Data for Lines {
+    fn data(&self) -> serde_json::Value {
+        let ((x0, x1), (y0, y1)) = self.frame();
+        serde_json::json!({
+            "title": self.title, "x_label": self.x_label, "y_label": self.y_label,
+            "x_range": [x0, x1], "y_range": [y0, y1],
+            "series": self.series.iter().map(|(n, p)| serde_json::json!({"name": n, "points": p})).collect::<Vec<_>>(),
+            "bands": self.bands.iter().map(|(i, b)| serde_json::json!({"series": i, "points": b})).collect::<Vec<_>>(),
+            "thresholds": self.thresholds, "vthresholds": self.vthresholds, "events": self.events,
+        })
     }
-    ev.sort_by(|a, b| a.1.total_cmp(&b.1));
-    ev
 }
 
-/// Event markers: black dashes, apart from the series' colours and the grey
-/// threshold lines.
-const EVENT: RGBColor = RGBColor(0, 0, 0);
+impl Lines {
+    fn style(&self, i: usize) -> (RGBColor, Style) {
+        let s = self.styles.get(i).copied().unwrap_or_default();
+        (s.color.unwrap_or(PALETTE[i % PALETTE.len()]), s)
+    }
 
-impl Plot for Lines {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Res
-    where
-        DB::ErrorType: 'static,
-    {
-        root.fill(&WHITE)?;
-        let xs = self.series.iter().flat_map(|s| s.1.iter().map(|p| p.0));
-        let (x0, x1) = range(xs);
-        let (y0, y1) = self.y_range.unwrap_or_else(|| {
+    /// The axes' ranges.
+    fn frame(&self) -> ((f64, f64), (f64, f64)) {
+        let x = self.x_range.unwrap_or_else(|| {
+            range(
+                self.series
+                    .iter()
+                    .flat_map(|s| s.1.iter().map(|p| p.0))
+                    .chain(self.vthresholds.iter().map(|t| t.1))
+                    .chain(self.regions.iter().flat_map(|r| r.1.iter().map(|p| p.0))),
+            )
+        });
+        let y = self.y_range.unwrap_or_else(|| {
             range(
                 self.series
                     .iter()
                     .flat_map(|s| s.1.iter().map(|p| p.1))
                     .chain(self.bands.iter().flat_map(|b| b.1.iter().flat_map(|p| [p.1, p.2])))
-                    .chain(self.thresholds.iter().map(|t| t.1)),
+                    .chain(self.thresholds.iter().map(|t| t.1))
+                    .chain(self.regions.iter().flat_map(|r| r.1.iter().map(|p| p.1))),
             )
         });
-        let mut chart = ChartBuilder::on(root)
-            .caption(&self.title, ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(48)
-            .y_label_area_size(72)
-            .build_cartesian_2d(x0..x1, y0..y1)?;
-        chart
-            .configure_mesh()
-            .x_desc(&self.x_label)
-            .y_desc(&self.y_label)
-            .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 17))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()?;
-        for (si, band) in &self.bands {
-            let c = PALETTE[si % PALETTE.len()].mix(0.1);
-            let mut poly: Vec<(f64, f64)> = band.iter().map(|p| (p.0, p.2)).collect();
-            poly.extend(band.iter().rev().map(|p| (p.0, p.1)));
-            chart.draw_series(std::iter::once(Polygon::new(poly, c.filled())))?;
-        }
-        for (i, (name, pts)) in self.series.iter().enumerate() {
-            let c = PALETTE[i % PALETTE.len()];
-            chart
-                .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))?
-                .label(name.as_str())
-                .legend(swatch(c, 2));
-            if self.markers {
-                chart.draw_series(pts.iter().map(|p| Circle::new(*p, 3, c.filled())))?;
-            }
-        }
-        for (name, y) in &self.thresholds {
-            chart
-                .draw_series(LineSeries::new(vec![(x0, *y), (x1, *y)], THRESHOLD.stroke_width(1)))?
-                .label(name.as_str())
-                .legend(swatch(THRESHOLD, 1));
-        }
-        // Event markers: dashed verticals, labels merged when closer than
-        // 6% of the time axis, stacked downwards from the top.
+        (x, y)
+    }
+
+    /// Events inside the x range, merged when close.
+    fn event_groups(&self, (x0, x1): (f64, f64)) -> Vec<(f64, Vec<String>)> {
         let mut groups: Vec<(f64, Vec<String>)> = Vec::new();
         for (name, t) in &self.events {
             if !(*t >= x0 && *t <= x1) {
@@ -241,29 +295,302 @@ impl Plot for Lines {
                 _ => groups.push((*t, vec![name.clone()])),
             }
         }
+        groups
+    }
+
+    fn legend(&self, groups: &[(f64, Vec<String>)]) -> Vec<(String, Mark)> {
+        let mut e = Vec::new();
+        for (name, _) in &self.regions {
+            if !name.is_empty() {
+                e.push((name.clone(), Mark::Fill(RISK.mix(0.18))));
+            }
+        }
+        for (i, (name, _)) in self.series.iter().enumerate() {
+            if name.is_empty() {
+                continue;
+            }
+            let (c, s) = self.style(i);
+            let m = if s.scatter {
+                Mark::Dot(c)
+            } else if self.markers {
+                Mark::LineDot(c)
+            } else {
+                Mark::Line(c, 2)
+            };
+            e.push((name.clone(), m));
+        }
+        let h: &[(String, f64)] = if self.inline_labels { &[] } else { &self.thresholds };
+        for (name, _) in h.iter().chain(&self.vthresholds) {
+            if !name.is_empty() {
+                e.push((name.clone(), Mark::Dashed(THRESHOLD, 2)));
+            }
+        }
         for (gi, (t, names)) in groups.iter().enumerate() {
-            let n = 40;
-            let dashes = (0..n).step_by(2).map(|k| {
-                let ya = y0 + (y1 - y0) * k as f64 / n as f64;
-                let yb = y0 + (y1 - y0) * (k + 1) as f64 / n as f64;
-                PathElement::new(vec![(*t, ya), (*t, yb)], EVENT.stroke_width(1))
-            });
-            // A number at the top of the marker (left of it near the right
-            // edge), the words in the legend.
+            e.push((format!("{}: {} ({})", gi + 1, names.join(", "), fmt_time(*t)), Mark::Dashed(EVENT, 1)));
+        }
+        e
+    }
+
+    /// Draws the chart (no caption, no legend) on `area`.
+    fn draw_chart<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        (x0, x1): (f64, f64),
+        (y0, y1): (f64, f64),
+        groups: &[(f64, Vec<String>)],
+        x_axis: bool,
+    ) -> Res
+    where
+        DB::ErrorType: 'static,
+    {
+        let mut chart = ChartBuilder::on(area)
+            .margin(10)
+            .margin_right(16)
+            .x_label_area_size(if x_axis { 48 } else { 8 })
+            .y_label_area_size(78)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        let no_tick = |_: &f64| String::new();
+        chart
+            .configure_mesh()
+            .x_desc(if x_axis { self.x_label.as_str() } else { "" })
+            .y_desc(&self.y_label)
+            .x_label_formatter(if x_axis { &tick } else { &no_tick })
+            .y_label_formatter(&tick)
+            .label_style(("sans-serif", 15))
+            .axis_desc_style(("sans-serif", 16))
+            .bold_line_style(BLACK.mix(0.08))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
+        for (_, poly) in &self.regions {
+            chart.draw_series(std::iter::once(Polygon::new(poly.clone(), RISK.mix(0.18).filled())))?;
+        }
+        for (si, band) in &self.bands {
+            let (c, _) = self.style(*si);
+            if self.whiskers {
+                for (x, lo, hi) in band {
+                    let w = 0.006 * (x1 - x0);
+                    chart.draw_series([
+                        PathElement::new(vec![(*x, *lo), (*x, *hi)], c.stroke_width(2)),
+                        PathElement::new(vec![(x - w, *lo), (x + w, *lo)], c.stroke_width(2)),
+                        PathElement::new(vec![(x - w, *hi), (x + w, *hi)], c.stroke_width(2)),
+                    ])?;
+                }
+            } else {
+                let mut poly: Vec<(f64, f64)> = band.iter().map(|p| (p.0, p.2)).collect();
+                poly.extend(band.iter().rev().map(|p| (p.0, p.1)));
+                chart.draw_series(std::iter::once(Polygon::new(poly, c.mix(0.12).filled())))?;
+            }
+        }
+        // Thresholds: dashed, named at their right end (above the line, or
+        // below it at the top of the axis).
+        let small = |v| ("sans-serif", 13).into_font().color(&THRESHOLD).pos(Pos::new(HPos::Right, v));
+        for (name, y) in &self.thresholds {
+            chart.draw_series(DashedLineSeries::new(vec![(x0, *y), (x1, *y)], 9, 5, THRESHOLD.stroke_width(2)))?;
+            if self.inline_labels && !name.is_empty() {
+                let (px, py) = chart.backend_coord(&(x1, *y));
+                let (_, top) = chart.backend_coord(&(x1, y1));
+                let (pos, dy) = if py - top < 18 { (VPos::Top, 3) } else { (VPos::Bottom, -3) };
+                area.draw(&Text::new(name.clone(), (px - 4, py + dy), small(pos)))?;
+            }
+        }
+        for (_, x) in &self.vthresholds {
+            chart.draw_series(DashedLineSeries::new(vec![(*x, y0), (*x, y1)], 9, 5, THRESHOLD.stroke_width(2)))?;
+        }
+        for (i, (_, pts)) in self.series.iter().enumerate() {
+            let (c, s) = self.style(i);
+            if !s.scatter {
+                let w = if s.thin { 1 } else { 2 };
+                let px: Vec<(i32, i32)> = pts.iter().map(|p| chart.backend_coord(p)).collect();
+                for piece in pieces(pts, &px, self.break_jumps) {
+                    chart.draw_series(LineSeries::new(piece.iter().copied(), c.stroke_width(w)))?;
+                }
+            }
+            if self.markers || s.scatter {
+                chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, c.filled())))?;
+            }
+        }
+        for (gi, (t, _)) in groups.iter().enumerate() {
+            chart.draw_series(DashedLineSeries::new(vec![(*t, y0), (*t, y1)], 4, 4, EVENT.stroke_width(1)))?;
+            // The number at the top of the marker (left of it near the
+            // right edge).
             let right = *t > x0 + 0.9 * (x1 - x0);
             let h = if right { HPos::Right } else { HPos::Left };
             let font = ("sans-serif", 15).into_font().color(&EVENT).pos(Pos::new(h, VPos::Top));
-            let tag = format!(" {} ", gi + 1);
-            chart.draw_series(std::iter::once(Text::new(tag, (*t, y1 - 0.01 * (y1 - y0)), font)))?;
-            chart
-                .draw_series(dashes)?
-                .label(format!("{}: {} ({})", gi + 1, names.join(", "), fmt_time(*t)))
-                .legend(swatch(EVENT, 1));
+            chart.draw_series(std::iter::once(Text::new(
+                format!(" {} ", gi + 1),
+                (*t, y1 - 0.01 * (y1 - y0)),
+                font,
+            )))?;
         }
-        draw_legend(
-            &mut chart,
-            if self.legend_lower { SeriesLabelPosition::LowerRight } else { SeriesLabelPosition::UpperRight },
-        )?;
+        Ok(())
+    }
+}
+
+/// A polyline cut into pieces: at jumps larger than `jump` (not drawn),
+/// and at every turn sharper than 90° on the page (the piece ends and the
+/// next starts there), since a wide line's mitred join at a near-reversal
+/// draws a spike far past the data in the PNG.
+fn pieces<'a>(pts: &'a [(f64, f64)], px: &[(i32, i32)], jump: Option<f64>) -> Vec<&'a [(f64, f64)]> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for i in 1..pts.len() {
+        if jump.is_some_and(|j| (pts[i].1 - pts[i - 1].1).abs() > j) {
+            out.push(&pts[start..i]);
+            start = i;
+            continue;
+        }
+        if i + 1 < pts.len() {
+            let a = (px[i].0 - px[i - 1].0, px[i].1 - px[i - 1].1);
+            let b = (px[i + 1].0 - px[i].0, px[i + 1].1 - px[i].1);
+            if a.0 * b.0 + a.1 * b.1 < 0 {
+                out.push(&pts[start..=i]);
+                start = i;
+            }
+        }
+    }
+    out.push(&pts[start..]);
+    out
+}
+
+/// The width of a legend column for these labels (DejaVu Sans 14 px).
+fn legend_width(labels: impl Iterator<Item = usize>) -> u32 {
+    (labels.max().unwrap_or(0) as u32 * 8 + 48).clamp(120, 340)
+}
+
+/// A legend column: one entry per line, with a note under it.
+fn side_legend<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, entries: &[(String, Mark)], note: &str) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    let font = ("sans-serif", 14).into_font().color(&BLACK).pos(Pos::new(HPos::Left, VPos::Center));
+    let mut y = 22;
+    let w = area.dim_in_pixel().0 as i32;
+    let max_chars = ((w - 40) / 8).max(8) as usize;
+    for (label, mark) in entries {
+        let (a, b) = (4, 30);
+        match mark {
+            Mark::Line(c, s) => area.draw(&PathElement::new(vec![(a, y), (b, y)], c.stroke_width(*s)))?,
+            Mark::Dashed(c, s) => area.draw(&DashedPathElement::new(vec![(a, y), (b, y)], 7, 4, c.stroke_width(*s)))?,
+            Mark::Dot(c) => area.draw(&Circle::new((17, y), 4, c.filled()))?,
+            Mark::LineDot(c) => {
+                area.draw(&PathElement::new(vec![(a, y), (b, y)], c.stroke_width(2)))?;
+                area.draw(&Circle::new((17, y), 4, c.filled()))?;
+            }
+            Mark::Fill(c) => area.draw(&Rectangle::new([(a, y - 7), (b, y + 7)], c.filled()))?,
+        }
+        // Long labels wrap at spaces.
+        for line in wrap(label, max_chars) {
+            area.draw(&Text::new(line, (36, y), font.clone()))?;
+            y += 18;
+        }
+        y += 4;
+    }
+    let grey = ("sans-serif", 13).into_font().color(&RGBColor(70, 70, 70)).pos(Pos::new(HPos::Left, VPos::Center));
+    for line in wrap(note, max_chars + 3) {
+        y += 16;
+        area.draw(&Text::new(line, (4, y), grey.clone()))?;
+    }
+    Ok(())
+}
+
+fn wrap(s: &str, n: usize) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for word in s.split(' ').filter(|w| !w.is_empty()) {
+        match out.last_mut() {
+            Some(l) if l.chars().count() + 1 + word.chars().count() <= n => {
+                l.push(' ');
+                l.push_str(word);
+            }
+            _ => out.push(word.to_string()),
+        }
+    }
+    out
+}
+
+/// Splits a figure into its plot and a legend column (when there is a
+/// legend), under the caption.
+fn layout<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    entries: &[(String, Mark)],
+    note: &str,
+) -> anyhow::Result<(DrawingArea<DB, Shift>, Option<DrawingArea<DB, Shift>>)>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let body = root.titled(title, ("sans-serif", 21))?;
+    if entries.is_empty() && note.is_empty() {
+        return Ok((body, None));
+    }
+    let w = legend_width(entries.iter().map(|e| e.0.chars().count().min(40)));
+    let (plot, leg) = body.split_horizontally(body.dim_in_pixel().0.saturating_sub(w));
+    Ok((plot, Some(leg)))
+}
+
+impl Plot for Lines {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Res
+    where
+        DB::ErrorType: 'static,
+    {
+        let (x, y) = self.frame();
+        let groups = self.event_groups(x);
+        let entries = self.legend(&groups);
+        let (plot, leg) = layout(root, &self.title, &entries, &self.note)?;
+        self.draw_chart(&plot, x, y, &groups, true)?;
+        if let Some(leg) = leg {
+            side_legend(&leg, &entries, &self.note)?;
+        }
+        Ok(())
+    }
+}
+
+/// Small multiples: panels stacked over one shared x axis, one legend
+/// (the series names and thresholds of every panel, each named once).
+pub struct Panels {
+    pub title: String,
+    pub panels: Vec<Lines>,
+    pub note: String,
+}
+
+impl Data for Panels {
+    fn data(&self) -> serde_json::Value {
+        serde_json::json!({"title": self.title, "panels": self.panels.iter().map(Data::data).collect::<Vec<_>>()})
+    }
+}
+
+impl Plot for Panels {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Res
+    where
+        DB::ErrorType: 'static,
+    {
+        let xs = self.panels.iter().map(|p| p.frame().0).collect::<Vec<_>>();
+        let x = (
+            xs.iter().map(|r| r.0).fold(f64::INFINITY, f64::min),
+            xs.iter().map(|r| r.1).fold(f64::NEG_INFINITY, f64::max),
+        );
+        let mut entries: Vec<(String, Mark)> = Vec::new();
+        for p in &self.panels {
+            for e in p.legend(&[]) {
+                if !entries.iter().any(|f| f.0 == e.0) {
+                    entries.push(e);
+                }
+            }
+        }
+        let (plot, leg) = layout(root, &self.title, &entries, &self.note)?;
+        let n = self.panels.len().max(1);
+        let h = plot.dim_in_pixel().1 as i32;
+        let row = (h - 40) / n as i32;
+        let mut rest = plot;
+        for (i, p) in self.panels.iter().enumerate() {
+            let last = i + 1 == n;
+            let (area, below) = if last { (rest.clone(), rest.clone()) } else { rest.split_vertically(row) };
+            p.draw_chart(&area, x, p.frame().1, &[], last)?;
+            rest = below;
+        }
+        if let Some(leg) = leg {
+            side_legend(&leg, &entries, &self.note)?;
+        }
         Ok(())
     }
 }
@@ -279,15 +606,70 @@ fn fmt_time(t: f64) -> String {
     }
 }
 
-/// A heatmap of probabilities on bin edges, each cell labelled.
+/// How a heatmap colours its cells.
+pub enum Scale {
+    /// Probabilities 0..1, viridis.
+    Probability,
+    /// A margin, diverging around its threshold: blue on the safe side,
+    /// vermillion on the risk side, white at the threshold.
+    Diverging { label: String, threshold: f64, risk_above: bool },
+}
+
+/// A heatmap on bin edges, each cell labelled.
 pub struct Heat {
     pub title: String,
     pub x_label: String,
     pub y_label: String,
     pub x_edges: Vec<f64>,
     pub y_edges: Vec<f64>,
-    /// values[ix][iy]: probability (None: no runs), and the cell's label.
+    /// values[ix][iy]: the value (None: no runs), and the cell's label.
     pub values: Vec<Vec<(Option<f64>, String)>>,
+    pub scale: Scale,
+}
+
+impl Data for Heat {
+    fn data(&self) -> serde_json::Value {
+        serde_json::json!({
+            "title": self.title, "x_label": self.x_label, "y_label": self.y_label,
+            "x_edges": self.x_edges, "y_edges": self.y_edges,
+            "values": self.values.iter().map(|c| c.iter().map(|v| v.0).collect::<Vec<_>>()).collect::<Vec<_>>(),
+        })
+    }
+}
+
+fn lerp(a: RGBColor, b: RGBColor, t: f64) -> RGBColor {
+    let m = |x: u8, y: u8| (x as f64 + (y as f64 - x as f64) * t.clamp(0.0, 1.0)).round() as u8;
+    RGBColor(m(a.0, b.0), m(a.1, b.1), m(a.2, b.2))
+}
+
+impl Heat {
+    /// The colour bar's range, and the colour of a value.
+    fn bar_range(&self) -> (f64, f64) {
+        match &self.scale {
+            Scale::Probability => (0.0, 1.0),
+            Scale::Diverging { threshold, .. } => {
+                let (lo, hi) = range(self.values.iter().flatten().filter_map(|v| v.0).chain([*threshold]));
+                let r = (threshold - lo).max(hi - threshold);
+                (threshold - r, threshold + r)
+            }
+        }
+    }
+
+    fn color(&self, v: f64) -> RGBColor {
+        match &self.scale {
+            Scale::Probability => ViridisRGB::get_color(v),
+            Scale::Diverging { threshold, risk_above, .. } => {
+                let (lo, hi) = self.bar_range();
+                let t = (v - threshold) / (0.5 * (hi - lo));
+                let t = if *risk_above { t } else { -t };
+                if t >= 0.0 {
+                    lerp(WHITE, RISK, t)
+                } else {
+                    lerp(WHITE, NO_RISK, -t)
+                }
+            }
+        }
+    }
 }
 
 impl Plot for Heat {
@@ -296,135 +678,76 @@ impl Plot for Heat {
         DB::ErrorType: 'static,
     {
         root.fill(&WHITE)?;
-        let (main, bar) = root.split_horizontally(root.dim_in_pixel().0.saturating_sub(90));
+        let body = root.titled(&self.title, ("sans-serif", 20))?;
+        let (main, bar) = body.split_horizontally(body.dim_in_pixel().0.saturating_sub(120));
         let (x0, x1) = (self.x_edges[0], *self.x_edges.last().unwrap());
         let (y0, y1) = (self.y_edges[0], *self.y_edges.last().unwrap());
         let mut chart = ChartBuilder::on(&main)
-            .caption(&self.title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(48)
-            .y_label_area_size(72)
+            .y_label_area_size(78)
             .build_cartesian_2d(x0..x1, y0..y1)?;
         chart
             .configure_mesh()
             .disable_mesh()
             .x_desc(&self.x_label)
             .y_desc(&self.y_label)
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 17))
+            .axis_desc_style(("sans-serif", 16))
             .draw()?;
         for (ix, col) in self.values.iter().enumerate() {
             for (iy, (p, label)) in col.iter().enumerate() {
                 let (a, b) = ((self.x_edges[ix], self.y_edges[iy]), (self.x_edges[ix + 1], self.y_edges[iy + 1]));
                 let color = match p {
-                    Some(p) => ViridisRGB::get_color(*p),
+                    Some(p) => self.color(*p),
                     None => RGBColor(230, 230, 230),
                 };
                 chart.draw_series(std::iter::once(Rectangle::new([a, b], color.filled())))?;
                 chart.draw_series(std::iter::once(Rectangle::new([a, b], WHITE.stroke_width(1))))?;
-                let text_color = if p.is_some_and(|p| p > 0.6) { BLACK } else { WHITE };
-                let text_color = if p.is_none() { BLACK } else { text_color };
+                let dark = (color.0 as f64 * 0.299 + color.1 as f64 * 0.587 + color.2 as f64 * 0.114) < 110.0;
+                let text_color = if dark { WHITE } else { BLACK };
                 let center = (0.5 * (a.0 + b.0), 0.5 * (a.1 + b.1));
                 chart.draw_series(std::iter::once(Text::new(
                     label.clone(),
                     center,
-                    ("sans-serif", 13).into_font().color(&text_color).pos(plotters::style::text_anchor::Pos::new(
-                        plotters::style::text_anchor::HPos::Center,
-                        plotters::style::text_anchor::VPos::Center,
-                    )),
+                    ("sans-serif", 13).into_font().color(&text_color).pos(Pos::new(HPos::Center, VPos::Center)),
                 )))?;
             }
         }
-        // Colour bar 0..1.
+        let (lo, hi) = self.bar_range();
+        let label = match &self.scale {
+            Scale::Probability => "probability".to_string(),
+            Scale::Diverging { label, .. } => label.clone(),
+        };
         let mut cb = ChartBuilder::on(&bar)
-            .margin_top(50)
+            .margin_top(20)
             .margin_bottom(60)
-            .margin_right(10)
-            .y_label_area_size(45)
-            .build_cartesian_2d(0.0..1.0, 0.0..1.0)?;
+            .margin_right(50)
+            .y_label_area_size(58)
+            .build_cartesian_2d(0.0..1.0, lo..hi)?;
         cb.configure_mesh()
             .disable_mesh()
             .disable_x_axis()
-            .y_desc("probability")
+            .y_desc(label)
+            .y_label_formatter(&tick)
             .label_style(("sans-serif", 13))
             .axis_desc_style(("sans-serif", 14))
             .draw()?;
-        let n = 50;
+        let n = 60;
         cb.draw_series((0..n).map(|i| {
-            let (a, b) = (i as f64 / n as f64, (i + 1) as f64 / n as f64);
-            Rectangle::new([(0.0, a), (1.0, b)], ViridisRGB::get_color(0.5 * (a + b)).filled())
+            let (a, b) = (lo + (hi - lo) * i as f64 / n as f64, lo + (hi - lo) * (i + 1) as f64 / n as f64);
+            Rectangle::new([(0.0, a), (1.0, b)], self.color(0.5 * (a + b)).filled())
         }))?;
-        Ok(())
-    }
-}
-
-/// Histograms of several samples on shared bins, with a threshold line.
-pub struct Hist {
-    pub title: String,
-    pub x_label: String,
-    pub samples: Vec<(String, Vec<f64>)>,
-    pub bins: usize,
-    pub threshold: Option<(String, f64)>,
-}
-
-impl Plot for Hist {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Res
-    where
-        DB::ErrorType: 'static,
-    {
-        root.fill(&WHITE)?;
-        let (x0, x1) =
-            range(self.samples.iter().flat_map(|s| s.1.iter().copied()).chain(self.threshold.iter().map(|t| t.1)));
-        let w = (x1 - x0) / self.bins as f64;
-        let counts: Vec<Vec<u64>> = self
-            .samples
-            .iter()
-            .map(|(_, v)| {
-                let mut c = vec![0u64; self.bins];
-                for x in v.iter().filter(|x| x.is_finite()) {
-                    let k = (((x - x0) / w) as usize).min(self.bins - 1);
-                    c[k] += 1;
-                }
-                c
-            })
-            .collect();
-        let ymax = counts.iter().flat_map(|c| c.iter().copied()).max().unwrap_or(1).max(1) as f64 * 1.1;
-        let mut chart = ChartBuilder::on(root)
-            .caption(&self.title, ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(48)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, 0.0..ymax)?;
-        chart
-            .configure_mesh()
-            .x_desc(&self.x_label)
-            .y_desc("runs")
-            .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 17))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()?;
-        for (i, ((name, _), c)) in self.samples.iter().zip(&counts).enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
-            // Outlined step histograms so that overlapping samples stay readable.
-            let mut pts = vec![(x0, 0.0)];
-            for (k, n) in c.iter().enumerate() {
-                let (a, b) = (x0 + k as f64 * w, x0 + (k + 1) as f64 * w);
-                pts.push((a, *n as f64));
-                pts.push((b, *n as f64));
-            }
-            pts.push((x1, 0.0));
-            chart
-                .draw_series(LineSeries::new(pts, color.stroke_width(2)))?
-                .label(name.as_str())
-                .legend(swatch(color, 2));
+        if let Scale::Diverging { threshold, .. } = &self.scale {
+            cb.draw_series(DashedLineSeries::new(
+                vec![(0.0, *threshold), (1.0, *threshold)],
+                5,
+                3,
+                THRESHOLD.stroke_width(2),
+            ))?;
         }
-        if let Some((name, t)) = &self.threshold {
-            chart
-                .draw_series(LineSeries::new(vec![(*t, 0.0), (*t, ymax)], THRESHOLD.stroke_width(2)))?
-                .label(name.as_str())
-                .legend(swatch(THRESHOLD, 2));
-        }
-        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         Ok(())
     }
 }
@@ -439,6 +762,12 @@ pub struct Tornado {
     pub title: String,
     pub x_label: String,
     pub rows: Vec<TornadoRow>,
+}
+
+impl Data for Tornado {
+    fn data(&self) -> serde_json::Value {
+        serde_json::json!({"title": self.title, "x_label": self.x_label, "rows": self.rows})
+    }
 }
 
 impl Plot for Tornado {
@@ -518,4 +847,25 @@ impl Plot for Tornado {
         draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         Ok(())
     }
+}
+/// A run's events as markers: the first time of each risk, and why it
+/// ended when that was not its planned duration.
+pub fn run_events(metrics: &serde_json::Value) -> Vec<(String, f64)> {
+    let mut ev: Vec<(String, f64)> = metrics["risks"]
+        .as_object()
+        .into_iter()
+        .flatten()
+        .filter_map(|(k, v)| Some((k.replace('_', " "), v.as_f64()?)))
+        .collect();
+    if let (Some(r), Some(t)) = (metrics["end_reason"].as_str(), metrics["final"]["t_s"].as_f64()) {
+        let r = r.replace('_', " ");
+        match ev.iter_mut().find(|e| e.0 == r) {
+            // A mission-ending risk ends the run where it occurs.
+            Some(e) => e.0 += ", end of run",
+            None if r != "duration" => ev.push((format!("end: {r}"), t)),
+            None => {}
+        }
+    }
+    ev.sort_by(|a, b| a.1.total_cmp(&b.1));
+    ev
 }

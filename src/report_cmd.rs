@@ -10,7 +10,7 @@ use std::path::Path;
 use anyhow::Context;
 use serde_json::Value;
 
-use crate::plots::{save, Figure, Heat, Hist, Lines, Tornado};
+use crate::plots::{save, Figure, Heat, Lines, Panels, Scale, Style, Tornado, NO_RISK, RISK};
 
 use crate::exit::BadInput;
 use tcs_campaign::fsio;
@@ -46,6 +46,7 @@ struct Thresholds {
     rupture_n: f64,
     intertwist_deg: f64,
     attitude_deg: f64,
+    spin_deg: f64,
 }
 
 fn thresholds(scenario: &Value) -> Thresholds {
@@ -56,6 +57,7 @@ fn thresholds(scenario: &Value) -> Thresholds {
         rupture_n: d.rupture_load,
         intertwist_deg: s.thresholds.intertwist_deg,
         attitude_deg: s.thresholds.attitude_loss_deg,
+        spin_deg: s.thresholds.spin_deg,
     }
 }
 
@@ -149,43 +151,54 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
     let col = |n: &str| -> anyhow::Result<&Vec<f64>> {
         cols.get(n).with_context(|| format!("timeseries.csv has no column {n}"))
     };
-    let t = col("t_s")?.clone();
+    let scenario = read_json(&dir.join("scenario.json")).unwrap_or(Value::Null);
+    // The part after a mission-ending event is not drawn: the run ends
+    // there (with "after_rupture": "cut" a rupture does not end it).
+    let cut = scenario["after_rupture"].as_str() == Some("cut");
+    let t_all = col("t_s")?;
+    let t_end = mission_end(&metrics, cut).unwrap_or(f64::INFINITY);
+    let keep = t_all.iter().take_while(|t| **t <= t_end).count().max(1.min(t_all.len()));
+    let t: Vec<f64> = t_all[..keep].to_vec();
+    let x_range = match (t.first(), t.last()) {
+        (Some(a), Some(b)) if b > a => Some((*a, if t_end.is_finite() { t_end.max(*a) } else { *b })),
+        _ => None,
+    };
     let series = |names: &[(&str, &str)]| -> anyhow::Result<Vec<crate::plots::Series>> {
         names
             .iter()
             .map(|(c, label)| Ok((label.to_string(), t.iter().copied().zip(col(c)?.iter().copied()).collect())))
             .collect()
     };
-    let scenario = read_json(&dir.join("scenario.json")).unwrap_or(Value::Null);
     let th = thresholds(&scenario);
     let name = scenario["name"].as_str().unwrap_or("simulation").to_string();
     let mut figs = Vec::new();
-    let tmax = metrics["tether_tension_max_n"].as_f64().unwrap_or(0.0);
-    let mut tension_thr = Vec::new();
-    if tmax > 0.3 * th.rupture_n {
-        tension_thr.push((format!("rupture load {:.1} N", th.rupture_n), th.rupture_n));
-    }
     let events = crate::plots::run_events(&metrics);
-    let plot = |title: &str, y: &str, s, thr: Vec<(String, f64)>| Lines {
-        title: title.into(),
-        x_label: "time (s)".into(),
-        y_label: y.into(),
-        series: s,
-        bands: vec![],
-        thresholds: thr,
-        markers: false,
-        y_range: None,
-        legend_lower: false,
-        events: events.clone(),
+    let plot = |title: &str, y: &str, s: Vec<crate::plots::Series>, thr: Vec<(String, f64)>| {
+        // A threshold far from the data would flatten it: drawn only when
+        // near, named in a note otherwise.
+        let (thr, note) = near_thresholds(&s, thr);
+        let angles = y == "Angle (deg)";
+        Lines {
+            title: title.into(),
+            x_label: "Time (s)".into(),
+            y_label: y.into(),
+            series: s,
+            thresholds: thr,
+            x_range,
+            events: events.clone(),
+            note,
+            break_jumps: angles.then_some(180.0),
+            ..Default::default()
+        }
     };
     figs.push(save(
         out,
         "tensions",
-        "Tension of the tether and the four bridles (paper Figs. 3(a), 5(d), 8(b), 11(a)).",
+        "Tension of the tether and the four bridles (paper Figs. 3(a), 5(d), 8(b), 11(a)); dashed verticals: first time of each risk.",
         (1000, 480),
         &plot(
             "Tether and bridle tensions",
-            "tension (N)",
+            "Tension (N)",
             series(&[
                 ("tether_tension_n", "tether"),
                 ("bridle1_tension_n", "bridle 1"),
@@ -193,7 +206,7 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
                 ("bridle3_tension_n", "bridle 3"),
                 ("bridle4_tension_n", "bridle 4"),
             ])?,
-            tension_thr,
+            vec![(format!("rupture load {} N", crate::plots::num(th.rupture_n)), th.rupture_n)],
         ),
     )?);
     figs.push(save(
@@ -203,9 +216,9 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
         (1000, 400),
         &plot(
             "Tether elongation",
-            "elongation (m)",
+            "Elongation Δl (m)",
             series(&[("tether_elongation_m", "Δl")])?,
-            vec![("natural length".into(), 0.0)],
+            vec![("natural length (Δl = 0)".into(), 0.0)],
         ),
     )?);
     figs.push(save(
@@ -215,9 +228,9 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
         (1000, 400),
         &plot(
             "Swing angles",
-            "angle (deg)",
+            "Angle (deg)",
             series(&[("theta_deg", "θ in-plane"), ("phi_deg", "φ out-of-plane")])?,
-            vec![],
+            vec![(format!("spin ±{} deg", crate::plots::num(th.spin_deg)), th.spin_deg), (String::new(), -th.spin_deg)],
         ),
     )?);
     figs.push(save(
@@ -227,7 +240,7 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
         (1000, 480),
         &plot(
             "Euler angles",
-            "angle (deg)",
+            "Angle (deg)",
             series(&[
                 ("tug_alpha_deg", "tug α (pitch)"),
                 ("tug_beta_deg", "tug β (yaw)"),
@@ -236,7 +249,10 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
                 ("target_beta_deg", "target β"),
                 ("target_gamma_deg", "target γ"),
             ])?,
-            vec![(format!("±{} deg attitude loss", th.attitude_deg), th.attitude_deg), (String::new(), -th.attitude_deg)],
+            vec![
+                (format!("tug attitude loss ±{} deg", crate::plots::num(th.attitude_deg)), th.attitude_deg),
+                (String::new(), -th.attitude_deg),
+            ],
         ),
     )?);
     figs.push(save(
@@ -246,21 +262,21 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
         (1000, 400),
         &plot(
             "Tether–spacecraft angles",
-            "angle (deg)",
+            "Angle (deg)",
             series(&[("psi1_deg", "ψ1 tether–tug"), ("psi2_deg", "ψ2 tether–target")])?,
-            vec![(format!("intertwist {} deg", th.intertwist_deg), th.intertwist_deg)],
+            vec![(format!("intertwist {} deg", crate::plots::num(th.intertwist_deg)), th.intertwist_deg)],
         ),
     )?);
     figs.push(save(
         out,
         "distance",
-        "Distance |d| between the centroids, with the safe distance D_safe (paper Figs. 11(b), 12, 13).",
+        "Distance |d| between the centroids on the scale of its motion, with the safe distance D_safe when it is near (paper Figs. 11(b), 12, 13).",
         (1000, 400),
         &plot(
             "Centroid distance",
-            "distance (m)",
+            "Distance |d| (m)",
             series(&[("distance_m", "|d|")])?,
-            vec![(format!("D_safe {} m", th.collision_m), th.collision_m)],
+            vec![(format!("D_safe {} m", crate::plots::num(th.collision_m)), th.collision_m)],
         ),
     )?);
     let mut rows = Vec::new();
@@ -283,6 +299,45 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
     summary += "<h2>Extremes</h2>\n";
     summary += &table(&["metric".into(), "value".into()], &rows);
     Ok((format!("tcs simulation: {name}"), summary, figs))
+}
+
+/// The time at which a run's mission ended: its first collision, or its
+/// first rupture unless ruptures cut the cable and the run goes on.
+fn mission_end(metrics: &Value, cut: bool) -> Option<f64> {
+    let names: &[&str] = if cut { &["collision"] } else { &["collision", "rupture"] };
+    names.iter().filter_map(|n| metrics["risks"][*n].as_f64()).filter(|t| t.is_finite()).reduce(f64::min)
+}
+
+/// The thresholds that lie near the data (within half its span beyond it),
+/// and a note naming the others, so that a far threshold does not flatten
+/// the curves.
+fn near_thresholds(series: &[crate::plots::Series], thr: Vec<(String, f64)>) -> (Vec<(String, f64)>, String) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (_, pts) in series {
+        for p in pts.iter().filter(|p| p.1.is_finite()) {
+            lo = lo.min(p.1);
+            hi = hi.max(p.1);
+        }
+    }
+    if !lo.is_finite() {
+        return (thr, String::new());
+    }
+    let span = (hi - lo).max(1e-9 * (1.0 + lo.abs()));
+    let named = thr.iter().find(|t| !t.0.is_empty()).map(|t| t.0.clone()).unwrap_or_default();
+    let side = if thr.iter().all(|t| t.1 < lo) { "below" } else { "beyond" };
+    let mut near: Vec<(String, f64)> =
+        thr.into_iter().filter(|t| t.1 >= lo - 0.5 * span && t.1 <= hi + 0.5 * span).collect();
+    if near.is_empty() {
+        return (
+            near,
+            if named.is_empty() { String::new() } else { format!("{named}: far {side} the data, not drawn") },
+        );
+    }
+    // A pair (±x) keeps its name when only its unnamed half is near.
+    if near[0].0.is_empty() {
+        near[0].0 = named;
+    }
+    (near, String::new())
 }
 
 /// The columns of a timeseries.csv: the header of `tcs simulate`, every row
@@ -361,9 +416,54 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     all_risks.push("any".into());
     let levels = map["thrust_levels"].as_array().cloned().unwrap_or_default();
     let axes = map["axes"].as_array().cloned().unwrap_or_default();
+    let counted: Vec<String> =
+        map["counted_risks"].as_array().into_iter().flatten().filter_map(|v| v.as_str().map(String::from)).collect();
     let mut figs = Vec::new();
+    let mut notes = String::new();
+    // P(risk) against thrust, the campaign's central figure.
+    if !levels.is_empty() {
+        figs.push(prisk_figure(out, &levels, &counted)?);
+    }
+    // The journal, read once (runs with margins only).
+    let mut records: Vec<Value> = Vec::new();
+    if let Ok(Some(text)) = fsio::read_own(&dir.join("runs.jsonl"), MAX_OUTPUT_READ_BYTES) {
+        let text = String::from_utf8_lossy(&text);
+        for l in text.lines() {
+            let Ok(r) = serde_json::from_str::<Value>(l) else { continue };
+            if r["margins"].is_object() && r["thrust_n"].is_f64() {
+                records.push(r);
+            }
+        }
+    }
+    let mut drill = Drill::default();
+    for r in &records {
+        drill.add(r, &risks);
+    }
+    let specs = margin_specs(&th);
+    // The campaign itself (the runner's copy): what was swept, and what the
+    // overlay reruns.
+    let camp_typed = tcs_campaign::table::folder_campaign(dir).ok();
+    let grid_fields: Vec<String> = camp_typed
+        .as_ref()
+        .filter(|c| c.file.sampler == tcs_campaign::spec::SamplerKind::Grid)
+        .map(|c| c.dims.iter().map(|d| d.path.clone()).collect())
+        .unwrap_or_default();
     let f64s = |v: &Value| -> Vec<f64> { v.as_array().into_iter().flatten().filter_map(Value::as_f64).collect() };
-    if axes.len() == 2 {
+    if grid_fields.len() == 1 && !records.is_empty() {
+        for l in &levels {
+            let f = l["thrust_n"].as_f64().unwrap_or(0.0);
+            figs.push(sweep_figure(out, &records, f, &grid_fields[0], &specs)?);
+        }
+    } else if grid_fields.len() == 2 && !records.is_empty() {
+        for l in &levels {
+            let f = l["thrust_n"].as_f64().unwrap_or(0.0);
+            for spec in specs.iter().filter(|s| counted.iter().any(|c| c == s.risk)) {
+                if let Some(fig) = grid_heatmap(out, &records, f, &grid_fields, spec)? {
+                    figs.push(fig);
+                }
+            }
+        }
+    } else if axes.len() == 2 {
         let (xe, ye) = (f64s(&axes[0]["edges"]), f64s(&axes[1]["edges"]));
         for l in &levels {
             let f = l["thrust_n"].as_f64().unwrap_or(0.0);
@@ -384,15 +484,16 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
                 figs.push(save(
                     out,
                     &stem,
-                    &format!("P({r}) per risk-map cell at F = {f} N: colour = probability, label = runs with the risk / runs in the cell."),
+                    &format!("P({}) per risk-map cell at F = {} N: colour = probability, label = runs with the risk / runs in the cell.", r.replace('_', " "), sig3(f)),
                     (900, 620),
                     &Heat {
-                        title: format!("P({r}), F = {f} N"),
-                        x_label: axes[0]["field"].as_str().unwrap_or("").into(),
-                        y_label: axes[1]["field"].as_str().unwrap_or("").into(),
+                        title: format!("P({}), F = {} N", r.replace('_', " "), sig3(f)),
+                        x_label: field_label(axes[0]["field"].as_str().unwrap_or("")),
+                        y_label: field_label(axes[1]["field"].as_str().unwrap_or("")),
                         x_edges: xe.clone(),
                         y_edges: ye.clone(),
                         values,
+                        scale: Scale::Probability,
                     },
                 )?);
             }
@@ -420,72 +521,41 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
                     }
                 }
                 bands.push((series.len(), band));
-                series.push((r.clone(), pts));
+                series.push((r.replace('_', " "), pts));
             }
             figs.push(save(
                 out,
-                &format!("sweep_{}", f.to_string().replace('.', "p")),
-                &format!("Risk probability against the swept parameter at F = {f} N, with 95% Wilson bands."),
+                &format!("binned_{}", f.to_string().replace('.', "p")),
+                &format!("Risk probability per risk-map bin at F = {} N, with 95% Wilson intervals.", sig3(f)),
                 (1000, 520),
                 &Lines {
-                    title: format!("Risk probability, F = {f} N"),
-                    x_label: axes[0]["field"].as_str().unwrap_or("").into(),
-                    y_label: "probability".into(),
+                    title: format!("Risk probability per bin, F = {} N", sig3(f)),
+                    x_label: field_label(axes[0]["field"].as_str().unwrap_or("")),
+                    y_label: "Probability".into(),
                     series,
                     bands,
-                    thresholds: vec![],
+                    whiskers: true,
                     markers: true,
                     y_range: Some((-0.02, 1.02)),
-                    legend_lower: false,
-                    events: vec![],
+                    ..Default::default()
                 },
             )?);
         }
     }
-    // Margin histograms per thrust level.
-    let mut margins: BTreeMap<String, Vec<(f64, [f64; 4])>> = BTreeMap::new();
-    let mut drill = Drill::default();
-    if let Ok(Some(text)) = fsio::read_own(&dir.join("runs.jsonl"), MAX_OUTPUT_READ_BYTES) {
-        let text = String::from_utf8_lossy(&text);
-        for l in text.lines() {
-            let Ok(r) = serde_json::from_str::<Value>(l) else { continue };
-            let m = &r["margins"];
-            if m.is_null() {
-                continue;
+    // Margin distributions: empirical CDFs per thrust level (not of a grid:
+    // its runs are not a sample of anything).
+    if !records.is_empty() && grid_fields.is_empty() {
+        for spec in &specs {
+            if let Some(fig) = cdf_figure(out, &records, &levels, spec)? {
+                figs.push(fig);
             }
-            drill.add(&r, &risks);
-            let g = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
-            margins.entry(format!("{} N", r["thrust_n"])).or_default().push((
-                r["thrust_n"].as_f64().unwrap_or(0.0),
-                [g("distance_min_m"), g("tether_tension_max_n"), g("psi1_max_deg"), g("tug_euler_max_abs_deg")],
-            ));
         }
     }
-    let specs = [
-        ("distance_min", "minimum centroid distance (m)", Some(("D_safe".to_string(), th.collision_m))),
-        ("tension_max", "maximum tether tension (N)", Some(("rupture load".to_string(), th.rupture_n))),
-        ("psi1_max", "maximum ψ1 (deg)", Some(("intertwist".to_string(), th.intertwist_deg))),
-        ("tug_euler_max", "maximum |tug Euler angle| (deg)", Some(("attitude loss".to_string(), th.attitude_deg))),
-    ];
-    if !margins.is_empty() {
-        let mut keys: Vec<&String> = margins.keys().collect();
-        keys.sort_by(|a, b| margins[*a][0].0.total_cmp(&margins[*b][0].0));
-        for (k, (stem, label, thr)) in specs.iter().enumerate() {
-            let samples =
-                keys.iter().map(|key| ((*key).clone(), margins[*key].iter().map(|m| m.1[k]).collect())).collect();
-            figs.push(save(
-                out,
-                &format!("hist_{stem}"),
-                &format!("Distribution of the {label} over the runs, per thrust level, with the risk threshold."),
-                (1000, 440),
-                &Hist {
-                    title: format!("Margins: {label}"),
-                    x_label: label.to_string(),
-                    samples,
-                    bins: 30,
-                    threshold: thr.clone(),
-                },
-            )?);
+    // The runs to look at, rerun with their time series and overlaid.
+    if let Some(c) = &camp_typed {
+        match overlay_figure(out, c, &drill, &th)? {
+            Ok(fig) => figs.push(fig),
+            Err(note) => notes = note,
         }
     }
     let mut header = vec!["thrust (N)".to_string(), "n".into(), "failed".into()];
@@ -516,6 +586,9 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
         .collect();
     let mut summary = format!("<h2>Risk probabilities (95% Wilson interval)</h2>\n{}", table(&header, &rows));
     summary += &drill.html(dir);
+    if !notes.is_empty() {
+        let _ = writeln!(summary, "<p>{}</p>", esc(&notes));
+    }
     Ok((format!("tcs campaign: {name}"), summary, figs))
 }
 
@@ -573,6 +646,40 @@ impl Drill {
         }
     }
 
+    /// The thrust level with the most runs that show a risk first (ties:
+    /// the lowest thrust), and its runs to look at, each once with why it
+    /// is listed: the first runs of each risk, then the worst of each
+    /// margin; at most [`OVERLAY_MAX_RUNS`].
+    fn overlay_runs(&self) -> Option<(f64, Vec<(u64, String)>)> {
+        let count = |k: &u64| {
+            let mut v: Vec<u64> =
+                self.first.get(k).into_iter().flatten().flat_map(|(_, r)| r.iter().map(|x| x.1)).collect();
+            v.sort_unstable();
+            v.dedup();
+            v.len()
+        };
+        let mut keys: Vec<u64> = self.worst.keys().copied().collect();
+        keys.sort_by(|a, b| count(b).cmp(&count(a)).then(f64::from_bits(*a).total_cmp(&f64::from_bits(*b))));
+        let key = *keys.first()?;
+        let mut runs: Vec<(u64, String)> = Vec::new();
+        let mut push = |i: u64, why: String| {
+            if runs.len() < OVERLAY_MAX_RUNS && !runs.iter().any(|r| r.0 == i) {
+                runs.push((i, why));
+            }
+        };
+        for (risk, rs) in self.first.get(&key).into_iter().flatten() {
+            for (t, i, _) in rs {
+                push(*i, format!("{} at {} s", risk.replace('_', " "), sig3(*t)));
+            }
+        }
+        for (m, larger) in DRILL_MARGINS {
+            if let Some((x, i, _)) = self.worst.get(&key).and_then(|w| w.get(m)) {
+                push(*i, format!("{} {m} {}", if larger { "largest" } else { "smallest" }, sig3(*x)));
+            }
+        }
+        Some((f64::from_bits(key), runs))
+    }
+
     fn html(&self, dir: &Path) -> String {
         if self.worst.is_empty() {
             return String::new();
@@ -621,48 +728,134 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     let e = read_json(&dir.join("envelope.json"))?;
     let name = e["name"].as_str().unwrap_or("envelope").to_string();
     let has_axes = e["axes"].as_array().is_some_and(|a| !a.is_empty());
+    let typed: tcs_campaign::envelope::EnvelopeReport = serde_json::from_value(e.clone())
+        .map_err(|err| BadInput(format!("{}: not a tcs envelope.json: {err}", dir.join("envelope.json").display())))?;
     let mut figs = Vec::new();
-    let planes = e["planes"].as_array().cloned().unwrap_or_default();
-    let mut plane_names: Vec<String> = Vec::new();
-    for p in &planes {
-        let n = p["name"].as_str().unwrap_or("").to_string();
-        if !plane_names.contains(&n) {
-            plane_names.push(n);
+    // Critical magnitude against thrust, per deviation axis and risk.
+    let mut axis_names: Vec<&str> = Vec::new();
+    for a in &typed.axes {
+        if !axis_names.contains(&a.name.as_str()) {
+            axis_names.push(&a.name);
+        }
+    }
+    for (ai, an) in axis_names.iter().enumerate() {
+        let rows: Vec<&tcs_campaign::envelope::AxisResult> = typed.axes.iter().filter(|a| a.name == *an).collect();
+        let first = rows[0];
+        let mut names: Vec<String> = first.per_risk.keys().cloned().collect();
+        names.push("any".into());
+        let mut series = Vec::new();
+        let mut safe = Vec::new();
+        for r in &names {
+            let pts: Vec<(f64, f64)> = rows
+                .iter()
+                .filter_map(|a| {
+                    let b = if r == "any" { Some(&a.any) } else { a.per_risk.get(r) }?;
+                    match b.critical {
+                        Some(c) => Some((a.thrust_n, c)),
+                        None => {
+                            safe.push(format!("{} at {} N", r.replace('_', " "), sig3(a.thrust_n)));
+                            None
+                        }
+                    }
+                })
+                .collect();
+            let label = if r == "any" { "any counted risk".to_string() } else { r.replace('_', " ") };
+            series.push((label, pts));
+        }
+        let mut styles = vec![Style::default(); series.len()];
+        if let Some(s) = styles.last_mut() {
+            s.color = Some(plotters::style::RGBColor(0, 0, 0));
+        }
+        let words = strip_unit(&field_label(&first.field));
+        let dir_word = if first.direction < 0.0 { ", negative direction" } else { "" };
+        let note = if safe.is_empty() {
+            String::new()
+        } else {
+            format!("no risk up to {} {}: {}", sig3(first.range[1]), first.unit, safe.join(", "))
+        };
+        figs.push(save(
+            out,
+            &format!("critical_{ai}"),
+            &format!(
+                "Critical magnitude of the deviation \"{an}\" ({}{dir_word}) against thrust: the smallest magnitude at which each risk occurred (a risk absent up to the range's end has no point).",
+                words.to_lowercase()
+            ),
+            (1000, 480),
+            &Lines {
+                title: format!("Critical deviation against thrust: {an}"),
+                x_label: "Thrust F (N)".into(),
+                y_label: format!("Critical magnitude ({})", first.unit),
+                series,
+                styles,
+                markers: true,
+                note,
+                ..Default::default()
+            },
+        )?);
+    }
+    let mut plane_names: Vec<&str> = Vec::new();
+    for p in &typed.planes {
+        if !plane_names.contains(&p.name.as_str()) {
+            plane_names.push(&p.name);
         }
     }
     for (pi, pn) in plane_names.iter().enumerate() {
         let mut series = Vec::new();
+        let mut regions = Vec::new();
         let (mut xl, mut yl) = (String::new(), String::new());
-        for p in planes.iter().filter(|p| p["name"].as_str() == Some(pn)) {
-            xl = p["x_field"].as_str().unwrap_or("").into();
-            yl = p["y_field"].as_str().unwrap_or("").into();
-            let pts: Vec<(f64, f64)> = p["polyline"]
-                .as_array()
-                .into_iter()
-                .flatten()
-                .filter_map(|q| Some((q[0].as_f64()?, q[1].as_f64()?)))
-                .collect();
+        for p in typed.planes.iter().filter(|p| p.name == *pn) {
+            xl = field_label(&p.x_field);
+            yl = field_label(&p.y_field);
+            let pts: Vec<(f64, f64)> = p.polyline.iter().map(|q| (q[0], q[1])).collect();
+            if let Some(poly) = unsafe_region(&p.rays) {
+                regions.push((
+                    if regions.is_empty() { "unsafe (a counted risk)".to_string() } else { String::new() },
+                    poly,
+                ));
+            }
             series.push((
-                format!("F = {} N{}", p["thrust_n"], if pts.is_empty() { " (safe on every ray)" } else { "" }),
+                format!("F = {} N{}", sig3(p.thrust_n), if pts.is_empty() { " (safe on every ray)" } else { "" }),
                 pts,
             ));
         }
         figs.push(save(
             out,
             &format!("plane_{pi}"),
-            &format!("Safe-envelope boundary of the plane \"{pn}\": inside the polyline (towards the origin) no counted risk occurs."),
+            &format!("Safe-envelope boundary of the plane \"{pn}\", per thrust level: no counted risk between the origin and the boundary; shaded, the unsafe part of the scanned region (darker where unsafe at more thrust levels)."),
             (900, 620),
             &Lines {
                 title: format!("Envelope boundary: {pn}"),
                 x_label: xl,
                 y_label: yl,
                 series,
-                bands: vec![],
-                thresholds: vec![],
                 markers: true,
-                y_range: None,
-                legend_lower: true,
-                events: vec![],
+                regions,
+                ..Default::default()
+            },
+        )?);
+    }
+    // The probabilistic envelope: the 95% upper bound of P against the
+    // dispersion scale, with the target.
+    if !typed.probabilistic.is_empty() {
+        let target = typed.probabilistic[0].target;
+        let series = typed
+            .probabilistic
+            .iter()
+            .map(|p| (format!("F = {} N", sig3(p.thrust_n)), p.scales.iter().map(|s| (s.scale, s.upper95)).collect()))
+            .collect();
+        figs.push(save(
+            out,
+            "probabilistic",
+            "Probabilistic envelope: the one-sided 95% Clopper–Pearson upper bound on P(counted risk) against the scale of the dispersions (1 = as written), per thrust level; the dashed line is the target the bound must stay below.",
+            (1000, 480),
+            &Lines {
+                title: "Upper bound on P(risk) against dispersion scale".into(),
+                x_label: "Dispersion scale (1 = as written)".into(),
+                y_label: "95% upper bound on P(counted risk)".into(),
+                series,
+                thresholds: vec![(format!("target P = {}", sig3(target)), target)],
+                markers: true,
+                ..Default::default()
             },
         )?);
     }
@@ -675,8 +868,6 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
         .into());
     }
     // Every table of envelope.md.
-    let typed: tcs_campaign::envelope::EnvelopeReport = serde_json::from_value(e.clone())
-        .map_err(|err| BadInput(format!("{}: not a tcs envelope.json: {err}", dir.display())))?;
     let mut summary = String::new();
     for t in tcs_campaign::envelope::tables(&typed) {
         let _ = write!(summary, "<h2>{}</h2>\n<p>{}</p>\n{}", esc(&t.title), esc(&t.note), table(&t.header, &t.rows));
@@ -755,15 +946,12 @@ fn rare(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figure>)>
             (900, 560),
             &Lines {
                 title: format!("Levels towards P({})", r.risk),
-                x_label: "log10 of the probability of reaching the level".into(),
-                y_label: "performance threshold (threshold units)".into(),
+                x_label: "Probability of reaching the level (log10)".into(),
+                y_label: "Performance threshold (threshold units)".into(),
                 series,
-                bands: vec![],
                 thresholds: vec![("failure (performance 0)".into(), 0.0)],
                 markers: true,
-                y_range: None,
-                legend_lower: false,
-                events: vec![],
+                ..Default::default()
             },
         )?);
     }
@@ -838,4 +1026,547 @@ fn sensitivity(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fi
         }
     }
     Ok((format!("tcs sensitivity: {}", r.study), summary, figs))
+}
+
+/// A field path in words, with its unit: "Relative velocity along the
+/// tether, y (m/s)".
+pub fn field_label(path: &str) -> String {
+    let p = path.strip_prefix("deviation.").unwrap_or(path);
+    let (base, comp) = match p.split_once('.') {
+        Some((b, c)) => (b, Some(c)),
+        None => match p.split_once('[') {
+            Some((b, c)) => (
+                b,
+                Some(match c.trim_end_matches(']') {
+                    "0" => "x",
+                    "1" => "y",
+                    "2" => "z",
+                    _ => "?",
+                }),
+            ),
+            None => (p, None),
+        },
+    };
+    let euler = |c: Option<&str>| match c {
+        Some("x") => "α (pitch)",
+        Some("y") => "β (yaw)",
+        Some("z") => "γ (roll)",
+        _ => "",
+    };
+    match (base, comp) {
+        ("rel_velocity_m_s", Some("x")) => "Relative velocity, radial x (m/s)".into(),
+        ("rel_velocity_m_s", Some("y")) => "Relative velocity along the tether, y (m/s)".into(),
+        ("rel_velocity_m_s", Some("z")) => "Relative velocity, out of plane z (m/s)".into(),
+        ("target_rate_deg_s", Some(c)) => format!("Target angular rate about {c} (deg/s)"),
+        ("tug_rate_deg_s", Some(c)) => format!("Tug angular rate about {c} (deg/s)"),
+        ("target_euler_deg", c) => format!("Initial target Euler angle {} (deg)", euler(c)),
+        ("tug_euler_deg", c) => format!("Initial tug Euler angle {} (deg)", euler(c)),
+        ("tether_elongation_m", _) => "Initial tether elongation (m)".into(),
+        ("swing_deg", Some("x")) => "Initial in-plane swing θ0 (deg)".into(),
+        ("swing_deg", Some("y")) => "Initial out-of-plane swing φ0 (deg)".into(),
+        ("thrust_n", _) => "Thrust (N)".into(),
+        _ => p.to_string(),
+    }
+}
+
+/// A label without its unit suffix.
+fn strip_unit(s: &str) -> String {
+    match s.rfind(" (") {
+        Some(i) if s.ends_with(')') => s[..i].to_string(),
+        _ => s.to_string(),
+    }
+}
+
+/// The unsafe part of a plane's scanned region: between the boundary
+/// points and the rays' ends, ray by ray (a ray safe to its end adds its
+/// end). None when no ray gives the scale of the rays.
+fn unsafe_region(rays: &[tcs_campaign::envelope::RayResult]) -> Option<Vec<(f64, f64)>> {
+    // Each ray ends at (cos a · xm, sin a · ym): xm, ym from a boundary point.
+    let (mut xm, mut ym) = (None, None);
+    for r in rays {
+        let (Some(p), Some(fr)) = (r.point, r.fraction) else { continue };
+        let (s, c) = r.angle_deg.to_radians().sin_cos();
+        if fr > 0.0 && c > 1e-6 && xm.is_none() {
+            xm = Some(p[0] / (fr * c));
+        }
+        if fr > 0.0 && s > 1e-6 && ym.is_none() {
+            ym = Some(p[1] / (fr * s));
+        }
+    }
+    let (xm, ym) = (xm?, ym?);
+    if rays.iter().all(|r| r.point.is_none()) {
+        return None;
+    }
+    let end = |r: &tcs_campaign::envelope::RayResult| {
+        let (s, c) = r.angle_deg.to_radians().sin_cos();
+        (c * xm, s * ym)
+    };
+    let mut poly: Vec<(f64, f64)> = rays.iter().map(|r| r.point.map_or_else(|| end(r), |p| (p[0], p[1]))).collect();
+    poly.extend(rays.iter().rev().map(end));
+    Some(poly)
+}
+
+/// A deciding margin as figures show it.
+struct MarginSpec {
+    /// The margin's name in runs.jsonl.
+    key: &'static str,
+    stem: &'static str,
+    /// Axis label in words, with the unit.
+    label: &'static str,
+    /// Short label (a panel's axis).
+    short: &'static str,
+    /// The risk it decides.
+    risk: &'static str,
+    threshold: f64,
+    threshold_name: String,
+    /// The risk lies above the threshold (below for the distance).
+    risk_above: bool,
+}
+
+fn margin_specs(th: &Thresholds) -> Vec<MarginSpec> {
+    let m = |key, stem, label, short, risk, threshold: f64, threshold_name: String, risk_above| MarginSpec {
+        key,
+        stem,
+        label,
+        short,
+        risk,
+        threshold,
+        threshold_name,
+        risk_above,
+    };
+    vec![
+        m(
+            "distance_min_m",
+            "distance_min",
+            "Minimum centroid distance (m)",
+            "distance min (m)",
+            "collision",
+            th.collision_m,
+            format!("D_safe {} m", crate::plots::num(th.collision_m)),
+            false,
+        ),
+        m(
+            "tether_tension_max_n",
+            "tension_max",
+            "Maximum tether tension (N)",
+            "tension max (N)",
+            "rupture",
+            th.rupture_n,
+            format!("rupture load {} N", crate::plots::num(th.rupture_n)),
+            true,
+        ),
+        m(
+            "psi1_max_deg",
+            "psi1_max",
+            "Maximum tether–tug angle ψ1 (deg)",
+            "ψ1 max (deg)",
+            "intertwist",
+            th.intertwist_deg,
+            format!("intertwist {} deg", crate::plots::num(th.intertwist_deg)),
+            true,
+        ),
+        m(
+            "tug_euler_max_abs_deg",
+            "tug_euler_max",
+            "Maximum |tug Euler angle| (deg)",
+            "tug Euler (deg)",
+            "attitude_loss",
+            th.attitude_deg,
+            format!("attitude loss {} deg", crate::plots::num(th.attitude_deg)),
+            true,
+        ),
+        m(
+            "theta_max_abs_deg",
+            "theta_max",
+            "Maximum |in-plane swing θ| (deg)",
+            "|θ| max (deg)",
+            "spin",
+            th.spin_deg,
+            format!("spin {} deg", crate::plots::num(th.spin_deg)),
+            true,
+        ),
+        m(
+            "tether_slack_severity",
+            "tether_slack",
+            "Tether slack severity (1 = the slack threshold)",
+            "tether slack",
+            "tether_slack",
+            1.0,
+            "slack severity 1".into(),
+            true,
+        ),
+        m(
+            "bridle_slack_severity",
+            "bridle_slack",
+            "Worst bridle slack severity (1 = the slack threshold)",
+            "bridle slack",
+            "bridle_slack",
+            1.0,
+            "slack severity 1".into(),
+            true,
+        ),
+    ]
+}
+
+fn thrust_stem(f: f64) -> String {
+    f.to_string().replace('.', "p")
+}
+
+/// P(risk) against thrust for each counted risk and any counted risk, with
+/// 95% Wilson intervals as error bars.
+fn prisk_figure(out: &Path, levels: &[Value], counted: &[String]) -> anyhow::Result<Figure> {
+    let mut names: Vec<String> = counted.to_vec();
+    names.push("any".into());
+    let thrusts: Vec<f64> = levels.iter().filter_map(|l| l["thrust_n"].as_f64()).collect();
+    let (lo, hi) = thrusts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, t| (a.0.min(*t), a.1.max(*t)));
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let k = names.len() as f64;
+    let mut series = Vec::new();
+    let mut bands = Vec::new();
+    for (i, r) in names.iter().enumerate() {
+        // Series side by side around each thrust (0.8% of the axis apart)
+        // so that their intervals do not hide each other.
+        let dx = (i as f64 - 0.5 * (k - 1.0)) * 0.008 * span;
+        let mut pts = Vec::new();
+        let mut band = Vec::new();
+        for l in levels {
+            let (Some(f), Some(p)) = (l["thrust_n"].as_f64(), l["risks"][r]["probability"].as_f64()) else { continue };
+            pts.push((f + dx, p));
+            if let Some(w) = l["risks"][r]["wilson95"].as_array() {
+                band.push((f + dx, w[0].as_f64().unwrap_or(0.0), w[1].as_f64().unwrap_or(1.0)));
+            }
+        }
+        bands.push((i, band));
+        let label = if r == "any" { "any counted risk".to_string() } else { r.replace('_', " ") };
+        series.push((label, pts));
+    }
+    let mut styles = vec![Style::default(); names.len()];
+    if let Some(s) = styles.last_mut() {
+        s.color = Some(plotters::style::RGBColor(0, 0, 0));
+    }
+    save(
+        out,
+        "prisk_thrust",
+        "Probability of each counted risk against thrust, with 95% Wilson intervals (the series are set side by side, 0.8% of the axis apart, around each thrust level so that their intervals stay visible).",
+        (1000, 520),
+        &Lines {
+            title: "Risk probability against thrust".into(),
+            x_label: "Thrust F (N)".into(),
+            y_label: "Probability".into(),
+            series,
+            styles,
+            bands,
+            whiskers: true,
+            markers: true,
+            y_range: Some((-0.02, 1.02)),
+            x_range: Some((lo - 0.08 * span, hi + 0.08 * span)),
+            ..Default::default()
+        },
+    )
+}
+
+/// The runs of thrust level `f`.
+fn level_runs(records: &[Value], f: f64) -> impl Iterator<Item = &Value> {
+    records.iter().filter(move |r| r["thrust_n"].as_f64() == Some(f))
+}
+
+/// Empirical CDFs of one margin, one step curve per thrust level, with the
+/// threshold as a dashed vertical line.
+fn cdf_figure(out: &Path, records: &[Value], levels: &[Value], spec: &MarginSpec) -> anyhow::Result<Option<Figure>> {
+    let mut series = Vec::new();
+    for l in levels {
+        let Some(f) = l["thrust_n"].as_f64() else { continue };
+        let mut v: Vec<f64> =
+            level_runs(records, f).filter_map(|r| r["margins"][spec.key].as_f64()).filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            continue;
+        }
+        v.sort_by(f64::total_cmp);
+        let n = v.len() as f64;
+        let mut pts = vec![(v[0], 0.0)];
+        for (i, x) in v.iter().enumerate() {
+            pts.push((*x, i as f64 / n));
+            pts.push((*x, (i + 1) as f64 / n));
+        }
+        series.push((format!("F = {} N ({} runs)", sig3(f), v.len()), pts));
+    }
+    if series.is_empty() {
+        return Ok(None);
+    }
+    let (lo, hi) = series
+        .iter()
+        .flat_map(|s| s.1.iter().map(|p| p.0))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, x| (a.0.min(x), a.1.max(x)));
+    let span = (hi - lo).max(1e-9 * (1.0 + lo.abs()));
+    let t = spec.threshold;
+    let (vthresholds, note) = if t >= lo - 0.5 * span && t <= hi + 0.5 * span {
+        (vec![(spec.threshold_name.clone(), t)], String::new())
+    } else {
+        let side = if t < lo { "below" } else { "above" };
+        (vec![], format!("{}: far {side} every run, not drawn", spec.threshold_name))
+    };
+    let side = if spec.risk_above { "right" } else { "left" };
+    save(
+        out,
+        &format!("cdf_{}", spec.stem),
+        &format!(
+            "Empirical CDF of the {} over the completed runs, per thrust level: the fraction of runs at or below each value; the risk ({}) lies {side} of the dashed threshold.",
+            spec.label.to_lowercase(),
+            spec.risk.replace('_', " ")
+        ),
+        (1000, 440),
+        &Lines {
+            title: format!("Distribution: {}", spec.label.split(" (").next().unwrap_or(spec.label)),
+            x_label: spec.label.into(),
+            y_label: "Fraction of runs ≤ value".into(),
+            series,
+            vthresholds,
+            y_range: Some((0.0, 1.02)),
+            note,
+            ..Default::default()
+        },
+    )
+    .map(Some)
+}
+
+/// One verdict-coloured panel: the margin of each run against `x` of the
+/// run, a thin line through them, the threshold when near.
+fn verdict_panel(pts: &[(f64, f64, bool)], spec: &MarginSpec, x_label: &str) -> Lines {
+    let line: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.1)).collect();
+    let risk: Vec<(f64, f64)> = pts.iter().filter(|p| p.2).map(|p| (p.0, p.1)).collect();
+    let safe: Vec<(f64, f64)> = pts.iter().filter(|p| !p.2).map(|p| (p.0, p.1)).collect();
+    let series = vec![("".to_string(), line), ("risk".to_string(), risk), ("no risk".to_string(), safe)];
+    let (thresholds, note) = near_thresholds(&series, vec![(spec.threshold_name.clone(), spec.threshold)]);
+    let grey = plotters::style::RGBColor(150, 150, 150);
+    Lines {
+        x_label: x_label.into(),
+        y_label: spec.short.into(),
+        series,
+        styles: vec![
+            Style { color: Some(grey), thin: true, ..Default::default() },
+            Style { color: Some(RISK), scatter: true, ..Default::default() },
+            Style { color: Some(NO_RISK), scatter: true, ..Default::default() },
+        ],
+        thresholds,
+        note,
+        inline_labels: true,
+        ..Default::default()
+    }
+}
+
+/// A one-field sweep at thrust `f`: each deciding margin against the swept
+/// value, each run coloured by the verdict of that margin's risk.
+fn sweep_figure(out: &Path, records: &[Value], f: f64, field: &str, specs: &[MarginSpec]) -> anyhow::Result<Figure> {
+    let mut panels = Vec::new();
+    let mut notes = Vec::new();
+    for spec in specs {
+        let mut pts: Vec<(f64, f64, bool)> = level_runs(records, f)
+            .filter_map(|r| {
+                Some((
+                    r["values"][field].as_f64()?,
+                    r["margins"][spec.key].as_f64()?,
+                    r["risks"][spec.risk].is_number(),
+                ))
+            })
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+            .collect();
+        if pts.is_empty() {
+            continue;
+        }
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let p = verdict_panel(&pts, spec, &field_label(field));
+        if !p.note.is_empty() {
+            notes.push(format!("{}: {}", spec.short, p.note));
+        }
+        panels.push(p);
+    }
+    let n = panels.len().max(1) as u32;
+    let stem = thrust_stem(f);
+    save(
+        out,
+        &format!("sweep_{stem}"),
+        &format!(
+            "Sweep of {} at F = {} N: each deciding margin against the swept value, one point per run, vermillion where that margin's risk occurred, blue where it did not; dashed: the risk threshold (named in the legend; not drawn when far from every run).",
+            field_label(field).to_lowercase(),
+            sig3(f)
+        ),
+        (1000, 70 + 150 * n),
+        &Panels { title: format!("Margins against the swept value, F = {} N", sig3(f)), panels, note: notes.join("; ") },
+    )
+}
+
+/// Bin edges around sorted grid values: midway between neighbours, half a
+/// step beyond the ends.
+fn grid_edges(v: &[f64]) -> Vec<f64> {
+    if v.len() == 1 {
+        return vec![v[0] - 0.5, v[0] + 0.5];
+    }
+    let mut e = vec![v[0] - 0.5 * (v[1] - v[0])];
+    e.extend(v.windows(2).map(|w| 0.5 * (w[0] + w[1])));
+    e.push(v[v.len() - 1] + 0.5 * (v[v.len() - 1] - v[v.len() - 2]));
+    e
+}
+
+/// A two-field grid at thrust `f`: the margin of each grid point as a
+/// heatmap, diverging around the threshold.
+fn grid_heatmap(
+    out: &Path,
+    records: &[Value],
+    f: f64,
+    fields: &[String],
+    spec: &MarginSpec,
+) -> anyhow::Result<Option<Figure>> {
+    let pts: Vec<(f64, f64, f64)> = level_runs(records, f)
+        .filter_map(|r| {
+            Some((
+                r["values"][&fields[0]].as_f64()?,
+                r["values"][&fields[1]].as_f64()?,
+                r["margins"][spec.key].as_f64()?,
+            ))
+        })
+        .filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite())
+        .collect();
+    if pts.is_empty() {
+        return Ok(None);
+    }
+    let uniq = |k: usize| {
+        let mut v: Vec<f64> = pts.iter().map(|p| if k == 0 { p.0 } else { p.1 }).collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        v
+    };
+    let (xs, ys) = (uniq(0), uniq(1));
+    let mut values = vec![vec![(None, String::new()); ys.len()]; xs.len()];
+    for (x, y, m) in &pts {
+        let ix = xs.iter().position(|v| v == x).unwrap_or(0);
+        let iy = ys.iter().position(|v| v == y).unwrap_or(0);
+        values[ix][iy] = (Some(*m), sig3(*m));
+    }
+    let stem = format!("grid_{}_{}", spec.stem, thrust_stem(f));
+    save(
+        out,
+        &stem,
+        &format!(
+            "{} over the two-field grid at F = {} N, one cell per run: white at the threshold ({}), vermillion on the risk side, blue on the safe side; the label is the value.",
+            spec.label,
+            sig3(f),
+            spec.threshold_name
+        ),
+        (900, 620),
+        &Heat {
+            title: format!("{}, F = {} N", spec.label.split(" (").next().unwrap_or(spec.label), sig3(f)),
+            x_label: field_label(&fields[0]),
+            y_label: field_label(&fields[1]),
+            x_edges: grid_edges(&xs),
+            y_edges: grid_edges(&ys),
+            values,
+            scale: Scale::Diverging {
+                label: spec.short.to_string(),
+                threshold: spec.threshold,
+                risk_above: spec.risk_above,
+            },
+        },
+    )
+    .map(Some)
+}
+
+/// At most this many runs are rerun for the overlay (each with its time
+/// series, in parallel): the report's run time stays within that many
+/// runs' time.
+pub const OVERLAY_MAX_RUNS: usize = 8;
+/// Samples per run in the overlay.
+const OVERLAY_SAMPLES: f64 = 600.0;
+
+/// The runs to look at of one thrust level, rerun in-process (as `tcs
+/// campaign rerun` does) and overlaid: tension, distance, ψ1, tug pitch and
+/// θ against time. Err: a note saying why there is no overlay.
+fn overlay_figure(
+    out: &Path,
+    c: &tcs_campaign::Campaign,
+    drill: &Drill,
+    th: &Thresholds,
+) -> anyhow::Result<Result<Figure, String>> {
+    use rayon::prelude::*;
+    let Some((f, runs)) = drill.overlay_runs() else { return Ok(Err(String::new())) };
+    let sampler = tcs_campaign::sampling::Sampler::new(c);
+    let stop = c.file.stop_at_first_risk;
+    if runs.iter().any(|(i, _)| *i >= c.total_runs()) {
+        return Ok(Err(
+            "The overlay of the runs to look at is left out: the journal's indices are not this campaign's runs."
+                .into(),
+        ));
+    }
+    let reruns: Vec<(u64, String, Vec<tcs_core::model::Observables>, bool)> = runs
+        .par_iter()
+        .map(|(i, why)| {
+            let dt = sampler.scenario(&sampler.run(*i)).map(|s| s.t_end_s() / OVERLAY_SAMPLES).unwrap_or(1.0);
+            let mut rec = tcs_core::sim::Recorder::default();
+            let e = tcs_campaign::record::execute_observed(&sampler, *i, stop, Some(dt), &mut rec);
+            (*i, why.clone(), rec.samples, e.metrics.is_some())
+        })
+        .collect();
+    type Get = fn(&tcs_core::model::Observables) -> f64;
+    let quantities: [(&str, Get, Vec<(String, f64)>); 5] = [
+        (
+            "tension (N)",
+            |o| o.tether_tension_n,
+            vec![(format!("rupture load {} N", crate::plots::num(th.rupture_n)), th.rupture_n)],
+        ),
+        (
+            "distance (m)",
+            |o| o.distance_m,
+            vec![(format!("D_safe {} m", crate::plots::num(th.collision_m)), th.collision_m)],
+        ),
+        (
+            "ψ1 (deg)",
+            |o| o.psi1_rad.to_degrees(),
+            vec![(format!("intertwist {} deg", crate::plots::num(th.intertwist_deg)), th.intertwist_deg)],
+        ),
+        (
+            "tug pitch α (deg)",
+            |o| o.tug_euler_rad[0].to_degrees(),
+            vec![
+                (format!("attitude loss ±{} deg", crate::plots::num(th.attitude_deg)), th.attitude_deg),
+                (String::new(), -th.attitude_deg),
+            ],
+        ),
+        (
+            "θ (deg)",
+            |o| o.theta_rad.to_degrees(),
+            vec![(format!("spin ±{} deg", crate::plots::num(th.spin_deg)), th.spin_deg), (String::new(), -th.spin_deg)],
+        ),
+    ];
+    let mut panels = Vec::new();
+    let mut far = Vec::new();
+    for (label, get, thr) in quantities {
+        let series: Vec<crate::plots::Series> = reruns
+            .iter()
+            .map(|(i, why, s, _)| (format!("run {i}: {why}"), s.iter().map(|o| (o.t_s, get(o))).collect()))
+            .collect();
+        let (thresholds, note) = near_thresholds(&series, thr);
+        if !note.is_empty() {
+            far.push(note);
+        }
+        panels.push(Lines {
+            x_label: "Time (s)".into(),
+            y_label: label.into(),
+            series,
+            thresholds,
+            break_jumps: label.starts_with("tug").then_some(180.0),
+            inline_labels: true,
+            ..Default::default()
+        });
+    }
+    let stopped = if stop { " Each run stops at its first counted risk (stop_at_first_risk)." } else { "" };
+    save(
+        out,
+        "runs_to_look_at",
+        &format!(
+            "The runs to look at at F = {} N (at most {OVERLAY_MAX_RUNS}, rerun bit for bit from the campaign with their time series): tether tension, centroid distance, ψ1, tug pitch α and in-plane swing θ against time; a curve ends where its run ends.{stopped}",
+            sig3(f)
+        ),
+        (1000, 900),
+        &Panels { title: format!("Runs to look at, F = {} N", sig3(f)), panels, note: far.join("; ") },
+    )
+    .map(Ok)
 }

@@ -55,7 +55,7 @@ fn simulate_plot_draws_the_papers_time_histories() {
 }
 
 #[test]
-fn campaign_report_draws_heatmaps_and_margin_histograms() {
+fn campaign_report_draws_prisk_heatmaps_cdfs_and_the_runs_to_look_at() {
     let dir = tmpdir("camp");
     let file = dir.join("c.json");
     std::fs::write(
@@ -73,7 +73,15 @@ fn campaign_report_draws_heatmaps_and_margin_histograms() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     check_report(
         &out,
-        &["heatmap_any_2", "hist_distance_min", "hist_tension_max", "hist_psi1_max", "hist_tug_euler_max"],
+        &[
+            "prisk_thrust",
+            "heatmap_any_2",
+            "cdf_distance_min",
+            "cdf_tension_max",
+            "cdf_psi1_max",
+            "cdf_tug_euler_max",
+            "runs_to_look_at",
+        ],
     );
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("Risk probabilities (95% Wilson interval)"));
