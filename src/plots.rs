@@ -36,6 +36,125 @@ fn init_fonts() {
     });
 }
 
+/// A bitmap backend whose text puts each glyph at its pen position plus its
+/// left side bearing. plotters 0.3.7's ab_glyph renderer drops the bearing
+/// (each glyph's box starts at the pen), which opens visible gaps after
+/// narrow letters ("Ti me (s)"); everything else is the wrapped backend's.
+pub struct TextFix<B>(pub B);
+
+type DErr<B> = plotters_backend::DrawingErrorKind<<B as DrawingBackend>::ErrorType>;
+type Coord = plotters_backend::BackendCoord;
+
+impl<B: DrawingBackend> DrawingBackend for TextFix<B> {
+    type ErrorType = B::ErrorType;
+    fn get_size(&self) -> (u32, u32) {
+        self.0.get_size()
+    }
+    fn ensure_prepared(&mut self) -> Result<(), DErr<B>> {
+        self.0.ensure_prepared()
+    }
+    fn present(&mut self) -> Result<(), DErr<B>> {
+        self.0.present()
+    }
+    fn draw_pixel(&mut self, p: Coord, c: plotters_backend::BackendColor) -> Result<(), DErr<B>> {
+        self.0.draw_pixel(p, c)
+    }
+    fn draw_line<S: plotters_backend::BackendStyle>(&mut self, a: Coord, b: Coord, s: &S) -> Result<(), DErr<B>> {
+        self.0.draw_line(a, b, s)
+    }
+    fn draw_rect<S: plotters_backend::BackendStyle>(
+        &mut self,
+        a: Coord,
+        b: Coord,
+        s: &S,
+        fill: bool,
+    ) -> Result<(), DErr<B>> {
+        self.0.draw_rect(a, b, s, fill)
+    }
+    fn draw_path<S: plotters_backend::BackendStyle, I: IntoIterator<Item = Coord>>(
+        &mut self,
+        path: I,
+        s: &S,
+    ) -> Result<(), DErr<B>> {
+        self.0.draw_path(path, s)
+    }
+    fn draw_circle<S: plotters_backend::BackendStyle>(
+        &mut self,
+        c: Coord,
+        r: u32,
+        s: &S,
+        fill: bool,
+    ) -> Result<(), DErr<B>> {
+        self.0.draw_circle(c, r, s, fill)
+    }
+    fn fill_polygon<S: plotters_backend::BackendStyle, I: IntoIterator<Item = Coord>>(
+        &mut self,
+        vert: I,
+        s: &S,
+    ) -> Result<(), DErr<B>> {
+        self.0.fill_polygon(vert, s)
+    }
+    fn blit_bitmap(&mut self, pos: Coord, size: (u32, u32), src: &[u8]) -> Result<(), DErr<B>> {
+        self.0.blit_bitmap(pos, size, src)
+    }
+    fn draw_text<T: plotters_backend::BackendTextStyle>(
+        &mut self,
+        text: &str,
+        style: &T,
+        pos: Coord,
+    ) -> Result<(), DErr<B>> {
+        use ab_glyph::{Font, ScaleFont};
+        use plotters_backend::text_anchor::{HPos, VPos};
+        let color = style.color();
+        if color.alpha == 0.0 {
+            return Ok(());
+        }
+        // The same box and anchoring as plotters' own draw_text.
+        let ((min_x, min_y), (max_x, max_y)) =
+            style.layout_box(text).map_err(|e| plotters_backend::DrawingErrorKind::FontError(Box::new(e)))?;
+        let (width, height) = (max_x - min_x, max_y - min_y);
+        let dx = match style.anchor().h_pos {
+            HPos::Left => 0,
+            HPos::Right => -width,
+            HPos::Center => -width / 2,
+        };
+        let dy = match style.anchor().v_pos {
+            VPos::Top => 0,
+            VPos::Center => -height / 2,
+            VPos::Bottom => -height,
+        };
+        let font = ab_glyph::FontRef::try_from_slice(FONT).expect("the bundled font parses");
+        let size = style.size() as f32;
+        let scaled = font.as_scaled(size);
+        let mut pixels = Vec::new();
+        let (mut pen, mut prev) = (0f32, None);
+        for c in text.chars() {
+            let id = font.glyph_id(c);
+            if let Some(p) = prev {
+                pen += scaled.kern(p, id);
+            }
+            prev = Some(id);
+            if let Some(q) = font.outline_glyph(id.with_scale_and_position(size, ab_glyph::point(pen, 0.0))) {
+                let r = q.px_bounds();
+                // Vertical placement as plotters' (its text boxes assume it).
+                let (x0, y0) = (r.min.x.round() as i32, (size / 2.0 + r.min.y) as i32);
+                q.draw(|x, y, a| pixels.push((x0 + x as i32, y0 + y as i32, a)));
+            }
+            pen += scaled.h_advance(id);
+        }
+        let trans = style.transform();
+        let (w, h) = self.get_size();
+        for (x, y, a) in pixels {
+            let (x, y) = trans.transform(x + dx - min_x, y + dy - min_y);
+            let (x, y) = (pos.0 + x, pos.1 + y);
+            if x >= 0 && x < w as i32 && y >= 0 && y < h as i32 {
+                self.0.draw_pixel((x, y), color.mix(a as f64))?;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A rendered figure: its file stem, caption and SVG text (for inlining).
 pub struct Figure {
     pub name: String,
@@ -80,7 +199,7 @@ pub fn save(
     let png = dir.join(format!("{name}.png"));
     let tmp = tcs_campaign::fsio::temp_path_for(&png).map_err(crate::input::fs_error)?;
     {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        let root = TextFix(BitMapBackend::new(&tmp, size)).into_drawing_area();
         plot.draw(&root)?;
         root.present()?;
     }
@@ -454,7 +573,7 @@ fn pieces<'a>(pts: &'a [(f64, f64)], px: &[(i32, i32)], jump: Option<f64>) -> Ve
 
 /// The width of a legend column for these labels (DejaVu Sans 14 px).
 fn legend_width(labels: impl Iterator<Item = usize>) -> u32 {
-    (labels.max().unwrap_or(0) as u32 * 8 + 48).clamp(120, 340)
+    (labels.max().unwrap_or(0) as u32 * 8 + 48).clamp(120, 390)
 }
 
 /// A legend column: one entry per line, with a note under it.
@@ -523,7 +642,7 @@ where
     if entries.is_empty() && note.is_empty() {
         return Ok((body, None));
     }
-    let w = legend_width(entries.iter().map(|e| e.0.chars().count().min(40)));
+    let w = legend_width(entries.iter().map(|e| e.0.chars().count().min(42)));
     let (plot, leg) = body.split_horizontally(body.dim_in_pixel().0.saturating_sub(w));
     Ok((plot, Some(leg)))
 }
