@@ -745,22 +745,26 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
         names.push("any".into());
         let mut series = Vec::new();
         let mut safe = Vec::new();
+        let thrusts = rows.len();
         for r in &names {
+            let mut missing = Vec::new();
             let pts: Vec<(f64, f64)> = rows
                 .iter()
                 .filter_map(|a| {
                     let b = if r == "any" { Some(&a.any) } else { a.per_risk.get(r) }?;
-                    match b.critical {
-                        Some(c) => Some((a.thrust_n, c)),
-                        None => {
-                            safe.push(format!("{} at {} N", r.replace('_', " "), sig3(a.thrust_n)));
-                            None
-                        }
+                    if b.critical.is_none() {
+                        missing.push(sig3(a.thrust_n));
                     }
+                    Some((a.thrust_n, b.critical?))
                 })
                 .collect();
             let label = if r == "any" { "any counted risk".to_string() } else { r.replace('_', " ") };
-            series.push((label, pts));
+            if !missing.is_empty() {
+                let at = if missing.len() == thrusts { String::new() } else { format!(" at {} N", missing.join(", ")) };
+                safe.push(format!("{label}{at}"));
+            }
+            // A risk never seen has no legend entry (the note names it).
+            series.push((if pts.is_empty() { String::new() } else { label }, pts));
         }
         let mut styles = vec![Style::default(); series.len()];
         if let Some(s) = styles.last_mut() {
@@ -768,10 +772,11 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
         }
         let words = strip_unit(&field_label(&first.field));
         let dir_word = if first.direction < 0.0 { ", negative direction" } else { "" };
+        let end = first.range[1];
         let note = if safe.is_empty() {
             String::new()
         } else {
-            format!("no risk up to {} {}: {}", sig3(first.range[1]), first.unit, safe.join(", "))
+            format!("No risk up to {} {}: {}.", sig3(end), first.unit, safe.join("; "))
         };
         figs.push(save(
             out,
@@ -788,6 +793,8 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
                 series,
                 styles,
                 markers: true,
+                thresholds: vec![(format!("end of the scanned range, {} {}", sig3(end), first.unit), end)],
+                y_range: Some((0.0, 1.06 * end)),
                 note,
                 ..Default::default()
             },
