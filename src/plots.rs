@@ -253,6 +253,10 @@ pub fn tick(v: &f64) -> String {
     if !v.is_finite() {
         return String::new();
     }
+    // Round-off residue of a tick at zero (-5.551e-17) is zero.
+    if v.abs() < 1e-10 {
+        return "0".into();
+    }
     if v != 0.0 && (v.abs() >= 1e6 || v.abs() < 1e-4) {
         let s = format!("{v:.3e}");
         let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
@@ -744,6 +748,10 @@ pub struct Heat {
     /// values[ix][iy]: the value (None: no runs), and the cell's label.
     pub values: Vec<Vec<(Option<f64>, String)>>,
     pub scale: Scale,
+    /// risk[ix][iy]: the cell's run had the risk (a diverging scale's side,
+    /// whatever the value: a mission-ending risk stops its run exactly at
+    /// the threshold).
+    pub risk: Vec<Vec<bool>>,
 }
 
 impl Data for Heat {
@@ -767,25 +775,25 @@ impl Heat {
         match &self.scale {
             Scale::Probability => (0.0, 1.0),
             Scale::Diverging { threshold, .. } => {
-                let (lo, hi) = range(self.values.iter().flatten().filter_map(|v| v.0).chain([*threshold]));
-                let r = (threshold - lo).max(hi - threshold);
-                (threshold - r, threshold + r)
+                range(self.values.iter().flatten().filter_map(|v| v.0).chain([*threshold]))
             }
         }
     }
 
-    fn color(&self, v: f64) -> RGBColor {
+    /// The colour of value `v` (on the risk side when `risk`): pale at the
+    /// threshold, full at the far end of the value range on each side.
+    fn color(&self, v: f64, risk: Option<bool>) -> RGBColor {
         match &self.scale {
             Scale::Probability => ViridisRGB::get_color(v),
             Scale::Diverging { threshold, risk_above, .. } => {
                 let (lo, hi) = self.bar_range();
-                let t = (v - threshold) / (0.5 * (hi - lo));
-                let t = if *risk_above { t } else { -t };
-                if t >= 0.0 {
-                    lerp(WHITE, RISK, t)
-                } else {
-                    lerp(WHITE, NO_RISK, -t)
-                }
+                let above = v >= *threshold;
+                let t = if above { (v - threshold) / (hi - threshold) } else { (threshold - v) / (threshold - lo) };
+                let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+                let risky = risk.unwrap_or(above == *risk_above);
+                let (pale, full) =
+                    if risky { (lerp(WHITE, RISK, 0.3), RISK) } else { (lerp(WHITE, NO_RISK, 0.3), NO_RISK) };
+                lerp(pale, full, t)
             }
         }
     }
@@ -798,7 +806,7 @@ impl Plot for Heat {
     {
         root.fill(&WHITE)?;
         let body = root.titled(&self.title, ("sans-serif", 20))?;
-        let (main, bar) = body.split_horizontally(body.dim_in_pixel().0.saturating_sub(120));
+        let (main, bar) = body.split_horizontally(body.dim_in_pixel().0.saturating_sub(150));
         let (x0, x1) = (self.x_edges[0], *self.x_edges.last().unwrap());
         let (y0, y1) = (self.y_edges[0], *self.y_edges.last().unwrap());
         let mut chart = ChartBuilder::on(&main)
@@ -819,8 +827,9 @@ impl Plot for Heat {
         for (ix, col) in self.values.iter().enumerate() {
             for (iy, (p, label)) in col.iter().enumerate() {
                 let (a, b) = ((self.x_edges[ix], self.y_edges[iy]), (self.x_edges[ix + 1], self.y_edges[iy + 1]));
+                let risk = self.risk.get(ix).and_then(|c| c.get(iy)).copied();
                 let color = match p {
-                    Some(p) => self.color(*p),
+                    Some(p) => self.color(*p, risk),
                     None => RGBColor(230, 230, 230),
                 };
                 chart.draw_series(std::iter::once(Rectangle::new([a, b], color.filled())))?;
@@ -843,8 +852,8 @@ impl Plot for Heat {
         let mut cb = ChartBuilder::on(&bar)
             .margin_top(20)
             .margin_bottom(60)
-            .margin_right(50)
-            .y_label_area_size(58)
+            .margin_right(70)
+            .y_label_area_size(72)
             .build_cartesian_2d(0.0..1.0, lo..hi)?;
         cb.configure_mesh()
             .disable_mesh()
@@ -857,7 +866,7 @@ impl Plot for Heat {
         let n = 60;
         cb.draw_series((0..n).map(|i| {
             let (a, b) = (lo + (hi - lo) * i as f64 / n as f64, lo + (hi - lo) * (i + 1) as f64 / n as f64);
-            Rectangle::new([(0.0, a), (1.0, b)], self.color(0.5 * (a + b)).filled())
+            Rectangle::new([(0.0, a), (1.0, b)], self.color(0.5 * (a + b), None).filled())
         }))?;
         if let Scale::Diverging { threshold, .. } = &self.scale {
             cb.draw_series(DashedLineSeries::new(

@@ -324,7 +324,7 @@ fn near_thresholds(series: &[crate::plots::Series], thr: Vec<(String, f64)>) -> 
     }
     let span = (hi - lo).max(1e-9 * (1.0 + lo.abs()));
     let named = thr.iter().find(|t| !t.0.is_empty()).map(|t| t.0.clone()).unwrap_or_default();
-    let side = if thr.iter().all(|t| t.1 < lo) { "below" } else { "beyond" };
+    let side = if thr.iter().all(|t| t.1 < lo) { "below" } else { "above" };
     let mut near: Vec<(String, f64)> =
         thr.into_iter().filter(|t| t.1 >= lo - 0.5 * span && t.1 <= hi + 0.5 * span).collect();
     if near.is_empty() {
@@ -494,6 +494,7 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
                         y_edges: ye.clone(),
                         values,
                         scale: Scale::Probability,
+                        risk: vec![],
                     },
                 )?);
             }
@@ -1423,12 +1424,13 @@ fn grid_heatmap(
     fields: &[String],
     spec: &MarginSpec,
 ) -> anyhow::Result<Option<Figure>> {
-    let pts: Vec<(f64, f64, f64)> = level_runs(records, f)
+    let pts: Vec<(f64, f64, f64, bool)> = level_runs(records, f)
         .filter_map(|r| {
             Some((
                 r["values"][&fields[0]].as_f64()?,
                 r["values"][&fields[1]].as_f64()?,
                 r["margins"][spec.key].as_f64()?,
+                r["risks"][spec.risk].is_number(),
             ))
         })
         .filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite())
@@ -1438,23 +1440,27 @@ fn grid_heatmap(
     }
     let uniq = |k: usize| {
         let mut v: Vec<f64> = pts.iter().map(|p| if k == 0 { p.0 } else { p.1 }).collect();
+        v.retain(|x| x.is_finite());
         v.sort_by(f64::total_cmp);
         v.dedup();
         v
     };
     let (xs, ys) = (uniq(0), uniq(1));
     let mut values = vec![vec![(None, String::new()); ys.len()]; xs.len()];
-    for (x, y, m) in &pts {
+    let mut risk = vec![vec![false; ys.len()]; xs.len()];
+    for (x, y, m, r) in &pts {
         let ix = xs.iter().position(|v| v == x).unwrap_or(0);
         let iy = ys.iter().position(|v| v == y).unwrap_or(0);
-        values[ix][iy] = (Some(*m), sig3(*m));
+        values[ix][iy] =
+            (Some(*m), if *r { format!("{}, risk", crate::plots::num(*m)) } else { crate::plots::num(*m) });
+        risk[ix][iy] = *r;
     }
     let stem = format!("grid_{}_{}", spec.stem, thrust_stem(f));
     save(
         out,
         &stem,
         &format!(
-            "{} over the two-field grid at F = {} N, one cell per run: white at the threshold ({}), vermillion on the risk side, blue on the safe side; the label is the value.",
+            "{} over the two-field grid at F = {} N, one cell per run: vermillion where the run had the risk, blue where it did not, pale near the threshold ({}, dashed on the colour bar) and full at the far end of the values; the label is the value.",
             spec.label,
             sig3(f),
             spec.threshold_name
@@ -1472,6 +1478,7 @@ fn grid_heatmap(
                 threshold: spec.threshold,
                 risk_above: spec.risk_above,
             },
+            risk,
         },
     )
     .map(Some)
