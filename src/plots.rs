@@ -510,10 +510,12 @@ impl Lines {
         for (name, y) in &self.thresholds {
             chart.draw_series(DashedLineSeries::new(vec![(x0, *y), (x1, *y)], 9, 5, THRESHOLD.stroke_width(2)))?;
             if self.inline_labels && !name.is_empty() {
-                let (px, py) = chart.backend_coord(&(x1, *y));
+                let (_, py) = chart.backend_coord(&(x1, *y));
                 let (_, top) = chart.backend_coord(&(x1, y1));
                 let (pos, dy) = if py - top < 18 { (VPos::Top, 3) } else { (VPos::Bottom, -3) };
-                area.draw(&Text::new(name.clone(), (px - 4, py + dy), small(pos)))?;
+                chart.draw_series(std::iter::once(
+                    EmptyElement::at((x1, *y)) + Text::new(name.clone(), (-4, dy), small(pos)),
+                ))?;
             }
         }
         for (_, x) in &self.vthresholds {
@@ -647,6 +649,7 @@ where
         return Ok((body, None));
     }
     let w = legend_width(entries.iter().map(|e| e.0.chars().count().min(42)));
+    let w = if note.is_empty() { w } else { w.max(230) };
     let (plot, leg) = body.split_horizontally(body.dim_in_pixel().0.saturating_sub(w));
     Ok((plot, Some(leg)))
 }
@@ -852,8 +855,9 @@ impl Plot for Heat {
         let mut cb = ChartBuilder::on(&bar)
             .margin_top(20)
             .margin_bottom(60)
-            .margin_right(70)
-            .y_label_area_size(72)
+            .margin_left(6)
+            .margin_right(60)
+            .y_label_area_size(84)
             .build_cartesian_2d(0.0..1.0, lo..hi)?;
         cb.configure_mesh()
             .disable_mesh()
@@ -926,6 +930,8 @@ impl Plot for Tornado {
             .disable_y_mesh()
             .y_labels(0)
             .x_desc(&self.x_label)
+            .x_label_formatter(&tick)
+            .light_line_style(WHITE.mix(0.0))
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
             .draw()?;

@@ -442,7 +442,30 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     let specs = margin_specs(&th);
     // The campaign itself (the runner's copy): what was swept, and what the
     // overlay reruns.
-    let camp_typed = tcs_campaign::table::folder_campaign(dir).ok();
+    // Missing: no sweep figures and no overlay (a note says so); damaged:
+    // an error naming the file.
+    let camp_typed = if fsio::open_own(&dir.join(tcs_campaign::runner::CAMPAIGN_COPY)).is_ok_and(|f| f.is_none()) {
+        notes = format!(
+            "{}: missing: the runs to look at are not overlaid (they are rerun from the campaign).",
+            dir.join(tcs_campaign::runner::CAMPAIGN_COPY).display()
+        );
+        None
+    } else {
+        match tcs_campaign::table::folder_campaign(dir) {
+            Ok(c) => Some(c),
+            Err(tcs_campaign::table::TableError::Bad(m)) => {
+                return Err(BadInput(format!("{m}: not a tcs output folder")).into())
+            }
+            Err(e) => return Err(crate::exit::Io(e.to_string()).into()),
+        }
+    };
+    if camp_typed.as_ref().is_some_and(|c| c.hash != map["campaign"]["hash"].as_str().unwrap_or("")) {
+        return Err(BadInput(format!(
+            "{}: belongs to another campaign than risk_map.json: not one tcs output folder",
+            dir.join(tcs_campaign::runner::CAMPAIGN_COPY).display()
+        ))
+        .into());
+    }
     let grid_fields: Vec<String> = camp_typed
         .as_ref()
         .filter(|c| c.file.sampler == tcs_campaign::spec::SamplerKind::Grid)
@@ -1011,7 +1034,7 @@ fn sensitivity(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fi
                 .iter()
                 .map(|p| {
                     (
-                        short(p),
+                        strip_unit(&field_label(p)),
                         o.first[p],
                         o.total[p],
                         o.first_ci95.get(p).copied().unwrap_or(nan),
@@ -1029,7 +1052,15 @@ fn sensitivity(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fi
                     sig3(l.thrust_n)
                 ),
                 (900, 150 + 44 * r.inputs.len() as u32),
-                &Tornado { title: format!("{name} at F = {} N", sig3(l.thrust_n)), x_label: "Sobol' index".into(), rows },
+                &Tornado {
+                    title: format!(
+                        "{} at F = {} N",
+                        if name == "distance_min_m" { "Minimum centroid distance" } else { "Performance of any counted risk" },
+                        sig3(l.thrust_n)
+                    ),
+                    x_label: "Sobol' index".into(),
+                    rows,
+                },
             )?);
         }
     }

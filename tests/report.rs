@@ -317,6 +317,19 @@ fn envelope_and_sweep_reports() {
         assert!(side.contains(&(x, y)), "run at {x}: {y}");
     }
     assert!(!risk.is_empty() && !safe.is_empty(), "the sweep crosses the collision boundary");
+    // A damaged campaign.json: exit 2 naming it; a missing one: the report
+    // without the overlay, saying why.
+    let camp = std::fs::read_to_string(so.join("campaign.json")).unwrap();
+    std::fs::write(so.join("campaign.json"), &camp[..camp.len() / 2]).unwrap();
+    let o = tcs(&["report", so.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("campaign.json"), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::remove_file(so.join("campaign.json")).unwrap();
+    let o = tcs(&["report", so.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = std::fs::read_to_string(so.join("report.html")).unwrap();
+    assert!(html.contains("campaign.json: missing: the runs to look at are not overlaid"));
+    assert!(!html.contains("id=\"fig-runs_to_look_at\""));
     // Not an output folder: exit 2.
     assert_eq!(tcs(&["report", dir.to_str().unwrap()]).status.code(), Some(2));
 }
