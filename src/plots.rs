@@ -632,6 +632,9 @@ fn wrap(s: &str, n: usize) -> Vec<String> {
     out
 }
 
+/// A figure's plot area and its legend column.
+type PlotAndLegend<DB> = (DrawingArea<DB, Shift>, Option<DrawingArea<DB, Shift>>);
+
 /// Splits a figure into its plot and a legend column (when there is a
 /// legend), under the caption.
 fn layout<DB: DrawingBackend>(
@@ -639,7 +642,7 @@ fn layout<DB: DrawingBackend>(
     title: &str,
     entries: &[(String, Mark)],
     note: &str,
-) -> anyhow::Result<(DrawingArea<DB, Shift>, Option<DrawingArea<DB, Shift>>)>
+) -> anyhow::Result<PlotAndLegend<DB>>
 where
     DB::ErrorType: 'static,
 {

@@ -1551,7 +1551,8 @@ fn overlay_figure(
         })
         .collect();
     type Get = fn(&tcs_core::model::Observables) -> f64;
-    let quantities: [(&str, Get, Vec<(String, f64)>); 5] = [
+    type Quantity = (&'static str, Get, Vec<(String, f64)>);
+    let quantities: [Quantity; 5] = [
         (
             "tension (N)",
             |o| o.tether_tension_n,
