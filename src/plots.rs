@@ -504,19 +504,11 @@ impl Lines {
                 chart.draw_series(std::iter::once(Polygon::new(poly, c.mix(0.12).filled())))?;
             }
         }
-        // Thresholds: dashed, named at their right end (above the line, or
-        // below it at the top of the axis).
+        // Thresholds: dashed (named at their right end after the data, or in
+        // the legend).
         let small = |v| ("sans-serif", 13).into_font().color(&THRESHOLD).pos(Pos::new(HPos::Right, v));
-        for (name, y) in &self.thresholds {
+        for (_, y) in &self.thresholds {
             chart.draw_series(DashedLineSeries::new(vec![(x0, *y), (x1, *y)], 9, 5, THRESHOLD.stroke_width(2)))?;
-            if self.inline_labels && !name.is_empty() {
-                let (_, py) = chart.backend_coord(&(x1, *y));
-                let (_, top) = chart.backend_coord(&(x1, y1));
-                let (pos, dy) = if py - top < 18 { (VPos::Top, 3) } else { (VPos::Bottom, -3) };
-                chart.draw_series(std::iter::once(
-                    EmptyElement::at((x1, *y)) + Text::new(name.clone(), (-4, dy), small(pos)),
-                ))?;
-            }
         }
         for (_, x) in &self.vthresholds {
             chart.draw_series(DashedLineSeries::new(vec![(*x, y0), (*x, y1)], 9, 5, THRESHOLD.stroke_width(2)))?;
@@ -533,6 +525,19 @@ impl Lines {
             if self.markers || s.scatter {
                 chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, c.filled())))?;
             }
+        }
+        // Threshold names over the data, on a pale box.
+        for (name, y) in self.thresholds.iter().filter(|t| self.inline_labels && !t.0.is_empty()) {
+            let (_, py) = chart.backend_coord(&(x1, *y));
+            let (_, top) = chart.backend_coord(&(x1, y1));
+            let (pos, dy) = if py - top < 18 { (VPos::Top, 3) } else { (VPos::Bottom, -3) };
+            let w = 7 * name.chars().count() as i32 + 6;
+            let (a, b) = if dy > 0 { (dy - 1, dy + 15) } else { (dy - 15, dy + 1) };
+            chart.draw_series(std::iter::once(
+                EmptyElement::at((x1, *y))
+                    + Rectangle::new([(-6 - w, a), (-2, b)], WHITE.mix(0.8).filled())
+                    + Text::new(name.clone(), (-4, dy), small(pos)),
+            ))?;
         }
         for (gi, (t, _)) in groups.iter().enumerate() {
             chart.draw_series(DashedLineSeries::new(vec![(*t, y0), (*t, y1)], 4, 4, EVENT.stroke_width(1)))?;
@@ -859,7 +864,7 @@ impl Plot for Heat {
             .margin_top(20)
             .margin_bottom(60)
             .margin_left(6)
-            .margin_right(60)
+            .margin_right(32)
             .y_label_area_size(84)
             .build_cartesian_2d(0.0..1.0, lo..hi)?;
         cb.configure_mesh()

@@ -609,7 +609,7 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
         })
         .collect();
     let mut summary = format!("<h2>Risk probabilities (95% Wilson interval)</h2>\n{}", table(&header, &rows));
-    summary += &drill.html(dir);
+    summary += &drill.html(dir, figs.iter().any(|f| f.name == "runs_to_look_at"));
     if !notes.is_empty() {
         let _ = writeln!(summary, "<p>{}</p>", esc(&notes));
     }
@@ -704,12 +704,17 @@ impl Drill {
         Some((f64::from_bits(key), runs))
     }
 
-    fn html(&self, dir: &Path) -> String {
+    fn html(&self, dir: &Path, overlay: bool) -> String {
         if self.worst.is_empty() {
             return String::new();
         }
-        let mut h = String::from(
-            "<h2>Runs to look at</h2>\n<p>Per thrust level, the worst run of each deciding margin and the first runs of each risk (earliest first time). Rerun any of them, with its time series and scenario file, by the command given.</p>\n",
+        let overlaid = if overlay {
+            format!(" The figure \"Runs to look at\" below overlays the time histories of those of one thrust level (at most {OVERLAY_MAX_RUNS}).")
+        } else {
+            String::new()
+        };
+        let mut h = format!(
+            "<h2>Runs to look at</h2>\n<p>Per thrust level, the worst run of each deciding margin and the first runs of each risk (earliest first time). Rerun any of them, with its time series and scenario file, by the command given.{overlaid}</p>\n",
         );
         let cmd = |i: u64| format!("tcs campaign rerun {} --index {i} --plot", dir.display());
         for (key, w) in &self.worst {
