@@ -1,7 +1,10 @@
-//! Figures (plotters), each written as SVG and PNG: line plots with bands
-//! and threshold lines, heatmaps with counts, histograms. Colours: the
-//! Okabe–Ito palette for lines (colour-blind safe), viridis for heatmaps.
-//! Text uses the bundled DejaVu Sans, so PNGs render the same everywhere.
+//! Figures (plotters), each written as SVG and PNG with its data as JSON:
+//! line plots with error bars or bands, dashed threshold lines and event
+//! markers, small multiples over a shared time axis, heatmaps (probability
+//! or a margin diverging at its threshold), tornado charts. Legends lie in a
+//! column beside the plot. Colours: the Okabe–Ito palette for lines
+//! (colour-blind safe), viridis for probability heatmaps. Text uses the
+//! bundled DejaVu Sans, so PNGs render the same everywhere.
 
 use std::path::Path;
 use std::sync::Once;

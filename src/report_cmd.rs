@@ -795,10 +795,21 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
             // A risk never seen has no legend entry (the note names it).
             series.push((if pts.is_empty() { String::new() } else { label }, pts));
         }
-        let mut styles = vec![Style::default(); series.len()];
-        if let Some(s) = styles.last_mut() {
-            s.color = Some(plotters::style::RGBColor(0, 0, 0));
+        // "any" drawn first, under the risks it is the minimum of.
+        let mut styles: Vec<Style> = (0..series.len())
+            .map(|i| Style {
+                color: Some(crate::plots::PALETTE[i % crate::plots::PALETTE.len()]),
+                ..Default::default()
+            })
+            .collect();
+        if let (Some(any), Some(st)) = (series.pop(), styles.last_mut()) {
+            st.color = Some(plotters::style::RGBColor(0, 0, 0));
+            series.insert(0, any);
+            styles.rotate_right(1);
         }
+        let (f0, f1) =
+            typed.thrust_n.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, f| (a.0.min(*f), a.1.max(*f)));
+        let pad = if f1 > f0 { 0.06 * (f1 - f0) } else { 0.5 * (1.0 + f0.abs()) };
         let words = strip_unit(&field_label(&first.field));
         let dir_word = if first.direction < 0.0 { ", negative direction" } else { "" };
         let end = first.range[1];
@@ -824,6 +835,7 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
                 markers: true,
                 thresholds: vec![(format!("end of the scanned range, {} {}", sig3(end), first.unit), end)],
                 y_range: Some((0.0, 1.06 * end)),
+                x_range: f0.is_finite().then_some((f0 - pad, f1 + pad)),
                 note,
                 ..Default::default()
             },
