@@ -476,8 +476,11 @@ impl Lines {
             .y_label_area_size(78)
             .build_cartesian_2d(x0..x1, y0..y1)?;
         let no_tick = |_: &f64| String::new();
+        // Fewer y ticks on a short panel, so that its labels do not crowd.
+        let y_ticks = if area.dim_in_pixel().1 < 260 { 5 } else { 10 };
         chart
             .configure_mesh()
+            .y_labels(y_ticks)
             .x_desc(if x_axis { self.x_label.as_str() } else { "" })
             .y_desc(&self.y_label)
             .x_label_formatter(if x_axis { &tick } else { &no_tick })

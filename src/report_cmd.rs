@@ -421,9 +421,6 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     let mut figs = Vec::new();
     let mut notes = String::new();
     // P(risk) against thrust, the campaign's central figure.
-    if !levels.is_empty() {
-        figs.push(prisk_figure(out, &levels, &counted)?);
-    }
     // The journal, read once (runs with margins only).
     let mut records: Vec<Value> = Vec::new();
     if let Ok(Some(text)) = fsio::read_own(&dir.join("runs.jsonl"), MAX_OUTPUT_READ_BYTES) {
@@ -471,12 +468,20 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
         .filter(|c| c.file.sampler == tcs_campaign::spec::SamplerKind::Grid)
         .map(|c| c.dims.iter().map(|d| d.path.clone()).collect())
         .unwrap_or_default();
+    let is_grid = camp_typed.as_ref().is_some_and(|c| c.file.sampler == tcs_campaign::spec::SamplerKind::Grid);
+    // P(risk) against thrust (not of a grid: the share of a grid's points
+    // with a risk is not a probability).
+    if !levels.is_empty() && !is_grid {
+        figs.insert(0, prisk_figure(out, &levels, &counted)?);
+    }
     let f64s = |v: &Value| -> Vec<f64> { v.as_array().into_iter().flatten().filter_map(Value::as_f64).collect() };
     if grid_fields.len() == 1 && !records.is_empty() {
         for l in &levels {
             let f = l["thrust_n"].as_f64().unwrap_or(0.0);
-            figs.push(sweep_figure(out, &records, f, &grid_fields[0], &specs)?);
+            figs.push(sweep_figure(out, &records, Some(f), &grid_fields[0], &specs)?);
         }
+    } else if is_grid && grid_fields.is_empty() && levels.len() > 1 && !records.is_empty() {
+        figs.push(sweep_figure(out, &records, None, "thrust_n", &specs)?);
     } else if grid_fields.len() == 2 && !records.is_empty() {
         for l in &levels {
             let f = l["thrust_n"].as_f64().unwrap_or(0.0);
@@ -568,7 +573,7 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     }
     // Margin distributions: empirical CDFs per thrust level (not of a grid:
     // its runs are not a sample of anything).
-    if !records.is_empty() && grid_fields.is_empty() {
+    if !records.is_empty() && !is_grid {
         for spec in &specs {
             if let Some(fig) = cdf_figure(out, &records, &levels, spec)? {
                 figs.push(fig);
@@ -1412,42 +1417,52 @@ fn verdict_panel(pts: &[(f64, f64, bool)], spec: &MarginSpec, x_label: &str) -> 
 
 /// A one-field sweep at thrust `f`: each deciding margin against the swept
 /// value, each run coloured by the verdict of that margin's risk.
-fn sweep_figure(out: &Path, records: &[Value], f: f64, field: &str, specs: &[MarginSpec]) -> anyhow::Result<Figure> {
+fn sweep_figure(
+    out: &Path,
+    records: &[Value],
+    f: Option<f64>,
+    field: &str,
+    specs: &[MarginSpec],
+) -> anyhow::Result<Figure> {
     let mut panels = Vec::new();
     let mut notes = Vec::new();
+    // A field's value, or (f = None: a grid over thrust alone) the thrust.
+    let x_of = |r: &Value| if f.is_some() { r["values"][field].as_f64() } else { r["thrust_n"].as_f64() };
+    let x_label = if f.is_some() { field_label(field) } else { "Thrust F (N)".to_string() };
     for spec in specs {
-        let mut pts: Vec<(f64, f64, bool)> = level_runs(records, f)
-            .filter_map(|r| {
-                Some((
-                    r["values"][field].as_f64()?,
-                    r["margins"][spec.key].as_f64()?,
-                    r["risks"][spec.risk].is_number(),
-                ))
-            })
+        let mut pts: Vec<(f64, f64, bool)> = records
+            .iter()
+            .filter(|r| f.is_none() || r["thrust_n"].as_f64() == f)
+            .filter_map(|r| Some((x_of(r)?, r["margins"][spec.key].as_f64()?, r["risks"][spec.risk].is_number())))
             .filter(|p| p.0.is_finite() && p.1.is_finite())
             .collect();
         if pts.is_empty() {
             continue;
         }
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let p = verdict_panel(&pts, spec, &field_label(field));
+        let p = verdict_panel(&pts, spec, &x_label);
         if !p.note.is_empty() {
             notes.push(format!("{}: {}", spec.short, p.note));
         }
         panels.push(p);
     }
     let n = panels.len().max(1) as u32;
-    let stem = thrust_stem(f);
+    let (stem, what, title) = match f {
+        Some(f) => (
+            thrust_stem(f),
+            format!("Sweep of {} at F = {} N", x_label.to_lowercase(), sig3(f)),
+            format!("Margins against the swept value, F = {} N", sig3(f)),
+        ),
+        None => ("thrust".to_string(), "Sweep of the thrust".to_string(), "Margins against thrust".to_string()),
+    };
     save(
         out,
         &format!("sweep_{stem}"),
         &format!(
-            "Sweep of {} at F = {} N: each deciding margin against the swept value, one point per run, vermillion where that margin's risk occurred, blue where it did not; dashed: the risk threshold (named in the legend; not drawn when far from every run).",
-            field_label(field).to_lowercase(),
-            sig3(f)
+            "{what}: each deciding margin against the swept value, one point per run, vermillion where that margin's risk occurred, blue where it did not; dashed: the risk threshold (named at the line's end; not drawn when far from every run)."
         ),
         (1000, 70 + 150 * n),
-        &Panels { title: format!("Margins against the swept value, F = {} N", sig3(f)), panels, note: notes.join("; ") },
+        &Panels { title, panels, note: notes.join("; ") },
     )
 }
 

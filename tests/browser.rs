@@ -154,7 +154,7 @@ fn every_figure_kind_renders_in_headless_chromium() {
     let pages: [(&str, &[&str]); 7] = [
         ("sim", &["tensions", "elongation", "swing", "euler", "psi", "distance"]),
         ("campaign", &["prisk_thrust", "heatmap_any_2", "cdf_distance_min", "cdf_psi1_max", "runs_to_look_at"]),
-        ("sweep", &["prisk_thrust", "sweep_2", "runs_to_look_at"]),
+        ("sweep", &["sweep_2", "runs_to_look_at"]),
         ("grid", &["grid_distance_min_2"]),
         ("envelope", &["critical_0", "plane_0", "probabilistic"]),
         ("rare", &["rare_levels"]),

@@ -317,6 +317,29 @@ fn envelope_and_sweep_reports() {
         assert!(side.contains(&(x, y)), "run at {x}: {y}");
     }
     assert!(!risk.is_empty() && !safe.is_empty(), "the sweep crosses the collision boundary");
+    // A grid's share of points with a risk is not a probability: no P(risk)
+    // figure and no CDFs.
+    assert!(!so.join("figures/prisk_thrust.png").exists() && !so.join("figures/cdf_distance_min.png").exists());
+    // A grid over thrust alone: the margins against thrust, one point per level.
+    let thr = dir.join("t.json");
+    std::fs::write(
+        &thr,
+        r#"{"name": "rep_thrust", "seed": 1, "thrust_n": [0.5, 2, 10], "sampler": "grid", "base": {"duration_s": 60},
+            "dispersions": {"deviation.rel_velocity_m_s.y": {"fixed": -1}}}"#,
+    )
+    .unwrap();
+    let to = dir.join("thrust");
+    assert!(tcs(&["campaign", "run", thr.to_str().unwrap(), "--out", to.to_str().unwrap(), "--quiet"])
+        .status
+        .success());
+    assert!(tcs(&["report", to.to_str().unwrap()]).status.success());
+    check_report(&to, &["sweep_thrust"]);
+    let st = fig_data(&to, "sweep_thrust");
+    let dist = &st["panels"][0];
+    let mut xs: Vec<f64> = points(&dist["series"][1]).iter().chain(&points(&dist["series"][2])).map(|p| p.0).collect();
+    xs.sort_by(f64::total_cmp);
+    assert_eq!(xs, vec![0.5, 2.0, 10.0]);
+    assert_eq!(dist["x_label"], "Thrust F (N)");
     // A damaged campaign.json: exit 2 naming it; a missing one: the report
     // without the overlay, saying why.
     let camp = std::fs::read_to_string(so.join("campaign.json")).unwrap();
