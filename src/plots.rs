@@ -375,6 +375,7 @@ impl Data for Lines {
             "series": self.series.iter().map(|(n, p)| serde_json::json!({"name": n, "points": p})).collect::<Vec<_>>(),
             "bands": self.bands.iter().map(|(i, b)| serde_json::json!({"series": i, "points": b})).collect::<Vec<_>>(),
             "thresholds": self.thresholds, "vthresholds": self.vthresholds, "events": self.events,
+            "note": self.note,
         })
     }
 }
@@ -695,7 +696,10 @@ pub struct Panels {
 
 impl Data for Panels {
     fn data(&self) -> serde_json::Value {
-        serde_json::json!({"title": self.title, "panels": self.panels.iter().map(Data::data).collect::<Vec<_>>()})
+        serde_json::json!({
+            "title": self.title, "note": self.note,
+            "panels": self.panels.iter().map(Data::data).collect::<Vec<_>>(),
+        })
     }
 }
 

@@ -582,7 +582,7 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     }
     // The runs to look at, rerun with their time series and overlaid.
     if let Some(c) = &camp_typed {
-        match overlay_figure(out, c, &drill, &th)? {
+        match overlay_figure(out, c, &drill, &th, &records)? {
             Ok(fig) => figs.push(fig),
             Err(note) => notes = note,
         }
@@ -1562,6 +1562,7 @@ fn overlay_figure(
     c: &tcs_campaign::Campaign,
     drill: &Drill,
     th: &Thresholds,
+    records: &[Value],
 ) -> anyhow::Result<Result<Figure, String>> {
     use rayon::prelude::*;
     let Some((f, runs)) = drill.overlay_runs() else { return Ok(Err(String::new())) };
@@ -1573,14 +1574,25 @@ fn overlay_figure(
                 .into(),
         ));
     }
-    let reruns: Vec<(u64, String, Vec<tcs_core::model::Observables>, bool)> = runs
+    let reruns: Vec<(u64, String, Vec<tcs_core::model::Observables>, Value)> = runs
         .par_iter()
         .map(|(i, why)| {
             let dt = sampler.scenario(&sampler.run(*i)).map(|s| s.t_end_s() / OVERLAY_SAMPLES).unwrap_or(1.0);
             let mut rec = tcs_core::sim::Recorder::default();
             let e = tcs_campaign::record::execute_observed(&sampler, *i, stop, Some(dt), &mut rec);
-            (*i, why.clone(), rec.samples, e.metrics.is_some())
+            let margins = serde_json::to_value(tcs_campaign::runner::readable(e.record))
+                .map(|v| v["margins"].clone())
+                .unwrap_or(Value::Null);
+            (*i, why.clone(), rec.samples, margins)
         })
+        .collect();
+    // Each rerun against its journal line: the same margins, value for value.
+    let differ: Vec<String> = reruns
+        .iter()
+        .filter(|(i, _, _, m)| {
+            records.iter().find(|r| r["index"].as_u64() == Some(*i)).is_none_or(|r| &r["margins"] != m)
+        })
+        .map(|r| r.0.to_string())
         .collect();
     type Get = fn(&tcs_core::model::Observables) -> f64;
     type Quantity = (&'static str, Get, Vec<(String, f64)>);
@@ -1644,7 +1656,15 @@ fn overlay_figure(
             sig3(f)
         ),
         (1000, 900),
-        &Panels { title: format!("Runs to look at, F = {} N", sig3(f)), panels, note: far.join("; ") },
+        &Panels {
+            title: format!("Runs to look at, F = {} N", sig3(f)),
+            panels,
+            note: if differ.is_empty() {
+                far.join("; ")
+            } else {
+                format!("NOT REPRODUCED (margins differ from runs.jsonl): run {}. {}", differ.join(", "), far.join("; "))
+            },
+        },
     )
     .map(Ok)
 }

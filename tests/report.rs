@@ -249,6 +249,8 @@ fn campaign_report_draws_prisk_heatmaps_cdfs_and_the_runs_to_look_at() {
         }
     }
     assert!(collided > 0, "the campaign has collisions, and the first one is overlaid");
+    let note = o["note"].as_str().expect("the figure's note");
+    assert!(!note.contains("NOT REPRODUCED"), "every overlaid run reproduces its journal line: {note}");
 }
 
 #[test]
