@@ -533,15 +533,18 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
             let f = l["thrust_n"].as_f64().unwrap_or(0.0);
             let mut series = Vec::new();
             let mut bands = Vec::new();
-            for r in &all_risks {
-                if r != "any" && l["risks"][r]["count"].as_u64().unwrap_or(0) == 0 {
-                    continue;
-                }
+            let shown: Vec<&String> =
+                all_risks.iter().filter(|r| *r == "any" || l["risks"][r]["count"].as_u64().unwrap_or(0) > 0).collect();
+            let span = edges.last().copied().unwrap_or(1.0) - edges.first().copied().unwrap_or(0.0);
+            let k = shown.len() as f64;
+            for (ri, r) in shown.iter().enumerate() {
+                // Side by side (0.8% of the axis apart), as in prisk_thrust.
+                let dx = (ri as f64 - 0.5 * (k - 1.0)) * 0.008 * span;
                 let mut pts = Vec::new();
                 let mut band = Vec::new();
                 for c in l["cells"].as_array().into_iter().flatten() {
                     let i = c["index"][0].as_u64().unwrap_or(0) as usize;
-                    let x = 0.5 * (edges[i] + edges[i + 1]);
+                    let x = 0.5 * (edges[i] + edges[i + 1]) + dx;
                     if let (Some(p), Some(w)) =
                         (c["risks"][r]["probability"].as_f64(), c["risks"][r]["wilson95"].as_array())
                     {
@@ -550,18 +553,23 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
                     }
                 }
                 bands.push((series.len(), band));
-                series.push((r.replace('_', " "), pts));
+                series.push((if *r == "any" { "any counted risk".to_string() } else { r.replace('_', " ") }, pts));
+            }
+            let mut styles = vec![Style::default(); series.len()];
+            if let Some(s) = styles.last_mut() {
+                s.color = Some(plotters::style::RGBColor(0, 0, 0));
             }
             figs.push(save(
                 out,
                 &format!("binned_{}", f.to_string().replace('.', "p")),
-                &format!("Risk probability per risk-map bin at F = {} N, with 95% Wilson intervals.", sig3(f)),
+                &format!("Risk probability per risk-map bin at F = {} N, with 95% Wilson intervals (the risks side by side, 0.8% of the axis apart, around each bin's centre).", sig3(f)),
                 (1000, 520),
                 &Lines {
                     title: format!("Risk probability per bin, F = {} N", sig3(f)),
                     x_label: field_label(axes[0]["field"].as_str().unwrap_or("")),
                     y_label: "Probability".into(),
                     series,
+                    styles,
                     bands,
                     whiskers: true,
                     markers: true,
