@@ -173,7 +173,14 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
     let name = scenario["name"].as_str().unwrap_or("simulation").to_string();
     let mut figs = Vec::new();
     let events = crate::plots::run_events(&metrics);
-    let plot = |title: &str, y: &str, s: Vec<crate::plots::Series>, thr: Vec<(String, f64)>| {
+    let plot = |title: &str, y: &str, mut s: Vec<crate::plots::Series>, thr: Vec<(String, f64)>| {
+        // A series that stays at zero lies under the others: its legend
+        // entry says so.
+        for (name, pts) in &mut s {
+            if !pts.is_empty() && pts.iter().all(|p| p.1.abs() <= 1e-9) {
+                name.push_str(", 0 throughout");
+            }
+        }
         // A threshold far from the data would flatten it: drawn only when
         // near, named in a note otherwise.
         let (thr, note) = near_thresholds(&s, thr);
