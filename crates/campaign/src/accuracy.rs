@@ -44,8 +44,8 @@
 //! time spreads over more than 1e-3 s, or its deciding margin over more
 //! than its tol ([`risk_ill_conditioned`], [`verdict_check`]). Measured:
 //! in the nightly campaign the runs whose verdicts move are chaotic ones —
-//! run 199's collision comes at 1127–1151 s across 8 members, and the
-//! default tolerance (and 1e-9, 2e-9) miss or find it as the members do.
+//! run 199's collision comes at 1127–1151 s across 8 members, and
+//! rtol 1e-9 and 2e-9 find it where 3e-9, 5e-9 and 1e-8 pass at 23–32 m.
 
 use rayon::prelude::*;
 use serde::Serialize;

@@ -23,26 +23,30 @@
 //!   (`Model::jacobian`, all rows, checked entry by entry against finite
 //!   differences) and a structured solve (positions eliminated, one 12×12
 //!   LU per step). Dense output: Steinebach's 4th-order interpolant.
-//!   Default rtol = atol = 5e-9, the node's states weighted 0.01 in the
+//!   Default rtol = atol = 3e-9, the node's states weighted 0.01 in the
 //!   error norm while every cable is taut (`Tolerance::node_error_weight`).
-//!   The default is chosen by the **accuracy contract**
+//!   The default is held to the **accuracy contract**
 //!   (`tcs_campaign::accuracy`, README "Speed"): every metric within
 //!   max(1e-4 relative, a decision-scale floor per kind: 1e-3°, 1e-4 N,
 //!   1e-4 m, 1e-3 s, ...) of DOPRI5 at 1000× tighter tolerance, a metric
 //!   that an ensemble of tight runs with 1e-9 relative initial-state
 //!   perturbations spreads wider than that (ill-conditioned) within the
 //!   ensemble's range, and the nightly campaign's verdicts unchanged but
-//!   for runs the ensemble shows to be ill-conditioned. 5e-9 is the
-//!   loosest round value that keeps every well-conditioned metric of
-//!   S1–S4 and the reference state within half its tolerance (`tcs bench
-//!   --method rodas5p`: S3's summed bridle slack time 0.49, S1's tether
-//!   slack time 0.41); 1e-8 breaks it on S3 (1.08: the summed bridle slack
-//!   time of its repeated slack, and its tug-attitude maximum). The
-//!   contract replaced one of 1e-4 relative or 1e-6 absolute everywhere,
-//!   which the reference state's 1e-4° tug-attitude maximum bound at 3e-9.
-//!   What did not pay: weighting the relative velocity or the node's
-//!   states 0.1 in every phase (12–17% fewer steps, but S3 then at 0.83
-//!   of its tolerance at 5e-9 and failing at 4e-9).
+//!   for runs the ensemble shows to be ill-conditioned. The contract
+//!   alone would allow 5e-9 (`tcs bench --method rodas5p --rtol 5e-9`:
+//!   every well-conditioned metric of S1–S4 within half its tolerance, S3
+//!   0.49; nightly: 5 of 450 verdicts differ, all ill-conditioned; 12–22%
+//!   fewer steps), and 1e-8 breaks it on S3 (1.08: the summed bridle slack
+//!   time of its repeated slack). 5e-9 was not taken: two of the 300 runs
+//!   of the shipped dispersion campaign (indices 2 and 67) then end in
+//!   cable chatter, over 1 000 000 slack/taut switches by ~1000 s, that
+//!   3e-9 integrates (run 2: 189 282 switches in 218 006 steps) — a bridle
+//!   held at its natural length, which the driver steps through switch by
+//!   switch instead of as a sliding mode. A looser default needs that
+//!   sliding mode first. What did not pay either: weighting the relative
+//!   velocity or the node's states 0.1 in every phase (12–17% fewer
+//!   steps, but S3 then at 0.83 of its tolerance at 5e-9 and failing at
+//!   4e-9).
 //! - **DOPRI5** (`tolerance.method = "dopri5"`; Dormand & Prince 1980;
 //!   Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.5) with FSAL,
 //!   Shampine's 4th-order continuous extension (Hairer's `contd5`),
