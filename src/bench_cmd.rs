@@ -135,6 +135,27 @@ pub fn run(repo: &Path, o: &BenchOptions) -> anyhow::Result<i32> {
     if let Some(bad) = o.only.iter().find(|x| !scenarios.iter().any(|(k, ..)| k == x)) {
         return Err(exit::BadInput(format!("--scenario: unknown scenario `{bad}` (s1, s2, s3, s4)")).into());
     }
+    // The verdict campaign is read and checked before any row runs.
+    let verdict_campaign = match o.verdicts {
+        None => None,
+        Some(path) => {
+            let mut c = crate::campaign_cmd::load(path)?;
+            if c.total_runs() > accuracy::MAX_VERDICT_RUNS {
+                return Err(exit::BadInput(format!(
+                    "--verdicts {}: {} runs; the verdict check takes at most {} (a default and a tight run each)",
+                    path.display(),
+                    c.total_runs(),
+                    accuracy::MAX_VERDICT_RUNS
+                ))
+                .into());
+            }
+            if let Some(r) = o.rtol {
+                // The campaign's base at the tolerance under test.
+                set_rtol(&mut c, r).map_err(|e| exit::BadInput(format!("--verdicts {}: {e}", path.display())))?;
+            }
+            Some((path, c))
+        }
+    };
     let ns = rhs_ns();
     let rtol = o.rtol.unwrap_or(tcs_core::params::Tolerance::default().rtol);
     let mut rows = Vec::new();
@@ -227,15 +248,9 @@ pub fn run(repo: &Path, o: &BenchOptions) -> anyhow::Result<i32> {
             rows.push(row);
         }
     }
-    let verdicts = match o.verdicts {
+    let verdicts = match verdict_campaign {
         None => None,
-        Some(path) => {
-            let c = crate::campaign_cmd::load(path)?;
-            let mut c = c;
-            if let Some(r) = o.rtol {
-                // The campaign's base at the tolerance under test.
-                set_rtol(&mut c, r)?;
-            }
+        Some((path, c)) => {
             let done = std::sync::atomic::AtomicU64::new(0);
             let total = c.total_runs();
             let quiet = o.json;
@@ -297,14 +312,22 @@ pub fn run(repo: &Path, o: &BenchOptions) -> anyhow::Result<i32> {
     Ok(exit::OK)
 }
 
-/// Sets the base scenario's rtol and atol of a loaded campaign.
-fn set_rtol(c: &mut tcs_campaign::Campaign, r: f64) -> anyhow::Result<()> {
-    let base = c.base_value.as_object_mut().ok_or_else(|| anyhow::anyhow!("campaign base is not an object"))?;
-    let tol = base.entry("tolerance").or_insert_with(|| serde_json::json!({}));
-    if let Some(t) = tol.as_object_mut() {
-        t.insert("rtol".into(), serde_json::json!(r));
-        t.insert("atol".into(), serde_json::json!(r));
+/// Sets the base scenario's rtol and atol of a loaded campaign (`--rtol`
+/// with `--verdicts`); a campaign that disperses either is refused.
+fn set_rtol(c: &mut tcs_campaign::Campaign, r: f64) -> Result<(), String> {
+    if c.dims
+        .iter()
+        .map(|d| d.path.as_str())
+        .chain(c.fixed.iter().map(|f| f.0.as_str()))
+        .any(|p| p == "tolerance.rtol" || p == "tolerance.atol")
+    {
+        return Err("the campaign disperses tolerance.rtol or atol, which --rtol would set".into());
     }
+    let base = c.base_value.as_object_mut().ok_or("the campaign's base is not an object")?;
+    let tol = base.entry("tolerance").or_insert_with(|| serde_json::json!({}));
+    let t = tol.as_object_mut().ok_or("the campaign's base tolerance is not an object")?;
+    t.insert("rtol".into(), serde_json::json!(r));
+    t.insert("atol".into(), serde_json::json!(r));
     Ok(())
 }
 

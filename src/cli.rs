@@ -76,7 +76,8 @@ pub enum Command {
         /// Print JSON.
         #[arg(long)]
         json: bool,
-        /// Skip S4 and the accuracy check.
+        /// Skip S4 and the accuracy check of the scenarios (a `--verdicts`
+        /// check still runs).
         #[arg(long)]
         quick: bool,
         /// Methods to run (dopri5, ros34pw2, rodas5p); default all.

@@ -191,6 +191,13 @@ pub fn save(
         ))
         .into());
     }
+    if std::fs::symlink_metadata(dir).is_ok_and(|m| !m.is_dir()) {
+        return Err(crate::exit::BadInput(format!(
+            "{}: exists and is not a folder; tcs writes its figures into a folder of that name: move it",
+            dir.display()
+        ))
+        .into());
+    }
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut svg = String::new();
     {

@@ -428,14 +428,53 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     let mut figs = Vec::new();
     let mut notes = String::new();
     // P(risk) against thrust, the campaign's central figure.
-    // The journal, read once (runs with margins only).
+    // The journal, read once (runs with margins only; as in the runner's
+    // `read_journal`, the first line of an index wins and a damaged last
+    // line is a torn write). A missing journal leaves the CDFs and the runs
+    // to look at out (a note says so); an unreadable one, or a damaged
+    // line before the last, is an error naming it.
+    let journal = dir.join("runs.jsonl");
     let mut records: Vec<Value> = Vec::new();
-    if let Ok(Some(text)) = fsio::read_own(&dir.join("runs.jsonl"), MAX_OUTPUT_READ_BYTES) {
-        let text = String::from_utf8_lossy(&text);
-        for l in text.lines() {
-            let Ok(r) = serde_json::from_str::<Value>(l) else { continue };
-            if r["margins"].is_object() && r["thrust_n"].is_f64() {
-                records.push(r);
+    let mut journal_note = String::new();
+    match fsio::read_own(&journal, MAX_OUTPUT_READ_BYTES) {
+        Ok(None) => {
+            journal_note = format!(
+                "{}: missing: no margin distributions and no runs to look at (they come from the journal).",
+                journal.display()
+            )
+        }
+        Err(e) if e.is_bad_input() => return Err(BadInput(e.to_string()).into()),
+        Err(e) => return Err(crate::exit::Io(e.to_string()).into()),
+        Ok(Some(bytes)) => {
+            let text = String::from_utf8_lossy(&bytes);
+            let lines: Vec<&str> = text.lines().collect();
+            let mut seen = std::collections::BTreeSet::new();
+            for (k, l) in lines.iter().enumerate() {
+                let Ok(r) = serde_json::from_str::<Value>(l) else {
+                    if k + 1 == lines.len() {
+                        continue; // a torn last write
+                    }
+                    return Err(BadInput(format!("{}:{}: not a run record", journal.display(), k + 1)).into());
+                };
+                let Some(i) = r["index"].as_u64() else {
+                    return Err(BadInput(format!("{}:{}: a record without an index", journal.display(), k + 1)).into());
+                };
+                if !seen.insert(i) {
+                    continue;
+                }
+                if r["margins"].is_object() && r["thrust_n"].is_f64() {
+                    records.push(r);
+                }
+            }
+            let counted: u64 = levels.iter().map(|l| l["n"].as_u64().unwrap_or(0)).sum();
+            if (records.len() as u64) < counted {
+                journal_note = format!(
+                    "{} holds {} of the {counted} runs with margins that risk_map.json counts: the margin \
+                     distributions and the runs to look at cover those {}.",
+                    journal.display(),
+                    records.len(),
+                    records.len()
+                );
             }
         }
     }
@@ -630,8 +669,10 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
         .collect();
     let mut summary = format!("<h2>Risk probabilities (95% Wilson interval)</h2>\n{}", table(&header, &rows));
     summary += &drill.html(dir, figs.iter().any(|f| f.name == "runs_to_look_at"));
-    if !notes.is_empty() {
-        let _ = writeln!(summary, "<p>{}</p>", esc(&notes));
+    for n in [&journal_note, &notes] {
+        if !n.is_empty() {
+            let _ = writeln!(summary, "<p>{}</p>", esc(n));
+        }
     }
     Ok((format!("tcs campaign: {name}"), summary, figs))
 }

@@ -662,6 +662,29 @@ fn bench_accuracy_fail_is_exit_5() {
     assert!(t.contains("FAIL bridle_slack.episodes"), "{t}");
 }
 
+/// `tcs bench --verdicts`: a campaign beyond the verdict check's limit, or
+/// a bad file, is exit 2 before any scenario is timed; a small campaign is
+/// checked run by run (12 runs of 20 s, each at the default and tight).
+#[test]
+fn bench_verdicts_checks_a_campaign_and_refuses_a_huge_one() {
+    let d = common::tmpdir("bench-verdicts");
+    let big = d.join("big.json");
+    std::fs::write(&big, CAMPAIGN.replace(r#""samples": 6"#, r#""samples": 100000"#)).unwrap();
+    let t = expect(&["bench", "--quick", "--scenario", "s1", "--verdicts", &s(&big)], &d, 2, "at most 100000");
+    assert!(!t.contains("S1 Case 1"), "refused before timing: {t}");
+    let t = expect(&["bench", "--quick", "--scenario", "s1", "--verdicts", &s(&d)], &d, 2, "not a regular file");
+    assert!(!t.contains("S1 Case 1"), "{t}");
+    let small = d.join("small.json");
+    std::fs::write(&small, CAMPAIGN).unwrap();
+    let t = expect(
+        &["bench", "--quick", "--scenario", "s1", "--method", "rodas5p", "--verdicts", &s(&small)],
+        &d,
+        0,
+        "verdicts of",
+    );
+    assert!(t.contains(": 12 runs,") && t.contains("0 violations"), "{t}");
+}
+
 /// `tcs ... | head -1`: a closed standard output ends the program quietly
 /// (by SIGPIPE, as any Unix filter), never with a panic message.
 #[test]

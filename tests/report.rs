@@ -251,6 +251,57 @@ fn campaign_report_draws_prisk_heatmaps_cdfs_and_the_runs_to_look_at() {
     assert!(collided > 0, "the campaign has collisions, and the first one is overlaid");
     let note = o["note"].as_str().expect("the figure's note");
     assert!(!note.contains("NOT REPRODUCED"), "every overlaid run reproduces its journal line: {note}");
+
+    // The journal is read as the runner reads it: a torn last line and a
+    // repeated index are skipped (first line wins); fewer runs than
+    // risk_map.json counts is said in a note; a damaged line before the
+    // last, or a journal that is not a regular file, is exit 2 naming it;
+    // a missing one leaves the CDFs out with a note.
+    let text = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let variant = |name: &str, body: String| {
+        let d = dir.join(name);
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        for f in ["risk_map.json", "summary.json", "manifest.json", "campaign.json"] {
+            std::fs::copy(out.join(f), d.join(f)).unwrap();
+        }
+        std::fs::write(d.join("runs.jsonl"), body).unwrap();
+        let o = tcs(&["report", d.to_str().unwrap()]);
+        let html = std::fs::read_to_string(d.join("report.html")).unwrap_or_default();
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).to_string(), html, d)
+    };
+    let (code, _, html, d) = variant("short", format!("{}\n{}\n{}", lines[0], lines[1], &lines[2][..20]));
+    assert_eq!(code, Some(0));
+    assert!(html.contains(&format!("holds 2 of the {} runs", lines.len())), "the note on a short journal");
+    assert!(d.join("figures/cdf_distance_min.png").exists(), "CDFs of the two runs");
+    let (code, _, html, _) = variant("repeated", format!("{text}{}\n", lines[0]));
+    assert_eq!(code, Some(0));
+    assert!(!html.contains("runs with margins that risk_map.json counts"), "a repeated line is not counted twice");
+    let (code, err, _, _) = variant("damaged", format!("{}\nnot json\n{}\n", lines[0], lines[1]));
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("runs.jsonl:2: not a run record"), "{err}");
+    let d = dir.join("missing");
+    std::fs::create_dir_all(&d).unwrap();
+    for f in ["risk_map.json", "summary.json", "manifest.json", "campaign.json"] {
+        std::fs::copy(out.join(f), d.join(f)).unwrap();
+    }
+    let o = tcs(&["report", d.to_str().unwrap()]);
+    assert!(o.status.success());
+    let html = std::fs::read_to_string(d.join("report.html")).unwrap();
+    assert!(html.contains("runs.jsonl: missing: no margin distributions"));
+    assert!(!d.join("figures/cdf_distance_min.png").exists());
+    std::fs::create_dir(d.join("runs.jsonl")).unwrap();
+    let o = tcs(&["report", d.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("runs.jsonl: not a regular file"));
+    // A file where the figures folder goes is exit 2 too.
+    std::fs::remove_dir(d.join("runs.jsonl")).unwrap();
+    std::fs::remove_dir_all(d.join("figures")).unwrap();
+    std::fs::write(d.join("figures"), "").unwrap();
+    let o = tcs(&["report", d.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("figures: exists and is not a folder"));
 }
 
 #[test]

@@ -193,8 +193,11 @@ impl ContractReport {
     }
 }
 
-/// The tight version of `s`: DOPRI5 at [`TIGHTER`]× tighter rtol and atol
-/// (not below 1e-13).
+/// The tight version of `s`: DOPRI5 at [`TIGHTER`]× tighter rtol and atol,
+/// clamped at 1e-13 (round-off: below it DOPRI5's steps stop gaining), so
+/// a run at rtol under 1e-10 has a tight run less than 1000× tighter. With
+/// `s` itself on DOPRI5 (`tcs bench --method dopri5`) the tight run is the
+/// same method, not an independent one.
 pub fn tight(s: &Scenario) -> Scenario {
     let mut t = s.clone();
     t.tolerance.method = Method::Dopri5;
@@ -258,17 +261,38 @@ pub fn check(run: &Metrics, ensemble: &[Metrics]) -> ContractReport {
                 }
             }
             _ => {
-                // Discrete, or a number in some members and not in others.
-                let ill = column.iter().any(|m| !same(m, tight));
-                let ok = if ill { column.iter().any(|m| same(m, &v)) } else { same(&v, tight) };
+                // Discrete values, or a number in some members and none
+                // (null) in others: ill-conditioned when the members differ
+                // in kind or discrete value, or their numbers spread wider
+                // than the tolerance; a number of the run then has to lie
+                // in the numbers' widened range, a discrete value to be
+                // some member's.
+                let fin = |x: &Val| match x {
+                    Val::Num(f) if f.is_finite() => Some(*f),
+                    _ => None,
+                };
+                let nums: Vec<f64> = column.iter().filter_map(|m| fin(m)).collect();
+                let others: Vec<&Val> = column.iter().copied().filter(|m| fin(m).is_none()).collect();
+                let scale = fin(tight).or(nums.first().copied()).unwrap_or(0.0);
+                let tol = (REL_TOL * scale.abs()).max(kind.floor());
+                let (lo, hi) = nums.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| (a.min(z), b.max(z)));
+                let ill = (!nums.is_empty() && !others.is_empty())
+                    || others.iter().any(|m| !same(m, others[0]))
+                    || (nums.len() > 1 && hi - lo > tol);
+                let ok = match fin(&v) {
+                    Some(x) if ill => !nums.is_empty() && x >= lo - tol && x <= hi + tol,
+                    Some(x) => fin(tight).is_some_and(|y| (x - y).abs() <= tol),
+                    None if ill => others.iter().any(|m| same(m, &v)),
+                    None => same(&v, tight),
+                };
                 let num = |x: &Val| if let Val::Num(f) = x { Some(*f) } else { None };
                 MetricCheck {
                     metric: name,
                     kind,
                     value: num(&v),
                     tight: num(tight),
-                    tol: None,
-                    ensemble_range: None,
+                    tol: (!nums.is_empty()).then_some(tol),
+                    ensemble_range: (!nums.is_empty()).then_some((lo, hi)),
                     ill_conditioned: ill,
                     score: if ok { 0.0 } else { f64::INFINITY },
                     ok,
@@ -356,8 +380,8 @@ pub fn risk_ill_conditioned(ensemble: &[Metrics], r: tcs_core::Risk) -> Option<S
 #[derive(Debug, Clone, Serialize)]
 pub struct VerdictReport {
     pub runs: u64,
-    /// Runs that could not be compared (invalid sample, numerical failure
-    /// in either run), by index.
+    /// Runs that could not be compared (an invalid sample, or a numerical
+    /// failure of both the run and its tight run), by index.
     pub not_compared: Vec<u64>,
     pub differences: Vec<VerdictDifference>,
     pub ensemble_members: usize,
@@ -373,36 +397,76 @@ fn verdict(m: &Metrics) -> Vec<String> {
     m.risks.iter().filter(|(_, t)| t.is_some()).map(|(r, _)| r.name().to_string()).collect()
 }
 
+/// The largest campaign [`verdict_check`] takes (runs, all thrust levels):
+/// each run costs a default and a tight run, ~0.2 core-s for the nightly
+/// campaign's, so 100 000 runs are hours on a workstation.
+pub const MAX_VERDICT_RUNS: u64 = 100_000;
+
+/// What one run of the verdict check gave.
+enum Outcome {
+    Same,
+    /// Not comparable: an invalid sample (the campaign refuses it too), or
+    /// a numerical failure in both the run and its tight run.
+    Skipped,
+    Differs(VerdictDifference),
+}
+
 /// Runs every run of `c` at its own tolerance and tight, and for each run
 /// whose risk set differs, an ensemble of `members` tight runs. A run that
 /// stops at its first risk (`stop_at_first_risk`) is compared on the risks
-/// found up to there.
+/// found up to there. A run that fails numerically on one side only, or
+/// whose ensemble fails, is a violation (its verdict is `numerical_failure`
+/// on that side). Only the differences are kept in memory.
 pub fn verdict_check(c: &crate::Campaign, members: usize, on_run: &(dyn Fn(u64) + Sync)) -> VerdictReport {
     let sampler = crate::sampling::Sampler::new(c);
     let stop: Option<RiskSet> = c.file.stop_at_first_risk.then_some(sampler.counted());
     let opts = RunOptions { stop_at_first_of: stop, ..RunOptions::default() };
-    let results: Vec<(u64, Option<Option<VerdictDifference>>)> = (0..c.total_runs())
-        .into_par_iter()
-        .map(|i| {
-            let spec = sampler.run(i);
-            let r = (|| {
-                let s = sampler.scenario(&spec).ok()?;
-                let m = simulate(&s, &opts, &mut NoObserver).ok()?;
-                let t = simulate(&tight(&s), &opts, &mut NoObserver).ok()?;
-                let (a, b) = (verdict(&m), verdict(&t));
-                if a == b {
-                    return Some(None);
-                }
-                let e = ensemble(&s, members, &opts).ok()?;
+    let failed = || vec!["numerical_failure".to_string()];
+    let compare = |i: u64| -> Outcome {
+        let spec = sampler.run(i);
+        let Ok(s) = sampler.scenario(&spec) else { return Outcome::Skipped };
+        let m = simulate(&s, &opts, &mut NoObserver);
+        let t = simulate(&tight(&s), &opts, &mut NoObserver);
+        let (m, t) = match (m, t) {
+            (Ok(m), Ok(t)) => (m, t),
+            (Err(_), Err(_)) => return Outcome::Skipped,
+            (m, t) => {
+                let side = |r: &Result<Metrics, RunError>| r.as_ref().map_or_else(|_| failed(), verdict);
+                let why = match (&m, &t) {
+                    (Err(e), _) => format!("the run failed numerically: {e}"),
+                    (_, Err(e)) => format!("the tight run failed numerically: {e}"),
+                    _ => unreachable!(),
+                };
+                return Outcome::Differs(VerdictDifference {
+                    index: i,
+                    run: side(&m),
+                    tight: side(&t),
+                    ill_conditioned: false,
+                    evidence: vec![why],
+                });
+            }
+        };
+        let (a, b) = (verdict(&m), verdict(&t));
+        if a == b {
+            return Outcome::Same;
+        }
+        let (ill, evidence) = match ensemble(&s, members, &opts) {
+            Err(e) => (false, vec![format!("an ensemble member failed numerically: {e}")]),
+            Ok(e) => {
                 let differing =
                     tcs_core::Risk::ALL.into_iter().filter(|&r| m.risks.get(r).is_some() != t.risks.get(r).is_some());
                 let evidence: Vec<Option<String>> = differing.map(|r| risk_ill_conditioned(&e, r)).collect();
-                let ill = evidence.iter().all(Option::is_some);
-                let evidence = evidence.into_iter().flatten().collect();
-                Some(Some(VerdictDifference { index: i, run: a, tight: b, ill_conditioned: ill, evidence }))
-            })();
+                (evidence.iter().all(Option::is_some), evidence.into_iter().flatten().collect())
+            }
+        };
+        Outcome::Differs(VerdictDifference { index: i, run: a, tight: b, ill_conditioned: ill, evidence })
+    };
+    let kept: Vec<(u64, Outcome)> = (0..c.total_runs())
+        .into_par_iter()
+        .filter_map(|i| {
+            let r = compare(i);
             on_run(i);
-            (i, r)
+            (!matches!(r, Outcome::Same)).then_some((i, r))
         })
         .collect();
     let mut rep = VerdictReport {
@@ -411,11 +475,11 @@ pub fn verdict_check(c: &crate::Campaign, members: usize, on_run: &(dyn Fn(u64) 
         differences: Vec::new(),
         ensemble_members: members,
     };
-    for (i, r) in results {
+    for (i, r) in kept {
         match r {
-            None => rep.not_compared.push(i),
-            Some(Some(d)) => rep.differences.push(d),
-            Some(None) => {}
+            Outcome::Skipped => rep.not_compared.push(i),
+            Outcome::Differs(d) => rep.differences.push(d),
+            Outcome::Same => {}
         }
     }
     rep
@@ -489,6 +553,31 @@ mod tests {
         other.tether_slack.first_episode_t_s = Some(3.0);
         let r = check(&run, &[tight.clone(), other]);
         assert!(r.ok(), "{:?}", r.failures().collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn a_value_present_in_some_members_only_is_checked_against_their_range() {
+        let mut tight = metrics();
+        tight.tether_slack.first_episode_t_s = Some(123.4561);
+        let mut absent = tight.clone();
+        absent.tether_slack.first_episode_t_s = None;
+        let ensemble = [tight.clone(), absent];
+        let mut run = tight.clone();
+        // 0.6 ms off the tight run's, within its tolerance (1e-4 relative:
+        // 12 ms); 44 ms off is beyond it.
+        run.tether_slack.first_episode_t_s = Some(123.4567);
+        let c = |r: &ContractReport| {
+            r.checks.iter().find(|c| c.metric == "tether_slack.first_episode_t_s").cloned().unwrap()
+        };
+        let r = check(&run, &ensemble);
+        assert!(c(&r).ill_conditioned && c(&r).ok, "{:?}", c(&r));
+        run.tether_slack.first_episode_t_s = Some(123.5);
+        assert!(!c(&check(&run, &ensemble)).ok);
+        run.tether_slack.first_episode_t_s = None;
+        assert!(c(&check(&run, &ensemble)).ok, "null is some member's value");
+        // A null where every member has a number fails, not ill-conditioned.
+        let r = check(&run, std::slice::from_ref(&tight));
+        assert!(!c(&r).ok && !c(&r).ill_conditioned, "{:?}", c(&r));
     }
 
     #[test]
