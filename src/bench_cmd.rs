@@ -1,6 +1,7 @@
-//! `tcs bench`: the standard scenarios S1–S4, their cost (wall time and
-//! machine-independent counts) and an accuracy check against a run at
-//! 1000× tighter tolerance; plus the cost of one right-hand-side evaluation.
+//! `tcs bench`: the standard scenarios S1–S4, their cost (CPU and wall
+//! time, machine-independent counts) and the accuracy contract
+//! (`tcs_campaign::accuracy`), optionally its verdict part over a
+//! campaign; plus the cost of one right-hand-side evaluation.
 
 use std::path::Path;
 use std::time::Instant;
@@ -48,18 +49,9 @@ pub struct Accuracy {
     pub worst_metric: String,
     /// Metrics whose ensemble of perturbed tight runs spreads wider than
     /// their tol: each must lie within the ensemble's range.
-    pub ill_conditioned: Vec<IllConditioned>,
+    pub ill_conditioned: Vec<accuracy::MetricCheck>,
     /// Metrics that break the contract.
     pub failures: Vec<accuracy::MetricCheck>,
-}
-
-#[derive(Debug, Serialize)]
-pub struct IllConditioned {
-    pub metric: String,
-    pub value: Option<f64>,
-    pub ensemble_range: Option<(f64, f64)>,
-    pub tol: Option<f64>,
-    pub ok: bool,
 }
 
 #[derive(Debug, Serialize)]
@@ -213,16 +205,7 @@ pub fn run(repo: &Path, o: &BenchOptions) -> anyhow::Result<i32> {
                     ensemble_members: r.ensemble_members,
                     worst_score: worst.map_or(0.0, |c| c.score),
                     worst_metric: worst.map_or(String::new(), |c| c.metric.clone()),
-                    ill_conditioned: r
-                        .ill_conditioned()
-                        .map(|c| IllConditioned {
-                            metric: c.metric.clone(),
-                            value: c.value,
-                            ensemble_range: c.ensemble_range,
-                            tol: c.tol,
-                            ok: c.ok,
-                        })
-                        .collect(),
+                    ill_conditioned: r.ill_conditioned().cloned().collect(),
                     failures: r.failures().cloned().collect(),
                 })
             };

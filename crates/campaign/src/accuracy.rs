@@ -41,7 +41,7 @@
 //! at the default tolerance must be the tight run's, apart from runs whose
 //! own ensemble shows the verdict itself to be ill-conditioned: for every
 //! risk on which they differ, the members disagree on it, or its first
-//! time spreads over more than 1e-3 s, or its deciding margin over more
+//! time or its deciding margin spreads over more
 //! than its tol ([`risk_ill_conditioned`], [`verdict_check`]). Measured:
 //! in the nightly campaign the runs whose verdicts move are chaotic ones —
 //! run 199's collision comes at 1127–1151 s across 8 members, and
@@ -89,6 +89,12 @@ impl Kind {
             Kind::Count => 0.5,
             Kind::Dimensionless => 1e-6,
         }
+    }
+
+    /// The contract's tolerance for a value of this kind whose tight value
+    /// is `reference`: max(1e-4·|reference|, the floor).
+    pub fn tol(self, reference: f64) -> f64 {
+        (REL_TOL * reference.abs()).max(self.floor())
     }
 
     /// The kind of the flattened metric `name` (e.g. `tether_slack.depth_max_m`,
@@ -139,6 +145,11 @@ fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Val)>) {
         Value::Number(n) => out.push((prefix.to_string(), Val::Num(n.as_f64().unwrap_or(f64::NAN)))),
         other => out.push((prefix.to_string(), Val::Discrete(other.to_string()))),
     }
+}
+
+/// (min, max) of `v`; (∞, −∞) when empty.
+fn range(v: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    v.into_iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)))
 }
 
 fn values(m: &Metrics) -> Vec<(String, Kind, Val)> {
@@ -243,8 +254,8 @@ pub fn check(run: &Metrics, ensemble: &[Metrics]) -> ContractReport {
             .collect();
         let c = match (&v, tight, all_num) {
             (Val::Num(x), Val::Num(y), Some(nums)) if x.is_finite() => {
-                let tol = (REL_TOL * y.abs()).max(kind.floor());
-                let (lo, hi) = nums.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| (a.min(z), b.max(z)));
+                let tol = kind.tol(*y);
+                let (lo, hi) = range(nums);
                 let ill = hi - lo > tol;
                 let score = if ill { ((lo - tol - x).max(x - hi - tol).max(0.0)) / tol } else { (x - y).abs() / tol };
                 let ok = if ill { score == 0.0 } else { score <= 1.0 };
@@ -274,8 +285,8 @@ pub fn check(run: &Metrics, ensemble: &[Metrics]) -> ContractReport {
                 let nums: Vec<f64> = column.iter().filter_map(|m| fin(m)).collect();
                 let others: Vec<&Val> = column.iter().copied().filter(|m| fin(m).is_none()).collect();
                 let scale = fin(tight).or(nums.first().copied()).unwrap_or(0.0);
-                let tol = (REL_TOL * scale.abs()).max(kind.floor());
-                let (lo, hi) = nums.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| (a.min(z), b.max(z)));
+                let tol = kind.tol(scale);
+                let (lo, hi) = range(nums.iter().copied());
                 let ill = (!nums.is_empty() && !others.is_empty())
                     || others.iter().any(|m| !same(m, others[0]))
                     || (nums.len() > 1 && hi - lo > tol);
@@ -336,43 +347,39 @@ pub struct VerdictDifference {
     pub evidence: Vec<String>,
 }
 
-/// The deciding margin of `r` and its kind.
-fn deciding_of(m: &Metrics, r: tcs_core::Risk) -> (f64, Kind) {
+/// The kind of risk `r`'s deciding margin ([`tcs_core::DecidingMargins::of`]).
+fn deciding_kind(r: tcs_core::Risk) -> Kind {
     use tcs_core::Risk::*;
-    let d = m.deciding();
     match r {
-        TetherSlack => (d.tether_slack_severity, Kind::Ratio),
-        BridleSlack => (d.bridle_slack_severity, Kind::Ratio),
-        Collision => (d.distance_min_m, Kind::Distance),
-        Rupture => (d.tension_max_n, Kind::Tension),
-        Intertwist => (d.psi1_max_deg, Kind::Angle),
-        AttitudeLoss => (d.tug_euler_max_abs_deg, Kind::Angle),
-        Spin => (d.theta_max_abs_deg, Kind::Angle),
+        TetherSlack | BridleSlack => Kind::Ratio,
+        Collision => Kind::Distance,
+        Rupture => Kind::Tension,
+        Intertwist | AttitudeLoss | Spin => Kind::Angle,
     }
 }
 
 /// Is the verdict on risk `r` ill-conditioned in `ensemble` (tight runs
 /// with 1e-9 relative initial-state perturbations)? Yes when the members
-/// disagree on it, when its first time spreads over more than the time
-/// floor (1e-3 s) among the members that have it (the trajectory is
-/// chaotic there: e.g. a collision whose time moves by 20 s), or when its
-/// deciding margin spreads wider than its tolerance. The evidence, if so.
+/// disagree on it, when its first time spreads over more than the
+/// contract's tolerance for it (max(1e-4 relative, 1e-3 s)) among the
+/// members (the trajectory is chaotic there: e.g. a collision whose time
+/// moves by 20 s), or when its deciding margin spreads wider than its
+/// tolerance. The evidence, if so.
 pub fn risk_ill_conditioned(ensemble: &[Metrics], r: tcs_core::Risk) -> Option<String> {
     let name = r.name();
     let have = ensemble.iter().filter(|m| m.risks.get(r).is_some()).count();
     if have > 0 && have < ensemble.len() {
         return Some(format!("{name}: {have} of {} ensemble members have it", ensemble.len()));
     }
-    let range = |v: &mut dyn Iterator<Item = f64>| {
-        v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b): (f64, f64), x| (a.min(x), b.max(x)))
-    };
-    let (lo, hi) = range(&mut ensemble.iter().filter_map(|m| m.risks.get(r)));
-    if hi - lo > Kind::Time.floor() {
-        return Some(format!("{name}: its first time spreads {lo:.3}–{hi:.3} s over the ensemble"));
+    let times: Vec<f64> = ensemble.iter().filter_map(|m| m.risks.get(r)).collect();
+    let (lo, hi) = range(times.iter().copied());
+    if let Some(&t0) = times.first() {
+        if hi - lo > Kind::Time.tol(t0) {
+            return Some(format!("{name}: its first time spreads {lo:.3}–{hi:.3} s over the ensemble"));
+        }
     }
-    let kind = deciding_of(&ensemble[0], r).1;
-    let (lo, hi) = range(&mut ensemble.iter().map(|m| deciding_of(m, r).0));
-    let tol = (REL_TOL * deciding_of(&ensemble[0], r).0.abs()).max(kind.floor());
+    let (lo, hi) = range(ensemble.iter().map(|m| m.deciding().of(r)));
+    let tol = deciding_kind(r).tol(ensemble[0].deciding().of(r));
     (hi - lo > tol).then(|| format!("{name}: its deciding margin spreads {lo:.6}–{hi:.6} (tol {tol:.1e})"))
 }
 

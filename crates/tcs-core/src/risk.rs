@@ -135,6 +135,19 @@ pub struct DecidingMargins {
 }
 
 impl DecidingMargins {
+    /// The margin that decides risk `r`.
+    pub fn of(&self, r: Risk) -> f64 {
+        match r {
+            Risk::TetherSlack => self.tether_slack_severity,
+            Risk::BridleSlack => self.bridle_slack_severity,
+            Risk::Collision => self.distance_min_m,
+            Risk::Rupture => self.tension_max_n,
+            Risk::Intertwist => self.psi1_max_deg,
+            Risk::AttitudeLoss => self.tug_euler_max_abs_deg,
+            Risk::Spin => self.theta_max_abs_deg,
+        }
+    }
+
     /// Each risk's verdict as its margin decides it, with the rupture load
     /// resolved from the parameters. The engine flags a risk exactly when
     /// this holds: margins and verdicts come from the same evaluations.
