@@ -117,6 +117,14 @@ pub trait Rhs<const N: usize> {
     fn solve_shifted(&mut self, a: f64, x: &mut SVector<f64, N>) {
         *x /= a;
     }
+
+    /// ∂f/∂t at (t, y) into `ft`, for a non-autonomous f: the Rosenbrock
+    /// methods add γ_i·h·∂f/∂t to each stage (Hairer & Wanner, *Solving
+    /// Ordinary Differential Equations II*, IV.7, eq. (7.25)). Returns
+    /// false (the default) where f does not depend on t explicitly.
+    fn time_derivative(&mut self, _t: f64, _y: &SVector<f64, N>, _ft: &mut SVector<f64, N>) -> bool {
+        false
+    }
 }
 
 impl<const N: usize, F: FnMut(f64, &SVector<f64, N>, &mut SVector<f64, N>)> Rhs<N> for F {
@@ -664,6 +672,42 @@ pub struct RosW<const N: usize> {
     comp: SVector<f64, N>,
     comp_next: SVector<f64, N>,
     counters: Counters,
+    /// Stage nodes α_i = Σ_j α_ij and γ_i = Σ_j γ_ij of the untransformed
+    /// method, for a non-autonomous right-hand side (see [`RosWTableau::nodes`]).
+    alpha: [f64; 8],
+    gamma_sum: [f64; 8],
+    /// ∂f/∂t at (t, y0), when the right-hand side has one.
+    ft: Option<SVector<f64, N>>,
+}
+
+impl RosWTableau {
+    /// The stage nodes (α_i, γ_i) of the untransformed method from the
+    /// transformed coefficients stored here: Γ⁻¹ = diag(1/γ) − C (C the
+    /// strictly lower `c`), α = A Γ with A the transformed `a`
+    /// (Hairer & Wanner II, IV.7, after (7.25)); α_i and γ_i are the row
+    /// sums of α and Γ (Steinebach's c_i and d_i for RODAS5P; tested).
+    pub fn nodes(&self) -> ([f64; 8], [f64; 8]) {
+        let n = self.stages;
+        // Γ, lower triangular, by forward substitution on Γ⁻¹ Γ = I.
+        let mut g = [[0.0; 8]; 8];
+        for col in 0..n {
+            for i in col..n {
+                let mut s = if i == col { 1.0 } else { 0.0 };
+                for (k, gk) in g.iter().enumerate().take(i).skip(col) {
+                    s += self.c[i][k] * gk[col];
+                }
+                g[i][col] = s * self.gamma;
+            }
+        }
+        let mut alpha = [0.0; 8];
+        let mut gamma_sum = [0.0; 8];
+        for i in 0..n {
+            gamma_sum[i] = g[i][..=i].iter().sum();
+            // α_ij = Σ_k A_ik Γ_kj, A strictly lower, Γ lower triangular.
+            alpha[i] = (0..i).map(|j| (j..i).map(|k| self.a[i][k] * g[k][j]).sum::<f64>()).sum();
+        }
+        (alpha, gamma_sum)
+    }
 }
 
 impl<const N: usize> RosW<N> {
@@ -673,7 +717,11 @@ impl<const N: usize> RosW<N> {
             let row = if i < tab.stages { tab.a[i] } else { tab.b };
             a_step[i] = std::array::from_fn(|j| row[j] - tab.a[i - 1][j]);
         }
+        let (alpha, gamma_sum) = tab.nodes();
         Self {
+            alpha,
+            gamma_sum,
+            ft: None,
             tab,
             a_step,
             u: [SVector::zeros(); 8],
@@ -736,8 +784,10 @@ impl<const N: usize> RosW<N> {
             f.jacobian(t, y);
             self.counters.jacobians += 1;
             self.jac_valid = true;
+            let mut ft = SVector::<f64, N>::zeros();
+            self.ft = f.time_derivative(t, y, &mut ft).then_some(ft);
         }
-        let Self { tab, a_step, u, counters, f0, .. } = self;
+        let Self { tab, a_step, u, counters, f0, alpha, gamma_sum, ft, .. } = self;
         let inv = 1.0 / (tab.gamma * h);
         let inv_h = 1.0 / h;
         // Σ a_ij u_j, carried from stage to stage by `a_step`.
@@ -750,11 +800,14 @@ impl<const N: usize> RosW<N> {
                 *ui = *f0;
             } else {
                 add_combination(&mut dy, &a_step[i][..i], done);
-                f.eval(t, &(y + dy), ui);
+                f.eval(t + alpha[i] * h, &(y + dy), ui);
                 counters.rhs_evaluations += 1;
             }
             let c: [f64; 8] = std::array::from_fn(|j| tab.c[i][j] * inv_h);
             add_combination(ui, &c[..i], done);
+            if let Some(ft) = ft {
+                *ui += *ft * (gamma_sum[i] * h);
+            }
             f.solve_shifted(inv, ui);
         }
         let n = tab.stages;
@@ -1128,6 +1181,72 @@ mod tests {
         let (e1, e2) = (run(10), run(20));
         let p = (e1 / e2).log2();
         assert!((p - 5.0).abs() < 0.4, "rodas5p order {p} ({e1:e}, {e2:e})");
+    }
+
+    /// The stage nodes recovered from the transformed coefficients: for
+    /// RODAS5P α_2 = 0.6358126895828704, α_3 = 0.4095798393397535,
+    /// α_4 = 0.9769306725060716, γ_1 = γ, γ_2 = −2γ, γ_3 =
+    /// −0.3384627126235924, γ_4 = 1.8046452872882734 (Steinebach, BIT 63
+    /// (2023) 27), and the stiffly accurate last stages at t + h with
+    /// γ_i = 0; ROS34PW2's α = (0, 0.871733043, 0.731579957, 1) (Rang &
+    /// Angermann 2005). The order test below checks the rest.
+    #[test]
+    fn stage_nodes_are_the_published_ones() {
+        let (a, g) = RODAS5P.nodes();
+        let gam = RODAS5P.gamma;
+        let known = [(1, 0.6358126895828704), (2, 0.4095798393397535), (3, 0.9769306725060716), (5, 1.0), (6, 1.0), (7, 1.0)];
+        for (i, c) in known {
+            assert!((a[i] - c).abs() < 1e-12, "alpha[{i}] = {} vs {c}", a[i]);
+        }
+        assert!((g[0] - gam).abs() < 1e-15 && (g[1] + 2.0 * gam).abs() < 1e-12, "{g:?}");
+        assert!((g[2] + 0.3384627126235924).abs() < 1e-12 && (g[3] - 1.8046452872882734).abs() < 1e-12, "{g:?}");
+        for gi in &g[5..8] {
+            assert!(gi.abs() < 1e-12, "{g:?}");
+        }
+        let (a, _) = ROS34PW2.nodes();
+        for (x, y) in a.iter().zip([0.0, 0.871733043, 0.731579957, 1.0]) {
+            assert!((x - y).abs() < 1e-8, "ros34pw2 alpha {x} vs {y}");
+        }
+    }
+
+    /// Non-autonomous Prothero–Robinson y' = λ(y − cos t) − sin t with t
+    /// left out of the state: with the stage nodes and γ_i h ∂f/∂t, RODAS5P
+    /// keeps order 5; without ∂f/∂t it falls to about 2.
+    #[test]
+    fn rodas5p_order_five_non_autonomous() {
+        struct Pr {
+            lambda: f64,
+            with_ft: bool,
+        }
+        impl Rhs<1> for Pr {
+            fn eval(&mut self, t: f64, y: &SVector<f64, 1>, dy: &mut SVector<f64, 1>) {
+                dy[0] = self.lambda * (y[0] - t.cos()) - t.sin();
+            }
+            fn solve_shifted(&mut self, a: f64, x: &mut SVector<f64, 1>) {
+                x[0] /= a - self.lambda;
+            }
+            fn time_derivative(&mut self, t: f64, _y: &SVector<f64, 1>, ft: &mut SVector<f64, 1>) -> bool {
+                ft[0] = self.lambda * t.sin() - t.cos();
+                self.with_ft
+            }
+        }
+        let run = |n: usize, with_ft: bool| {
+            let mut f = Pr { lambda: -1.0, with_ft };
+            let mut st = RosW::<1>::new(RODAS5P, 1.0, 1.0);
+            let mut dense = RosWDense::default();
+            let mut y = SVector::<f64, 1>::new(1.0);
+            let h = 2.0 / n as f64;
+            for k in 0..n {
+                let a = st.attempt(&mut f, k as f64 * h, &y, h);
+                st.accept(&mut f, &mut dense);
+                y = a.y1;
+            }
+            (y[0] - 2f64.cos()).abs()
+        };
+        let p = (run(10, true) / run(20, true)).log2();
+        assert!((p - 5.0).abs() < 0.4, "rodas5p non-autonomous order {p}");
+        let p0 = (run(10, false) / run(20, false)).log2();
+        assert!(p0 < 3.0, "without df/dt the order should drop, got {p0}");
     }
 
     /// RODAS5P's continuous extension is of order 4: the mid-step error on
