@@ -26,9 +26,9 @@ fn rhs(c: &mut Criterion) {
     let m = Model::new(&s);
     let mut y = m.initial_state(&s);
     y[idx::P + 1] += 1e-3;
-    let modes = [true; 5];
+    let modes = tcs_core::model::Modes::all_taut();
     let mut dy = State::zeros();
-    c.bench_function("rhs_evaluation", |b| b.iter(|| m.rhs(std::hint::black_box(&y), &modes, &mut dy)));
+    c.bench_function("rhs_evaluation", |b| b.iter(|| m.rhs(0.0, std::hint::black_box(&y), &modes, &mut dy)));
 }
 
 fn jacobian(c: &mut Criterion) {
@@ -36,9 +36,9 @@ fn jacobian(c: &mut Criterion) {
     let m = Model::new(&s);
     let mut y = m.initial_state(&s);
     y[idx::P + 1] += 1e-3;
-    let modes = [true; 5];
-    let mut j = m.jacobian(&y, &modes);
-    c.bench_function("jacobian", |b| b.iter(|| m.jacobian_into(std::hint::black_box(&y), &modes, &mut j)));
+    let modes = tcs_core::model::Modes::all_taut();
+    let mut j = m.jacobian(0.0, &y, &modes);
+    c.bench_function("jacobian", |b| b.iter(|| m.jacobian_into(0.0, std::hint::black_box(&y), &modes, &mut j)));
     let mut shift = 30.0;
     c.bench_function("factor_and_solve", |b| {
         b.iter(|| {

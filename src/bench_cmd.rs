@@ -98,7 +98,7 @@ fn rhs_ns() -> f64 {
     let m = Model::new(&s);
     let mut y = m.initial_state(&s);
     y[tcs_core::model::idx::P + 1] += 1e-3;
-    let modes: Modes = [true; 5];
+    let modes = Modes::all_taut();
     let mut dy = State::zeros();
     // The median of five batches of 400 000 evaluations.
     let n = 400_000;
@@ -107,7 +107,7 @@ fn rhs_ns() -> f64 {
             let t0 = Instant::now();
             for i in 0..n {
                 y[0] += (i & 1) as f64 * 1e-9;
-                m.rhs(std::hint::black_box(&y), &modes, &mut dy);
+                m.rhs(0.0, std::hint::black_box(&y), &modes, &mut dy);
                 std::hint::black_box(&dy);
             }
             t0.elapsed().as_secs_f64() * 1e9 / n as f64

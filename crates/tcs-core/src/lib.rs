@@ -7,6 +7,7 @@
 //!
 //! - [`params`]: Table 1 and docs/model.md parameters, thresholds, tolerances.
 //! - [`scenario`]: one run's thrust, end, deviations (serde types).
+//! - [`control`]: mitigations: thrust profiles and feedback, tug attitude control.
 //! - [`model`]: state, right-hand side (eqs. (3)–(18)), observables.
 //! - [`integrator`]: RODAS5P (default), ROS34PW2, DOPRI5 with dense output,
 //!   root and extremum finders.
@@ -22,6 +23,7 @@
 // equations they implement.
 #![allow(clippy::needless_range_loop)]
 
+pub mod control;
 pub mod error;
 pub mod events;
 pub mod frames;

@@ -8,6 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::control::Control;
 use crate::error::InputError;
 use crate::params::{Params, Thresholds, Tolerance};
 
@@ -76,6 +77,11 @@ pub struct Scenario {
     #[serde(skip_serializing_if = "AfterRupture::is_end")]
     pub after_rupture: AfterRupture,
     pub deviation: Deviation,
+    /// Mitigations (thrust profile and feedback, thrust direction, tug
+    /// attitude control): all off by default, and then not written out, so
+    /// that files and hashes of uncontrolled scenarios stay as they were.
+    #[serde(skip_serializing_if = "Control::is_off")]
+    pub control: Control,
     pub params: Params,
     pub thresholds: Thresholds,
     pub tolerance: Tolerance,
@@ -91,6 +97,7 @@ impl Default for Scenario {
             duration_s: None,
             after_rupture: AfterRupture::End,
             deviation: Deviation::default(),
+            control: Control::default(),
             params: Params::default(),
             thresholds: Thresholds::default(),
             tolerance: Tolerance::default(),
@@ -118,6 +125,7 @@ impl Scenario {
         self.params.validate()?;
         self.thresholds.validate()?;
         self.tolerance.validate()?;
+        self.control.validate()?;
         if !(self.thrust_n.is_finite() && self.thrust_n >= 0.0) {
             return Err(InputError::field("thrust_n", format!("must be a finite number ≥ 0, got {}", self.thrust_n)));
         }

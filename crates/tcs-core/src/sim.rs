@@ -37,7 +37,7 @@ use crate::integrator::{
     brent_root, golden_max, Controller, DenseOutput, Dopri5, Rhs, RosW, Stepper, RODAS5P, ROS34PW2,
 };
 use crate::metrics::{EndReason, Final, Metrics, Risk, RiskSet, Risks, SolverStats};
-use crate::model::{Kinematics, Model, Modes, Observables, State, CABLES};
+use crate::model::{Kinematics, Model, Modes, Observables, State, CABLES, SWITCHES};
 use crate::params::Method;
 use crate::scenario::{AfterRupture, End, Scenario};
 
@@ -207,14 +207,17 @@ struct Frozen<'a> {
 }
 
 impl Rhs<{ crate::model::N }> for Frozen<'_> {
-    fn eval(&mut self, _t: f64, y: &State, dy: &mut State) {
-        self.model.rhs(y, &self.modes, dy);
+    fn eval(&mut self, t: f64, y: &State, dy: &mut State) {
+        self.model.rhs(t, y, &self.modes, dy);
     }
-    fn jacobian(&mut self, _t: f64, y: &State) {
-        self.model.jacobian_into(y, &self.modes, &mut self.jac);
+    fn jacobian(&mut self, t: f64, y: &State) {
+        self.model.jacobian_into(t, y, &self.modes, &mut self.jac);
     }
     fn solve_shifted(&mut self, a: f64, x: &mut State) {
         self.jac.solve_shifted(a, x);
+    }
+    fn time_derivative(&mut self, t: f64, y: &State, ft: &mut State) -> bool {
+        self.model.time_derivative(t, y, &self.modes, ft)
     }
 }
 
@@ -290,6 +293,8 @@ struct DenseProbe<'a, D> {
     theta_u: f64,
     evals: u64,
     cut: [bool; CABLES],
+    /// The step's frozen modes (thrust bounds, torque limits, profile piece).
+    modes: Modes,
 }
 
 impl<D: DenseOutput<{ crate::model::N }>> DenseProbe<'_, D> {
@@ -300,7 +305,7 @@ impl<D: DenseOutput<{ crate::model::N }>> DenseProbe<'_, D> {
     /// Kinematics, observables (θ unwrapped) and the wrapped θ at (s, y).
     fn point_raw(&mut self, s: f64, y: &State) -> (Kinematics, Observables, f64) {
         self.evals += 1;
-        let kin = self.model.kinematics(y);
+        let kin = self.model.kinematics(s, y, Some(&self.modes));
         let mut o = self.model.observe_with(s, &kin);
         let raw = o.theta_rad;
         self.unwrap(&mut o);
@@ -336,12 +341,8 @@ fn slope_offset(a: f64, b: f64) -> f64 {
     }
 }
 
-fn switch_values(model: &Model, kin: &Kinematics) -> [f64; CABLES] {
-    let mut v = [0.0; CABLES];
-    for (c, x) in v.iter_mut().enumerate() {
-        *x = kin.cables[c].switch_value(model.stiffness(c));
-    }
-    v
+fn switch_values(model: &Model, kin: &Kinematics) -> [f64; SWITCHES] {
+    model.switch_values(kin)
 }
 
 fn slopes<const M: usize>(lo: &[f64; M], hi: &[f64; M], dt: f64) -> [f64; M] {
@@ -645,8 +646,8 @@ fn drive<S: Stepper<{ crate::model::N }>>(
     if let Some(p) = &opts.perturb_initial_state {
         p.apply(&mut y);
     }
-    let kin0 = model.kinematics(&y);
-    let mut modes: Modes = model.consistent_modes(&kin0);
+    let kin0 = model.kinematics(0.0, &y, None);
+    let mut modes: Modes = model.consistent_modes(0.0, &kin0);
     let mut t = 0.0_f64;
     let order = stepper.error_order();
     let mut st =
@@ -678,7 +679,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
     let mut sw_a = switch_values(&model, &kin0);
     // Slopes at the current step start: channels and switch functions
     // (unknown at t = 0 and after a mode switch: probed forward then).
-    let mut slopes_a: Option<([f64; NCH], [f64; CABLES])> = None;
+    let mut slopes_a: Option<([f64; NCH], [f64; SWITCHES])> = None;
     let mut steady = SteadyMeans::new();
     let sample_dt = opts.sample_every_s.filter(|d| *d > 0.0);
     let mut sample_index = 1u64;
@@ -705,7 +706,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
     // every cable is taut (see `Tolerance::node_error_weight`), 1 otherwise.
     let node_weights = |modes: &Modes| {
         let mut w = State::from_element(1.0);
-        if modes.iter().all(|&taut| taut) {
+        if modes.cables().iter().all(|&taut| taut) {
             for wi in w.iter_mut().take(crate::model::idx::PD + 3).skip(crate::model::idx::P) {
                 *wi = tol.node_error_weight;
             }
@@ -723,6 +724,13 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             break;
         }
         st.h = st.h.min(tol.max_step_s).min(remaining);
+        // A thrust profile's breakpoint ends the step exactly (the profile
+        // is one smooth formula per piece, like a cable's mode).
+        let piece_end = model.thrust.piece_end(modes.piece);
+        let at_break = t + st.h >= piece_end;
+        if at_break {
+            st.h = piece_end - t;
+        }
         let h_min = 1e-13 * t.abs().max(1.0);
         if st.h < h_min {
             return Err(fail(t, format!("step size underflow (h = {:.3e} s)", st.h), &y).into());
@@ -737,9 +745,10 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         if !y1.as_slice().iter().all(|x| x.is_finite()) {
             return Err(fail(t, "state became non-finite".into(), &y).into());
         }
-        let t1 = t + st.h;
+        let t1 = if at_break { piece_end } else { t + st.h };
         let ev_tol = 1e-12_f64.max(8.0 * f64::EPSILON * t1.abs());
-        let mut probe = DenseProbe { model: &model, dense: &dense, theta_raw, theta_u, evals: 0, cut: tracks.cut };
+        let mut probe =
+            DenseProbe { model: &model, dense: &dense, theta_raw, theta_u, evals: 0, cut: tracks.cut, modes };
 
         // Slopes at the step start, probed forward where not carried over
         // (and probed again inside a segment that an event shortens).
@@ -759,19 +768,18 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         let sw1 = switch_values(&model, &kin1);
         let dsw1 = slopes(&switch_values(&model, &kin_p), &sw1, d1);
 
-        // 1. Cable switches.
+        // 1. Cable switches, and the controller's and the thrust's limits.
         let mut t_cut = t1;
-        let mut cut = None;
+        let mut cut = if at_break { Some(Cut::Switch) } else { None };
         let mut switch_evals = 0u64;
-        for c in (0..CABLES).filter(|c| !tracks.cut[*c]) {
-            let k = model.stiffness(c);
+        for &c in model.active_switches.iter().filter(|c| **c >= CABLES || !tracks.cut[**c]) {
             let mut g = |s: f64| {
                 switch_evals += 1;
-                model.kinematics(&dense.eval(s)).cables[c].switch_value(k)
+                model.switch_value(c, &model.kinematics(s, &dense.eval(s), Some(&modes)))
             };
-            let excursion_n = k * EXCURSION_M;
+            let excursion = model.switch_excursion(c, EXCURSION_M);
             let found =
-                cable_switch(&mut g, modes[c], (t, t1), (sw_a[c], sw1[c]), (dsw_a[c], dsw1[c]), ev_tol, excursion_n);
+                cable_switch(&mut g, modes[c], (t, t1), (sw_a[c], sw1[c]), (dsw_a[c], dsw1[c]), ev_tol, excursion);
             if let Some(ts) = found {
                 if ts < t_cut {
                     t_cut = ts;
@@ -781,15 +789,15 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         }
         // 2. End conditions: the graveyard...
         if graveyard {
-            let rp = |yy: &State| {
-                let kin = model.kinematics(yy);
+            let rp = |s: f64, yy: &State| {
+                let kin = model.kinematics(s, yy, Some(&modes));
                 let (a, e) = crate::model::osculating_a_e(model.params.mu_m3_s2, &kin.r, &kin.r_dot);
                 a * (1.0 - e) - graveyard_radius
             };
-            let g1 = rp(&y1);
+            let g1 = rp(t1, &y1);
             if g1 >= 0.0 {
-                let g0 = rp(&y);
-                let tg = brent_root(|s| rp(&dense.eval(s)), t, t1, g0, g1, ev_tol);
+                let g0 = rp(t, &y);
+                let tg = brent_root(|s| rp(s, &dense.eval(s)), t, t1, g0, g1, ev_tol);
                 if tg <= t_cut {
                     t_cut = tg;
                     cut = Some(Cut::End(EndReason::Graveyard));
@@ -914,9 +922,12 @@ fn drive<S: Stepper<{ crate::model::N }>>(
                     mask_cut(&mut obs, &tracks.cut);
                     va = events::values(&obs);
                 }
-                let mut new = model.consistent_modes(kin_end);
-                for (m, cut) in new.iter_mut().zip(tracks.cut) {
-                    *m &= !cut;
+                // The modes that hold from t on: the physical state (at a
+                // profile breakpoint the next piece's thrust).
+                let kin_now = model.kinematics(t, &y, None);
+                let mut new = model.consistent_modes(t, &kin_now);
+                for c in 0..CABLES {
+                    new[c] &= !tracks.cut[c];
                 }
                 for c in 0..CABLES {
                     if new[c] && !modes[c] {
@@ -925,6 +936,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
                 }
                 modes = new;
                 rhs.modes = modes;
+                sw_a = switch_values(&model, &model.kinematics(t, &y, Some(&modes)));
                 st.stepper.set_error_weights(Some(node_weights(&modes)));
                 // Chatter: the 1 kg node between stiff, damped bridles can
                 // bounce thousands of times in milliseconds and settle (a

@@ -124,7 +124,7 @@ fn slack_cables_mean_free_flight() {
     }
     // Independent: propagate r1, r2 as separate Kepler orbits (RK4, 0.05 s).
     let y0 = rec.states[0].1;
-    let kin = m.kinematics(&y0);
+    let kin = m.kinematics(0.0, &y0, None);
     let mu = s.params.mu_m3_s2;
     let v = Vector3::new(y0[idx::V], y0[idx::V + 1], y0[idx::V + 2]);
     let dd = Vector3::new(y0[idx::DD], y0[idx::DD + 1], y0[idx::DD + 2]);

@@ -41,6 +41,12 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
+pub mod attitude;
+pub mod thrust;
+
+pub use attitude::{Attitude, AttitudeState};
+pub use thrust::{Thrust, ThrustState};
+
 use crate::frames::{
     angle_between, dcm_bh_from_euler312, dcm_from_quat, dcm_nh, euler312_from_dcm_bh, quat_from_dcm, quat_rate,
     rotation_of_quat_change, skew,
@@ -71,8 +77,69 @@ pub mod idx {
 /// Number of cables: the tether (0) and the four bridles (1..=4).
 pub const CABLES: usize = 5;
 
-/// Taut (true) or slack (false) for each cable.
-pub type Modes = [bool; CABLES];
+/// Number of switching functions: the five cables (taut iff h > 0), then
+/// the attitude controller's upper and lower torque limit per tug axis, then
+/// the thrust feedback's upper and lower bound.
+pub const SWITCHES: usize = CABLES + 8;
+
+/// Indices of the switching functions after the cables.
+pub mod sw {
+    use super::CABLES;
+    /// Tug axis i held at +max torque: `TORQUE_HI + i`.
+    pub const TORQUE_HI: usize = CABLES;
+    /// Tug axis i held at −max torque: `TORQUE_LO + i`.
+    pub const TORQUE_LO: usize = CABLES + 3;
+    pub const THRUST_HI: usize = CABLES + 6;
+    pub const THRUST_LO: usize = CABLES + 7;
+}
+
+/// The modes frozen for one step: each switching function on (its value
+/// > 0: a cable taut, a limit holding) or off, and the thrust profile's
+/// piece. Indexing gives switch k's mode (`modes[c]` for cable c).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Modes {
+    pub on: [bool; SWITCHES],
+    pub piece: usize,
+}
+
+impl Modes {
+    /// Every cable taut, no limit holding, the first profile piece.
+    pub fn all_taut() -> Self {
+        Self::with_cables([true; CABLES])
+    }
+
+    /// The given cable modes, no limit holding, the first profile piece.
+    pub fn with_cables(taut: [bool; CABLES]) -> Self {
+        let mut m = Self::default();
+        m.on[..CABLES].copy_from_slice(&taut);
+        m
+    }
+
+    /// The cables' modes.
+    pub fn cables(&self) -> &[bool] {
+        &self.on[..CABLES]
+    }
+
+    fn limits(&self) -> ([bool; 3], [bool; 3]) {
+        (
+            std::array::from_fn(|i| self.on[sw::TORQUE_HI + i]),
+            std::array::from_fn(|i| self.on[sw::TORQUE_LO + i]),
+        )
+    }
+}
+
+impl std::ops::Index<usize> for Modes {
+    type Output = bool;
+    fn index(&self, k: usize) -> &bool {
+        &self.on[k]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Modes {
+    fn index_mut(&mut self, k: usize) -> &mut bool {
+        &mut self.on[k]
+    }
+}
 
 fn v3(y: &State, i: usize) -> Vector3<f64> {
     Vector3::new(y[i], y[i + 1], y[i + 2])
@@ -164,6 +231,11 @@ pub struct Kinematics {
     /// ρ1 in N.
     pub rho1_n: Vector3<f64>,
     pub cables: [CableState; CABLES],
+    /// The thrust's magnitude and unit direction (N).
+    pub thrust: ThrustState,
+    pub thrust_dir: Vector3<f64>,
+    /// The attitude controller's state, when there is one.
+    pub attitude: Option<AttitudeState>,
 }
 
 /// The model: parameters, derived constants and the thrust level.
@@ -172,6 +244,11 @@ pub struct Model {
     pub params: Params,
     pub derived: Derived,
     pub thrust_n: f64,
+    pub thrust: Thrust,
+    pub attitude: Option<Attitude>,
+    /// The switching functions in use: the cables, then the controller's
+    /// limits and the feedback's bounds where they exist.
+    pub active_switches: Vec<usize>,
     inertia1: Vector3<f64>,
     inertia2: Vector3<f64>,
     /// Reciprocals of the principal inertias (the right-hand side
@@ -196,7 +273,21 @@ impl Model {
         let lb = p.bridle_length_m;
         let inv_inertia1 = Vector3::from(p.tug_inertia_kg_m2).map(|x| 1.0 / x);
         let inv_inertia2 = Vector3::from(p.target_inertia_kg_m2).map(|x| 1.0 / x);
+        let ctl = &scenario.control;
+        let thrust = Thrust::new(scenario.thrust_n, ctl, &p, derived.mass_flow_per_n);
+        let attitude =
+            ctl.attitude.as_ref().map(|a| Attitude::new(a, Vector3::from(p.tug_inertia_kg_m2), &derived.rho1_b1));
+        let mut active_switches: Vec<usize> = (0..CABLES).collect();
+        if attitude.is_some() {
+            active_switches.extend((0..3).flat_map(|i| [sw::TORQUE_HI + i, sw::TORQUE_LO + i]));
+        }
+        if thrust.feedback.is_some() {
+            active_switches.extend([sw::THRUST_HI, sw::THRUST_LO]);
+        }
         Self {
+            thrust,
+            attitude,
+            active_switches,
             moment_map1: Matrix3::from_diagonal(&inv_inertia1) * skew(&derived.rho1_b1),
             inertia1: Vector3::from(p.tug_inertia_kg_m2),
             inertia2: Vector3::from(p.target_inertia_kg_m2),
@@ -216,9 +307,9 @@ impl Model {
         self.k[i]
     }
 
-    /// |ṁ1| (kg/s), eq. (13).
-    pub fn mass_flow(&self) -> f64 {
-        self.thrust_n.abs() * self.derived.mass_flow_per_n
+    /// |ṁ1| (kg/s) at thrust magnitude `thrust_n`, eq. (13).
+    pub fn mass_flow(&self, thrust_n: f64) -> f64 {
+        thrust_n.abs() * self.derived.mass_flow_per_n
     }
 
     /// Point-mass plus J2 gravity at r (N).
@@ -256,15 +347,17 @@ impl Model {
         g
     }
 
-    /// Everything geometric the right-hand side and the observables need.
-    pub fn kinematics(&self, y: &State) -> Kinematics {
+    /// Everything geometric the right-hand side and the observables need,
+    /// at time t: with `modes` frozen for a step (the right-hand side), or
+    /// None for the physical modes (thrust bounds and torque limits
+    /// clamped, the profile piece of t).
+    pub fn kinematics(&self, t: f64, y: &State, modes: Option<&Modes>) -> Kinematics {
         let m1 = y[idx::M1];
         let m2 = self.params.target_mass_kg;
         let m = m1 + m2;
         let inv_m = 1.0 / m;
         let eta1 = m1 * inv_m;
         let eta2 = m2 * inv_m;
-        let eta1_dot = -self.mass_flow() * m2 * inv_m * inv_m;
         let r = v3(y, idx::R);
         let v = v3(y, idx::V);
         let d = v3(y, idx::D);
@@ -294,13 +387,30 @@ impl Model {
             bridle_vec[j] = p - d_n[j];
             cables[j + 1] = self.cable(j + 1, &bridle_vec[j], &(pd - dj_dot));
         }
+        let piece = modes.map_or_else(|| self.thrust.piece_at(t), |m| m.piece);
+        let bounds = modes.map(|m| (m.on[sw::THRUST_HI], m.on[sw::THRUST_LO]));
+        let thrust = self.thrust.state(t, piece, cables[0].rate, bounds);
+        let eta1_dot = -self.mass_flow(thrust.magnitude) * m2 * inv_m * inv_m;
+        let r_dot = v - eta1_dot * d;
+        let thrust_dir = if thrust.magnitude != 0.0 || thrust.feedback_free {
+            self.thrust.direction(&r, &r_dot, &dcm_n_b1)
+        } else {
+            Vector3::zeros()
+        };
+        let attitude = self.attitude.as_ref().map(|a| {
+            let w_h = r.cross(&r_dot) / r.norm_squared();
+            a.state(&dcm_n_b1, &w1, &dcm_nh(&r, &r_dot), &w_h, &cables[0].n, modes.map(|m| m.limits()))
+        });
         Kinematics {
+            thrust,
+            thrust_dir,
+            attitude,
             m1,
             eta1,
             eta2,
             eta1_dot,
             r,
-            r_dot: v - eta1_dot * d,
+            r_dot,
             r1: r - eta2 * d,
             r2: r + eta1 * d,
             d,
@@ -336,12 +446,63 @@ impl Model {
     /// Modes consistent with a state: taut iff h > 0. At an exactly natural,
     /// exactly still cable (h = 0, the reference start) the cable starts
     /// slack; the driver's switch location makes it taut as soon as h > 0.
-    pub fn consistent_modes(&self, kin: &Kinematics) -> Modes {
-        let mut m = [false; CABLES];
-        for (i, c) in kin.cables.iter().enumerate() {
-            m[i] = c.switch_value(self.k[i]) > 0.0;
+    ///
+    /// `t` picks the thrust profile's piece; `kin` should be the physical
+    /// kinematics (`modes` None) at t.
+    pub fn consistent_modes(&self, t: f64, kin: &Kinematics) -> Modes {
+        let v = self.switch_values(kin);
+        let mut m = Modes { piece: self.thrust.piece_at(t), ..Modes::default() };
+        for &k in &self.active_switches {
+            m.on[k] = v[k] > 0.0;
         }
         m
+    }
+
+    /// The switching functions at one instant: each mode is on iff its
+    /// value is > 0. Cables: h = min(k·Δl, k·Δl + c·l̇) (eqs. (15)–(16));
+    /// torque limits: u_i − τmax_i and −τmax_i − u_i for the controller's
+    /// command u; thrust bounds: F_cmd − F_max and F_min − F_cmd. Those not
+    /// in use are −1.
+    pub fn switch_values(&self, kin: &Kinematics) -> [f64; SWITCHES] {
+        let mut v = [-1.0; SWITCHES];
+        for (i, c) in kin.cables.iter().enumerate() {
+            v[i] = c.switch_value(self.k[i]);
+        }
+        if let (Some(a), Some(st)) = (&self.attitude, &kin.attitude) {
+            for i in 0..3 {
+                v[sw::TORQUE_HI + i] = st.command[i] - a.max_torque[i];
+                v[sw::TORQUE_LO + i] = -a.max_torque[i] - st.command[i];
+            }
+        }
+        if let Some(fb) = &self.thrust.feedback {
+            v[sw::THRUST_HI] = kin.thrust.command - fb.max_n;
+            v[sw::THRUST_LO] = fb.min_n - kin.thrust.command;
+        }
+        v
+    }
+
+    /// Switching function k alone (see [`Model::switch_values`]).
+    pub fn switch_value(&self, k: usize, kin: &Kinematics) -> f64 {
+        if k < CABLES {
+            kin.cables[k].switch_value(self.k[k])
+        } else {
+            self.switch_values(kin)[k]
+        }
+    }
+
+    /// The size of an excursion of switching function k past 0 that is
+    /// taken for noise, not a switch (see `sim`): a nanometre of spring
+    /// force for a cable, 1e-9 of the limit for the controller and the
+    /// thrust bounds.
+    pub fn switch_excursion(&self, k: usize, excursion_m: f64) -> f64 {
+        if k < CABLES {
+            return self.k[k] * excursion_m;
+        }
+        if k < sw::THRUST_HI {
+            let a = self.attitude.as_ref().map_or(1.0, |a| a.max_torque[(k - sw::TORQUE_HI) % 3]);
+            return 1e-9 * a;
+        }
+        1e-9 * self.thrust.feedback.as_ref().map_or(1.0, |f| f.max_n)
     }
 
     /// The Jacobian ∂f/∂y of [`Model::rhs`] with the cable modes frozen,
@@ -363,15 +524,22 @@ impl Model {
     /// below 1e-7 1/s²: gravity and J2
     /// gradients (μ/r³ ≈ 5e-9), the gravity-gradient torque's gradient, the
     /// thrust direction's dependence on r and ṙ, the tug-mass column.
-    pub fn jacobian(&self, y: &State, modes: &Modes) -> FullJacobian {
+    ///
+    /// The mitigations add: the thrust feedback's −g ê ⊗ ∂l̇/∂x (while no
+    /// bound holds), a body-fixed thrust's turning with q1, the attitude
+    /// controller's rows (see [`Attitude::jacobian_blocks`]). Left out: the
+    /// feedback's effect on the mass flow and on η̇1 (the tug-mass row and
+    /// the centroid's shift: ≤ g/(Isp g_e) ≈ 3e-4·g kg/m per unit of l̇,
+    /// moving accelerations by ~1e-10 of that).
+    pub fn jacobian(&self, t: f64, y: &State, modes: &Modes) -> FullJacobian {
         let mut jac = FullJacobian::default();
-        self.jacobian_into(y, modes, &mut jac);
+        self.jacobian_into(t, y, modes, &mut jac);
         jac
     }
 
     /// [`Model::jacobian`] written into `jac` (no 5 KB copy per step).
-    pub fn jacobian_into(&self, y: &State, modes: &Modes, jac: &mut FullJacobian) {
-        let kin = self.kinematics(y);
+    pub fn jacobian_into(&self, t: f64, y: &State, modes: &Modes, jac: &mut FullJacobian) {
+        let kin = self.kinematics(t, y, Some(modes));
         let mp = self.params.node_mass_kg;
         let m1 = kin.m1;
         let m2 = self.params.target_mass_kg;
@@ -447,7 +615,7 @@ impl Model {
             j.fixed_view_mut::<3, 4>(wr, c0(idx::Q1)).copy_from(&tq);
             j.fixed_view_mut::<3, 3>(wr, c0(idx::W1)).copy_from(&(tcn * arm.transpose()));
         }
-        if modes[1..].iter().any(|x| *x) {
+        if modes.cables()[1..].iter().any(|x| *x) {
             let (alpha, beta) = (1.0 / m2, -(1.0 / mp + 1.0 / m2));
             let c2 = &kin.dcm_n_b2;
             let c2t = c2.transpose();
@@ -498,6 +666,47 @@ impl Model {
             let tq = inv_i2 * (c2t * px + skew(&(c2t * tau_n))) * xi2;
             j.fixed_view_mut::<3, 4>(wr, c0(idx::Q2)).copy_from(&tq);
             j.fixed_view_mut::<3, 3>(wr, c0(idx::W2)).copy_from(&(to_body * pw));
+        }
+        // The mitigations' terms.
+        if kin.thrust.feedback_free {
+            let g = self.thrust.feedback.as_ref().map_or(0.0, |f| f.damping_n_s_m);
+            let cs = &kin.cables[0];
+            let n = cs.n;
+            let c1t = kin.dcm_n_b1.transpose();
+            let c1n = c1t * n;
+            // ∂l̇/∂u = (u̇ − n l̇)ᵀ/L, ∂l̇/∂u̇ = nᵀ; u = d + p − C1ρ1,
+            // u̇ = ḋ + ṗ − C1(ω1×ρ1) (as in the tether's block).
+            let r_u = ((cs.vel - n * cs.rate) / cs.length).transpose();
+            let r_q = (r_u * (skew(&kin.rho1_n) * kin.dcm_n_b1) + c1n.cross(&w1.cross(&rho1)).transpose()) * xi1;
+            let r_w = c1n.cross(&rho1).transpose();
+            let e = kin.thrust_dir * -g;
+            let alpha = -1.0 / m1;
+            for col in [c0(idx::D), c0(idx::P)] {
+                feed!(e * r_u, 3, col, alpha, 0.0);
+            }
+            for col in [c0(idx::DD), c0(idx::PD)] {
+                feed!(e * n.transpose(), 3, col, alpha, 0.0);
+            }
+            feed!(e * r_q, 4, c0(idx::Q1), alpha, 0.0);
+            feed!(e * r_w, 3, c0(idx::W1), alpha, 0.0);
+        }
+        if let Some(bq) = self.thrust.attitude_block(kin.thrust.magnitude, &kin.dcm_n_b1) {
+            feed!(bq * xi1, 4, c0(idx::Q1), -1.0 / m1, 0.0);
+        }
+        if let (Some(a), Some(st)) = (&self.attitude, &kin.attitude) {
+            let cs = &kin.cables[0];
+            let (q, w, dp) = a.jacobian_blocks(st, &kin.dcm_n_b1, &kin.rho1_n, &cs.n, cs.length);
+            let wr = c0(idx::W1);
+            let mut v = j.fixed_view_mut::<3, 4>(wr, c0(idx::Q1));
+            v += q * xi1;
+            let mut v = j.fixed_view_mut::<3, 3>(wr, c0(idx::W1));
+            v += w;
+            if let Some(dp) = dp {
+                for col in [c0(idx::D), c0(idx::P)] {
+                    let mut v = j.fixed_view_mut::<3, 3>(wr, col);
+                    v += dp;
+                }
+            }
         }
         let eye = Matrix3::identity();
         j.fixed_view_mut::<3, 3>(c0(idx::D), c0(idx::DD)).copy_from(&eye);
@@ -561,20 +770,20 @@ impl Model {
         f * rb.cross(&inertia.component_mul(&rb))
     }
 
-    /// Thrust vector F·ŷ_H (N), ŷ_H from the centroid's r and ṙ.
+    /// Thrust vector F·ê (N): the paper's F·ŷ_H, ŷ_H from the centroid's r
+    /// and ṙ, unless the scenario's `control` shapes or turns it.
     pub fn thrust_vector(&self, kin: &Kinematics) -> Vector3<f64> {
-        if self.thrust_n == 0.0 {
+        if kin.thrust.magnitude == 0.0 {
             return Vector3::zeros();
         }
-        let h = dcm_nh(&kin.r, &kin.r_dot);
-        self.thrust_n * h.column(1)
+        kin.thrust.magnitude * kin.thrust_dir
     }
 
-    /// The right-hand side ẏ = f(y) with the cable modes frozen.
+    /// The right-hand side ẏ = f(t, y) with the modes frozen.
     /// Eqs. (5)–(7) (translation), (11)–(12) (attitude), (13) (mass),
     /// (14)–(18) (node and cables).
-    pub fn rhs(&self, y: &State, modes: &Modes, dy: &mut State) {
-        let kin = self.kinematics(y);
+    pub fn rhs(&self, t: f64, y: &State, modes: &Modes, dy: &mut State) {
+        let kin = self.kinematics(t, y, Some(modes));
         let m1 = kin.m1;
         let m2 = self.params.target_mass_kg;
         let m = m1 + m2;
@@ -617,6 +826,9 @@ impl Model {
         // Eq. (11)–(12): Euler's equations with tension moments.
         let f_tether_b1 = kin.dcm_n_b1.transpose() * f_tether;
         let mut m_t1 = self.derived.rho1_b1.cross(&f_tether_b1) + Vector3::from(self.params.tug_control_moment_n_m);
+        if let Some(a) = &kin.attitude {
+            m_t1 += a.torque;
+        }
         m_t1 += self.gravity_gradient_torque(&kin.dcm_n_b1, &kin.r1, &self.inertia1);
         let mut m_t2 = Vector3::zeros();
         for (dj, fj) in self.derived.bridle_points_b2.iter().zip(f_bridle.iter()) {
@@ -635,7 +847,34 @@ impl Model {
         }
         put3(dy, idx::W1, &w1_dot);
         put3(dy, idx::W2, &w2_dot);
-        dy[idx::M1] = -self.mass_flow();
+        dy[idx::M1] = -self.mass_flow(kin.thrust.magnitude);
+    }
+
+    /// ∂f/∂t at fixed state with the modes frozen (the thrust profile's
+    /// slope): F0·ds/dt times ∂f/∂F, where F enters through the thrust
+    /// force (v̇ += ê/m, d̈ −= ê/m1), the mass flow (ṁ1 = −F/(Isp g_e)) and
+    /// the centroid's shift η̇1 (ṙ and v̇). False, with `ft` untouched,
+    /// where f does not depend on t.
+    pub fn time_derivative(&self, t: f64, y: &State, modes: &Modes, ft: &mut State) -> bool {
+        if !self.thrust.time_dependent() {
+            return false;
+        }
+        let kin = self.kinematics(t, y, Some(modes));
+        let df = kin.thrust.magnitude_dt;
+        ft.fill(0.0);
+        if df == 0.0 {
+            return true;
+        }
+        let m2 = self.params.target_mass_kg;
+        let m = kin.m1 + m2;
+        let e = kin.thrust_dir;
+        // η̇1 = −F·mpn·m2/m²: ∂η̇1/∂F.
+        let deta = -self.derived.mass_flow_per_n * m2 / (m * m);
+        put3(ft, idx::R, &(-deta * df * kin.d));
+        put3(ft, idx::V, &(df * (e / m - deta * v3(y, idx::DD))));
+        put3(ft, idx::DD, &(-df / kin.m1 * e));
+        ft[idx::M1] = -df * self.derived.mass_flow_per_n;
+        true
     }
 
     /// The initial state of a scenario (docs/model.md, "Reference state" and
@@ -675,10 +914,9 @@ impl Model {
         // The state holds the barycentric velocity; the centroid's own
         // velocity ṙ = v − η̇1·d is the circular one of Table 2.
         let m = p.tug_mass_kg + p.target_mass_kg;
-        let eta1_dot = -self.mass_flow() * p.target_mass_kg / (m * m);
         let mut y = State::zeros();
         put3(&mut y, idx::R, &r);
-        put3(&mut y, idx::V, &(v + eta1_dot * d));
+        put3(&mut y, idx::V, &v);
         put3(&mut y, idx::D, &d);
         put3(&mut y, idx::DD, &dd);
         put3(&mut y, idx::P, &p_n);
@@ -692,12 +930,18 @@ impl Model {
         put3(&mut y, idx::W1, &w1);
         put3(&mut y, idx::W2, &w2);
         y[idx::M1] = p.tug_mass_kg;
+        // The thrust at t = 0 (its profile's first value, the feedback on
+        // the initial length rate, which does not depend on v) sets η̇1.
+        let f0 = self.kinematics(0.0, &y, None).thrust.magnitude;
+        let eta1_dot = -self.mass_flow(f0) * p.target_mass_kg / (m * m);
+        put3(&mut y, idx::V, &(v + eta1_dot * d));
         y
     }
 
     /// The tether's physical tension (N) and elongation (m) alone, as
     /// [`Model::observe`] gives them, at a fraction of its cost.
     pub fn tether_tension_elongation(&self, y: &State) -> (f64, f64) {
+        // (Independent of time and thrust: geometry only.)
         let dcm_n_b1 = dcm_from_quat(q4(y, idx::Q1));
         let rho1 = self.derived.rho1_b1;
         let w1 = v3(y, idx::W1);
@@ -709,7 +953,7 @@ impl Model {
 
     /// Everything a user looks at, at one instant.
     pub fn observe(&self, t: f64, y: &State) -> Observables {
-        self.observe_with(t, &self.kinematics(y))
+        self.observe_with(t, &self.kinematics(t, y, None))
     }
 
     /// [`Model::observe`] from kinematics already computed.
@@ -758,7 +1002,7 @@ impl Model {
     /// cables' spring energy (½kΔl² for Δl > 0). Conserved when thrust,
     /// damping, J2 and the gravity-gradient torque are off.
     pub fn energy(&self, y: &State) -> f64 {
-        let kin = self.kinematics(y);
+        let kin = self.kinematics(0.0, y, None);
         let mu = self.params.mu_m3_s2;
         let m2 = self.params.target_mass_kg;
         let mp = self.params.node_mass_kg;
@@ -783,7 +1027,7 @@ impl Model {
 
     /// Total angular momentum about the Earth's centre (N), kg m²/s.
     pub fn angular_momentum(&self, y: &State) -> Vector3<f64> {
-        let kin = self.kinematics(y);
+        let kin = self.kinematics(0.0, y, None);
         let m2 = self.params.target_mass_kg;
         let mp = self.params.node_mass_kg;
         let v = v3(y, idx::V);
@@ -1159,11 +1403,11 @@ mod tests {
         mixed[2] = false;
         mixed[4] = false;
         let cases = [[true; CABLES], [false, true, true, true, true], mixed, [false; CABLES]];
-        for modes in cases {
-            let jd = m.jacobian(&y, &modes).dense();
+        for modes in cases.map(Modes::with_cables) {
+            let jd = m.jacobian(0.0, &y, &modes).dense();
             let f = |y: &State| {
                 let mut dy = State::zeros();
-                m.rhs(y, &modes, &mut dy);
+                m.rhs(0.0, y, &modes, &mut dy);
                 dy
             };
             let mut worst = 0.0_f64;
@@ -1196,7 +1440,7 @@ mod tests {
         let m = Model::new(&s);
         let mut y = m.initial_state(&s);
         y[idx::P + 1] += 0.003;
-        let mut j = m.jacobian(&y, &[true; CABLES]);
+        let mut j = m.jacobian(0.0, &y, &Modes::all_taut());
         // The structure the solve relies on: position rows of d and p are
         // identities on ḋ and ṗ; q rows only see q and ω of the same body.
         let only = |r: usize, cols: std::ops::Range<usize>| (0..NC).all(|k| cols.contains(&k) || j.jcc[(r, k)] == 0.0);
@@ -1224,7 +1468,7 @@ mod tests {
         let s = Scenario::default();
         let m = Model::new(&s);
         let y = m.initial_state(&s);
-        let kin = m.kinematics(&y);
+        let kin = m.kinematics(0.0, &y, None);
         assert!((kin.d - Vector3::new(0.0, -(103.0 + 92f64.sqrt()), 0.0)).norm() < 1e-12);
         assert!((kin.d.y + 112.5917).abs() < 1e-4);
         for c in &kin.cables {
