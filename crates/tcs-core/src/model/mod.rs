@@ -527,10 +527,12 @@ impl Model {
     ///
     /// The mitigations add: the thrust feedback's −g ê ⊗ ∂l̇/∂x (while no
     /// bound holds), a body-fixed thrust's turning with q1, the attitude
-    /// controller's rows (see [`Attitude::jacobian_blocks`]). Left out: the
-    /// feedback's effect on the mass flow and on η̇1 (the tug-mass row and
-    /// the centroid's shift: ≤ g/(Isp g_e) ≈ 3e-4·g kg/m per unit of l̇,
-    /// moving accelerations by ~1e-10 of that).
+    /// controller's rows (see [`Attitude::jacobian_blocks`]). Left out, to
+    /// keep the solve's structure (the tug-mass row zero, the centroid's
+    /// position rows on v and d only): the feedback's effect on the mass
+    /// flow (∂ṁ1/∂l̇ = g/(Isp g_e) ≈ 3.4e-4·g kg/m) and on the centroid's
+    /// shift η̇1 (∂ṙ/∂l̇ ≈ 7e-8·g·|d| ≈ 8e-6·g), both far below what moves
+    /// the dynamics within a step.
     pub fn jacobian(&self, t: f64, y: &State, modes: &Modes) -> FullJacobian {
         let mut jac = FullJacobian::default();
         self.jacobian_into(t, y, modes, &mut jac);
@@ -1428,6 +1430,91 @@ mod tests {
                 }
             }
             eprintln!("modes {modes:?}: worst |J − FD| = {worst:.2e}");
+        }
+    }
+
+    /// The mitigations' Jacobian terms against central differences: thrust
+    /// feedback acting (no bound held), thrust fixed in the tug's body, the
+    /// attitude controller in both modes with one axis held at its limit,
+    /// and ∂f/∂t on a ramp against a difference in t. Tolerance as above,
+    /// except the rows the orbital frame's own dependence on r and ṙ
+    /// feeds (left out of J): the controller's ω̇1 rows on the v columns
+    /// (≤ ωn²/|v| ≈ 3e-6 at ωn = 0.1 rad/s).
+    #[test]
+    fn mitigation_jacobian_matches_finite_difference() {
+        use crate::control::{AttitudeControl, AttitudeMode, RampShape, ThrustDirection, ThrustFeedback, ThrustProfile};
+        for (mode, dir) in [(AttitudeMode::HoldOrbital, ThrustDirection::TugBody), (AttitudeMode::PointTether, ThrustDirection::Orbital)] {
+            let mut s = Scenario::default();
+            s.thrust_n = 2.0;
+            s.deviation.rel_velocity_m_s = [0.02, -0.1, 0.01];
+            s.deviation.tether_elongation_m = 0.01;
+            s.deviation.target_rate_deg_s = [0.3, 0.2, 0.5];
+            s.deviation.tug_rate_deg_s = [0.4, -0.3, 0.2];
+            s.deviation.tug_euler_deg = [10.0, -5.0, 3.0];
+            s.control.thrust_profile = ThrustProfile::Ramp { ramp_s: 50.0, shape: RampShape::Cosine };
+            s.control.thrust_feedback = Some(ThrustFeedback { damping_n_s_m: 5.0, min_n: 0.0, max_n: 10.0 });
+            s.control.thrust_direction = dir;
+            s.control.attitude = Some(AttitudeControl {
+                mode,
+                natural_frequency_rad_s: 0.1,
+                damping_ratio: 0.7,
+                max_torque_n_m: [10.0, 10.0, 10.0],
+            });
+            let m = Model::new(&s);
+            let y = m.initial_state(&s);
+            let t = 40.0;
+            let kin = m.kinematics(t, &y, None);
+            let mut modes = m.consistent_modes(t, &kin);
+            let st = kin.attitude.unwrap();
+            assert!(kin.thrust.feedback_free && st.linear.iter().all(|x| *x), "{:?} {st:?}", kin.thrust);
+            assert!(kin.thrust.magnitude > 0.1 && st.command.norm() > 0.01);
+            // And with axis 1 held at its limit (the frozen mode).
+            let mut held = modes;
+            held[sw::TORQUE_HI + 1] = true;
+            for modes in [&mut modes, &mut held] {
+                let jd = m.jacobian(t, &y, modes).dense();
+                let f = |y: &State| {
+                    let mut dy = State::zeros();
+                    m.rhs(t, y, modes, &mut dy);
+                    dy
+                };
+                let mut worst = 0.0_f64;
+                for k in 0..N {
+                    let h = 1e-6;
+                    let (mut yp, mut ym) = (y, y);
+                    yp[k] += h;
+                    ym[k] -= h;
+                    let fd = (f(&yp) - f(&ym)) / (2.0 * h);
+                    for i in 0..N {
+                        // Left out of J (see `jacobian`): the feedback's
+                        // mass-flow and η̇1 terms (rows m1 and r: ≤ 4e-5
+                        // at g = 5 N s/m).
+                        let skip = k == idx::M1
+                            || i == idx::M1
+                            || i < idx::V
+                            || (idx::W1..idx::W1 + 3).contains(&i) && (idx::V..idx::V + 3).contains(&k);
+                        // (ṁ1's: g/(Isp g_e)·|∂l̇/∂x| ≤ 1.7e-3 here.)
+                        let tol = if skip { 2e-3 } else { 1e-5 + 1e-6 * jd[(i, k)].abs() };
+                        let e = (fd[i] - jd[(i, k)]).abs();
+                        if !skip {
+                            worst = worst.max(e);
+                        }
+                        assert!(e < tol, "{mode:?} {dir:?} J[{i}][{k}]: difference {} vs analytic {}", fd[i], jd[(i, k)]);
+                    }
+                }
+                eprintln!("{mode:?} {dir:?}: worst |J − FD| = {worst:.2e}");
+                let mut ft = State::zeros();
+                assert!(m.time_derivative(t, &y, modes, &mut ft));
+                let h = 1e-4;
+                let (mut fp, mut fm) = (State::zeros(), State::zeros());
+                m.rhs(t + h, &y, modes, &mut fp);
+                m.rhs(t - h, &y, modes, &mut fm);
+                let fdt = (fp - fm) / (2.0 * h);
+                // (The difference of ṙ ≈ 3075 m/s over 2e-4 s carries
+                // ~3e-9 of rounding.)
+                assert!((fdt - ft).norm() < 1e-8 + 1e-6 * ft.norm(), "df/dt {ft} vs {fdt}");
+                assert!(ft.norm() > 1e-6, "the ramp moves f: {ft}");
+            }
         }
     }
 
