@@ -54,7 +54,7 @@
 //!   attitude relative to H (e ≈ the rotation vector for small errors; the
 //!   sign picks the shorter way round).
 //! - `point_tether`: e = b × a with a the tug's attachment axis (centroid to
-//!   P1, −ρ1/|ρ1| in B1) and b the tether's direction from P1 to the node in
+//!   P1, `p1_offset_m` normalised, in B1) and b the tether's direction from P1 to the node in
 //!   B1: turns the attachment axis onto the tether, which keeps the tether
 //!   off the tug's body (intertwist, ψ1). Rotation about the tether is only
 //!   damped.

@@ -16,7 +16,8 @@ pub struct Attitude {
     kd: f64,
     pub max_torque: Vector3<f64>,
     inertia: Vector3<f64>,
-    /// The attachment axis a = −ρ1/|ρ1| (B1): centroid towards P1.
+    /// The attachment axis a = ρ1/|ρ1| (B1): centroid towards P1 (ρ1 is
+    /// `params.p1_offset_m`, P1 relative to the tug's centroid).
     axis_b1: Vector3<f64>,
 }
 
@@ -51,7 +52,7 @@ impl Attitude {
             inertia,
             // With no attachment offset there is no axis to point: the
             // error is then zero in point mode.
-            axis_b1: if n > 0.0 { -rho1_b1 / n } else { Vector3::zeros() },
+            axis_b1: if n > 0.0 { rho1_b1 / n } else { Vector3::zeros() },
         }
     }
 
