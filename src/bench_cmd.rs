@@ -73,6 +73,8 @@ pub struct BenchOptions<'a> {
     pub ensemble: usize,
     /// A campaign file whose every run's verdict is checked.
     pub verdicts: Option<&'a Path>,
+    /// A `control` section applied to S1–S4.
+    pub control: Option<&'a Path>,
 }
 
 fn load(repo: &Path, name: &str) -> anyhow::Result<Scenario> {
@@ -127,7 +129,16 @@ pub fn run(repo: &Path, o: &BenchOptions) -> anyhow::Result<i32> {
     if let Some(bad) = o.only.iter().find(|x| !scenarios.iter().any(|(k, ..)| k == x)) {
         return Err(exit::BadInput(format!("--scenario: unknown scenario `{bad}` (s1, s2, s3, s4)")).into());
     }
-    // The verdict campaign is read and checked before any row runs.
+    // The control section and the verdict campaign are read and checked
+    // before any row runs.
+    let control = match o.control {
+        None => None,
+        Some(path) => {
+            let c: tcs_core::control::Control = crate::input::read_json(path)?;
+            c.validate().map_err(|e| exit::BadInput(format!("--control {}: {e}", path.display())))?;
+            Some(c)
+        }
+    };
     let verdict_campaign = match o.verdicts {
         None => None,
         Some(path) => {
@@ -159,6 +170,13 @@ pub fn run(repo: &Path, o: &BenchOptions) -> anyhow::Result<i32> {
         if dur > 0.0 {
             s.duration_s = Some(dur);
         }
+        let label = match &control {
+            Some(c) => {
+                s.control = c.clone();
+                format!("{label} + control")
+            }
+            None => label.to_string(),
+        };
         // The ensemble does not depend on the method under test: one per
         // scenario (its tight runs at 1000× the tolerance under test).
         let mut ensemble: Option<Vec<Metrics>> = None;
@@ -210,7 +228,7 @@ pub fn run(repo: &Path, o: &BenchOptions) -> anyhow::Result<i32> {
                 })
             };
             let row = BenchRow {
-                scenario: label.to_string(),
+                scenario: label.clone(),
                 method: format!("{method:?}").to_lowercase(),
                 rtol,
                 wall_s_per_run: wall,

@@ -99,6 +99,11 @@ pub enum Command {
         /// campaign file (e.g. campaigns/nightly.json; minutes).
         #[arg(long, value_name = "CAMPAIGN")]
         verdicts: Option<PathBuf>,
+        /// Run S1–S4 with this `control` section (a JSON file holding the
+        /// scenario's `control` object, e.g. campaigns/controls/combined.json):
+        /// the cost and the accuracy contract with the mitigations on.
+        #[arg(long, value_name = "FILE")]
+        control: Option<PathBuf>,
     },
     /// Small risk probabilities per thrust level (subset simulation or
     /// importance sampling) from a study file: a campaign file with a `rare` block.
@@ -267,7 +272,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                 tcs_campaign::regress::Options { alpha, quantile_rel_tol: quantile_tolerance, ..Default::default() };
             crate::envelope_cmd::regress(&baseline, &current, &o, json.as_deref())
         }
-        Command::Bench { json, quick, method, scenario, rtol, ensemble, verdicts } => {
+        Command::Bench { json, quick, method, scenario, rtol, ensemble, verdicts, control } => {
             let mut methods = Vec::new();
             for m in if method.is_empty() {
                 vec!["dopri5".to_string(), "ros34pw2".to_string(), "rodas5p".to_string()]
@@ -304,6 +309,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                 rtol,
                 ensemble,
                 verdicts: verdicts.as_deref(),
+                control: control.as_deref(),
             };
             crate::bench_cmd::run(&repo, &o)
         }

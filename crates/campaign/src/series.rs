@@ -7,7 +7,7 @@ use tcs_core::Observables;
 use crate::limits::MAX_SERIES_SAMPLES;
 
 /// Column names (units in the names), in order.
-pub const COLUMNS: [&str; 22] = [
+pub const COLUMNS: [&str; 26] = [
     "t_s",
     "tether_tension_n",
     "bridle1_tension_n",
@@ -30,10 +30,14 @@ pub const COLUMNS: [&str; 22] = [
     "a_m",
     "e",
     "perigee_radius_m",
+    "thrust_n",
+    "tug_torque_x_n_m",
+    "tug_torque_y_n_m",
+    "tug_torque_z_n_m",
 ];
 
 /// One sample's values in the order of [`COLUMNS`] (angles in degrees).
-pub fn row(o: &Observables) -> [f64; 22] {
+pub fn row(o: &Observables) -> [f64; 26] {
     let d = f64::to_degrees;
     [
         o.t_s,
@@ -58,6 +62,10 @@ pub fn row(o: &Observables) -> [f64; 22] {
         o.a_m,
         o.e,
         o.perigee_radius_m,
+        o.thrust_n,
+        o.tug_control_torque_n_m[0],
+        o.tug_control_torque_n_m[1],
+        o.tug_control_torque_n_m[2],
     ]
 }
 

@@ -996,6 +996,14 @@ impl Model {
             a_m: a,
             e,
             perigee_radius_m: a * (1.0 - e),
+            thrust_n: kin.thrust.magnitude,
+            tug_control_torque_n_m: {
+                let mut m = Vector3::from(self.params.tug_control_moment_n_m);
+                if let Some(a) = &kin.attitude {
+                    m += a.torque;
+                }
+                m.into()
+            },
         }
     }
 
@@ -1356,6 +1364,11 @@ pub struct Observables {
     pub a_m: f64,
     pub e: f64,
     pub perigee_radius_m: f64,
+    /// Thrust magnitude (N).
+    pub thrust_n: f64,
+    /// Control moment on the tug, B1 (N·m): `params.tug_control_moment_n_m`
+    /// plus the attitude controller's torque.
+    pub tug_control_torque_n_m: [f64; 3],
 }
 
 #[cfg(test)]
