@@ -60,6 +60,7 @@ impl Attitude {
     /// frame's attitude and rotation, `tether_n` the unit tether vector from
     /// P1 to the node (N); `limits` = per axis (held at +max, held at −max)
     /// as frozen for a step, or None for the physical clamp.
+    #[inline(never)]
     pub fn state(
         &self,
         dcm_n_b1: &Matrix3<f64>,
@@ -112,6 +113,7 @@ impl Attitude {
     /// δθ changes it by (q_e,0 I + [q_e,vec]×) δθ. Point: e = b × a = −[a]× b
     /// with b = C1ᵀ n: ∂b/∂q1 = ([b]× + C1ᵀ P [ρ1_N]× C1) Ξ1 and
     /// ∂b/∂d = ∂b/∂p = C1ᵀ P, P = (I − n nᵀ)/L.
+    #[inline(never)]
     pub fn jacobian_blocks(
         &self,
         st: &AttitudeState,

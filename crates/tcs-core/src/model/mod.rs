@@ -231,11 +231,8 @@ pub struct Kinematics {
     /// ρ1 in N.
     pub rho1_n: Vector3<f64>,
     pub cables: [CableState; CABLES],
-    /// The thrust's magnitude and unit direction (N).
+    /// The thrust's magnitude (its direction: [`Model::thrust_direction`]).
     pub thrust: ThrustState,
-    pub thrust_dir: Vector3<f64>,
-    /// The attitude controller's state, when there is one.
-    pub attitude: Option<AttitudeState>,
 }
 
 /// The model: parameters, derived constants and the thrust level.
@@ -392,19 +389,8 @@ impl Model {
         let thrust = self.thrust.state(t, piece, cables[0].rate, bounds);
         let eta1_dot = -self.mass_flow(thrust.magnitude) * m2 * inv_m * inv_m;
         let r_dot = v - eta1_dot * d;
-        let thrust_dir = if thrust.magnitude != 0.0 || thrust.feedback_free {
-            self.thrust.direction(&r, &r_dot, &dcm_n_b1)
-        } else {
-            Vector3::zeros()
-        };
-        let attitude = self.attitude.as_ref().map(|a| {
-            let w_h = r.cross(&r_dot) / r.norm_squared();
-            a.state(&dcm_n_b1, &w1, &dcm_nh(&r, &r_dot), &w_h, &cables[0].n, modes.map(|m| m.limits()))
-        });
         Kinematics {
             thrust,
-            thrust_dir,
-            attitude,
             m1,
             eta1,
             eta2,
@@ -468,7 +454,7 @@ impl Model {
         for (i, c) in kin.cables.iter().enumerate() {
             v[i] = c.switch_value(self.k[i]);
         }
-        if let (Some(a), Some(st)) = (&self.attitude, &kin.attitude) {
+        if let (Some(a), Some(st)) = (&self.attitude, self.attitude_state(kin, None)) {
             for i in 0..3 {
                 v[sw::TORQUE_HI + i] = st.command[i] - a.max_torque[i];
                 v[sw::TORQUE_LO + i] = -a.max_torque[i] - st.command[i];
@@ -681,7 +667,7 @@ impl Model {
             let r_u = ((cs.vel - n * cs.rate) / cs.length).transpose();
             let r_q = (r_u * (skew(&kin.rho1_n) * kin.dcm_n_b1) + c1n.cross(&w1.cross(&rho1)).transpose()) * xi1;
             let r_w = c1n.cross(&rho1).transpose();
-            let e = kin.thrust_dir * -g;
+            let e = self.thrust_direction(&kin) * -g;
             let alpha = -1.0 / m1;
             for col in [c0(idx::D), c0(idx::P)] {
                 feed!(e * r_u, 3, col, alpha, 0.0);
@@ -695,9 +681,9 @@ impl Model {
         if let Some(bq) = self.thrust.attitude_block(kin.thrust.magnitude, &kin.dcm_n_b1) {
             feed!(bq * xi1, 4, c0(idx::Q1), -1.0 / m1, 0.0);
         }
-        if let (Some(a), Some(st)) = (&self.attitude, &kin.attitude) {
+        if let (Some(a), Some(st)) = (&self.attitude, self.attitude_state(&kin, Some(modes))) {
             let cs = &kin.cables[0];
-            let (q, w, dp) = a.jacobian_blocks(st, &kin.dcm_n_b1, &kin.rho1_n, &cs.n, cs.length);
+            let (q, w, dp) = a.jacobian_blocks(&st, &kin.dcm_n_b1, &kin.rho1_n, &cs.n, cs.length);
             let wr = c0(idx::W1);
             let mut v = j.fixed_view_mut::<3, 4>(wr, c0(idx::Q1));
             v += q * xi1;
@@ -778,7 +764,26 @@ impl Model {
         if kin.thrust.magnitude == 0.0 {
             return Vector3::zeros();
         }
-        kin.thrust.magnitude * kin.thrust_dir
+        kin.thrust.magnitude * self.thrust_direction(kin)
+    }
+
+    /// The thrust's unit direction (N): ŷ of H from the centroid's r and ṙ,
+    /// or the tug's body +y axis. (Not part of [`Kinematics`]: the events
+    /// evaluate kinematics far more often than the force.)
+    pub fn thrust_direction(&self, kin: &Kinematics) -> Vector3<f64> {
+        self.thrust.direction(&kin.r, &kin.r_dot, &kin.dcm_n_b1)
+    }
+
+    /// The attitude controller's state (None without one), with the
+    /// torque limits frozen in `modes` or, with None, clamped. (Not part of
+    /// [`Kinematics`], which stays small: it is built and copied far more
+    /// often than the controller is asked.)
+    pub fn attitude_state(&self, kin: &Kinematics, modes: Option<&Modes>) -> Option<AttitudeState> {
+        self.attitude.as_ref().map(|a| {
+            let w_h = kin.r.cross(&kin.r_dot) / kin.r.norm_squared();
+            let dcm_n_h = dcm_nh(&kin.r, &kin.r_dot);
+            a.state(&kin.dcm_n_b1, &kin.w1, &dcm_n_h, &w_h, &kin.cables[0].n, modes.map(|m| m.limits()))
+        })
     }
 
     /// The right-hand side ẏ = f(t, y) with the modes frozen.
@@ -828,7 +833,7 @@ impl Model {
         // Eq. (11)–(12): Euler's equations with tension moments.
         let f_tether_b1 = kin.dcm_n_b1.transpose() * f_tether;
         let mut m_t1 = self.derived.rho1_b1.cross(&f_tether_b1) + Vector3::from(self.params.tug_control_moment_n_m);
-        if let Some(a) = &kin.attitude {
+        if let Some(a) = self.attitude_state(&kin, Some(modes)) {
             m_t1 += a.torque;
         }
         m_t1 += self.gravity_gradient_torque(&kin.dcm_n_b1, &kin.r1, &self.inertia1);
@@ -869,7 +874,7 @@ impl Model {
         }
         let m2 = self.params.target_mass_kg;
         let m = kin.m1 + m2;
-        let e = kin.thrust_dir;
+        let e = self.thrust_direction(&kin);
         // η̇1 = −F·mpn·m2/m²: ∂η̇1/∂F.
         let deta = -self.derived.mass_flow_per_n * m2 / (m * m);
         put3(ft, idx::R, &(-deta * df * kin.d));
@@ -999,7 +1004,7 @@ impl Model {
             thrust_n: kin.thrust.magnitude,
             tug_control_torque_n_m: {
                 let mut m = Vector3::from(self.params.tug_control_moment_n_m);
-                if let Some(a) = &kin.attitude {
+                if let Some(a) = self.attitude_state(kin, None) {
                     m += a.torque;
                 }
                 m.into()
@@ -1478,7 +1483,7 @@ mod tests {
             let t = 40.0;
             let kin = m.kinematics(t, &y, None);
             let mut modes = m.consistent_modes(t, &kin);
-            let st = kin.attitude.unwrap();
+            let st = m.attitude_state(&kin, None).unwrap();
             assert!(kin.thrust.feedback_free && st.linear.iter().all(|x| *x), "{:?} {st:?}", kin.thrust);
             assert!(kin.thrust.magnitude > 0.1 && st.command.norm() > 0.01);
             // And with axis 1 held at its limit (the frozen mode).

@@ -54,10 +54,18 @@ impl Thrust {
     /// The magnitude on profile piece `piece` at time t for tether length
     /// rate `l_dot`; `bounds` = (held at max, held at min) as frozen for a
     /// step, or None for the physical clamp.
+    #[inline]
     pub fn state(&self, t: f64, piece: usize, l_dot: f64, bounds: Option<(bool, bool)>) -> ThrustState {
         if self.plain {
             return ThrustState { command: self.f0, magnitude: self.f0, magnitude_dt: 0.0, feedback_free: false };
         }
+        self.shaped_state(t, piece, l_dot, bounds)
+    }
+
+    /// [`Thrust::state`] off the paper's constant thrust (kept out of line:
+    /// the plain case is the right-hand side's hot path).
+    #[inline(never)]
+    fn shaped_state(&self, t: f64, piece: usize, l_dot: f64, bounds: Option<(bool, bool)>) -> ThrustState {
         let (s, ds) = self.schedule.eval(piece, t);
         let base = self.f0 * s;
         match &self.feedback {
