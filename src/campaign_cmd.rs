@@ -140,8 +140,12 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             eprintln!("{src}");
         }
         let shard = a.shard.map(|s| format!(", shard {}/{}", s.k, s.n)).unwrap_or_default();
+        let variants = match c.variants.len() {
+            0 => String::new(),
+            n => format!(" × {n} variants"),
+        };
         eprintln!(
-            "campaign {}: {} runs ({} samples × {} thrust levels{shard}), hash {}, output {}",
+            "campaign {}: {} runs ({} samples × {} thrust levels{variants}{shard}), hash {}, output {}",
             c.file.name,
             c.total_runs(),
             c.samples,
@@ -164,7 +168,10 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             crate::term::count(outcome.threads as u64, "thread"),
             crate::term::sig3(rate)
         );
-        println!("risk probabilities (95% Wilson interval), per thrust level:");
+        println!(
+            "risk probabilities (95% Wilson interval), per {}thrust level:",
+            if c.variants.is_empty() { "" } else { "variant and " }
+        );
         print!("{}", report::table(&map));
         println!("any = at least one of: {}", map.counted_risks.join(", "));
         if a.shard.is_some() {

@@ -226,6 +226,12 @@ impl Envelope {
             }
         }
         if let Some(pr) = &file.probabilistic {
+            if pr.campaign.variants.is_some() {
+                return Err(err(
+                    "probabilistic.campaign.variants",
+                    "an envelope scales one design: run the variants as a campaign",
+                ));
+            }
             crate::spec::Campaign::new(pr.campaign.clone())
                 .map_err(|e| err(format!("probabilistic.campaign.{}", e.field), e.message))?;
             if pr.scales.is_empty() || pr.scales.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {

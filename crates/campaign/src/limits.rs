@@ -6,6 +6,8 @@
 pub const MAX_RUNS: u64 = 10_000_000;
 /// Thrust levels of a campaign or envelope.
 pub const MAX_THRUST_LEVELS: usize = 1_000;
+/// Variants of a campaign (designs compared on the same draws).
+pub const MAX_VARIANTS: usize = 16;
 /// Points of a `grid` sampler's full factorial (= samples per thrust level).
 pub const MAX_GRID_POINTS: u64 = 10_000_000;
 /// Values of one `grid` distribution.

@@ -89,6 +89,65 @@ pub fn set(v: &mut Value, path: &str, x: f64) -> Result<(), String> {
     Err(format!("empty path `{path}`"))
 }
 
+/// Sets any JSON value at `path` of a serialised scenario (a variant's
+/// override): objects are addressed by key, arrays by their component names
+/// (`x`, `y`, `z`, `theta`, `phi`, or the index). A missing or null object on
+/// the way is created, so that a whole section (`control.attitude`) can be
+/// set where the default scenario has none; whether the result is a valid
+/// scenario is for its deserialisation to say.
+pub fn set_value(v: &mut Value, path: &str, x: Value) -> Result<(), String> {
+    if path.is_empty() || path.split('.').any(str::is_empty) {
+        return Err(format!("`{path}` is not a dotted field path"));
+    }
+    let parts: Vec<&str> = path.split('.').collect();
+    let mut cur = v;
+    let mut so_far = String::new();
+    for (i, part) in parts.iter().enumerate() {
+        let last = i + 1 == parts.len();
+        let next_path = if so_far.is_empty() { part.to_string() } else { format!("{so_far}.{part}") };
+        if cur.is_null() {
+            *cur = Value::Object(Default::default());
+        }
+        cur = match cur {
+            Value::Object(m) => {
+                if last {
+                    m.insert(part.to_string(), x);
+                    return Ok(());
+                }
+                m.entry(part.to_string()).or_insert(Value::Null)
+            }
+            Value::Array(a) => {
+                let len = a.len();
+                let k = index_of(part, &so_far, len).ok_or_else(|| format!("no component `{next_path}`"))?;
+                if last {
+                    a[k] = x;
+                    return Ok(());
+                }
+                &mut a[k]
+            }
+            _ => return Err(format!("`{so_far}` is a value, not a structure: it has no field `{part}`")),
+        };
+        so_far = next_path;
+    }
+    unreachable!("a non-empty path ends in its last part")
+}
+
+/// The value at `path` of a serialised scenario (any JSON; None where the
+/// path leads nowhere).
+pub fn get_value<'a>(v: &'a Value, path: &str) -> Option<&'a Value> {
+    let mut cur = v;
+    let mut so_far = String::new();
+    for part in path.split('.') {
+        cur = match cur {
+            Value::Object(m) => m.get(part)?,
+            Value::Array(a) => a.get(index_of(part, &so_far, a.len())?)?,
+            _ => return None,
+        };
+        so_far = if so_far.is_empty() { part.to_string() } else { format!("{so_far}.{part}") };
+    }
+    Some(cur)
+}
+
 /// Reads the number at `path` of a serialised scenario (null → None).
 pub fn get(v: &Value, path: &str) -> Option<f64> {
     let mut cur = v;
@@ -139,5 +198,22 @@ mod tests {
         assert_eq!(s.params.bridle_points_m[2], [-2.0, 2.0, -9.0]);
         assert_eq!(get(&v, "deviation.swing_deg.phi"), Some(-2.0));
         assert!(set(&mut v, "deviation.nope.x", 1.0).is_err());
+    }
+
+    /// A variant's override sets any value, creates missing objects and
+    /// addresses vector components by name.
+    #[test]
+    fn set_value_sets_objects_and_components() {
+        let mut v = serde_json::to_value(Scenario::default()).unwrap();
+        set_value(&mut v, "params.tug_control_moment_n_m", serde_json::json!([0, 0, 0.01])).unwrap();
+        set_value(&mut v, "params.bridle_points_m.0.x", serde_json::json!(1.5)).unwrap();
+        set_value(&mut v, "new.section.mode", serde_json::json!("hold")).unwrap();
+        assert_eq!(v["new"], serde_json::json!({"section": {"mode": "hold"}}));
+        assert_eq!(get_value(&v, "params.bridle_points_m.0.x"), Some(&serde_json::json!(1.5)));
+        assert_eq!(get_value(&v, "params.tug_control_moment_n_m.z"), Some(&serde_json::json!(0.01)));
+        assert!(get_value(&v, "params.nope").is_none());
+        assert!(set_value(&mut v, "params.node_mass_kg.x", serde_json::json!(1)).is_err());
+        assert!(set_value(&mut v, "params..x", serde_json::json!(1)).is_err());
+        assert!(set_value(&mut v, "params.bridle_points_m.7.x", serde_json::json!(1)).is_err());
     }
 }

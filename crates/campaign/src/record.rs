@@ -192,6 +192,9 @@ pub struct Work {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunRecord {
     pub index: u64,
+    /// The variant's name (absent in a campaign without `variants`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
     /// The campaign this run belongs to (`Campaign::hash`): readers refuse
     /// records of another campaign (`--resume`, `merge`).
     pub campaign_hash: String,
@@ -219,6 +222,7 @@ impl RunRecord {
     pub fn planned(spec: &RunSpec) -> Self {
         Self {
             index: spec.index,
+            variant: None,
             campaign_hash: String::new(),
             thrust_n: spec.thrust_n,
             sample: spec.sample,
@@ -282,6 +286,7 @@ pub fn execute_spec_observed(
 ) -> Executed {
     let mut rec = RunRecord::planned(spec);
     rec.campaign_hash = sampler.campaign_hash().to_string();
+    rec.variant = sampler.variant_name(spec.variant);
     let scenario = match sampler.scenario(spec) {
         Ok(s) => s,
         Err(e) => {

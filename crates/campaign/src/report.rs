@@ -3,6 +3,14 @@
 //! Probabilities are over the runs that completed (`n`); numerical failures
 //! and invalid samples are counted apart, never silently dropped. Each
 //! probability comes with a 95% Wilson score interval.
+//!
+//! A campaign with `variants` reports each variant's thrust levels
+//! (`variants[k].thrust_levels`; the top-level `thrust_levels` are the
+//! reference's, the first variant) and a paired `comparison` of every other
+//! variant against the reference on the same samples: the 2×2 table of the
+//! pairs whose two runs completed, the difference of the proportions with
+//! Newcombe's hybrid score interval, and McNemar's exact test. Without
+//! variants neither block is written (the file is as before).
 
 use serde::{Deserialize, Serialize};
 use tcs_core::{Risk, RiskSet, Risks};
@@ -10,7 +18,7 @@ use tcs_core::{Risk, RiskSet, Risks};
 use crate::record::{RunRecord, Status, MARGIN_NAMES};
 use crate::runner::{SCHEMA_VERSION, TCS_VERSION};
 use crate::spec::{Axis, Campaign, SamplerKind};
-use crate::stats::{quantile_sorted, wilson, Z95};
+use crate::stats::{mcnemar_exact_p, newcombe_paired_difference, quantile_sorted, wilson, Z95};
 
 /// Count, probability and 95% Wilson interval of one risk.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -137,7 +145,99 @@ pub struct RiskMap {
     /// The risks `any` counts.
     pub counted_risks: Vec<String>,
     pub axes: Vec<AxisOut>,
+    /// The reference variant's levels when the campaign has variants.
     pub thrust_levels: Vec<ThrustLevel>,
+    /// Each variant's levels, in file order (absent without variants).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variants: Option<Vec<VariantLevels>>,
+    /// Every variant but the first against the first, pair by pair
+    /// (absent without variants).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub comparison: Option<Comparison>,
+}
+
+/// One variant's risk probabilities.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VariantLevels {
+    pub name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// As in the campaign file (path → value).
+    pub overrides: std::collections::BTreeMap<String, serde_json::Value>,
+    pub thrust_levels: Vec<ThrustLevel>,
+}
+
+/// The paired comparison of the variants against the reference.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    /// The reference variant (the first).
+    pub reference: String,
+    /// `mcnemar_exact`: two-sided exact binomial test on the discordant pairs.
+    pub test: String,
+    /// `newcombe_hybrid_score_95`: Newcombe's (1998) method 10 at 95%.
+    pub interval: String,
+    /// Every variant but the reference, in file order.
+    pub variants: Vec<VariantComparison>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VariantComparison {
+    pub variant: String,
+    pub thrust_levels: Vec<PairedLevel>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairedLevel {
+    pub thrust_n: f64,
+    /// Each counted risk (report order), then `any`.
+    pub risks: Vec<PairedRisk>,
+}
+
+/// One risk of one variant against the reference at one thrust level, over
+/// the samples whose two runs completed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairedRisk {
+    pub risk: String,
+    /// Samples whose reference and variant runs both completed.
+    pub n_pairs: u64,
+    /// The risk in both runs of a pair.
+    pub both: u64,
+    /// In the reference's run only (b).
+    pub reference_only: u64,
+    /// In the variant's run only (c).
+    pub variant_only: u64,
+    pub neither: u64,
+    /// Over the pairs (null for no pairs).
+    pub p_reference: Option<f64>,
+    pub p_variant: Option<f64>,
+    /// p_variant − p_reference = (c − b)/n_pairs: negative when the variant
+    /// is safer.
+    pub difference: Option<f64>,
+    /// Newcombe's hybrid score 95% interval of `difference`.
+    pub difference_ci95: Option<[f64; 2]>,
+    /// McNemar's exact two-sided p-value (1 when b + c = 0).
+    pub mcnemar_p: f64,
+}
+
+impl PairedRisk {
+    /// From the paired counts.
+    pub fn new(risk: &str, both: u64, reference_only: u64, variant_only: u64, neither: u64) -> Self {
+        let n = both + reference_only + variant_only + neither;
+        let p = |k: u64| (n > 0).then(|| k as f64 / n as f64);
+        Self {
+            risk: risk.to_string(),
+            n_pairs: n,
+            both,
+            reference_only,
+            variant_only,
+            neither,
+            p_reference: p(both + reference_only),
+            p_variant: p(both + variant_only),
+            difference: (n > 0).then(|| (variant_only as f64 - reference_only as f64) / n as f64),
+            difference_ci95: newcombe_paired_difference(both, variant_only, reference_only, neither, Z95),
+            mcnemar_p: mcnemar_exact_p(reference_only, variant_only),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -203,6 +303,17 @@ pub struct Summary {
     pub schema_version: u32,
     pub tcs_version: String,
     pub campaign: CampaignInfo,
+    /// The reference variant's levels when the campaign has variants.
+    pub thrust_levels: Vec<SummaryLevel>,
+    /// Each variant's levels, in file order (absent without variants).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variants: Option<Vec<SummaryVariant>>,
+}
+
+/// One variant's margin summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SummaryVariant {
+    pub name: String,
     pub thrust_levels: Vec<SummaryLevel>,
 }
 
@@ -238,31 +349,48 @@ fn cell_of(axes: &[Axis], r: &RunRecord) -> Option<usize> {
     Some(idx)
 }
 
+fn new_acc(c: &Campaign, ncells: usize) -> Acc {
+    Acc {
+        runs: 0,
+        n: 0,
+        failures: 0,
+        invalid: 0,
+        counts: [0; Risk::COUNT + 1],
+        cells: vec![(0, [0; Risk::COUNT + 1]); if c.axes.is_empty() { 0 } else { ncells }],
+        outside: 0,
+        margins: vec![Vec::new(); MARGIN_NAMES.len()],
+        first: Default::default(),
+        ends: Default::default(),
+        steps: 0,
+        rhs: 0,
+    }
+}
+
+/// A run that did not complete, in the paired flags.
+const NOT_PAIRED: u8 = u8::MAX;
+
+/// The flags of a completed run as bits ([`Risk::ALL`] order, `any` last):
+/// 8 bits hold the 7 risks and `any`.
+fn flag_bits(f: &Counts) -> u8 {
+    const _: () = assert!(Risk::COUNT < 8);
+    f.iter().enumerate().fold(0u8, |b, (i, x)| b | ((*x as u8) << i))
+}
+
 /// Builds the risk map and the summary from records (any order).
 pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (RiskMap, Summary) {
     let ncells: usize = c.axes.iter().map(|a| a.edges.len() - 1).product::<usize>().max(1);
-    let mut acc: Vec<Acc> = c
-        .file
-        .thrust_n
-        .iter()
-        .map(|_| Acc {
-            runs: 0,
-            n: 0,
-            failures: 0,
-            invalid: 0,
-            counts: [0; Risk::COUNT + 1],
-            cells: vec![(0, [0; Risk::COUNT + 1]); if c.axes.is_empty() { 0 } else { ncells }],
-            outside: 0,
-            margins: vec![Vec::new(); MARGIN_NAMES.len()],
-            first: Default::default(),
-            ends: Default::default(),
-            steps: 0,
-            rhs: 0,
-        })
-        .collect();
+    let levels_n = c.file.thrust_n.len();
+    let nv = c.variant_count() as usize;
+    let mut acc: Vec<Acc> = (0..nv * levels_n).map(|_| new_acc(c, ncells)).collect();
+    // With variants: every run's flags (one byte), for the pairing.
+    let mut paired: Vec<u8> =
+        if c.variants.is_empty() { Vec::new() } else { vec![NOT_PAIRED; c.total_runs() as usize] };
     for r in records {
-        let level = (r.index / c.samples) as usize;
-        let a = &mut acc[level];
+        if r.index >= c.total_runs() {
+            continue; // not a run of this campaign (the readers refuse it)
+        }
+        let (v, level, _) = c.layout(r.index);
+        let a = &mut acc[v * levels_n + level];
         a.runs += 1;
         if let Some(e) = r.end_reason {
             *a.ends.entry(e.name().to_string()).or_insert(0) += 1;
@@ -280,6 +408,9 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
         }
         a.n += 1;
         let flags = flags(&r.risks, c.counted);
+        if !paired.is_empty() {
+            paired[r.index as usize] = flag_bits(&flags);
+        }
         for (c, f) in a.counts.iter_mut().zip(flags) {
             *c += f;
         }
@@ -315,6 +446,59 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
         samples_per_thrust: c.samples,
         total_runs: c.total_runs(),
     };
+    let mut per_variant: Vec<(Vec<ThrustLevel>, Vec<SummaryLevel>)> = Vec::new();
+    let mut acc = acc.into_iter();
+    for _ in 0..nv {
+        let level_acc: Vec<Acc> = acc.by_ref().take(levels_n).collect();
+        per_variant.push(levels(c, level_acc));
+    }
+    let comparison = (!c.variants.is_empty()).then(|| compare(c, &paired));
+    let (variant_levels, summary_variants) = if c.variants.is_empty() {
+        (None, None)
+    } else {
+        let specs = c.file.variants.as_deref().unwrap_or_default();
+        let maps = specs
+            .iter()
+            .zip(&per_variant)
+            .map(|(s, (l, _))| VariantLevels {
+                name: s.name.clone(),
+                description: s.description.clone(),
+                overrides: s.overrides.clone(),
+                thrust_levels: l.clone(),
+            })
+            .collect();
+        let sums = specs
+            .iter()
+            .zip(&per_variant)
+            .map(|(s, (_, l))| SummaryVariant { name: s.name.clone(), thrust_levels: l.clone() })
+            .collect();
+        (Some(maps), Some(sums))
+    };
+    let (levels, summary_levels) = per_variant.swap_remove(0);
+    let map = RiskMap {
+        schema_version: SCHEMA_VERSION,
+        tcs_version: TCS_VERSION.to_string(),
+        campaign: info.clone(),
+        risk_names: Risk::ALL.iter().map(|r| r.name().to_string()).collect(),
+        risk_classes: Risk::ALL.iter().map(|r| (r.name().to_string(), r.class().name().to_string())).collect(),
+        counted_risks: c.counted.names(),
+        axes: c.axes.iter().map(|a| AxisOut { field: a.field.clone(), edges: a.edges.clone() }).collect(),
+        thrust_levels: levels,
+        variants: variant_levels,
+        comparison,
+    };
+    let summary = Summary {
+        schema_version: SCHEMA_VERSION,
+        tcs_version: TCS_VERSION.to_string(),
+        campaign: info,
+        thrust_levels: summary_levels,
+        variants: summary_variants,
+    };
+    (map, summary)
+}
+
+/// The risk-map and summary levels of one variant's accumulators.
+fn levels(c: &Campaign, acc: Vec<Acc>) -> (Vec<ThrustLevel>, Vec<SummaryLevel>) {
     let mut levels = Vec::new();
     let mut summary_levels = Vec::new();
     for (f, a) in c.file.thrust_n.iter().zip(acc) {
@@ -355,32 +539,128 @@ pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (Ris
             rhs_evaluations_mean: (a.n > 0).then(|| a.rhs as f64 / a.n as f64),
         });
     }
-    let map = RiskMap {
-        schema_version: SCHEMA_VERSION,
-        tcs_version: TCS_VERSION.to_string(),
-        campaign: info.clone(),
-        risk_names: Risk::ALL.iter().map(|r| r.name().to_string()).collect(),
-        risk_classes: Risk::ALL.iter().map(|r| (r.name().to_string(), r.class().name().to_string())).collect(),
-        counted_risks: c.counted.names(),
-        axes: c.axes.iter().map(|a| AxisOut { field: a.field.clone(), edges: a.edges.clone() }).collect(),
-        thrust_levels: levels,
-    };
-    let summary = Summary {
-        schema_version: SCHEMA_VERSION,
-        tcs_version: TCS_VERSION.to_string(),
-        campaign: info,
-        thrust_levels: summary_levels,
-    };
-    (map, summary)
+    (levels, summary_levels)
+}
+
+/// The paired comparison from every run's flags ([`NOT_PAIRED`] for a run
+/// that did not complete or is missing): sample j of thrust level t of a
+/// variant against sample j of thrust level t of the reference.
+fn compare(c: &Campaign, paired: &[u8]) -> Comparison {
+    // Counted risks in report order, then `any` (bit Risk::COUNT).
+    let mut bits: Vec<(&str, usize)> =
+        Risk::ALL.iter().filter(|r| c.counted.contains(**r)).map(|r| (r.name(), r.index())).collect();
+    bits.push(("any", Risk::COUNT));
+    let variants = (1..c.variants.len())
+        .map(|v| {
+            let thrust_levels = c
+                .file
+                .thrust_n
+                .iter()
+                .enumerate()
+                .map(|(t, f)| {
+                    // [both, reference only, variant only, neither] per risk.
+                    let mut tables = vec![[0u64; 4]; bits.len()];
+                    for j in 0..c.samples {
+                        let r = paired[c.index_of(0, t, j) as usize];
+                        let x = paired[c.index_of(v, t, j) as usize];
+                        if r == NOT_PAIRED || x == NOT_PAIRED {
+                            continue;
+                        }
+                        for (tab, (_, bit)) in tables.iter_mut().zip(&bits) {
+                            let (rr, xx) = ((r >> bit) & 1 == 1, (x >> bit) & 1 == 1);
+                            tab[match (rr, xx) {
+                                (true, true) => 0,
+                                (true, false) => 1,
+                                (false, true) => 2,
+                                (false, false) => 3,
+                            }] += 1;
+                        }
+                    }
+                    let risks = bits
+                        .iter()
+                        .zip(&tables)
+                        .map(|((name, _), [a, b, cc, d])| PairedRisk::new(name, *a, *b, *cc, *d))
+                        .collect();
+                    PairedLevel { thrust_n: *f, risks }
+                })
+                .collect();
+            VariantComparison { variant: c.variants[v].name.clone(), thrust_levels }
+        })
+        .collect();
+    Comparison {
+        reference: c.variants[0].name.clone(),
+        test: "mcnemar_exact".into(),
+        interval: "newcombe_hybrid_score_95".into(),
+        variants,
+    }
 }
 
 /// A readable table of a risk map that fits in 100 columns: one column per
 /// thrust level (in blocks of [`TABLE_LEVELS`]), one row per risk and
 /// `any`, each cell `p% [lo-hi]` (95% Wilson); first the completed runs
 /// (the denominator) and, in parentheses, the failed ones.
+///
+/// With variants: that table for each variant in turn, then
+/// [`comparison_table`].
 pub fn table(map: &RiskMap) -> String {
+    let Some(variants) = &map.variants else { return levels_table(&map.thrust_levels) };
     let mut out = String::new();
-    for (b, block) in map.thrust_levels.chunks(TABLE_LEVELS).enumerate() {
+    for (k, v) in variants.iter().enumerate() {
+        if k > 0 {
+            out.push('\n');
+        }
+        out += &format!("variant {}{}:\n", v.name, if k == 0 { " (reference)" } else { "" });
+        out += &levels_table(&v.thrust_levels);
+    }
+    if let Some(c) = &map.comparison {
+        out.push('\n');
+        out += &comparison_table(c);
+    }
+    out
+}
+
+/// The paired comparison as text, one line per variant, thrust level and
+/// risk: both proportions over the pairs, the difference in percentage
+/// points with its 95% interval (Newcombe), the discordant pairs and
+/// McNemar's exact p.
+pub fn comparison_table(c: &Comparison) -> String {
+    let mut out = format!(
+        "paired against {} (same samples): Δ = P_var − P_ref in points [95% Newcombe], b/c = discordant pairs (ref only / var only), McNemar exact p\n",
+        c.reference
+    );
+    out += &format!(
+        "{:<16} {:>9} {:<13} {:>7} {:>7} {:>24} {:>11} {:>8}\n",
+        "variant", "F (N)", "risk", "P_ref", "P_var", "Δ [95%]", "b/c", "p"
+    );
+    let pct = |p: Option<f64>| p.map_or("-".to_string(), |p| format!("{:.1}%", 100.0 * p));
+    for v in &c.variants {
+        for l in &v.thrust_levels {
+            for r in &l.risks {
+                let diff = match (r.difference, r.difference_ci95) {
+                    (Some(d), Some([lo, hi])) => format!("{:+.1} [{:+.1}, {:+.1}]", 100.0 * d, 100.0 * lo, 100.0 * hi),
+                    _ => "-".to_string(),
+                };
+                out += &format!(
+                    "{:<16} {:>9} {:<13} {:>7} {:>7} {:>24} {:>11} {:>8}\n",
+                    v.variant,
+                    l.thrust_n,
+                    r.risk,
+                    pct(r.p_reference),
+                    pct(r.p_variant),
+                    diff,
+                    format!("{}/{}", r.reference_only, r.variant_only),
+                    p_text(r.mcnemar_p)
+                );
+            }
+        }
+    }
+    out
+}
+
+/// A risk map's levels as a table (see [`table`]).
+fn levels_table(levels: &[ThrustLevel]) -> String {
+    let mut out = String::new();
+    for (b, block) in levels.chunks(TABLE_LEVELS).enumerate() {
         if b > 0 {
             out.push('\n');
         }
@@ -411,6 +691,17 @@ pub fn table(map: &RiskMap) -> String {
         }
     }
     out
+}
+
+/// A p-value in 3 significant digits (`<1e-300` below what prints).
+fn p_text(p: f64) -> String {
+    if p >= 0.001 {
+        format!("{p:.3}")
+    } else if p > 0.0 {
+        format!("{p:.1e}")
+    } else {
+        "<1e-300".to_string()
+    }
 }
 
 /// Thrust levels per block of [`table`]: 13 + 4 × 21 = 97 columns.

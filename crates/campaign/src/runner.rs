@@ -352,6 +352,8 @@ pub fn draw_mismatch(c: &Campaign, sampler: &Sampler, rec: &RunRecord) -> Option
         && rec.values.iter().zip(&spec.values).all(|(x, y)| x.0 == &y.0 && x.1.to_bits() == y.1.to_bits());
     if rec.campaign_hash != c.hash {
         Some("campaign_hash")
+    } else if rec.variant != sampler.variant_name(spec.variant) {
+        Some("variant")
     } else if rec.thrust_n.to_bits() != spec.thrust_n.to_bits() {
         Some("thrust_n")
     } else if rec.sample != spec.sample {
@@ -562,6 +564,7 @@ pub fn dry_run(c: &Campaign, out: &Path, shard: Option<Shard>) -> Result<u64, Ru
             let spec = sampler.run(i);
             let mut rec = RunRecord::planned(&spec);
             rec.campaign_hash = c.hash.clone();
+            rec.variant = sampler.variant_name(spec.variant);
             rec.status = crate::record::Status::Planned;
             if let Err(e) = sampler.scenario(&spec) {
                 rec.status = crate::record::Status::InvalidSample;
@@ -662,6 +665,7 @@ mod tests {
     fn a_non_finite_margin_becomes_a_readable_failure() {
         let mut rec = RunRecord {
             index: 3,
+            variant: None,
             campaign_hash: "h".into(),
             thrust_n: 0.5,
             sample: 3,

@@ -1,6 +1,8 @@
 //! Sampling: run index → thrust level and deviations, deterministically.
 //!
-//! Run `i` is thrust level `i / samples` and sample `j = i % samples`. Its
+//! Run `i` is thrust level `i / samples` and sample `j = i % samples`
+//! (with `variants`: variant `i / (levels × samples)`, then thrust level and
+//! sample of `i % (levels × samples)` the same way). Its
 //! deviations are a pure function of (seed, j, and the draw key: the hash of
 //! sampler, samples and dispersions): every thrust
 //! level sees the same deviations (common random numbers, so thrust levels
@@ -244,6 +246,8 @@ pub fn quantile(d: &Distribution, u: f64) -> f64 {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSpec {
     pub index: u64,
+    /// The variant (0 without variants): its base scenario, never its draws.
+    pub variant: usize,
     pub thrust_index: usize,
     pub thrust_n: f64,
     pub sample: u64,
@@ -330,21 +334,25 @@ impl<'a> Sampler<'a> {
 
     pub fn run(&self, index: u64) -> RunSpec {
         let c = self.c;
-        let thrust_index = (index / c.samples) as usize;
-        let sample = index % c.samples;
+        let (variant, thrust_index, sample) = c.layout(index);
         let u = self.unit_point(sample);
         let mut values: Vec<(String, f64)> =
             c.dims.iter().zip(&u).map(|(d, u)| (d.path.clone(), quantile(&d.dist, *u))).collect();
         values.extend(c.fixed.iter().cloned());
         values.sort_by(|a, b| a.0.cmp(&b.0));
-        RunSpec { index, thrust_index, thrust_n: c.file.thrust_n[thrust_index], sample, values }
+        RunSpec { index, variant, thrust_index, thrust_n: c.file.thrust_n[thrust_index], sample, values }
     }
 
-    /// The scenario of a run: the base with the thrust level and the values
-    /// applied. A value that makes the scenario non-physical is an error
-    /// naming the field.
+    /// The name of variant `v` (None without variants).
+    pub fn variant_name(&self, v: usize) -> Option<String> {
+        self.c.variant_name(v).map(str::to_string)
+    }
+
+    /// The scenario of a run: the base (its variant's overrides applied) with
+    /// the thrust level and the values applied. A value that makes the
+    /// scenario non-physical is an error naming the field.
     pub fn scenario(&self, spec: &RunSpec) -> Result<Scenario, String> {
-        let mut v: Value = self.c.base_value.clone();
+        let mut v: Value = self.c.variant_base(spec.variant).clone();
         v["thrust_n"] = Value::from(spec.thrust_n);
         for (path, x) in &spec.values {
             paths::set(&mut v, path, *x)?;

@@ -8,7 +8,7 @@ use serde_json::Value;
 use sha2::{Digest, Sha256};
 use tcs_core::{RiskSet, Scenario};
 
-use crate::limits::{MAX_BINS, MAX_CELLS, MAX_GRID_POINTS, MAX_GRID_VALUES, MAX_RUNS, MAX_THRUST_LEVELS};
+use crate::limits::{MAX_BINS, MAX_CELLS, MAX_GRID_POINTS, MAX_GRID_VALUES, MAX_RUNS, MAX_THRUST_LEVELS, MAX_VARIANTS};
 use crate::paths;
 use crate::sampling::SOBOL_MAX_DIMS;
 
@@ -65,6 +65,24 @@ pub struct AxisSpec {
     pub bins: Option<usize>,
 }
 
+/// One design of a paired comparison: overrides of the base scenario, run
+/// on exactly the same draws as every other variant (common random numbers).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VariantSpec {
+    /// One path component of letters, digits, `.`, `_` and `-` ([`check_name`]).
+    pub name: String,
+    /// Free text (not part of the campaign hash).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// Dotted path into the scenario (`params.tether_damping_n_s_m`,
+    /// `control.attitude`) → any JSON value, set on the base scenario
+    /// (thresholds merged) before the draws; missing objects on the way are
+    /// created. Applied in path order.
+    #[serde(default)]
+    pub overrides: BTreeMap<String, Value>,
+}
+
 /// The campaign file as written.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -99,6 +117,10 @@ pub struct CampaignFile {
     /// says.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub risks: Option<Vec<String>>,
+    /// Designs compared on the same draws (absent: the base alone). The
+    /// first is the reference of the comparison.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variants: Option<Vec<VariantSpec>>,
 }
 
 /// A field and value that cannot be used.
@@ -127,6 +149,14 @@ pub struct Axis {
     pub edges: Vec<f64>,
 }
 
+/// A validated variant: its name and its base scenario (overrides applied,
+/// serialised for path setting).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Variant {
+    pub name: String,
+    pub base_value: Value,
+}
+
 /// A validated campaign.
 #[derive(Debug, Clone)]
 pub struct Campaign {
@@ -146,12 +176,50 @@ pub struct Campaign {
     pub axes: Vec<Axis>,
     /// The risks that "any risk" counts.
     pub counted: RiskSet,
+    /// The variants in file order (empty: no `variants`, the base alone).
+    pub variants: Vec<Variant>,
 }
 
 impl Campaign {
     pub fn total_runs(&self) -> u64 {
         // Checked against MAX_RUNS in `new`: cannot overflow.
+        self.variant_count() * self.runs_per_variant()
+    }
+
+    /// Runs of one variant: thrust levels × samples (all runs without variants).
+    pub fn runs_per_variant(&self) -> u64 {
         self.samples * self.file.thrust_n.len() as u64
+    }
+
+    /// Variants in the run layout: 1 without `variants`.
+    pub fn variant_count(&self) -> u64 {
+        self.variants.len().max(1) as u64
+    }
+
+    /// Run index → (variant, thrust level, sample). Run `i` is variant
+    /// `i / (levels × samples)`, then thrust level and sample as without
+    /// variants: the sample index (and so the draws) of a run does not
+    /// depend on its variant.
+    pub fn layout(&self, index: u64) -> (usize, usize, u64) {
+        let per = self.runs_per_variant();
+        let rest = index % per;
+        ((index / per) as usize, (rest / self.samples) as usize, rest % self.samples)
+    }
+
+    /// The run index of (variant, thrust level, sample).
+    pub fn index_of(&self, variant: usize, thrust_index: usize, sample: u64) -> u64 {
+        variant as u64 * self.runs_per_variant() + thrust_index as u64 * self.samples + sample
+    }
+
+    /// The name of variant `v` (None without variants).
+    pub fn variant_name(&self, v: usize) -> Option<&str> {
+        self.variants.get(v).map(|x| x.name.as_str())
+    }
+
+    /// The serialised base scenario of variant `v` (the campaign's base
+    /// without variants).
+    pub fn variant_base(&self, v: usize) -> &Value {
+        self.variants.get(v).map_or(&self.base_value, |x| &x.base_value)
     }
 
     /// Validates a parsed file.
@@ -224,13 +292,14 @@ impl Campaign {
                 Some(s) => s,
             },
         };
-        match samples.checked_mul(file.thrust_n.len() as u64) {
+        let variant_count = file.variants.as_ref().map_or(1, |v| v.len().max(1)) as u64;
+        match samples.checked_mul(file.thrust_n.len() as u64).and_then(|n| n.checked_mul(variant_count)) {
             Some(n) if n <= MAX_RUNS => {}
             _ => {
                 return Err(err(
                     "samples",
                     format!(
-                        "{samples} samples × {} thrust levels exceeds the limit of {MAX_RUNS} runs",
+                        "{samples} samples × {} thrust levels × {variant_count} variants exceeds the limit of {MAX_RUNS} runs",
                         file.thrust_n.len()
                     ),
                 ))
@@ -263,6 +332,10 @@ impl Campaign {
             s.validate().map_err(|e| err(format!("base.{}", e.field), e.message))?;
         }
         base_value = serde_json::to_value(&merged).map_err(|e| err("base", e.to_string()))?;
+        let variants = match &file.variants {
+            None => Vec::new(),
+            Some(v) => check_variants(v, &base_value, &file.thrust_n, &file.dispersions)?,
+        };
 
         if file.risk_map.len() > 2 {
             return Err(err("risk_map", format!("at most two axes, got {}", file.risk_map.len())));
@@ -314,6 +387,9 @@ impl Campaign {
 
         let mut canonical = file.clone();
         canonical.description = None;
+        for v in canonical.variants.iter_mut().flatten() {
+            v.description = None;
+        }
         let text = serde_json::to_string(&canonical).map_err(|e| err("", e.to_string()))?;
         let hash = hex(&Sha256::digest(text.as_bytes()));
         let draws = serde_json::json!({
@@ -322,8 +398,66 @@ impl Campaign {
             "dispersions": file.dispersions,
         });
         let draw_key = hex(&Sha256::digest(draws.to_string().as_bytes()));
-        Ok(Self { file, hash, draw_key, base_value, dims, fixed, samples, axes, counted })
+        Ok(Self { file, hash, draw_key, base_value, dims, fixed, samples, axes, counted, variants })
     }
+}
+
+/// Validates the `variants` of a file against the merged base scenario: the
+/// names (1..=[`MAX_VARIANTS`], unique, [`check_name`]), each override on its
+/// own (a path into the scenario, a value its field takes: errors name
+/// `variants[i].overrides.PATH`), then each variant's scenario at every
+/// thrust level ([`Scenario::validate`]).
+fn check_variants(
+    specs: &[VariantSpec],
+    base: &Value,
+    thrust_n: &[f64],
+    dispersions: &BTreeMap<String, Distribution>,
+) -> Result<Vec<Variant>, SpecError> {
+    if specs.is_empty() || specs.len() > MAX_VARIANTS {
+        return Err(err("variants", format!("needs 1 to {MAX_VARIANTS} variants, got {}", specs.len())));
+    }
+    let mut out: Vec<Variant> = Vec::new();
+    for (i, v) in specs.iter().enumerate() {
+        check_name(&format!("variants[{i}].name"), &v.name)?;
+        if let Some(j) = out.iter().position(|o| o.name == v.name) {
+            return Err(err(format!("variants[{i}].name"), format!("`{}` is also the name of variants[{j}]", v.name)));
+        }
+        let mut value = base.clone();
+        for (path, x) in &v.overrides {
+            let field = format!("variants[{i}].overrides.{path}");
+            if path == "thrust_n" {
+                return Err(err(field, "the thrust is the campaign's `thrust_n` list, not a variant's override"));
+            }
+            if dispersions.contains_key(path) {
+                return Err(err(field, "is dispersed: the draws would overwrite the override"));
+            }
+            // Each override alone on the base, so that an error names it.
+            let mut alone = base.clone();
+            paths::set_value(&mut alone, path, x.clone()).map_err(|m| err(&field, m))?;
+            let s: Scenario = serde_path_to_error::deserialize(alone).map_err(|e| {
+                let at = e.path().to_string();
+                err(&field, format!("{} (at `{at}`)", e.into_inner()))
+            })?;
+            // A path that the scenario reads back nowhere was not a field.
+            let back = serde_json::to_value(&s).map_err(|e| err(&field, e.to_string()))?;
+            if paths::get_value(&back, path).is_none() && !x.is_null() {
+                return Err(err(&field, format!("unknown field path `{path}`")));
+            }
+            paths::set_value(&mut value, path, x.clone()).map_err(|m| err(&field, m))?;
+        }
+        let field = format!("variants[{i}].overrides");
+        let merged: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
+            let at = e.path().to_string();
+            err(&field, format!("{} (at `{at}`)", e.into_inner()))
+        })?;
+        for f in thrust_n {
+            let s = Scenario { thrust_n: *f, ..merged.clone() };
+            s.validate().map_err(|e| err(format!("variants[{i}] ({})", e.field), e.message))?;
+        }
+        let base_value = serde_json::to_value(&merged).map_err(|e| err(&field, e.to_string()))?;
+        out.push(Variant { name: v.name.clone(), base_value });
+    }
+    Ok(out)
 }
 
 /// The counted set of a file's `risks` field (default: mission-ending and

@@ -1,4 +1,6 @@
-//! Statistics: binomial confidence intervals and quantiles.
+//! Statistics: binomial confidence intervals and quantiles, and the paired
+//! comparison of two designs on the same runs (McNemar's exact test,
+//! Newcombe's interval of a paired difference).
 
 /// z of a two-sided 95% interval.
 pub const Z95: f64 = 1.959_963_984_540_054;
@@ -126,6 +128,68 @@ pub fn proportion_change_p(k1: u64, n1: u64, k2: u64, n2: u64) -> (f64, &'static
     }
 }
 
+/// Two-sided p-value of McNemar's exact test: the discordant pairs of a
+/// paired 2×2 table, `b` (first design only) and `c` (second design only),
+/// under H₀ that either kind is equally likely: with m = b + c,
+/// p = min(1, 2·Σ_{i ≤ min(b, c)} C(m, i)/2^m), and 1 when m = 0.
+///
+/// Exact in double precision for any m: the terms are summed from the
+/// largest (i = min(b, c)) downward by their ratio C(m, i−1)/C(m, i) =
+/// i/(m − i + 1), and only the largest is taken from `lgamma` (log space,
+/// so 2^m never overflows: m = 10⁶ is fine).
+pub fn mcnemar_exact_p(b: u64, c: u64) -> f64 {
+    let m = b + c;
+    if m == 0 {
+        return 1.0;
+    }
+    let k = b.min(c);
+    if 2 * k == m {
+        return 1.0;
+    }
+    let ln_top = ln_choose(m, k) - m as f64 * std::f64::consts::LN_2;
+    let (mut sum, mut ratio) = (1.0f64, 1.0f64);
+    let mut i = k;
+    while i > 0 {
+        ratio *= i as f64 / (m - i + 1) as f64;
+        sum += ratio;
+        if ratio < sum * 1e-17 {
+            break;
+        }
+        i -= 1;
+    }
+    (2.0 * (ln_top + sum.ln()).exp()).min(1.0)
+}
+
+/// Newcombe's (1998) hybrid score interval ("method 10") of a paired
+/// difference of proportions p₁ − p₂, from the paired 2×2 table: `both`
+/// (a), `first_only` (b), `second_only` (c), `neither` (d), with
+/// p₁ = (a + b)/n and p₂ = (a + c)/n. Each proportion's Wilson interval at
+/// `z` is combined with the table's φ correlation:
+/// δ = √((p₁ − l₁)² − 2φ(p₁ − l₁)(u₂ − p₂) + (u₂ − p₂)²),
+/// ε = √((u₁ − p₁)² − 2φ(u₁ − p₁)(p₂ − l₂) + (p₂ − l₂)²),
+/// interval [p₁ − p₂ − δ, p₁ − p₂ + ε]; φ = 0 where a margin is empty.
+/// None for n = 0.
+pub fn newcombe_paired_difference(
+    both: u64,
+    first_only: u64,
+    second_only: u64,
+    neither: u64,
+    z: f64,
+) -> Option<[f64; 2]> {
+    let (a, b, c, d) = (both as f64, first_only as f64, second_only as f64, neither as f64);
+    let n = both + first_only + second_only + neither;
+    let [l1, u1] = wilson(both + first_only, n, z)?;
+    let [l2, u2] = wilson(both + second_only, n, z)?;
+    let nf = n as f64;
+    let (p1, p2) = ((a + b) / nf, (a + c) / nf);
+    let margins = (a + b) * (c + d) * (a + c) * (b + d);
+    let phi = if margins > 0.0 { (a * d - b * c) / margins.sqrt() } else { 0.0 };
+    let delta = ((p1 - l1).powi(2) - 2.0 * phi * (p1 - l1) * (u2 - p2) + (u2 - p2).powi(2)).max(0.0).sqrt();
+    let eps = ((u1 - p1).powi(2) - 2.0 * phi * (u1 - p1) * (p2 - l2) + (p2 - l2).powi(2)).max(0.0).sqrt();
+    let diff = p1 - p2;
+    Some([(diff - delta).max(-1.0), (diff + eps).min(1.0)])
+}
+
 /// Holm–Bonferroni step-down: which of the p-values are significant at
 /// family-wise level `alpha`.
 pub fn holm(p: &[f64], alpha: f64) -> Vec<bool> {
@@ -173,6 +237,66 @@ mod tests {
         assert!((two_proportion_p(50, 100, 30, 100) - 0.003892).abs() < 2e-6, "{}", two_proportion_p(50, 100, 30, 100));
         assert_eq!(holm(&[0.01, 0.04, 0.03], 0.05), vec![true, false, false]);
         assert_eq!(holm(&[0.001, 0.012, 0.02], 0.05), vec![true, true, true]);
+    }
+
+    /// McNemar's exact test. b = 10, c = 2: 2·P(X ≤ 2), X ~ Bin(12, ½),
+    /// = 2·(1 + 12 + 66)/4096 = 158/4096 = 0.038574; b = 0, c = 5:
+    /// 2/32 = 0.0625; b = 1, c = 6: 2·(1 + 7)/128 = 0.125; b = c and
+    /// b + c = 0 give 1. At b + c = 10⁶ the p-value is finite and falls as the
+    /// pairs grow more one-sided; at b + c = 200 it agrees with the sum of
+    /// binomial terms of [`binomial_cdf`].
+    #[test]
+    fn mcnemar_known_values() {
+        assert!((mcnemar_exact_p(10, 2) - 158.0 / 4096.0).abs() < 1e-15, "{}", mcnemar_exact_p(10, 2));
+        assert!((mcnemar_exact_p(2, 10) - 158.0 / 4096.0).abs() < 1e-15);
+        assert!((mcnemar_exact_p(0, 5) - 0.0625).abs() < 1e-15);
+        assert!((mcnemar_exact_p(1, 6) - 0.125).abs() < 1e-15);
+        assert_eq!(mcnemar_exact_p(7, 7), 1.0);
+        assert_eq!(mcnemar_exact_p(0, 0), 1.0);
+        // b + c = 1: 2·½ = 1.
+        assert_eq!(mcnemar_exact_p(0, 1), 1.0);
+        for (b, c) in [(80u64, 120u64), (95, 105), (3, 197)] {
+            let direct = (2.0 * binomial_cdf(b.min(c), b + c, 0.5)).min(1.0);
+            assert!((mcnemar_exact_p(b, c) - direct).abs() <= 1e-12 * direct.max(1e-300), "{b} {c}");
+        }
+        let m = 1_000_000u64;
+        let mut last = 1.0;
+        for b in [500_000u64, 499_500, 499_000, 498_500, 498_000, 497_000, 490_000] {
+            let p = mcnemar_exact_p(b, m - b);
+            assert!(p.is_finite() && (0.0..=1.0).contains(&p), "{b}: {p}");
+            assert!(p <= last, "{b}: {p} > {last}");
+            last = p;
+        }
+        // z = 1000/√10⁶·… : 499 000 vs 501 000 is z = 2: p ≈ 0.0455 (normal approximation).
+        let p = mcnemar_exact_p(499_000, 501_000);
+        assert!((p - 0.0455).abs() < 1e-3, "{p}");
+        assert!(mcnemar_exact_p(0, m) == 0.0 || mcnemar_exact_p(0, m) < 1e-300);
+    }
+
+    /// Newcombe's interval holds the point estimate, stays in [−1, 1], is
+    /// symmetric under exchanging the designs, and for many pairs agrees
+    /// with the Wald interval of a paired difference,
+    /// (b − c)/n ± z·√(b + c − (b − c)²/n)/n, to a few 10⁻⁴. The table
+    /// (a, b, c, d) = (12, 9, 2, 21), n = 44 (difference 7/44 = 0.1591) gives
+    /// [0.018210, 0.289157] in an independent Python transcription of
+    /// Newcombe's method 10 (Stat. Med. 17:2635, 1998), not a published value.
+    #[test]
+    fn newcombe_paired_interval() {
+        let [lo, hi] = newcombe_paired_difference(12, 9, 2, 21, Z95).unwrap();
+        let d = 7.0 / 44.0;
+        assert!(lo < d && d < hi && lo > -1.0 && hi < 1.0, "{lo} {hi}");
+        assert!((lo - 0.018_210_226).abs() < 1e-8 && (hi - 0.289_156_660).abs() < 1e-8, "{lo} {hi}");
+        let [lo2, hi2] = newcombe_paired_difference(12, 2, 9, 21, Z95).unwrap();
+        assert!((lo + hi2).abs() < 1e-15 && (hi + lo2).abs() < 1e-15);
+        let (a, b, c, dd) = (3000u64, 400u64, 520u64, 6080u64);
+        let n = (a + b + c + dd) as f64;
+        let diff = (b as f64 - c as f64) / n;
+        let half = Z95 * ((b + c) as f64 - diff * diff * n).sqrt() / n;
+        let [lo, hi] = newcombe_paired_difference(a, b, c, dd, Z95).unwrap();
+        assert!((lo - (diff - half)).abs() < 5e-4 && (hi - (diff + half)).abs() < 5e-4, "{lo} {hi} vs {}", diff - half);
+        assert_eq!(newcombe_paired_difference(0, 0, 0, 0, Z95), None);
+        let [lo, hi] = newcombe_paired_difference(0, 0, 0, 50, Z95).unwrap();
+        assert!(lo < 0.0 && hi > 0.0 && lo >= -1.0 && hi <= 1.0);
     }
 
     #[test]

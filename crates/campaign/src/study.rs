@@ -235,6 +235,9 @@ impl Study {
         obj.insert("samples".into(), Value::from(1));
         let file: CampaignFile = serde_path_to_error::deserialize(Value::Object(obj.clone()))
             .map_err(|e| err(e.path().to_string(), e.into_inner().to_string()))?;
+        if file.variants.is_some() {
+            return Err(err("variants", "a study analyses one design: run the variants as a campaign"));
+        }
         let campaign = Campaign::new(file)?;
         let named = |e: serde_path_to_error::Error<serde_json::Error>| {
             let p = e.path().to_string();
@@ -620,7 +623,7 @@ fn evaluate(
         c.dims.iter().zip(u).map(|(d, x)| (d.path.clone(), to_value(&d.dist, *x))).collect();
     values.extend(c.fixed.iter().cloned());
     values.sort_by(|a, b| a.0.cmp(&b.0));
-    let spec = RunSpec { index: 0, thrust_index: ti, thrust_n: c.file.thrust_n[ti], sample: 0, values };
+    let spec = RunSpec { index: 0, variant: 0, thrust_index: ti, thrust_n: c.file.thrust_n[ti], sample: 0, values };
     let rec = readable(execute_spec(sampler, &spec, stop));
     let e = Evaluation { thrust_index: ti, key, u: u.to_vec(), g: g_of(&rec), record: rec };
     journal.append(&e)?;
@@ -1006,7 +1009,7 @@ fn write_failure_scenario(
     let mut v: Vec<(String, f64)> = values.iter().map(|(k, x)| (k.clone(), *x)).collect();
     v.extend(c.fixed.iter().cloned());
     v.sort_by(|a, b| a.0.cmp(&b.0));
-    let spec = RunSpec { index: 0, thrust_index: ti, thrust_n: c.file.thrust_n[ti], sample: 0, values: v };
+    let spec = RunSpec { index: 0, variant: 0, thrust_index: ti, thrust_n: c.file.thrust_n[ti], sample: 0, values: v };
     let scenario = sampler.scenario(&spec).map_err(StudyError::Stopped)?;
     let folder = dir.join(FAILURES_DIR);
     fsio::check_target_dir(&folder)?;

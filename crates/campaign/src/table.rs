@@ -33,7 +33,8 @@ pub enum Kind {
 }
 
 /// One column: its name (with unit) and type; every column but `index`,
-/// `thrust_n`, `sample` and `status` may be empty.
+/// `variant` (a campaign with variants only), `thrust_n`, `sample` and
+/// `status` may be empty.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Column {
     pub name: String,
@@ -80,8 +81,12 @@ pub fn value_paths(c: &Campaign) -> Vec<String> {
 /// The columns of a campaign's table, in order.
 pub fn columns(c: &Campaign) -> Vec<Column> {
     let col = |name: &str, kind, nullable| Column { name: name.to_string(), kind, nullable };
-    let mut v =
-        vec![col("index", Kind::U64, false), col("thrust_n", Kind::F64, false), col("sample", Kind::U64, false)];
+    let mut v = vec![col("index", Kind::U64, false)];
+    // The variant's name, only in a campaign with variants.
+    if !c.variants.is_empty() {
+        v.push(col("variant", Kind::Text, false));
+    }
+    v.extend([col("thrust_n", Kind::F64, false), col("sample", Kind::U64, false)]);
     v.extend(value_paths(c).iter().map(|p| col(&value_column(p), Kind::F64, false)));
     v.push(col("status", Kind::Text, false));
     v.push(col("end_reason", Kind::Text, true));
@@ -107,10 +112,11 @@ fn text_of<T: serde::Serialize>(x: &T) -> String {
     }
 }
 
-/// The cells of one record, in the order of [`columns`]. A record whose
-/// dispersed fields are not `paths` is an error (it belongs to another
+/// The cells of one record, in the order of [`columns`] (`with_variant`:
+/// the campaign has variants, and the table its `variant` column). A record
+/// whose dispersed fields are not `paths` is an error (it belongs to another
 /// campaign).
-pub fn row(paths: &[String], r: &RunRecord) -> Result<Vec<Cell>, String> {
+pub fn row(paths: &[String], with_variant: bool, r: &RunRecord) -> Result<Vec<Cell>, String> {
     if r.values.len() != paths.len() || r.values.keys().zip(paths).any(|(a, b)| a != b) {
         return Err(format!(
             "run {}: its `values` hold {:?}, not this campaign's dispersed fields {:?}",
@@ -119,7 +125,13 @@ pub fn row(paths: &[String], r: &RunRecord) -> Result<Vec<Cell>, String> {
             paths
         ));
     }
-    let mut v = vec![Cell::U64(r.index), Cell::F64(r.thrust_n), Cell::U64(r.sample)];
+    let mut v = vec![Cell::U64(r.index)];
+    if with_variant {
+        let name =
+            r.variant.clone().ok_or_else(|| format!("run {}: no `variant` in a campaign with variants", r.index))?;
+        v.push(Cell::Text(name));
+    }
+    v.extend([Cell::F64(r.thrust_n), Cell::U64(r.sample)]);
     v.extend(r.values.values().map(|x| Cell::F64(*x)));
     v.push(Cell::Text(text_of(&r.status)));
     v.push(r.end_reason.map_or(Cell::Null, |e| Cell::Text(e.name().to_string())));
@@ -258,7 +270,7 @@ pub fn for_each_row(
         if r.status == Status::Planned {
             return Err(bad("a planned (dry-run) record in a journal".into()));
         }
-        let cells = row(&paths, &r).map_err(bad)?;
+        let cells = row(&paths, !c.variants.is_empty(), &r).map_err(bad)?;
         f(&cells).map_err(TableError::Write)?;
         rows += 1;
     }
