@@ -176,9 +176,10 @@ pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
         wrote.extend(["timeseries.csv", "scenario.json"]);
     }
     println!(
-        "campaign {} run {}: thrust {} N, sample {}, {}",
+        "campaign {} run {}{}: thrust {} N, sample {}, {}",
         c.file.name,
         a.index,
+        record.variant.as_ref().map(|v| format!(" (variant {v})")).unwrap_or_default(),
         record.thrust_n,
         record.sample,
         record.values.iter().map(|(k, v)| format!("{k} = {v}")).collect::<Vec<_>>().join(", ")
