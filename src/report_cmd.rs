@@ -415,6 +415,14 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
             th.insert(k.clone(), v.clone());
         }
     }
+    // With variants, the figures of one design are the reference's: its
+    // overrides (thresholds among them) apply.
+    let reference = map["comparison"]["reference"].as_str().map(String::from);
+    if let Some(over) = camp["variants"][0]["overrides"].as_object() {
+        for (k, v) in over {
+            let _ = tcs_campaign::paths::set_value(&mut base, k, v.clone());
+        }
+    }
     let th = thresholds(&base);
     let name = map["campaign"]["name"].as_str().unwrap_or("campaign").to_string();
     let risks: Vec<String> =
@@ -460,6 +468,11 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
                     return Err(BadInput(format!("{}:{}: a record without an index", journal.display(), k + 1)).into());
                 };
                 if !seen.insert(i) {
+                    continue;
+                }
+                // With variants: the reference's runs (the other figures
+                // are of one design at a time).
+                if reference.as_ref().is_some_and(|v| r["variant"].as_str() != Some(v)) {
                     continue;
                 }
                 if r["margins"].is_object() && r["thrust_n"].is_f64() {
@@ -519,6 +532,29 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     // with a risk is not a probability).
     if !levels.is_empty() && !is_grid {
         figs.insert(0, prisk_figure(out, &levels, &counted)?);
+    }
+    // With variants: P(risk) per variant and thrust, right after it.
+    let variants = map["variants"].as_array().cloned().unwrap_or_default();
+    if !variants.is_empty() {
+        let mut shown: Vec<String> = vec!["any".into()];
+        shown.extend(
+            counted
+                .iter()
+                .filter(|r| {
+                    variants.iter().any(|v| {
+                        v["thrust_levels"]
+                            .as_array()
+                            .into_iter()
+                            .flatten()
+                            .any(|l| l["risks"][r.as_str()]["count"].as_u64().unwrap_or(0) > 0)
+                    })
+                })
+                .cloned(),
+        );
+        let at = figs.len().min(1);
+        for (k, r) in shown.iter().enumerate() {
+            figs.insert(at + k, variant_figure(out, &variants, r)?);
+        }
     }
     let f64s = |v: &Value| -> Vec<f64> { v.as_array().into_iter().flatten().filter_map(Value::as_f64).collect() };
     if grid_fields.len() == 1 && !records.is_empty() {
@@ -643,15 +679,29 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     }
     let mut header = vec!["thrust (N)".to_string(), "n".into(), "failed".into()];
     header.extend(all_risks.iter().cloned());
-    let rows: Vec<Vec<String>> = levels
+    // (variant name or "", level) in table order: every variant's levels.
+    let table_levels: Vec<(String, Value)> = if variants.is_empty() {
+        levels.iter().map(|l| (String::new(), l.clone())).collect()
+    } else {
+        header.insert(0, "variant".into());
+        variants
+            .iter()
+            .flat_map(|v| {
+                let name = v["name"].as_str().unwrap_or("").to_string();
+                v["thrust_levels"].as_array().cloned().unwrap_or_default().into_iter().map(move |l| (name.clone(), l))
+            })
+            .collect()
+    };
+    let rows: Vec<Vec<String>> = table_levels
         .iter()
-        .map(|l| {
-            let mut r = vec![
+        .map(|(variant, l)| {
+            let mut r = if variants.is_empty() { Vec::new() } else { vec![variant.clone()] };
+            r.extend([
                 l["thrust_n"].to_string(),
                 l["n"].to_string(),
                 (l["numerical_failures"].as_u64().unwrap_or(0) + l["invalid_samples"].as_u64().unwrap_or(0))
                     .to_string(),
-            ];
+            ]);
             for k in &all_risks {
                 let s = &l["risks"][k];
                 r.push(match (s["probability"].as_f64(), s["wilson95"].as_array()) {
@@ -668,6 +718,14 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
         })
         .collect();
     let mut summary = format!("<h2>Risk probabilities (95% Wilson interval)</h2>\n{}", table(&header, &rows));
+    if let Some(r) = &reference {
+        summary += &comparison_html(&map["comparison"]);
+        let _ = writeln!(
+            summary,
+            "<p>The margin distributions and the runs to look at are those of the reference variant, {}.</p>",
+            esc(r)
+        );
+    }
     summary += &drill.html(dir, figs.iter().any(|f| f.name == "runs_to_look_at"));
     for n in [&journal_note, &notes] {
         if !n.is_empty() {
@@ -1379,6 +1437,109 @@ fn prisk_figure(out: &Path, levels: &[Value], counted: &[String]) -> anyhow::Res
             x_range: Some((lo - 0.08 * span, hi + 0.08 * span)),
             ..Default::default()
         },
+    )
+}
+
+/// P(risk) of one risk per variant against thrust: one colour per
+/// variant, the variants side by side (1.5% of the axis apart) around each
+/// thrust level, with their 95% Wilson intervals.
+fn variant_figure(out: &Path, variants: &[Value], risk: &str) -> anyhow::Result<Figure> {
+    let levels = |v: &Value| v["thrust_levels"].as_array().cloned().unwrap_or_default();
+    let thrusts: Vec<f64> = variants.iter().flat_map(levels).filter_map(|l| l["thrust_n"].as_f64()).collect();
+    let (lo, hi) = thrusts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, t| (a.0.min(*t), a.1.max(*t)));
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let k = variants.len() as f64;
+    let mut series = Vec::new();
+    let mut bands = Vec::new();
+    for (i, v) in variants.iter().enumerate() {
+        let dx = (i as f64 - 0.5 * (k - 1.0)) * 0.015 * span;
+        let mut pts = Vec::new();
+        let mut band = Vec::new();
+        for l in levels(v) {
+            let (Some(f), Some(p)) = (l["thrust_n"].as_f64(), l["risks"][risk]["probability"].as_f64()) else {
+                continue;
+            };
+            pts.push((f + dx, p));
+            if let Some(w) = l["risks"][risk]["wilson95"].as_array() {
+                band.push((f + dx, w[0].as_f64().unwrap_or(0.0), w[1].as_f64().unwrap_or(1.0)));
+            }
+        }
+        bands.push((i, band));
+        let name = v["name"].as_str().unwrap_or("?");
+        series
+            .push((if i == 0 && name != "reference" { format!("{name} (reference)") } else { name.to_string() }, pts));
+    }
+    let what = if risk == "any" { "any counted risk".to_string() } else { risk.replace('_', " ") };
+    save(
+        out,
+        &format!("prisk_variants_{risk}"),
+        &format!("P({what}) per variant and thrust, with 95% Wilson intervals: one colour per variant, the variants side by side (1.5% of the axis apart) around each thrust level. Every variant ran the same samples; the paired comparison is in the table."),
+        (1000, 520),
+        &Lines {
+            title: format!("P({what}) per variant and thrust"),
+            x_label: "Thrust F (N)".into(),
+            y_label: "Probability".into(),
+            series,
+            bands,
+            whiskers: true,
+            markers: true,
+            y_range: Some((-0.02, 1.02)),
+            x_range: Some((lo - 0.08 * span, hi + 0.08 * span)),
+            ..Default::default()
+        },
+    )
+}
+
+/// The paired comparison of risk_map.json as an HTML table: per variant,
+/// thrust level and risk, both proportions over the pairs, the difference
+/// with its 95% Newcombe interval, the discordant pairs and McNemar's p.
+fn comparison_html(c: &Value) -> String {
+    let header: Vec<String> = [
+        "variant",
+        "thrust (N)",
+        "risk",
+        "pairs",
+        "P_ref",
+        "P_var",
+        "difference [95%]",
+        "ref only / var only",
+        "McNemar p",
+    ]
+    .map(String::from)
+    .to_vec();
+    let pct = |v: &Value| v.as_f64().map_or("—".to_string(), |p| format!("{:.1}%", 100.0 * p));
+    let mut rows = Vec::new();
+    for v in c["variants"].as_array().into_iter().flatten() {
+        for l in v["thrust_levels"].as_array().into_iter().flatten() {
+            for r in l["risks"].as_array().into_iter().flatten() {
+                let diff = match (r["difference"].as_f64(), r["difference_ci95"].as_array()) {
+                    (Some(d), Some(w)) => format!(
+                        "{:+.1} [{:+.1}, {:+.1}] points",
+                        100.0 * d,
+                        100.0 * w[0].as_f64().unwrap_or(-1.0),
+                        100.0 * w[1].as_f64().unwrap_or(1.0)
+                    ),
+                    _ => "—".into(),
+                };
+                let p = r["mcnemar_p"].as_f64().unwrap_or(1.0);
+                rows.push(vec![
+                    v["variant"].as_str().unwrap_or("").to_string(),
+                    l["thrust_n"].to_string(),
+                    r["risk"].as_str().unwrap_or("").to_string(),
+                    r["n_pairs"].to_string(),
+                    pct(&r["p_reference"]),
+                    pct(&r["p_variant"]),
+                    diff,
+                    format!("{} / {}", r["reference_only"], r["variant_only"]),
+                    if p >= 0.001 { format!("{p:.3}") } else { format!("{p:.1e}") },
+                ]);
+            }
+        }
+    }
+    format!(
+        "<h2>Paired comparison against {} (same samples)</h2>\n<p>Each sample ran once per variant: the pairs whose two runs completed are compared. Difference = P_var − P_ref (negative: the variant is safer), with Newcombe's hybrid score 95% interval; McNemar's exact test (two-sided) on the discordant pairs.</p>\n{}",
+        esc(c["reference"].as_str().unwrap_or("")),
+        table(&header, &rows)
     )
 }
 

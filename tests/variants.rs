@@ -373,3 +373,50 @@ fn overrides_set_arrays_components_and_nulls() {
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(json(&dir.join("r0/scenario.json"))["params"]["tether_stiffness_n_m"], 900.0);
 }
+
+/// `tcs report` of a campaign with variants: the figure of P(risk) per
+/// variant and thrust (one series per variant, the risk map's numbers, with
+/// its data file), and the paired comparison as a table of the HTML report.
+#[test]
+fn report_shows_each_variant_and_the_comparison() {
+    let dir = tmpdir("variants-report");
+    let file = write_campaign(&dir, PAIRS);
+    let out = dir.join("o");
+    run_campaign(&file, &out, &[]);
+    let o = tcs(&["report", s(&out)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let map = json(&out.join("risk_map.json"));
+    for risk in ["any", "collision"] {
+        let stem = format!("prisk_variants_{risk}");
+        for ext in ["svg", "png"] {
+            assert!(out.join(format!("figures/{stem}.{ext}")).exists(), "{stem}.{ext}");
+        }
+        let data = json(&out.join(format!("figures/{stem}.json")));
+        let series = data["series"].as_array().unwrap();
+        assert_eq!(series.len(), 3);
+        assert_eq!(series[1]["name"], "stricter");
+        for (v, sr) in series.iter().enumerate() {
+            for (t, pt) in sr["points"].as_array().unwrap().iter().enumerate() {
+                let want = &map["variants"][v]["thrust_levels"][t]["risks"][risk];
+                assert_eq!(pt[1], want["probability"], "{stem} series {v} level {t}");
+                let band = &data["bands"][v]["points"][t];
+                assert_eq!((&band[1], &band[2]), (&want["wilson95"][0], &want["wilson95"][1]));
+            }
+        }
+    }
+    // No figure of a risk that no variant shows.
+    assert!(!out.join("figures/prisk_variants_rupture.json").exists());
+    let html = String::from_utf8(read(&out.join("report.html"))).unwrap();
+    assert!(html.contains("Paired comparison against reference"), "no comparison table");
+    assert!(html.contains("<th>McNemar p</th>"));
+    // stricter at 2 N: 0 reference-only, 4 variant-only collision pairs (see the known-answer test).
+    let pr = &map["comparison"]["variants"][0]["thrust_levels"][1]["risks"][0];
+    assert_eq!(pr["risk"], "collision");
+    let row = format!(
+        "<td>stricter</td><td>2.0</td><td>collision</td><td>16</td><td>{:.1}%</td><td>{:.1}%</td>",
+        100.0 * pr["p_reference"].as_f64().unwrap(),
+        100.0 * pr["p_variant"].as_f64().unwrap()
+    );
+    assert!(html.contains(&row), "{row}");
+    assert!(html.contains("<th>variant</th><th>thrust (N)</th><th>n</th>"));
+}
