@@ -58,7 +58,8 @@ pub fn rank(dir: &Path, out: Option<&Path>) -> anyhow::Result<i32> {
     println!("and of each risk (log-odds per standard deviation of the input, ridge logistic fit)");
     for l in &report.levels {
         println!(
-            "{} N ({} runs{}):",
+            "{}{} N ({} runs{}):",
+            l.variant.as_ref().map(|v| format!("variant {v}, ")).unwrap_or_default(),
             l.thrust_n,
             l.runs,
             if l.failed_runs > 0 { format!(", {} failed left out", l.failed_runs) } else { String::new() }

@@ -420,3 +420,50 @@ fn report_shows_each_variant_and_the_comparison() {
     assert!(html.contains(&row), "{row}");
     assert!(html.contains("<th>variant</th><th>thrust (N)</th><th>n</th>"));
 }
+
+/// `tcs regress` compares variant by variant: a change in a non-reference
+/// variant alone (the top-level levels, the reference's, unchanged) is a
+/// significant change naming the variant; two runs of the file are no
+/// change. `tcs campaign rank` ranks each variant's levels on its own runs.
+#[test]
+fn regress_and_rank_go_variant_by_variant() {
+    let dir = tmpdir("variants-regress");
+    let file = write_campaign(&dir, PAIRS);
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    run_campaign(&file, &a, &[]);
+    run_campaign(&file, &b, &["--threads", "1"]);
+    let o = tcs(&["regress", "--baseline", s(&a), "--current", s(&b)]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    // 3 variants × 2 levels × (7 risks + any): 48 proportion tests.
+    assert!(text.contains("48 proportion tests") && text.contains("no significant change"), "{text}");
+
+    // The stricter variant's collisions at 0.5 N vanish in `b`.
+    let p = b.join("risk_map.json");
+    let mut map = json(&p);
+    let stat = &mut map["variants"][1]["thrust_levels"][0]["risks"]["collision"];
+    assert_eq!(stat["count"], 10, "the known answer moved: {stat}");
+    *stat = serde_json::json!({"count": 0, "probability": 0.0, "wilson95": [0.0, 0.2]});
+    std::fs::write(&p, serde_json::to_string_pretty(&map).unwrap()).unwrap();
+    let report = dir.join("regress.json");
+    let o = tcs(&["regress", "--baseline", s(&a), "--current", s(&b), "--json", s(&report)]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(text.contains("stricter/collision"), "{text}");
+    let r = json(&report);
+    let sig = r["significant"].as_array().unwrap();
+    assert!(sig.iter().all(|t| t["variant"] == "stricter"), "{sig:?}");
+    assert!(sig.iter().any(|t| t["risk"] == "collision" && t["baseline"] == serde_json::json!([10, 16])));
+
+    let o = tcs(&["campaign", "rank", s(&a)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("variant looser, 2 N (16 runs)"), "{text}");
+    let rank = json(&a.join("rank.json"));
+    let levels = rank["levels"].as_array().unwrap();
+    assert_eq!(levels.len(), 6);
+    for (k, l) in levels.iter().enumerate() {
+        assert_eq!(l["variant"], VARIANTS[k / LEVELS]);
+        assert_eq!(l["runs"], SAMPLES as u64);
+    }
+}

@@ -59,6 +59,10 @@ pub struct MarginRanks {
 /// One thrust level of `rank.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LevelRanks {
+    /// The variant (absent in a campaign without variants): each variant's
+    /// levels are ranked on their own runs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
     pub thrust_n: f64,
     /// Completed runs used.
     pub runs: u64,
@@ -134,8 +138,14 @@ pub fn logistic_fit(x: &[Vec<f64>], y: &[bool], lambda: f64) -> Result<(f64, Vec
 pub fn rank(c: &Campaign, records: &[RunRecord]) -> RankReport {
     let inputs: Vec<String> = c.dims.iter().map(|d| d.path.clone()).collect();
     let mut levels = Vec::new();
-    for &thrust in &c.file.thrust_n {
-        let at: Vec<&RunRecord> = records.iter().filter(|r| r.thrust_n.to_bits() == thrust.to_bits()).collect();
+    let level_keys: Vec<(Option<&str>, f64)> = (0..c.variant_count() as usize)
+        .flat_map(|v| c.file.thrust_n.iter().map(move |t| (c.variant_name(v), *t)))
+        .collect();
+    for (variant, thrust) in level_keys {
+        let at: Vec<&RunRecord> = records
+            .iter()
+            .filter(|r| r.thrust_n.to_bits() == thrust.to_bits() && r.variant.as_deref() == variant)
+            .collect();
         let ok: Vec<&RunRecord> =
             at.iter().copied().filter(|r| r.status == Status::Ok && r.margins.is_some()).collect();
         let cols: Vec<Vec<f64>> =
@@ -183,6 +193,7 @@ pub fn rank(c: &Campaign, records: &[RunRecord]) -> RankReport {
             risks.insert(name, fit);
         }
         levels.push(LevelRanks {
+            variant: variant.map(str::to_string),
             thrust_n: thrust,
             runs: ok.len() as u64,
             failed_runs: (at.len() - ok.len()) as u64,

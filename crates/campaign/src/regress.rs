@@ -7,10 +7,13 @@
 //! these tests is corrected with Holm–Bonferroni at `alpha`. Margin
 //! quantiles (p05, p50, p95 of each margin) drift when
 //! |current − baseline| > tol·max(|baseline|, |current|) + abs_tol.
+//!
+//! A campaign with variants is compared variant by variant (each variant's
+//! levels against the same variant's): the family holds them all.
 
 use serde::{Deserialize, Serialize};
 
-use crate::report::{RiskMap, Summary};
+use crate::report::{RiskMap, Summary, SummaryLevel, ThrustLevel};
 use crate::stats::{holm, proportion_change_p};
 
 #[derive(Debug, Clone)]
@@ -28,6 +31,9 @@ impl Default for Options {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ProportionTest {
+    /// The variant (absent in a campaign without variants).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
     pub thrust_n: f64,
     pub risk: String,
     /// Risk-map cell index, or null for the whole thrust level.
@@ -41,6 +47,9 @@ pub struct ProportionTest {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct QuantileDrift {
+    /// The variant (absent in a campaign without variants).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
     pub thrust_n: f64,
     pub margin: String,
     pub quantile: String,
@@ -84,20 +93,49 @@ pub struct NotComparable {
 pub fn check_output(which: &str, m: &RiskMap, s: &Summary) -> Result<(), NotComparable> {
     let bad = |field: String, message: String| Err(NotComparable { side: which.to_string(), field, message });
     check_map(which, m)?;
-    if s.thrust_levels.len() != m.thrust_levels.len()
-        || s.thrust_levels.iter().zip(&m.thrust_levels).any(|(a, b)| a.thrust_n.to_bits() != b.thrust_n.to_bits())
-    {
-        return bad("summary.json thrust_levels".into(), "do not match risk_map.json's thrust levels".into());
+    let (mg, sg) = (map_groups(m), summary_groups(s));
+    if mg.iter().map(|g| g.0).ne(sg.iter().map(|g| g.0)) {
+        return bad("summary.json variants".into(), "do not match risk_map.json's variants".into());
     }
-    for (li, l) in s.thrust_levels.iter().enumerate() {
-        for (name, q) in &l.margins {
-            let all = [q.mean, q.min, q.p01, q.p05, q.p25, q.p50, q.p75, q.p95, q.p99, q.max];
-            if all.iter().flatten().any(|x| !x.is_finite()) {
-                return bad(format!("summary.json thrust_levels[{li}].margins.{name}"), "not finite".into());
+    for ((prefix, ml), (_, sl)) in mg.iter().zip(&sg) {
+        let at = prefix.map_or(String::new(), |(k, _)| format!("variants[{k}]."));
+        if sl.len() != ml.len() || sl.iter().zip(ml.iter()).any(|(a, b)| a.thrust_n.to_bits() != b.thrust_n.to_bits()) {
+            return bad(format!("summary.json {at}thrust_levels"), "do not match risk_map.json's thrust levels".into());
+        }
+        for (li, l) in sl.iter().enumerate() {
+            for (name, q) in &l.margins {
+                let all = [q.mean, q.min, q.p01, q.p05, q.p25, q.p50, q.p75, q.p95, q.p99, q.max];
+                if all.iter().flatten().any(|x| !x.is_finite()) {
+                    return bad(format!("summary.json {at}thrust_levels[{li}].margins.{name}"), "not finite".into());
+                }
             }
         }
     }
     Ok(())
+}
+
+/// A group of levels to compare: ((position, name) of its variant, or None
+/// without variants; the levels).
+type Group<'a, L> = (Option<(usize, &'a str)>, &'a [L]);
+
+/// The risk map's levels: each variant's, or the top level's without variants.
+fn map_groups(m: &RiskMap) -> Vec<Group<'_, ThrustLevel>> {
+    match &m.variants {
+        Some(v) => {
+            v.iter().enumerate().map(|(k, v)| (Some((k, v.name.as_str())), v.thrust_levels.as_slice())).collect()
+        }
+        None => vec![(None, m.thrust_levels.as_slice())],
+    }
+}
+
+/// The summary's levels, grouped as [`map_groups`].
+fn summary_groups(s: &Summary) -> Vec<Group<'_, SummaryLevel>> {
+    match &s.variants {
+        Some(v) => {
+            v.iter().enumerate().map(|(k, v)| (Some((k, v.name.as_str())), v.thrust_levels.as_slice())).collect()
+        }
+        None => vec![(None, s.thrust_levels.as_slice())],
+    }
 }
 
 /// The risk-map part of [`check_output`] (also used by `tcs report`).
@@ -120,8 +158,13 @@ pub fn check_map(which: &str, m: &RiskMap) -> Result<(), NotComparable> {
         }
     }
     let cells_expected: u64 = m.axes.iter().map(|a| a.edges.len() as u64 - 1).product();
-    for (li, l) in m.thrust_levels.iter().enumerate() {
-        let f = format!("risk_map.json thrust_levels[{li}]");
+    let groups = map_groups(m);
+    let levels = groups.iter().flat_map(|(v, ls)| {
+        let at = v.map_or(String::new(), |(k, _)| format!("variants[{k}]."));
+        ls.iter().enumerate().map(move |(li, l)| (format!("{at}thrust_levels[{li}]"), l))
+    });
+    for (at, l) in levels {
+        let f = format!("risk_map.json {at}");
         if !l.thrust_n.is_finite() {
             return bad(format!("{f}.thrust_n"), "not a finite number".into());
         }
@@ -187,13 +230,29 @@ pub fn compare(
     if sa.campaign.hash != ma.campaign.hash || sb.campaign.hash != mb.campaign.hash {
         return Err(both("campaign.hash", "a summary.json and its risk_map.json belong to different campaigns".into()));
     }
-    let thrusts = |m: &RiskMap| m.thrust_levels.iter().map(|l| l.thrust_n).collect::<Vec<_>>();
-    if thrusts(ma) != thrusts(mb) || ma.axes != mb.axes {
+    let (ga, gb) = (map_groups(ma), map_groups(mb));
+    let (gsa, gsb) = (summary_groups(sa), summary_groups(sb));
+    if ga.iter().map(|g| g.0).ne(gb.iter().map(|g| g.0)) {
+        return Err(both("variants", "the two sides hold different variants".into()));
+    }
+    let thrusts = |ls: &[ThrustLevel]| ls.iter().map(|l| l.thrust_n).collect::<Vec<_>>();
+    if ga.iter().zip(&gb).any(|(a, b)| thrusts(a.1) != thrusts(b.1)) || ma.axes != mb.axes {
         return Err(both("thrust_levels", "thrust levels or risk-map axes differ".into()));
     }
+    // Level pairs (variant, baseline, current) of every group.
+    let level_pairs: Vec<(Option<String>, &ThrustLevel, &ThrustLevel)> = ga
+        .iter()
+        .zip(&gb)
+        .flat_map(|(a, b)| a.1.iter().zip(b.1).map(|(la, lb)| (a.0.map(|v| v.1.to_string()), la, lb)))
+        .collect();
+    let summary_pairs: Vec<(Option<String>, &SummaryLevel, &SummaryLevel)> = gsa
+        .iter()
+        .zip(&gsb)
+        .flat_map(|(a, b)| a.1.iter().zip(b.1).map(|(la, lb)| (a.0.map(|v| v.1.to_string()), la, lb)))
+        .collect();
     // The same cells and the same margins on both sides: a test dropped
     // from one side must not pass as "no significant change".
-    for (li, (la, lb)) in ma.thrust_levels.iter().zip(&mb.thrust_levels).enumerate() {
+    for (li, (_, la, lb)) in level_pairs.iter().enumerate() {
         let ia: Vec<&Vec<usize>> = la.cells.iter().map(|c| &c.index).collect();
         let ib: Vec<&Vec<usize>> = lb.cells.iter().map(|c| &c.index).collect();
         if ia != ib {
@@ -203,7 +262,7 @@ pub fn compare(
             ));
         }
     }
-    for (li, (la, lb)) in sa.thrust_levels.iter().zip(&sb.thrust_levels).enumerate() {
+    for (li, (_, la, lb)) in summary_pairs.iter().enumerate() {
         if la.margins.keys().ne(lb.margins.keys()) {
             return Err(both(
                 &format!("summary.json thrust_levels[{li}].margins"),
@@ -212,10 +271,11 @@ pub fn compare(
         }
     }
     let mut tests = Vec::new();
-    for (la, lb) in ma.thrust_levels.iter().zip(&mb.thrust_levels) {
+    for (variant, la, lb) in &level_pairs {
         for ((name, a), (_, b)) in la.risks.entries().iter().zip(lb.risks.entries()) {
             let (p, t) = proportion_change_p(a.count, la.n, b.count, lb.n);
             tests.push(ProportionTest {
+                variant: variant.clone(),
                 thrust_n: la.thrust_n,
                 risk: name.to_string(),
                 cell: None,
@@ -233,6 +293,7 @@ pub fn compare(
             for ((name, a), (_, b)) in ca.risks.entries().iter().zip(cb.risks.entries()) {
                 let (p, t) = proportion_change_p(a.count, ca.n, b.count, cb.n);
                 tests.push(ProportionTest {
+                    variant: variant.clone(),
                     thrust_n: la.thrust_n,
                     risk: name.to_string(),
                     cell: Some(ca.index.clone()),
@@ -251,7 +312,7 @@ pub fn compare(
     }
     let mut drifts = Vec::new();
     let mut checked = 0;
-    for (la, lb) in sa.thrust_levels.iter().zip(&sb.thrust_levels) {
+    for (variant, la, lb) in &summary_pairs {
         for (name, qa) in &la.margins {
             let Some(qb) = lb.margins.get(name) else { continue };
             for (q, a, b) in [("p05", qa.p05, qb.p05), ("p50", qa.p50, qb.p50), ("p95", qa.p95, qb.p95)] {
@@ -260,6 +321,7 @@ pub fn compare(
                     let drifted = (b - a).abs() > o.quantile_rel_tol * a.abs().max(b.abs()) + o.quantile_abs_tol;
                     if drifted {
                         drifts.push(QuantileDrift {
+                            variant: variant.clone(),
                             thrust_n: la.thrust_n,
                             margin: name.clone(),
                             quantile: q.into(),
@@ -311,7 +373,7 @@ pub fn table(c: &Comparison, o: &Options) -> String {
             s += &format!(
                 "{:>8}  {:<14} {:<10} {:>14} {:>14} {:>10.2e} {:>7}\n",
                 t.thrust_n,
-                t.risk,
+                t.variant.as_ref().map_or(t.risk.clone(), |v| format!("{v}/{}", t.risk)),
                 cell,
                 frac(t.baseline),
                 frac(t.current),
@@ -329,7 +391,7 @@ pub fn table(c: &Comparison, o: &Options) -> String {
             s += &format!(
                 "{:>8}  {:<24} {:<5} {:>14.6} {:>14.6} {:>8.1}%\n",
                 d.thrust_n,
-                d.margin,
+                d.variant.as_ref().map_or(d.margin.clone(), |v| format!("{v}/{}", d.margin)),
                 d.quantile,
                 d.baseline,
                 d.current,
