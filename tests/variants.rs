@@ -467,3 +467,34 @@ fn regress_and_rank_go_variant_by_variant() {
         assert_eq!(l["runs"], SAMPLES as u64);
     }
 }
+
+/// Without `variants` nothing new is written: no `variant` in the records,
+/// no `variants` or `comparison` in risk_map.json and summary.json, no
+/// `variant` column (the committed nightly baseline, byte for byte, is
+/// `tests/regress.rs`'s and `scripts/nightly.sh`'s check).
+#[test]
+fn without_variants_the_outputs_have_no_variant_fields() {
+    let dir = tmpdir("variants-none");
+    let plain = PAIRS.split("\"variants\"").next().unwrap().trim_end().trim_end_matches(',').to_string() + "\n}";
+    let file = write_campaign(&dir, &plain);
+    let out = dir.join("o");
+    run_campaign(&file, &out, &[]);
+    let recs = journal(&out);
+    assert_eq!(recs.len(), LEVELS * SAMPLES);
+    assert!(recs.iter().all(|r| r.get("variant").is_none()));
+    let map = json(&out.join("risk_map.json"));
+    assert!(map.get("variants").is_none() && map.get("comparison").is_none());
+    assert!(json(&out.join("summary.json")).get("variants").is_none());
+    assert!(String::from_utf8(read(&out.join("runs.csv"))).unwrap().starts_with("index,thrust_n,sample,"));
+    // The reference variant with no overrides runs what the plain campaign runs.
+    let with = dir.join("with");
+    let file = write_campaign(&dir, PAIRS);
+    run_campaign(&file, &with, &[]);
+    let vrecs = journal(&with);
+    for (a, b) in recs.iter().zip(&vrecs) {
+        for k in ["index", "thrust_n", "sample", "values", "risks", "margins", "solver"] {
+            assert_eq!(a[k], b[k], "run {}: {k}", a["index"]);
+        }
+    }
+    assert_eq!(map["thrust_levels"], json(&with.join("risk_map.json"))["thrust_levels"]);
+}
