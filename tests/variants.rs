@@ -346,6 +346,28 @@ fn bad_variants_are_refused_naming_the_field() {
     let many: Vec<String> = (0..17).map(|i| format!(r#"{{"name": "v{i}"}}"#)).collect();
     bad(&format!("[{}]", many.join(",")), &["variants", "got 17"]);
     bad(r#"[{"name": "a", "overides": {}}]"#, &["overides"]);
+    let deep = vec!["params"; 40].join(".");
+    bad(
+        &format!(r#"[{{"name": "a", "overrides": {{"{deep}": 1}}}}]"#),
+        &["variants[0].overrides.params.params", "at most 32 parts"],
+    );
+    let many: Vec<String> = (0..1001).map(|i| format!(r#""name{i}": 1"#)).collect();
+    bad(
+        &format!(r#"[{{"name": "a", "overrides": {{{}}}}}]"#, many.join(",")),
+        &["variants[0].overrides", "at most 1000 overrides"],
+    );
+    // Runs beyond the limit: 1 000 001 samples × 5 levels is within it,
+    // × 2 variants is not (the run is killed after 30 s if it starts).
+    let big = r#"{"name": "b", "seed": 1, "samples": 1000001, "thrust_n": [0.5, 1, 2, 4, 8], "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0, 1]}}, "variants": [{"name": "a"}, {"name": "b"}]}"#;
+    let dir = tmpdir("variants-big");
+    let f = write_campaign(&dir, big);
+    let (status, _, e, _) = common::tcs_limited(
+        &["campaign", "run", s(&f), "--out", s(&dir.join("o"))],
+        None,
+        std::time::Duration::from_secs(30),
+    );
+    assert_eq!(status.and_then(|s| s.code()), Some(2), "{e}");
+    assert!(e.contains("1000001 samples × 5 thrust levels × 2 variants exceeds the limit of 10000000 runs"), "{e}");
 }
 
 /// The whole sections of an override: an array at a vector's path, a

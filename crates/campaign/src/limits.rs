@@ -2,12 +2,17 @@
 //! allocated or run: a tiny hostile file must not make tcs exhaust memory or
 //! run for ever. Beyond a limit tcs exits 2 naming the field.
 
-/// Runs of one campaign (samples × thrust levels).
+/// Runs of one campaign (samples × thrust levels × variants).
 pub const MAX_RUNS: u64 = 10_000_000;
 /// Thrust levels of a campaign or envelope.
 pub const MAX_THRUST_LEVELS: usize = 1_000;
 /// Variants of a campaign (designs compared on the same draws).
 pub const MAX_VARIANTS: usize = 16;
+/// Overrides of one variant.
+pub const MAX_OVERRIDES: usize = 1_000;
+/// Parts of an override's dotted path (the scenario is a few levels deep;
+/// a path of millions of parts would nest as many objects).
+pub const MAX_PATH_PARTS: usize = 32;
 /// Points of a `grid` sampler's full factorial (= samples per thrust level).
 pub const MAX_GRID_POINTS: u64 = 10_000_000;
 /// Values of one `grid` distribution.

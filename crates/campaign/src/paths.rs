@@ -100,6 +100,9 @@ pub fn set_value(v: &mut Value, path: &str, x: Value) -> Result<(), String> {
         return Err(format!("`{path}` is not a dotted field path"));
     }
     let parts: Vec<&str> = path.split('.').collect();
+    if parts.len() > crate::limits::MAX_PATH_PARTS {
+        return Err(format!("at most {} parts in a field path, got {}", crate::limits::MAX_PATH_PARTS, parts.len()));
+    }
     let mut cur = v;
     let mut so_far = String::new();
     for (i, part) in parts.iter().enumerate() {
@@ -215,5 +218,7 @@ mod tests {
         assert!(set_value(&mut v, "params.node_mass_kg.x", serde_json::json!(1)).is_err());
         assert!(set_value(&mut v, "params..x", serde_json::json!(1)).is_err());
         assert!(set_value(&mut v, "params.bridle_points_m.7.x", serde_json::json!(1)).is_err());
+        let deep = vec!["a"; crate::limits::MAX_PATH_PARTS + 1].join(".");
+        assert!(set_value(&mut v, &deep, serde_json::json!(1)).unwrap_err().contains("at most 32 parts"));
     }
 }

@@ -8,7 +8,9 @@ use serde_json::Value;
 use sha2::{Digest, Sha256};
 use tcs_core::{RiskSet, Scenario};
 
-use crate::limits::{MAX_BINS, MAX_CELLS, MAX_GRID_POINTS, MAX_GRID_VALUES, MAX_RUNS, MAX_THRUST_LEVELS, MAX_VARIANTS};
+use crate::limits::{
+    MAX_BINS, MAX_CELLS, MAX_GRID_POINTS, MAX_GRID_VALUES, MAX_OVERRIDES, MAX_RUNS, MAX_THRUST_LEVELS, MAX_VARIANTS,
+};
 use crate::paths;
 use crate::sampling::SOBOL_MAX_DIMS;
 
@@ -421,6 +423,12 @@ fn check_variants(
         check_name(&format!("variants[{i}].name"), &v.name)?;
         if let Some(j) = out.iter().position(|o| o.name == v.name) {
             return Err(err(format!("variants[{i}].name"), format!("`{}` is also the name of variants[{j}]", v.name)));
+        }
+        if v.overrides.len() > MAX_OVERRIDES {
+            return Err(err(
+                format!("variants[{i}].overrides"),
+                format!("at most {MAX_OVERRIDES} overrides, got {}", v.overrides.len()),
+            ));
         }
         let mut value = base.clone();
         for (path, x) in &v.overrides {
