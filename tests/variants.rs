@@ -158,7 +158,8 @@ fn comparison_matches_the_journal_pair_by_pair() {
             assert_eq!(level["thrust_n"], [0.5, 2.0][t]);
             let names: Vec<&str> =
                 level["risks"].as_array().unwrap().iter().map(|r| r["risk"].as_str().unwrap()).collect();
-            let mut want: Vec<&str> = counted.iter().map(String::as_str).collect();
+            // Every risk (the operational slack risks too), then `any`.
+            let mut want: Vec<&str> = tcs_core::Risk::ALL.iter().map(|r| r.name()).collect();
             want.push("any");
             assert_eq!(names, want);
             for pr in level["risks"].as_array().unwrap() {
@@ -432,8 +433,8 @@ fn report_shows_each_variant_and_the_comparison() {
     assert!(html.contains("Paired comparison against reference"), "no comparison table");
     assert!(html.contains("<th>McNemar p</th>"));
     // stricter at 2 N: 0 reference-only, 4 variant-only collision pairs (see the known-answer test).
-    let pr = &map["comparison"]["variants"][0]["thrust_levels"][1]["risks"][0];
-    assert_eq!(pr["risk"], "collision");
+    let risks = map["comparison"]["variants"][0]["thrust_levels"][1]["risks"].as_array().unwrap();
+    let pr = risks.iter().find(|r| r["risk"] == "collision").unwrap();
     let row = format!(
         "<td>stricter</td><td>2.0</td><td>collision</td><td>16</td><td>{:.1}%</td><td>{:.1}%</td>",
         100.0 * pr["p_reference"].as_f64().unwrap(),

@@ -200,7 +200,7 @@ impl Envelope {
             s.validate().map_err(|e| err(format!("base.{}", e.field), e.message))?;
         }
         let risks = risk_set("risks", &file.risks, RiskSet::default_counted())?;
-        let valid = paths::valid_paths();
+        let valid = paths::valid_paths_in(&serde_json::to_value(&file.base).map_err(|e| err("base", e.to_string()))?);
         let mut axis_risks = Vec::new();
         for (i, a) in file.axes.iter().enumerate() {
             check_axis(&format!("axes[{i}]"), a, &valid)?;

@@ -44,11 +44,23 @@ fn walk(prefix: &str, v: &Value, out: &mut Vec<String>) {
 /// Every valid dispersion path, sorted.
 pub fn valid_paths() -> Vec<String> {
     let v = serde_json::to_value(Scenario::default()).expect("scenario serialises");
+    valid_paths_in(&v)
+}
+
+/// The dispersion paths of a serialised scenario: those of the default
+/// scenario plus every numeric leaf it has beyond them (the numbers of a
+/// `control` section it sets, e.g. `control.attitude.natural_frequency_rad_s`
+/// or `control.thrust_profile.ramp_s`), sorted.
+pub fn valid_paths_in(v: &Value) -> Vec<String> {
     let mut out = Vec::new();
-    walk("", &v, &mut out);
+    if let Ok(d) = serde_json::to_value(Scenario::default()) {
+        walk("", &d, &mut out);
+    }
+    walk("", v, &mut out);
     out.extend(OPTIONAL_NUMBERS.iter().map(|s| s.to_string()));
     out.retain(|p| p != "thrust_n" && !p.starts_with("tolerance."));
     out.sort();
+    out.dedup();
     out
 }
 
@@ -185,6 +197,20 @@ mod tests {
             assert!(p.iter().any(|x| x == want), "{want} missing");
         }
         assert!(!p.iter().any(|x| x == "thrust_n" || x.starts_with("tolerance.")));
+    }
+
+    /// A base with a control section makes its numbers dispersible.
+    #[test]
+    fn control_numbers_are_paths_where_the_base_sets_them() {
+        let s: Scenario = serde_json::from_value(serde_json::json!({"control": {"attitude": {
+            "mode": "hold_orbital", "natural_frequency_rad_s": 0.1, "damping_ratio": 0.7,
+            "max_torque_n_m": [1, 2, 3]}}}))
+        .unwrap();
+        let p = valid_paths_in(&serde_json::to_value(&s).unwrap());
+        for want in ["control.attitude.natural_frequency_rad_s", "control.attitude.max_torque_n_m.z", "params.node_mass_kg"] {
+            assert!(p.iter().any(|x| x == want), "{want} missing");
+        }
+        assert!(!valid_paths().iter().any(|x| x.starts_with("control.")));
     }
 
     #[test]

@@ -189,7 +189,8 @@ pub struct VariantComparison {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PairedLevel {
     pub thrust_n: f64,
-    /// Each counted risk (report order), then `any`.
+    /// Every risk (report order; operational ones too: a mitigation is
+    /// judged on slack as well), then `any` (the counted set).
     pub risks: Vec<PairedRisk>,
 }
 
@@ -546,9 +547,8 @@ fn levels(c: &Campaign, acc: Vec<Acc>) -> (Vec<ThrustLevel>, Vec<SummaryLevel>) 
 /// that did not complete or is missing): sample j of thrust level t of a
 /// variant against sample j of thrust level t of the reference.
 fn compare(c: &Campaign, paired: &[u8]) -> Comparison {
-    // Counted risks in report order, then `any` (bit Risk::COUNT).
-    let mut bits: Vec<(&str, usize)> =
-        Risk::ALL.iter().filter(|r| c.counted.contains(**r)).map(|r| (r.name(), r.index())).collect();
+    // Every risk in report order, then `any` (bit Risk::COUNT).
+    let mut bits: Vec<(&str, usize)> = Risk::ALL.iter().map(|r| (r.name(), r.index())).collect();
     bits.push(("any", Risk::COUNT));
     let variants = (1..c.variants.len())
         .map(|v| {
@@ -619,30 +619,31 @@ pub fn table(map: &RiskMap) -> String {
     out
 }
 
-/// The paired comparison as text, one line per variant, thrust level and
-/// risk: both proportions over the pairs, the difference in percentage
-/// points with its 95% interval (Newcombe), the discordant pairs and
-/// McNemar's exact p.
+/// The paired comparison as text: per variant, one line per thrust level
+/// and risk that occurred in some pair (a risk absent from every run of
+/// both designs at a level says nothing): both proportions over the pairs,
+/// the difference in percentage points with its 95% interval (Newcombe),
+/// the discordant pairs and McNemar's exact p. At most 80 columns.
 pub fn comparison_table(c: &Comparison) -> String {
     let mut out = format!(
-        "paired against {} (same samples): Δ = P_var − P_ref in points [95% Newcombe], b/c = discordant pairs (ref only / var only), McNemar exact p\n",
+        "paired against {} (same samples): Δ = P_var − P_ref in points [95% Newcombe],\nb/c = discordant pairs (ref only / var only), McNemar exact p; risks absent from\nboth designs at a level left out\n",
         c.reference
-    );
-    out += &format!(
-        "{:<16} {:>9} {:<13} {:>7} {:>7} {:>24} {:>11} {:>8}\n",
-        "variant", "F (N)", "risk", "P_ref", "P_var", "Δ [95%]", "b/c", "p"
     );
     let pct = |p: Option<f64>| p.map_or("-".to_string(), |p| format!("{:.1}%", 100.0 * p));
     for v in &c.variants {
+        out += &format!("{} vs {}:\n", v.variant, c.reference);
+        out += &format!(
+            "  {:>6} {:<13} {:>6} {:>6} {:>22} {:>9} {:>8}\n",
+            "F (N)", "risk", "P_ref", "P_var", "Δ [95%]", "b/c", "p"
+        );
         for l in &v.thrust_levels {
-            for r in &l.risks {
+            for r in l.risks.iter().filter(|r| r.both + r.reference_only + r.variant_only > 0) {
                 let diff = match (r.difference, r.difference_ci95) {
                     (Some(d), Some([lo, hi])) => format!("{:+.1} [{:+.1}, {:+.1}]", 100.0 * d, 100.0 * lo, 100.0 * hi),
                     _ => "-".to_string(),
                 };
                 out += &format!(
-                    "{:<16} {:>9} {:<13} {:>7} {:>7} {:>24} {:>11} {:>8}\n",
-                    v.variant,
+                    "  {:>6} {:<13} {:>6} {:>6} {:>22} {:>9} {:>8}\n",
                     l.thrust_n,
                     r.risk,
                     pct(r.p_reference),

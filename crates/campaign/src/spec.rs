@@ -242,7 +242,9 @@ impl Campaign {
             }
         }
         let counted = counted_risks("risks", file.risks.as_deref())?;
-        let valid = paths::valid_paths();
+        // The default scenario's numbers, and those the base adds (a control
+        // section's); every variant must have each dispersed field (below).
+        let valid = paths::valid_paths_in(&serde_json::to_value(&file.base).map_err(|e| err("base", e.to_string()))?);
         let mut dims = Vec::new();
         let mut fixed = Vec::new();
         for (path, dist) in &file.dispersions {
@@ -338,6 +340,19 @@ impl Campaign {
             None => Vec::new(),
             Some(v) => check_variants(v, &base_value, &file.thrust_n, &file.dispersions)?,
         };
+        // A dispersed field beyond the default scenario's (a control
+        // section's number) must be there in every variant's scenario.
+        let defaults = paths::valid_paths();
+        for path in file.dispersions.keys().filter(|p| !defaults.contains(p)) {
+            for (name, value) in variants.iter().map(|v| (v.name.as_str(), &v.base_value)) {
+                if paths::get(value, path).is_none() {
+                    return Err(err(
+                        format!("dispersions.{path}"),
+                        format!("variant `{name}` has no such number (its `control` section lacks it)"),
+                    ));
+                }
+            }
+        }
 
         if file.risk_map.len() > 2 {
             return Err(err("risk_map", format!("at most two axes, got {}", file.risk_map.len())));
