@@ -42,9 +42,13 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 pub mod attitude;
+pub mod cables;
+pub mod gravity;
 pub mod thrust;
 
 pub use attitude::{Attitude, AttitudeState};
+pub use cables::CableState;
+pub use gravity::point_mass_gravity_difference;
 pub use thrust::{Thrust, ThrustState};
 
 use crate::frames::{
@@ -155,53 +159,6 @@ fn put3(y: &mut State, i: usize, v: &Vector3<f64>) {
     y[i + 2] = v.z;
 }
 
-/// `g(r + δ) − g(r)` for point-mass gravity `g(r) = −μ r/|r|³`, without
-/// catastrophic cancellation for |δ| ≪ |r|:
-/// `(r+δ)/s³ − r/r³ = δ/s³ + r·(r³ − s³)/(r³ s³)`, with
-/// `r³ − s³ = (r − s)(r² + rs + s²)` and `r − s = −(2r·δ + δ·δ)/(r + s)`.
-pub fn point_mass_gravity_difference(mu: f64, r: &Vector3<f64>, delta: &Vector3<f64>) -> Vector3<f64> {
-    let rn = r.norm();
-    let s = (r + delta).norm();
-    let r_minus_s = -(2.0 * r.dot(delta) + delta.dot(delta)) / (rn + s);
-    let r3 = rn * rn * rn;
-    let s3 = s * s * s;
-    let r3_minus_s3 = r_minus_s * (rn * rn + rn * s + s * s);
-    let inv_s3 = 1.0 / s3;
-    -mu * (delta * inv_s3 + r * (r3_minus_s3 * inv_s3 / r3))
-}
-
-/// Geometry and rates of one cable.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct CableState {
-    /// Unit vector from the cable's far end towards the node P2 (N): the
-    /// direction in which the cable pulls the body it is attached to.
-    pub n: Vector3<f64>,
-    pub length: f64,
-    pub rate: f64,
-    /// Length minus natural length.
-    pub elongation: f64,
-    /// k·Δl + c·l̇, the spring-damper value of eqs. (15)–(16).
-    pub spring_damper: f64,
-    /// Rate of the cable vector (N), whose projection on n is l̇.
-    pub vel: Vector3<f64>,
-}
-
-impl CableState {
-    /// Switching function h = min(k·Δl, k·Δl + c·l̇): the cable is taut iff h > 0.
-    pub fn switch_value(&self, k: f64) -> f64 {
-        (k * self.elongation).min(self.spring_damper)
-    }
-
-    /// Physical tension: spring-damper value when taut, else 0 (a cable never pushes).
-    pub fn tension(&self, k: f64) -> f64 {
-        if self.switch_value(k) > 0.0 {
-            self.spring_damper
-        } else {
-            0.0
-        }
-    }
-}
-
 /// Positions, rates and rotations derived from a state.
 #[derive(Debug, Clone)]
 pub struct Kinematics {
@@ -309,41 +266,6 @@ impl Model {
         thrust_n.abs() * self.derived.mass_flow_per_n
     }
 
-    /// Point-mass plus J2 gravity at r (N).
-    pub fn gravity(&self, r: &Vector3<f64>) -> Vector3<f64> {
-        let mu = self.params.mu_m3_s2;
-        let rn2 = r.norm_squared();
-        let rn = rn2.sqrt();
-        let g = -mu / (rn2 * rn) * r;
-        g + self.j2_acceleration(r)
-    }
-
-    /// J2 acceleration at r (N), the Earth's pole along N's z.
-    pub fn j2_acceleration(&self, r: &Vector3<f64>) -> Vector3<f64> {
-        let j2 = self.params.j2;
-        if j2 == 0.0 {
-            return Vector3::zeros();
-        }
-        let mu = self.params.mu_m3_s2;
-        let re = self.params.earth_radius_m;
-        let rn2 = r.norm_squared();
-        let rn = rn2.sqrt();
-        let z2 = r.z * r.z / rn2;
-        let f = -1.5 * j2 * mu * re * re / (rn2 * rn2 * rn);
-        Vector3::new(f * r.x * (1.0 - 5.0 * z2), f * r.y * (1.0 - 5.0 * z2), f * r.z * (3.0 - 5.0 * z2))
-    }
-
-    /// g(r + δ) − g(r) for point mass (cancellation-free) plus J2. The J2
-    /// part is a direct difference: it is 1e-5 of the point-mass term at GEO,
-    /// so its rounding (≈1e-21 m/s²) is far below anything that matters.
-    pub fn gravity_difference(&self, r: &Vector3<f64>, delta: &Vector3<f64>) -> Vector3<f64> {
-        let mut g = point_mass_gravity_difference(self.params.mu_m3_s2, r, delta);
-        if self.params.j2 != 0.0 {
-            g += self.j2_acceleration(&(r + delta)) - self.j2_acceleration(r);
-        }
-        g
-    }
-
     /// Everything geometric the right-hand side and the observables need,
     /// at time t: with `modes` frozen for a step (the right-hand side), or
     /// None for the physical modes (thrust bounds and torque limits
@@ -410,22 +332,6 @@ impl Model {
             d_n,
             rho1_n,
             cables,
-        }
-    }
-
-    /// Eqs. (17)–(18): length, rate and spring-damper value of cable i.
-    fn cable(&self, i: usize, vec: &Vector3<f64>, vec_dot: &Vector3<f64>) -> CableState {
-        let length = vec.norm();
-        let n = vec * (1.0 / length);
-        let rate = vec_dot.dot(&n);
-        let elongation = length - self.natural[i];
-        CableState {
-            n,
-            length,
-            rate,
-            elongation,
-            spring_damper: self.k[i] * elongation + self.c[i] * rate,
-            vel: *vec_dot,
         }
     }
 
@@ -742,22 +648,6 @@ impl Model {
         jv.as_mut_slice().iter_mut().for_each(flush);
     }
 
-    /// Gravity-gradient torque in body components: 3μ/|R|⁵ (R_B × I R_B).
-    fn gravity_gradient_torque(
-        &self,
-        dcm_n_b: &Matrix3<f64>,
-        r_abs: &Vector3<f64>,
-        inertia: &Vector3<f64>,
-    ) -> Vector3<f64> {
-        if !self.params.gravity_gradient_torque {
-            return Vector3::zeros();
-        }
-        let rb = dcm_n_b.transpose() * r_abs;
-        let rn2 = rb.norm_squared();
-        let f = 3.0 * self.params.mu_m3_s2 / (rn2 * rn2 * rn2.sqrt());
-        f * rb.cross(&inertia.component_mul(&rb))
-    }
-
     /// Thrust vector F·ê (N): the paper's F·ŷ_H, ŷ_H from the centroid's r
     /// and ṙ, unless the scenario's `control` shapes or turns it.
     pub fn thrust_vector(&self, kin: &Kinematics) -> Vector3<f64> {
@@ -1060,7 +950,7 @@ impl Model {
 
 /// First state of the "core" block (d, ḋ, p, ṗ, q1, ω1, q2, ω2) and its size.
 pub const CORE0: usize = idx::D;
-pub const NC: usize = 26;
+pub const NC: usize = idx::M1 - CORE0;
 type CoreRows3 = SMatrix<f64, 3, NC>;
 
 /// The Jacobian of [`Model::jacobian`] and the solve of (s·I − J) z = x a
@@ -1085,9 +975,28 @@ pub struct FullJacobian {
 }
 
 /// Local core indices of the velocity states (ḋ, ṗ, ω1, ω2).
-const VEL: [usize; 12] = [3, 4, 5, 9, 10, 11, 16, 17, 18, 23, 24, 25];
-const LQ1: usize = 12;
-const LQ2: usize = 19;
+/// (Every local index below is derived from [`idx`]: the solve follows the
+/// state layout, it does not repeat it.)
+const VEL: [usize; 12] = {
+    let mut v = [0; 12];
+    let mut k = 0;
+    while k < 3 {
+        v[k] = LDD + k;
+        v[3 + k] = LPD + k;
+        v[6 + k] = LW1 + k;
+        v[9 + k] = LW2 + k;
+        k += 1;
+    }
+    v
+};
+const LD: usize = idx::D - CORE0;
+const LDD: usize = idx::DD - CORE0;
+const LP: usize = idx::P - CORE0;
+const LPD: usize = idx::PD - CORE0;
+const LQ1: usize = idx::Q1 - CORE0;
+const LW1: usize = idx::W1 - CORE0;
+const LQ2: usize = idx::Q2 - CORE0;
+const LW2: usize = idx::W2 - CORE0;
 
 #[derive(Debug, Clone, Default)]
 struct Factors {
@@ -1221,8 +1130,8 @@ impl FullJacobian {
         };
         let (m1_inv, m2_inv) = (minv(LQ1), minv(LQ2));
         // Eliminated positions: ḋ columns 0..3, ṗ 3..6, ω1 6..9, ω2 9..12.
-        let mw1 = m1_inv * j.fixed_view::<4, 3>(LQ1, 16);
-        let mw2 = m2_inv * j.fixed_view::<4, 3>(LQ2, 23);
+        let mw1 = m1_inv * j.fixed_view::<4, 3>(LQ1, LW1);
+        let mw2 = m2_inv * j.fixed_view::<4, 3>(LQ2, LW2);
         // Plain loops on the column-major storage (nalgebra's small
         // temporaries cost more than the arithmetic here).
         let js = j.as_slice();
@@ -1235,7 +1144,7 @@ impl FullJacobian {
             }
             row[a] += s;
             for k in 0..3 {
-                let (jd, jp) = (at(ra, k) * inv_s, at(ra, 6 + k) * inv_s);
+                let (jd, jp) = (at(ra, LD + k) * inv_s, at(ra, LP + k) * inv_s);
                 row[k] -= jd;
                 row[3 + k] -= jp;
                 out.kpos[k][a] = jd;
@@ -1297,12 +1206,12 @@ impl FullJacobian {
         let inv_s = 1.0 / s;
         let mut zc = [0.0; NC];
         for k in 0..3 {
-            zc[k] = (xpos[k] + zv[k]) * inv_s;
-            zc[3 + k] = zv[k];
-            zc[6 + k] = (xpos[3 + k] + zv[3 + k]) * inv_s;
-            zc[9 + k] = zv[3 + k];
-            zc[16 + k] = zv[6 + k];
-            zc[23 + k] = zv[9 + k];
+            zc[LD + k] = (xpos[k] + zv[k]) * inv_s;
+            zc[LDD + k] = zv[k];
+            zc[LP + k] = (xpos[3 + k] + zv[3 + k]) * inv_s;
+            zc[LPD + k] = zv[3 + k];
+            zc[LW1 + k] = zv[6 + k];
+            zc[LW2 + k] = zv[9 + k];
         }
         for r in 0..4 {
             let mut a = 0.0;
@@ -1326,7 +1235,7 @@ impl FullJacobian {
         }
         for k in 0..3 {
             let zv_c = (x[idx::V + k] + jz[k]) * inv_s;
-            x[idx::R + k] = (x[idx::R + k] + zv_c - zc[k] * self.eta1_dot) * inv_s;
+            x[idx::R + k] = (x[idx::R + k] + zv_c - zc[LD + k] * self.eta1_dot) * inv_s;
             x[idx::V + k] = zv_c;
         }
         x.as_mut_slice()[CORE0..CORE0 + NC].copy_from_slice(&zc);
