@@ -477,6 +477,24 @@ fn regress_and_rank_go_variant_by_variant() {
     assert!(sig.iter().all(|t| t["variant"] == "stricter"), "{sig:?}");
     assert!(sig.iter().any(|t| t["risk"] == "collision" && t["baseline"] == serde_json::json!([10, 16])));
 
+    // A risk map whose top level is not its reference's, or with no
+    // variants listed, is not comparable (exit 2): neither can hide a level.
+    for (edit, why) in [("top", "not the reference variant's"), ("empty", "1 to 16 variants, got 0")] {
+        let mut m = json(&a.join("risk_map.json"));
+        match edit {
+            "top" => m["thrust_levels"][0]["risks"]["any"]["count"] = serde_json::json!(0),
+            _ => m["variants"] = serde_json::json!([]),
+        }
+        let c = dir.join(format!("bad-{edit}"));
+        std::fs::create_dir_all(&c).unwrap();
+        std::fs::copy(a.join("summary.json"), c.join("summary.json")).unwrap();
+        std::fs::write(c.join("risk_map.json"), serde_json::to_string(&m).unwrap()).unwrap();
+        let o = tcs(&["regress", "--baseline", s(&a), "--current", s(&c)]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{edit}: {e}");
+        assert!(e.contains(why), "{edit}: {e}");
+    }
+
     let o = tcs(&["campaign", "rank", s(&a)]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8_lossy(&o.stdout);

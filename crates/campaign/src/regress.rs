@@ -93,6 +93,9 @@ pub struct NotComparable {
 pub fn check_output(which: &str, m: &RiskMap, s: &Summary) -> Result<(), NotComparable> {
     let bad = |field: String, message: String| Err(NotComparable { side: which.to_string(), field, message });
     check_map(which, m)?;
+    if s.variants.as_ref().is_some_and(|v| v.first().is_none_or(|r| r.thrust_levels != s.thrust_levels)) {
+        return bad("summary.json thrust_levels".into(), "are not the reference variant's (variants[0])".into());
+    }
     let (mg, sg) = (map_groups(m), summary_groups(s));
     if mg.iter().map(|g| g.0).ne(sg.iter().map(|g| g.0)) {
         return bad("summary.json variants".into(), "do not match risk_map.json's variants".into());
@@ -155,6 +158,19 @@ pub fn check_map(which: &str, m: &RiskMap) -> Result<(), NotComparable> {
                 format!("risk_map.json axes[{k}].edges"),
                 "need 2 to MAX_BINS + 1 finite, strictly increasing edges over a finite span".into(),
             );
+        }
+    }
+    if let Some(v) = &m.variants {
+        if v.is_empty() || v.len() > crate::limits::MAX_VARIANTS {
+            return bad(
+                "risk_map.json variants".into(),
+                format!("1 to {} variants, got {}", crate::limits::MAX_VARIANTS, v.len()),
+            );
+        }
+        // The top level is the reference's: a file where it is not would
+        // leave it out of the comparison.
+        if v[0].thrust_levels != m.thrust_levels {
+            return bad("risk_map.json thrust_levels".into(), "are not the reference variant's (variants[0])".into());
         }
     }
     let cells_expected: u64 = m.axes.iter().map(|a| a.edges.len() as u64 - 1).product();
