@@ -727,3 +727,67 @@ pub fn records(path: &std::path::Path) -> std::io::Result<impl Iterator<Item = s
 pub fn read_records(path: &std::path::Path) -> std::io::Result<Vec<RunRecord>> {
     records(path)?.collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::Sampler;
+
+    /// The paired table from synthetic records of 2 variants × 1 level × 6
+    /// samples, collisions (reference, variant) per sample: (y, y), (y, n),
+    /// (n, y), (n, y), (n, n), and sample 5 failed in the variant: 5 pairs,
+    /// both 1, reference only 1, variant only 2, neither 1; McNemar's p for
+    /// b = 1, c = 2 is 2·(1 + 3)/8 = 1 (capped). The failed run counts in the
+    /// variant's `numerical_failures`, not in its pairs.
+    #[test]
+    fn pairs_leave_failed_runs_out() {
+        let file: crate::spec::CampaignFile = serde_json::from_str(
+            r#"{"name": "p", "seed": 1, "samples": 6, "thrust_n": [1],
+                "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0, 1]}},
+                "variants": [{"name": "r"}, {"name": "v", "overrides": {"params.node_mass_kg": 2}}]}"#,
+        )
+        .unwrap();
+        let c = Campaign::new(file).unwrap();
+        let sampler = Sampler::new(&c);
+        let flags = [(true, true), (true, false), (false, true), (false, true), (false, false), (true, true)];
+        let mut records = Vec::new();
+        for (v, name) in ["r", "v"].iter().enumerate() {
+            for (j, f) in flags.iter().enumerate() {
+                let spec = sampler.run(c.index_of(v, 0, j as u64));
+                assert_eq!((spec.variant, spec.sample), (v, j as u64));
+                let mut r = RunRecord::planned(&spec);
+                r.variant = Some(name.to_string());
+                r.status = Status::Ok;
+                if [f.0, f.1][v] {
+                    r.risks.set(Risk::Collision, Some(1.0));
+                }
+                if v == 1 && j == 5 {
+                    r.status = Status::NumericalFailure;
+                    r.risks = Risks::default();
+                }
+                records.push(r);
+            }
+        }
+        records.reverse(); // any order
+        let (map, summary) = build(&c, records);
+        let cmp = map.comparison.as_ref().unwrap();
+        assert_eq!((cmp.reference.as_str(), cmp.variants.len()), ("r", 1));
+        let level = &cmp.variants[0].thrust_levels[0];
+        let col = level.risks.iter().find(|r| r.risk == "collision").unwrap();
+        assert_eq!((col.n_pairs, col.both, col.reference_only, col.variant_only, col.neither), (5, 1, 1, 2, 1));
+        assert_eq!(col.p_reference, Some(0.4));
+        assert_eq!(col.p_variant, Some(0.6));
+        assert!((col.difference.unwrap() - 0.2).abs() < 1e-15);
+        assert_eq!(col.mcnemar_p, 1.0);
+        let any = level.risks.last().unwrap();
+        assert_eq!((any.risk.as_str(), any.both, any.reference_only, any.variant_only), ("any", 1, 1, 2));
+        let vs = map.variants.as_ref().unwrap();
+        assert_eq!(vs[0].thrust_levels, map.thrust_levels);
+        assert_eq!((vs[1].thrust_levels[0].n, vs[1].thrust_levels[0].numerical_failures), (5, 1));
+        assert_eq!(vs[0].thrust_levels[0].risks.collision.count, 3);
+        assert_eq!(vs[1].thrust_levels[0].risks.collision.count, 3);
+        assert_eq!(summary.variants.as_ref().unwrap().len(), 2);
+        let text = table(&map);
+        assert!(text.contains("variant r (reference):") && text.contains("paired against r"), "{text}");
+    }
+}

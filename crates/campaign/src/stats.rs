@@ -133,32 +133,47 @@ pub fn proportion_change_p(k1: u64, n1: u64, k2: u64, n2: u64) -> (f64, &'static
 /// under H₀ that either kind is equally likely: with m = b + c,
 /// p = min(1, 2·Σ_{i ≤ min(b, c)} C(m, i)/2^m), and 1 when m = 0.
 ///
-/// Exact in double precision for any m: the terms are summed from the
-/// largest (i = min(b, c)) downward by their ratio C(m, i−1)/C(m, i) =
-/// i/(m − i + 1), and only the largest is taken from `lgamma` (log space,
-/// so 2^m never overflows: m = 10⁶ is fine).
+/// Up to m = [`MCNEMAR_DIRECT_MAX`] the terms are built upward from
+/// 2^−m (a power of two, exact) by C(m, i)/C(m, i−1) = (m − i + 1)/i: small
+/// tables come out exact (b = 10, c = 2 gives 158/4096 to the bit). Beyond,
+/// 2^−m would underflow: the largest term (i = min(b, c)) is taken from
+/// `lgamma` in log space and the others summed downward by the inverse
+/// ratio, so m = 10⁶ is fine (relative error ~1e-9, that of lgamma's
+/// ~1e7-sized logarithms).
 pub fn mcnemar_exact_p(b: u64, c: u64) -> f64 {
     let m = b + c;
-    if m == 0 {
-        return 1.0;
-    }
     let k = b.min(c);
-    if 2 * k == m {
+    if m == 0 || 2 * k == m {
         return 1.0;
     }
-    let ln_top = ln_choose(m, k) - m as f64 * std::f64::consts::LN_2;
-    let (mut sum, mut ratio) = (1.0f64, 1.0f64);
-    let mut i = k;
-    while i > 0 {
-        ratio *= i as f64 / (m - i + 1) as f64;
-        sum += ratio;
-        if ratio < sum * 1e-17 {
-            break;
+    let sum = if m <= MCNEMAR_DIRECT_MAX {
+        let mut term = 0.5f64.powi(m as i32);
+        let mut sum = term;
+        for i in 1..=k {
+            term *= (m - i + 1) as f64 / i as f64;
+            sum += term;
         }
-        i -= 1;
-    }
-    (2.0 * (ln_top + sum.ln()).exp()).min(1.0)
+        sum
+    } else {
+        let ln_top = ln_choose(m, k) - m as f64 * std::f64::consts::LN_2;
+        let (mut sum, mut ratio) = (1.0f64, 1.0f64);
+        let mut i = k;
+        while i > 0 {
+            ratio *= i as f64 / (m - i + 1) as f64;
+            sum += ratio;
+            if ratio < sum * 1e-17 {
+                break;
+            }
+            i -= 1;
+        }
+        (ln_top + sum.ln()).exp()
+    };
+    (2.0 * sum).min(1.0)
 }
+
+/// The largest number of discordant pairs that [`mcnemar_exact_p`] sums
+/// from 2^−m upward (2^−1000 is a normal double).
+pub const MCNEMAR_DIRECT_MAX: u64 = 1000;
 
 /// Newcombe's (1998) hybrid score interval ("method 10") of a paired
 /// difference of proportions p₁ − p₂, from the paired 2×2 table: `both`
@@ -241,24 +256,32 @@ mod tests {
 
     /// McNemar's exact test. b = 10, c = 2: 2·P(X ≤ 2), X ~ Bin(12, ½),
     /// = 2·(1 + 12 + 66)/4096 = 158/4096 = 0.038574; b = 0, c = 5:
-    /// 2/32 = 0.0625; b = 1, c = 6: 2·(1 + 7)/128 = 0.125; b = c and
+    /// 2/32 = 0.0625; b = 1, c = 6: 2·(1 + 7)/128 = 0.125; b = 2, c = 5:
+    /// 2·(1 + 7 + 21)/128; b = 1, c = 2: 2·(1 + 3)/8 = 1; b = c and
     /// b + c = 0 give 1. At b + c = 10⁶ the p-value is finite and falls as the
     /// pairs grow more one-sided; at b + c = 200 it agrees with the sum of
     /// binomial terms of [`binomial_cdf`].
     #[test]
     fn mcnemar_known_values() {
-        assert!((mcnemar_exact_p(10, 2) - 158.0 / 4096.0).abs() < 1e-15, "{}", mcnemar_exact_p(10, 2));
-        assert!((mcnemar_exact_p(2, 10) - 158.0 / 4096.0).abs() < 1e-15);
-        assert!((mcnemar_exact_p(0, 5) - 0.0625).abs() < 1e-15);
-        assert!((mcnemar_exact_p(1, 6) - 0.125).abs() < 1e-15);
+        assert_eq!(mcnemar_exact_p(10, 2), 158.0 / 4096.0);
+        assert_eq!(mcnemar_exact_p(2, 10), 158.0 / 4096.0);
+        assert_eq!(mcnemar_exact_p(0, 5), 0.0625);
+        assert_eq!(mcnemar_exact_p(1, 6), 0.125);
         assert_eq!(mcnemar_exact_p(7, 7), 1.0);
         assert_eq!(mcnemar_exact_p(0, 0), 1.0);
         // b + c = 1: 2·½ = 1.
         assert_eq!(mcnemar_exact_p(0, 1), 1.0);
-        for (b, c) in [(80u64, 120u64), (95, 105), (3, 197)] {
+        assert_eq!(mcnemar_exact_p(1, 2), 1.0);
+        assert_eq!(mcnemar_exact_p(2, 5), 2.0 * 29.0 / 128.0);
+        for (b, c) in [(80u64, 120u64), (95, 105), (3, 197), (420, 580)] {
             let direct = (2.0 * binomial_cdf(b.min(c), b + c, 0.5)).min(1.0);
-            assert!((mcnemar_exact_p(b, c) - direct).abs() <= 1e-12 * direct.max(1e-300), "{b} {c}");
+            assert!((mcnemar_exact_p(b, c) - direct).abs() <= 1e-11 * direct.max(1e-300), "{b} {c}");
         }
+        // The two methods agree where they meet (m = 1000 summed upward,
+        // m = 1001 from lgamma) to lgamma's precision.
+        let (up, down) = (mcnemar_exact_p(470, 530), mcnemar_exact_p(470, 531));
+        let direct = (2.0 * binomial_cdf(470, 1001, 0.5)).min(1.0);
+        assert!((down - direct).abs() < 1e-10 * direct && down < up, "{up} {down} {direct}");
         let m = 1_000_000u64;
         let mut last = 1.0;
         for b in [500_000u64, 499_500, 499_000, 498_500, 498_000, 497_000, 490_000] {
