@@ -378,9 +378,9 @@ fn overrides_set_arrays_components_and_nulls() {
     let text = r#"{"name": "v", "seed": 3, "samples": 2, "thrust_n": [1], "base": {"duration_s": 20},
         "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0, 1]}},
         "variants": [
-          {"name": "base", "overrides": {"params.tether_stiffness_n_m": 900.0}},
+          {"name": "base", "overrides": {"params.tether_stiffness_n_m": 900.0, "after_rupture": "end"}},
           {"name": "vec", "overrides": {"params.tug_control_moment_n_m": [0, 0, 0.01], "params.bridle_points_m.0.x": 1.5,
-                                        "params.tether_stiffness_n_m": null}}
+                                        "params.tether_stiffness_n_m": null, "after_rupture": "cut"}}
         ]}"#;
     let file = write_campaign(&dir, text);
     let out = dir.join("o");
@@ -391,6 +391,7 @@ fn overrides_set_arrays_components_and_nulls() {
     assert_eq!(sc["params"]["tug_control_moment_n_m"], serde_json::json!([0.0, 0.0, 0.01]));
     assert_eq!(sc["params"]["bridle_points_m"][0][0], 1.5);
     assert!(sc["params"]["tether_stiffness_n_m"].is_null());
+    assert_eq!(sc["after_rupture"], "cut");
     let o = tcs(&["campaign", "rerun", s(&out), "--index", "0", "--out", s(&dir.join("r0"))]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(json(&dir.join("r0/scenario.json"))["params"]["tether_stiffness_n_m"], 900.0);

@@ -301,8 +301,9 @@ impl Campaign {
                 return Err(err(
                     "samples",
                     format!(
-                        "{samples} samples × {} thrust levels × {variant_count} variants exceeds the limit of {MAX_RUNS} runs",
-                        file.thrust_n.len()
+                        "{samples} samples × {} thrust levels{} exceeds the limit of {MAX_RUNS} runs",
+                        file.thrust_n.len(),
+                        if file.variants.is_some() { format!(" × {variant_count} variants") } else { String::new() }
                     ),
                 ))
             }
@@ -442,15 +443,13 @@ fn check_variants(
             // Each override alone on the base, so that an error names it.
             let mut alone = base.clone();
             paths::set_value(&mut alone, path, x.clone()).map_err(|m| err(&field, m))?;
-            let s: Scenario = serde_path_to_error::deserialize(alone).map_err(|e| {
+            // (Every scenario struct denies unknown fields: an unknown path
+            // fails here. A read-back check would refuse a default value
+            // that the scenario does not write, `after_rupture: "end"`.)
+            let _: Scenario = serde_path_to_error::deserialize(alone).map_err(|e| {
                 let at = e.path().to_string();
                 err(&field, format!("{} (at `{at}`)", e.into_inner()))
             })?;
-            // A path that the scenario reads back nowhere was not a field.
-            let back = serde_json::to_value(&s).map_err(|e| err(&field, e.to_string()))?;
-            if paths::get_value(&back, path).is_none() && !x.is_null() {
-                return Err(err(&field, format!("unknown field path `{path}`")));
-            }
             paths::set_value(&mut value, path, x.clone()).map_err(|m| err(&field, m))?;
         }
         let field = format!("variants[{i}].overrides");
