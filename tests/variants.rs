@@ -379,9 +379,9 @@ fn overrides_set_arrays_components_and_nulls() {
     let text = r#"{"name": "v", "seed": 3, "samples": 2, "thrust_n": [1], "base": {"duration_s": 20},
         "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0, 1]}},
         "variants": [
-          {"name": "base", "overrides": {"params.tether_stiffness_n_m": 900.0}},
+          {"name": "base", "overrides": {"params.tether_stiffness_n_m": 900.0, "after_rupture": "end"}},
           {"name": "vec", "overrides": {"params.tug_control_moment_n_m": [0, 0, 0.01], "params.bridle_points_m.0.x": 1.5,
-                                        "params.tether_stiffness_n_m": null}}
+                                        "params.tether_stiffness_n_m": null, "after_rupture": "cut"}}
         ]}"#;
     let file = write_campaign(&dir, text);
     let out = dir.join("o");
@@ -392,6 +392,7 @@ fn overrides_set_arrays_components_and_nulls() {
     assert_eq!(sc["params"]["tug_control_moment_n_m"], serde_json::json!([0.0, 0.0, 0.01]));
     assert_eq!(sc["params"]["bridle_points_m"][0][0], 1.5);
     assert!(sc["params"]["tether_stiffness_n_m"].is_null());
+    assert_eq!(sc["after_rupture"], "cut");
     let o = tcs(&["campaign", "rerun", s(&out), "--index", "0", "--out", s(&dir.join("r0"))]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(json(&dir.join("r0/scenario.json"))["params"]["tether_stiffness_n_m"], 900.0);
@@ -477,6 +478,24 @@ fn regress_and_rank_go_variant_by_variant() {
     let sig = r["significant"].as_array().unwrap();
     assert!(sig.iter().all(|t| t["variant"] == "stricter"), "{sig:?}");
     assert!(sig.iter().any(|t| t["risk"] == "collision" && t["baseline"] == serde_json::json!([10, 16])));
+
+    // A risk map whose top level is not its reference's, or with no
+    // variants listed, is not comparable (exit 2): neither can hide a level.
+    for (edit, why) in [("top", "not the reference variant's"), ("empty", "1 to 16 variants, got 0")] {
+        let mut m = json(&a.join("risk_map.json"));
+        match edit {
+            "top" => m["thrust_levels"][0]["risks"]["any"]["count"] = serde_json::json!(0),
+            _ => m["variants"] = serde_json::json!([]),
+        }
+        let c = dir.join(format!("bad-{edit}"));
+        std::fs::create_dir_all(&c).unwrap();
+        std::fs::copy(a.join("summary.json"), c.join("summary.json")).unwrap();
+        std::fs::write(c.join("risk_map.json"), serde_json::to_string(&m).unwrap()).unwrap();
+        let o = tcs(&["regress", "--baseline", s(&a), "--current", s(&c)]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{edit}: {e}");
+        assert!(e.contains(why), "{edit}: {e}");
+    }
 
     let o = tcs(&["campaign", "rank", s(&a)]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
