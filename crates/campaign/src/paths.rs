@@ -207,7 +207,9 @@ mod tests {
             "max_torque_n_m": [1, 2, 3]}}}))
         .unwrap();
         let p = valid_paths_in(&serde_json::to_value(&s).unwrap());
-        for want in ["control.attitude.natural_frequency_rad_s", "control.attitude.max_torque_n_m.z", "params.node_mass_kg"] {
+        for want in
+            ["control.attitude.natural_frequency_rad_s", "control.attitude.max_torque_n_m.z", "params.node_mass_kg"]
+        {
             assert!(p.iter().any(|x| x == want), "{want} missing");
         }
         assert!(!valid_paths().iter().any(|x| x.starts_with("control.")));

@@ -476,9 +476,7 @@ mod tests {
             assert!(residual_vibration(&imp, m) < 1e-15, "{s:?}");
         }
         let und = Mode { omega_rad_s: 1.0, zeta: 0.0 };
-        let at = |s, r: f64| {
-            residual_vibration(&shaper_impulses(s, und), Mode { omega_rad_s: r, zeta: 0.0 })
-        };
+        let at = |s, r: f64| residual_vibration(&shaper_impulses(s, und), Mode { omega_rad_s: r, zeta: 0.0 });
         // Undamped ZV: V = |cos(π r/2)|; ZVD: cos²(π r/2).
         for r in [0.8, 0.9, 1.1, 1.2] {
             let c = (std::f64::consts::FRAC_PI_2 * r).cos().abs();
@@ -501,12 +499,8 @@ mod tests {
     /// parallel, in series with the tether) it is slower.
     #[test]
     fn longitudinal_mode_closed_form() {
-        let p = Params {
-            node_mass_kg: 1e-3,
-            bridle_stiffness_n_m: 1e7,
-            bridle_damping_n_s_m: 0.0,
-            ..Params::default()
-        };
+        let p =
+            Params { node_mass_kg: 1e-3, bridle_stiffness_n_m: 1e7, bridle_damping_n_s_m: 0.0, ..Params::default() };
         let m = longitudinal_mode(&p);
         let mu = 1000.0 * 2500.0 / 3500.0;
         let k = p.tether_stiffness();
@@ -533,7 +527,8 @@ mod tests {
         assert_eq!(tab.eval(tab.piece_at(0.0), 0.0).0, 0.2);
         assert!((tab.eval(tab.piece_at(20.0), 20.0).0 - 0.6).abs() < 1e-15);
         assert_eq!(tab.eval(tab.piece_at(99.0), 99.0).0, 1.0);
-        let zv = Schedule::new(&ThrustProfile::Shaped { shaper: Shaper::Zv, frequency_hz: None, damping_ratio: None }, &p);
+        let zv =
+            Schedule::new(&ThrustProfile::Shaped { shaper: Shaper::Zv, frequency_hz: None, damping_ratio: None }, &p);
         assert_eq!(zv.breaks.len(), 1);
         let m = longitudinal_mode(&p);
         assert!((zv.end_of(0) - std::f64::consts::PI / m.damped_rad_s()).abs() < 1e-12);

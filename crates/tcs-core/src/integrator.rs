@@ -1194,7 +1194,8 @@ mod tests {
     fn stage_nodes_are_the_published_ones() {
         let (a, g) = RODAS5P.nodes();
         let gam = RODAS5P.gamma;
-        let known = [(1, 0.6358126895828704), (2, 0.4095798393397535), (3, 0.9769306725060716), (5, 1.0), (6, 1.0), (7, 1.0)];
+        let known =
+            [(1, 0.6358126895828704), (2, 0.4095798393397535), (3, 0.9769306725060716), (5, 1.0), (6, 1.0), (7, 1.0)];
         for (i, c) in known {
             assert!((a[i] - c).abs() < 1e-12, "alpha[{i}] = {} vs {c}", a[i]);
         }

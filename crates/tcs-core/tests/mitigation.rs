@@ -90,7 +90,10 @@ fn torque_limited_slew_follows_the_constant_acceleration_arc() {
         }
     }
     let ts = lo;
-    eprintln!("torque-limited: a = {a:.4e} rad/s², desaturation at t_s = {ts:.3} s, α(t_s) = {:.3}°", arc(ts).to_degrees());
+    eprintln!(
+        "torque-limited: a = {a:.4e} rad/s², desaturation at t_s = {ts:.3} s, α(t_s) = {:.3}°",
+        arc(ts).to_degrees()
+    );
     assert!(ts > 10.0 && arc(ts) > 0.0, "the limit must hold for a while: t_s = {ts}");
     let samples = run(&s, 0.5);
     let mut worst = 0.0_f64;
@@ -156,13 +159,17 @@ fn shaped_and_ramped_thrust_leave_the_predicted_residual_oscillation() {
         let imp = shaper_impulses(shaper, design);
         let t_n = imp.last().unwrap().1;
         let expect = residual_vibration(&imp, mode) * (mode.zeta * mode.omega_rad_s * t_n).exp();
-        let profile =
-            ThrustProfile::Shaped { shaper, frequency_hz: Some(f_own * r), damping_ratio: Some(mode.zeta) };
+        let profile = ThrustProfile::Shaped { shaper, frequency_hz: Some(f_own * r), damping_ratio: Some(mode.zeta) };
         cases.push((format!("{shaper:?} at {r}×ω"), profile, t_n, expect));
     }
     for ramp in [5.0, 8.0] {
         let expect = ramp_residual_vibration(ramp, mode) * (mode.zeta * mode.omega_rad_s * ramp).exp();
-        cases.push((format!("ramp {ramp} s"), ThrustProfile::Ramp { ramp_s: ramp, shape: RampShape::Linear }, ramp, expect));
+        cases.push((
+            format!("ramp {ramp} s"),
+            ThrustProfile::Ramp { ramp_s: ramp, shape: RampShape::Linear },
+            ramp,
+            expect,
+        ));
     }
     for (name, profile, t_n, expect) in cases {
         let mut s = base.clone();

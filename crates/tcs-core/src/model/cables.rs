@@ -56,5 +56,4 @@ impl Model {
             vel: *vec_dot,
         }
     }
-
 }

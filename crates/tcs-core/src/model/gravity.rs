@@ -73,5 +73,4 @@ impl Model {
         let f = 3.0 * self.params.mu_m3_s2 / (rn2 * rn2 * rn2.sqrt());
         f * rb.cross(&inertia.component_mul(&rb))
     }
-
 }

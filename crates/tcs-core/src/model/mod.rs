@@ -125,10 +125,7 @@ impl Modes {
     }
 
     fn limits(&self) -> ([bool; 3], [bool; 3]) {
-        (
-            std::array::from_fn(|i| self.on[sw::TORQUE_HI + i]),
-            std::array::from_fn(|i| self.on[sw::TORQUE_LO + i]),
-        )
+        (std::array::from_fn(|i| self.on[sw::TORQUE_HI + i]), std::array::from_fn(|i| self.on[sw::TORQUE_LO + i]))
     }
 }
 
@@ -1369,8 +1366,13 @@ mod tests {
     /// (≤ ωn²/|v| ≈ 3e-6 at ωn = 0.1 rad/s).
     #[test]
     fn mitigation_jacobian_matches_finite_difference() {
-        use crate::control::{AttitudeControl, AttitudeMode, RampShape, ThrustDirection, ThrustFeedback, ThrustProfile};
-        for (mode, dir) in [(AttitudeMode::HoldOrbital, ThrustDirection::TugBody), (AttitudeMode::PointTether, ThrustDirection::Orbital)] {
+        use crate::control::{
+            AttitudeControl, AttitudeMode, RampShape, ThrustDirection, ThrustFeedback, ThrustProfile,
+        };
+        for (mode, dir) in [
+            (AttitudeMode::HoldOrbital, ThrustDirection::TugBody),
+            (AttitudeMode::PointTether, ThrustDirection::Orbital),
+        ] {
             let mut s = Scenario::default();
             s.thrust_n = 2.0;
             s.deviation.rel_velocity_m_s = [0.02, -0.1, 0.01];
@@ -1426,7 +1428,12 @@ mod tests {
                         if !skip {
                             worst = worst.max(e);
                         }
-                        assert!(e < tol, "{mode:?} {dir:?} J[{i}][{k}]: difference {} vs analytic {}", fd[i], jd[(i, k)]);
+                        assert!(
+                            e < tol,
+                            "{mode:?} {dir:?} J[{i}][{k}]: difference {} vs analytic {}",
+                            fd[i],
+                            jd[(i, k)]
+                        );
                     }
                 }
                 eprintln!("{mode:?} {dir:?}: worst |J − FD| = {worst:.2e}");

@@ -82,7 +82,9 @@ impl Thrust {
                 };
                 match held {
                     Some(m) => ThrustState { command, magnitude: m, magnitude_dt: 0.0, feedback_free: false },
-                    None => ThrustState { command, magnitude: command, magnitude_dt: self.f0 * ds, feedback_free: true },
+                    None => {
+                        ThrustState { command, magnitude: command, magnitude_dt: self.f0 * ds, feedback_free: true }
+                    }
                 }
             }
         }
