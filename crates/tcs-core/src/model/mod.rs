@@ -98,8 +98,8 @@ pub mod sw {
 }
 
 /// The modes frozen for one step: each switching function on (its value
-/// > 0: a cable taut, a limit holding) or off, and the thrust profile's
-/// piece. Indexing gives switch k's mode (`modes[c]` for cable c).
+/// above 0: a cable taut, a limit holding) or off, and the thrust
+/// profile's piece. Indexing gives switch k's mode (`modes[c]` for cable c).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Modes {
     pub on: [bool; SWITCHES],
@@ -1373,8 +1373,7 @@ mod tests {
             (AttitudeMode::HoldOrbital, ThrustDirection::TugBody),
             (AttitudeMode::PointTether, ThrustDirection::Orbital),
         ] {
-            let mut s = Scenario::default();
-            s.thrust_n = 2.0;
+            let mut s = Scenario { thrust_n: 2.0, ..Default::default() };
             s.deviation.rel_velocity_m_s = [0.02, -0.1, 0.01];
             s.deviation.tether_elongation_m = 0.01;
             s.deviation.target_rate_deg_s = [0.3, 0.2, 0.5];
