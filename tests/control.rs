@@ -159,3 +159,27 @@ fn attitude_control_removes_attitude_loss_on_the_same_samples() {
     let p = al["mcnemar_p"].as_f64().unwrap();
     assert!((p - 2.0 * 0.5f64.powi(8)).abs() < 1e-15, "{p}");
 }
+
+/// Hostile profiles: a ramp or a shaper shorter than any step (1e-300 s) is
+/// a jump, not a step-size underflow: the run is the plain constant thrust's
+/// (the tether's peak tension within 1e-6 relative; only the centroid's
+/// initial shift, from s(0) = 0, differs).
+#[test]
+fn profiles_shorter_than_a_step_are_jumps() {
+    let d = tmpdir("control_tiny");
+    let peak = |control: &str| {
+        let f = write(&d, "s.json", &format!(r#"{{"thrust_n": 2, "duration_s": 200 {control}}}"#));
+        let out = tcs(&["simulate", f.to_str().unwrap(), "--json"]);
+        assert!(out.status.success(), "{control}: {}", String::from_utf8_lossy(&out.stderr));
+        let m: Value = serde_json::from_slice(&out.stdout).unwrap();
+        m["tether_tension_max_n"].as_f64().unwrap()
+    };
+    let plain = peak("");
+    for c in [
+        r#", "control": {"thrust_profile": {"kind": "ramp", "ramp_s": 1e-300}}"#,
+        r#", "control": {"thrust_profile": {"kind": "shaped", "shaper": "zvd", "frequency_hz": 1e300}}"#,
+    ] {
+        let p = peak(c);
+        assert!((p - plain).abs() < 1e-6 * plain, "{c}: {p} vs {plain}");
+    }
+}

@@ -724,6 +724,18 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             break;
         }
         st.h = st.h.min(tol.max_step_s).min(remaining);
+        let h_min = 1e-13 * t.abs().max(1.0);
+        // A profile piece shorter than the smallest step (a 1e-300 s ramp)
+        // is a jump: passed over, as at any breakpoint the step restarts.
+        if model.thrust.piece_end(modes.piece) - t < h_min {
+            while model.thrust.piece_end(modes.piece) - t < h_min {
+                modes.piece += 1;
+            }
+            rhs.modes = modes;
+            st.stepper.reset();
+            slopes_a = None;
+            sw_a = switch_values(&model, &model.kinematics(t, &y, Some(&modes)));
+        }
         // A thrust profile's breakpoint ends the step exactly (the profile
         // is one smooth formula per piece, like a cable's mode).
         let piece_end = model.thrust.piece_end(modes.piece);
@@ -731,7 +743,6 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         if at_break {
             st.h = piece_end - t;
         }
-        let h_min = 1e-13 * t.abs().max(1.0);
         if st.h < h_min {
             return Err(fail(t, format!("step size underflow (h = {:.3e} s)", st.h), &y).into());
         }
