@@ -335,7 +335,7 @@ fn report_refuses_partial_simulation_outputs() {
                 let t = std::fs::read_to_string(ts(o)).unwrap();
                 std::fs::write(ts(o), t + "1,2,3\n").unwrap();
             }),
-            "timeseries.csv:23: 3 values, the header has 22",
+            "timeseries.csv:23: 3 values, the header has 26",
         ),
         (
             "t-bad-number",
