@@ -1387,6 +1387,22 @@ fn thrust_stem(f: f64) -> String {
     f.to_string().replace('.', "p")
 }
 
+/// One risk's probability per thrust level of a risk map's `thrust_levels`
+/// as points (thrust + `dx`, P) and its Wilson band (thrust + `dx`, lo, hi).
+#[allow(clippy::type_complexity)]
+fn probability_points(levels: &[Value], risk: &str, dx: f64) -> (Vec<(f64, f64)>, Vec<(f64, f64, f64)>) {
+    let mut pts = Vec::new();
+    let mut band = Vec::new();
+    for l in levels {
+        let (Some(f), Some(p)) = (l["thrust_n"].as_f64(), l["risks"][risk]["probability"].as_f64()) else { continue };
+        pts.push((f + dx, p));
+        if let Some(w) = l["risks"][risk]["wilson95"].as_array() {
+            band.push((f + dx, w[0].as_f64().unwrap_or(0.0), w[1].as_f64().unwrap_or(1.0)));
+        }
+    }
+    (pts, band)
+}
+
 /// P(risk) against thrust for each counted risk and any counted risk, with
 /// 95% Wilson intervals as error bars.
 fn prisk_figure(out: &Path, levels: &[Value], counted: &[String]) -> anyhow::Result<Figure> {
@@ -1402,15 +1418,7 @@ fn prisk_figure(out: &Path, levels: &[Value], counted: &[String]) -> anyhow::Res
         // Series side by side around each thrust (0.8% of the axis apart)
         // so that their intervals do not hide each other.
         let dx = (i as f64 - 0.5 * (k - 1.0)) * 0.008 * span;
-        let mut pts = Vec::new();
-        let mut band = Vec::new();
-        for l in levels {
-            let (Some(f), Some(p)) = (l["thrust_n"].as_f64(), l["risks"][r]["probability"].as_f64()) else { continue };
-            pts.push((f + dx, p));
-            if let Some(w) = l["risks"][r]["wilson95"].as_array() {
-                band.push((f + dx, w[0].as_f64().unwrap_or(0.0), w[1].as_f64().unwrap_or(1.0)));
-            }
-        }
+        let (pts, band) = probability_points(levels, r, dx);
         bands.push((i, band));
         let label = if r == "any" { "any counted risk".to_string() } else { r.replace('_', " ") };
         series.push((label, pts));
@@ -1453,17 +1461,7 @@ fn variant_figure(out: &Path, variants: &[Value], risk: &str) -> anyhow::Result<
     let mut bands = Vec::new();
     for (i, v) in variants.iter().enumerate() {
         let dx = (i as f64 - 0.5 * (k - 1.0)) * 0.015 * span;
-        let mut pts = Vec::new();
-        let mut band = Vec::new();
-        for l in levels(v) {
-            let (Some(f), Some(p)) = (l["thrust_n"].as_f64(), l["risks"][risk]["probability"].as_f64()) else {
-                continue;
-            };
-            pts.push((f + dx, p));
-            if let Some(w) = l["risks"][risk]["wilson95"].as_array() {
-                band.push((f + dx, w[0].as_f64().unwrap_or(0.0), w[1].as_f64().unwrap_or(1.0)));
-            }
-        }
+        let (pts, band) = probability_points(&levels(v), risk, dx);
         bands.push((i, band));
         let name = v["name"].as_str().unwrap_or("?");
         series

@@ -1161,22 +1161,31 @@ mod tests {
         assert!(c.steps > 25_000, "explicit steps {}", c.steps);
     }
 
+    /// n fixed RODAS5P steps from t = 0 to `t_end`.
+    fn rodas5p_fixed_steps<const N: usize>(
+        f: &mut impl Rhs<N>,
+        mut y: SVector<f64, N>,
+        t_end: f64,
+        n: usize,
+    ) -> SVector<f64, N> {
+        let mut st = RosW::<N>::new(RODAS5P, 1.0, 1.0);
+        let mut dense = RosWDense::default();
+        let h = t_end / n as f64;
+        for k in 0..n {
+            let a = st.attempt(f, k as f64 * h, &y, h);
+            st.accept(f, &mut dense);
+            y = a.y1;
+        }
+        y
+    }
+
     /// RODAS5P is of order 5 with the exact Jacobian (the full row of
     /// Prothero–Robinson, λ = −1).
     #[test]
     fn rodas5p_order_five() {
         let run = |n: usize| {
             let mut f = ProtheroRow { lambda: -1.0, j01: 0.0 };
-            let mut st = RosW::<2>::new(RODAS5P, 1.0, 1.0);
-            let mut dense = RosWDense::default();
-            let mut y = Vector2::new(1.0, 0.0);
-            let h = 2.0 / n as f64;
-            for k in 0..n {
-                let a = st.attempt(&mut f, k as f64 * h, &y, h);
-                st.accept(&mut f, &mut dense);
-                y = a.y1;
-            }
-            (y[0] - 2f64.cos()).abs()
+            (rodas5p_fixed_steps(&mut f, Vector2::new(1.0, 0.0), 2.0, n)[0] - 2f64.cos()).abs()
         };
         let (e1, e2) = (run(10), run(20));
         let p = (e1 / e2).log2();
@@ -1233,16 +1242,7 @@ mod tests {
         }
         let run = |n: usize, with_ft: bool| {
             let mut f = Pr { lambda: -1.0, with_ft };
-            let mut st = RosW::<1>::new(RODAS5P, 1.0, 1.0);
-            let mut dense = RosWDense::default();
-            let mut y = SVector::<f64, 1>::new(1.0);
-            let h = 2.0 / n as f64;
-            for k in 0..n {
-                let a = st.attempt(&mut f, k as f64 * h, &y, h);
-                st.accept(&mut f, &mut dense);
-                y = a.y1;
-            }
-            (y[0] - 2f64.cos()).abs()
+            (rodas5p_fixed_steps(&mut f, SVector::<f64, 1>::new(1.0), 2.0, n)[0] - 2f64.cos()).abs()
         };
         let p = (run(10, true) / run(20, true)).log2();
         assert!((p - 5.0).abs() < 0.4, "rodas5p non-autonomous order {p}");
