@@ -4,10 +4,10 @@
 
 mod common;
 
-use common::{tcs, tmpdir};
+use common::{assert_same, read, run_campaign, tcs, tmpdir};
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// A small campaign: 3 thrust levels × 12 samples of 300 s runs.
@@ -33,27 +33,6 @@ fn write_campaign(dir: &Path, text: &str) -> PathBuf {
     let p = dir.join("campaign.json");
     std::fs::write(&p, text).unwrap();
     p
-}
-
-fn run_campaign(file: &Path, out: &Path, extra: &[&str]) -> Output {
-    let mut args = vec!["campaign", "run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
-    args.extend_from_slice(extra);
-    let o = tcs(&args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    o
-}
-
-fn read(p: &Path) -> Vec<u8> {
-    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
-
-/// (runs.csv too: the flat table must be as deterministic as the journal.)
-const OUTPUTS: [&str; 5] = ["runs.jsonl", "risk_map.json", "summary.json", "manifest.json", "runs.csv"];
-
-fn assert_same(a: &Path, b: &Path) {
-    for f in OUTPUTS {
-        assert!(read(&a.join(f)) == read(&b.join(f)), "{f} differs between {} and {}", a.display(), b.display());
-    }
 }
 
 /// Waits until the journal in `out` holds `n` runs (60 s at most).

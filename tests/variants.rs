@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{tcs, tmpdir};
+use common::{assert_same, read, run_campaign, tcs, tmpdir};
 
 use std::path::{Path, PathBuf};
 
@@ -53,26 +53,6 @@ fn write_campaign(dir: &Path, text: &str) -> PathBuf {
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
-}
-
-fn run_campaign(file: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
-    let mut args = vec!["campaign", "run", s(file), "--out", s(out), "--quiet"];
-    args.extend_from_slice(extra);
-    let o = tcs(&args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    o
-}
-
-fn read(p: &Path) -> Vec<u8> {
-    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
-
-const OUTPUTS: [&str; 5] = ["runs.jsonl", "risk_map.json", "summary.json", "manifest.json", "runs.csv"];
-
-fn assert_same(a: &Path, b: &Path) {
-    for f in OUTPUTS {
-        assert!(read(&a.join(f)) == read(&b.join(f)), "{f} differs between {} and {}", a.display(), b.display());
-    }
 }
 
 fn journal(dir: &Path) -> Vec<Value> {

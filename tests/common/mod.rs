@@ -6,6 +6,32 @@ use std::path::PathBuf;
 use tcs_core::sim::{simulate, RunOptions};
 use tcs_core::{Metrics, Observables, Recorder, Scenario};
 
+/// Runs `tcs campaign run FILE --out OUT --quiet EXTRA…`, which must succeed.
+pub fn run_campaign(file: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["campaign", "run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    let o = tcs(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+/// A file's bytes, naming the file when it cannot be read.
+pub fn read(p: &std::path::Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// The outputs of a campaign that must be byte-identical across thread
+/// counts, shards and resumes (runs.csv too: the flat table must be as
+/// deterministic as the journal).
+pub const OUTPUTS: [&str; 5] = ["runs.jsonl", "risk_map.json", "summary.json", "manifest.json", "runs.csv"];
+
+/// Every file of [`OUTPUTS`] is the same in both folders.
+pub fn assert_same(a: &std::path::Path, b: &std::path::Path) {
+    for f in OUTPUTS {
+        assert!(read(&a.join(f)) == read(&b.join(f)), "{f} differs between {} and {}", a.display(), b.display());
+    }
+}
+
 /// Runs the `tcs` binary.
 pub fn tcs(args: &[&str]) -> std::process::Output {
     std::process::Command::new(env!("CARGO_BIN_EXE_tcs")).args(args).output().expect("run tcs")
