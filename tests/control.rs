@@ -183,3 +183,43 @@ fn profiles_shorter_than_a_step_are_jumps() {
         assert!((p - plain).abs() < 1e-6 * plain, "{c}: {p} vs {plain}");
     }
 }
+
+/// The limits hold exactly: the length-rate feedback's thrust never leaves
+/// [min_n, max_n] and sits on max_n while the tether shortens fast (the
+/// bound is a located switch, not a clip of an overshooting step), and the
+/// PD's torque never exceeds its limit while a large initial error holds it
+/// there.
+#[test]
+fn thrust_bounds_and_torque_limits_hold_exactly() {
+    let d = tmpdir("control_limits");
+    let body = r#"{"thrust_n": 2, "duration_s": 120,
+        "deviation": {"rel_velocity_m_s": [0, 0.3, 0], "tug_euler_deg": [30, 0, 0]},
+        "control": {"thrust_feedback": {"damping_n_s_m": 50, "min_n": 0.5, "max_n": 3},
+                    "attitude": {"mode": "hold_orbital", "natural_frequency_rad_s": 0.2, "damping_ratio": 0.7,
+                                 "max_torque_n_m": [0.05, 0.05, 0.05]}}}"#;
+    let f = write(&d, "s.json", body);
+    let out_dir = d.join("out");
+    let out = tcs(&["simulate", f.to_str().unwrap(), "--out", out_dir.to_str().unwrap(), "--sample-every", "0.1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(out_dir.join("timeseries.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let (fc, tz) = (col("thrust_n"), col("tug_torque_z_n_m"));
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    let thrust: Vec<f64> = rows.iter().map(|r| r[fc]).collect();
+    assert!(thrust.iter().all(|x| (0.5..=3.0).contains(x)), "thrust outside its bounds");
+    let at_max = thrust.iter().filter(|x| **x == 3.0).count();
+    let at_min = thrust.iter().filter(|x| **x == 0.5).count();
+    let torque: Vec<f64> = rows.iter().map(|r| r[tz]).collect();
+    assert!(torque.iter().all(|x| x.abs() <= 0.05), "torque beyond its limit");
+    let at_limit = torque.iter().filter(|x| x.abs() == 0.05).count();
+    eprintln!(
+        "samples: {} at max thrust, {} at min, {} at the torque limit, of {}",
+        at_max,
+        at_min,
+        at_limit,
+        rows.len()
+    );
+    assert!(at_max > 0 && at_limit > 100, "the limits must be reached: {at_max}, {at_limit}");
+}
