@@ -341,10 +341,6 @@ fn slope_offset(a: f64, b: f64) -> f64 {
     }
 }
 
-fn switch_values(model: &Model, kin: &Kinematics) -> [f64; SWITCHES] {
-    model.switch_values(kin)
-}
-
 fn slopes<const M: usize>(lo: &[f64; M], hi: &[f64; M], dt: f64) -> [f64; M] {
     let mut d = [0.0; M];
     // A zero-length segment (two events at one instant) has no slope.
@@ -676,7 +672,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         mask_cut(&mut obs, &tracks.cut);
         va = events::values(&obs);
     }
-    let mut sw_a = switch_values(&model, &kin0);
+    let mut sw_a = model.switch_values(&kin0);
     // Slopes at the current step start: channels and switch functions
     // (unknown at t = 0 and after a mode switch: probed forward then).
     let mut slopes_a: Option<([f64; NCH], [f64; SWITCHES])> = None;
@@ -734,7 +730,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             rhs.modes = modes;
             st.stepper.reset();
             slopes_a = None;
-            sw_a = switch_values(&model, &model.kinematics(t, &y, Some(&modes)));
+            sw_a = model.switch_values(&model.kinematics(t, &y, Some(&modes)));
         }
         // A thrust profile's breakpoint ends the step exactly (the profile
         // is one smooth formula per piece, like a cable's mode).
@@ -767,7 +763,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         let start_slopes = |probe: &mut DenseProbe<'_, S::Dense>, tc: f64| {
             let d = slope_offset(t, tc);
             let (kin, o) = probe.point(t + d);
-            (slopes(&va, &events::values(&o), d), slopes(&sw_a, &switch_values(&model, &kin), d))
+            (slopes(&va, &events::values(&o), d), slopes(&sw_a, &model.switch_values(&kin), d))
         };
         let (mut da, dsw_a) = match slopes_a {
             Some(s) => s,
@@ -776,8 +772,8 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         let (kin1, obs1, raw1) = probe.point_raw(t1, &y1);
         let d1 = slope_offset(t, t1);
         let (kin_p, obs_p) = probe.point(t1 - d1);
-        let sw1 = switch_values(&model, &kin1);
-        let dsw1 = slopes(&switch_values(&model, &kin_p), &sw1, d1);
+        let sw1 = model.switch_values(&kin1);
+        let dsw1 = slopes(&model.switch_values(&kin_p), &sw1, d1);
 
         // 1. Cable switches, and the controller's and the thrust's limits.
         let mut t_cut = t1;
@@ -916,7 +912,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         theta_u = obs_end.theta_rad;
         obs = obs_end;
         va = seg.vb;
-        sw_a = switch_values(&model, kin_end);
+        sw_a = model.switch_values(kin_end);
         slopes_a = None;
         st.h = st.h_next;
         match cut {
@@ -947,7 +943,9 @@ fn drive<S: Stepper<{ crate::model::N }>>(
                 }
                 modes = new;
                 rhs.modes = modes;
-                sw_a = switch_values(&model, &model.kinematics(t, &y, Some(&modes)));
+                // (No switching function depends on the modes: the
+                // physical kinematics give the next start's values.)
+                sw_a = model.switch_values(&kin_now);
                 st.stepper.set_error_weights(Some(node_weights(&modes)));
                 // Chatter: the 1 kg node between stiff, damped bridles can
                 // bounce thousands of times in milliseconds and settle (a

@@ -194,7 +194,6 @@ pub struct Kinematics {
 pub struct Model {
     pub params: Params,
     pub derived: Derived,
-    pub thrust_n: f64,
     pub thrust: Thrust,
     pub attitude: Option<Attitude>,
     /// The switching functions in use: the cables, then the controller's
@@ -249,7 +248,6 @@ impl Model {
             natural: [p.tether_length_m, lb, lb, lb, lb],
             params: p,
             derived,
-            thrust_n: scenario.thrust_n,
         }
     }
 
