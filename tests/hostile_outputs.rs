@@ -654,9 +654,8 @@ fn slurm_script_quotes_paths_and_refuses_line_breaks() {
 #[test]
 fn bench_accuracy_fail_is_exit_5() {
     let d = common::tmpdir("bench-fail");
-    // S2 with RODAS5P at rtol 1e-4 completes (2.8 s here) and breaks the
-    // accuracy contract (374 bridle slack episodes the tight run does not
-    // have); looser tolerances on S1/S3 end in cable chatter, exit 3.
+    // S2 with RODAS5P at rtol 1e-4 completes and breaks the accuracy
+    // contract (374 bridle slack episodes the tight run does not have).
     let t = expect(&["bench", "--scenario", "s2", "--method", "rodas5p", "--rtol", "1e-4"], &d, 5, "accuracy FAIL");
     assert!(t.contains("error: accuracy contract FAILED for 1: S2"), "{t}");
     assert!(t.contains("FAIL bridle_slack.episodes"), "{t}");

@@ -301,17 +301,43 @@ fn stop_at_first_counted_risk() {
 }
 
 /// A cable hovering at its switch with a loose tolerance (Case 1 at
-/// rtol = atol = 1e-3) switches without end; the run is a numerical
-/// failure, with the time, within a bounded time (it hung before: steps of
-/// 1e-9 s and more reset the old per-switch progress guard).
+/// rtol = atol = 1e-3) switched without end while the driver switched at
+/// exactly h = 0: 10 000 switches in 7e-6 s of simulated time at
+/// t = 20.1 s, a numerical failure (before that a hang: steps of 1e-9 s
+/// reset the old per-switch progress guard). With the cables' hysteresis
+/// (`tcs_core::model::TENSION_BAND_M`, grown with the tolerance) the run
+/// completes: 50 switches measured, 500 allowed.
 #[test]
-fn chatter_is_a_numerical_failure() {
-    use tcs_core::sim::{simulate, RunError, RunOptions};
+fn a_loose_tolerance_no_longer_chatters() {
+    use tcs_core::sim::{simulate, RunOptions};
     let s = from_json(
         r#"{"thrust_n": 0.5, "duration_s": 195, "deviation": {"target_rate_deg_s": [0, 0, 0.5]}, "tolerance": {"rtol": 1e-3, "atol": 1e-3}}"#,
     );
-    match simulate(&s, &RunOptions::default(), &mut tcs_core::NoObserver) {
-        Err(RunError::Numerical(e)) => assert!(e.message.contains("chatter"), "{e}"),
-        other => panic!("expected a chatter failure, got {other:?}"),
-    }
+    let m = simulate(&s, &RunOptions::default(), &mut tcs_core::NoObserver).expect("completes");
+    assert!(m.solver.mode_switches <= 500, "{} switches", m.solver.mode_switches);
+}
+
+/// Run 2 of `campaigns/dispersion.json` (its sampled deviations below, the
+/// default tolerance): bridle 4 held ~1.4 nm above its natural length,
+/// relaxing at zero force (l̇ = −(k/c)·Δl) from t ≈ 950 s, a trajectory
+/// tangent to the switching surface. Switched at exactly h = 0 it took
+/// 189 282 switches and 218 006 steps at rtol 3e-9 and failed (more than
+/// 10⁶ switches by ~1000 s) at the default 5e-9; with the hysteresis
+/// 984 switches and 25 083 steps (measured), 5 000 switches allowed.
+#[test]
+fn a_bridle_relaxing_at_zero_force_is_not_stepped_switch_by_switch() {
+    use tcs_core::sim::{simulate, RunOptions};
+    let s = from_json(
+        r#"{"thrust_n": 0.5, "duration_s": 3000, "deviation": {
+            "target_rate_deg_s": [-0.3275112330996121, 0.03887911265114415, 0.251930543125759],
+            "tug_rate_deg_s": [-0.0007996560468631347, 0.016369177616035235, -0.020713775712772046],
+            "target_euler_deg": [0.23029656561944492, 3.2383377459387184, -1.210044370733109],
+            "tug_euler_deg": [0.7511944558578768, 0.042244642130719275, 1.573628034512145],
+            "rel_velocity_m_s": [0.049675692047708234, -0.10166159220823279, 0.09138215667498926],
+            "tether_elongation_m": 0.002449773001237983,
+            "swing_deg": [-1.8314589209403755, -4.586799959522829]}}"#,
+    );
+    let m = simulate(&s, &RunOptions::default(), &mut tcs_core::NoObserver).expect("completes");
+    assert!(m.solver.mode_switches <= 5_000, "{} switches", m.solver.mode_switches);
+    assert!(m.solver.steps <= 60_000, "{} steps", m.solver.steps);
 }

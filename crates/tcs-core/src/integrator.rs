@@ -23,7 +23,7 @@
 //!   (`Model::jacobian`, all rows, checked entry by entry against finite
 //!   differences) and a structured solve (positions eliminated, one 12×12
 //!   LU per step). Dense output: Steinebach's 4th-order interpolant.
-//!   Default rtol = atol = 3e-9, the node's states weighted 0.01 in the
+//!   Default rtol = atol = 5e-9, the node's states weighted 0.01 in the
 //!   error norm while every cable is taut (`Tolerance::node_error_weight`).
 //!   The default is held to the **accuracy contract**
 //!   (`tcs_campaign::accuracy`, README "Speed"): every metric within
@@ -32,21 +32,26 @@
 //!   that an ensemble of tight runs with 1e-9 relative initial-state
 //!   perturbations spreads wider than that (ill-conditioned) within the
 //!   ensemble's range, and the nightly campaign's verdicts unchanged but
-//!   for runs the ensemble shows to be ill-conditioned. The contract
-//!   alone would allow 5e-9 (`tcs bench --method rodas5p --rtol 5e-9`:
-//!   every well-conditioned metric of S1–S4 within half its tolerance, S3
-//!   0.49; nightly: 5 of 450 verdicts differ, all ill-conditioned; 12–22%
-//!   fewer steps), and 1e-8 breaks it on S3 (1.08: the summed bridle slack
-//!   time of its repeated slack). 5e-9 was not taken: two of the 300 runs
-//!   of the shipped dispersion campaign (indices 2 and 67) then end in
-//!   cable chatter, over 1 000 000 slack/taut switches by ~1000 s, that
-//!   3e-9 integrates (run 2: 189 282 switches in 218 006 steps) — a bridle
-//!   held at its natural length, which the driver steps through switch by
-//!   switch instead of as a sliding mode. A looser default needs that
-//!   sliding mode first. What did not pay either: weighting the relative
+//!   for runs the ensemble shows to be ill-conditioned. At 5e-9
+//!   (`tcs bench --method rodas5p`): every well-conditioned metric of
+//!   S1–S4 within half its tolerance (S3 0.49, the summed bridle slack
+//!   time of its repeated slack); nightly (`--verdicts
+//!   campaigns/nightly.json`): 5 of 450 verdicts differ from the tight
+//!   run, all ill-conditioned. 7e-9 and 1e-8 break it on S3 (1.03 and
+//!   1.08 of the tolerance on that slack time, and its tug-attitude
+//!   maximum 36.063° against 36.067°). The previous default, 3e-9, took
+//!   13–22% more steps (S1 6 018, S4 28 947); 5e-9 became possible with
+//!   the cables' hysteresis (`model::TENSION_BAND_M`): switched at
+//!   exactly h = 0, two of the 300 runs of the shipped dispersion
+//!   campaign (indices 2 and 67) ended at 5e-9 in cable chatter, over
+//!   1 000 000 slack/taut switches by ~1000 s, a bridle held at its
+//!   natural length that the driver stepped switch by switch (run 2 at
+//!   3e-9: 189 282 switches in 218 006 steps; with the hysteresis, at
+//!   5e-9: 984 in 25 083). What did not pay: weighting the relative
 //!   velocity or the node's states 0.1 in every phase (12–17% fewer
 //!   steps, but S3 then at 0.83 of its tolerance at 5e-9 and failing at
-//!   4e-9).
+//!   4e-9); the node weighted 0.001 instead of 0.01 (9% fewer steps on
+//!   S1 at 3e-9: the relative velocity then binds the step).
 //! - **DOPRI5** (`tolerance.method = "dopri5"`; Dormand & Prince 1980;
 //!   Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.5) with FSAL,
 //!   Shampine's 4th-order continuous extension (Hairer's `contd5`),
@@ -107,6 +112,13 @@ use nalgebra::SVector;
 /// linearly implicit methods.
 pub trait Rhs<const N: usize> {
     fn eval(&mut self, t: f64, y: &SVector<f64, N>, dy: &mut SVector<f64, N>);
+
+    /// [`Rhs::eval`] at an accepted step's end, where the next step's
+    /// Jacobian and the caller's events will look too: a right-hand side
+    /// may keep what it computed there. The default is `eval`.
+    fn eval_end(&mut self, t: f64, y: &SVector<f64, N>, dy: &mut SVector<f64, N>) {
+        self.eval(t, y, dy)
+    }
 
     /// Prepares J ≈ ∂f/∂y at (t, y): a W-method keeps its order with any
     /// J, a Rosenbrock method (RODAS5P) needs the exact one. The default is
@@ -838,7 +850,7 @@ impl<const N: usize> Stepper<N> for RosW<N> {
     /// Hermite dense output.
     fn accept(&mut self, f: &mut impl Rhs<N>, dense: &mut RosWDense<N>) {
         let mut f1 = SVector::<f64, N>::zeros();
-        f.eval(self.t + self.h, &self.y1, &mut f1);
+        f.eval_end(self.t + self.h, &self.y1, &mut f1);
         self.counters.rhs_evaluations += 1;
         dense.hermite = HermiteDense { t0: self.t, h: self.h, y0: self.y0, y1: self.y1, f0: self.f0, f1 };
         dense.own = self.tab.dense.map(|hc| {

@@ -190,9 +190,9 @@ pub struct Tolerance {
     /// stiffly accurate step damps it at once), the reason DAE codes leave
     /// such variables out of the error test (IDA's `suppressalg`). What it
     /// still moves is the cable tensions, through the damping c·l̇: 0.01
-    /// lets ṗ carry 3e-7 m/s at atol 3e-9, i.e. 3e-5 N through
+    /// lets ṗ carry 5e-7 m/s at atol 5e-9, i.e. 5e-5 N through
     /// c = 104 N s/m, 1e-4 of the smallest steady tension of the standard
-    /// cases (0.5 N at 0.5 N thrust). Applied in every phase (the weight not
+    /// cases (0.5 N at 0.5 N thrust), half the contract's 1e-4 N floor. Applied in every phase (the weight not
     /// lifted while a cable is slack), 0 put Case 1's tether- and
     /// bridle-slack times 9 and 17 ms off the 1000× tighter run.
     pub node_error_weight: f64,
@@ -202,8 +202,8 @@ impl Default for Tolerance {
     fn default() -> Self {
         Self {
             method: Method::default(),
-            rtol: 3.0e-9,
-            atol: 3.0e-9,
+            rtol: 5.0e-9,
+            atol: 5.0e-9,
             initial_step_s: 1.0e-3,
             max_step_s: 10.0,
             max_steps: 200_000_000,

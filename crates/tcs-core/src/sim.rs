@@ -13,6 +13,9 @@
 //!    that the slopes at both ends reveal (see [`crate::events`]), is
 //!    located on the dense output (Brent) and the step is cut there. The
 //!    integration restarts with the new modes: no step straddles a switch.
+//!    The sign is tested with a hysteresis of ±k·1 nm (h + ε while taut,
+//!    h − ε while slack: [`crate::model::TENSION_BAND_M`]), so that a
+//!    cable sitting at its switch is not stepped switch by switch.
 //! 2. **End conditions**: the graveyard condition a(1 − e) ≥ a0 + ΔH, and
 //!    the mission-ending risks (rupture, collision) whose first crossing
 //!    ends the run: the model has no contact and no broken-tether dynamics,
@@ -200,18 +203,47 @@ impl SteadyMeans {
 
 /// The model's right-hand side with the cable modes frozen for a step, and
 /// its Jacobian for the linearly implicit methods.
+///
+/// The kinematics at the last accepted step's end are kept: the next
+/// step's Jacobian and the driver's events at that end use them (two
+/// kinematics evaluations per step fewer, the same numbers).
 struct Frozen<'a> {
     model: &'a Model,
     modes: Modes,
     jac: crate::model::FullJacobian,
+    end: Option<End1>,
+}
+
+/// The kinematics at (t, y) in `modes`.
+struct End1 {
+    t: f64,
+    y: State,
+    modes: Modes,
+    kin: Kinematics,
+}
+
+impl Frozen<'_> {
+    /// The kept kinematics, if they are those at (t, y) in the current modes.
+    fn kept(&self, t: f64, y: &State) -> Option<&Kinematics> {
+        self.end.as_ref().filter(|e| e.t == t && e.y == *y && e.modes == self.modes).map(|e| &e.kin)
+    }
 }
 
 impl Rhs<{ crate::model::N }> for Frozen<'_> {
     fn eval(&mut self, t: f64, y: &State, dy: &mut State) {
         self.model.rhs(t, y, &self.modes, dy);
     }
+    fn eval_end(&mut self, t: f64, y: &State, dy: &mut State) {
+        let kin = self.model.kinematics(t, y, Some(&self.modes));
+        self.model.rhs_with(y, &self.modes, &kin, dy);
+        self.end = Some(End1 { t, y: *y, modes: self.modes, kin });
+    }
     fn jacobian(&mut self, t: f64, y: &State) {
-        self.model.jacobian_into(t, y, &self.modes, &mut self.jac);
+        let Self { model, modes, jac, end } = self;
+        match end.as_ref().filter(|e| e.t == t && e.y == *y && e.modes == *modes) {
+            Some(e) => model.jacobian_with(y, modes, &e.kin, jac),
+            None => model.jacobian_into(t, y, modes, jac),
+        }
     }
     fn solve_shifted(&mut self, a: f64, x: &mut State) {
         self.jac.solve_shifted(a, x);
@@ -304,8 +336,13 @@ impl<D: DenseOutput<{ crate::model::N }>> DenseProbe<'_, D> {
 
     /// Kinematics, observables (θ unwrapped) and the wrapped θ at (s, y).
     fn point_raw(&mut self, s: f64, y: &State) -> (Kinematics, Observables, f64) {
-        self.evals += 1;
         let kin = self.model.kinematics(s, y, Some(&self.modes));
+        self.point_kin(s, kin)
+    }
+
+    /// [`DenseProbe::point_raw`] from the kinematics at s, already computed.
+    fn point_kin(&mut self, s: f64, kin: Kinematics) -> (Kinematics, Observables, f64) {
+        self.evals += 1;
         let mut o = self.model.observe_with(s, &kin);
         let raw = o.theta_rad;
         self.unwrap(&mut o);
@@ -672,7 +709,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         mask_cut(&mut obs, &tracks.cut);
         va = events::values(&obs);
     }
-    let mut sw_a = model.switch_values(&kin0);
+    let mut sw_a = model.switch_values_in(&kin0, &modes);
     // Slopes at the current step start: channels and switch functions
     // (unknown at t = 0 and after a mode switch: probed forward then).
     let mut slopes_a: Option<([f64; NCH], [f64; SWITCHES])> = None;
@@ -710,7 +747,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         w
     };
     st.stepper.set_error_weights(Some(node_weights(&modes)));
-    let mut rhs = Frozen { model: &model, modes, jac: Default::default() };
+    let mut rhs = Frozen { model: &model, modes, jac: Default::default(), end: None };
 
     let fail = |t: f64, msg: String, y: &State| NumericalFailure { t_s: t, message: msg, state: state_summary(y) };
 
@@ -730,7 +767,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
             rhs.modes = modes;
             st.stepper.reset();
             slopes_a = None;
-            sw_a = model.switch_values(&model.kinematics(t, &y, Some(&modes)));
+            sw_a = model.switch_values_in(&model.kinematics(t, &y, Some(&modes)), &modes);
         }
         // A thrust profile's breakpoint ends the step exactly (the profile
         // is one smooth formula per piece, like a cable's mode).
@@ -763,17 +800,20 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         let start_slopes = |probe: &mut DenseProbe<'_, S::Dense>, tc: f64| {
             let d = slope_offset(t, tc);
             let (kin, o) = probe.point(t + d);
-            (slopes(&va, &events::values(&o), d), slopes(&sw_a, &model.switch_values(&kin), d))
+            (slopes(&va, &events::values(&o), d), slopes(&sw_a, &model.switch_values_in(&kin, &modes), d))
         };
         let (mut da, dsw_a) = match slopes_a {
             Some(s) => s,
             None => start_slopes(&mut probe, t1),
         };
-        let (kin1, obs1, raw1) = probe.point_raw(t1, &y1);
+        let (kin1, obs1, raw1) = match rhs.kept(t1, &y1) {
+            Some(kin) => probe.point_kin(t1, kin.clone()),
+            None => probe.point_raw(t1, &y1),
+        };
         let d1 = slope_offset(t, t1);
         let (kin_p, obs_p) = probe.point(t1 - d1);
-        let sw1 = model.switch_values(&kin1);
-        let dsw1 = slopes(&model.switch_values(&kin_p), &sw1, d1);
+        let sw1 = model.switch_values_in(&kin1, &modes);
+        let dsw1 = slopes(&model.switch_values_in(&kin_p, &modes), &sw1, d1);
 
         // 1. Cable switches, and the controller's and the thrust's limits.
         let mut t_cut = t1;
@@ -782,7 +822,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         for &c in model.active_switches.iter().filter(|c| **c >= CABLES || !tracks.cut[**c]) {
             let mut g = |s: f64| {
                 switch_evals += 1;
-                model.switch_value(c, &model.kinematics(s, &dense.eval(s), Some(&modes)))
+                model.switch_value_in(c, &model.kinematics(s, &dense.eval(s), Some(&modes)), &modes)
             };
             let excursion = model.switch_excursion(c, EXCURSION_M);
             let found =
@@ -912,7 +952,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         theta_u = obs_end.theta_rad;
         obs = obs_end;
         va = seg.vb;
-        sw_a = model.switch_values(kin_end);
+        sw_a = model.switch_values_in(kin_end, &modes);
         slopes_a = None;
         st.h = st.h_next;
         match cut {
@@ -932,7 +972,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
                 // The modes that hold from t on: the physical state (at a
                 // profile breakpoint the next piece's thrust).
                 let kin_now = model.kinematics(t, &y, None);
-                let mut new = model.consistent_modes(t, &kin_now);
+                let mut new = model.modes_after(t, &kin_now, &modes);
                 for c in 0..CABLES {
                     new[c] &= !tracks.cut[c];
                 }
@@ -943,9 +983,10 @@ fn drive<S: Stepper<{ crate::model::N }>>(
                 }
                 modes = new;
                 rhs.modes = modes;
-                // (No switching function depends on the modes: the
-                // physical kinematics give the next start's values.)
-                sw_a = model.switch_values(&kin_now);
+                // (The kinematics do not depend on the cable modes: the
+                // physical ones give the next start's switching values,
+                // taken in the new modes.)
+                sw_a = model.switch_values_in(&kin_now, &modes);
                 st.stepper.set_error_weights(Some(node_weights(&modes)));
                 // Chatter: the 1 kg node between stiff, damped bridles can
                 // bounce thousands of times in milliseconds and settle (a

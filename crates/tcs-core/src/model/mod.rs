@@ -47,7 +47,7 @@ pub mod gravity;
 pub mod thrust;
 
 pub use attitude::{Attitude, AttitudeState};
-pub use cables::CableState;
+pub use cables::{CableState, BAND_PER_TOL, TENSION_BAND_M};
 pub use gravity::point_mass_gravity_difference;
 pub use thrust::{Thrust, ThrustState};
 
@@ -209,6 +209,8 @@ pub struct Model {
     k: [f64; CABLES],
     c: [f64; CABLES],
     natural: [f64; CABLES],
+    /// The cable switches' hysteresis as a length (see [`TENSION_BAND_M`]).
+    band_m: f64,
     /// I1⁻¹[ρ1]× (body frame): the map from a body-frame force at the
     /// tether's attachment point to the tug's angular acceleration.
     moment_map1: Matrix3<f64>,
@@ -246,6 +248,7 @@ impl Model {
             k: [derived.tether_k, kb, kb, kb, kb],
             c: [p.tether_damping_n_s_m, cb, cb, cb, cb],
             natural: [p.tether_length_m, lb, lb, lb, lb],
+            band_m: TENSION_BAND_M.max(BAND_PER_TOL * scenario.tolerance.atol.max(scenario.tolerance.rtol)),
             params: p,
             derived,
         }
@@ -368,13 +371,47 @@ impl Model {
         v
     }
 
-    /// Switching function k alone (see [`Model::switch_values`]).
-    pub fn switch_value(&self, k: usize, kin: &Kinematics) -> f64 {
+    /// The switching functions as the driver tests them in the modes
+    /// `modes`: [`Model::switch_values`] with each cable's hysteresis ε
+    /// ([`TENSION_BAND_M`]): a taut cable goes slack where h + ε ≤ 0, a
+    /// slack one taut where min(k·Δl, T − ε) > 0
+    /// ([`CableState::banded_switch_value`]). The controller's and the
+    /// thrust's limits are as they are. A mode is on iff its value is > 0.
+    pub fn switch_values_in(&self, kin: &Kinematics, modes: &Modes) -> [f64; SWITCHES] {
+        let mut v = self.switch_values(kin);
+        for (i, c) in kin.cables.iter().enumerate() {
+            v[i] = c.banded_switch_value(self.k[i], self.tension_band_n(i), modes[i]);
+        }
+        v
+    }
+
+    /// Switching function k alone in the modes `modes` (see
+    /// [`Model::switch_values_in`]).
+    pub fn switch_value_in(&self, k: usize, kin: &Kinematics, modes: &Modes) -> f64 {
         if k < CABLES {
-            kin.cables[k].switch_value(self.k[k])
+            kin.cables[k].banded_switch_value(self.k[k], self.tension_band_n(k), modes[k])
         } else {
             self.switch_values(kin)[k]
         }
+    }
+
+    /// Cable i's hysteresis ε (N): its stiffness times
+    /// max([`TENSION_BAND_M`], [`BAND_PER_TOL`]·max(atol, rtol)).
+    pub fn tension_band_n(&self, i: usize) -> f64 {
+        self.k[i] * self.band_m
+    }
+
+    /// The modes after a located switch at t: every mode whose switching
+    /// function in the old modes (see [`Model::switch_values_in`]) has
+    /// left its sign flips, the others hold; `t` picks the thrust
+    /// profile's piece. `kin` should be the physical kinematics at t.
+    pub fn modes_after(&self, t: f64, kin: &Kinematics, old: &Modes) -> Modes {
+        let v = self.switch_values_in(kin, old);
+        let mut m = Modes { piece: self.thrust.piece_at(t), ..Modes::default() };
+        for &k in &self.active_switches {
+            m.on[k] = v[k] > 0.0;
+        }
+        m
     }
 
     /// The size of an excursion of switching function k past 0 that is
@@ -428,7 +465,12 @@ impl Model {
 
     /// [`Model::jacobian`] written into `jac` (no 5 KB copy per step).
     pub fn jacobian_into(&self, t: f64, y: &State, modes: &Modes, jac: &mut FullJacobian) {
-        let kin = self.kinematics(t, y, Some(modes));
+        self.jacobian_with(y, modes, &self.kinematics(t, y, Some(modes)), jac);
+    }
+
+    /// [`Model::jacobian_into`] from the kinematics at (t, y) in `modes`,
+    /// already computed (the time enters through them only).
+    pub fn jacobian_with(&self, y: &State, modes: &Modes, kin: &Kinematics, jac: &mut FullJacobian) {
         let mp = self.params.node_mass_kg;
         let m1 = kin.m1;
         let m2 = self.params.target_mass_kg;
@@ -568,7 +610,7 @@ impl Model {
             let r_u = ((cs.vel - n * cs.rate) / cs.length).transpose();
             let r_q = (r_u * (skew(&kin.rho1_n) * kin.dcm_n_b1) + c1n.cross(&w1.cross(&rho1)).transpose()) * xi1;
             let r_w = c1n.cross(&rho1).transpose();
-            let e = self.thrust_direction(&kin) * -g;
+            let e = self.thrust_direction(kin) * -g;
             let alpha = -1.0 / m1;
             for col in [c0(idx::D), c0(idx::P)] {
                 feed!(e * r_u, 3, col, alpha, 0.0);
@@ -582,7 +624,7 @@ impl Model {
         if let Some(bq) = self.thrust.attitude_block(kin.thrust.magnitude, &kin.dcm_n_b1) {
             feed!(bq * xi1, 4, c0(idx::Q1), -1.0 / m1, 0.0);
         }
-        if let (Some(a), Some(st)) = (&self.attitude, self.attitude_state(&kin, Some(modes))) {
+        if let (Some(a), Some(st)) = (&self.attitude, self.attitude_state(kin, Some(modes))) {
             let cs = &kin.cables[0];
             let (q, w, dp) = a.jacobian_blocks(&st, &kin.dcm_n_b1, &kin.rho1_n, &cs.n, cs.length);
             let wr = c0(idx::W1);
@@ -675,7 +717,12 @@ impl Model {
     /// Eqs. (5)–(7) (translation), (11)–(12) (attitude), (13) (mass),
     /// (14)–(18) (node and cables).
     pub fn rhs(&self, t: f64, y: &State, modes: &Modes, dy: &mut State) {
-        let kin = self.kinematics(t, y, Some(modes));
+        self.rhs_with(y, modes, &self.kinematics(t, y, Some(modes)), dy);
+    }
+
+    /// [`Model::rhs`] from the kinematics at (t, y) in `modes`, already
+    /// computed (the time enters through them only).
+    pub fn rhs_with(&self, y: &State, modes: &Modes, kin: &Kinematics, dy: &mut State) {
         let m1 = kin.m1;
         let m2 = self.params.target_mass_kg;
         let m = m1 + m2;
@@ -697,7 +744,7 @@ impl Model {
             f_bridle[j] = tension(j + 1) * kin.cables[j + 1].n;
             f_bridles += f_bridle[j];
         }
-        let f_thrust = self.thrust_vector(&kin);
+        let f_thrust = self.thrust_vector(kin);
 
         let g1 = self.gravity(&kin.r1);
         let g21 = self.gravity_difference(&kin.r1, &kin.d);
@@ -718,7 +765,7 @@ impl Model {
         // Eq. (11)–(12): Euler's equations with tension moments.
         let f_tether_b1 = kin.dcm_n_b1.transpose() * f_tether;
         let mut m_t1 = self.derived.rho1_b1.cross(&f_tether_b1) + Vector3::from(self.params.tug_control_moment_n_m);
-        if let Some(a) = self.attitude_state(&kin, Some(modes)) {
+        if let Some(a) = self.attitude_state(kin, Some(modes)) {
             m_t1 += a.torque;
         }
         m_t1 += self.gravity_gradient_torque(&kin.dcm_n_b1, &kin.r1, &self.inertia1);
