@@ -13,9 +13,10 @@
 //!    that the slopes at both ends reveal (see [`crate::events`]), is
 //!    located on the dense output (Brent) and the step is cut there. The
 //!    integration restarts with the new modes: no step straddles a switch.
-//!    The sign is tested with a hysteresis of ±k·1 nm (h + ε while taut,
-//!    h − ε while slack: [`crate::model::TENSION_BAND_M`]), so that a
-//!    cable sitting at its switch is not stepped switch by switch.
+//!    The sign is tested with a hysteresis of ε = k·1 nm (h + ε while
+//!    taut, min(k·Δl, k·Δl + c·l̇ − ε) while slack:
+//!    [`crate::model::TENSION_BAND_M`]), so that a cable sitting at its
+//!    switch is not stepped switch by switch.
 //! 2. **End conditions**: the graveyard condition a(1 − e) ≥ a0 + ΔH, and
 //!    the mission-ending risks (rupture, collision) whose first crossing
 //!    ends the run: the model has no contact and no broken-tether dynamics,
@@ -222,10 +223,16 @@ struct End1 {
     kin: Kinematics,
 }
 
+impl End1 {
+    fn at(&self, t: f64, y: &State, modes: &Modes) -> bool {
+        self.t == t && self.y == *y && self.modes == *modes
+    }
+}
+
 impl Frozen<'_> {
     /// The kept kinematics, if they are those at (t, y) in the current modes.
     fn kept(&self, t: f64, y: &State) -> Option<&Kinematics> {
-        self.end.as_ref().filter(|e| e.t == t && e.y == *y && e.modes == self.modes).map(|e| &e.kin)
+        self.end.as_ref().filter(|e| e.at(t, y, &self.modes)).map(|e| &e.kin)
     }
 }
 
@@ -240,7 +247,7 @@ impl Rhs<{ crate::model::N }> for Frozen<'_> {
     }
     fn jacobian(&mut self, t: f64, y: &State) {
         let Self { model, modes, jac, end } = self;
-        match end.as_ref().filter(|e| e.t == t && e.y == *y && e.modes == *modes) {
+        match end.as_ref().filter(|e| e.at(t, y, modes)) {
             Some(e) => model.jacobian_with(y, modes, &e.kin, jac),
             None => model.jacobian_into(t, y, modes, jac),
         }
