@@ -926,8 +926,7 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
             series.insert(0, any);
             styles.rotate_right(1);
         }
-        let (f0, f1) =
-            typed.thrust_n.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, f| (a.0.min(*f), a.1.max(*f)));
+        let (f0, f1) = min_max(typed.thrust_n.iter().copied());
         let pad = if f1 > f0 { 0.06 * (f1 - f0) } else { 0.5 * (1.0 + f0.abs()) };
         let words = strip_unit(&field_label(&first.field));
         let dir_word = if first.direction < 0.0 { ", negative direction" } else { "" };
@@ -1403,14 +1402,48 @@ fn probability_points(levels: &[Value], risk: &str, dx: f64) -> (Vec<(f64, f64)>
     (pts, band)
 }
 
+/// (min, max) of `v`; (∞, −∞) when empty.
+fn min_max(v: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    v.into_iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)))
+}
+
+/// The thrust axis of a P(risk) figure: (min, max, span), the span 1 N
+/// where there is one thrust level.
+fn thrust_axis(thrusts: impl IntoIterator<Item = f64>) -> (f64, f64, f64) {
+    let (lo, hi) = min_max(thrusts);
+    (lo, hi, if hi > lo { hi - lo } else { 1.0 })
+}
+
+/// The chart both P(risk)-against-thrust figures draw: probabilities with
+/// error bars and markers on 0–1, the thrust axis `(min, max, span)` of
+/// [`thrust_axis`] padded by 8% of its span.
+fn probability_lines(
+    title: String,
+    series: Vec<crate::plots::Series>,
+    bands: Vec<crate::plots::Band>,
+    (lo, hi, span): (f64, f64, f64),
+) -> Lines {
+    Lines {
+        title,
+        x_label: "Thrust F (N)".into(),
+        y_label: "Probability".into(),
+        series,
+        bands,
+        whiskers: true,
+        markers: true,
+        y_range: Some((-0.02, 1.02)),
+        x_range: Some((lo - 0.08 * span, hi + 0.08 * span)),
+        ..Default::default()
+    }
+}
+
 /// P(risk) against thrust for each counted risk and any counted risk, with
 /// 95% Wilson intervals as error bars.
 fn prisk_figure(out: &Path, levels: &[Value], counted: &[String]) -> anyhow::Result<Figure> {
     let mut names: Vec<String> = counted.to_vec();
     names.push("any".into());
-    let thrusts: Vec<f64> = levels.iter().filter_map(|l| l["thrust_n"].as_f64()).collect();
-    let (lo, hi) = thrusts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, t| (a.0.min(*t), a.1.max(*t)));
-    let span = if hi > lo { hi - lo } else { 1.0 };
+    let axis = thrust_axis(levels.iter().filter_map(|l| l["thrust_n"].as_f64()));
+    let span = axis.2;
     let k = names.len() as f64;
     let mut series = Vec::new();
     let mut bands = Vec::new();
@@ -1432,19 +1465,7 @@ fn prisk_figure(out: &Path, levels: &[Value], counted: &[String]) -> anyhow::Res
         "prisk_thrust",
         "Probability of each counted risk against thrust, with 95% Wilson intervals (the series are set side by side, 0.8% of the axis apart, around each thrust level so that their intervals stay visible).",
         (1000, 520),
-        &Lines {
-            title: "Risk probability against thrust".into(),
-            x_label: "Thrust F (N)".into(),
-            y_label: "Probability".into(),
-            series,
-            styles,
-            bands,
-            whiskers: true,
-            markers: true,
-            y_range: Some((-0.02, 1.02)),
-            x_range: Some((lo - 0.08 * span, hi + 0.08 * span)),
-            ..Default::default()
-        },
+        &Lines { styles, ..probability_lines("Risk probability against thrust".into(), series, bands, axis) },
     )
 }
 
@@ -1453,9 +1474,8 @@ fn prisk_figure(out: &Path, levels: &[Value], counted: &[String]) -> anyhow::Res
 /// thrust level, with their 95% Wilson intervals.
 fn variant_figure(out: &Path, variants: &[Value], risk: &str) -> anyhow::Result<Figure> {
     let levels = |v: &Value| v["thrust_levels"].as_array().cloned().unwrap_or_default();
-    let thrusts: Vec<f64> = variants.iter().flat_map(levels).filter_map(|l| l["thrust_n"].as_f64()).collect();
-    let (lo, hi) = thrusts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, t| (a.0.min(*t), a.1.max(*t)));
-    let span = if hi > lo { hi - lo } else { 1.0 };
+    let axis = thrust_axis(variants.iter().flat_map(levels).filter_map(|l| l["thrust_n"].as_f64()));
+    let span = axis.2;
     let k = variants.len() as f64;
     let mut series = Vec::new();
     let mut bands = Vec::new();
@@ -1473,18 +1493,7 @@ fn variant_figure(out: &Path, variants: &[Value], risk: &str) -> anyhow::Result<
         &format!("prisk_variants_{risk}"),
         &format!("P({what}) per variant and thrust, with 95% Wilson intervals: one colour per variant, the variants side by side (1.5% of the axis apart) around each thrust level. Every variant ran the same samples; the paired comparison is in the table."),
         (1000, 520),
-        &Lines {
-            title: format!("P({what}) per variant and thrust"),
-            x_label: "Thrust F (N)".into(),
-            y_label: "Probability".into(),
-            series,
-            bands,
-            whiskers: true,
-            markers: true,
-            y_range: Some((-0.02, 1.02)),
-            x_range: Some((lo - 0.08 * span, hi + 0.08 * span)),
-            ..Default::default()
-        },
+        &probability_lines(format!("P({what}) per variant and thrust"), series, bands, axis),
     )
 }
 
@@ -1569,10 +1578,7 @@ fn cdf_figure(out: &Path, records: &[Value], levels: &[Value], spec: &MarginSpec
     if series.is_empty() {
         return Ok(None);
     }
-    let (lo, hi) = series
-        .iter()
-        .flat_map(|s| s.1.iter().map(|p| p.0))
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, x| (a.0.min(x), a.1.max(x)));
+    let (lo, hi) = min_max(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
     let span = (hi - lo).max(1e-9 * (1.0 + lo.abs()));
     let t = spec.threshold;
     let (vthresholds, note) = if t >= lo - 0.5 * span && t <= hi + 0.5 * span {

@@ -306,7 +306,7 @@ fn stop_at_first_counted_risk() {
 /// t = 20.1 s, a numerical failure (before that a hang: steps of 1e-9 s
 /// reset the old per-switch progress guard). With the cables' hysteresis
 /// (`tcs_core::model::TENSION_BAND_M`, grown with the tolerance) the run
-/// completes: 50 switches measured, 500 allowed.
+/// completes: 9 switches measured, 500 allowed.
 #[test]
 fn a_loose_tolerance_no_longer_chatters() {
     use tcs_core::sim::{simulate, RunOptions};

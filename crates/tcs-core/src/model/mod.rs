@@ -340,7 +340,11 @@ impl Model {
     /// `t` picks the thrust profile's piece; `kin` should be the physical
     /// kinematics (`modes` None) at t.
     pub fn consistent_modes(&self, t: f64, kin: &Kinematics) -> Modes {
-        let v = self.switch_values(kin);
+        self.modes_of(t, &self.switch_values(kin))
+    }
+
+    /// The modes at t whose switching values are `v`: each on iff > 0.
+    fn modes_of(&self, t: f64, v: &[f64; SWITCHES]) -> Modes {
         let mut m = Modes { piece: self.thrust.piece_at(t), ..Modes::default() };
         for &k in &self.active_switches {
             m.on[k] = v[k] > 0.0;
@@ -406,12 +410,7 @@ impl Model {
     /// left its sign flips, the others hold; `t` picks the thrust
     /// profile's piece. `kin` should be the physical kinematics at t.
     pub fn modes_after(&self, t: f64, kin: &Kinematics, old: &Modes) -> Modes {
-        let v = self.switch_values_in(kin, old);
-        let mut m = Modes { piece: self.thrust.piece_at(t), ..Modes::default() };
-        for &k in &self.active_switches {
-            m.on[k] = v[k] > 0.0;
-        }
-        m
+        self.modes_of(t, &self.switch_values_in(kin, old))
     }
 
     /// The size of an excursion of switching function k past 0 that is
