@@ -22,7 +22,14 @@
 //!   the exact Jacobian, so the model supplies ∂f/∂y analytically
 //!   (`Model::jacobian`, all rows, checked entry by entry against finite
 //!   differences) and a structured solve (positions eliminated, one 12×12
-//!   LU per step). Dense output: Steinebach's 4th-order interpolant.
+//!   LU per step). The solve's structure leaves out J's r and v columns
+//!   (gravity gradient, the orbital frame in the thrust direction and the
+//!   attitude hold); their drift along the orbit, J_rv·f_rv, is put into
+//!   the stages as a time derivative (`Model::add_orbit_drift`, one
+//!   evaluation per step): left out, it set the step of every long run
+//!   (Table 3's reorbit at 0.5 N: 22 554 steps → 13 216; with the
+//!   attitude hold 103 839 → 13 168). Dense output: Steinebach's
+//!   4th-order interpolant.
 //!   Default rtol = atol = 5e-9, the node's states weighted 0.01 in the
 //!   error norm while every cable is taut (`Tolerance::node_error_weight`).
 //!   The default is held to the **accuracy contract**
@@ -133,8 +140,18 @@ pub trait Rhs<const N: usize> {
     /// ∂f/∂t at (t, y) into `ft`, for a non-autonomous f: the Rosenbrock
     /// methods add γ_i·h·∂f/∂t to each stage (Hairer & Wanner, *Solving
     /// Ordinary Differential Equations II*, IV.7, eq. (7.25)). Returns
-    /// false (the default) where f does not depend on t explicitly.
-    fn time_derivative(&mut self, _t: f64, _y: &SVector<f64, N>, _ft: &mut SVector<f64, N>) -> bool {
+    /// false (the default) where there is nothing to add. `f0` = f(t, y):
+    /// a right-hand side whose J leaves out a slowly varying coupling may
+    /// put its drift J_left·f here (the model's orbit drift,
+    /// `Model::add_orbit_drift`), which to leading order in h is what the
+    /// left-out columns would have given the stages.
+    fn time_derivative(
+        &mut self,
+        _t: f64,
+        _y: &SVector<f64, N>,
+        _f0: &SVector<f64, N>,
+        _ft: &mut SVector<f64, N>,
+    ) -> bool {
         false
     }
 }
@@ -797,7 +814,7 @@ impl<const N: usize> RosW<N> {
             self.counters.jacobians += 1;
             self.jac_valid = true;
             let mut ft = SVector::<f64, N>::zeros();
-            self.ft = f.time_derivative(t, y, &mut ft).then_some(ft);
+            self.ft = f.time_derivative(t, y, &self.f0, &mut ft).then_some(ft);
         }
         let Self { tab, a_step, u, counters, f0, alpha, gamma_sum, ft, .. } = self;
         let inv = 1.0 / (tab.gamma * h);
@@ -1247,7 +1264,13 @@ mod tests {
             fn solve_shifted(&mut self, a: f64, x: &mut SVector<f64, 1>) {
                 x[0] /= a - self.lambda;
             }
-            fn time_derivative(&mut self, t: f64, _y: &SVector<f64, 1>, ft: &mut SVector<f64, 1>) -> bool {
+            fn time_derivative(
+                &mut self,
+                t: f64,
+                _y: &SVector<f64, 1>,
+                _f0: &SVector<f64, 1>,
+                ft: &mut SVector<f64, 1>,
+            ) -> bool {
                 ft[0] = self.lambda * t.sin() - t.cos();
                 self.with_ft
             }

@@ -202,8 +202,8 @@ impl Default for Tolerance {
     fn default() -> Self {
         Self {
             method: Method::default(),
-            rtol: 5.0e-9,
-            atol: 5.0e-9,
+            rtol: 1.0e-8,
+            atol: 1.0e-8,
             initial_step_s: 1.0e-3,
             max_step_s: 10.0,
             max_steps: 200_000_000,

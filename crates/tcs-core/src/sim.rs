@@ -213,6 +213,8 @@ struct Frozen<'a> {
     modes: Modes,
     jac: crate::model::FullJacobian,
     end: Option<End1>,
+    /// Right-hand-side evaluations of the orbit drift (one per Jacobian).
+    drift_evals: u64,
 }
 
 /// The kinematics at (t, y) in `modes`.
@@ -246,7 +248,7 @@ impl Rhs<{ crate::model::N }> for Frozen<'_> {
         self.end = Some(End1 { t, y: *y, modes: self.modes, kin });
     }
     fn jacobian(&mut self, t: f64, y: &State) {
-        let Self { model, modes, jac, end } = self;
+        let Self { model, modes, jac, end, .. } = self;
         match end.as_ref().filter(|e| e.at(t, y, modes)) {
             Some(e) => model.jacobian_with(y, modes, &e.kin, jac),
             None => model.jacobian_into(t, y, modes, jac),
@@ -255,8 +257,15 @@ impl Rhs<{ crate::model::N }> for Frozen<'_> {
     fn solve_shifted(&mut self, a: f64, x: &mut State) {
         self.jac.solve_shifted(a, x);
     }
-    fn time_derivative(&mut self, t: f64, y: &State, ft: &mut State) -> bool {
-        self.model.time_derivative(t, y, &self.modes, ft)
+    /// The thrust profile's ∂f/∂t plus the orbit drift the structured
+    /// Jacobian leaves out ([`Model::add_orbit_drift`]).
+    fn time_derivative(&mut self, t: f64, y: &State, f0: &State, ft: &mut State) -> bool {
+        if !self.model.time_derivative(t, y, &self.modes, ft) {
+            ft.fill(0.0);
+        }
+        self.model.add_orbit_drift(t, y, &self.modes, f0, ft);
+        self.drift_evals += 1;
+        true
     }
 }
 
@@ -754,7 +763,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         w
     };
     st.stepper.set_error_weights(Some(node_weights(&modes)));
-    let mut rhs = Frozen { model: &model, modes, jac: Default::default(), end: None };
+    let mut rhs = Frozen { model: &model, modes, jac: Default::default(), end: None, drift_evals: 0 };
 
     let fail = |t: f64, msg: String, y: &State| NumericalFailure { t_s: t, message: msg, state: state_summary(y) };
 
@@ -1066,7 +1075,7 @@ fn drive<S: Stepper<{ crate::model::N }>>(
         solver: SolverStats {
             steps: counters.steps,
             rejected: counters.rejected,
-            rhs_evaluations: counters.rhs_evaluations,
+            rhs_evaluations: counters.rhs_evaluations + rhs.drift_evals,
             jacobians: counters.jacobians,
             mode_switches,
             event_evaluations: evals,

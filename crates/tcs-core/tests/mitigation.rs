@@ -181,3 +181,35 @@ fn shaped_and_ramped_thrust_leave_the_predicted_residual_oscillation() {
         assert!((got - expect).abs() < 0.02 + 0.03 * expect, "{name}: {got} vs {expect}");
     }
 }
+
+/// The hold law's frame H turns with the orbit (n ≈ 7.3e-5 rad/s), and so
+/// does the orbital thrust direction ŷ_H. The Rosenbrock methods' structured
+/// Jacobian has no r and v columns; before the orbit drift was put into
+/// their ∂f/∂t term (`Model::add_orbit_drift`), the stages missed
+/// ω̇1's drift ωn²·n and d̈'s F·n/m1: Table 3's reorbit at 0.5 N took
+/// 22 554 steps (ḋ setting the step) and 103 839 with the hold law (ω1
+/// setting it), 4.6 times as many for a controller that, on the reference
+/// state, has nothing to correct. With the drift: 13 216 and 13 168. The
+/// bounds: the hold within 5% of the uncontrolled run, which needs at most
+/// 15 000 (2/3 of the count without the drift). Step counts are
+/// deterministic: the same on every machine.
+#[test]
+fn the_attitude_hold_costs_no_steps_on_the_reference_reorbit() {
+    let plain = Scenario { thrust_n: 0.5, end: tcs_core::End::Graveyard, ..Default::default() };
+    let mut held = plain.clone();
+    held.control.attitude = Some(AttitudeControl {
+        mode: AttitudeMode::HoldOrbital,
+        natural_frequency_rad_s: 0.1,
+        damping_ratio: 0.7,
+        max_torque_n_m: [2.0; 3],
+    });
+    let steps = |s: &Scenario| {
+        let m = simulate(s, &RunOptions::default(), &mut tcs_core::NoObserver).expect("run");
+        assert!(m.final_state.reached_graveyard);
+        m.solver.steps
+    };
+    let (a, b) = (steps(&plain), steps(&held));
+    eprintln!("Table 3 reorbit at 0.5 N: {a} steps without a controller, {b} with the hold law");
+    assert!(a <= 15_000, "uncontrolled reorbit: {a} steps");
+    assert!((b as f64) <= 1.05 * a as f64, "hold law: {b} steps against {a}");
+}

@@ -108,8 +108,9 @@ impl Attitude {
     /// point mode, ∂ω̇1/∂d = ∂ω̇1/∂p = D.
     ///
     /// ∂ω̇1_i = −ωn² ∂e_i − 2ζωn ∂ω_e,i, with ∂ω_e/∂ω1 = I,
-    /// ∂ω_e/∂q1 = −[C1ᵀω_H]×Ξ1 (ω_H's dependence on r and ṙ left out, below
-    /// ωn²/|v| ≈ 1e-5 1/(m s)). Hold: e = 2 q_e,vec, a small body rotation
+    /// ∂ω_e/∂q1 = −[C1ᵀω_H]×Ξ1 (H's dependence on r and ṙ left out, below
+    /// ωn²/|v| ≈ 1e-5 1/(m s); its drift along the orbit, ωn²·n, is in
+    /// `Model::add_orbit_drift`). Hold: e = 2 q_e,vec, a small body rotation
     /// δθ changes it by (q_e,0 I + [q_e,vec]×) δθ. Point: e = b × a = −[a]× b
     /// with b = C1ᵀ n: ∂b/∂q1 = ([b]× + C1ᵀ P [ρ1_N]× C1) Ξ1 and
     /// ∂b/∂d = ∂b/∂p = C1ᵀ P, P = (I − n nᵀ)/L.

@@ -446,7 +446,9 @@ impl Model {
     /// one C2ᵀ and one Ξ2 product serve the four bridles. Left out, being
     /// below 1e-7 1/s²: gravity and J2
     /// gradients (μ/r³ ≈ 5e-9), the gravity-gradient torque's gradient, the
-    /// thrust direction's dependence on r and ṙ, the tug-mass column.
+    /// thrust direction's dependence on r and ṙ, the tug-mass column. The
+    /// r and v columns' product with the orbit's own motion is not small;
+    /// it goes into the stages through ∂f/∂t ([`Model::add_orbit_drift`]).
     ///
     /// The mitigations add: the thrust feedback's −g ê ⊗ ∂l̇/∂x (while no
     /// bound holds), a body-fixed thrust's turning with q1, the attitude
@@ -815,6 +817,46 @@ impl Model {
         true
     }
 
+    /// Adds to `ft` the drift of f along the centroid's orbit at a fixed
+    /// core state: J_rv·f_rv = ∂f/∂r·ṙ + ∂f/∂v·v̇ (`f0` = f(t, y)), in every
+    /// row but ṙ's. The linearly implicit methods' Jacobian leaves these
+    /// columns out (see [`Model::jacobian`]: the gravity gradient, the
+    /// orbital thrust direction ŷ_H, the gravity difference, the attitude
+    /// hold's frame H, each entry ≤ 1e-7 1/s² or 1/(m s), kept out so that
+    /// the solve stays structured); ∂ṙ/∂v = I is in the solve already,
+    /// hence ṙ's rows stay zero. Small entries, large products: times
+    /// ṙ ≈ 3 km/s and v̇ ≈ 0.22 m/s² the drift is not small. Frame H turns
+    /// at n ≈ 7.3e-5 rad/s, so the hold law's error e drifts at ω_H and
+    /// ω̇1 at ωn²·n (7.3e-7 rad/s² at ωn = 0.1 rad/s); ŷ_H's turning moves
+    /// d̈ by F·n/m1; left out of the stages, they alone set the step
+    /// (Table 3's reorbit with the hold: 103 839 steps of 0.8 s on ω1).
+    ///
+    /// (r, v) move at the orbital rate, slowly on the scale of any step, so
+    /// on a step the coupling acts as an explicit time dependence:
+    /// J_rv·k_rv ≈ h·J_rv·f_rv in each stage, and adding J_rv·f_rv to ∂f/∂t
+    /// (Hairer & Wanner, *Solving Ordinary Differential Equations II*,
+    /// IV.7, eq. (7.25)) puts back the stages' γ_i·h²·J·f terms; what
+    /// remains is O(h³) in products of J_rv with the orbit's own
+    /// derivatives (J_rv·∂f_rv/∂y·f), ≤ 1e-10 per s³ here.
+    ///
+    /// A forward difference over [`ORBIT_DRIFT_STEP_S`] of the frozen-mode
+    /// right-hand side (one evaluation): exact for every source of r and v
+    /// dependence the model has or gains, its truncation ε·n/2 ≈ 4e-5 of
+    /// the drift (the second derivative along the orbit is n times the
+    /// first), its rounding 1e-16·|f|/ε.
+    pub fn add_orbit_drift(&self, t: f64, y: &State, modes: &Modes, f0: &State, ft: &mut State) {
+        let eps = ORBIT_DRIFT_STEP_S;
+        let mut ys = *y;
+        for k in 0..6 {
+            ys[idx::R + k] += eps * f0[idx::R + k];
+        }
+        let mut fs = State::zeros();
+        self.rhs(t, &ys, modes, &mut fs);
+        for i in idx::V..N {
+            ft[i] += (fs[i] - f0[i]) / eps;
+        }
+    }
+
     /// The initial state of a scenario (docs/model.md, "Reference state" and
     /// "How deviations build the initial state").
     pub fn initial_state(&self, scenario: &Scenario) -> State {
@@ -988,6 +1030,10 @@ impl Model {
         h
     }
 }
+
+/// The time step ε of [`Model::add_orbit_drift`]'s difference: the
+/// centroid moved by ε·(ṙ, v̇), 3 km along an orbit of 42 164 km.
+pub const ORBIT_DRIFT_STEP_S: f64 = 1.0;
 
 /// First state of the "core" block (d, ḋ, p, ṗ, q1, ω1, q2, ω2) and its size.
 pub const CORE0: usize = idx::D;
@@ -1493,6 +1539,56 @@ mod tests {
                 assert!(ft.norm() > 1e-6, "the ramp moves f: {ft}");
             }
         }
+    }
+
+    /// The orbit drift J_rv·f_rv against its closed forms at the reference
+    /// state (the tug and H aligned, d = −|d| ŷ_H): with the hold law,
+    /// ω̇1 drifts at ωn²·C1ᵀω_H (H turns under a fixed body: e_z = −n t),
+    /// beside which the gravity-gradient torque's drift (3n³ΔI/I ≈ 1e-12)
+    /// is 1e-6; d̈ at −(F/m1)·ω_H × ê (ŷ_H turning) plus the tidal drift
+    /// 3n²[(ṙ̂·d) r̂ + (r̂·d) ṙ̂] of −(μ/r³)(d − 3(r̂·d)r̂), ṙ̂ = ω_H × r̂
+    /// (9e-4 of the thrust's at 2 N, so it is tested too; J2 and the d/r
+    /// terms move it by ~1e-4 and 3e-6 of itself). Tolerance 1e-4 of each
+    /// drift: the difference's truncation is ε·n/2 ≈ 4e-5. ṙ's rows stay
+    /// zero (∂ṙ/∂v = I is in the solve).
+    #[test]
+    fn orbit_drift_matches_closed_forms() {
+        use crate::control::{AttitudeControl, AttitudeMode};
+        let wn = 0.1;
+        let mut s = Scenario { thrust_n: 2.0, ..Default::default() };
+        s.control.attitude = Some(AttitudeControl {
+            mode: AttitudeMode::HoldOrbital,
+            natural_frequency_rad_s: wn,
+            damping_ratio: 0.7,
+            max_torque_n_m: [100.0; 3],
+        });
+        let m = Model::new(&s);
+        let y = m.initial_state(&s);
+        let kin = m.kinematics(0.0, &y, None);
+        let modes = m.consistent_modes(0.0, &kin);
+        let mut f0 = State::zeros();
+        m.rhs(0.0, &y, &modes, &mut f0);
+        let mut ft = State::zeros();
+        m.add_orbit_drift(0.0, &y, &modes, &f0, &mut ft);
+
+        let w_h = kin.r.cross(&kin.r_dot) / kin.r.norm_squared();
+        let n = w_h.norm();
+        assert!((n - 7.29e-5).abs() < 1e-7, "orbit rate {n}");
+        let w1_drift = kin.dcm_n_b1.transpose() * w_h * (wn * wn);
+        let got = v3(&ft, idx::W1);
+        assert!((got - w1_drift).norm() < 1e-4 * w1_drift.norm(), "ω̇1 drift {got} vs {w1_drift}");
+
+        let e = m.thrust_direction(&kin);
+        let thrust = -s.thrust_n / kin.m1 * w_h.cross(&e);
+        let rh = kin.r.normalize();
+        let rh_dot = w_h.cross(&rh);
+        let n2 = m.params.mu_m3_s2 / kin.r.norm().powi(3);
+        let tidal = 3.0 * n2 * (rh_dot.dot(&kin.d) * rh + rh.dot(&kin.d) * rh_dot);
+        let dd_drift = thrust + tidal;
+        let got = v3(&ft, idx::DD);
+        assert!(tidal.norm() > 5e-4 * thrust.norm(), "the tidal part is tested too: {tidal}");
+        assert!((got - dd_drift).norm() < 1e-4 * dd_drift.norm(), "d̈ drift {got} vs {dd_drift}");
+        assert_eq!(v3(&ft, idx::R), Vector3::zeros());
     }
 
     /// The structured solve of (sI − J) z = x agrees with a dense LU.
