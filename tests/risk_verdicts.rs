@@ -314,16 +314,19 @@ fn a_loose_tolerance_no_longer_chatters() {
         r#"{"thrust_n": 0.5, "duration_s": 195, "deviation": {"target_rate_deg_s": [0, 0, 0.5]}, "tolerance": {"rtol": 1e-3, "atol": 1e-3}}"#,
     );
     let m = simulate(&s, &RunOptions::default(), &mut tcs_core::NoObserver).expect("completes");
+    eprintln!("{} switches", m.solver.mode_switches);
     assert!(m.solver.mode_switches <= 500, "{} switches", m.solver.mode_switches);
 }
 
-/// Run 2 of `campaigns/dispersion.json` (its sampled deviations below, the
-/// default tolerance): bridle 4 held ~1.4 nm above its natural length,
+/// Run 2 of `campaigns/dispersion.json` (its sampled deviations below):
+/// bridle 4 held ~1.4 nm above its natural length,
 /// relaxing at zero force (l̇ = −(k/c)·Δl) from t ≈ 950 s, a trajectory
 /// tangent to the switching surface. Switched at exactly h = 0 it took
 /// 189 282 switches and 218 006 steps at rtol 3e-9 and failed (more than
-/// 10⁶ switches by ~1000 s) at the default 5e-9; with the hysteresis
-/// 984 switches and 25 083 steps (measured), 5 000 switches allowed.
+/// 10⁶ switches by ~1000 s) at 5e-9, then the default; with the
+/// hysteresis 984 switches and 25 083 steps at 5e-9, and with the orbit
+/// drift (`Model::add_orbit_drift`) 1 016 and 25 589 at 5e-9, 959 and
+/// 21 251 at the default 1e-8 (measured): 5 000 switches allowed.
 #[test]
 fn a_bridle_relaxing_at_zero_force_is_not_stepped_switch_by_switch() {
     use tcs_core::sim::{simulate, RunOptions};
@@ -337,7 +340,14 @@ fn a_bridle_relaxing_at_zero_force_is_not_stepped_switch_by_switch() {
             "tether_elongation_m": 0.002449773001237983,
             "swing_deg": [-1.8314589209403755, -4.586799959522829]}}"#,
     );
-    let m = simulate(&s, &RunOptions::default(), &mut tcs_core::NoObserver).expect("completes");
-    assert!(m.solver.mode_switches <= 5_000, "{} switches", m.solver.mode_switches);
-    assert!(m.solver.steps <= 60_000, "{} steps", m.solver.steps);
+    // At 5e-9, where it failed, and at the default.
+    for rtol in [5e-9, tcs_core::Tolerance::default().rtol] {
+        let mut s = s.clone();
+        s.tolerance.rtol = rtol;
+        s.tolerance.atol = rtol;
+        let m = simulate(&s, &RunOptions::default(), &mut tcs_core::NoObserver).expect("completes");
+        eprintln!("rtol {rtol:e}: {} switches, {} steps", m.solver.mode_switches, m.solver.steps);
+        assert!(m.solver.mode_switches <= 5_000, "{} switches", m.solver.mode_switches);
+        assert!(m.solver.steps <= 60_000, "{} steps", m.solver.steps);
+    }
 }

@@ -30,7 +30,7 @@
 //!   (Table 3's reorbit at 0.5 N: 22 554 steps → 13 216; with the
 //!   attitude hold 103 839 → 13 168). Dense output: Steinebach's
 //!   4th-order interpolant.
-//!   Default rtol = atol = 5e-9, the node's states weighted 0.01 in the
+//!   Default rtol = atol = 1e-8, the node's states weighted 0.01 in the
 //!   error norm while every cable is taut (`Tolerance::node_error_weight`).
 //!   The default is held to the **accuracy contract**
 //!   (`tcs_campaign::accuracy`, README "Speed"): every metric within
@@ -39,22 +39,26 @@
 //!   that an ensemble of tight runs with 1e-9 relative initial-state
 //!   perturbations spreads wider than that (ill-conditioned) within the
 //!   ensemble's range, and the nightly campaign's verdicts unchanged but
-//!   for runs the ensemble shows to be ill-conditioned. At 5e-9
+//!   for runs the ensemble shows to be ill-conditioned. At 1e-8
 //!   (`tcs bench --method rodas5p`): every well-conditioned metric of
-//!   S1–S4 within half its tolerance (S3 0.49, the summed bridle slack
-//!   time of its repeated slack); nightly (`--verdicts
-//!   campaigns/nightly.json`): 5 of 450 verdicts differ from the tight
-//!   run, all ill-conditioned. 7e-9 and 1e-8 break it on S3 (1.03 and
-//!   1.08 of the tolerance on that slack time, and its tug-attitude
-//!   maximum 36.063° against 36.067°). The previous default, 3e-9, took
-//!   13–22% more steps (S1 6 018, S4 28 947); 5e-9 became possible with
-//!   the cables' hysteresis (`model::TENSION_BAND_M`): switched at
-//!   exactly h = 0, two of the 300 runs of the shipped dispersion
-//!   campaign (indices 2 and 67) ended at 5e-9 in cable chatter, over
-//!   1 000 000 slack/taut switches by ~1000 s, a bridle held at its
-//!   natural length that the driver stepped switch by switch (run 2 at
-//!   3e-9: 189 282 switches in 218 006 steps; with the hysteresis, at
-//!   5e-9: 984 in 25 083). What did not pay: weighting the relative
+//!   S1–S4 within a third of its tolerance (S1 0.31, its tether slack
+//!   time); nightly (`--verdicts campaigns/nightly.json`): 5 of 450
+//!   verdicts differ from the tight run, all ill-conditioned. 2e-8 keeps
+//!   it too (worst 0.29), 3e-8 breaks it on S1 (1.61 on that slack time)
+//!   and 5e-8 on S3 (2.42 on its summed bridle slack time): the default
+//!   keeps a factor 3 from the first failure. Before the orbit drift the
+//!   limit was 5e-9 (7e-9 broke S3 at 1.03 on the same slack time; with
+//!   the drift S3 is at 0.05 at 5e-9): the left-out drift of the thrust
+//!   direction was an error no tolerance bought back cheaply. 5e-9 in
+//!   turn had needed the cables' hysteresis (`model::TENSION_BAND_M`):
+//!   switched at exactly h = 0, two of the 300 runs of the shipped
+//!   dispersion campaign (indices 2 and 67) ended at 5e-9 in cable
+//!   chatter, over 1 000 000 slack/taut switches by ~1000 s, a bridle
+//!   held at its natural length that the driver stepped switch by switch
+//!   (run 2 at 3e-9: 189 282 switches in 218 006 steps; with the
+//!   hysteresis, at 5e-9: 984 in 25 083). Steps at the defaults so far
+//!   (S1, S4): 3e-9 6 018 and 28 947; 5e-9 5 218 and 22 554; 1e-8 with
+//!   the drift 4 338 and 11 470. What did not pay: weighting the relative
 //!   velocity or the node's states 0.1 in every phase (12–17% fewer
 //!   steps, but S3 then at 0.83 of its tolerance at 5e-9 and failing at
 //!   4e-9); the node weighted 0.001 instead of 0.01 (9% fewer steps on

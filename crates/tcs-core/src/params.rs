@@ -190,9 +190,11 @@ pub struct Tolerance {
     /// stiffly accurate step damps it at once), the reason DAE codes leave
     /// such variables out of the error test (IDA's `suppressalg`). What it
     /// still moves is the cable tensions, through the damping c·l̇: 0.01
-    /// lets ṗ carry 5e-7 m/s at atol 5e-9, i.e. 5e-5 N through
-    /// c = 104 N s/m, 1e-4 of the smallest steady tension of the standard
-    /// cases (0.5 N at 0.5 N thrust), half the contract's 1e-4 N floor. Applied in every phase (the weight not
+    /// lets ṗ carry 1e-6 m/s of local error at atol 1e-8, i.e. 1e-4 N
+    /// through c = 104 N s/m, 2e-4 of the smallest steady tension of the
+    /// standard cases (0.5 N at 0.5 N thrust); relaxing at −300 1/s it
+    /// does not accumulate, and the contract's tensions (1e-4 N floor) hold
+    /// at 0.31 of their tolerance or better. Applied in every phase (the weight not
     /// lifted while a cable is slack), 0 put Case 1's tether- and
     /// bridle-slack times 9 and 17 ms off the 1000× tighter run.
     pub node_error_weight: f64,

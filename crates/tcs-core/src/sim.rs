@@ -13,7 +13,8 @@
 //!    that the slopes at both ends reveal (see [`crate::events`]), is
 //!    located on the dense output (Brent) and the step is cut there. The
 //!    integration restarts with the new modes: no step straddles a switch.
-//!    The sign is tested with a hysteresis of ε = k·1 nm (h + ε while
+//!    The sign is tested with a hysteresis of ε = k·max(1 nm,
+//!    0.2·max(atol, rtol)), 2 nm at the default tolerance (h + ε while
 //!    taut, min(k·Δl, k·Δl + c·l̇ − ε) while slack:
 //!    [`crate::model::TENSION_BAND_M`]), so that a cable sitting at its
 //!    switch is not stepped switch by switch.
