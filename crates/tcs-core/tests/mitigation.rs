@@ -189,7 +189,8 @@ fn shaped_and_ramped_thrust_leave_the_predicted_residual_oscillation() {
 /// ω̇1's drift ωn²·n and d̈'s F·n/m1: Table 3's reorbit at 0.5 N took
 /// 22 554 steps (ḋ setting the step) and 103 839 with the hold law (ω1
 /// setting it), 4.6 times as many for a controller that, on the reference
-/// state, has nothing to correct. With the drift: 13 216 and 13 168. The
+/// state, has nothing to correct. With the drift: 13 216 and 13 168 at
+/// 5e-9, 11 470 and 11 470 at the default 1e-8. The
 /// bounds: the hold within 5% of the uncontrolled run, which needs at most
 /// 15 000 (2/3 of the count without the drift). Step counts are
 /// deterministic: the same on every machine.
