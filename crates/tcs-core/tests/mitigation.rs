@@ -184,16 +184,16 @@ fn shaped_and_ramped_thrust_leave_the_predicted_residual_oscillation() {
 
 /// The hold law's frame H turns with the orbit (n ≈ 7.3e-5 rad/s), and so
 /// does the orbital thrust direction ŷ_H. The Rosenbrock methods' structured
-/// Jacobian has no r and v columns; before the orbit drift was put into
-/// their ∂f/∂t term (`Model::add_orbit_drift`), the stages missed
-/// ω̇1's drift ωn²·n and d̈'s F·n/m1: Table 3's reorbit at 0.5 N took
-/// 22 554 steps (ḋ setting the step) and 103 839 with the hold law (ω1
-/// setting it), 4.6 times as many for a controller that, on the reference
-/// state, has nothing to correct. With the drift: 13 216 and 13 168 at
-/// 5e-9, 11 470 and 11 470 at the default 1e-8. The
-/// bounds: the hold within 5% of the uncontrolled run, which needs at most
-/// 15 000 (2/3 of the count without the drift). Step counts are
-/// deterministic: the same on every machine.
+/// Jacobian has no r and v columns; without the orbit drift in their ∂f/∂t
+/// term (`Model::add_orbit_drift`) the stages miss ω̇1's drift ωn²·n and
+/// d̈'s F·n/m1: Table 3's reorbit at 0.5 N takes, at the default 1e-8,
+/// 16 223 steps (at 5e-9: 22 554, ḋ setting the step) and 74 972 with the
+/// hold law (at 5e-9: 103 839, ω1 setting it), several times as many for
+/// a controller that, on the reference state, has nothing to correct.
+/// With the drift: 11 470 and 11 470 (at 5e-9: 13 216 and 13 168). The
+/// bounds: the uncontrolled run within 13 000 steps (4/5 of its count
+/// without the drift), the hold within 5% of it. Step counts do not depend
+/// on the load of the machine (only a different libm could move them).
 #[test]
 fn the_attitude_hold_costs_no_steps_on_the_reference_reorbit() {
     let plain = Scenario { thrust_n: 0.5, end: tcs_core::End::Graveyard, ..Default::default() };
@@ -211,6 +211,6 @@ fn the_attitude_hold_costs_no_steps_on_the_reference_reorbit() {
     };
     let (a, b) = (steps(&plain), steps(&held));
     eprintln!("Table 3 reorbit at 0.5 N: {a} steps without a controller, {b} with the hold law");
-    assert!(a <= 15_000, "uncontrolled reorbit: {a} steps");
+    assert!(a <= 13_000, "uncontrolled reorbit: {a} steps");
     assert!((b as f64) <= 1.05 * a as f64, "hold law: {b} steps against {a}");
 }

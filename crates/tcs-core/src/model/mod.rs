@@ -845,7 +845,11 @@ impl Model {
     /// the drift (the second derivative along the orbit is n times the
     /// first), its rounding 1e-16·|f|/ε.
     pub fn add_orbit_drift(&self, t: f64, y: &State, modes: &Modes, f0: &State, ft: &mut State) {
-        let eps = ORBIT_DRIFT_STEP_S;
+        self.add_orbit_drift_over(ORBIT_DRIFT_STEP_S, t, y, modes, f0, ft);
+    }
+
+    /// [`Model::add_orbit_drift`] over a difference step of `eps` seconds.
+    fn add_orbit_drift_over(&self, eps: f64, t: f64, y: &State, modes: &Modes, f0: &State, ft: &mut State) {
         let mut ys = *y;
         for k in 0..6 {
             ys[idx::R + k] += eps * f0[idx::R + k];
@@ -1589,6 +1593,57 @@ mod tests {
         assert!(tidal.norm() > 5e-4 * thrust.norm(), "the tidal part is tested too: {tidal}");
         assert!((got - dd_drift).norm() < 1e-4 * dd_drift.norm(), "d̈ drift {got} vs {dd_drift}");
         assert_eq!(v3(&ft, idx::R), Vector3::zeros());
+
+        // v̇'s drift: the point-mass gravity gradient along ṙ,
+        // −(μ/r³)(ṙ − 3(r̂·ṙ)r̂), plus the orbital thrust turning,
+        // (F/m)·ω_H × ê (4.5e-3 of it at 2 N); J2's share of the gradient
+        // is ≈ 2e-4 (J2·(Re/r)²·7.5), hence 1e-3.
+        let m_tot = kin.m1 + m.params.target_mass_kg;
+        let grad = -n2 * (kin.r_dot - 3.0 * rh.dot(&kin.r_dot) * rh);
+        let v_drift = grad + s.thrust_n / m_tot * w_h.cross(&e);
+        let got = v3(&ft, idx::V);
+        assert!((got - v_drift).norm() < 1e-3 * v_drift.norm(), "v̇ drift {got} vs {v_drift}");
+        assert!((s.thrust_n / m_tot * n) > 2e-3 * v_drift.norm(), "the thrust's turning is tested too");
+    }
+
+    /// The orbit drift does not depend on its difference step (a slope,
+    /// divided by ε): over 0.5 s and 2 s within 2e-4 of the 1 s one, row
+    /// by row against the norm of its state vector (the truncation is
+    /// ε·n/2 of that for terms turning at n, ε·n for the gravity-gradient
+    /// torque's 2n: 1.5e-4 at 2 s; 1e-14 absolute for rounding). A missing
+    /// or doubled division by ε would be a factor 2 off.
+    #[test]
+    fn orbit_drift_is_a_slope_whatever_its_step() {
+        let mut s = Scenario { thrust_n: 2.0, ..Default::default() };
+        s.deviation.rel_velocity_m_s = [0.02, -0.1, 0.01];
+        s.deviation.tug_euler_deg = [10.0, -5.0, 3.0];
+        let m = Model::new(&s);
+        let y = m.initial_state(&s);
+        let modes = m.consistent_modes(0.0, &m.kinematics(0.0, &y, None));
+        let mut f0 = State::zeros();
+        m.rhs(0.0, &y, &modes, &mut f0);
+        let drift = |eps: f64| {
+            let mut ft = State::zeros();
+            m.add_orbit_drift_over(eps, 0.0, &y, &modes, &f0, &mut ft);
+            ft
+        };
+        let one = drift(ORBIT_DRIFT_STEP_S);
+        assert!(one.norm() > 1e-6, "a drift to compare: {one}");
+        // Each state vector's rows against that vector's norm: a component
+        // whose first derivative vanishes (v̇_x at the reference: the
+        // gradient turns v̇ along ŷ) keeps the truncation of the others.
+        let starts = [idx::R, idx::V, idx::D, idx::DD, idx::P, idx::PD, idx::Q1, idx::W1, idx::Q2, idx::W2, idx::M1, N];
+        let scale = |i: usize| {
+            let k = starts.iter().rposition(|&a| a <= i).unwrap();
+            (starts[k]..starts[k + 1]).map(|j| one[j] * one[j]).sum::<f64>().sqrt()
+        };
+        for eps in [0.5, 2.0] {
+            let other = drift(eps);
+            for i in 0..N {
+                let tol = 2e-4 * scale(i) + 1e-14;
+                assert!((other[i] - one[i]).abs() <= tol, "row {i}: {} over {eps} s, {} over 1 s", other[i], one[i]);
+            }
+        }
     }
 
     /// The structured solve of (sI − J) z = x agrees with a dense LU.
