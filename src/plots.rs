@@ -174,6 +174,28 @@ pub trait Plot {
         DB::ErrorType: 'static;
 }
 
+/// A figure's file stem from a name that may carry an output's values (a
+/// thrust level, a risk name): ASCII letters, digits, `_` and `-` kept,
+/// anything else `_` (no `/`, `..` or control character reaches a path),
+/// and a stem longer than 80 bytes cut to 64 plus a hash of the whole
+/// name (a thrust of 1e308 printed in full made a 300-byte file name,
+/// refused by the file system). Names made of those characters and at
+/// most 80 long, every name tcs makes from a valid output, are unchanged.
+pub fn file_stem(name: &str) -> String {
+    let clean: String =
+        name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' }).collect();
+    if clean.len() <= 80 {
+        return clean;
+    }
+    // FNV-1a 64 of the original name: stable across runs and builds.
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in name.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{}_{h:016x}", &clean[..64])
+}
+
 /// Renders `plot` to DIR/NAME.svg and DIR/NAME.png, and its data to
 /// DIR/NAME.json.
 pub fn save(
@@ -183,6 +205,7 @@ pub fn save(
     size: (u32, u32),
     plot: &(impl Plot + Data),
 ) -> anyhow::Result<Figure> {
+    let name = &file_stem(name);
     init_fonts();
     if std::fs::symlink_metadata(dir).is_ok_and(|m| m.file_type().is_symlink()) {
         return Err(crate::exit::BadInput(format!(
@@ -1027,4 +1050,22 @@ pub fn run_events(metrics: &serde_json::Value) -> Vec<(String, f64)> {
     }
     ev.sort_by(|a, b| a.1.total_cmp(&b.1));
     ev
+}
+
+#[cfg(test)]
+mod tests {
+    use super::file_stem;
+
+    #[test]
+    fn file_stems_are_safe_short_and_stable() {
+        for n in ["heatmap_intertwist_0p5", "binned_10", "cdf_distance_min_m_-2"] {
+            assert_eq!(file_stem(n), n);
+        }
+        assert_eq!(file_stem("heatmap_../../x_2"), "heatmap_______x_2");
+        let long = format!("binned_{}", "1".repeat(309));
+        let a = file_stem(&long);
+        assert_eq!(a.len(), 64 + 1 + 16);
+        assert_eq!(a, file_stem(&long));
+        assert_ne!(a, file_stem(&format!("binned_{}", "1".repeat(310))));
+    }
 }

@@ -590,7 +590,7 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
                     values[ix][iy] =
                         (c["risks"][r]["probability"].as_f64(), if n > 0 { format!("{k}/{n}") } else { "—".into() });
                 }
-                let stem = format!("heatmap_{r}_{}", f.to_string().replace('.', "p"));
+                let stem = format!("heatmap_{r}_{}", thrust_stem(f));
                 figs.push(save(
                     out,
                     &stem,
@@ -643,7 +643,7 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
             }
             figs.push(save(
                 out,
-                &format!("binned_{}", f.to_string().replace('.', "p")),
+                &format!("binned_{}", thrust_stem(f)),
                 &format!("Risk probability per risk-map bin at F = {} N, with 95% Wilson intervals (the risks side by side, 0.8% of the axis apart, around each bin's centre).", sig3(f)),
                 (1000, 520),
                 &Lines {

@@ -308,6 +308,31 @@ fn report_on_margins_beyond_f64_max_span_ends() {
     expect(&["report", &s(&out)], &out, 0, "report.html");
 }
 
+/// A risk map's values reach the figures' file names (thrust levels,
+/// risk names): a thrust of 1e308 printed in full was a 300-byte name the
+/// file system refused (exit 4, found by `hostile_props`), and a risk
+/// named with a path must not leave `figures/`. The report completes, and
+/// every file it writes lies in `figures/` with a name under 100 bytes.
+#[test]
+fn report_file_names_from_hostile_values_stay_short_and_inside() {
+    let (_, out) = copy("p-hostile-names");
+    edit(&out.join("risk_map.json"), |v| {
+        v["thrust_levels"][0]["thrust_n"] = 1e308.into();
+        v["thrust_levels"][1]["thrust_n"] = 1e-300.into();
+        v["risk_names"][0] = "../../escaped/x".into();
+    });
+    let (code, text) = run(&["report", &s(&out)], &out);
+    assert!(code == Some(0) || code == Some(2), "{code:?}: {text}");
+    assert!(!text.contains("too long"), "{text}");
+    assert!(!out.parent().unwrap().join("escaped").exists() && !out.join("escaped").exists());
+    if let Ok(rd) = std::fs::read_dir(out.join("figures")) {
+        for e in rd {
+            let n = e.unwrap().file_name();
+            assert!(n.len() < 100, "{n:?}");
+        }
+    }
+}
+
 fn simulate_fixture(name: &str) -> PathBuf {
     let d = common::tmpdir(name);
     std::fs::write(d.join("s.json"), r#"{"duration_s": 20}"#).unwrap();
