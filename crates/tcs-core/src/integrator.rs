@@ -225,40 +225,47 @@ pub trait Stepper<const N: usize> {
     fn set_error_weights(&mut self, _w: Option<SVector<f64, N>>) {}
 }
 
-/// acc += Σ_j coef_j u_j, skipping zero coefficients: one pass over acc
-/// in blocks of four components (the sums stay in registers; one load of
-/// each u_j per block, one store of acc), the remainder one by one.
+/// acc += Σ_j coef_j u_j, skipping zero coefficients, each component
+/// summed in the order of j. The terms are gathered first and the pass is
+/// instantiated per number of terms (at most 8, RODAS5P's stages), on
+/// fixed-size arrays: fully unrolled, vectorised over the components, with
+/// no bounds checks or slice lengths in the loop (those had been half of
+/// its instructions).
 fn add_combination<const N: usize>(acc: &mut SVector<f64, N>, coef: &[f64], u: &[SVector<f64, N>]) {
+    let zero = [0.0; N];
     let mut cs = [0.0; 8];
-    let mut us: [&[f64]; 8] = [&[]; 8];
+    let mut us: [&[f64; N]; 8] = [&zero; 8];
     let mut n = 0;
     for (c, uj) in coef.iter().zip(u) {
         if *c != 0.0 {
             cs[n] = *c;
-            us[n] = uj.as_slice();
+            us[n] = &uj.data.0[0];
             n += 1;
         }
     }
-    let (cs, us) = (&cs[..n], &us[..n]);
-    let acc = acc.as_mut_slice();
-    let blocks = N / 4;
-    for b in 0..blocks {
-        let k = 4 * b;
-        let mut s = [acc[k], acc[k + 1], acc[k + 2], acc[k + 3]];
-        for (c, uj) in cs.iter().zip(us) {
-            let x = &uj[k..k + 4];
-            for l in 0..4 {
-                s[l] += c * x[l];
-            }
-        }
-        acc[k..k + 4].copy_from_slice(&s);
+    let acc = &mut acc.data.0[0];
+    match n {
+        0 => {}
+        1 => combine::<N, 1>(acc, &cs, &us),
+        2 => combine::<N, 2>(acc, &cs, &us),
+        3 => combine::<N, 3>(acc, &cs, &us),
+        4 => combine::<N, 4>(acc, &cs, &us),
+        5 => combine::<N, 5>(acc, &cs, &us),
+        6 => combine::<N, 6>(acc, &cs, &us),
+        7 => combine::<N, 7>(acc, &cs, &us),
+        _ => combine::<N, 8>(acc, &cs, &us),
     }
-    for k in 4 * blocks..N {
-        let mut s = acc[k];
-        for (c, uj) in cs.iter().zip(us) {
-            s += c * uj[k];
+}
+
+/// acc_i += Σ_{j<K} cs_j us_j,i, j in order (see [`add_combination`]).
+#[inline(always)]
+fn combine<const N: usize, const K: usize>(acc: &mut [f64; N], cs: &[f64; 8], us: &[&[f64; N]; 8]) {
+    for i in 0..N {
+        let mut s = acc[i];
+        for j in 0..K {
+            s += cs[j] * us[j][i];
         }
-        acc[k] = s;
+        acc[i] = s;
     }
 }
 
