@@ -32,7 +32,8 @@ pub enum Command {
         #[arg(long)]
         json: bool,
         /// Also draw the time histories (figures/ and report.html in the output folder;
-        /// without --out, the folder is reports/<scenario file stem>).
+        /// without --out, the folder is reports/<scenario file stem>, or reports/simulation where
+        /// the stem is not a plain folder name of letters, digits, `.`, `_` and `-`).
         #[arg(long)]
         plot: bool,
     },
@@ -242,10 +243,13 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Simulate { scenario, out, sample_every, json, plot } => {
             let out = match (out, plot) {
                 (None, true) => Some(
+                    // The stem as one safe folder name (a file `...json`
+                    // has the stem `..`, which led out of reports/).
                     std::path::PathBuf::from("reports").join(
                         scenario
                             .file_stem()
                             .map(|s| s.to_string_lossy().into_owned())
+                            .filter(|s| tcs_campaign::spec::check_name("", s).is_ok())
                             .unwrap_or_else(|| "simulation".into()),
                     ),
                 ),

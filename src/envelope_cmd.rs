@@ -25,6 +25,30 @@ pub fn envelope(
     crate::input::check_threads(threads)?;
     let _lock = fsio::DirLock::acquire(&out).map_err(fs_error)?;
     fsio::check_targets(&out, &["envelope.json", "envelope.md"]).map_err(fs_error)?;
+    // The folder may hold this file's envelope (it is made again), not
+    // another one's: that would be lost.
+    let existing = out.join("envelope.json");
+    if existing.exists() {
+        #[derive(serde::Deserialize, serde::Serialize)]
+        struct Owner {
+            hash: String,
+        }
+        let owner: Owner = crate::input::read_json(&existing).map_err(|e| {
+            BadInput(format!(
+                "--out {}: holds an envelope.json that is not a tcs envelope ({e}); choose another --out",
+                out.display()
+            ))
+        })?;
+        if owner.hash != env.hash {
+            return Err(BadInput(format!(
+                "--out {}: holds the envelope of another file (hash {}, this file {}); choose another --out or remove it",
+                out.display(),
+                tcs_campaign::runner::short_hash(&owner.hash),
+                tcs_campaign::runner::short_hash(&env.hash)
+            ))
+            .into());
+        }
+    }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build()?;
     let t0 = Instant::now();
     let done = std::sync::atomic::AtomicU64::new(0);

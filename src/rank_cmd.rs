@@ -40,9 +40,10 @@ fn line(prefix: &str, ranking: &[String], value: &dyn Fn(&str) -> f64) -> String
 }
 
 pub fn rank(dir: &Path, out: Option<&Path>) -> anyhow::Result<i32> {
+    let path = out.map(Path::to_path_buf).unwrap_or_else(|| dir.join("rank.json"));
+    crate::rerun_cmd::refuse_own_file(&path, dir, "rank.json")?;
     let (c, records) = load(dir)?;
     let report: RankReport = rank::rank(&c, &records);
-    let path = out.map(Path::to_path_buf).unwrap_or_else(|| dir.join("rank.json"));
     let text = serde_json::to_string_pretty(&report).expect("rank.json serialises") + "\n";
     tcs_campaign::fsio::write_file(&path, text.as_bytes()).map_err(crate::input::fs_error)?;
     const DECIDING: [&str; 7] = [

@@ -55,6 +55,8 @@ fn journal_record(journal: &Path, index: u64) -> anyhow::Result<Option<(u64, Run
             .map_err(|e| BadInput(format!("{}:{no}: not a run record: {e}", journal.display())))?;
         if idx.index == index {
             let rec: RunRecord = serde_json::from_slice(&line)
+                .map_err(|e| e.to_string())
+                .and_then(|r: RunRecord| r.check().map(|()| r))
                 .map_err(|e| BadInput(format!("{}:{no}: not a run record: {e}", journal.display())))?;
             return Ok(Some((no, rec)));
         }
@@ -260,15 +262,10 @@ pub enum Format {
     Parquet,
 }
 
-pub fn export(dir: &Path, format: Format, out: Option<&Path>) -> anyhow::Result<i32> {
-    let c: Campaign = table::folder_campaign(dir).map_err(table_error)?;
-    let journal = dir.join(RUNS);
-    let default = match format {
-        Format::Csv => table::RUNS_CSV,
-        Format::Parquet => tcs_campaign::parquet_out::RUNS_PARQUET,
-    };
-    let out = out.map(Path::to_path_buf).unwrap_or_else(|| dir.join(default));
-    // Never over one of the folder's own files (the journal is being read).
+/// Refuses an `--out` that is one of the campaign folder `dir`'s own files
+/// (the journal, the manifest, the maps: what the command reads or what
+/// the folder needs), apart from `own`, the command's own output there.
+pub fn refuse_own_file(out: &Path, dir: &Path, own: &str) -> anyhow::Result<()> {
     let parent = match out.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
@@ -278,9 +275,21 @@ pub fn export(dir: &Path, format: Format, out: Option<&Path>) -> anyhow::Result<
         _ => false,
     };
     let name = out.file_name().and_then(|n| n.to_str()).unwrap_or("");
-    if same_folder && name != default && runner::OUTPUT_NAMES.contains(&name) {
+    if same_folder && name != own && runner::OUTPUT_NAMES.contains(&name) {
         return Err(BadInput(format!("--out {}: would overwrite the folder's {name}", out.display())).into());
     }
+    Ok(())
+}
+
+pub fn export(dir: &Path, format: Format, out: Option<&Path>) -> anyhow::Result<i32> {
+    let c: Campaign = table::folder_campaign(dir).map_err(table_error)?;
+    let journal = dir.join(RUNS);
+    let default = match format {
+        Format::Csv => table::RUNS_CSV,
+        Format::Parquet => tcs_campaign::parquet_out::RUNS_PARQUET,
+    };
+    let out = out.map(Path::to_path_buf).unwrap_or_else(|| dir.join(default));
+    refuse_own_file(&out, dir, default)?;
     let t0 = std::time::Instant::now();
     let rows = match format {
         Format::Csv => table::write_csv(&c, &journal, &out),

@@ -607,7 +607,7 @@ fn failures_are_never_silent() {
     std::fs::write(
         &f,
         r#"{"name": "allfail", "seed": 1, "samples": 3, "thrust_n": [0.5],
-            "base": {"duration_s": 100, "tolerance": {"max_steps": 2}},
+            "base": {"duration_s": 100, "tolerance": {"max_steps": 10}},
             "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0, 1]}}}"#,
     )
     .unwrap();
@@ -625,7 +625,7 @@ fn failures_are_never_silent() {
     let e = d.join("e.json");
     std::fs::write(
         &e,
-        r#"{"name": "efail", "thrust_n": [0.5], "base": {"duration_s": 100, "tolerance": {"max_steps": 2}},
+        r#"{"name": "efail", "thrust_n": [0.5], "base": {"duration_s": 100, "tolerance": {"max_steps": 10}},
             "axes": [{"name": "v", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s", "range": [0, 1],
                       "scan_points": 2, "tolerance": 0.5}]}"#,
     )
@@ -809,4 +809,102 @@ fn found_by_the_hunt() {
     // An orbit inside the Earth is bad input, not a numerical failure.
     std::fs::write(d.join("a0.json"), r#"{"duration_s": 10, "params": {"a0_m": 1}}"#).unwrap();
     expect(&["simulate", &s(&d.join("a0.json"))], &d, 2, "params.a0_m");
+}
+
+/// `campaign rank --out` naming one of the folder's own files (found by the
+/// hostile-input hunt of 2026-12-18: it replaced runs.jsonl with rank.json,
+/// after which every reader failed on line 1) is refused, the file untouched.
+#[test]
+fn rank_never_writes_over_the_folders_own_files() {
+    let (_, out) = copy("hostile-rank-out");
+    let d = out.parent().unwrap();
+    for name in ["runs.jsonl", "manifest.json", "campaign.json", "risk_map.json", "summary.json"] {
+        let target = out.join(name);
+        let before = std::fs::read(&target).unwrap();
+        expect(&["campaign", "rank", &s(&out), "--out", &s(&target)], d, 2, "would overwrite the folder's");
+        assert_eq!(std::fs::read(&target).unwrap(), before, "{name} changed");
+    }
+    expect(&["campaign", "rank", &s(&out)], d, 0, "Spearman");
+    assert!(out.join("rank.json").is_file());
+}
+
+/// `simulate F --plot` without `--out` writes into reports/<stem>: a file
+/// named `...json` has the stem `..`, which wrote the outputs next to
+/// reports/ (found by the hunt); such a stem becomes reports/simulation.
+#[test]
+fn simulate_plot_folder_stays_inside_reports() {
+    let d = common::tmpdir("hostile-plot-stem");
+    std::fs::write(d.join("...json"), r#"{"duration_s": 3}"#).unwrap();
+    expect(&["simulate", "...json", "--plot"], &d, 0, "reports/simulation/report.html");
+    assert!(d.join("reports/simulation/metrics.json").is_file());
+    for name in ["metrics.json", "timeseries.csv", "scenario.json", "report.html", "figures"] {
+        assert!(!d.join(name).exists(), "{name} written outside reports/");
+    }
+}
+
+/// A normal truncated to [38.4σ, 39σ] (std 0.001 m on [0.0384, 0.039] m):
+/// every draw was NaN beyond 37.7σ, written as null, and the campaign could
+/// then not read its own journal (found by the hunt). Now each draw lies
+/// inside the interval, the runs complete, and the folder reads back.
+#[test]
+fn a_tail_beyond_37_sigma_is_sampled_and_its_journal_reads_back() {
+    let d = common::tmpdir("hostile-far-tail");
+    let f = d.join("tn.json");
+    std::fs::write(
+        &f,
+        r#"{"name": "tn", "seed": 1, "samples": 12, "thrust_n": [0.5], "base": {"duration_s": 1},
+  "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0, 1]},
+    "deviation.tether_elongation_m": {"normal": {"mean": 0, "std": 0.001, "truncate": [0.0384, 0.039]}}}}"#,
+    )
+    .unwrap();
+    let out = d.join("o");
+    expect(&["campaign", "run", &s(&f), "--out", &s(&out), "--quiet"], &d, 0, "");
+    let text = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    let mut xs = Vec::new();
+    for l in text.lines() {
+        let r: Value = serde_json::from_str(l).unwrap();
+        assert_eq!(r["status"], "ok", "{l}");
+        let x = r["values"]["deviation.tether_elongation_m"].as_f64().unwrap_or(f64::NAN);
+        assert!((0.0384..=0.039).contains(&x), "{l}");
+        xs.push(x);
+    }
+    assert_eq!(xs.len(), 12);
+    // Sampled in the tail, not collapsed onto a bound: the tail falls at
+    // rate ≈ a/σ = 38 400 1/m, so the draws spread over ~1e-4 m above 0.0384.
+    assert!(xs.iter().all(|x| *x < 0.0386), "{xs:?}");
+    assert!(xs.iter().any(|x| *x > 0.038401), "{xs:?}");
+    expect(&["campaign", "run", &s(&f), "--out", &s(&out), "--quiet", "--resume"], &d, 0, "");
+    expect(&["campaign", "export", &s(&out), "--format", "csv"], &d, 0, "exported 12 runs");
+}
+
+/// A study journal whose `ok` record lacks its performance values (or
+/// margins) made `rare --resume` panic (found by the hunt): it is a damaged
+/// line, exit 2 naming the file and line.
+#[test]
+fn study_resume_refuses_an_ok_record_without_its_values() {
+    let d = common::tmpdir("hostile-study-null");
+    let f = d.join("rs.json");
+    std::fs::write(
+        &f,
+        r#"{"name": "rs", "seed": 1, "thrust_n": [2], "base": {"duration_s": 0.01},
+  "dispersions": {"deviation.rel_velocity_m_s.y": {"normal": {"mean": 0, "std": 0.2}},
+                  "deviation.rel_velocity_m_s.x": {"uniform": [0, 0.1]}},
+  "rare": {"risk": "tether_slack", "subset": {"samples_per_level": 20, "max_levels": 3}}}"#,
+    )
+    .unwrap();
+    for (field, what) in [("performance", "an ok run without performance"), ("margins", "an ok run without margins")] {
+        let out = d.join(format!("o-{field}"));
+        expect(&["rare", &s(&f), "--out", &s(&out)], &d, 0, "");
+        edit(&out.join("study.json"), |v| v["complete"] = Value::Bool(false));
+        let journal = out.join("evaluations.jsonl");
+        let text = std::fs::read_to_string(&journal).unwrap();
+        let mut lines: Vec<String> = text.lines().take(20).map(String::from).collect();
+        let k = lines.iter().position(|l| l.contains(r#""status":"ok""#)).expect("an ok run");
+        let mut e: Value = serde_json::from_str(&lines[k]).unwrap();
+        e["record"][field] = Value::Null;
+        lines[k] = e.to_string();
+        std::fs::write(&journal, lines.join("\n") + "\n").unwrap();
+        let fragment = format!("evaluations.jsonl:{}: not a study evaluation: {what}", k + 1);
+        expect(&["rare", &s(&f), "--out", &s(&out), "--resume"], &d, 2, &fragment);
+    }
 }

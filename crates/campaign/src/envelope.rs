@@ -225,6 +225,20 @@ impl Envelope {
                 ));
             }
         }
+        // The coarse scans alone (every level, axis and ray; bisections
+        // come on top) are bounded like a campaign's runs.
+        let per_level = file.axes.iter().map(|a| a.scan_points as u64).sum::<u64>()
+            + file.planes.iter().map(|p| (p.rays as u64).saturating_mul(p.scan_points as u64)).sum::<u64>();
+        let scans = per_level.saturating_mul(file.thrust_n.len() as u64);
+        if scans > MAX_RUNS {
+            return Err(err(
+                if file.planes.is_empty() { "axes" } else { "planes" },
+                format!(
+                    "the coarse scans take {scans} runs ({} thrust levels × {per_level}, before any bisection), more than the limit of {MAX_RUNS}",
+                    file.thrust_n.len()
+                ),
+            ));
+        }
         if let Some(pr) = &file.probabilistic {
             if pr.campaign.variants.is_some() {
                 return Err(err(

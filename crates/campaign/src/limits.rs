@@ -19,8 +19,13 @@ pub const MAX_GRID_POINTS: u64 = 10_000_000;
 pub const MAX_GRID_VALUES: usize = 100_000;
 /// Bins (or edges − 1) of one risk-map axis.
 pub const MAX_BINS: usize = 10_000;
-/// Cells of a risk map (product of the axes' bins).
-pub const MAX_CELLS: u64 = 1_000_000;
+/// Cells of a risk map in all: the product of the axes' bins times the
+/// thrust levels times the variants (each level of each variant has its
+/// cells). A cell is ~1.4 kB of risk_map.json and ~0.4 kB in memory, so
+/// the map stays under ~300 MB, within what `tcs report` and `tcs regress`
+/// read back ([`MAX_OUTPUT_READ_BYTES`]); a million cells at each of 20
+/// levels had taken 4.7 GB and aborted.
+pub const MAX_CELLS: u64 = 200_000;
 /// Coarse-scan points of an envelope axis or along a plane's ray.
 pub const MAX_SCAN_POINTS: usize = 10_000;
 /// Rays of an envelope plane.

@@ -147,6 +147,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
             }
             // The whole record must read back (the reports read it next).
             let idx: crate::record::RunRecord = serde_json::from_slice(line)
+                .map_err(|e| e.to_string())
+                .and_then(|r: crate::record::RunRecord| r.check().map(|()| r))
                 .map_err(|e| MergeError::NotComparable(format!("{}:{}: not a run record: {e}", p.display(), n + 1)))?;
             if idx.index >= total {
                 return Err(MergeError::NotComparable(format!(

@@ -218,6 +218,31 @@ pub struct RunRecord {
 }
 
 impl RunRecord {
+    /// What every reader of a journal requires beyond its syntax: finite
+    /// drawn values, and an `ok` run's end reason, margins, performance
+    /// values and solver work present (the statistics, studies and reports
+    /// read them). A record that fails is a damaged line.
+    pub fn check(&self) -> Result<(), String> {
+        if let Some((k, v)) = self.values.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(format!("values.{k} is {v}, not a finite number"));
+        }
+        if !self.thrust_n.is_finite() {
+            return Err(format!("thrust_n is {}, not a finite number", self.thrust_n));
+        }
+        if self.status == Status::Ok {
+            let missing = [
+                ("end_reason", self.end_reason.is_none()),
+                ("margins", self.margins.is_none()),
+                ("performance", self.performance.is_none()),
+                ("solver", self.solver.is_none()),
+            ];
+            if let Some((name, _)) = missing.iter().find(|(_, m)| *m) {
+                return Err(format!("an ok run without {name}"));
+            }
+        }
+        Ok(())
+    }
+
     /// The record of a dry run: the draws, no simulation.
     pub fn planned(spec: &RunSpec) -> Self {
         Self {

@@ -248,7 +248,7 @@ pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool
         }
         line_no += 1;
         let complete = line.last() == Some(&b'\n');
-        let parsed: Option<RunRecord> = serde_json::from_slice(&line).ok();
+        let parsed: Option<RunRecord> = serde_json::from_slice(&line).ok().filter(|r: &RunRecord| r.check().is_ok());
         match (parsed, complete) {
             (Some(r), true) if r.index < total_runs => {
                 done.insert(r.index);
@@ -382,7 +382,9 @@ pub fn check_journal_belongs(c: &Campaign, path: &Path) -> Result<(), RunnerErro
         if line.last() != Some(&b'\n') {
             return Ok(()); // a torn last line: dropped by the reader
         }
-        let Ok(rec) = serde_json::from_slice::<RunRecord>(&line) else { continue };
+        let Some(rec) = serde_json::from_slice::<RunRecord>(&line).ok().filter(|r| r.check().is_ok()) else {
+            continue; // reported by read_journal
+        };
         if rec.index >= c.total_runs() {
             continue; // reported by read_journal
         }

@@ -205,15 +205,74 @@ pub fn normal_quantile(p: f64) -> f64 {
 /// The standard normal truncated to [a, b] at u in (0, 1), increasing in u.
 /// An interval above the mean is sampled as the mirror image of its lower
 /// tail: Φ near 1 has lost the digits that set the draw (beyond ~8σ every
-/// draw would land on b).
+/// draw would land on b). Beyond [`LOG_TAIL_FROM`]σ the tail is sampled in
+/// logarithms ([`far_tail`]): there Φ(−a) nears the smallest doubles and
+/// the quantile's refinement overflows (e^{a²/2}; every draw was NaN from
+/// 37.7σ on).
 fn truncated_standard(u: f64, a: f64, b: f64) -> f64 {
-    if a > 0.0 {
+    if a >= LOG_TAIL_FROM {
+        far_tail(u, a, b)
+    } else if b <= -LOG_TAIL_FROM {
+        -far_tail(1.0 - u, -b, -a)
+    } else if a > 0.0 {
         let (pa, pb) = (normal_cdf(-b), normal_cdf(-a));
         -normal_quantile(pb - u * (pb - pa))
     } else {
         let (pa, pb) = (normal_cdf(a), normal_cdf(b));
         normal_quantile(pa + u * (pb - pa))
     }
+}
+
+/// Where [`truncated_standard`] turns to logarithms (in σ from the mean).
+const LOG_TAIL_FROM: f64 = 30.0;
+const _: () = assert!(LOG_TAIL_FROM / std::f64::consts::SQRT_2 >= 20.0);
+
+/// ln Q(x) for x ≥ [`LOG_TAIL_FROM`], Q = 1 − Φ the upper tail:
+/// ln(½ erfcx(x/√2)) − x²/2 with the scaled complement
+/// erfcx(z) = e^{z²} erfc(z) ([`erfcx_large`]); −∞ where x² overflows.
+fn ln_upper_tail(x: f64) -> f64 {
+    (0.5 * erfcx_large(x / std::f64::consts::SQRT_2)).ln() - 0.5 * x * x
+}
+
+/// φ(x)/Q(x), the inverse Mills ratio (−d ln Q/dx), for x ≥ [`LOG_TAIL_FROM`].
+fn inverse_mills(x: f64) -> f64 {
+    (2.0 / std::f64::consts::PI).sqrt() / erfcx_large(x / std::f64::consts::SQRT_2)
+}
+
+/// erfcx(z) = e^{z²} erfc(z) for z ≥ 20 (x ≥ 28.3σ) by its continued fraction
+/// (Abramowitz & Stegun 7.1.14): erfcx(z) = (1/√π) / (z + ½/(z + 1/(z +
+/// (3/2)/(z + …)))); the n-th partial numerator is n/2, so at z ≥ 20 the
+/// 40 terms evaluated here leave far less than one rounding. (libm has no
+/// erfcx; this is the one place that needs it.)
+fn erfcx_large(z: f64) -> f64 {
+    let mut k = z;
+    for n in (1..=40).rev() {
+        k = z + (n as f64 * 0.5) / k;
+    }
+    1.0 / (std::f64::consts::PI.sqrt() * k)
+}
+
+/// The standard normal truncated to [a, b], a ≥ [`LOG_TAIL_FROM`], at u:
+/// the x with Q(x) = Q(a) − u·(Q(a) − Q(b)), i.e.
+/// ln Q(x) = ln Q(a) + ln(1 + u·expm1(ln Q(b) − ln Q(a))), solved by
+/// Newton's method on ln Q (concave and decreasing: from x = a the first
+/// step lands at or beyond the root, and the iterates then fall to it
+/// monotonically), kept in [a, b].
+fn far_tail(u: f64, a: f64, b: f64) -> f64 {
+    let la = ln_upper_tail(a);
+    let d = ln_upper_tail(b) - la;
+    let target = la + (u * d.exp_m1()).ln_1p();
+    let mut x = a;
+    for _ in 0..100 {
+        let g = ln_upper_tail(x) - target;
+        let next = (x + g / inverse_mills(x)).clamp(a, b);
+        if !next.is_finite() || (next - x).abs() <= 4.0 * f64::EPSILON * x {
+            x = if next.is_finite() { next } else { x };
+            break;
+        }
+        x = next;
+    }
+    x
 }
 
 /// The probability the standard normal puts in [a, b], computed in the
@@ -388,6 +447,47 @@ mod tests {
 
     use super::*;
     use proptest::prelude::*;
+
+    /// Beyond 37.7σ every draw was NaN (the quantile's Halley step
+    /// overflowed) and the NaN, written as null, left runs.jsonl unreadable.
+    /// In logarithms: each draw lies in the interval, grows with u, and
+    /// solves Q(x) = Q(a) − u(Q(a) − Q(b)) checked against the asymptotic
+    /// series ln Q(x) = −x²/2 − ln(x√(2π)) + ln(1 − x⁻² + 3x⁻⁴ − 15x⁻⁶)
+    /// (A&S 26.2.12; its next term, 105x⁻⁸, is 3e-11 at 38.4), which does not use
+    /// the code's erfcx; its median with b = ∞ is near a + ln2/a (an
+    /// exponential tail of rate ≈ a).
+    #[test]
+    fn tails_beyond_37_sigma_are_sampled_not_nan() {
+        let series = |x: f64| {
+            let x2 = x * x;
+            -0.5 * x2 - (x * (2.0 * std::f64::consts::PI).sqrt()).ln()
+                + (1.0 - 1.0 / x2 + 3.0 / (x2 * x2) - 15.0 / (x2 * x2 * x2)).ln()
+        };
+        for (a, b) in [(38.4, 39.0), (38.0, 40.0), (38.0, 1e308), (30.0, 31.0), (45.0, 1e5)] {
+            let d = Distribution::Normal(NormalSpec { mean: 0.0, std: 1.0, truncate: Some([a, b]) });
+            let us = [1e-9, 0.1, 0.3, 0.5, 0.7, 0.9, 1.0 - 1e-9];
+            let xs: Vec<f64> = us.iter().map(|u| quantile(&d, *u)).collect();
+            assert!(xs.iter().all(|x| x.is_finite() && *x >= a && *x <= b), "[{a}, {b}]: {xs:?}");
+            assert!(xs.windows(2).all(|w| w[0] < w[1]), "[{a}, {b}]: {xs:?}");
+            let (la, lb) = (series(a), if b > 1e4 { f64::NEG_INFINITY } else { series(b) });
+            for (u, x) in us.iter().zip(&xs) {
+                // Q(x)/Q(a) = 1 − u(1 − Q(b)/Q(a)).
+                let want = (-u * (1.0 - (lb - la).exp())).ln_1p();
+                assert!(((series(*x) - la) - want).abs() < 1e-9, "[{a}, {b}] u {u}: {x}");
+            }
+            if b > 1e4 {
+                let m = xs[3];
+                assert!((m - a - std::f64::consts::LN_2 / a).abs() < 2.0 / (a * a * a), "median {m} at {a}");
+            }
+            // The mirror image below the mean.
+            let lower = Distribution::Normal(NormalSpec { mean: 0.0, std: 1.0, truncate: Some([-b, -a]) });
+            assert!((quantile(&lower, 0.5) + xs[3]).abs() <= 1e-12 * xs[3], "[{a}, {b}] mirrored");
+        }
+        // Scaled like the failing campaign: std 0.001 on [0.0384, 0.039].
+        let d = Distribution::Normal(NormalSpec { mean: 0.0, std: 0.001, truncate: Some([0.0384, 0.039]) });
+        let x = quantile(&d, 0.5);
+        assert!(x > 0.0384 && x < 0.039, "{x}");
+    }
 
     /// A sampled value written to runs.jsonl parses back to the same bits,
     /// so that the sample reruns exactly as a scenario file (without

@@ -399,8 +399,17 @@ impl Campaign {
             axes.push(Axis { field: a.field.clone(), edges });
         }
         let cells = axes.iter().map(|a| a.edges.len() as u64 - 1).product::<u64>();
-        if cells > MAX_CELLS {
-            return Err(err("risk_map", format!("{cells} cells exceed the limit of {MAX_CELLS}")));
+        // The map holds its cells once per thrust level and variant (in
+        // memory and in risk_map.json, ~1.4 kB a cell): bounded in all.
+        let maps = file.thrust_n.len() as u64 * file.variants.as_ref().map_or(1, |v| v.len().max(1) as u64);
+        if cells.saturating_mul(maps) > MAX_CELLS {
+            return Err(err(
+                "risk_map",
+                format!(
+                    "{cells} cells × {maps} thrust levels and variants = {} exceed the limit of {MAX_CELLS} cells in all",
+                    cells.saturating_mul(maps)
+                ),
+            ));
         }
 
         let mut canonical = file.clone();

@@ -474,9 +474,12 @@ impl Journal {
                 if line.last() != Some(&b'\n') {
                     break; // a torn last line: dropped, its run made again
                 }
-                let e: Evaluation = serde_json::from_slice(&line).map_err(|e| {
-                    RunnerError::Conflict(format!("{}:{no}: not a study evaluation: {e}", path.display()))
-                })?;
+                let e: Evaluation = serde_json::from_slice(&line)
+                    .map_err(|e| e.to_string())
+                    .and_then(|e: Evaluation| e.record.check().map(|()| e))
+                    .map_err(|e| {
+                        RunnerError::Conflict(format!("{}:{no}: not a study evaluation: {e}", path.display()))
+                    })?;
                 len += n as u64;
                 cache.insert((e.thrust_index, e.key), e);
             }
@@ -539,9 +542,16 @@ impl Journal {
         if let Some(f) = fsio::open_own(&self.path)? {
             for (no, line) in BufReader::new(f).lines().enumerate() {
                 let line = line.map_err(|e| io(&self.path, e))?;
-                let e: Evaluation = serde_json::from_str(&line).map_err(|e| {
-                    RunnerError::Conflict(format!("{}:{}: not a study evaluation: {e}", self.path.display(), no + 1))
-                })?;
+                let e: Evaluation = serde_json::from_str(&line)
+                    .map_err(|e| e.to_string())
+                    .and_then(|e: Evaluation| e.record.check().map(|()| e))
+                    .map_err(|e| {
+                        RunnerError::Conflict(format!(
+                            "{}:{}: not a study evaluation: {e}",
+                            self.path.display(),
+                            no + 1
+                        ))
+                    })?;
                 all.push(e);
             }
         }

@@ -255,6 +255,7 @@ pub fn for_each_row(
         }
         let bad = |why: String| TableError::Bad(format!("{}:{no}: {why}", journal.display()));
         let r: RunRecord = serde_json::from_slice(&line).map_err(|e| bad(format!("not a run record: {e}")))?;
+        r.check().map_err(|e| bad(format!("not a run record: {e}")))?;
         if r.campaign_hash != c.hash {
             return Err(bad(format!(
                 "run {} belongs to campaign hash {}, not this folder's campaign `{}` ({})",

@@ -341,6 +341,10 @@ impl Thresholds {
     }
 }
 
+/// The largest `tolerance.max_steps`: about 2.5 h of one run at 9 µs a
+/// step (5× the default).
+pub const MAX_STEPS: u64 = 1_000_000_000;
+
 impl Tolerance {
     pub fn validate(&self) -> Result<(), InputError> {
         positive("tolerance.rtol", self.rtol)?;
@@ -351,8 +355,11 @@ impl Tolerance {
         positive("tolerance.initial_step_s", self.initial_step_s)?;
         positive("tolerance.max_step_s", self.max_step_s)?;
         non_negative("tolerance.node_error_weight", self.node_error_weight)?;
-        if self.max_steps == 0 {
-            return Err(InputError::field("tolerance.max_steps", "must be at least 1"));
+        if !(1..=MAX_STEPS).contains(&self.max_steps) {
+            return Err(InputError::field(
+                "tolerance.max_steps",
+                format!("must be 1 to {MAX_STEPS} (hours of one run), got {}", self.max_steps),
+            ));
         }
         Ok(())
     }

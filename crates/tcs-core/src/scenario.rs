@@ -134,6 +134,21 @@ impl Scenario {
                 return Err(InputError::field("duration_s", format!("must be positive and finite, got {d}")));
             }
         }
+        // A run that needs more steps than it may take is certain to fail,
+        // after hours: refused up front.
+        let tol = &self.tolerance;
+        let fewest = self.t_end_s() / tol.max_step_s;
+        if fewest > tol.max_steps as f64 {
+            return Err(InputError::field(
+                "tolerance.max_step_s",
+                format!(
+                    "{:e} s steps over {:e} s need at least {fewest:.3e} steps, more than tolerance.max_steps = {}",
+                    tol.max_step_s,
+                    self.t_end_s(),
+                    tol.max_steps
+                ),
+            ));
+        }
         if self.end == End::Graveyard && self.thrust_n == 0.0 {
             return Err(InputError::field("end", "\"graveyard\" needs a positive thrust_n"));
         }
