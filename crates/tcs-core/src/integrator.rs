@@ -62,7 +62,16 @@
 //!   velocity or the node's states 0.1 in every phase (12–17% fewer
 //!   steps, but S3 then at 0.83 of its tolerance at 5e-9 and failing at
 //!   4e-9); the node weighted 0.001 instead of 0.01 (9% fewer steps on
-//!   S1 at 3e-9: the relative velocity then binds the step).
+//!   S1 at 3e-9: the relative velocity then binds the step); Hairer's
+//!   rodas step-size controller (Gustafsson's predictive step, growth
+//!   ≤ 6, none after a rejection) instead of the PI one, measured at
+//!   1e-8 (commit a2f8776 plus the controller): 5–7% fewer steps (S1
+//!   4 338 → 4 082, S3 6 365 → 5 894, S4 11 470 → 10 827, `quick`
+//!   450 223 → 418 568), the contract kept (S1 0.27, nightly 5 of 450
+//!   ill-conditioned) but broken at 2e-8 (S1 2.10 on its tether slack
+//!   time, where PI holds at 0.29), and about what the PI controller
+//!   gives at rtol 1.35e-8 (S1 4 031, S3 5 902, S4 10 787 steps): fewer
+//!   steps bought with accuracy, not a cheaper step.
 //! - **DOPRI5** (`tolerance.method = "dopri5"`; Dormand & Prince 1980;
 //!   Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.5) with FSAL,
 //!   Shampine's 4th-order continuous extension (Hairer's `contd5`),
