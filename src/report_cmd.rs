@@ -1094,12 +1094,17 @@ fn rare(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figure>)>
         .filter_map(|x| {
             let levels = x.levels.as_ref()?;
             let mut p = 1.0;
+            // A level reached with probability 0 (no sample failed) has no
+            // place on a log axis: it is left out (the caption says so),
+            // not drawn at a floor of 1e-300.
             let pts = levels
                 .iter()
                 .map(|l| {
                     p *= l.conditional_probability;
-                    (p.max(1e-300).log10(), l.threshold)
+                    (p, l.threshold)
                 })
+                .filter(|(p, t)| *p > 0.0 && p.is_finite() && t.is_finite())
+                .map(|(p, t)| (p.log10(), t))
                 .collect();
             Some((format!("F = {} N", sig3(x.thrust_n)), pts))
         })
@@ -1108,7 +1113,7 @@ fn rare(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figure>)>
         figs.push(save(
             out,
             "rare_levels",
-            "Subset simulation's levels: the performance threshold of each level against the probability of reaching it (log10); the last point is the failure level (performance 0) at the estimated probability.",
+            "Subset simulation's levels: the performance threshold of each level against the probability of reaching it (log10); the last point is the failure level (performance 0) at the estimated probability, left out where no sample failed (P = 0).",
             (900, 560),
             &Lines {
                 title: format!("Levels towards P({})", r.risk),

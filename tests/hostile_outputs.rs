@@ -908,3 +908,53 @@ fn study_resume_refuses_an_ok_record_without_its_values() {
         expect(&["rare", &s(&f), "--out", &s(&out), "--resume"], &d, 2, &fragment);
     }
 }
+
+/// A rare study in which no sample fails (P = 0, its CoV null, as the
+/// README says) is a valid output: `tcs report` refused it ("invalid type:
+/// null, expected f64", found by the hunt) and would have drawn its failure
+/// level at a floor of 1e-300.
+#[test]
+fn report_draws_a_rare_study_that_found_no_failure() {
+    let d = common::tmpdir("hostile-rare-zero");
+    let f = d.join("rz.json");
+    std::fs::write(
+        &f,
+        r#"{"name": "rz", "seed": 1, "thrust_n": [2], "base": {"duration_s": 0.01},
+  "dispersions": {"deviation.rel_velocity_m_s.y": {"normal": {"mean": 0, "std": 0.2}},
+                  "deviation.rel_velocity_m_s.x": {"uniform": [0, 0.1]}},
+  "rare": {"risk": "collision", "subset": {"samples_per_level": 20, "max_levels": 3}}}"#,
+    )
+    .unwrap();
+    let out = d.join("o");
+    expect(&["rare", &s(&f), "--out", &s(&out)], &d, 0, "");
+    let r: Value = serde_json::from_slice(&std::fs::read(out.join("rare.json")).unwrap()).unwrap();
+    assert_eq!(r["results"][0]["probability"], 0.0, "{r}");
+    assert!(r["results"][0]["cov"].is_null(), "{r}");
+    expect(&["report", &s(&out)], &d, 0, "report.html");
+    let svg = std::fs::read_to_string(out.join("figures/rare_levels.svg")).unwrap();
+    assert!(!svg.contains("-300"), "the failure level drawn at 1e-300");
+}
+
+/// Solver counts beyond a signed 64-bit integer (what Parquet stores) are a
+/// damaged record: `export --format parquet` gave exit 4 (an I/O error),
+/// now exit 2 naming the journal line.
+#[test]
+fn export_refuses_counts_beyond_i64() {
+    let (_, out) = copy("hostile-export-i64");
+    let journal = out.join("runs.jsonl");
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut r: Value = serde_json::from_str(&lines[2]).unwrap();
+    r["solver"]["steps"] = Value::from(u64::MAX);
+    lines[2] = r.to_string();
+    std::fs::write(&journal, lines.join("\n") + "\n").unwrap();
+    for format in ["parquet", "csv"] {
+        let o = out.parent().unwrap().join(format!("t.{format}"));
+        expect(
+            &["campaign", "export", &s(&out), "--format", format, "--out", &s(&o)],
+            out.parent().unwrap(),
+            2,
+            "runs.jsonl:3: not a run record: solver.steps = 18446744073709551615 is beyond any run",
+        );
+    }
+}

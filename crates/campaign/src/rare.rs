@@ -145,19 +145,30 @@ impl SubsetOptions {
     }
 }
 
-/// One level.
+/// One level. A value that is not a number (the CoV of a level with no
+/// failing sample) is written as null, and read back as NaN.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SubsetLevel {
     /// b_i: the level of g that defines F_i (0 for the failure level).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub threshold: f64,
     /// P(F_i | F_{i−1}) as estimated (p0 for the intermediate levels).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub conditional_probability: f64,
     /// Correlation factor γ_i of the chains (0 at the first level).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub gamma: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub cov: f64,
     /// Fraction of the chain moves that stayed in the previous level (the
     /// moves that made this level's samples; 1 at the first level).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub acceptance: f64,
+}
+
+/// A number, or null (serde_json's writing of a NaN) as NaN.
+fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// A failure sample: its key, standard normal coordinates and g.

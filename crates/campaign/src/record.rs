@@ -240,6 +240,14 @@ impl RunRecord {
                 return Err(format!("an ok run without {name}"));
             }
         }
+        // The tables hold the counts as signed 64-bit integers (Parquet's INT64).
+        if let Some(w) = &self.solver {
+            for (name, n) in [("solver.steps", w.steps), ("solver.rhs_evaluations", w.rhs_evaluations)] {
+                if n > i64::MAX as u64 {
+                    return Err(format!("{name} = {n} is beyond any run (above 2^63 − 1)"));
+                }
+            }
+        }
         Ok(())
     }
 
