@@ -114,6 +114,7 @@ pub fn slurm(a: SlurmArgs) -> anyhow::Result<i32> {
         return Err(BadInput("--wait needs --submit".into()).into());
     }
     let out = a.out.clone().unwrap_or_else(|| default_out(&c));
+    tcs_campaign::fsio::check_target_dir(&out).map_err(crate::input::fs_error)?;
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let out = out.canonicalize()?;
     let campaign = a.file.canonicalize()?;

@@ -62,6 +62,8 @@ fn thresholds(scenario: &Value) -> Thresholds {
 }
 
 pub fn run(dir: &Path) -> anyhow::Result<i32> {
+    // report.html and figures/ are written into `dir`: not through a link.
+    tcs_campaign::fsio::check_target_dir(dir).map_err(crate::input::fs_error)?;
     let figs_dir = dir.join("figures");
     let (title, summary, figures) = if dir.join("risk_map.json").exists() {
         campaign(dir, &figs_dir)?

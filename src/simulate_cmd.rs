@@ -60,8 +60,10 @@ pub fn check_sample_every(sample_every: f64, duration_s: f64) -> anyhow::Result<
     series::check_sample_every("--sample-every", sample_every, duration_s).map_err(|m| BadInput(m).into())
 }
 
-/// Creates the output folder and refuses it when one of its files is a link.
+/// Creates the output folder and refuses it when it or one of its files is
+/// a link.
 pub fn prepare_out(dir: &Path) -> anyhow::Result<()> {
+    fsio::check_target_dir(dir).map_err(crate::input::fs_error)?;
     std::fs::create_dir_all(dir).map_err(|e| crate::exit::Io(format!("creating {}: {e}", dir.display())))?;
     fsio::check_targets(dir, &OUTPUT_NAMES).map_err(crate::input::fs_error)
 }

@@ -958,3 +958,26 @@ fn export_refuses_counts_beyond_i64() {
         );
     }
 }
+
+/// An output folder that is itself a symbolic link is refused by every
+/// writer (`simulate --out`, `campaign run`, `report`): `simulate` and
+/// `campaign run` wrote through it (found by the hunt), while `rerun`
+/// refused a link at its default folder. A link above the folder is
+/// followed (the user's own path).
+#[test]
+fn an_output_folder_that_is_a_link_is_refused() {
+    let d = common::tmpdir("hostile-out-link");
+    std::fs::create_dir_all(d.join("real")).unwrap();
+    std::os::unix::fs::symlink(d.join("real"), d.join("lnk")).unwrap();
+    std::fs::write(d.join("s.json"), r#"{"duration_s": 3}"#).unwrap();
+    let (f, _) = copy("hostile-out-link-c");
+    let link = s(&d.join("lnk"));
+    expect(&["simulate", "s.json", "--out", &link], &d, 2, "lnk: is a symbolic link");
+    expect(&["campaign", "run", &s(&f), "--out", &link, "--quiet"], &d, 2, "lnk: is a symbolic link");
+    assert_eq!(std::fs::read_dir(d.join("real")).unwrap().count(), 0, "written through the link");
+    expect(&["simulate", "s.json", "--out", &format!("{link}/sub")], &d, 0, "");
+    assert!(d.join("real/sub/metrics.json").is_file());
+    std::os::unix::fs::symlink(d.join("real/sub"), d.join("lnk2")).unwrap();
+    expect(&["report", &s(&d.join("lnk2"))], &d, 2, "lnk2: is a symbolic link");
+    assert!(!d.join("real/sub/report.html").exists());
+}

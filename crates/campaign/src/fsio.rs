@@ -249,6 +249,9 @@ impl DirLock {
     /// Takes the lock on `dir` (created if needed) without waiting; the
     /// error names the pid written by the holder.
     pub fn acquire(dir: &Path) -> Result<Self, FsError> {
+        // The folder itself must not be a link (links above it, a scratch
+        // space mounted through one, are the user's path and followed).
+        check_target_dir(dir)?;
         fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
         let path = dir.join(LOCK_FILE);
         check_target(&path)?;
