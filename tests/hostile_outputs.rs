@@ -877,21 +877,25 @@ fn a_tail_beyond_37_sigma_is_sampled_and_its_journal_reads_back() {
     expect(&["campaign", "export", &s(&out), "--format", "csv"], &d, 0, "exported 12 runs");
 }
 
+/// A subset-simulation study of `risk` at 2 N over two inputs, runs of
+/// 0.01 s (fast; tether slack is found there, collision never), in `d`.
+fn tiny_rare_study(d: &Path, risk: &str) -> PathBuf {
+    let f = d.join(format!("rare-{risk}.json"));
+    let text = r#"{"name": "rs", "seed": 1, "thrust_n": [2], "base": {"duration_s": 0.01},
+  "dispersions": {"deviation.rel_velocity_m_s.y": {"normal": {"mean": 0, "std": 0.2}},
+                  "deviation.rel_velocity_m_s.x": {"uniform": [0, 0.1]}},
+  "rare": {"risk": "RISK", "subset": {"samples_per_level": 20, "max_levels": 3}}}"#;
+    std::fs::write(&f, text.replace("RISK", risk)).unwrap();
+    f
+}
+
 /// A study journal whose `ok` record lacks its performance values (or
 /// margins) made `rare --resume` panic (found by the hunt): it is a damaged
 /// line, exit 2 naming the file and line.
 #[test]
 fn study_resume_refuses_an_ok_record_without_its_values() {
     let d = common::tmpdir("hostile-study-null");
-    let f = d.join("rs.json");
-    std::fs::write(
-        &f,
-        r#"{"name": "rs", "seed": 1, "thrust_n": [2], "base": {"duration_s": 0.01},
-  "dispersions": {"deviation.rel_velocity_m_s.y": {"normal": {"mean": 0, "std": 0.2}},
-                  "deviation.rel_velocity_m_s.x": {"uniform": [0, 0.1]}},
-  "rare": {"risk": "tether_slack", "subset": {"samples_per_level": 20, "max_levels": 3}}}"#,
-    )
-    .unwrap();
+    let f = tiny_rare_study(&d, "tether_slack");
     for (field, what) in [("performance", "an ok run without performance"), ("margins", "an ok run without margins")] {
         let out = d.join(format!("o-{field}"));
         expect(&["rare", &s(&f), "--out", &s(&out)], &d, 0, "");
@@ -916,15 +920,7 @@ fn study_resume_refuses_an_ok_record_without_its_values() {
 #[test]
 fn report_draws_a_rare_study_that_found_no_failure() {
     let d = common::tmpdir("hostile-rare-zero");
-    let f = d.join("rz.json");
-    std::fs::write(
-        &f,
-        r#"{"name": "rz", "seed": 1, "thrust_n": [2], "base": {"duration_s": 0.01},
-  "dispersions": {"deviation.rel_velocity_m_s.y": {"normal": {"mean": 0, "std": 0.2}},
-                  "deviation.rel_velocity_m_s.x": {"uniform": [0, 0.1]}},
-  "rare": {"risk": "collision", "subset": {"samples_per_level": 20, "max_levels": 3}}}"#,
-    )
-    .unwrap();
+    let f = tiny_rare_study(&d, "collision");
     let out = d.join("o");
     expect(&["rare", &s(&f), "--out", &s(&out)], &d, 0, "");
     let r: Value = serde_json::from_slice(&std::fs::read(out.join("rare.json")).unwrap()).unwrap();
