@@ -24,7 +24,7 @@ pub fn envelope(
     let out: PathBuf = out.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("reports").join(&env.file.name));
     crate::input::check_threads(threads)?;
     let _lock = fsio::DirLock::acquire(&out).map_err(fs_error)?;
-    fsio::check_targets(&out, &["envelope.json", "envelope.md"]).map_err(fs_error)?;
+    fsio::check_targets(&out, &["envelope.json", "envelope.md", envelope::PROBES]).map_err(fs_error)?;
     // The folder may hold this file's envelope (it is made again), not
     // another one's: that would be lost.
     let existing = out.join("envelope.json");
@@ -72,7 +72,8 @@ pub fn envelope(
             }
         }
     };
-    let report = pool.install(|| envelope::run(&env, &on_probe));
+    let journal = envelope::ProbeJournal::open(&out.join(envelope::PROBES), &env).map_err(BadInput)?;
+    let report = pool.install(|| envelope::run(&env, &on_probe, Some(&journal)));
     if show {
         eprint!("\r\x1b[K");
     }
@@ -112,6 +113,13 @@ pub fn envelope(
             }
         }
         println!("{} simulations in {wall:.1} s; wrote {}/envelope.json and envelope.md", report.runs, out.display());
+        let replayed = journal.replayed.load(std::sync::atomic::Ordering::Relaxed);
+        if replayed > 0 {
+            println!("({replayed} of them replayed from {}/{})", out.display(), envelope::PROBES);
+        }
+    }
+    if let Some(e) = journal.error.lock().unwrap_or_else(|e| e.into_inner()).take() {
+        eprintln!("warning: {}/{e}: the envelope is complete, but its journal is not", out.display());
     }
     let failed = failed_probes(&report);
     if failed.is_empty() {

@@ -977,3 +977,48 @@ fn an_output_folder_that_is_a_link_is_refused() {
     expect(&["report", &s(&d.join("lnk2"))], &d, 2, "lnk2: is a symbolic link");
     assert!(!d.join("real/sub/report.html").exists());
 }
+
+/// An envelope journals its probes (`probes.jsonl`): one stopped part way
+/// (here: its journal cut to 5 lines and a torn sixth, as a kill leaves
+/// it) loses nothing; run again into the folder, it replays those probes
+/// and writes the same envelope.json byte for byte. Before, a killed
+/// envelope left nothing but its lock (found by the hunt). A journal of
+/// another envelope file, or damaged before its last line, is refused.
+#[test]
+fn a_stopped_envelope_resumes_from_its_probe_journal() {
+    let d = common::tmpdir("hostile-env-journal");
+    let f = d.join("e.json");
+    let text = r#"{"name": "ej", "thrust_n": [0.5, 2], "base": {"duration_s": 30},
+  "axes": [{"name": "v", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s", "range": [0, 1],
+            "scan_points": 5, "tolerance": 0.05}]}"#;
+    std::fs::write(&f, text).unwrap();
+    let (full, part) = (d.join("full"), d.join("part"));
+    expect(&["envelope", &s(&f), "--out", &s(&full), "--quiet"], &d, 0, "");
+    let journal = std::fs::read_to_string(full.join("probes.jsonl")).unwrap();
+    let lines: Vec<&str> = journal.lines().collect();
+    assert!(lines.len() >= 10, "{} probes", lines.len());
+    std::fs::create_dir_all(&part).unwrap();
+    let cut = lines[..5].join("\n") + "\n" + &lines[5][..20];
+    std::fs::write(part.join("probes.jsonl"), cut).unwrap();
+    expect(&["envelope", &s(&f), "--out", &s(&part)], &d, 0, "(5 of them replayed from");
+    assert_eq!(common::read(&full.join("envelope.json")), common::read(&part.join("envelope.json")));
+    let again = std::fs::read_to_string(part.join("probes.jsonl")).unwrap();
+    assert_eq!(again.lines().count(), lines.len(), "the torn line dropped, every probe journaled once");
+
+    // Another file's journal, and a damaged middle line.
+    let other = d.join("other.json");
+    std::fs::write(&other, text.replace("\"scan_points\": 5", "\"scan_points\": 6")).unwrap();
+    let o = d.join("o");
+    std::fs::create_dir_all(&o).unwrap();
+    std::fs::copy(full.join("probes.jsonl"), o.join("probes.jsonl")).unwrap();
+    expect(
+        &["envelope", &s(&other), "--out", &s(&o), "--quiet"],
+        &d,
+        2,
+        "probes.jsonl:1: a probe of another envelope file",
+    );
+    let m = d.join("m");
+    std::fs::create_dir_all(&m).unwrap();
+    std::fs::write(m.join("probes.jsonl"), format!("{}\nnot json\n{}\n", lines[0], lines[1])).unwrap();
+    expect(&["envelope", &s(&f), "--out", &s(&m), "--quiet"], &d, 2, "probes.jsonl:2: not an envelope probe");
+}

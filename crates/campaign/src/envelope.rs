@@ -331,6 +331,139 @@ fn probe(base: &Value, thrust: f64, sets: &[(&str, f64)]) -> Probe {
     }
 }
 
+/// The envelope's journal, `OUT/probes.jsonl`: every finished probe of the
+/// axes and planes (one line each: the file's hash, the thrust, the values
+/// set, the outcome), appended as it completes, so that an envelope stopped
+/// part way loses nothing: run again into the same folder, it replays the
+/// probes it finds (the same outcome, the same envelope.json) and runs only
+/// the others. The probabilistic part's campaigns are not journaled.
+pub struct ProbeJournal {
+    hash: String,
+    /// Each probe's outcome, and whether it came from the file.
+    done: std::sync::Mutex<std::collections::HashMap<ProbeKey, (Probe, bool)>>,
+    file: std::sync::Mutex<std::fs::File>,
+    /// Probes replayed from the file (a probe met again within the run,
+    /// the same thrust and values on another axis, is served too, not
+    /// counted here).
+    pub replayed: std::sync::atomic::AtomicU64,
+    /// The first failure to append (the envelope still completes).
+    pub error: std::sync::Mutex<Option<String>>,
+}
+
+/// A probe's identity: the thrust and the values set, to the bit.
+type ProbeKey = (u64, Vec<(String, u64)>);
+
+fn probe_key(thrust: f64, sets: &[(&str, f64)]) -> ProbeKey {
+    (thrust.to_bits(), sets.iter().map(|(p, x)| (p.to_string(), x.to_bits())).collect())
+}
+
+/// One line of `probes.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProbeLine {
+    hash: String,
+    thrust_n: f64,
+    sets: Vec<(String, f64)>,
+    risks: Option<Risks>,
+    failure: Option<String>,
+}
+
+/// File name of the envelope's journal in its output folder.
+pub const PROBES: &str = "probes.jsonl";
+
+impl ProbeJournal {
+    /// Opens (or starts) `path` for envelope `env`. A torn last line (a
+    /// write cut off) is dropped; a damaged line before it, or a probe of
+    /// another envelope file, is an error naming the line.
+    pub fn open(path: &std::path::Path, env: &Envelope) -> Result<Self, String> {
+        use std::io::BufRead;
+        let mut done = std::collections::HashMap::new();
+        let mut good_len = 0u64;
+        let mut torn = false;
+        if let Some(f) = crate::fsio::open_own(path).map_err(|e| e.to_string())? {
+            let mut reader = std::io::BufReader::new(f);
+            let mut line = Vec::new();
+            let mut no = 0u64;
+            loop {
+                line.clear();
+                let n = reader.read_until(b'\n', &mut line).map_err(|e| format!("{}: {e}", path.display()))?;
+                if n == 0 {
+                    break;
+                }
+                no += 1;
+                let complete = line.last() == Some(&b'\n');
+                match serde_json::from_slice::<ProbeLine>(&line) {
+                    Ok(l) if complete => {
+                        if l.hash != env.hash {
+                            return Err(format!(
+                                "{}:{no}: a probe of another envelope file (hash {}, this file {}): choose another --out",
+                                path.display(),
+                                crate::runner::short_hash(&l.hash),
+                                crate::runner::short_hash(&env.hash)
+                            ));
+                        }
+                        let sets: Vec<(&str, f64)> = l.sets.iter().map(|(p, x)| (p.as_str(), *x)).collect();
+                        done.insert(probe_key(l.thrust_n, &sets), (Probe { risks: l.risks, failure: l.failure }, true));
+                        good_len += n as u64;
+                    }
+                    _ => {
+                        let mut rest = Vec::new();
+                        std::io::Read::read_to_end(&mut reader, &mut rest)
+                            .map_err(|e| format!("{}: {e}", path.display()))?;
+                        if rest.iter().all(|b| b.is_ascii_whitespace()) {
+                            torn = true;
+                            break;
+                        }
+                        return Err(format!("{}:{no}: not an envelope probe", path.display()));
+                    }
+                }
+            }
+        }
+        let file = crate::fsio::open_append(path).map_err(|e| e.to_string())?;
+        if torn {
+            file.set_len(good_len).map_err(|e| format!("{}: {e}", path.display()))?;
+        }
+        Ok(Self {
+            hash: env.hash.clone(),
+            done: std::sync::Mutex::new(done),
+            file: std::sync::Mutex::new(file),
+            replayed: std::sync::atomic::AtomicU64::new(0),
+            error: std::sync::Mutex::new(None),
+        })
+    }
+
+    /// The probe's outcome from the journal, or run and journaled (a
+    /// failure to append is kept in `error`; the outcome is returned).
+    fn probe(&self, base: &Value, thrust: f64, sets: &[(&str, f64)]) -> Probe {
+        let key = probe_key(thrust, sets);
+        if let Some((p, from_file)) = self.done.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
+            if *from_file {
+                self.replayed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
+            return p.clone();
+        }
+        let p = probe(base, thrust, sets);
+        let line = ProbeLine {
+            hash: self.hash.clone(),
+            thrust_n: thrust,
+            sets: sets.iter().map(|(k, x)| (k.to_string(), *x)).collect(),
+            risks: p.risks,
+            failure: p.failure.clone(),
+        };
+        let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|mut text| {
+            use std::io::Write;
+            text.push('\n');
+            let mut f = self.file.lock().unwrap_or_else(|e| e.into_inner());
+            f.write_all(text.as_bytes()).map_err(|e| e.to_string())
+        });
+        if let Err(e) = written {
+            self.error.lock().unwrap_or_else(|e| e.into_inner()).get_or_insert(format!("{PROBES}: {e}"));
+        }
+        self.done.lock().unwrap_or_else(|e| e.into_inner()).insert(key, (p.clone(), false));
+        p
+    }
+}
+
 /// A scan point: magnitude and the risks that occurred.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ScanPoint {
@@ -595,10 +728,15 @@ pub fn scale_distribution(d: &Distribution, s: f64) -> Distribution {
 }
 
 /// Runs the envelope; `on_probe` is called after every simulation (for
-/// progress).
-pub fn run(env: &Envelope, on_probe: &(dyn Fn() + Sync)) -> EnvelopeReport {
+/// progress); with `journal` every probe of the axes and planes is taken
+/// from it or appended to it ([`ProbeJournal`]).
+pub fn run(env: &Envelope, on_probe: &(dyn Fn() + Sync), journal: Option<&ProbeJournal>) -> EnvelopeReport {
     let f = &env.file;
     let base = &env.base_value;
+    let probe = |base: &Value, thrust: f64, sets: &[(&str, f64)]| match journal {
+        Some(j) => j.probe(base, thrust, sets),
+        None => probe(base, thrust, sets),
+    };
     let mut total_runs = 0u64;
 
     // Axes: per (thrust, axis) a coarse scan, then every switch of every
