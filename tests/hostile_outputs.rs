@@ -1021,4 +1021,12 @@ fn a_stopped_envelope_resumes_from_its_probe_journal() {
     std::fs::create_dir_all(&m).unwrap();
     std::fs::write(m.join("probes.jsonl"), format!("{}\nnot json\n{}\n", lines[0], lines[1])).unwrap();
     expect(&["envelope", &s(&f), "--out", &s(&m), "--quiet"], &d, 2, "probes.jsonl:2: not an envelope probe");
+    // One endless line is refused without reading it all into memory.
+    std::fs::write(m.join("probes.jsonl"), "x".repeat(3 << 20)).unwrap();
+    expect(
+        &["envelope", &s(&f), "--out", &s(&m), "--quiet"],
+        &d,
+        2,
+        "probes.jsonl:1: a line longer than 1048576 bytes",
+    );
 }

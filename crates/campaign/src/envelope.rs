@@ -386,11 +386,22 @@ impl ProbeJournal {
             let mut no = 0u64;
             loop {
                 line.clear();
-                let n = reader.read_until(b'\n', &mut line).map_err(|e| format!("{}: {e}", path.display()))?;
+                // Bounded like the study journal: a planted file cannot
+                // exhaust memory through one line or through its count.
+                let limit = crate::study::MAX_LINE_BYTES;
+                let n = std::io::Read::take(&mut reader, limit + 1)
+                    .read_until(b'\n', &mut line)
+                    .map_err(|e| format!("{}: {e}", path.display()))?;
                 if n == 0 {
                     break;
                 }
                 no += 1;
+                if n as u64 > limit || no > MAX_RUNS {
+                    return Err(format!(
+                        "{}:{no}: a line longer than {limit} bytes or beyond {MAX_RUNS} probes: not an envelope journal",
+                        path.display()
+                    ));
+                }
                 let complete = line.last() == Some(&b'\n');
                 match serde_json::from_slice::<ProbeLine>(&line) {
                     Ok(l) if complete => {
