@@ -48,3 +48,22 @@ pub fn check_threads(threads: Option<usize>) -> anyhow::Result<()> {
         _ => Ok(()),
     }
 }
+
+/// Refuses an `--out` that is one of the campaign folder `dir`'s own files
+/// (the journal, the manifest, the maps: what the command reads or what
+/// the folder needs), apart from `own`, the command's own output there.
+pub fn refuse_own_file(out: &Path, dir: &Path, own: &str) -> anyhow::Result<()> {
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let same_folder = match (std::fs::canonicalize(parent), std::fs::canonicalize(dir)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    let name = out.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    if same_folder && name != own && tcs_campaign::runner::OUTPUT_NAMES.contains(&name) {
+        return Err(BadInput(format!("--out {}: would overwrite the folder's {name}", out.display())).into());
+    }
+    Ok(())
+}

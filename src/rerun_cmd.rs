@@ -7,7 +7,6 @@
 //! performance values, risk times, end reason, status and solver work
 //! equal the journal's line for N, value for value as serialised.
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 
 use serde_json::Value;
@@ -31,36 +30,32 @@ fn table_error(e: TableError) -> anyhow::Error {
 /// line with that index, as every reader takes). A damaged line other than
 /// a torn last one is an error naming the line.
 fn journal_record(journal: &Path, index: u64) -> anyhow::Result<Option<(u64, RunRecord)>> {
-    let file = fsio::open_own(journal)
+    let mut lines = fsio::JournalLines::open(journal)
         .map_err(crate::input::fs_error)?
         .ok_or_else(|| BadInput(format!("{}: missing: not a campaign output folder", journal.display())))?;
     #[derive(serde::Deserialize)]
     struct Idx {
         index: u64,
     }
-    let mut r = BufReader::new(file);
-    let mut line = Vec::new();
-    let mut no = 0u64;
-    loop {
-        line.clear();
-        let n = r.read_until(b'\n', &mut line).map_err(|e| exit::Io(format!("{}: {e}", journal.display())))?;
-        if n == 0 || line.last() != Some(&b'\n') {
-            return Ok(None); // the end, or a torn last line
+    while let Some(line) = lines.next_line().map_err(crate::input::fs_error)? {
+        let no = line.no;
+        if !line.complete {
+            return Ok(None); // a torn last line
         }
-        no += 1;
-        if line.iter().all(u8::is_ascii_whitespace) {
+        if line.is_blank() {
             continue;
         }
-        let idx: Idx = serde_json::from_slice(&line)
+        let idx: Idx = serde_json::from_slice(line.bytes)
             .map_err(|e| BadInput(format!("{}:{no}: not a run record: {e}", journal.display())))?;
         if idx.index == index {
-            let rec: RunRecord = serde_json::from_slice(&line)
+            let rec: RunRecord = serde_json::from_slice(line.bytes)
                 .map_err(|e| e.to_string())
                 .and_then(|r: RunRecord| r.check().map(|()| r))
                 .map_err(|e| BadInput(format!("{}:{no}: not a run record: {e}", journal.display())))?;
             return Ok(Some((no, rec)));
         }
     }
+    Ok(None)
 }
 
 /// Creates `dir/runs/run-N` (the default output), refusing a link at
@@ -262,25 +257,6 @@ pub enum Format {
     Parquet,
 }
 
-/// Refuses an `--out` that is one of the campaign folder `dir`'s own files
-/// (the journal, the manifest, the maps: what the command reads or what
-/// the folder needs), apart from `own`, the command's own output there.
-pub fn refuse_own_file(out: &Path, dir: &Path, own: &str) -> anyhow::Result<()> {
-    let parent = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let same_folder = match (std::fs::canonicalize(parent), std::fs::canonicalize(dir)) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
-    };
-    let name = out.file_name().and_then(|n| n.to_str()).unwrap_or("");
-    if same_folder && name != own && runner::OUTPUT_NAMES.contains(&name) {
-        return Err(BadInput(format!("--out {}: would overwrite the folder's {name}", out.display())).into());
-    }
-    Ok(())
-}
-
 pub fn export(dir: &Path, format: Format, out: Option<&Path>) -> anyhow::Result<i32> {
     let c: Campaign = table::folder_campaign(dir).map_err(table_error)?;
     let journal = dir.join(RUNS);
@@ -289,7 +265,7 @@ pub fn export(dir: &Path, format: Format, out: Option<&Path>) -> anyhow::Result<
         Format::Parquet => tcs_campaign::parquet_out::RUNS_PARQUET,
     };
     let out = out.map(Path::to_path_buf).unwrap_or_else(|| dir.join(default));
-    refuse_own_file(&out, dir, default)?;
+    crate::input::refuse_own_file(&out, dir, default)?;
     let t0 = std::time::Instant::now();
     let rows = match format {
         Format::Csv => table::write_csv(&c, &journal, &out),

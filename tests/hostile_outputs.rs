@@ -1022,11 +1022,37 @@ fn a_stopped_envelope_resumes_from_its_probe_journal() {
     std::fs::write(m.join("probes.jsonl"), format!("{}\nnot json\n{}\n", lines[0], lines[1])).unwrap();
     expect(&["envelope", &s(&f), "--out", &s(&m), "--quiet"], &d, 2, "probes.jsonl:2: not an envelope probe");
     // One endless line is refused without reading it all into memory.
-    std::fs::write(m.join("probes.jsonl"), "x".repeat(3 << 20)).unwrap();
+    // (64 MiB + 1 of zeros: a sparse file, no newline.)
+    std::fs::File::create(m.join("probes.jsonl")).unwrap().set_len((64 << 20) + 1).unwrap();
     expect(
         &["envelope", &s(&f), "--out", &s(&m), "--quiet"],
         &d,
         2,
-        "probes.jsonl:1: a line longer than 1048576 bytes",
+        "probes.jsonl:1: a line longer than 67108864 bytes: not a tcs journal",
     );
+}
+
+/// One endless line planted at the end of runs.jsonl (64 MiB + 1 of zeros,
+/// no newline) is refused by every reader of the journal, naming the line,
+/// after reading at most 64 MiB: the campaign journal had been read line
+/// by line without a bound, so such a file was read whole into memory
+/// (found on review: the study's and the envelope's journals were bounded,
+/// the campaign's was not). Every reader now goes through one bounded
+/// reader (`fsio::JournalLines`).
+#[test]
+fn an_endless_journal_line_is_refused_by_every_reader() {
+    let (f, out) = copy("hostile-endless-line");
+    let journal = out.join("runs.jsonl");
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let n = text.lines().count() as u64;
+    let len = std::fs::metadata(&journal).unwrap().len();
+    std::fs::OpenOptions::new().write(true).open(&journal).unwrap().set_len(len + (64 << 20) + 1).unwrap();
+    let d = out.parent().unwrap();
+    let what = format!("runs.jsonl:{}: a line longer than 67108864 bytes: not a tcs journal", n + 1);
+    expect(&["campaign", "run", &s(&f), "--out", &s(&out), "--resume", "--quiet"], d, 2, &what);
+    expect(&["campaign", "export", &s(&out), "--format", "csv", "--out", &s(&d.join("t.csv"))], d, 2, &what);
+    expect(&["campaign", "rank", &s(&out)], d, 2, &what);
+    // Nothing computed is lost: the journal is as it was.
+    assert_eq!(std::fs::metadata(&journal).unwrap().len(), len + (64 << 20) + 1);
+    assert!(std::fs::read(&journal).unwrap().starts_with(text.as_bytes()));
 }

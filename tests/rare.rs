@@ -359,10 +359,11 @@ fn study_folders_are_guarded() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("evaluations.jsonl:1: not a study evaluation"), "{e}");
     // An endless line.
-    std::fs::write(out.join("evaluations.jsonl"), vec![b'x'; 2 << 20]).unwrap();
+    // (64 MiB + 1 of zeros: a sparse file, no newline.)
+    std::fs::File::create(out.join("evaluations.jsonl")).unwrap().set_len((64 << 20) + 1).unwrap();
     let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("a line longer than"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("evaluations.jsonl:1: a line longer than 67108864 bytes"));
     // A link where the journal goes.
     std::fs::remove_file(out.join("evaluations.jsonl")).unwrap();
     std::fs::write(d.join("victim"), "keep").unwrap();

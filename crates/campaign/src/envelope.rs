@@ -376,35 +376,19 @@ impl ProbeJournal {
     /// write cut off) is dropped; a damaged line before it, or a probe of
     /// another envelope file, is an error naming the line.
     pub fn open(path: &std::path::Path, env: &Envelope) -> Result<Self, String> {
-        use std::io::BufRead;
         let mut done = std::collections::HashMap::new();
         let mut good_len = 0u64;
         let mut torn = false;
-        if let Some(f) = crate::fsio::open_own(path).map_err(|e| e.to_string())? {
-            let mut reader = std::io::BufReader::new(f);
-            let mut line = Vec::new();
-            let mut no = 0u64;
-            loop {
-                line.clear();
-                // Bounded like the study journal: a planted file cannot
-                // exhaust memory through one line or through its count.
-                let limit = crate::study::MAX_LINE_BYTES;
-                let n = std::io::Read::take(&mut reader, limit + 1)
-                    .read_until(b'\n', &mut line)
-                    .map_err(|e| format!("{}: {e}", path.display()))?;
-                if n == 0 {
-                    break;
+        if let Some(mut lines) = crate::fsio::JournalLines::open(path).map_err(|e| e.to_string())? {
+            // Bounded like every journal (fsio::MAX_LINE_BYTES a line), and
+            // in its count: a planted file cannot exhaust memory.
+            while let Some(line) = lines.next_line().map_err(|e| e.to_string())? {
+                let no = line.no;
+                if no > MAX_RUNS {
+                    return Err(format!("{}:{no}: beyond {MAX_RUNS} probes: not an envelope journal", path.display()));
                 }
-                no += 1;
-                if n as u64 > limit || no > MAX_RUNS {
-                    return Err(format!(
-                        "{}:{no}: a line longer than {limit} bytes or beyond {MAX_RUNS} probes: not an envelope journal",
-                        path.display()
-                    ));
-                }
-                let complete = line.last() == Some(&b'\n');
-                match serde_json::from_slice::<ProbeLine>(&line) {
-                    Ok(l) if complete => {
+                match serde_json::from_slice::<ProbeLine>(line.bytes) {
+                    Ok(l) if line.complete => {
                         if l.hash != env.hash {
                             return Err(format!(
                                 "{}:{no}: a probe of another envelope file (hash {}, this file {}): choose another --out",
@@ -415,13 +399,10 @@ impl ProbeJournal {
                         }
                         let sets: Vec<(&str, f64)> = l.sets.iter().map(|(p, x)| (p.as_str(), *x)).collect();
                         done.insert(probe_key(l.thrust_n, &sets), (Probe { risks: l.risks, failure: l.failure }, true));
-                        good_len += n as u64;
+                        good_len += line.bytes.len() as u64;
                     }
                     _ => {
-                        let mut rest = Vec::new();
-                        std::io::Read::read_to_end(&mut reader, &mut rest)
-                            .map_err(|e| format!("{}: {e}", path.display()))?;
-                        if rest.iter().all(|b| b.is_ascii_whitespace()) {
+                        if lines.rest_is_blank().map_err(|e| e.to_string())? {
                             torn = true;
                             break;
                         }
@@ -744,7 +725,7 @@ pub fn scale_distribution(d: &Distribution, s: f64) -> Distribution {
 pub fn run(env: &Envelope, on_probe: &(dyn Fn() + Sync), journal: Option<&ProbeJournal>) -> EnvelopeReport {
     let f = &env.file;
     let base = &env.base_value;
-    let probe = |base: &Value, thrust: f64, sets: &[(&str, f64)]| match journal {
+    let journaled = |base: &Value, thrust: f64, sets: &[(&str, f64)]| match journal {
         Some(j) => j.probe(base, thrust, sets),
         None => probe(base, thrust, sets),
     };
@@ -763,7 +744,7 @@ pub fn run(env: &Envelope, on_probe: &(dyn Fn() + Sync), journal: Option<&ProbeJ
             let field = a.field.clone();
             let dir = a.direction;
             let eval = move |m: f64| {
-                let p = probe(base, thrust, &[(field.as_str(), dir * m)]);
+                let p = journaled(base, thrust, &[(field.as_str(), dir * m)]);
                 on_probe();
                 p
             };
@@ -811,7 +792,7 @@ pub fn run(env: &Envelope, on_probe: &(dyn Fn() + Sync), journal: Option<&ProbeJ
             let at = move |fr: f64| [fr * c * xm, fr * s * ym];
             let eval = move |fr: f64| {
                 let [x, y] = at(fr);
-                let p = probe(base, thrust, &[(xf.as_str(), x), (yf.as_str(), y)]);
+                let p = journaled(base, thrust, &[(xf.as_str(), x), (yf.as_str(), y)]);
                 on_probe();
                 p
             };

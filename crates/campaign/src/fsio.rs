@@ -10,6 +10,10 @@
 //! - The append-only journal is opened with `O_NOFOLLOW`.
 //! - Inputs are read only from regular files, up to a size limit, so
 //!   `/dev/zero` or a FIFO cannot hang or exhaust memory.
+//! - A JSON-lines journal (`runs.jsonl`, a study's or an envelope's) is
+//!   read one line at a time by [`JournalLines`], each line at most
+//!   [`MAX_LINE_BYTES`]: a planted file of one endless line cannot exhaust
+//!   memory, and every reader sees the same lines, torn last line included.
 //! - [`DirLock`] is an advisory `flock` on `DIR/.tcs.lock` holding the pid.
 
 use std::fs::{self, File, OpenOptions};
@@ -33,12 +37,21 @@ pub enum FsError {
     TooLarge { path: PathBuf, limit_bytes: u64 },
     #[error("{}: the output folder is in use by another tcs process (pid {pid}); wait for it or use another --out", path.display())]
     Locked { path: PathBuf, pid: String },
+    /// A line of a JSON-lines journal longer than [`MAX_LINE_BYTES`].
+    #[error("{}:{line}: a line longer than {MAX_LINE_BYTES} bytes: not a tcs journal", path.display())]
+    LineTooLong { path: PathBuf, line: u64 },
 }
 
 impl FsError {
     /// Bad input (a planted link, a device, a huge file) rather than an I/O failure.
     pub fn is_bad_input(&self) -> bool {
-        matches!(self, FsError::Symlink { .. } | FsError::NotRegular { .. } | FsError::TooLarge { .. })
+        matches!(
+            self,
+            FsError::Symlink { .. }
+                | FsError::NotRegular { .. }
+                | FsError::TooLarge { .. }
+                | FsError::LineTooLong { .. }
+        )
     }
 }
 
@@ -239,6 +252,102 @@ pub fn read_own(path: &Path, limit_bytes: u64) -> Result<Option<Vec<u8>>, FsErro
     Ok(Some(buf))
 }
 
+/// The longest line tcs reads from a JSON-lines journal: 64 MiB, more
+/// than any record of an accepted input makes (a record is about 2 kB; its
+/// drawn values, a name and a number each, come from an input file of at
+/// most 16 MiB, [`crate::limits::MAX_INPUT_BYTES`]), so that a journal tcs
+/// wrote always reads back, and a planted one cannot exhaust memory.
+pub const MAX_LINE_BYTES: u64 = 64 * 1024 * 1024;
+
+/// One of tcs's JSON-lines journals, read one line at a time (opened like
+/// [`open_own`]: no link followed, a regular file only). The one reader of
+/// every journal: the campaign's `runs.jsonl`, a study's, an envelope's
+/// `probes.jsonl`.
+pub struct JournalLines {
+    reader: std::io::BufReader<File>,
+    path: PathBuf,
+    line: Vec<u8>,
+    no: u64,
+    offset: u64,
+}
+
+/// A line of a journal, as [`JournalLines::next_line`] gives it.
+pub struct Line<'a> {
+    /// 1-based line number (for messages: `file:line`).
+    pub no: u64,
+    /// Byte offset of the line's start in the file.
+    pub offset: u64,
+    /// The line's bytes, its newline included when complete.
+    pub bytes: &'a [u8],
+    /// False for a last line without its newline: a write cut off.
+    pub complete: bool,
+}
+
+impl Line<'_> {
+    /// Nothing but white space (a blank line, which readers skip).
+    pub fn is_blank(&self) -> bool {
+        self.bytes.iter().all(u8::is_ascii_whitespace)
+    }
+}
+
+impl JournalLines {
+    /// Opens the journal at `path`; `None` when it does not exist.
+    pub fn open(path: &Path) -> Result<Option<Self>, FsError> {
+        Ok(open_own(path)?.map(|f| Self {
+            reader: std::io::BufReader::new(f),
+            path: path.to_path_buf(),
+            line: Vec::new(),
+            no: 0,
+            offset: 0,
+        }))
+    }
+
+    /// The next line, `None` at the end of the file. A line longer than
+    /// [`MAX_LINE_BYTES`] is [`FsError::LineTooLong`], read no further.
+    pub fn next_line(&mut self) -> Result<Option<Line<'_>>, FsError> {
+        use std::io::BufRead;
+        self.line.clear();
+        let n = (&mut self.reader)
+            .take(MAX_LINE_BYTES + 1)
+            .read_until(b'\n', &mut self.line)
+            .map_err(|e| io(&self.path, e))?;
+        if n == 0 {
+            return Ok(None);
+        }
+        self.no += 1;
+        if n as u64 > MAX_LINE_BYTES {
+            return Err(FsError::LineTooLong { path: self.path.clone(), line: self.no });
+        }
+        let offset = self.offset;
+        self.offset += n as u64;
+        let complete = self.line.last() == Some(&b'\n');
+        Ok(Some(Line { no: self.no, offset, bytes: &self.line, complete }))
+    }
+
+    /// Whether nothing but white space follows the last line read (read in
+    /// blocks, stopping at the first other byte): a damaged line with only
+    /// this after it is a torn last write, not a damaged journal.
+    pub fn rest_is_blank(&mut self) -> Result<bool, FsError> {
+        use std::io::BufRead;
+        loop {
+            let buf = self.reader.fill_buf().map_err(|e| io(&self.path, e))?;
+            if buf.is_empty() {
+                return Ok(true);
+            }
+            if !buf.iter().all(u8::is_ascii_whitespace) {
+                return Ok(false);
+            }
+            let n = buf.len();
+            self.reader.consume(n);
+        }
+    }
+
+    /// The journal's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
 /// An advisory exclusive lock on an output folder, released on drop.
 #[derive(Debug)]
 pub struct DirLock {
@@ -346,6 +455,52 @@ mod tests {
         let e = read_limited(&d.join("big"), 1000).unwrap_err();
         assert_eq!(e.to_string(), format!("{}: larger than the limit of 1000 bytes", d.join("big").display()));
         assert_eq!(read_limited(&d.join("big"), 2000).unwrap().len(), 2000);
+    }
+
+    #[test]
+    fn journal_lines_are_numbered_bounded_and_torn_at_the_end() {
+        let d = tmp("lines");
+        let p = d.join("j.jsonl");
+        fs::write(&p, b"{\"a\":1}\n\n{\"b\":2}\n{\"c\"").unwrap();
+        let mut j = JournalLines::open(&p).unwrap().unwrap();
+        let mut seen = Vec::new();
+        while let Some(l) = j.next_line().unwrap() {
+            seen.push((l.no, l.offset, l.bytes.to_vec(), l.complete, l.is_blank()));
+        }
+        assert_eq!(
+            seen,
+            vec![
+                (1, 0, b"{\"a\":1}\n".to_vec(), true, false),
+                (2, 8, b"\n".to_vec(), true, true),
+                (3, 9, b"{\"b\":2}\n".to_vec(), true, false),
+                (4, 17, b"{\"c\"".to_vec(), false, false),
+            ]
+        );
+        assert!(JournalLines::open(&d.join("missing.jsonl")).unwrap().is_none());
+        // What follows a damaged line decides whether it was the last write.
+        fs::write(&p, b"x\n \n\t\n").unwrap();
+        let mut j = JournalLines::open(&p).unwrap().unwrap();
+        j.next_line().unwrap();
+        assert!(j.rest_is_blank().unwrap());
+        fs::write(&p, b"x\n \n{}\n").unwrap();
+        let mut j = JournalLines::open(&p).unwrap().unwrap();
+        j.next_line().unwrap();
+        assert!(!j.rest_is_blank().unwrap());
+        // One line of MAX_LINE_BYTES + 1 bytes without a newline: refused
+        // after reading at most that much, naming the line.
+        let f = File::create(&p).unwrap();
+        f.set_len(MAX_LINE_BYTES + 1).unwrap();
+        let mut j = JournalLines::open(&p).unwrap().unwrap();
+        let e = j.next_line().err().unwrap();
+        assert!(e.is_bad_input());
+        assert_eq!(e.to_string(), format!("{}:1: a line longer than 67108864 bytes: not a tcs journal", p.display()));
+        // A line of exactly the limit is read.
+        let mut big = vec![b' '; MAX_LINE_BYTES as usize - 1];
+        big.push(b'\n');
+        fs::write(&p, &big).unwrap();
+        let mut j = JournalLines::open(&p).unwrap().unwrap();
+        assert!(j.next_line().unwrap().unwrap().complete);
+        assert!(j.next_line().unwrap().is_none());
     }
 
     #[test]

@@ -140,26 +140,26 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
     for d in &shards {
         let p = d.join(RUNS);
         runner::check_journal_belongs(&c, &p)?;
-        let bytes = fsio::read_own(&p, u64::MAX)?.unwrap_or_default();
-        for (n, line) in bytes.split_inclusive(|b| *b == b'\n').enumerate() {
-            if line.last() != Some(&b'\n') {
+        let Some(mut journal) = fsio::JournalLines::open(&p)? else { continue };
+        while let Some(line) = journal.next_line()? {
+            let n = line.no;
+            if !line.complete {
                 break; // a torn last line: that run counts as missing
             }
             // The whole record must read back (the reports read it next).
-            let idx: crate::record::RunRecord = serde_json::from_slice(line)
+            let idx: crate::record::RunRecord = serde_json::from_slice(line.bytes)
                 .map_err(|e| e.to_string())
                 .and_then(|r: crate::record::RunRecord| r.check().map(|()| r))
-                .map_err(|e| MergeError::NotComparable(format!("{}:{}: not a run record: {e}", p.display(), n + 1)))?;
+                .map_err(|e| MergeError::NotComparable(format!("{}:{n}: not a run record: {e}", p.display())))?;
             if idx.index >= total {
                 return Err(MergeError::NotComparable(format!(
-                    "{}:{}: index {} outside 0..{total}",
+                    "{}:{n}: index {} outside 0..{total}",
                     p.display(),
-                    n + 1,
                     idx.index
                 )));
             }
             seen[idx.index as usize] += 1;
-            lines.entry(idx.index).or_insert_with(|| line.to_vec());
+            lines.entry(idx.index).or_insert_with(|| line.bytes.to_vec());
         }
     }
     let missing: Vec<u64> = (0..total).filter(|i| seen[*i as usize] == 0).collect();

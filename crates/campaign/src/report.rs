@@ -709,19 +709,42 @@ fn p_text(p: f64) -> String {
 pub const TABLE_LEVELS: usize = 4;
 
 /// Reads records from a journal file, in file order, one line at a time
-/// (memory does not grow with the number of runs).
+/// (memory does not grow with the number of runs; [`crate::fsio::JournalLines`]:
+/// no link followed, each line bounded). Blank lines are skipped; a line
+/// that is not a whole, valid record (a torn last one included) is an
+/// error naming the line.
 pub fn records(path: &std::path::Path) -> std::io::Result<impl Iterator<Item = std::io::Result<RunRecord>>> {
-    use std::io::BufRead;
-    let file = std::fs::File::open(path)?;
-    let p = path.to_path_buf();
-    Ok(std::io::BufReader::new(file)
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| l.as_ref().map_or(true, |l| !l.trim().is_empty()))
-        .map(move |(i, l)| {
-            let l = l?;
-            serde_json::from_str(&l).map_err(|e| std::io::Error::other(format!("{}:{}: {e}", p.display(), i + 1)))
-        }))
+    let other = |e: crate::fsio::FsError| match e {
+        crate::fsio::FsError::Io { source, .. } => source,
+        e => std::io::Error::other(e.to_string()),
+    };
+    let mut lines = crate::fsio::JournalLines::open(path)
+        .map_err(other)?
+        .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::NotFound, format!("{}: missing", path.display())))?;
+    let mut failed = false;
+    Ok(std::iter::from_fn(move || loop {
+        if failed {
+            return None;
+        }
+        let line = match lines.next_line() {
+            Ok(Some(l)) => l,
+            Ok(None) => return None,
+            Err(e) => {
+                failed = true;
+                return Some(Err(other(e)));
+            }
+        };
+        if line.is_blank() {
+            continue;
+        }
+        let no = line.no;
+        let r = serde_json::from_slice::<RunRecord>(line.bytes)
+            .map_err(|e| e.to_string())
+            .and_then(|r| r.check().map(|()| r))
+            .map_err(|e| std::io::Error::other(format!("{}:{no}: {e}", lines.path().display())));
+        failed = r.is_err();
+        return Some(r);
+    }))
 }
 
 /// Reads every record of a journal file into memory.

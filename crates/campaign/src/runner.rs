@@ -10,7 +10,7 @@
 
 use std::collections::BTreeSet;
 use std::fs::{self, File, OpenOptions};
-use std::io::{BufRead, BufReader, Read, Seek, SeekFrom, Write};
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
@@ -234,25 +234,17 @@ pub fn scope(c: &Campaign, shard: Option<Shard>) -> impl Iterator<Item = u64> {
 /// A damaged line anywhere else is an error naming its line number.
 pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool), RunnerError> {
     let mut done = BTreeSet::new();
-    let Some(file) = fsio::open_own(path)? else { return Ok((done, false)) };
-    let mut reader = BufReader::new(file);
+    let Some(mut lines) = fsio::JournalLines::open(path)? else { return Ok((done, false)) };
     let mut good_len: u64 = 0;
-    let mut line = Vec::new();
-    let mut line_no = 0u64;
     let mut torn = false;
-    loop {
-        line.clear();
-        let n = reader.read_until(b'\n', &mut line).map_err(|e| io(path, e))?;
-        if n == 0 {
-            break;
-        }
-        line_no += 1;
-        let complete = line.last() == Some(&b'\n');
-        let parsed: Option<RunRecord> = serde_json::from_slice(&line).ok().filter(|r: &RunRecord| r.check().is_ok());
-        match (parsed, complete) {
+    while let Some(line) = lines.next_line()? {
+        let (no, n) = (line.no, line.bytes.len() as u64);
+        let parsed: Option<RunRecord> =
+            serde_json::from_slice(line.bytes).ok().filter(|r: &RunRecord| r.check().is_ok());
+        match (parsed, line.complete) {
             (Some(r), true) if r.index < total_runs => {
                 done.insert(r.index);
-                good_len += n as u64;
+                good_len += n;
             }
             (_, false) => {
                 torn = true;
@@ -260,20 +252,18 @@ pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool
             }
             (Some(r), true) => {
                 return Err(RunnerError::Conflict(format!(
-                    "{}:{line_no}: run index {} is outside this campaign's 0..{total_runs}",
+                    "{}:{no}: run index {} is outside this campaign's 0..{total_runs}",
                     path.display(),
                     r.index
                 )))
             }
             (None, true) => {
                 // A damaged line that is the last one is a torn write too.
-                let mut rest = Vec::new();
-                reader.read_to_end(&mut rest).map_err(|e| io(path, e))?;
-                if rest.iter().all(|b| b.is_ascii_whitespace()) {
+                if lines.rest_is_blank()? {
                     torn = true;
                     break;
                 }
-                return Err(RunnerError::Conflict(format!("{}:{line_no}: not a run record", path.display())));
+                return Err(RunnerError::Conflict(format!("{}:{no}: not a run record", path.display())));
             }
         }
     }
@@ -287,26 +277,18 @@ pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool
 
 /// Rewrites the journal in index order, one line per index (first wins).
 pub fn compact(path: &Path) -> Result<(), RunnerError> {
-    let file =
-        fsio::open_own(path)?.ok_or_else(|| io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "missing")))?;
-    let mut reader = BufReader::new(file);
+    let mut lines = fsio::JournalLines::open(path)?
+        .ok_or_else(|| io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "missing")))?;
     let mut spans: Vec<(u64, u64, usize)> = Vec::new();
-    let mut offset = 0u64;
-    let mut line = Vec::new();
-    loop {
-        line.clear();
-        let n = reader.read_until(b'\n', &mut line).map_err(|e| io(path, e))?;
-        if n == 0 {
-            break;
-        }
+    while let Some(line) = lines.next_line()? {
         #[derive(Deserialize)]
         struct Idx {
             index: u64,
         }
-        let idx: Idx = serde_json::from_slice(&line)
+        let offset = line.offset;
+        let idx: Idx = serde_json::from_slice(line.bytes)
             .map_err(|e| RunnerError::Conflict(format!("{}: damaged record at byte {offset}: {e}", path.display())))?;
-        spans.push((idx.index, offset, n));
-        offset += n as u64;
+        spans.push((idx.index, offset, line.bytes.len()));
     }
     spans.sort_by_key(|s| s.0);
     spans.dedup_by_key(|s| s.0);
@@ -327,19 +309,14 @@ pub fn compact(path: &Path) -> Result<(), RunnerError> {
 /// Complete lines of a journal (what `--resume` would keep), without
 /// changing the file.
 pub fn journal_lines(path: &Path) -> Result<u64, RunnerError> {
-    let Some(f) = fsio::open_own(path)? else { return Ok(0) };
+    let Some(mut lines) = fsio::JournalLines::open(path)? else { return Ok(0) };
     let mut n = 0;
-    let mut r = BufReader::new(f);
-    let mut line = Vec::new();
-    loop {
-        line.clear();
-        if r.read_until(b'\n', &mut line).map_err(|e| io(path, e))? == 0 {
-            return Ok(n);
-        }
-        if line.last() == Some(&b'\n') && !line.iter().all(u8::is_ascii_whitespace) {
+    while let Some(line) = lines.next_line()? {
+        if line.complete && !line.is_blank() {
             n += 1;
         }
     }
+    Ok(n)
 }
 
 /// Checks that every record of the journal is the run this campaign makes
@@ -368,21 +345,14 @@ pub fn draw_mismatch(c: &Campaign, sampler: &Sampler, rec: &RunRecord) -> Option
 /// journal of another seed or dispersion cannot be resumed or reported
 /// under this campaign. Names the line and the field that differ.
 pub fn check_journal_belongs(c: &Campaign, path: &Path) -> Result<(), RunnerError> {
-    let Some(f) = fsio::open_own(path)? else { return Ok(()) };
+    let Some(mut lines) = fsio::JournalLines::open(path)? else { return Ok(()) };
     let sampler = Sampler::new(c);
-    let mut r = BufReader::new(f);
-    let mut line = Vec::new();
-    let mut no = 0u64;
-    loop {
-        line.clear();
-        if r.read_until(b'\n', &mut line).map_err(|e| io(path, e))? == 0 {
-            return Ok(());
-        }
-        no += 1;
-        if line.last() != Some(&b'\n') {
+    while let Some(line) = lines.next_line()? {
+        let no = line.no;
+        if !line.complete {
             return Ok(()); // a torn last line: dropped by the reader
         }
-        let Some(rec) = serde_json::from_slice::<RunRecord>(&line).ok().filter(|r| r.check().is_ok()) else {
+        let Some(rec) = serde_json::from_slice::<RunRecord>(line.bytes).ok().filter(|r| r.check().is_ok()) else {
             continue; // reported by read_journal
         };
         if rec.index >= c.total_runs() {
@@ -399,6 +369,7 @@ pub fn check_journal_belongs(c: &Campaign, path: &Path) -> Result<(), RunnerErro
             )));
         }
     }
+    Ok(())
 }
 
 /// Checks that `dir` can hold this campaign: empty, or (with `resume`) the

@@ -37,7 +37,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs;
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
@@ -423,9 +423,6 @@ fn io(path: &Path, e: std::io::Error) -> RunnerError {
     RunnerError::Io { path: path.to_path_buf(), source: e }
 }
 
-/// The longest line of a study journal (a run record is about 2 kB).
-pub const MAX_LINE_BYTES: u64 = 1 << 20;
-
 /// The journal: what was run (read on resume) and the appender.
 struct Journal {
     path: PathBuf,
@@ -441,46 +438,31 @@ struct Journal {
 
 impl Journal {
     /// Reads the journal at `path` (at most `max_runs` lines of at most
-    /// [`MAX_LINE_BYTES`] each: a planted or damaged file cannot exhaust
-    /// memory) and opens it for appending.
+    /// [`fsio::MAX_LINE_BYTES`] each: a planted or damaged file cannot
+    /// exhaust memory) and opens it for appending.
     fn open(path: &Path, max_runs: u64) -> Result<Self, RunnerError> {
         let mut cache = HashMap::new();
         let mut good_len = None;
-        if let Some(f) = fsio::open_own(path)? {
-            let mut r = BufReader::new(f);
-            let mut line = Vec::new();
-            let mut no = 0u64;
+        if let Some(mut lines) = fsio::JournalLines::open(path)? {
             let mut len = 0u64;
-            loop {
-                line.clear();
-                let n = (&mut r).take(MAX_LINE_BYTES + 1).read_until(b'\n', &mut line).map_err(|e| io(path, e))?;
-                if n == 0 {
-                    break;
-                }
-                if n as u64 > MAX_LINE_BYTES {
-                    return Err(RunnerError::Conflict(format!(
-                        "{}:{}: a line longer than {MAX_LINE_BYTES} bytes: not a study journal",
-                        path.display(),
-                        no + 1
-                    )));
-                }
-                if no >= max_runs {
+            while let Some(line) = lines.next_line()? {
+                let no = line.no;
+                if no > max_runs {
                     return Err(RunnerError::Conflict(format!(
                         "{}: more than the {max_runs} runs this study can make: not this study's journal",
                         path.display()
                     )));
                 }
-                no += 1;
-                if line.last() != Some(&b'\n') {
+                if !line.complete {
                     break; // a torn last line: dropped, its run made again
                 }
-                let e: Evaluation = serde_json::from_slice(&line)
+                let e: Evaluation = serde_json::from_slice(line.bytes)
                     .map_err(|e| e.to_string())
                     .and_then(|e: Evaluation| e.record.check().map(|()| e))
                     .map_err(|e| {
                         RunnerError::Conflict(format!("{}:{no}: not a study evaluation: {e}", path.display()))
                     })?;
-                len += n as u64;
+                len += line.bytes.len() as u64;
                 cache.insert((e.thrust_index, e.key), e);
             }
             good_len = Some(len);
@@ -539,18 +521,14 @@ impl Journal {
     fn compact(self) -> Result<(), RunnerError> {
         drop(self.file);
         let mut all: Vec<Evaluation> = Vec::new();
-        if let Some(f) = fsio::open_own(&self.path)? {
-            for (no, line) in BufReader::new(f).lines().enumerate() {
-                let line = line.map_err(|e| io(&self.path, e))?;
-                let e: Evaluation = serde_json::from_str(&line)
+        if let Some(mut lines) = fsio::JournalLines::open(&self.path)? {
+            while let Some(line) = lines.next_line()? {
+                let no = line.no;
+                let e: Evaluation = serde_json::from_slice(line.bytes)
                     .map_err(|e| e.to_string())
                     .and_then(|e: Evaluation| e.record.check().map(|()| e))
                     .map_err(|e| {
-                        RunnerError::Conflict(format!(
-                            "{}:{}: not a study evaluation: {e}",
-                            self.path.display(),
-                            no + 1
-                        ))
+                        RunnerError::Conflict(format!("{}:{no}: not a study evaluation: {e}", self.path.display()))
                     })?;
                 all.push(e);
             }

@@ -10,7 +10,7 @@
 //! (`deviation.target_rate_deg_s.z`); a dimensionless field gets `_1`
 //! (`params.j2_1`).
 
-use std::io::{BufRead, Write};
+use std::io::Write;
 use std::path::Path;
 
 use tcs_core::Risk;
@@ -233,28 +233,25 @@ pub fn for_each_row(
     journal: &Path,
     mut f: impl FnMut(&[Cell]) -> std::io::Result<()>,
 ) -> Result<u64, TableError> {
-    let io = |e| TableError::Io { path: journal.to_path_buf(), source: e };
-    let file = crate::fsio::open_own(journal)
-        .map_err(|e| TableError::Bad(e.to_string()))?
+    let fs_error = |e: crate::fsio::FsError| match e {
+        crate::fsio::FsError::Io { path, source } => TableError::Io { path, source },
+        e => TableError::Bad(e.to_string()),
+    };
+    let mut lines = crate::fsio::JournalLines::open(journal)
+        .map_err(fs_error)?
         .ok_or_else(|| TableError::Bad(format!("{}: missing: not a campaign output folder", journal.display())))?;
     let paths = value_paths(c);
-    let mut reader = std::io::BufReader::new(file);
-    let mut line = Vec::new();
-    let (mut no, mut rows) = (0u64, 0u64);
-    loop {
-        line.clear();
-        if reader.read_until(b'\n', &mut line).map_err(io)? == 0 {
-            return Ok(rows);
-        }
-        no += 1;
-        if line.last() != Some(&b'\n') {
+    let mut rows = 0u64;
+    while let Some(line) = lines.next_line().map_err(fs_error)? {
+        let no = line.no;
+        if !line.complete {
             return Ok(rows); // a torn last line
         }
-        if line.iter().all(u8::is_ascii_whitespace) {
+        if line.is_blank() {
             continue;
         }
         let bad = |why: String| TableError::Bad(format!("{}:{no}: {why}", journal.display()));
-        let r: RunRecord = serde_json::from_slice(&line).map_err(|e| bad(format!("not a run record: {e}")))?;
+        let r: RunRecord = serde_json::from_slice(line.bytes).map_err(|e| bad(format!("not a run record: {e}")))?;
         r.check().map_err(|e| bad(format!("not a run record: {e}")))?;
         if r.campaign_hash != c.hash {
             return Err(bad(format!(
@@ -275,6 +272,7 @@ pub fn for_each_row(
         f(&cells).map_err(TableError::Write)?;
         rows += 1;
     }
+    Ok(rows)
 }
 
 /// The campaign of an output folder, from its `campaign.json` (the copy the
