@@ -297,8 +297,14 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             }
             let repo = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
             if let Some(r) = rtol {
-                if !(r.is_finite() && r > 0.0) {
-                    return Err(crate::exit::BadInput(format!("--rtol: must be a positive number, got {r}")).into());
+                // The tight reference runs 1000× tighter: below 1e-15 doubles
+                // cannot resolve a step, and every run failed (exit 3).
+                if !(r.is_finite() && (1e-12..=0.1).contains(&r)) {
+                    return Err(crate::exit::BadInput(format!(
+                        "--rtol: must be in [1e-12, 0.1] (the tight reference runs 1000× tighter), got {}",
+                        tcs_core::Num(r)
+                    ))
+                    .into());
                 }
             }
             let scenario: Vec<String> = scenario.iter().map(|s| s.to_lowercase()).collect();

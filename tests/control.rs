@@ -163,7 +163,9 @@ fn attitude_control_removes_attitude_loss_on_the_same_samples() {
 /// Hostile profiles: a ramp or a shaper shorter than any step (1e-300 s) is
 /// a jump, not a step-size underflow: the run is the plain constant thrust's
 /// (the tether's peak tension within 1e-6 relative; only the centroid's
-/// initial shift, from s(0) = 0, differs).
+/// initial shift, from s(0) = 0, differs). So are a subnormal ramp and
+/// table step (5e-324 s), whose slope overflowed to ∞ and made the initial
+/// state NaN: a numerical failure at t = 0 (found by the hostile-input hunt).
 #[test]
 fn profiles_shorter_than_a_step_are_jumps() {
     let d = tmpdir("control_tiny");
@@ -178,6 +180,9 @@ fn profiles_shorter_than_a_step_are_jumps() {
     for c in [
         r#", "control": {"thrust_profile": {"kind": "ramp", "ramp_s": 1e-300}}"#,
         r#", "control": {"thrust_profile": {"kind": "shaped", "shaper": "zvd", "frequency_hz": 1e300}}"#,
+        r#", "control": {"thrust_profile": {"kind": "ramp", "ramp_s": 5e-324}}"#,
+        r#", "control": {"thrust_profile": {"kind": "ramp", "ramp_s": 5e-324, "shape": "cosine"}}"#,
+        r#", "control": {"thrust_profile": {"kind": "table", "points": [{"t_s": 0, "factor": 0}, {"t_s": 5e-324, "factor": 1}]}}"#,
     ] {
         let p = peak(c);
         assert!((p - plain).abs() < 1e-6 * plain, "{c}: {p} vs {plain}");

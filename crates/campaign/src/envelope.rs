@@ -153,7 +153,7 @@ fn check_axis(field: &str, a: &AxisSpec, valid: &[String]) -> Result<(), SpecErr
         ));
     }
     if !(a.tolerance.is_finite() && a.tolerance > 0.0) {
-        return Err(err(format!("{field}.tolerance"), format!("must be > 0, got {}", a.tolerance)));
+        return Err(err(format!("{field}.tolerance"), format!("must be > 0, got {}", tcs_core::Num(a.tolerance))));
     }
     // Below the spacing of doubles on the range a bisection cannot narrow.
     let resolution = 8.0 * f64::EPSILON * hi;
@@ -194,7 +194,10 @@ impl Envelope {
         }
         for (i, f) in file.thrust_n.iter().enumerate() {
             if !(f.is_finite() && *f >= 0.0) {
-                return Err(err(format!("thrust_n[{i}]"), format!("must be a finite number ≥ 0, got {f}")));
+                return Err(err(
+                    format!("thrust_n[{i}]"),
+                    format!("must be a finite number ≥ 0, got {}", tcs_core::Num(*f)),
+                ));
             }
             let s = Scenario { thrust_n: *f, ..file.base.clone() };
             s.validate().map_err(|e| err(format!("base.{}", e.field), e.message))?;
@@ -221,7 +224,7 @@ impl Envelope {
             if !(p.tolerance >= 1e-12 && p.tolerance < 1.0) {
                 return Err(err(
                     format!("planes[{i}].tolerance"),
-                    format!("must be in [1e-12, 1) (fraction of the ray), got {}", p.tolerance),
+                    format!("must be in [1e-12, 1) (fraction of the ray), got {}", tcs_core::Num(p.tolerance)),
                 ));
             }
         }
@@ -272,7 +275,10 @@ impl Envelope {
                 ));
             }
             if !(pr.target > 0.0 && pr.target < 1.0) {
-                return Err(err("probabilistic.target", format!("must be in (0, 1), got {}", pr.target)));
+                return Err(err(
+                    "probabilistic.target",
+                    format!("must be in (0, 1), got {}", tcs_core::Num(pr.target)),
+                ));
             }
             risk_set("probabilistic.risks", &pr.risks, risks)?;
         }

@@ -238,7 +238,10 @@ impl Campaign {
         }
         for (i, f) in file.thrust_n.iter().enumerate() {
             if !(f.is_finite() && *f >= 0.0) {
-                return Err(err(format!("thrust_n[{i}]"), format!("must be a finite number ≥ 0, got {f}")));
+                return Err(err(
+                    format!("thrust_n[{i}]"),
+                    format!("must be a finite number ≥ 0, got {}", tcs_core::Num(*f)),
+                ));
             }
         }
         let counted = counted_risks("risks", file.risks.as_deref())?;
@@ -565,7 +568,7 @@ fn check_distribution(field: &str, d: &Distribution) -> Result<(), SpecError> {
         if x.is_finite() {
             Ok(())
         } else {
-            Err(err(format!("{field}.{what}"), format!("must be finite, got {x}")))
+            Err(err(format!("{field}.{what}"), format!("must be finite, got {}", tcs_core::Num(x))))
         }
     };
     match d {
@@ -591,7 +594,7 @@ fn check_distribution(field: &str, d: &Distribution) -> Result<(), SpecError> {
         Distribution::Normal(n) => {
             fin(n.mean, "normal.mean")?;
             if !(n.std.is_finite() && n.std > 0.0) {
-                return Err(err(format!("{field}.normal.std"), format!("must be > 0, got {}", n.std)));
+                return Err(err(format!("{field}.normal.std"), format!("must be > 0, got {}", tcs_core::Num(n.std))));
             }
             // Draws reach about ±8.3σ (the quantile of the smallest unit
             // draw) and bins ±3σ: all must be finite numbers.

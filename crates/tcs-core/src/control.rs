@@ -68,7 +68,7 @@
 use nalgebra::{Complex, SMatrix, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::error::InputError;
+use crate::error::{InputError, Num};
 use crate::params::Params;
 
 /// The scenario's `control` section. Every part is off by default.
@@ -188,7 +188,7 @@ fn positive(field: &str, x: f64) -> Result<(), InputError> {
     if x.is_finite() && x > 0.0 {
         Ok(())
     } else {
-        Err(bad(field, format!("must be a positive finite number, got {x}")))
+        Err(bad(field, format!("must be a positive finite number, got {}", Num(x))))
     }
 }
 
@@ -208,18 +208,21 @@ impl Control {
                 }
                 for (i, p) in points.iter().enumerate() {
                     if !(p.t_s.is_finite() && p.t_s >= 0.0) {
-                        return Err(bad(&format!("{f}[{i}].t_s"), format!("must be finite and ≥ 0, got {}", p.t_s)));
+                        return Err(bad(
+                            &format!("{f}[{i}].t_s"),
+                            format!("must be finite and ≥ 0, got {}", Num(p.t_s)),
+                        ));
                     }
                     if !(p.factor.is_finite() && p.factor >= 0.0) {
                         return Err(bad(
                             &format!("{f}[{i}].factor"),
-                            format!("must be finite and ≥ 0, got {}", p.factor),
+                            format!("must be finite and ≥ 0, got {}", Num(p.factor)),
                         ));
                     }
                     if i > 0 && p.t_s <= points[i - 1].t_s {
                         return Err(bad(
                             &format!("{f}[{i}].t_s"),
-                            format!("times must increase, got {} after {}", p.t_s, points[i - 1].t_s),
+                            format!("times must increase, got {} after {}", Num(p.t_s), Num(points[i - 1].t_s)),
                         ));
                     }
                 }
@@ -230,7 +233,10 @@ impl Control {
                 }
                 if let Some(z) = damping_ratio {
                     if !(z.is_finite() && (0.0..1.0).contains(z)) {
-                        return Err(bad("control.thrust_profile.damping_ratio", format!("must be in [0, 1), got {z}")));
+                        return Err(bad(
+                            "control.thrust_profile.damping_ratio",
+                            format!("must be in [0, 1), got {}", Num(*z)),
+                        ));
                     }
                 }
             }
@@ -238,15 +244,18 @@ impl Control {
         if let Some(fb) = &self.thrust_feedback {
             let g = fb.damping_n_s_m;
             if !g.is_finite() {
-                return Err(bad("control.thrust_feedback.damping_n_s_m", format!("must be finite, got {g}")));
+                return Err(bad("control.thrust_feedback.damping_n_s_m", format!("must be finite, got {}", Num(g))));
             }
             if !(fb.min_n.is_finite() && fb.min_n >= 0.0) {
-                return Err(bad("control.thrust_feedback.min_n", format!("must be finite and ≥ 0, got {}", fb.min_n)));
+                return Err(bad(
+                    "control.thrust_feedback.min_n",
+                    format!("must be finite and ≥ 0, got {}", Num(fb.min_n)),
+                ));
             }
             if !(fb.max_n.is_finite() && fb.max_n > fb.min_n) {
                 return Err(bad(
                     "control.thrust_feedback.max_n",
-                    format!("must be finite and above min_n = {}, got {}", fb.min_n, fb.max_n),
+                    format!("must be finite and above min_n = {}, got {}", Num(fb.min_n), Num(fb.max_n)),
                 ));
             }
         }
@@ -254,7 +263,7 @@ impl Control {
             positive("control.attitude.natural_frequency_rad_s", a.natural_frequency_rad_s)?;
             let z = a.damping_ratio;
             if !(z.is_finite() && z >= 0.0) {
-                return Err(bad("control.attitude.damping_ratio", format!("must be finite and ≥ 0, got {z}")));
+                return Err(bad("control.attitude.damping_ratio", format!("must be finite and ≥ 0, got {}", Num(z))));
             }
             for (i, t) in a.max_torque_n_m.iter().enumerate() {
                 positive(&format!("control.attitude.max_torque_n_m[{i}]"), *t)?;
@@ -387,7 +396,10 @@ pub struct Schedule {
 impl Schedule {
     /// The schedule of `profile` for the tow with parameters `p`.
     pub fn new(profile: &ThrustProfile, p: &Params) -> Self {
-        let lin = |a, b| Piece::Linear { a, b };
+        // A slope over a subnormal span (a 5e-324 s ramp) overflows to ∞, and
+        // ∞·0 at the piece's start is NaN: the slope is held finite (such a
+        // piece is shorter than any step and passed over like a jump).
+        let lin = |a, b: f64| Piece::Linear { a, b: b.clamp(-f64::MAX, f64::MAX) };
         match profile {
             ThrustProfile::Constant => Self { pieces: vec![lin(1.0, 0.0)], breaks: vec![] },
             ThrustProfile::Ramp { ramp_s, shape } => {
@@ -401,7 +413,7 @@ impl Schedule {
                 let mut pieces = vec![lin(points[0].factor, 0.0)];
                 let mut breaks = vec![points[0].t_s];
                 for w in points.windows(2) {
-                    let b = (w[1].factor - w[0].factor) / (w[1].t_s - w[0].t_s);
+                    let b = ((w[1].factor - w[0].factor) / (w[1].t_s - w[0].t_s)).clamp(-f64::MAX, f64::MAX);
                     pieces.push(lin(w[0].factor - b * w[0].t_s, b));
                     breaks.push(w[1].t_s);
                 }
@@ -447,7 +459,7 @@ impl Schedule {
         match self.pieces[k.min(self.pieces.len() - 1)] {
             Piece::Linear { a, b } => (a + b * t, b),
             Piece::Cosine { ramp_s } => {
-                let w = std::f64::consts::PI / ramp_s;
+                let w = (std::f64::consts::PI / ramp_s).min(f64::MAX);
                 (0.5 * (1.0 - (w * t).cos()), 0.5 * w * (w * t).sin())
             }
         }

@@ -18,6 +18,41 @@ impl InputError {
     }
 }
 
+/// A number as a message shows it: as written for ordinary magnitudes
+/// (`0.5`, `3000`), in exponent form beyond them (`1e300`, `5e-324`), where
+/// `{}` of an f64 prints every one of 300 digits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let a = self.0.abs();
+        if a.is_finite() && a != 0.0 && !(1e-5..1e16).contains(&a) {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Num;
+
+    #[test]
+    fn numbers_in_messages_stay_short() {
+        let shown: Vec<String> =
+            [0.5, 3000.0, -2.25, 0.0, 1e300, -1e308, 5e-324, 1e-6, 1e16, f64::NAN, f64::INFINITY, 123456.0]
+                .iter()
+                .map(|x| Num(*x).to_string())
+                .collect();
+        assert_eq!(
+            shown,
+            ["0.5", "3000", "-2.25", "0", "1e300", "-1e308", "5e-324", "1e-6", "1e16", "NaN", "inf", "123456"]
+        );
+    }
+}
+
 /// A run that could not be completed numerically. It carries the time and a
 /// readable summary of the state where it happened; it is never a panic.
 #[derive(Debug, Clone, PartialEq, Error)]

@@ -9,7 +9,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::error::InputError;
+use crate::error::{InputError, Num};
 
 /// Physical parameters. Defaults are Table 1 of the paper as fixed by
 /// docs/model.md.
@@ -218,7 +218,7 @@ fn positive(field: &str, x: f64) -> Result<(), InputError> {
     if x.is_finite() && x > 0.0 {
         Ok(())
     } else {
-        Err(InputError::field(field, format!("must be a positive finite number, got {x}")))
+        Err(InputError::field(field, format!("must be a positive finite number, got {}", Num(x))))
     }
 }
 
@@ -226,7 +226,7 @@ fn non_negative(field: &str, x: f64) -> Result<(), InputError> {
     if x.is_finite() && x >= 0.0 {
         Ok(())
     } else {
-        Err(InputError::field(field, format!("must be a finite number ≥ 0, got {x}")))
+        Err(InputError::field(field, format!("must be a finite number ≥ 0, got {}", Num(x))))
     }
 }
 
@@ -243,8 +243,16 @@ impl Params {
     pub fn validate(&self) -> Result<(), InputError> {
         let p = |n: &str| format!("params.{n}");
         positive(&p("a0_m"), self.a0_m)?;
+        at_most(&p("a0_m"), self.a0_m, MAX_ORBIT_RADIUS_M, "beyond any orbit about a planet")?;
         non_negative(&p("graveyard_raise_m"), self.graveyard_raise_m)?;
+        at_most(
+            &p("graveyard_raise_m"),
+            self.graveyard_raise_m,
+            MAX_ORBIT_RADIUS_M,
+            "beyond any orbit about a planet",
+        )?;
         non_negative(&p("mu_m3_s2"), self.mu_m3_s2)?;
+        at_most(&p("mu_m3_s2"), self.mu_m3_s2, MAX_MU_M3_S2, "more than the Sun's 1.327e20")?;
         finite(&p("j2"), self.j2)?;
         positive(&p("earth_radius_m"), self.earth_radius_m)?;
         if self.a0_m <= self.earth_radius_m {
@@ -338,6 +346,23 @@ impl Thresholds {
         positive("thresholds.attitude_loss_deg", self.attitude_loss_deg)?;
         positive("thresholds.spin_deg", self.spin_deg)?;
         Ok(())
+    }
+}
+
+/// The largest orbit radius `a0_m` (and graveyard raise): 1e12 m, ~7 AU,
+/// far beyond the Earth's sphere of influence (~1e9 m). Radii near 1e100 m
+/// overflowed the gravity terms (r³) into a numerical failure or NaN
+/// steady values.
+pub const MAX_ORBIT_RADIUS_M: f64 = 1e12;
+/// The largest gravitational parameter `mu_m3_s2`: 1e21 m³/s², above the
+/// Sun's (1.327e20).
+pub const MAX_MU_M3_S2: f64 = 1e21;
+
+fn at_most(name: &str, x: f64, max: f64, why: &str) -> Result<(), InputError> {
+    if x <= max {
+        Ok(())
+    } else {
+        Err(InputError::field(name, format!("must be at most {max:e} ({why}), got {x:e}")))
     }
 }
 

@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::control::Control;
-use crate::error::InputError;
+use crate::error::{InputError, Num};
 use crate::params::{Params, Thresholds, Tolerance};
 
 /// When a run stops.
@@ -110,6 +110,11 @@ pub const DEFAULT_DURATION_S: f64 = 3000.0;
 /// Default cap of an `End::Graveyard` run: 30 days.
 pub const DEFAULT_GRAVEYARD_CAP_S: f64 = 30.0 * 86_400.0;
 
+/// The shortest `duration_s`: a microsecond, far above the smallest step
+/// the driver takes (1e-13 s); a 1e-14 s run could not take one step and
+/// failed numerically.
+pub const MIN_DURATION_S: f64 = 1e-6;
+
 impl Scenario {
     /// The time at which the run stops at the latest.
     pub fn t_end_s(&self) -> f64 {
@@ -127,11 +132,20 @@ impl Scenario {
         self.tolerance.validate()?;
         self.control.validate()?;
         if !(self.thrust_n.is_finite() && self.thrust_n >= 0.0) {
-            return Err(InputError::field("thrust_n", format!("must be a finite number ≥ 0, got {}", self.thrust_n)));
+            return Err(InputError::field(
+                "thrust_n",
+                format!("must be a finite number ≥ 0, got {}", Num(self.thrust_n)),
+            ));
         }
         if let Some(d) = self.duration_s {
             if !(d.is_finite() && d > 0.0) {
-                return Err(InputError::field("duration_s", format!("must be positive and finite, got {d}")));
+                return Err(InputError::field("duration_s", format!("must be positive and finite, got {}", Num(d))));
+            }
+            if d < MIN_DURATION_S {
+                return Err(InputError::field(
+                    "duration_s",
+                    format!("must be at least {MIN_DURATION_S:e} s (shorter than the smallest step), got {d:e}"),
+                ));
             }
         }
         // A run that needs more steps than it may take is certain to fail,
@@ -167,7 +181,7 @@ impl Scenario {
                 if !x.is_finite() {
                     return Err(InputError::field(
                         &format!("deviation.{name}[{i}]"),
-                        format!("must be finite, got {x}"),
+                        format!("must be finite, got {}", Num(*x)),
                     ));
                 }
             }
