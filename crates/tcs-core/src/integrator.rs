@@ -72,6 +72,22 @@
 //!   time, where PI holds at 0.29), and about what the PI controller
 //!   gives at rtol 1.35e-8 (S1 4 031, S3 5 902, S4 10 787 steps): fewer
 //!   steps bought with accuracy, not a cheaper step.
+//!
+//!   What sets the step at 1e-8 is the method's own truncation error,
+//!   not the Jacobian, not one component. With the structured Jacobian
+//!   replaced by a dense central-difference one of all 33 columns and a
+//!   dense LU (a throwaway build of commit 787d52d): S1 4 338 → 4 338
+//!   steps (127 → 131 rejected), S2 3 922 → 3 923, S3 6 365 → 6 350, so the
+//!   analytic J misses nothing that costs steps. The error norm's largest
+//!   term (a debug count, not shipped) was the relative velocity ḋ_y in
+//!   2 246 of S1's 4 465 attempts and the node's velocity ṗ in 1 541; in
+//!   S3 ṗ in 5 532 of 6 936; in S2 the target's quaternion q2 in 2 531.
+//!   Weighting ḋ 0.1 in the norm (and ṗ with it) moves the bound to the
+//!   next component: S1 4 100, S2 3 638, S3 5 895 steps (−5 to −7%). And
+//!   the step count follows the order-5 law, tol^(−1/5): at 5e-8, past
+//!   the contract, S1 still takes 3 026 steps (34 runs per core-second
+//!   on the day's machine), 2.6 times the ~1 160 that 100 runs per
+//!   core-second would allow at today's 8.6 µs a step.
 //! - **DOPRI5** (`tolerance.method = "dopri5"`; Dormand & Prince 1980;
 //!   Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.5) with FSAL,
 //!   Shampine's 4th-order continuous extension (Hairer's `contd5`),
