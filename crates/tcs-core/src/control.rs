@@ -386,7 +386,7 @@ enum Piece {
 }
 
 /// A profile resolved into pieces between breakpoints: piece k holds on
-/// [breaks[k − 1], breaks[k]) (breaks[−1] = −∞, breaks[n] = +∞).
+/// `[breaks[k − 1], breaks[k])` (`breaks[−1]` = −∞, `breaks[n]` = +∞).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Schedule {
     pieces: Vec<Piece>,
