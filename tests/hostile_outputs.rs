@@ -1005,6 +1005,29 @@ fn a_stopped_envelope_resumes_from_its_probe_journal() {
     let again = std::fs::read_to_string(part.join("probes.jsonl")).unwrap();
     assert_eq!(again.lines().count(), lines.len(), "the torn line dropped, every probe journaled once");
 
+    // The probabilistic part's runs are journaled too (a killed envelope
+    // had lost them all): cut to 7 runs and a torn eighth, it replays them.
+    let pf = d.join("p.json");
+    std::fs::write(
+        &pf,
+        r#"{"name": "ep", "thrust_n": [0.5], "base": {"duration_s": 30}, "axes": [],
+  "probabilistic": {"campaign": {"name": "epc", "seed": 3, "samples": 6, "thrust_n": [0.5, 2], "base": {"duration_s": 30},
+     "dispersions": {"deviation.rel_velocity_m_s.y": {"normal": {"mean": 0.0, "std": 0.5}}}},
+   "scales": [0.5, 1.0], "target": 0.5}}"#,
+    )
+    .unwrap();
+    let (pfull, ppart) = (d.join("pfull"), d.join("ppart"));
+    expect(&["envelope", &s(&pf), "--out", &s(&pfull), "--quiet"], &d, 0, "");
+    let pj = std::fs::read_to_string(pfull.join("probes.jsonl")).unwrap();
+    let plines: Vec<&str> = pj.lines().collect();
+    assert_eq!(plines.len(), 24, "2 scales × 2 thrust levels × 6 samples, one line each");
+    assert!(plines.iter().all(|l| l.contains(r#""run":{"scale":"#)), "{}", plines[0]);
+    std::fs::create_dir_all(&ppart).unwrap();
+    std::fs::write(ppart.join("probes.jsonl"), plines[..7].join("\n") + "\n" + &plines[7][..20]).unwrap();
+    expect(&["envelope", &s(&pf), "--out", &s(&ppart)], &d, 0, "(7 of them replayed from");
+    assert_eq!(common::read(&pfull.join("envelope.json")), common::read(&ppart.join("envelope.json")));
+    assert_eq!(std::fs::read_to_string(ppart.join("probes.jsonl")).unwrap().lines().count(), 24);
+
     // Another file's journal, and a damaged middle line.
     let other = d.join("other.json");
     std::fs::write(&other, text.replace("\"scan_points\": 5", "\"scan_points\": 6")).unwrap();

@@ -342,7 +342,8 @@ fn probe(base: &Value, thrust: f64, sets: &[(&str, f64)]) -> Probe {
 /// set, the outcome), appended as it completes, so that an envelope stopped
 /// part way loses nothing: run again into the same folder, it replays the
 /// probes it finds (the same outcome, the same envelope.json) and runs only
-/// the others. The probabilistic part's campaigns are not journaled.
+/// the others; so are the runs of the probabilistic part's scaled
+/// campaigns (a line each, with its scale and index).
 pub struct ProbeJournal {
     hash: String,
     /// Each probe's outcome, and whether it came from the file.
@@ -372,6 +373,24 @@ struct ProbeLine {
     sets: Vec<(String, f64)>,
     risks: Option<Risks>,
     failure: Option<String>,
+    /// A run of the probabilistic part (its scale and index in the scaled
+    /// campaign; `sets` then empty); absent for a probe of an axis or plane.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    run: Option<ScaledRun>,
+}
+
+/// Run `index` of the probabilistic part's campaign at `scale`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScaledRun {
+    scale: f64,
+    index: u64,
+}
+
+/// The journal key of a probabilistic run: a namespace no field path can
+/// take (a path has no NUL).
+fn run_key(thrust: f64, r: ScaledRun) -> ProbeKey {
+    (thrust.to_bits(), vec![("\0scale".to_string(), r.scale.to_bits()), ("\0index".to_string(), r.index)])
 }
 
 /// File name of the envelope's journal in its output folder.
@@ -403,8 +422,14 @@ impl ProbeJournal {
                                 crate::runner::short_hash(&env.hash)
                             ));
                         }
-                        let sets: Vec<(&str, f64)> = l.sets.iter().map(|(p, x)| (p.as_str(), *x)).collect();
-                        done.insert(probe_key(l.thrust_n, &sets), (Probe { risks: l.risks, failure: l.failure }, true));
+                        let key = match l.run {
+                            Some(r) => run_key(l.thrust_n, r),
+                            None => {
+                                let sets: Vec<(&str, f64)> = l.sets.iter().map(|(p, x)| (p.as_str(), *x)).collect();
+                                probe_key(l.thrust_n, &sets)
+                            }
+                        };
+                        done.insert(key, (Probe { risks: l.risks, failure: l.failure }, true));
                         good_len += line.bytes.len() as u64;
                     }
                     _ => {
@@ -433,20 +458,38 @@ impl ProbeJournal {
     /// The probe's outcome from the journal, or run and journaled (a
     /// failure to append is kept in `error`; the outcome is returned).
     fn probe(&self, base: &Value, thrust: f64, sets: &[(&str, f64)]) -> Probe {
-        let key = probe_key(thrust, sets);
+        let line_sets = sets.iter().map(|(k, x)| (k.to_string(), *x)).collect();
+        self.journaled(probe_key(thrust, sets), thrust, line_sets, None, || probe(base, thrust, sets))
+    }
+
+    /// Run `r` of the probabilistic part at `thrust`, from the journal or
+    /// made by `make` and journaled.
+    fn scaled_run(&self, thrust: f64, r: ScaledRun, make: impl FnOnce() -> Probe) -> Probe {
+        self.journaled(run_key(thrust, r), thrust, Vec::new(), Some(r), make)
+    }
+
+    fn journaled(
+        &self,
+        key: ProbeKey,
+        thrust: f64,
+        sets: Vec<(String, f64)>,
+        run: Option<ScaledRun>,
+        make: impl FnOnce() -> Probe,
+    ) -> Probe {
         if let Some((p, from_file)) = self.done.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
             if *from_file {
                 self.replayed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             }
             return p.clone();
         }
-        let p = probe(base, thrust, sets);
+        let p = make();
         let line = ProbeLine {
             hash: self.hash.clone(),
             thrust_n: thrust,
-            sets: sets.iter().map(|(k, x)| (k.to_string(), *x)).collect(),
+            sets,
             risks: p.risks,
             failure: p.failure.clone(),
+            run,
         };
         let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|mut text| {
             use std::io::Write;
@@ -852,28 +895,36 @@ pub fn run(env: &Envelope, on_probe: &(dyn Fn() + Sync), journal: Option<&ProbeJ
             .collect();
         let runs_per: Vec<Vec<Vec<bool>>> = campaigns
             .iter()
-            .map(|(_, c)| {
+            .map(|(scale, c)| {
                 let sampler = crate::sampling::Sampler::new(c);
-                let recs: Vec<crate::record::RunRecord> = (0..c.total_runs())
+                // Each run's verdict: unsafe for `crit`, a failed run unsafe too.
+                let make = |i: u64| {
+                    let r = crate::record::execute(&sampler, i, false);
+                    match r.status {
+                        crate::record::Status::Ok => Probe { risks: Some(r.risks), failure: None },
+                        _ => Probe { risks: None, failure: Some(r.message.unwrap_or_else(|| "failed".into())) },
+                    }
+                };
+                let unsafe_runs: Vec<bool> = (0..c.total_runs())
                     .into_par_iter()
                     .map(|i| {
-                        let r = crate::record::execute(&sampler, i, false);
+                        let p = match journal {
+                            Some(j) => {
+                                let thrust = c.file.thrust_n[(i / c.samples) as usize];
+                                j.scaled_run(thrust, ScaledRun { scale: *scale, index: i }, || make(i))
+                            }
+                            None => make(i),
+                        };
                         on_probe();
-                        r
+                        p.unsafe_for(crit)
                     })
                     .collect();
-                total_runs += recs.len() as u64;
-                c.file
-                    .thrust_n
-                    .iter()
-                    .enumerate()
-                    .map(|(ti, _)| {
-                        recs.iter()
-                            .filter(|r| (r.index / c.samples) as usize == ti)
-                            .map(|r| match r.status {
-                                crate::record::Status::Ok => r.risks.any_in(crit),
-                                _ => true,
-                            })
+                total_runs += unsafe_runs.len() as u64;
+                (0..c.file.thrust_n.len())
+                    .map(|ti| {
+                        (0..c.total_runs())
+                            .filter(|i| (i / c.samples) as usize == ti)
+                            .map(|i| unsafe_runs[i as usize])
                             .collect()
                     })
                     .collect()
