@@ -72,7 +72,8 @@ pub fn envelope(
             }
         }
     };
-    let journal = envelope::ProbeJournal::open(&out.join(envelope::PROBES), &env).map_err(BadInput)?;
+    let journal =
+        envelope::ProbeJournal::open(&out.join(envelope::PROBES), &env).map_err(crate::campaign_cmd::runner_error)?;
     let report = pool.install(|| envelope::run(&env, &on_probe, Some(&journal)));
     if show {
         eprint!("\r\x1b[K");

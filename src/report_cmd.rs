@@ -446,28 +446,41 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     let journal = dir.join("runs.jsonl");
     let mut records: Vec<Value> = Vec::new();
     let mut journal_note = String::new();
-    match fsio::read_own(&journal, MAX_OUTPUT_READ_BYTES) {
+    match fsio::JournalLines::open(&journal) {
         Ok(None) => {
             journal_note = format!(
                 "{}: missing: no margin distributions and no runs to look at (they come from the journal).",
                 journal.display()
             )
         }
-        Err(e) if e.is_bad_input() => return Err(BadInput(e.to_string()).into()),
-        Err(e) => return Err(crate::exit::Io(e.to_string()).into()),
-        Ok(Some(bytes)) => {
-            let text = String::from_utf8_lossy(&bytes);
-            let lines: Vec<&str> = text.lines().collect();
+        Err(e) => return Err(crate::input::fs_error(e)),
+        Ok(Some(mut lines)) => {
             let mut seen = std::collections::BTreeSet::new();
-            for (k, l) in lines.iter().enumerate() {
-                let Ok(r) = serde_json::from_str::<Value>(l) else {
-                    if k + 1 == lines.len() {
-                        continue; // a torn last write
+            // The records are held in memory: as many as the journal's
+            // first MAX_OUTPUT_READ_BYTES make.
+            let mut read = 0u64;
+            while let Some(line) = lines.next_line().map_err(crate::input::fs_error)? {
+                let no = line.no;
+                read += line.bytes.len() as u64;
+                if read > MAX_OUTPUT_READ_BYTES {
+                    return Err(BadInput(format!(
+                        "{}: larger than the limit of {MAX_OUTPUT_READ_BYTES} bytes",
+                        journal.display()
+                    ))
+                    .into());
+                }
+                if line.is_blank() {
+                    continue;
+                }
+                let parsed = if line.complete { serde_json::from_slice::<Value>(line.bytes).ok() } else { None };
+                let Some(r) = parsed else {
+                    if !line.complete || lines.rest_is_blank().map_err(crate::input::fs_error)? {
+                        break; // a torn last write
                     }
-                    return Err(BadInput(format!("{}:{}: not a run record", journal.display(), k + 1)).into());
+                    return Err(BadInput(format!("{}:{no}: not a run record", journal.display())).into());
                 };
                 let Some(i) = r["index"].as_u64() else {
-                    return Err(BadInput(format!("{}:{}: a record without an index", journal.display(), k + 1)).into());
+                    return Err(BadInput(format!("{}:{no}: a record without an index", journal.display())).into());
                 };
                 if !seen.insert(i) {
                     continue;

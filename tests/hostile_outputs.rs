@@ -1075,6 +1075,7 @@ fn an_endless_journal_line_is_refused_by_every_reader() {
     expect(&["campaign", "run", &s(&f), "--out", &s(&out), "--resume", "--quiet"], d, 2, &what);
     expect(&["campaign", "export", &s(&out), "--format", "csv", "--out", &s(&d.join("t.csv"))], d, 2, &what);
     expect(&["campaign", "rank", &s(&out)], d, 2, &what);
+    expect(&["report", &s(&out)], d, 2, &what);
     // Nothing computed is lost: the journal is as it was.
     assert_eq!(std::fs::metadata(&journal).unwrap().len(), len + (64 << 20) + 1);
     assert!(std::fs::read(&journal).unwrap().starts_with(text.as_bytes()));

@@ -10,6 +10,10 @@ import json, os
 ROOT = os.path.dirname(os.path.abspath(__file__))
 INP = os.path.join(ROOT, "inputs")
 cases = []
+# Every input is written anew: no file of an earlier numbering stays.
+for old in os.listdir(INP):
+    if old.endswith(".json"):
+        os.remove(os.path.join(INP, old))
 
 def case(name, text, cmd, code, frag):
     fn = f"{len(cases):03d}-{name}.json"
@@ -342,6 +346,9 @@ case("scenario-duration-below-a-step", json.dumps({"duration_s": 1e-14}), SIM, 2
      "duration_s: must be at least 1e-6 s (shorter than the smallest step), got 1e-14")
 case("scenario-orbit-radius-huge", json.dumps({"duration_s": 20, "params": {"a0_m": 1e300}}), SIM, 2,
      "params.a0_m: must be at most 1e12 (beyond any orbit about a planet), got 1e300")
+case("scenario-table-factor-huge",
+     json.dumps({"control": {"thrust_profile": {"kind": "table", "points": [{"t_s": 0, "factor": 0}, {"t_s": 0.5, "factor": 1e308}]}}}),
+     SIM, 2, "control.thrust_profile.points[1].factor: must be in [0, 1e6], got 1e308")
 case("scenario-mu-huge", json.dumps({"duration_s": 20, "params": {"mu_m3_s2": 1e300}}), SIM, 2,
      "params.mu_m3_s2: must be at most 1e21")
 case("bench-rtol-beyond-doubles", "{}", "bench --quick --rtol 1e-300", 2,

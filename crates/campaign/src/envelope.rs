@@ -393,6 +393,11 @@ fn run_key(thrust: f64, r: ScaledRun) -> ProbeKey {
     (thrust.to_bits(), vec![("\0scale".to_string(), r.scale.to_bits()), ("\0index".to_string(), r.index)])
 }
 
+/// Lines of an envelope journal read back at most: an envelope's coarse
+/// scans, its bisections and its probabilistic runs are each limited to
+/// [`MAX_RUNS`] (a planted file of more lines is not this envelope's).
+const MAX_JOURNAL_LINES: u64 = 3 * MAX_RUNS;
+
 /// File name of the envelope's journal in its output folder.
 pub const PROBES: &str = "probes.jsonl";
 
@@ -400,27 +405,31 @@ impl ProbeJournal {
     /// Opens (or starts) `path` for envelope `env`. A torn last line (a
     /// write cut off) is dropped; a damaged line before it, or a probe of
     /// another envelope file, is an error naming the line.
-    pub fn open(path: &std::path::Path, env: &Envelope) -> Result<Self, String> {
+    pub fn open(path: &std::path::Path, env: &Envelope) -> Result<Self, crate::runner::RunnerError> {
+        use crate::runner::RunnerError::{Conflict, Io};
         let mut done = std::collections::HashMap::new();
         let mut good_len = 0u64;
         let mut torn = false;
-        if let Some(mut lines) = crate::fsio::JournalLines::open(path).map_err(|e| e.to_string())? {
+        if let Some(mut lines) = crate::fsio::JournalLines::open(path)? {
             // Bounded like every journal (fsio::MAX_LINE_BYTES a line), and
             // in its count: a planted file cannot exhaust memory.
-            while let Some(line) = lines.next_line().map_err(|e| e.to_string())? {
+            while let Some(line) = lines.next_line()? {
                 let no = line.no;
-                if no > MAX_RUNS {
-                    return Err(format!("{}:{no}: beyond {MAX_RUNS} probes: not an envelope journal", path.display()));
+                if no > MAX_JOURNAL_LINES {
+                    return Err(Conflict(format!(
+                        "{}:{no}: beyond {MAX_JOURNAL_LINES} probes: not an envelope journal",
+                        path.display()
+                    )));
                 }
                 match serde_json::from_slice::<ProbeLine>(line.bytes) {
                     Ok(l) if line.complete => {
                         if l.hash != env.hash {
-                            return Err(format!(
+                            return Err(Conflict(format!(
                                 "{}:{no}: a probe of another envelope file (hash {}, this file {}): choose another --out",
                                 path.display(),
                                 crate::runner::short_hash(&l.hash),
                                 crate::runner::short_hash(&env.hash)
-                            ));
+                            )));
                         }
                         let key = match l.run {
                             Some(r) => run_key(l.thrust_n, r),
@@ -433,18 +442,18 @@ impl ProbeJournal {
                         good_len += line.bytes.len() as u64;
                     }
                     _ => {
-                        if lines.rest_is_blank().map_err(|e| e.to_string())? {
+                        if lines.rest_is_blank()? {
                             torn = true;
                             break;
                         }
-                        return Err(format!("{}:{no}: not an envelope probe", path.display()));
+                        return Err(Conflict(format!("{}:{no}: not an envelope probe", path.display())));
                     }
                 }
             }
         }
-        let file = crate::fsio::open_append(path).map_err(|e| e.to_string())?;
+        let file = crate::fsio::open_append(path)?;
         if torn {
-            file.set_len(good_len).map_err(|e| format!("{}: {e}", path.display()))?;
+            file.set_len(good_len).map_err(|e| Io { path: path.to_path_buf(), source: e })?;
         }
         Ok(Self {
             hash: env.hash.clone(),
@@ -476,11 +485,17 @@ impl ProbeJournal {
         run: Option<ScaledRun>,
         make: impl FnOnce() -> Probe,
     ) -> Probe {
-        if let Some((p, from_file)) = self.done.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
-            if *from_file {
-                self.replayed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        {
+            let mut done = self.done.lock().unwrap_or_else(|e| e.into_inner());
+            // A probabilistic run is asked for once: its entry is dropped
+            // when replayed, so memory does not grow with the scales' runs.
+            let hit = if run.is_some() { done.remove(&key) } else { done.get(&key).cloned() };
+            if let Some((p, from_file)) = hit {
+                if from_file {
+                    self.replayed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+                return p;
             }
-            return p.clone();
         }
         let p = make();
         let line = ProbeLine {
@@ -500,7 +515,9 @@ impl ProbeJournal {
         if let Err(e) = written {
             self.error.lock().unwrap_or_else(|e| e.into_inner()).get_or_insert(format!("{PROBES}: {e}"));
         }
-        self.done.lock().unwrap_or_else(|e| e.into_inner()).insert(key, (p.clone(), false));
+        if run.is_none() {
+            self.done.lock().unwrap_or_else(|e| e.into_inner()).insert(key, (p.clone(), false));
+        }
         p
     }
 }

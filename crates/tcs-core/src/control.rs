@@ -192,6 +192,10 @@ fn positive(field: &str, x: f64) -> Result<(), InputError> {
     }
 }
 
+/// The largest factor of a thrust table (a multiple of `thrust_n`): with
+/// it, a slope between two points overflows only over a subnormal span.
+pub const MAX_TABLE_FACTOR: f64 = 1e6;
+
 /// At most this many points in a thrust table.
 pub const MAX_TABLE_POINTS: usize = 10_000;
 
@@ -213,10 +217,10 @@ impl Control {
                             format!("must be finite and ≥ 0, got {}", Num(p.t_s)),
                         ));
                     }
-                    if !(p.factor.is_finite() && p.factor >= 0.0) {
+                    if !(p.factor.is_finite() && (0.0..=MAX_TABLE_FACTOR).contains(&p.factor)) {
                         return Err(bad(
                             &format!("{f}[{i}].factor"),
-                            format!("must be finite and ≥ 0, got {}", Num(p.factor)),
+                            format!("must be in [0, {MAX_TABLE_FACTOR:e}], got {}", Num(p.factor)),
                         ));
                     }
                     if i > 0 && p.t_s <= points[i - 1].t_s {
@@ -396,9 +400,10 @@ pub struct Schedule {
 impl Schedule {
     /// The schedule of `profile` for the tow with parameters `p`.
     pub fn new(profile: &ThrustProfile, p: &Params) -> Self {
-        // A slope over a subnormal span (a 5e-324 s ramp) overflows to ∞, and
-        // ∞·0 at the piece's start is NaN: the slope is held finite (such a
-        // piece is shorter than any step and passed over like a jump).
+        // A slope over a subnormal span (a 5e-324 s ramp; with factors of at
+        // most MAX_TABLE_FACTOR the only way to overflow) is ∞, and ∞·0 at
+        // the piece's start is NaN: the slope is held finite (such a piece is
+        // shorter than any step and passed over like a jump).
         let lin = |a, b: f64| Piece::Linear { a, b: b.clamp(-f64::MAX, f64::MAX) };
         match profile {
             ThrustProfile::Constant => Self { pieces: vec![lin(1.0, 0.0)], breaks: vec![] },
