@@ -393,9 +393,10 @@ fn run_key(thrust: f64, r: ScaledRun) -> ProbeKey {
     (thrust.to_bits(), vec![("\0scale".to_string(), r.scale.to_bits()), ("\0index".to_string(), r.index)])
 }
 
-/// Lines of an envelope journal read back at most: an envelope's coarse
-/// scans, its bisections and its probabilistic runs are each limited to
-/// [`MAX_RUNS`] (a planted file of more lines is not this envelope's).
+/// Lines of an envelope journal read back at most (each line is held in
+/// memory): its coarse scans and its probabilistic runs are each limited
+/// to [`MAX_RUNS`], and the bisections of the switches found (at most
+/// [`MAX_BISECTIONS`] probes each, ~20 in practice) add a share of that.
 const MAX_JOURNAL_LINES: u64 = 3 * MAX_RUNS;
 
 /// File name of the envelope's journal in its output folder.
