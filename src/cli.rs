@@ -227,7 +227,9 @@ pub enum CampaignCommand {
         /// Slurm time limit per task, e.g. 01:00:00.
         #[arg(long)]
         time: Option<String>,
-        #[arg(long, default_value_t = 1)]
+        /// CPUs per task (each task runs `--threads` of them): 1 to 4096,
+        /// what `campaign run --threads` takes.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=4096))]
         cpus_per_task: u32,
         /// Submit with sbatch.
         #[arg(long)]

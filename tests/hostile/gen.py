@@ -353,6 +353,16 @@ case("scenario-mu-huge", json.dumps({"duration_s": 20, "params": {"mu_m3_s2": 1e
      "params.mu_m3_s2: must be at most 1e21")
 case("bench-rtol-beyond-doubles", "{}", "bench --quick --rtol 1e-300", 2,
      "--rtol: must be in [1e-12, 0.1] (the tight reference runs 1000× tighter), got 1e-300")
+# Found by the second hunt: a tolerance of 1 ran (exit 0) to a false
+# rupture; a Slurm job that its own `campaign run --threads` refuses.
+case("scenario-rtol-one", json.dumps({"duration_s": 100, "tolerance": {"rtol": 1, "atol": 1}}), SIM, 2,
+     "tolerance.rtol: must be at most 0.1 (the error of a step would be of the state's own size), got 1")
+case("variant-atol-huge", camp(variants=[{"name": "a", "overrides": {}}, {"name": "b", "overrides": {"tolerance.atol": 1e300}}]),
+     RUN, 2, "(tolerance.atol): must be at most 0.1 (the error of a step would be of the state's own size), got 1e300")
+case("slurm-cpus-per-task-zero", camp(), SLURM + " --cpus-per-task 0", 2, "--cpus-per-task")
+case("slurm-cpus-per-task-huge", camp(), SLURM + " --cpus-per-task 4294967295", 2, "--cpus-per-task")
+case("simulate-sample-every-shown-short", "{}", SIM + " --sample-every=-1e300", 2,
+     "--sample-every: must be a positive number of seconds, got -1e300")
 case("scenario-number-shown-short", json.dumps({"params": {"node_mass_kg": -1e300}}), SIM, 2,
      "params.node_mass_kg: must be a positive finite number, got -1e300")
 

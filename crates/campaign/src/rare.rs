@@ -127,7 +127,7 @@ impl SubsetOptions {
     pub fn chains(&self) -> Result<(usize, usize), String> {
         let n = self.samples_per_level;
         if !(self.p0 > 0.0 && self.p0 < 1.0) {
-            return Err(format!("p0 must be in (0, 1), got {}", self.p0));
+            return Err(format!("p0 must be in (0, 1), got {}", tcs_core::Num(self.p0)));
         }
         let nc = (self.p0 * n as f64).round() as usize;
         if nc == 0 || n % nc != 0 || nc == n {
@@ -136,7 +136,7 @@ impl SubsetOptions {
             ));
         }
         if !(self.proposal_std.is_finite() && self.proposal_std > 0.0) {
-            return Err(format!("proposal_std must be > 0, got {}", self.proposal_std));
+            return Err(format!("proposal_std must be > 0, got {}", tcs_core::Num(self.proposal_std)));
         }
         if self.max_levels == 0 {
             return Err("max_levels must be at least 1".into());
@@ -484,10 +484,10 @@ pub fn design_point(
     tol: f64,
 ) -> Result<(Vec<f64>, f64, u64), String> {
     if !(fd_step.is_finite() && fd_step > 0.0) {
-        return Err(format!("fd_step must be > 0, got {fd_step}"));
+        return Err(format!("fd_step must be > 0, got {}", tcs_core::Num(fd_step)));
     }
     if !(max_step.is_finite() && max_step > 0.0) {
-        return Err(format!("max_step must be > 0, got {max_step}"));
+        return Err(format!("max_step must be > 0, got {}", tcs_core::Num(max_step)));
     }
     let mut u = vec![0.0; dim];
     let mut evals = 0u64;

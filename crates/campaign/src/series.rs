@@ -74,7 +74,7 @@ pub fn row(o: &Observables) -> [f64; 26] {
 /// message names the option as `name` (`--sample-every`, `sample_every`).
 pub fn check_sample_every(name: &str, sample_every_s: f64, duration_s: f64) -> Result<(), String> {
     if !(sample_every_s.is_finite() && sample_every_s > 0.0) {
-        return Err(format!("{name}: must be a positive number of seconds, got {sample_every_s}"));
+        return Err(format!("{name}: must be a positive number of seconds, got {}", tcs_core::Num(sample_every_s)));
     }
     let rows = duration_s / sample_every_s;
     if rows.is_nan() || rows > MAX_SERIES_SAMPLES {

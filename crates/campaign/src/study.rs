@@ -302,13 +302,13 @@ impl Study {
                 ));
             }
             if !(i.fd_step.is_finite() && i.fd_step > 0.0 && i.fd_step < 1.0) {
-                return Err(err("rare.importance.fd_step", format!("in (0, 1), got {}", i.fd_step)));
+                return Err(err("rare.importance.fd_step", format!("in (0, 1), got {}", tcs_core::Num(i.fd_step))));
             }
             if !(i.tol.is_finite() && i.tol > 0.0 && i.tol < 1.0) {
-                return Err(err("rare.importance.tol", format!("in (0, 1), got {}", i.tol)));
+                return Err(err("rare.importance.tol", format!("in (0, 1), got {}", tcs_core::Num(i.tol))));
             }
             if !(i.max_step.is_finite() && i.max_step > 0.0 && i.max_step <= 10.0) {
-                return Err(err("rare.importance.max_step", format!("in (0, 10], got {}", i.max_step)));
+                return Err(err("rare.importance.max_step", format!("in (0, 10], got {}", tcs_core::Num(i.max_step))));
             }
             let form = i.max_iter as u128 * (2 * d as u128 + 24) + 1;
             runs_limit((i.samples as u128 + form) * levels, "rare.importance")?;

@@ -19,18 +19,21 @@ impl InputError {
 }
 
 /// A number as a message shows it: as written for ordinary magnitudes
-/// (`0.5`, `3000`), in exponent form beyond them (`1e300`, `5e-324`), where
-/// `{}` of an f64 prints every one of 300 digits.
+/// (`0.5`, `3000`, from 1e-5 to below 1e9), in exponent form beyond them
+/// (`1e12`, `1e300`, `5e-324`), where `{}` of an f64 prints every one of
+/// 300 digits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Num(pub f64);
 
 impl std::fmt::Display for Num {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let a = self.0.abs();
-        if a.is_finite() && a != 0.0 && !(1e-5..1e16).contains(&a) {
-            write!(f, "{:e}", self.0)
-        } else {
-            write!(f, "{}", self.0)
+        let exponent = a.is_finite() && a != 0.0 && !(1e-5..1e9).contains(&a);
+        match (exponent, f.precision()) {
+            (true, Some(p)) => write!(f, "{:.*e}", p, self.0),
+            (true, None) => write!(f, "{:e}", self.0),
+            (false, Some(p)) => write!(f, "{:.*}", p, self.0),
+            (false, None) => write!(f, "{}", self.0),
         }
     }
 }
@@ -42,13 +45,13 @@ mod tests {
     #[test]
     fn numbers_in_messages_stay_short() {
         let shown: Vec<String> =
-            [0.5, 3000.0, -2.25, 0.0, 1e300, -1e308, 5e-324, 1e-6, 1e16, f64::NAN, f64::INFINITY, 123456.0]
+            [0.5, 3000.0, -2.25, 0.0, 1e300, -1e308, 5e-324, 1e-6, 1e12, f64::NAN, f64::INFINITY, 123456.0]
                 .iter()
                 .map(|x| Num(*x).to_string())
                 .collect();
         assert_eq!(
             shown,
-            ["0.5", "3000", "-2.25", "0", "1e300", "-1e308", "5e-324", "1e-6", "1e16", "NaN", "inf", "123456"]
+            ["0.5", "3000", "-2.25", "0", "1e300", "-1e308", "5e-324", "1e-6", "1e12", "NaN", "inf", "123456"]
         );
     }
 }

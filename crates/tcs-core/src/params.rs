@@ -260,7 +260,8 @@ impl Params {
                 &p("a0_m"),
                 format!(
                     "the orbit radius {} m must exceed earth_radius_m = {} m (an orbit inside the Earth)",
-                    self.a0_m, self.earth_radius_m
+                    Num(self.a0_m),
+                    Num(self.earth_radius_m)
                 ),
             ));
         }
@@ -299,8 +300,8 @@ impl Params {
                     format!(
                         "lies {:.3} m off the target's y axis, beyond the bridle length {} m: \
                          the node cannot sit on the y axis with this bridle at natural length",
-                        lateral2.sqrt(),
-                        self.bridle_length_m
+                        Num(lateral2.sqrt()),
+                        Num(self.bridle_length_m)
                     ),
                 ));
             }
@@ -334,7 +335,8 @@ impl Thresholds {
                 "thresholds.slack_depth_m",
                 format!(
                     "must be ≥ slack_margin_m = {} m (an episode starts there), got {}",
-                    self.slack_margin_m, self.slack_depth_m
+                    Num(self.slack_margin_m),
+                    Num(self.slack_depth_m)
                 ),
             ));
         }
@@ -354,6 +356,10 @@ impl Thresholds {
 /// overflowed the gravity terms (r³) into a numerical failure or NaN
 /// steady values.
 pub const MAX_ORBIT_RADIUS_M: f64 = 1e12;
+/// The loosest `tolerance.rtol` and `atol`. (What a loose tolerance buys
+/// is rough: the accuracy contract holds at the default 1e-8.)
+pub const MAX_TOLERANCE: f64 = 0.1;
+
 /// The largest gravitational parameter `mu_m3_s2`: 1e21 m³/s², above the
 /// Sun's (1.327e20).
 pub const MAX_MU_M3_S2: f64 = 1e21;
@@ -362,7 +368,7 @@ fn at_most(name: &str, x: f64, max: f64, why: &str) -> Result<(), InputError> {
     if x <= max {
         Ok(())
     } else {
-        Err(InputError::field(name, format!("must be at most {max:e} ({why}), got {x:e}")))
+        Err(InputError::field(name, format!("must be at most {} ({why}), got {}", Num(max), Num(x))))
     }
 }
 
@@ -374,6 +380,10 @@ impl Tolerance {
     pub fn validate(&self) -> Result<(), InputError> {
         positive("tolerance.rtol", self.rtol)?;
         non_negative("tolerance.atol", self.atol)?;
+        // Looser than 0.1 a step's error is of the size of the state: rtol =
+        // atol = 1 gave a rupture at 34 s where the run has no risk.
+        at_most("tolerance.rtol", self.rtol, MAX_TOLERANCE, "the error of a step would be of the state's own size")?;
+        at_most("tolerance.atol", self.atol, MAX_TOLERANCE, "the error of a step would be of the state's own size")?;
         if self.rtol == 0.0 && self.atol == 0.0 {
             return Err(InputError::field("tolerance", "rtol and atol cannot both be zero"));
         }

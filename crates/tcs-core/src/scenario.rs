@@ -191,7 +191,8 @@ impl Scenario {
                 "deviation.tether_elongation_m",
                 format!(
                     "{} m would make the tether length non-positive (natural length {} m)",
-                    dv.tether_elongation_m, self.params.tether_length_m
+                    Num(dv.tether_elongation_m),
+                    Num(self.params.tether_length_m)
                 ),
             ));
         }
