@@ -158,6 +158,7 @@ fn simulation(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Fig
     // there (with "after_rupture": "cut" a rupture does not end it).
     let cut = scenario["after_rupture"].as_str() == Some("cut");
     let t_all = col("t_s")?;
+    check_series_times(t_all, metrics["final"]["t_s"].as_f64(), &path)?;
     let t_end = mission_end(&metrics, cut).unwrap_or(f64::INFINITY);
     let keep = t_all.iter().take_while(|t| **t <= t_end).count().max(1.min(t_all.len()));
     let t: Vec<f64> = t_all[..keep].to_vec();
@@ -347,6 +348,32 @@ fn near_thresholds(series: &[crate::plots::Series], thr: Vec<(String, f64)>) -> 
         near[0].0 = named;
     }
     (near, String::new())
+}
+
+/// A time series is the whole run's: its times finite and increasing, and
+/// its last row within one sample interval of the run's end (`final.t_s`
+/// of metrics.json). A file cut at a line end (or holding the header
+/// alone) had been drawn as if the run ended there.
+fn check_series_times(t: &[f64], t_final: Option<f64>, path: &Path) -> anyhow::Result<()> {
+    let bad = |m: String| BadInput(format!("{}: {m}: not a complete tcs timeseries", path.display()));
+    if t.is_empty() {
+        return Err(bad("no rows".into()).into());
+    }
+    if let Some(k) = (0..t.len()).find(|&k| !t[k].is_finite() || (k > 0 && t[k] <= t[k - 1])) {
+        return Err(bad(format!("line {}: t_s = {} does not follow the row before", k + 2, tcs_core::Num(t[k]))).into());
+    }
+    if let (Some(tf), true) = (t_final, t.len() >= 2) {
+        let (last, dt) = (t[t.len() - 1], t[1] - t[0]);
+        if last < tf - dt * (1.0 + 1e-9) {
+            return Err(bad(format!(
+                "it ends at {} s, the run at {} s (metrics.json): cut short",
+                tcs_core::Num(last),
+                tcs_core::Num(tf)
+            ))
+            .into());
+        }
+    }
+    Ok(())
 }
 
 /// The columns of a timeseries.csv: the header of `tcs simulate`, every row

@@ -354,6 +354,33 @@ fn report_refuses_partial_simulation_outputs() {
             }),
             "the last line is cut",
         ),
+        // Cut at a line end, the header alone, a row out of time order: drawn
+        // as if the run ended there (found by the second hunt).
+        (
+            "t-cut-at-a-line-end",
+            Box::new(move |o: &Path| {
+                let t = std::fs::read_to_string(ts(o)).unwrap();
+                let keep: Vec<&str> = t.lines().take(11).collect();
+                std::fs::write(ts(o), keep.join("\n") + "\n").unwrap();
+            }),
+            "it ends at 9 s, the run at 20 s (metrics.json): cut short",
+        ),
+        (
+            "t-header-alone",
+            Box::new(move |o: &Path| {
+                let t = std::fs::read_to_string(ts(o)).unwrap();
+                std::fs::write(ts(o), t.lines().next().unwrap().to_string() + "\n").unwrap();
+            }),
+            "timeseries.csv: no rows",
+        ),
+        (
+            "t-out-of-order",
+            Box::new(move |o: &Path| {
+                let t = std::fs::read_to_string(ts(o)).unwrap();
+                std::fs::write(ts(o), t.replacen("\n5,", "\n1e308,", 1)).unwrap();
+            }),
+            "line 8: t_s = 6 does not follow the row before",
+        ),
         (
             "t-short-row",
             Box::new(move |o: &Path| {
@@ -529,6 +556,13 @@ fn merge_refuses_foreign_and_damaged_shards_and_never_leaves_a_complete_manifest
         let a: Vec<&str> = a.iter().map(String::as_str).collect();
         expect(&a, &d, 0, "");
     }
+    // Into one of its own shards: refused, the shard left as it was (it had
+    // become the whole campaign, no longer mergeable or resumable; found by
+    // the second hostile-input hunt).
+    let shard1 = sh.join("shard-1-of-2");
+    let before = std::fs::read(shard1.join("runs.jsonl")).unwrap();
+    expect(&["campaign", "merge", &s(&sh), "--out", &s(&shard1)], &d, 2, "is the shard folder");
+    assert_eq!(std::fs::read(shard1.join("runs.jsonl")).unwrap(), before);
     let merged = d.join("merged");
     expect(&["campaign", "merge", &s(&sh), "--out", &s(&merged)], &d, 0, "every index once");
     assert_eq!(

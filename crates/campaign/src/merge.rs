@@ -102,12 +102,28 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
     if shards.is_empty() {
         return Err(MergeError::NotComparable("no shard folders given".into()));
     }
+
     let mut manifests = Vec::new();
     for d in &shards {
         let m = Manifest::read(d)?.ok_or_else(|| {
             MergeError::NotComparable(format!("{}: no {MANIFEST}: not a campaign output folder", d.display()))
         })?;
         manifests.push(m);
+    }
+    // Merging into one of its own shards would replace that shard's journal
+    // and manifest with the whole campaign's: the shard could no longer be
+    // merged again or resumed. (A whole campaign's folder merged into
+    // itself is rewritten as it is.)
+    if let Ok(o) = fs::canonicalize(out) {
+        let own =
+            shards.iter().zip(&manifests).find(|(d, m)| m.shard.is_some() && fs::canonicalize(d).is_ok_and(|d| d == o));
+        if let Some((d, _)) = own {
+            return Err(MergeError::NotComparable(format!(
+                "--out {}: is the shard folder {} being merged: choose another --out",
+                out.display(),
+                d.display()
+            )));
+        }
     }
     let first = &shards[0];
     let copy = first.join(CAMPAIGN_COPY);
