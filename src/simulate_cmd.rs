@@ -157,7 +157,38 @@ fn write_row(w: &mut impl Write, o: &Observables) -> std::io::Result<()> {
     w.write_all(b"\n")
 }
 
+/// `-0.000` → `0.000` (and `-0.000e0` → `0.000e0`): a value that rounds
+/// to zero shows no sign in the summary; other text is left as it is.
+fn unsign_zeros(line: &str) -> String {
+    let b = line.as_bytes();
+    let mut out = String::with_capacity(line.len());
+    let mut i = 0;
+    while i < b.len() {
+        let starts_number = b[i] == b'-'
+            && b.get(i + 1).is_some_and(u8::is_ascii_digit)
+            && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'.'));
+        if starts_number {
+            let mut j = i + 1;
+            while j < b.len() && (b[j].is_ascii_digit() || b[j] == b'.') {
+                j += 1;
+            }
+            if b[i + 1..j].iter().all(|c| *c == b'0' || *c == b'.') {
+                i += 1; // drop the sign of a zero mantissa
+                continue;
+            }
+        }
+        let ch = line[i..].chars().next().expect("a char at a boundary");
+        out.push(ch);
+        i += ch.len_utf8();
+    }
+    out
+}
+
 fn print_summary(s: &Scenario, m: &Metrics, path: &Path) {
+    // Every line of the summary without signed zeros.
+    macro_rules! println {
+        ($($a:tt)*) => { std::println!("{}", unsign_zeros(&format!($($a)*))) };
+    }
     println!(
         "{}  (F = {} N, t = {:.1} s, ended by {})",
         s.name.as_deref().unwrap_or(&path.display().to_string()),
@@ -216,4 +247,18 @@ fn print_summary(s: &Scenario, m: &Metrics, path: &Path) {
         "solver: {} steps, {} rejected, {} rhs evaluations, {} cable switches",
         m.solver.steps, m.solver.rejected, m.solver.rhs_evaluations, m.solver.mode_switches
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::unsign_zeros;
+
+    #[test]
+    fn rounded_zeros_lose_their_sign_and_nothing_else_changes() {
+        assert_eq!(
+            unsign_zeros("theta -0.000 .. 0.000 deg, phi -0.000 .. -1.500, deepest -0.000e0 m, e = -1.2e-5, x-0.0"),
+            "theta 0.000 .. 0.000 deg, phi 0.000 .. -1.500, deepest 0.000e0 m, e = -1.2e-5, x-0.0"
+        );
+        assert_eq!(unsign_zeros("Case 1: ψ −0.0 ok"), "Case 1: ψ −0.0 ok");
+    }
 }
