@@ -301,9 +301,11 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             if let Some(r) = rtol {
                 // The tight reference runs 1000× tighter: below 1e-15 doubles
                 // cannot resolve a step, and every run failed (exit 3).
-                if !(r.is_finite() && (1e-12..=0.1).contains(&r)) {
+                let max = tcs_core::params::MAX_TOLERANCE;
+                if !(r.is_finite() && (1e-12..=max).contains(&r)) {
                     return Err(crate::exit::BadInput(format!(
-                        "--rtol: must be in [1e-12, 0.1] (the tight reference runs 1000× tighter), got {}",
+                        "--rtol: must be in [1e-12, {}] (the tight reference runs 1000× tighter), got {}",
+                        tcs_core::Num(max),
                         tcs_core::Num(r)
                     ))
                     .into());

@@ -21,15 +21,7 @@ fn load(dir: &Path) -> anyhow::Result<(Campaign, Vec<tcs_campaign::RunRecord>)> 
         return Err(BadInput(format!("{}: missing: the campaign has no runs yet", journal.display())).into());
     }
     runner::check_journal_belongs(&c, &journal).map_err(crate::campaign_cmd::runner_error)?;
-    // A damaged or planted line is bad input (`records` gives those as
-    // ErrorKind::Other); a failing read is an I/O error.
-    let records = tcs_campaign::report::read_records(&journal).map_err(|e| -> anyhow::Error {
-        if e.kind() == std::io::ErrorKind::Other {
-            BadInput(e.to_string()).into()
-        } else {
-            crate::exit::Io(format!("{}: {e}", journal.display())).into()
-        }
-    })?;
+    let records = tcs_campaign::report::read_records(&journal).map_err(crate::campaign_cmd::runner_error)?;
     Ok((c, records))
 }
 

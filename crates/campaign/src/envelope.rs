@@ -360,8 +360,8 @@ pub struct ProbeJournal {
 /// A probe's identity: the thrust and the values set, to the bit.
 type ProbeKey = (u64, Vec<(String, u64)>);
 
-fn probe_key(thrust: f64, sets: &[(&str, f64)]) -> ProbeKey {
-    (thrust.to_bits(), sets.iter().map(|(p, x)| (p.to_string(), x.to_bits())).collect())
+fn probe_key<S: AsRef<str>>(thrust: f64, sets: &[(S, f64)]) -> ProbeKey {
+    (thrust.to_bits(), sets.iter().map(|(p, x)| (p.as_ref().to_string(), x.to_bits())).collect())
 }
 
 /// One line of `probes.jsonl`.
@@ -387,10 +387,19 @@ struct ScaledRun {
     index: u64,
 }
 
-/// The journal key of a probabilistic run: a namespace no field path can
-/// take (a path has no NUL).
-fn run_key(thrust: f64, r: ScaledRun) -> ProbeKey {
-    (thrust.to_bits(), vec![("\0scale".to_string(), r.scale.to_bits()), ("\0index".to_string(), r.index)])
+impl ProbeLine {
+    /// The line's key in the journal: the thrust and the values set, or for
+    /// a probabilistic run its scale and index, in a namespace no field
+    /// path can take (a path has no NUL).
+    fn key(&self) -> ProbeKey {
+        match self.run {
+            Some(r) => (
+                self.thrust_n.to_bits(),
+                vec![("\0scale".to_string(), r.scale.to_bits()), ("\0index".to_string(), r.index)],
+            ),
+            None => probe_key(self.thrust_n, &self.sets),
+        }
+    }
 }
 
 /// Lines of an envelope journal read back at most (each line is held in
@@ -432,14 +441,7 @@ impl ProbeJournal {
                                 crate::runner::short_hash(&env.hash)
                             )));
                         }
-                        let key = match l.run {
-                            Some(r) => run_key(l.thrust_n, r),
-                            None => {
-                                let sets: Vec<(&str, f64)> = l.sets.iter().map(|(p, x)| (p.as_str(), *x)).collect();
-                                probe_key(l.thrust_n, &sets)
-                            }
-                        };
-                        done.insert(key, (Probe { risks: l.risks, failure: l.failure }, true));
+                        done.insert(l.key(), (Probe { risks: l.risks, failure: l.failure }, true));
                         good_len += line.bytes.len() as u64;
                     }
                     _ => {
@@ -469,23 +471,26 @@ impl ProbeJournal {
     /// failure to append is kept in `error`; the outcome is returned).
     fn probe(&self, base: &Value, thrust: f64, sets: &[(&str, f64)]) -> Probe {
         let line_sets = sets.iter().map(|(k, x)| (k.to_string(), *x)).collect();
-        self.journaled(probe_key(thrust, sets), thrust, line_sets, None, || probe(base, thrust, sets))
+        self.journaled(thrust, line_sets, None, || probe(base, thrust, sets))
     }
 
     /// Run `r` of the probabilistic part at `thrust`, from the journal or
     /// made by `make` and journaled.
     fn scaled_run(&self, thrust: f64, r: ScaledRun, make: impl FnOnce() -> Probe) -> Probe {
-        self.journaled(run_key(thrust, r), thrust, Vec::new(), Some(r), make)
+        self.journaled(thrust, Vec::new(), Some(r), make)
     }
 
+    /// The outcome of the probe or run that `thrust`, `sets` and `run`
+    /// name: from the journal, or made by `make` and appended.
     fn journaled(
         &self,
-        key: ProbeKey,
         thrust: f64,
         sets: Vec<(String, f64)>,
         run: Option<ScaledRun>,
         make: impl FnOnce() -> Probe,
     ) -> Probe {
+        let mut line = ProbeLine { hash: self.hash.clone(), thrust_n: thrust, sets, risks: None, failure: None, run };
+        let key = line.key();
         {
             let mut done = self.done.lock().unwrap_or_else(|e| e.into_inner());
             // A probabilistic run is asked for once: its entry is dropped
@@ -499,14 +504,7 @@ impl ProbeJournal {
             }
         }
         let p = make();
-        let line = ProbeLine {
-            hash: self.hash.clone(),
-            thrust_n: thrust,
-            sets,
-            risks: p.risks,
-            failure: p.failure.clone(),
-            run,
-        };
+        (line.risks, line.failure) = (p.risks, p.failure.clone());
         let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|mut text| {
             use std::io::Write;
             text.push('\n');
@@ -938,14 +936,8 @@ pub fn run(env: &Envelope, on_probe: &(dyn Fn() + Sync), journal: Option<&ProbeJ
                     })
                     .collect();
                 total_runs += unsafe_runs.len() as u64;
-                (0..c.file.thrust_n.len())
-                    .map(|ti| {
-                        (0..c.total_runs())
-                            .filter(|i| (i / c.samples) as usize == ti)
-                            .map(|i| unsafe_runs[i as usize])
-                            .collect()
-                    })
-                    .collect()
+                // Run i is at thrust level i / samples: one chunk a level.
+                unsafe_runs.chunks(c.samples as usize).map(<[bool]>::to_vec).collect()
             })
             .collect();
         for (ti, thrust) in pr.campaign.thrust_n.iter().enumerate() {

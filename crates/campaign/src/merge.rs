@@ -102,7 +102,6 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
     if shards.is_empty() {
         return Err(MergeError::NotComparable("no shard folders given".into()));
     }
-
     let mut manifests = Vec::new();
     for d in &shards {
         let m = Manifest::read(d)?.ok_or_else(|| {

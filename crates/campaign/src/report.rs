@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use tcs_core::{Risk, RiskSet, Risks};
 
 use crate::record::{RunRecord, Status, MARGIN_NAMES};
-use crate::runner::{SCHEMA_VERSION, TCS_VERSION};
+use crate::runner::{RunnerError, SCHEMA_VERSION, TCS_VERSION};
 use crate::spec::{Axis, Campaign, SamplerKind};
 use crate::stats::{mcnemar_exact_p, newcombe_paired_difference, quantile_sorted, wilson, Z95};
 
@@ -711,16 +711,11 @@ pub const TABLE_LEVELS: usize = 4;
 /// Reads records from a journal file, in file order, one line at a time
 /// (memory does not grow with the number of runs; [`crate::fsio::JournalLines`]:
 /// no link followed, each line bounded). Blank lines are skipped; a line
-/// that is not a whole, valid record (a torn last one included) is an
-/// error naming the line.
-pub fn records(path: &std::path::Path) -> std::io::Result<impl Iterator<Item = std::io::Result<RunRecord>>> {
-    let other = |e: crate::fsio::FsError| match e {
-        crate::fsio::FsError::Io { source, .. } => source,
-        e => std::io::Error::other(e.to_string()),
-    };
-    let mut lines = crate::fsio::JournalLines::open(path)
-        .map_err(other)?
-        .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::NotFound, format!("{}: missing", path.display())))?;
+/// that is not a whole, valid record (a torn last one included) is a
+/// [`RunnerError::Conflict`] naming the line, a failing read an I/O error.
+pub fn records(path: &std::path::Path) -> Result<impl Iterator<Item = Result<RunRecord, RunnerError>>, RunnerError> {
+    let mut lines = crate::fsio::JournalLines::open(path)?
+        .ok_or_else(|| RunnerError::Io { path: path.to_path_buf(), source: std::io::ErrorKind::NotFound.into() })?;
     let mut failed = false;
     Ok(std::iter::from_fn(move || loop {
         if failed {
@@ -731,7 +726,7 @@ pub fn records(path: &std::path::Path) -> std::io::Result<impl Iterator<Item = s
             Ok(None) => return None,
             Err(e) => {
                 failed = true;
-                return Some(Err(other(e)));
+                return Some(Err(e.into()));
             }
         };
         if line.is_blank() {
@@ -741,14 +736,14 @@ pub fn records(path: &std::path::Path) -> std::io::Result<impl Iterator<Item = s
         let r = serde_json::from_slice::<RunRecord>(line.bytes)
             .map_err(|e| e.to_string())
             .and_then(|r| r.check().map(|()| r))
-            .map_err(|e| std::io::Error::other(format!("{}:{no}: {e}", lines.path().display())));
+            .map_err(|e| RunnerError::Conflict(format!("{}:{no}: {e}", lines.path().display())));
         failed = r.is_err();
         return Some(r);
     }))
 }
 
 /// Reads every record of a journal file into memory.
-pub fn read_records(path: &std::path::Path) -> std::io::Result<Vec<RunRecord>> {
+pub fn read_records(path: &std::path::Path) -> Result<Vec<RunRecord>, RunnerError> {
     records(path)?.collect()
 }
 

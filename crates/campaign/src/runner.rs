@@ -558,23 +558,12 @@ pub fn write_campaign_copy(c: &Campaign, dir: &Path) -> Result<(), RunnerError> 
     write_atomic(&dir.join(CAMPAIGN_COPY), text.as_bytes())
 }
 
-/// An error of [`crate::report::records`]: a damaged or planted line
-/// (`ErrorKind::Other`, naming file:line) is a conflict (exit 2), a
-/// failing read an I/O error.
-fn records_error(path: &Path, e: std::io::Error) -> RunnerError {
-    if e.kind() == std::io::ErrorKind::Other {
-        RunnerError::Conflict(e.to_string())
-    } else {
-        io(path, e)
-    }
-}
-
 /// Builds `risk_map.json`, `summary.json` and `runs.csv` (the journal as a
 /// flat table, [`crate::table`]) from the journal in `dir`.
 pub fn write_reports(c: &Campaign, dir: &Path) -> Result<crate::report::RiskMap, RunnerError> {
     let journal = dir.join(RUNS);
     let mut error = None;
-    let records = crate::report::records(&journal).map_err(|e| records_error(&journal, e))?.map_while(|r| match r {
+    let records = crate::report::records(&journal)?.map_while(|r| match r {
         Ok(r) => Some(r),
         Err(e) => {
             error = Some(e);
@@ -583,7 +572,7 @@ pub fn write_reports(c: &Campaign, dir: &Path) -> Result<crate::report::RiskMap,
     });
     let (map, summary) = crate::report::build(c, records);
     if let Some(e) = error {
-        return Err(records_error(&journal, e));
+        return Err(e);
     }
     write_atomic(&dir.join(RISK_MAP), (serde_json::to_string_pretty(&map).expect("map") + "\n").as_bytes())?;
     write_atomic(&dir.join(SUMMARY), (serde_json::to_string_pretty(&summary).expect("summary") + "\n").as_bytes())?;
@@ -627,9 +616,8 @@ pub const FIRST_FAILED: usize = 10;
 pub fn failed_runs(journal: &Path) -> Result<(u64, Vec<u64>), RunnerError> {
     let mut n = 0;
     let mut first = Vec::new();
-    let records = crate::report::records(journal).map_err(|e| records_error(journal, e))?;
-    for r in records {
-        let r = r.map_err(|e| records_error(journal, e))?;
+    for r in crate::report::records(journal)? {
+        let r = r?;
         if r.status != crate::record::Status::Ok {
             n += 1;
             if first.len() < FIRST_FAILED {

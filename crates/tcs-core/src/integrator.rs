@@ -86,8 +86,8 @@
 //!   next component: S1 4 100, S2 3 638, S3 5 895 steps (−5 to −7%). And
 //!   the step count follows the order-5 law, tol^(−1/5): at 5e-8, past
 //!   the contract, S1 still takes 3 026 steps (34 runs per core-second
-//!   on the day's machine), 2.6 times the ~1 160 that 100 runs per
-//!   core-second would allow at today's 8.6 µs a step.
+//!   on the day's machine), 2.6 times the ~1 150 that 100 runs per
+//!   core-second would allow at the day's 8.7 µs a step at 1e-8.
 //! - **DOPRI5** (`tolerance.method = "dopri5"`; Dormand & Prince 1980;
 //!   Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.5) with FSAL,
 //!   Shampine's 4th-order continuous extension (Hairer's `contd5`),

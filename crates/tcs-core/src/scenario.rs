@@ -144,7 +144,11 @@ impl Scenario {
             if d < MIN_DURATION_S {
                 return Err(InputError::field(
                     "duration_s",
-                    format!("must be at least {MIN_DURATION_S:e} s (shorter than the smallest step), got {d:e}"),
+                    format!(
+                        "must be at least {} s (shorter than the smallest step), got {}",
+                        Num(MIN_DURATION_S),
+                        Num(d)
+                    ),
                 ));
             }
         }
