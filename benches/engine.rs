@@ -84,7 +84,7 @@ fn campaign(c: &mut Criterion) {
                 let _ = std::fs::remove_dir_all(&out);
                 let cfg =
                     tcs_campaign::RunConfig { out: out.clone(), threads: Some(threads), resume: false, shard: None };
-                tcs_campaign::runner::run(&camp, &cfg, &tcs_campaign::NoProgress).unwrap();
+                tcs_campaign::run::runner::run(&camp, &cfg, &tcs_campaign::NoProgress).unwrap();
                 let _ = std::fs::remove_dir_all(&out);
             })
         });

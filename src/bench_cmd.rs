@@ -1,6 +1,6 @@
 //! `tcs bench`: the standard scenarios S1–S4, their cost (CPU and wall
 //! time, machine-independent counts) and the accuracy contract
-//! (`tcs_campaign::accuracy`), optionally its verdict part over a
+//! (`tcs_campaign::studies::accuracy`), optionally its verdict part over a
 //! campaign; plus the cost of one right-hand-side evaluation.
 
 use std::path::Path;
@@ -12,7 +12,7 @@ use tcs_core::params::Method;
 use tcs_core::sim::{simulate, RunOptions};
 use tcs_core::{Metrics, NoObserver, Scenario};
 
-use tcs_campaign::accuracy;
+use tcs_campaign::studies::accuracy;
 
 use crate::exit;
 
@@ -34,7 +34,7 @@ pub struct BenchRow {
     pub jacobians: u64,
     pub mode_switches: u64,
     pub event_evaluations: u64,
-    /// The accuracy contract (`tcs_campaign::accuracy`): null with `--quick`.
+    /// The accuracy contract (`tcs_campaign::studies::accuracy`): null with `--quick`.
     pub accuracy: Option<Accuracy>,
 }
 

@@ -7,9 +7,9 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use tcs_campaign::report;
-use tcs_campaign::runner;
-use tcs_campaign::{Campaign, CampaignFile, Progress, RunConfig, RunRecord, RunnerError, Shard};
+use tcs_campaign::outputs::report;
+use tcs_campaign::run::runner;
+use tcs_campaign::{Campaign, CampaignFile, Progress, RunConfig, RunRecord, Shard};
 use tcs_core::Risk;
 
 use crate::exit::{self, BadInput};
@@ -22,17 +22,6 @@ pub fn load(path: &Path) -> anyhow::Result<Campaign> {
 
 pub fn default_out(c: &Campaign) -> PathBuf {
     PathBuf::from("reports").join(&c.file.name)
-}
-
-pub fn runner_error(e: RunnerError) -> anyhow::Error {
-    match e {
-        RunnerError::Conflict(m) => BadInput(m).into(),
-        e @ (RunnerError::Io { .. }
-        | RunnerError::ThreadPool(_)
-        | RunnerError::Record { .. }
-        | RunnerError::Stopped { .. }) => exit::Io(e.to_string()).into(),
-        RunnerError::File(e) => crate::input::fs_error(e),
-    }
 }
 
 pub struct Args {
@@ -121,9 +110,9 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         None => base_out,
     };
     crate::input::check_threads(a.threads)?;
-    let _lock = tcs_campaign::fsio::DirLock::acquire(&out).map_err(crate::input::fs_error)?;
+    let _lock = tcs_io::fsio::DirLock::acquire(&out).map_err(anyhow::Error::from)?;
     if a.dry_run {
-        let n = runner::dry_run(&c, &out, a.shard).map_err(runner_error)?;
+        let n = runner::dry_run(&c, &out, a.shard).map_err(anyhow::Error::from)?;
         if !a.quiet {
             println!(
                 "campaign {}: wrote the draws of {n} runs to {}",
@@ -155,8 +144,8 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         );
     }
     on_interrupt_write_manifest(&c, a.shard, &out);
-    let runner::Finished { outcome, map, failed, first_failed } =
-        runner::run_and_report(&c, &cfg, &progress).map_err(runner_error)?;
+    let tcs_campaign::pipeline::Finished { outcome, map, failed, first_failed } =
+        tcs_campaign::pipeline::run_and_report(&c, &cfg, &progress).map_err(anyhow::Error::from)?;
     if !a.quiet {
         let rate = if outcome.wall_s > 0.0 { outcome.ran as f64 / outcome.wall_s } else { 0.0 };
         println!(
@@ -227,7 +216,7 @@ fn on_interrupt_write_manifest(c: &Campaign, shard: Option<Shard>, out: &Path) {
 fn on_interrupt_write_manifest(_: &Campaign, _: Option<Shard>, _: &Path) {}
 
 /// Failed-run indices named in the message.
-pub use tcs_campaign::runner::FIRST_FAILED;
+pub use tcs_campaign::pipeline::FIRST_FAILED;
 
 /// Prints the failed runs on stderr (never silent) and gives the exit code:
 /// 5 when some failed, unless `allow` (then 0 with the same message).

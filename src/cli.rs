@@ -251,7 +251,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                         scenario
                             .file_stem()
                             .map(|s| s.to_string_lossy().into_owned())
-                            .filter(|s| tcs_campaign::spec::check_name("", s).is_ok())
+                            .filter(|s| tcs_campaign::design::spec::check_name("", s).is_ok())
                             .unwrap_or_else(|| "simulation".into()),
                     ),
                 ),
@@ -274,8 +274,11 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                     crate::exit::BadInput("--alpha must be in (0, 1) and --quantile-tolerance ≥ 0".into()).into()
                 );
             }
-            let o =
-                tcs_campaign::regress::Options { alpha, quantile_rel_tol: quantile_tolerance, ..Default::default() };
+            let o = tcs_campaign::outputs::regress::Options {
+                alpha,
+                quantile_rel_tol: quantile_tolerance,
+                ..Default::default()
+            };
             crate::envelope_cmd::regress(&baseline, &current, &o, json.as_deref())
         }
         Command::Bench { json, quick, method, scenario, rtol, ensemble, verdicts, control } => {

@@ -5,7 +5,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
-use tcs_campaign::merge::{self, MergeError};
+use tcs_campaign::merge;
 
 use crate::campaign_cmd::{default_out, load};
 use crate::exit::{self, BadInput};
@@ -24,9 +24,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<i32> {
             );
             Ok(exit::OK)
         }
-        Err(e @ MergeError::Io { .. }) => Err(exit::Io(e.to_string()).into()),
-        Err(MergeError::File(e)) => Err(crate::input::fs_error(e)),
-        Err(e) => Err(BadInput(e.to_string()).into()),
+        Err(e) => Err(e.into()),
     }
 }
 
@@ -114,14 +112,14 @@ pub fn slurm(a: SlurmArgs) -> anyhow::Result<i32> {
         return Err(BadInput("--wait needs --submit".into()).into());
     }
     let out = a.out.clone().unwrap_or_else(|| default_out(&c));
-    tcs_campaign::fsio::check_target_dir(&out).map_err(crate::input::fs_error)?;
+    tcs_io::fsio::check_target_dir(&out).map_err(anyhow::Error::from)?;
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let out = out.canonicalize()?;
     let campaign = a.file.canonicalize()?;
     let tcs = std::env::current_exe()?;
     let path = out.join(format!("{}.sbatch", c.file.name));
-    tcs_campaign::fsio::write_file(&path, script(&tcs, &campaign, &out, &c.file.name, &a).as_bytes())
-        .map_err(crate::input::fs_error)?;
+    tcs_io::fsio::write_file(&path, script(&tcs, &campaign, &out, &c.file.name, &a).as_bytes())
+        .map_err(anyhow::Error::from)?;
     println!(
         "wrote {} ({} array tasks, {} runs each on average, shards in {}/shard-K-of-{})",
         path.display(),

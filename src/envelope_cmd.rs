@@ -4,13 +4,12 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use tcs_campaign::envelope::{self, Envelope, EnvelopeFile, EnvelopeReport};
-use tcs_campaign::fsio;
-use tcs_campaign::regress::{self, Options};
-use tcs_campaign::report::{RiskMap, Summary};
+use tcs_campaign::outputs::regress::{self, Options};
+use tcs_campaign::outputs::report::{RiskMap, Summary};
+use tcs_campaign::studies::envelope::{self, Envelope, EnvelopeFile, EnvelopeReport};
+use tcs_io::fsio;
 
 use crate::exit::{self, BadInput};
-use crate::input::fs_error;
 
 pub fn envelope(
     file: &Path,
@@ -23,8 +22,8 @@ pub fn envelope(
     let env = Envelope::new(f).map_err(|e| BadInput(format!("{}: {e}", file.display())))?;
     let out: PathBuf = out.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("reports").join(&env.file.name));
     crate::input::check_threads(threads)?;
-    let _lock = fsio::DirLock::acquire(&out).map_err(fs_error)?;
-    fsio::check_targets(&out, &["envelope.json", "envelope.md", envelope::PROBES]).map_err(fs_error)?;
+    let _lock = fsio::DirLock::acquire(&out).map_err(anyhow::Error::from)?;
+    fsio::check_targets(&out, &["envelope.json", "envelope.md", envelope::PROBES]).map_err(anyhow::Error::from)?;
     // The folder may hold this file's envelope (it is made again), not
     // another one's: that would be lost.
     let existing = out.join("envelope.json");
@@ -43,8 +42,8 @@ pub fn envelope(
             return Err(BadInput(format!(
                 "--out {}: holds the envelope of another file (hash {}, this file {}); choose another --out or remove it",
                 out.display(),
-                tcs_campaign::runner::short_hash(&owner.hash),
-                tcs_campaign::runner::short_hash(&env.hash)
+                tcs_campaign::run::runner::short_hash(&owner.hash),
+                tcs_campaign::run::runner::short_hash(&env.hash)
             ))
             .into());
         }
@@ -72,17 +71,16 @@ pub fn envelope(
             }
         }
     };
-    let journal =
-        envelope::ProbeJournal::open(&out.join(envelope::PROBES), &env).map_err(crate::campaign_cmd::runner_error)?;
+    let journal = envelope::ProbeJournal::open(&out.join(envelope::PROBES), &env).map_err(anyhow::Error::from)?;
     let report = pool.install(|| envelope::run(&env, &on_probe, Some(&journal)));
     if show {
         eprint!("\r\x1b[K");
     }
     let wall = t0.elapsed().as_secs_f64();
     fsio::write_file(&out.join("envelope.json"), (serde_json::to_string_pretty(&report)? + "\n").as_bytes())
-        .map_err(fs_error)?;
+        .map_err(anyhow::Error::from)?;
     let md = envelope::markdown(&report);
-    fsio::write_file(&out.join("envelope.md"), md.as_bytes()).map_err(fs_error)?;
+    fsio::write_file(&out.join("envelope.md"), md.as_bytes()).map_err(anyhow::Error::from)?;
     if !quiet {
         // A summary: the critical deviations and any non-monotone boundary
         // (the whole of it is in envelope.md).
@@ -197,7 +195,7 @@ pub fn regress(baseline: &Path, current: &Path, o: &Options, json: Option<&Path>
             ))
             .into());
         }
-        fsio::write_file(p, (serde_json::to_string_pretty(&c)? + "\n").as_bytes()).map_err(fs_error)?;
+        fsio::write_file(p, (serde_json::to_string_pretty(&c)? + "\n").as_bytes()).map_err(anyhow::Error::from)?;
     }
     print!("{}", regress::table(&c, o));
     Ok(if c.changed() { exit::CHANGED } else { exit::OK })

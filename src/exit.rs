@@ -13,6 +13,8 @@
 //! `campaign run` interrupted by SIGINT or SIGTERM writes the manifest's
 //! count of the runs in the journal, then exits 128 + signal (130, 143).
 
+use tcs_core::{Classified, ErrorKind};
+
 pub const OK: i32 = 0;
 /// `tcs regress`: a significant change; `tcs campaign rerun`: the rerun
 /// differs from the journal.
@@ -48,14 +50,63 @@ pub struct Numerical(pub String);
 #[error("{0}")]
 pub struct Io(pub String);
 
-pub fn code_of(e: &anyhow::Error) -> i32 {
-    if e.chain().any(|c| c.is::<BadInput>() || c.is::<tcs_campaign::SpecError>()) {
-        BAD_INPUT
-    } else if e.chain().any(|c| c.is::<Numerical>()) {
-        NUMERICAL
-    } else {
-        IO
+macro_rules! marker_kind {
+    ($($t:ty => $k:ident),+) => {
+        $(impl Classified for $t {
+            fn kind(&self) -> ErrorKind {
+                ErrorKind::$k
+            }
+        })+
+    };
+}
+marker_kind!(BadInput => BadInput, Numerical => Numerical, Io => Io);
+
+/// The exit code of an error kind: the one table.
+pub fn code(kind: ErrorKind) -> i32 {
+    match kind {
+        ErrorKind::BadInput => BAD_INPUT,
+        ErrorKind::Numerical => NUMERICAL,
+        ErrorKind::Io | ErrorKind::Locked | ErrorKind::Internal => IO,
+        ErrorKind::Interrupted => 128 + libc::SIGINT,
     }
+}
+
+/// The kind of the first error in `e`'s chain that knows its kind (the
+/// outermost context that says one wins); an error that says none is I/O.
+pub fn kind_of(e: &anyhow::Error) -> ErrorKind {
+    e.chain().find_map(classified).unwrap_or(ErrorKind::Io)
+}
+
+/// The kind of one link of an error chain, when it is one of tcs's errors.
+fn classified(c: &(dyn std::error::Error + 'static)) -> Option<ErrorKind> {
+    macro_rules! first_of {
+        ($($t:ty),+) => {
+            $(if let Some(e) = c.downcast_ref::<$t>() {
+                return Some(e.kind());
+            })+
+        };
+    }
+    first_of!(
+        BadInput,
+        Numerical,
+        Io,
+        tcs_io::input::InputFailure,
+        tcs_io::json::JsonError,
+        tcs_io::fsio::FsError,
+        tcs_core::InputError,
+        tcs_core::NumericalFailure,
+        tcs_core::RunError,
+        tcs_campaign::SpecError,
+        tcs_campaign::RunnerError,
+        tcs_campaign::outputs::table::TableError,
+        tcs_campaign::merge::MergeError,
+        tcs_campaign::studies::study::StudyError
+    );
+    None
+}
+
+pub fn code_of(e: &anyhow::Error) -> i32 {
+    code(kind_of(e))
 }
 
 /// Ends the process quietly when standard output is closed (a write to a

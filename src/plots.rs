@@ -228,17 +228,17 @@ pub fn save(
         plot.draw(&root)?;
         root.present()?;
     }
-    tcs_campaign::fsio::write_file(&dir.join(format!("{name}.svg")), svg.as_bytes()).map_err(crate::input::fs_error)?;
+    tcs_io::fsio::write_file(&dir.join(format!("{name}.svg")), svg.as_bytes()).map_err(anyhow::Error::from)?;
     let png = dir.join(format!("{name}.png"));
-    let tmp = tcs_campaign::fsio::temp_path_for(&png).map_err(crate::input::fs_error)?;
+    let tmp = tcs_io::fsio::temp_path_for(&png).map_err(anyhow::Error::from)?;
     {
         let root = TextFix(BitMapBackend::new(&tmp, size)).into_drawing_area();
         plot.draw(&root)?;
         root.present()?;
     }
-    tcs_campaign::fsio::persist(tmp, &png).map_err(crate::input::fs_error)?;
+    tcs_io::fsio::persist(tmp, &png).map_err(anyhow::Error::from)?;
     let data = serde_json::to_vec_pretty(&plot.data())?;
-    tcs_campaign::fsio::write_file(&dir.join(format!("{name}.json")), &data).map_err(crate::input::fs_error)?;
+    tcs_io::fsio::write_file(&dir.join(format!("{name}.json")), &data).map_err(anyhow::Error::from)?;
     Ok(Figure { name: name.to_string(), caption: caption.to_string(), svg })
 }
 

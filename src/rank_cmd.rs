@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use tcs_campaign::rank::{self, RankReport};
-use tcs_campaign::runner::{self, CAMPAIGN_COPY, RUNS};
+use tcs_campaign::run::runner::{self, CAMPAIGN_COPY, RUNS};
+use tcs_campaign::studies::rank::{self, RankReport};
 use tcs_campaign::{Campaign, CampaignFile};
 
 use crate::exit::{self, BadInput};
@@ -20,8 +20,8 @@ fn load(dir: &Path) -> anyhow::Result<(Campaign, Vec<tcs_campaign::RunRecord>)> 
     if !journal.exists() {
         return Err(BadInput(format!("{}: missing: the campaign has no runs yet", journal.display())).into());
     }
-    runner::check_journal_belongs(&c, &journal).map_err(crate::campaign_cmd::runner_error)?;
-    let records = tcs_campaign::report::read_records(&journal).map_err(crate::campaign_cmd::runner_error)?;
+    runner::check_journal_belongs(&c, &journal).map_err(anyhow::Error::from)?;
+    let records = tcs_campaign::outputs::report::read_records(&journal).map_err(anyhow::Error::from)?;
     Ok((c, records))
 }
 
@@ -45,7 +45,7 @@ pub fn rank(dir: &Path, out: Option<&Path>) -> anyhow::Result<i32> {
     let (c, records) = load(dir)?;
     let report: RankReport = rank::rank(&c, &records);
     let text = serde_json::to_string_pretty(&report).expect("rank.json serialises") + "\n";
-    tcs_campaign::fsio::write_file(&path, text.as_bytes()).map_err(crate::input::fs_error)?;
+    tcs_io::fsio::write_file(&path, text.as_bytes()).map_err(anyhow::Error::from)?;
     const DECIDING: [&str; 7] = [
         "tether_slack_severity",
         "bridle_slack_severity",

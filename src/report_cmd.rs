@@ -13,14 +13,14 @@ use serde_json::Value;
 use crate::plots::{save, Figure, Heat, Lines, Panels, Scale, Style, Tornado, NO_RISK, RISK};
 
 use crate::exit::BadInput;
-use tcs_campaign::fsio;
-use tcs_campaign::limits::{MAX_OUTPUT_READ_BYTES, MAX_SERIES_SAMPLES};
+use tcs_io::fsio;
+use tcs_io::limits::{MAX_OUTPUT_READ_BYTES, MAX_SERIES_SAMPLES};
 
 /// Reads one of the folder's own files (no link followed, size-limited);
 /// missing or malformed is exit 2, "not a tcs output folder".
 fn read_text(p: &Path) -> anyhow::Result<String> {
     let bytes = fsio::read_own(p, MAX_OUTPUT_READ_BYTES)
-        .map_err(crate::input::fs_error)?
+        .map_err(anyhow::Error::from)?
         .ok_or_else(|| BadInput(format!("{}: missing: not a complete tcs output folder", p.display())))?;
     String::from_utf8(bytes)
         .map_err(|_| BadInput(format!("{}: not UTF-8: not a tcs output folder", p.display())).into())
@@ -28,7 +28,7 @@ fn read_text(p: &Path) -> anyhow::Result<String> {
 
 fn read_json(p: &Path) -> anyhow::Result<Value> {
     let t = read_text(p)?;
-    let v: Value = tcs_campaign::json::parse(&t, &p.display().to_string())
+    let v: Value = tcs_io::json::parse(&t, &p.display().to_string())
         .map_err(|e| BadInput(format!("{e}: not a tcs output folder")))?;
     if !v.is_object() {
         return Err(BadInput(format!("{}: not a JSON object: not a tcs output folder", p.display())).into());
@@ -63,7 +63,7 @@ fn thresholds(scenario: &Value) -> Thresholds {
 
 pub fn run(dir: &Path) -> anyhow::Result<i32> {
     // report.html and figures/ are written into `dir`: not through a link.
-    tcs_campaign::fsio::check_target_dir(dir).map_err(crate::input::fs_error)?;
+    tcs_io::fsio::check_target_dir(dir).map_err(anyhow::Error::from)?;
     let figs_dir = dir.join("figures");
     let (title, summary, figures) = if dir.join("risk_map.json").exists() {
         campaign(dir, &figs_dir)?
@@ -84,7 +84,7 @@ pub fn run(dir: &Path) -> anyhow::Result<i32> {
     };
     let html = page(&title, &summary, &figures);
     let out = dir.join("report.html");
-    fsio::write_file(&out, html.as_bytes()).map_err(crate::input::fs_error)?;
+    fsio::write_file(&out, html.as_bytes()).map_err(anyhow::Error::from)?;
     println!("wrote {} ({} figures, SVG and PNG in {})", out.display(), figures.len(), figs_dir.display());
     Ok(crate::exit::OK)
 }
@@ -412,9 +412,9 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     let map = read_json(&dir.join("risk_map.json"))?;
     {
         let p = dir.join("risk_map.json");
-        let typed: tcs_campaign::report::RiskMap = serde_json::from_value(map.clone())
+        let typed: tcs_campaign::outputs::report::RiskMap = serde_json::from_value(map.clone())
             .map_err(|e| BadInput(format!("{}: {e}: not a tcs risk map", p.display())))?;
-        tcs_campaign::regress::check_map(&dir.display().to_string(), &typed)
+        tcs_campaign::outputs::regress::check_map(&dir.display().to_string(), &typed)
             .map_err(|e| BadInput(format!("{e}: not a tcs output folder")))?;
         // Every file of the folder belongs to the risk map's campaign.
         let hash = typed.campaign.hash.as_str();
@@ -427,8 +427,8 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
                     return Err(BadInput(format!(
                         "{}: belongs to campaign {} but risk_map.json to {}: not one tcs output folder",
                         q.display(),
-                        tcs_campaign::runner::short_hash(h),
-                        tcs_campaign::runner::short_hash(hash)
+                        tcs_campaign::run::runner::short_hash(h),
+                        tcs_campaign::run::runner::short_hash(hash)
                     ))
                     .into());
                 }
@@ -449,7 +449,7 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     let reference = map["comparison"]["reference"].as_str().map(String::from);
     if let Some(over) = camp["variants"][0]["overrides"].as_object() {
         for (k, v) in over {
-            let _ = tcs_campaign::paths::set_value(&mut base, k, v.clone());
+            let _ = tcs_campaign::design::paths::set_value(&mut base, k, v.clone());
         }
     }
     let th = thresholds(&base);
@@ -480,13 +480,13 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
                 journal.display()
             )
         }
-        Err(e) => return Err(crate::input::fs_error(e)),
+        Err(e) => return Err(anyhow::Error::from(e)),
         Ok(Some(mut lines)) => {
             let mut seen = std::collections::BTreeSet::new();
             // The records are held in memory: as many as the journal's
             // first MAX_OUTPUT_READ_BYTES make.
             let mut read = 0u64;
-            while let Some(line) = lines.next_line().map_err(crate::input::fs_error)? {
+            while let Some(line) = lines.next_line().map_err(anyhow::Error::from)? {
                 let no = line.no;
                 read += line.bytes.len() as u64;
                 if read > MAX_OUTPUT_READ_BYTES {
@@ -501,7 +501,7 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
                 }
                 let parsed = if line.complete { serde_json::from_slice::<Value>(line.bytes).ok() } else { None };
                 let Some(r) = parsed else {
-                    if !line.complete || lines.rest_is_blank().map_err(crate::input::fs_error)? {
+                    if !line.complete || lines.rest_is_blank().map_err(anyhow::Error::from)? {
                         break; // a torn last write
                     }
                     return Err(BadInput(format!("{}:{no}: not a run record", journal.display())).into());
@@ -542,16 +542,16 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     // overlay reruns.
     // Missing: no sweep figures and no overlay (a note says so); damaged:
     // an error naming the file.
-    let camp_typed = if fsio::open_own(&dir.join(tcs_campaign::runner::CAMPAIGN_COPY)).is_ok_and(|f| f.is_none()) {
+    let camp_typed = if fsio::open_own(&dir.join(tcs_campaign::run::runner::CAMPAIGN_COPY)).is_ok_and(|f| f.is_none()) {
         notes = format!(
             "{}: missing: the runs to look at are not overlaid (they are rerun from the campaign).",
-            dir.join(tcs_campaign::runner::CAMPAIGN_COPY).display()
+            dir.join(tcs_campaign::run::runner::CAMPAIGN_COPY).display()
         );
         None
     } else {
-        match tcs_campaign::table::folder_campaign(dir) {
+        match tcs_campaign::outputs::table::folder_campaign(dir) {
             Ok(c) => Some(c),
-            Err(tcs_campaign::table::TableError::Bad(m)) => {
+            Err(tcs_campaign::outputs::table::TableError::Bad(m)) => {
                 return Err(BadInput(format!("{m}: not a tcs output folder")).into())
             }
             Err(e) => return Err(crate::exit::Io(e.to_string()).into()),
@@ -560,16 +560,16 @@ fn campaign(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     if camp_typed.as_ref().is_some_and(|c| c.hash != map["campaign"]["hash"].as_str().unwrap_or("")) {
         return Err(BadInput(format!(
             "{}: belongs to another campaign than risk_map.json: not one tcs output folder",
-            dir.join(tcs_campaign::runner::CAMPAIGN_COPY).display()
+            dir.join(tcs_campaign::run::runner::CAMPAIGN_COPY).display()
         ))
         .into());
     }
     let grid_fields: Vec<String> = camp_typed
         .as_ref()
-        .filter(|c| c.file.sampler == tcs_campaign::spec::SamplerKind::Grid)
+        .filter(|c| c.file.sampler == tcs_campaign::design::spec::SamplerKind::Grid)
         .map(|c| c.dims.iter().map(|d| d.path.clone()).collect())
         .unwrap_or_default();
-    let is_grid = camp_typed.as_ref().is_some_and(|c| c.file.sampler == tcs_campaign::spec::SamplerKind::Grid);
+    let is_grid = camp_typed.as_ref().is_some_and(|c| c.file.sampler == tcs_campaign::design::spec::SamplerKind::Grid);
     // P(risk) against thrust (not of a grid: the share of a grid's points
     // with a risk is not a probability).
     if !levels.is_empty() && !is_grid {
@@ -918,7 +918,7 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     let e = read_json(&dir.join("envelope.json"))?;
     let name = e["name"].as_str().unwrap_or("envelope").to_string();
     let has_axes = e["axes"].as_array().is_some_and(|a| !a.is_empty());
-    let typed: tcs_campaign::envelope::EnvelopeReport = serde_json::from_value(e.clone())
+    let typed: tcs_campaign::studies::envelope::EnvelopeReport = serde_json::from_value(e.clone())
         .map_err(|err| BadInput(format!("{}: not a tcs envelope.json: {err}", dir.join("envelope.json").display())))?;
     let mut figs = Vec::new();
     // Critical magnitude against thrust, per deviation axis and risk.
@@ -929,7 +929,8 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
         }
     }
     for (ai, an) in axis_names.iter().enumerate() {
-        let rows: Vec<&tcs_campaign::envelope::AxisResult> = typed.axes.iter().filter(|a| a.name == *an).collect();
+        let rows: Vec<&tcs_campaign::studies::envelope::AxisResult> =
+            typed.axes.iter().filter(|a| a.name == *an).collect();
         let first = rows[0];
         let mut names: Vec<String> = first.per_risk.keys().cloned().collect();
         names.push("any".into());
@@ -1077,7 +1078,7 @@ fn envelope(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figur
     }
     // Every table of envelope.md.
     let mut summary = String::new();
-    for t in tcs_campaign::envelope::tables(&typed) {
+    for t in tcs_campaign::studies::envelope::tables(&typed) {
         let _ = write!(summary, "<h2>{}</h2>\n<p>{}</p>\n{}", esc(&t.title), esc(&t.note), table(&t.header, &t.rows));
     }
     Ok((format!("tcs envelope: {name}"), summary, figs))
@@ -1098,14 +1099,14 @@ fn sig3(x: f64) -> String {
 
 fn rare(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figure>)> {
     let v = read_json(&dir.join("rare.json"))?;
-    let r: tcs_campaign::study::RareReport =
+    let r: tcs_campaign::studies::study::RareReport =
         serde_json::from_value(v).map_err(|e| BadInput(format!("{}: not a tcs rare.json: {e}", dir.display())))?;
     let mut summary = String::new();
     let _ = writeln!(
         summary,
         "<p>P({}) by {} over {} dispersed inputs (risks: {}). Brute force: the runs plain Monte Carlo would need for the same coefficient of variation, (1 − p)/(p·CoV²).</p>",
         esc(&r.risk),
-        if r.method == tcs_campaign::study::RareMethod::SubsetSimulation { "subset simulation" } else { "importance sampling" },
+        if r.method == tcs_campaign::studies::study::RareMethod::SubsetSimulation { "subset simulation" } else { "importance sampling" },
         r.inputs.len(),
         esc(&r.risks.join(", "))
     );
@@ -1173,7 +1174,7 @@ fn rare(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figure>)>
 
 fn sensitivity(dir: &Path, out: &Path) -> anyhow::Result<(String, String, Vec<Figure>)> {
     let v = read_json(&dir.join("sensitivity.json"))?;
-    let r: tcs_campaign::study::SensitivityReport = serde_json::from_value(v)
+    let r: tcs_campaign::studies::study::SensitivityReport = serde_json::from_value(v)
         .map_err(|e| BadInput(format!("{}: not a tcs sensitivity.json: {e}", dir.display())))?;
     let short = |p: &str| crate::study_cmd::short_path(p).to_string();
     let mut summary = String::new();
@@ -1301,7 +1302,7 @@ fn strip_unit(s: &str) -> String {
 /// The unsafe part of a plane's scanned region: between the boundary
 /// points and the rays' ends, ray by ray (a ray safe to its end adds its
 /// end). None when no ray gives the scale of the rays.
-fn unsafe_region(rays: &[tcs_campaign::envelope::RayResult]) -> Option<Vec<(f64, f64)>> {
+fn unsafe_region(rays: &[tcs_campaign::studies::envelope::RayResult]) -> Option<Vec<(f64, f64)>> {
     // Each ray ends at (cos a · xm, sin a · ym): xm, ym from a boundary point.
     let (mut xm, mut ym) = (None, None);
     for r in rays {
@@ -1318,7 +1319,7 @@ fn unsafe_region(rays: &[tcs_campaign::envelope::RayResult]) -> Option<Vec<(f64,
     if rays.iter().all(|r| r.point.is_none()) {
         return None;
     }
-    let end = |r: &tcs_campaign::envelope::RayResult| {
+    let end = |r: &tcs_campaign::studies::envelope::RayResult| {
         let (s, c) = r.angle_deg.to_radians().sin_cos();
         (c * xm, s * ym)
     };
@@ -1834,7 +1835,7 @@ fn overlay_figure(
 ) -> anyhow::Result<Result<Figure, String>> {
     use rayon::prelude::*;
     let Some((f, runs)) = drill.overlay_runs() else { return Ok(Err(String::new())) };
-    let sampler = tcs_campaign::sampling::Sampler::new(c);
+    let sampler = tcs_campaign::design::sampling::Sampler::new(c);
     let stop = c.file.stop_at_first_risk;
     if runs.iter().any(|(i, _)| *i >= c.total_runs()) {
         return Ok(Err(
@@ -1847,8 +1848,8 @@ fn overlay_figure(
         .map(|(i, why)| {
             let dt = sampler.scenario(&sampler.run(*i)).map(|s| s.t_end_s() / OVERLAY_SAMPLES).unwrap_or(1.0);
             let mut rec = tcs_core::sim::Recorder::default();
-            let e = tcs_campaign::record::execute_observed(&sampler, *i, stop, Some(dt), &mut rec);
-            let margins = serde_json::to_value(tcs_campaign::runner::readable(e.record))
+            let e = tcs_campaign::run::record::execute_observed(&sampler, *i, stop, Some(dt), &mut rec);
+            let margins = serde_json::to_value(tcs_campaign::run::runner::readable(e.record))
                 .map(|v| v["margins"].clone())
                 .unwrap_or(Value::Null);
             (*i, why.clone(), rec.samples, margins)

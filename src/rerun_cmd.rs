@@ -10,34 +10,28 @@
 use std::path::{Path, PathBuf};
 
 use serde_json::Value;
-use tcs_campaign::record::{execute_observed, RunRecord};
-use tcs_campaign::runner::{self, readable, RUNS};
-use tcs_campaign::sampling::Sampler;
-use tcs_campaign::table::{self, TableError};
-use tcs_campaign::{fsio, Campaign};
+use tcs_campaign::design::sampling::Sampler;
+use tcs_campaign::outputs::table;
+use tcs_campaign::run::record::{execute_observed, RunRecord};
+use tcs_campaign::run::runner::{self, readable, RUNS};
+use tcs_campaign::Campaign;
+use tcs_io::fsio;
 
 use crate::exit::{self, BadInput};
 use crate::simulate_cmd;
-
-fn table_error(e: TableError) -> anyhow::Error {
-    match e {
-        TableError::Bad(m) => BadInput(m).into(),
-        e @ (TableError::Io { .. } | TableError::Write(_)) => exit::Io(e.to_string()).into(),
-    }
-}
 
 /// The journal's record of run `index`, if the journal holds it (the first
 /// line with that index, as every reader takes). A damaged line other than
 /// a torn last one is an error naming the line.
 fn journal_record(journal: &Path, index: u64) -> anyhow::Result<Option<(u64, RunRecord)>> {
     let mut lines = fsio::JournalLines::open(journal)
-        .map_err(crate::input::fs_error)?
+        .map_err(anyhow::Error::from)?
         .ok_or_else(|| BadInput(format!("{}: missing: not a campaign output folder", journal.display())))?;
     #[derive(serde::Deserialize)]
     struct Idx {
         index: u64,
     }
-    while let Some(line) = lines.next_line().map_err(crate::input::fs_error)? {
+    while let Some(line) = lines.next_line().map_err(anyhow::Error::from)? {
         let no = line.no;
         if !line.complete {
             return Ok(None); // a torn last line
@@ -90,7 +84,7 @@ fn default_out(dir: &Path, index: u64) -> anyhow::Result<PathBuf> {
 fn compared(r: &RunRecord) -> anyhow::Result<Vec<(String, Value)>> {
     let v = serde_json::to_value(r)?;
     let mut out = Vec::new();
-    for m in tcs_campaign::record::MARGIN_NAMES {
+    for m in tcs_campaign::run::record::MARGIN_NAMES {
         out.push((format!("margins.{m}"), v["margins"].get(m).cloned().unwrap_or(Value::Null)));
     }
     for risk in tcs_core::Risk::ALL {
@@ -118,7 +112,7 @@ pub struct RerunArgs {
 }
 
 pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
-    let c: Campaign = table::folder_campaign(&a.dir).map_err(table_error)?;
+    let c: Campaign = table::folder_campaign(&a.dir).map_err(anyhow::Error::from)?;
     let total = c.total_runs();
     if a.index >= total {
         return Err(BadInput(format!(
@@ -136,7 +130,7 @@ pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
     let sampler = Sampler::new(&c);
     if let Some((no, rec)) = &found {
         // The line must be this campaign's run at this index.
-        if let Some(f) = tcs_campaign::runner::draw_mismatch(&c, &sampler, rec) {
+        if let Some(f) = tcs_campaign::run::runner::draw_mismatch(&c, &sampler, rec) {
             return Err(BadInput(format!(
                 "{}:{no}: field `{f}` of run {} is not what campaign `{}` ({}) draws: the journal belongs to another campaign",
                 journal.display(),
@@ -258,20 +252,20 @@ pub enum Format {
 }
 
 pub fn export(dir: &Path, format: Format, out: Option<&Path>) -> anyhow::Result<i32> {
-    let c: Campaign = table::folder_campaign(dir).map_err(table_error)?;
+    let c: Campaign = table::folder_campaign(dir).map_err(anyhow::Error::from)?;
     let journal = dir.join(RUNS);
     let default = match format {
         Format::Csv => table::RUNS_CSV,
-        Format::Parquet => tcs_campaign::parquet_out::RUNS_PARQUET,
+        Format::Parquet => tcs_campaign::outputs::parquet_out::RUNS_PARQUET,
     };
     let out = out.map(Path::to_path_buf).unwrap_or_else(|| dir.join(default));
     crate::input::refuse_own_file(&out, dir, default)?;
     let t0 = std::time::Instant::now();
     let rows = match format {
         Format::Csv => table::write_csv(&c, &journal, &out),
-        Format::Parquet => tcs_campaign::parquet_out::write_parquet(&c, &journal, &out),
+        Format::Parquet => tcs_campaign::outputs::parquet_out::write_parquet(&c, &journal, &out),
     }
-    .map_err(table_error)?;
+    .map_err(anyhow::Error::from)?;
     println!(
         "exported {rows} runs of campaign {} to {} ({} columns) in {:.2} s",
         c.file.name,

@@ -3,10 +3,10 @@
 use std::io::Write;
 use std::path::Path;
 
-use tcs_campaign::fsio;
-use tcs_campaign::series;
+use tcs_campaign::outputs::series;
 use tcs_core::sim::{RunError, RunOptions};
 use tcs_core::{Metrics, NoObserver, Observables, Observer, Scenario};
+use tcs_io::fsio;
 
 use crate::exit::{self, BadInput, Numerical};
 
@@ -54,7 +54,7 @@ pub fn run(path: &Path, out: Option<&Path>, sample_every: f64, json: bool) -> an
 pub const OUTPUT_NAMES: [&str; 3] = ["metrics.json", "scenario.json", "timeseries.csv"];
 
 /// `--sample-every`: a positive number of seconds, and at most
-/// [`tcs_campaign::limits::MAX_SERIES_SAMPLES`] rows over a run of
+/// [`tcs_io::limits::MAX_SERIES_SAMPLES`] rows over a run of
 /// `duration_s` ([`series::check_sample_every`]).
 pub fn check_sample_every(sample_every: f64, duration_s: f64) -> anyhow::Result<()> {
     series::check_sample_every("--sample-every", sample_every, duration_s).map_err(|m| BadInput(m).into())
@@ -63,20 +63,19 @@ pub fn check_sample_every(sample_every: f64, duration_s: f64) -> anyhow::Result<
 /// Creates the output folder and refuses it when it or one of its files is
 /// a link.
 pub fn prepare_out(dir: &Path) -> anyhow::Result<()> {
-    fsio::check_target_dir(dir).map_err(crate::input::fs_error)?;
+    fsio::check_target_dir(dir).map_err(anyhow::Error::from)?;
     std::fs::create_dir_all(dir).map_err(|e| crate::exit::Io(format!("creating {}: {e}", dir.display())))?;
-    fsio::check_targets(dir, &OUTPUT_NAMES).map_err(crate::input::fs_error)
+    fsio::check_targets(dir, &OUTPUT_NAMES).map_err(anyhow::Error::from)
 }
 
 /// Writes `scenario.json` and then, when given, `metrics.json`.
 pub fn write_scenario_and_metrics(dir: &Path, scenario: &Scenario, metrics: Option<&Metrics>) -> anyhow::Result<()> {
     let spath = dir.join("scenario.json");
     fsio::write_file(&spath, (serde_json::to_string_pretty(scenario)? + "\n").as_bytes())
-        .map_err(crate::input::fs_error)?;
+        .map_err(anyhow::Error::from)?;
     if let Some(m) = metrics {
         let mpath = dir.join("metrics.json");
-        fsio::write_file(&mpath, (serde_json::to_string_pretty(m)? + "\n").as_bytes())
-            .map_err(crate::input::fs_error)?;
+        fsio::write_file(&mpath, (serde_json::to_string_pretty(m)? + "\n").as_bytes()).map_err(anyhow::Error::from)?;
     }
     Ok(())
 }
@@ -142,7 +141,7 @@ pub fn stream_timeseries<T>(
     match (written, result) {
         (Ok(()), Some(r)) => Ok(r),
         (Err(_), Some(r)) if dropped => Ok(r),
-        (Err(e), _) => Err(crate::input::fs_error(e)),
+        (Err(e), _) => Err(anyhow::Error::from(e)),
         (Ok(()), None) => Err(crate::exit::Io(format!("{}: nothing written", path.display())).into()),
     }
 }

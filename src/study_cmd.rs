@@ -7,7 +7,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use tcs_campaign::study::{self, Study, StudyConfig, StudyError, StudyProgress};
+use tcs_campaign::studies::study::{self, Study, StudyConfig, StudyError, StudyProgress};
 
 use crate::exit::{self, BadInput};
 
@@ -20,7 +20,7 @@ fn load(path: &Path, block: &str) -> anyhow::Result<Study> {
 
 fn study_error(e: StudyError) -> anyhow::Result<i32> {
     match e {
-        StudyError::Runner(e) => Err(crate::campaign_cmd::runner_error(e)),
+        StudyError::Runner(e) => Err(anyhow::Error::from(e)),
         StudyError::Stopped(m) => {
             eprintln!("error: the study stopped: {m}\n(the journal keeps every run made; fix the cause, then rerun with --resume)");
             Ok(exit::FAILED_RUNS)
@@ -110,10 +110,10 @@ impl StudyProgress for Counter {
     }
 }
 
-fn prepare(a: &Args, s: &Study) -> anyhow::Result<(PathBuf, tcs_campaign::fsio::DirLock)> {
+fn prepare(a: &Args, s: &Study) -> anyhow::Result<(PathBuf, tcs_io::fsio::DirLock)> {
     crate::input::check_threads(a.threads)?;
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("reports").join(&s.campaign.file.name));
-    let lock = tcs_campaign::fsio::DirLock::acquire(&out).map_err(crate::input::fs_error)?;
+    let lock = tcs_io::fsio::DirLock::acquire(&out).map_err(anyhow::Error::from)?;
     Ok((out, lock))
 }
 
@@ -151,7 +151,7 @@ pub fn rare(a: Args) -> anyhow::Result<i32> {
             serde_json::to_value(block.method).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default(),
             s.campaign.file.thrust_n.len(),
             s.campaign.dims.len(),
-            tcs_campaign::runner::short_hash(&s.hash),
+            tcs_campaign::run::runner::short_hash(&s.hash),
             out.display()
         );
     }
@@ -197,7 +197,7 @@ pub fn sensitivity(a: Args) -> anyhow::Result<i32> {
             block.samples,
             block.samples * (d + 2),
             s.campaign.file.thrust_n.len(),
-            tcs_campaign::runner::short_hash(&s.hash),
+            tcs_campaign::run::runner::short_hash(&s.hash),
             out.display()
         );
     }

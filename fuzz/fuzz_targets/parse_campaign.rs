@@ -2,7 +2,10 @@
 //! the draws of its first and last run: finite, and a record that reads back.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
-use tcs_campaign::{json, record::RunRecord, sampling::Sampler, Campaign, CampaignFile};
+use tcs_campaign::design::sampling::Sampler;
+use tcs_campaign::run::record::RunRecord;
+use tcs_campaign::{Campaign, CampaignFile};
+use tcs_io::json;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };

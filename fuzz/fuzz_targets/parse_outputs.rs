@@ -3,8 +3,9 @@
 //! format the table; never a panic.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
-use tcs_campaign::report::{RiskMap, Summary};
-use tcs_campaign::{json, regress};
+use tcs_campaign::outputs::report::{RiskMap, Summary};
+use tcs_campaign::outputs::regress;
+use tcs_io::json;
 
 const MAP: &str = include_str!("../../reports/baselines/nightly/risk_map.json");
 const SUMMARY: &str = include_str!("../../reports/baselines/nightly/summary.json");

@@ -4,7 +4,7 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(text) = std::str::from_utf8(data) {
-        if let Ok(s) = tcs_campaign::json::parse::<tcs_core::Scenario>(text, "fuzz") {
+        if let Ok(s) = tcs_io::json::parse::<tcs_core::Scenario>(text, "fuzz") {
             let _ = s.validate();
         }
     }

@@ -2,7 +2,7 @@
 //! `python/tcs/__init__.py` for the documented functions).
 //!
 //! Every function runs the engine's own code paths (`tcs_core::simulate`,
-//! `tcs_campaign::runner::run_and_report`, `tcs_campaign::table`) with the
+//! `tcs_campaign::pipeline::run_and_report`, `tcs_campaign::outputs::table`) with the
 //! GIL released, and turns every failure into one of the package's
 //! exceptions with the message `tcs` prints: bad input is `tcs.InputError`
 //! (the CLI's exit 2), a numerical failure `tcs.NumericalError` (exit 3), a
@@ -12,7 +12,7 @@
 //! `tcs campaign run` (manifest written; `resume=True` finishes it).
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -22,36 +22,47 @@ use pyo3::types::{PyBytes, PyDict};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
-use tcs_campaign::fsio::{self, FsError};
-use tcs_campaign::limits::{MAX_INPUT_BYTES, MAX_THREADS};
-use tcs_campaign::runner::{self, RunConfig, RunnerError};
-use tcs_campaign::table::{self, TableError};
-use tcs_campaign::{series, Campaign, CampaignFile, Progress};
-use tcs_core::sim::{RunError, RunOptions};
+use tcs_campaign::outputs::series;
+use tcs_campaign::outputs::table;
+use tcs_campaign::run::runner::{self, RunConfig};
+use tcs_campaign::{Campaign, CampaignFile, Progress};
+use tcs_core::sim::RunOptions;
+use tcs_core::{Classified, ErrorKind};
 use tcs_core::{Observables, Observer, Scenario};
+use tcs_io::fsio;
+use tcs_io::limits::{MAX_INPUT_BYTES, MAX_THREADS};
 
-/// A failure, by the class of the CLI's exit code.
+/// A failure: one of the engine's, by its [`ErrorKind`], or a Python
+/// exception raised while the run waited (a KeyboardInterrupt).
 #[derive(Debug)]
 enum Error {
-    /// Exit 2: malformed input, a limit, a folder that is not comparable.
-    Input(String),
-    /// Exit 3: the run failed numerically.
-    Numerical(String),
-    /// Exit 4: reading or writing a file failed.
-    File(String),
-    /// A caught panic (a bug).
-    Internal(String),
-    /// A Python exception raised while the run waited (a KeyboardInterrupt).
+    Kind(ErrorKind, String),
     Py(PyErr),
 }
 
+impl<E: Classified> From<E> for Error {
+    fn from(e: E) -> Self {
+        Error::Kind(e.kind(), e.to_string())
+    }
+}
+
 impl Error {
+    fn input(message: impl Into<String>) -> Self {
+        Error::Kind(ErrorKind::BadInput, message.into())
+    }
+
+    fn internal(message: impl Into<String>) -> Self {
+        Error::Kind(ErrorKind::Internal, message.into())
+    }
+
+    /// The package's exception for each kind: the one table.
     fn into_py(self, py: Python<'_>) -> PyErr {
         let (class, message) = match self {
-            Error::Input(m) => ("InputError", m),
-            Error::Numerical(m) => ("NumericalError", m),
-            Error::File(m) => ("FileError", m),
-            Error::Internal(m) => ("InternalError", m),
+            Error::Kind(ErrorKind::BadInput, m) => ("InputError", m),
+            Error::Kind(ErrorKind::Numerical, m) => ("NumericalError", m),
+            Error::Kind(ErrorKind::Io | ErrorKind::Locked, m) => ("FileError", m),
+            Error::Kind(ErrorKind::Internal, m) => ("InternalError", m),
+            Error::Kind(ErrorKind::Interrupted, m) => return pyo3::exceptions::PyKeyboardInterrupt::new_err(m),
             Error::Py(e) => return e,
         };
         // The classes are defined in Python (tcs/__init__.py), which imports
@@ -66,22 +77,6 @@ impl Error {
 }
 
 type Result<T> = std::result::Result<T, Error>;
-
-fn fs_error(e: FsError) -> Error {
-    if e.is_bad_input() {
-        Error::Input(e.to_string())
-    } else {
-        Error::File(e.to_string())
-    }
-}
-
-fn runner_error(e: RunnerError) -> Error {
-    match e {
-        RunnerError::Conflict(m) => Error::Input(m),
-        RunnerError::File(e) => fs_error(e),
-        e => Error::File(e.to_string()),
-    }
-}
 
 /// Asks the runner to stop once Python has seen a signal (Ctrl-C, a
 /// Jupyter kernel interrupt).
@@ -100,11 +95,11 @@ const SIGNAL_POLL: Duration = Duration::from_millis(50);
 /// lets Python run its signal handlers every [`SIGNAL_POLL`]: a
 /// KeyboardInterrupt stops the runner (the runs in flight finish and stay
 /// in the journal, the manifest is written) and is raised.
-fn run_interruptibly(c: &Campaign, cfg: &RunConfig) -> Result<runner::Finished> {
+fn run_interruptibly(c: &Campaign, cfg: &RunConfig) -> Result<tcs_campaign::pipeline::Finished> {
     let stop = StopOnSignal(AtomicBool::new(false));
     let mut signal = None;
     let joined = std::thread::scope(|s| {
-        let h = s.spawn(|| runner::run_and_report(c, cfg, &stop));
+        let h = s.spawn(|| tcs_campaign::pipeline::run_and_report(c, cfg, &stop));
         while !h.is_finished() {
             std::thread::sleep(SIGNAL_POLL);
             if signal.is_none() {
@@ -116,10 +111,10 @@ fn run_interruptibly(c: &Campaign, cfg: &RunConfig) -> Result<runner::Finished> 
         }
         h.join()
     });
-    let finished = joined.map_err(|p| Error::Internal(format!("internal error: {}", panic_text(p.as_ref()))))?;
+    let finished = joined.map_err(|p| Error::internal(format!("internal error: {}", panic_text(p.as_ref()))))?;
     match signal {
         Some(e) => Err(Error::Py(e)),
-        None => finished.map_err(runner_error),
+        None => Ok(finished?),
     }
 }
 
@@ -127,32 +122,15 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
     p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_default()
 }
 
-fn table_error(e: TableError) -> Error {
-    match e {
-        TableError::Bad(m) => Error::Input(m),
-        e => Error::File(e.to_string()),
-    }
-}
-
 /// Runs `f` without the GIL, a panic caught as [`Error::Internal`], and
 /// raises its error as the package's exception.
 fn detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> Result<T> + Send) -> PyResult<T> {
     let outcome = py.detach(move || {
         catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|p| {
-            Err(Error::Internal(format!("internal error (a bug in tcs, please report it): {}", panic_text(p.as_ref()))))
+            Err(Error::internal(format!("internal error (a bug in tcs, please report it): {}", panic_text(p.as_ref()))))
         })
     });
     outcome.map_err(|e| e.into_py(py))
-}
-
-/// An input file as `tcs` reads it: a regular file of at most
-/// [`MAX_INPUT_BYTES`], UTF-8 (the messages of `src/input.rs`).
-fn read_text(path: &Path) -> Result<String> {
-    let bytes = fsio::read_limited(path, MAX_INPUT_BYTES).map_err(|e| match e {
-        FsError::Io { path, source } => Error::Input(format!("{}: cannot read: {source}", path.display())),
-        e => fs_error(e),
-    })?;
-    String::from_utf8(bytes).map_err(|e| Error::Input(format!("{}: not UTF-8 text: {e}", path.display())))
 }
 
 /// Where an input document comes from: a file, or JSON text made from a
@@ -167,7 +145,7 @@ impl Source {
         match (path, text) {
             (Some(p), None) => Ok(Source::Path(p)),
             (None, Some(text)) => Ok(Source::Text { text, origin }),
-            _ => Err(Error::Internal("internal error: give exactly one of path and text".into())),
+            _ => Err(Error::internal("internal error: give exactly one of path and text")),
         }
     }
 
@@ -179,18 +157,18 @@ impl Source {
         }
     }
 
-    /// Parses the document strictly ([`tcs_campaign::json`]): errors name
+    /// Parses the document strictly ([`tcs_io::json`]): errors name
     /// the origin, line, column and field path.
     fn parse<T: DeserializeOwned + Serialize>(&self) -> Result<T> {
         let owned;
         let text = match self {
             Source::Path(p) => {
-                owned = read_text(p)?;
+                owned = tcs_io::input::read_text(p, MAX_INPUT_BYTES)?;
                 &owned
             }
             Source::Text { text, .. } => text,
         };
-        tcs_campaign::json::parse(text, &self.origin()).map_err(|e| Error::Input(e.to_string()))
+        Ok(tcs_io::input::parse_json(text, &self.origin())?)
     }
 }
 
@@ -218,15 +196,13 @@ fn simulate<'py>(
     let (metrics, rows) = detached(py, move || {
         let source = Source::new(path, text, origin)?;
         let scenario: Scenario = source.parse()?;
-        series::check_sample_every("sample_every", sample_every_s, scenario.t_end_s()).map_err(Error::Input)?;
+        series::check_sample_every("sample_every", sample_every_s, scenario.t_end_s()).map_err(Error::input)?;
         let opts = RunOptions { sample_every_s: Some(sample_every_s), ..RunOptions::default() };
         let mut rows = Rows(Vec::new());
         // The messages of `tcs simulate`: the origin, then the engine's.
-        let metrics = tcs_core::simulate(&scenario, &opts, &mut rows).map_err(|e| match e {
-            RunError::Input(e) => Error::Input(format!("{}: {e}", source.origin())),
-            RunError::Numerical(e) => Error::Numerical(format!("{}: {e}", source.origin())),
-        })?;
-        let json = serde_json::to_string_pretty(&metrics).map_err(|e| Error::Internal(e.to_string()))?;
+        let metrics = tcs_core::simulate(&scenario, &opts, &mut rows)
+            .map_err(|e| Error::Kind(e.kind(), format!("{}: {e}", source.origin())))?;
+        let json = serde_json::to_string_pretty(&metrics).map_err(|e| Error::internal(e.to_string()))?;
         Ok((json, rows.0))
     })?;
     Ok((metrics, series::COLUMNS.to_vec(), PyBytes::new(py, &rows)))
@@ -253,17 +229,17 @@ fn run_campaign<'py>(
         // As `tcs campaign run` (src/campaign_cmd.rs): load, the default
         // folder, the thread bound, the folder's lock, then the library's run.
         let file: CampaignFile = source.parse()?;
-        let c = Campaign::new(file).map_err(|e| Error::Input(format!("{}: {e}", source.origin())))?;
+        let c = Campaign::new(file).map_err(|e| Error::input(format!("{}: {e}", source.origin())))?;
         let out = out.unwrap_or_else(|| PathBuf::from("reports").join(&c.file.name));
         // The bound of `--threads` (src/input.rs).
         let threads = match threads {
             None => None,
             Some(n) => match usize::try_from(n) {
                 Ok(n) if (1..=MAX_THREADS).contains(&n) => Some(n),
-                _ => return Err(Error::Input(format!("threads: must be in 1..={MAX_THREADS}, got {n}"))),
+                _ => return Err(Error::input(format!("threads: must be in 1..={MAX_THREADS}, got {n}"))),
             },
         };
-        let _lock = fsio::DirLock::acquire(&out).map_err(fs_error)?;
+        let _lock = fsio::DirLock::acquire(&out)?;
         let cfg = RunConfig { out: out.clone(), threads, resume, shard: None };
         let f = run_interruptibly(&c, &cfg)?;
         Ok((out, f))
@@ -286,8 +262,8 @@ fn run_campaign<'py>(
 #[pyfunction]
 fn runs_csv<'py>(py: Python<'py>, dir: PathBuf) -> PyResult<Bound<'py, PyBytes>> {
     let bytes = detached(py, move || {
-        let c = table::folder_campaign(&dir).map_err(table_error)?;
-        table::csv_bytes(&c, &dir.join(runner::RUNS)).map_err(table_error)
+        let c = table::folder_campaign(&dir)?;
+        Ok(table::csv_bytes(&c, &dir.join(runner::RUNS))?)
     })?;
     Ok(PyBytes::new(py, &bytes))
 }
@@ -299,7 +275,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(runs_csv, m)?)?;
     m.add("TIMESERIES_COLUMNS", series::COLUMNS.to_vec())?;
     m.add("MAX_THREADS", MAX_THREADS)?;
-    m.add("MAX_SERIES_SAMPLES", tcs_campaign::limits::MAX_SERIES_SAMPLES)?;
+    m.add("MAX_SERIES_SAMPLES", tcs_io::limits::MAX_SERIES_SAMPLES)?;
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -3,7 +3,7 @@
 
 Each case: an input file, the command (`{file}` = the input, `{out}` = a
 fresh output folder), the expected exit code and a fragment of the message.
-Run from the repository root; tests/hostile.rs runs the cases.
+Run from the repository root; tests/it/hostile.rs runs the cases.
 """
 import json, os
 

@@ -6,7 +6,7 @@ under the memory limit), or wrong (another exit code or message).
 
     python3 tests/hostile/replay.py path/to/tcs [--limit-s 10] [--mem-gib 4]
 
-`cargo test --test hostile` is the check; this script gives the figures for
+`cargo test --test it hostile::` is the check; this script gives the figures for
 an older binary (how many of the cases it failed, and how).
 """
 import argparse, os, resource, shutil, subprocess, sys, tempfile

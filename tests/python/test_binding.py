@@ -171,7 +171,7 @@ def test_hostile_files_are_input_errors(tmp_path):
 
 
 def test_numerical_failure_is_a_numerical_error():
-    """tests/cli.rs's stiff tether (exit 3): NumericalError with the time and state."""
+    """tests/it/cli.rs's stiff tether (exit 3): NumericalError with the time and state."""
     stiff = {
         "params": {"tether_stiffness_n_m": 5.9e11},
         "thresholds": {"rupture_load_n": 1e30},
@@ -263,7 +263,7 @@ FAILING = {
     "seed": 3,
     "samples": 2,
     "thrust_n": [0.5],
-    # tests/cli.rs's stiff tether, with few steps: every run fails numerically.
+    # tests/it/cli.rs's stiff tether, with few steps: every run fails numerically.
     "base": {
         "duration_s": 300,
         "params": {"tether_stiffness_n_m": 5.9e11},

@@ -12,9 +12,10 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::fsio::{self, FsError};
-use crate::runner::{self, short_hash, Manifest, RunnerError, CAMPAIGN_COPY, MANIFEST, RUNS};
-use crate::spec::{Campaign, CampaignFile};
+use crate::design::spec::{Campaign, CampaignFile};
+use crate::error::RunnerError;
+use crate::run::runner::{self, short_hash, Manifest, CAMPAIGN_COPY, MANIFEST, RUNS};
+use tcs_io::fsio::{self, FsError};
 
 /// Why shards could not be merged.
 #[derive(Debug, thiserror::Error)]
@@ -34,6 +35,16 @@ pub enum MergeError {
     /// Indices missing or present more than once.
     #[error("{message}")]
     Incomplete { message: String, missing: Vec<u64>, duplicated: Vec<u64> },
+}
+
+impl tcs_core::Classified for MergeError {
+    fn kind(&self) -> tcs_core::ErrorKind {
+        match self {
+            MergeError::Io { .. } => tcs_core::ErrorKind::Io,
+            MergeError::File(e) => e.kind(),
+            MergeError::NotComparable(_) | MergeError::Incomplete { .. } => tcs_core::ErrorKind::BadInput,
+        }
+    }
 }
 
 impl From<RunnerError> for MergeError {
@@ -126,11 +137,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
     }
     let first = &shards[0];
     let copy = first.join(CAMPAIGN_COPY);
-    let text = fsio::read_own(&copy, crate::limits::MAX_INPUT_BYTES)?.ok_or_else(|| {
+    let text = fsio::read_own(&copy, tcs_io::limits::MAX_INPUT_BYTES)?.ok_or_else(|| {
         MergeError::NotComparable(format!("{}: missing: not a tcs campaign output folder", copy.display()))
     })?;
     let text = String::from_utf8_lossy(&text);
-    let file: CampaignFile = crate::json::parse(&text, &copy.display().to_string())
+    let file: CampaignFile = tcs_io::json::parse(&text, &copy.display().to_string())
         .map_err(|e| MergeError::NotComparable(format!("{}: not a campaign file: {e}", copy.display())))?;
     let c = Campaign::new(file).map_err(|e| MergeError::NotComparable(format!("{}: {e}", copy.display())))?;
     for (d, m) in shards.iter().zip(&manifests) {
@@ -162,9 +173,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
                 break; // a torn last line: that run counts as missing
             }
             // The whole record must read back (the reports read it next).
-            let idx: crate::record::RunRecord = serde_json::from_slice(line.bytes)
+            let idx: crate::run::record::RunRecord = serde_json::from_slice(line.bytes)
                 .map_err(|e| e.to_string())
-                .and_then(|r: crate::record::RunRecord| r.check().map(|()| r))
+                .and_then(|r: crate::run::record::RunRecord| r.check().map(|()| r))
                 .map_err(|e| MergeError::NotComparable(format!("{}:{n}: not a run record: {e}", p.display())))?;
             if idx.index >= total {
                 return Err(MergeError::NotComparable(format!(
@@ -202,7 +213,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
     }
     fsio::write_with(&journal, |w| lines.values().try_for_each(|l| w.write_all(l)))?;
     runner::write_campaign_copy(&c, out)?;
-    runner::write_reports(&c, out)?;
+    crate::pipeline::write_reports(&c, out)?;
     Manifest::new(&c, None, total).write(out)?;
     Ok(Merged { shards: shards.len(), runs: total, campaign: c.file.name.clone() })
 }

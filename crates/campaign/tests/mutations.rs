@@ -8,12 +8,14 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use proptest::prelude::*;
-use tcs_campaign::envelope::{Envelope, EnvelopeFile};
-use tcs_campaign::record::RunRecord;
-use tcs_campaign::report::{RiskMap, Summary};
-use tcs_campaign::sampling::Sampler;
-use tcs_campaign::{json, regress, Campaign, CampaignFile};
+use tcs_campaign::design::sampling::Sampler;
+use tcs_campaign::outputs::regress;
+use tcs_campaign::outputs::report::{RiskMap, Summary};
+use tcs_campaign::run::record::RunRecord;
+use tcs_campaign::studies::envelope::{Envelope, EnvelopeFile};
+use tcs_campaign::{Campaign, CampaignFile};
 use tcs_core::Scenario;
+use tcs_io::json;
 
 /// Parse + validate of one mutated file must end well within this.
 const LIMIT: Duration = Duration::from_secs(5);
@@ -254,7 +256,7 @@ fn mutated_envelopes_are_refused_or_valid() {
         let Ok(e) = Envelope::new(f) else { return false };
         for a in &e.file.axes {
             assert!(a.tolerance >= 8.0 * f64::EPSILON * a.range[1]);
-            assert!(a.scan_points <= tcs_campaign::limits::MAX_SCAN_POINTS);
+            assert!(a.scan_points <= tcs_io::limits::MAX_SCAN_POINTS);
             assert!(((a.range[1] - a.range[0]) * a.scan_points as f64).is_finite());
         }
         true

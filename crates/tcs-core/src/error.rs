@@ -3,6 +3,45 @@
 
 use thiserror::Error;
 
+/// What kind of failure an error is, for the one table that turns it into
+/// an exit code (the CLI's `exit.rs`) or an exception class (the Python
+/// binding). Every library error of tcs says its kind through
+/// [`Classified::kind`]; nobody classifies by reading a message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ErrorKind {
+    /// A malformed, hostile or non-physical input, a limit exceeded, an
+    /// output folder that is not comparable or not tcs's (exit 2).
+    BadInput,
+    /// A run that failed numerically (exit 3).
+    Numerical,
+    /// A file that could not be read or written (exit 4).
+    Io,
+    /// The output folder is held by another tcs process (exit 4).
+    Locked,
+    /// A bug: a caught panic, a thread that could not start (exit 4).
+    Internal,
+    /// A long command stopped on request (SIGINT, SIGTERM, a Python
+    /// KeyboardInterrupt) with its work journaled: exit 128 + signal.
+    Interrupted,
+}
+
+/// An error that knows its [`ErrorKind`].
+pub trait Classified: std::error::Error {
+    fn kind(&self) -> ErrorKind;
+}
+
+impl Classified for InputError {
+    fn kind(&self) -> ErrorKind {
+        ErrorKind::BadInput
+    }
+}
+
+impl Classified for NumericalFailure {
+    fn kind(&self) -> ErrorKind {
+        ErrorKind::Numerical
+    }
+}
+
 /// A scenario or parameter value that cannot be used, named by its field path.
 #[derive(Debug, Clone, PartialEq, Error)]
 #[error("{field}: {message}")]

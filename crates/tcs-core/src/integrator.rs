@@ -33,7 +33,7 @@
 //!   Default rtol = atol = 1e-8, the node's states weighted 0.01 in the
 //!   error norm while every cable is taut (`Tolerance::node_error_weight`).
 //!   The default is held to the **accuracy contract**
-//!   (`tcs_campaign::accuracy`, README "Speed"): every metric within
+//!   (`tcs_campaign::studies::accuracy`, README "Speed"): every metric within
 //!   max(1e-4 relative, a decision-scale floor per kind: 1e-3°, 1e-4 N,
 //!   1e-4 m, 1e-3 s, ...) of DOPRI5 at 1000× tighter tolerance, a metric
 //!   that an ensemble of tight runs with 1e-9 relative initial-state

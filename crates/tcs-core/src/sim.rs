@@ -123,6 +123,15 @@ pub enum RunError {
     Numerical(#[from] NumericalFailure),
 }
 
+impl crate::Classified for RunError {
+    fn kind(&self) -> crate::ErrorKind {
+        match self {
+            RunError::Input(e) => e.kind(),
+            RunError::Numerical(e) => e.kind(),
+        }
+    }
+}
+
 /// Time-weighted means over the last 10% of the run.
 struct SteadyMeans {
     cum_t: f64,

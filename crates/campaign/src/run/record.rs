@@ -1,0 +1,369 @@
+//! One line of `runs.jsonl`: a run's index, thrust, applied values, status,
+//! end reason, risk first-times and margins.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+use tcs_core::sim::Observer;
+use tcs_core::sim::{simulate, RunError, RunOptions};
+use tcs_core::{DecidingMargins, EndReason, Metrics, NoObserver, Risk, RiskSet, Risks, Scenario};
+
+use crate::design::sampling::{RunSpec, Sampler};
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    Ok,
+    /// A dry run's draw: not simulated.
+    Planned,
+    /// The integration could not be completed (message gives time and state).
+    NumericalFailure,
+    /// The sampled values make the scenario non-physical (e.g. a negative mass).
+    InvalidSample,
+}
+
+/// The margins of a run: how close it came to each threshold. Each risk
+/// is flagged exactly when its margin is past its threshold (the rule of
+/// [`tcs_core::Risk::rule`]; [`Margins::deciding`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Margins {
+    pub tether_tension_max_n: f64,
+    /// Max over the four bridles.
+    pub bridle_tension_max_n: f64,
+    pub distance_min_m: f64,
+    pub psi1_max_deg: f64,
+    /// Max over α, β, γ of the tug.
+    pub tug_euler_max_abs_deg: f64,
+    /// max(|θ_min|, |θ_max|), θ unwrapped.
+    pub theta_max_abs_deg: f64,
+    pub phi_max_abs_deg: f64,
+    /// Deepest shortfall below natural length (negative: never short).
+    pub tether_slack_depth_max_m: f64,
+    pub tether_slack_time_s: f64,
+    pub tether_slack_episodes: u64,
+    /// ≥ 1 ⇔ tether slack.
+    pub tether_slack_severity: f64,
+    /// The worst bridle.
+    pub bridle_slack_depth_max_m: f64,
+    pub bridle_slack_time_s: f64,
+    /// Summed over the bridles.
+    pub bridle_slack_episodes: u64,
+    /// ≥ 1 ⇔ bridle slack.
+    pub bridle_slack_severity: f64,
+    /// Largest tension jump when a cable (tether or bridle) went taut again.
+    pub retaut_jump_max_n: f64,
+}
+
+/// Margin names in report order.
+pub const MARGIN_NAMES: [&str; 16] = [
+    "tether_tension_max_n",
+    "bridle_tension_max_n",
+    "distance_min_m",
+    "psi1_max_deg",
+    "tug_euler_max_abs_deg",
+    "theta_max_abs_deg",
+    "phi_max_abs_deg",
+    "tether_slack_depth_max_m",
+    "tether_slack_time_s",
+    "tether_slack_episodes",
+    "tether_slack_severity",
+    "bridle_slack_depth_max_m",
+    "bridle_slack_time_s",
+    "bridle_slack_episodes",
+    "bridle_slack_severity",
+    "retaut_jump_max_n",
+];
+
+impl Margins {
+    pub fn from_metrics(m: &Metrics) -> Self {
+        let (t, b) = (&m.tether_slack, &m.bridle_slack);
+        Self {
+            tether_tension_max_n: m.tether_tension_max_n,
+            bridle_tension_max_n: m.bridle_tension_max_all_n(),
+            distance_min_m: m.distance_min_m,
+            psi1_max_deg: m.psi1_max_deg,
+            tug_euler_max_abs_deg: m.tug_euler_max_all_deg(),
+            theta_max_abs_deg: m.theta_max_abs_deg(),
+            phi_max_abs_deg: m.phi_max_deg.abs().max(m.phi_min_deg.abs()),
+            tether_slack_depth_max_m: t.depth_max_m,
+            tether_slack_time_s: t.time_total_s,
+            tether_slack_episodes: t.episodes,
+            tether_slack_severity: t.severity,
+            bridle_slack_depth_max_m: b.depth_max_m,
+            bridle_slack_time_s: b.time_total_s,
+            bridle_slack_episodes: b.episodes,
+            bridle_slack_severity: b.severity,
+            retaut_jump_max_n: t.retaut_jump_max_n.max(b.retaut_jump_max_n),
+        }
+    }
+
+    pub fn as_array(&self) -> [f64; 16] {
+        [
+            self.tether_tension_max_n,
+            self.bridle_tension_max_n,
+            self.distance_min_m,
+            self.psi1_max_deg,
+            self.tug_euler_max_abs_deg,
+            self.theta_max_abs_deg,
+            self.phi_max_abs_deg,
+            self.tether_slack_depth_max_m,
+            self.tether_slack_time_s,
+            self.tether_slack_episodes as f64,
+            self.tether_slack_severity,
+            self.bridle_slack_depth_max_m,
+            self.bridle_slack_time_s,
+            self.bridle_slack_episodes as f64,
+            self.bridle_slack_severity,
+            self.retaut_jump_max_n,
+        ]
+    }
+
+    /// The margins that decide the risks ([`tcs_core::Risk::rule`]).
+    pub fn deciding(&self) -> DecidingMargins {
+        DecidingMargins {
+            tether_slack_severity: self.tether_slack_severity,
+            bridle_slack_severity: self.bridle_slack_severity,
+            distance_min_m: self.distance_min_m,
+            tension_max_n: self.tether_tension_max_n.max(self.bridle_tension_max_n),
+            psi1_max_deg: self.psi1_max_deg,
+            tug_euler_max_abs_deg: self.tug_euler_max_abs_deg,
+            theta_max_abs_deg: self.theta_max_abs_deg,
+        }
+    }
+}
+
+/// Each risk's performance value ([`DecidingMargins::performance`]: the
+/// normalised distance of its margin past its threshold, ≥ 0 exactly when
+/// the risk occurred) and that of "any" counted risk (the largest over the
+/// campaign's counted set). The limit-state function of `tcs rare`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerformanceValues {
+    pub tether_slack: f64,
+    pub bridle_slack: f64,
+    pub collision: f64,
+    pub rupture: f64,
+    pub intertwist: f64,
+    pub attitude_loss: f64,
+    pub spin: f64,
+    /// Over the counted risks.
+    pub any: f64,
+}
+
+impl PerformanceValues {
+    /// From a run's margins, its scenario's thresholds and rupture load.
+    pub fn new(m: &Margins, th: &tcs_core::params::Thresholds, rupture_load_n: f64, counted: RiskSet) -> Self {
+        let [tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin] =
+            m.deciding().performance(th, rupture_load_n);
+        let mut p = Self { tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin, any: 0.0 };
+        p.any = p.of(counted);
+        p
+    }
+
+    /// The value of one risk.
+    pub fn get(&self, r: Risk) -> f64 {
+        match r {
+            Risk::TetherSlack => self.tether_slack,
+            Risk::BridleSlack => self.bridle_slack,
+            Risk::Collision => self.collision,
+            Risk::Rupture => self.rupture,
+            Risk::Intertwist => self.intertwist,
+            Risk::AttitudeLoss => self.attitude_loss,
+            Risk::Spin => self.spin,
+        }
+    }
+
+    /// The largest value over `set` (the performance of "any risk of the set").
+    pub fn of(&self, set: RiskSet) -> f64 {
+        set.iter().map(|r| self.get(r)).fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+/// Integrator work of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Work {
+    pub steps: u64,
+    pub rhs_evaluations: u64,
+}
+
+/// One line of `runs.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub index: u64,
+    /// The variant's name (absent in a campaign without `variants`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
+    /// The campaign this run belongs to (`Campaign::hash`): readers refuse
+    /// records of another campaign (`--resume`, `merge`).
+    pub campaign_hash: String,
+    pub thrust_n: f64,
+    pub sample: u64,
+    /// Applied value of every dispersed field.
+    pub values: BTreeMap<String, f64>,
+    pub status: Status,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+    /// Why the run ended (null for a dry run's draw or an invalid sample).
+    pub end_reason: Option<EndReason>,
+    /// First time (s) of each risk, null if it did not occur.
+    pub risks: Risks,
+    /// The earliest risk, if any.
+    pub first_risk: Option<String>,
+    pub margins: Option<Margins>,
+    /// Null where `margins` is.
+    pub performance: Option<PerformanceValues>,
+    pub solver: Option<Work>,
+}
+
+impl RunRecord {
+    /// What every reader of a journal requires beyond its syntax: finite
+    /// drawn values, and an `ok` run's end reason, margins, performance
+    /// values and solver work present (the statistics, studies and reports
+    /// read them). A record that fails is a damaged line.
+    pub fn check(&self) -> Result<(), String> {
+        if let Some((k, v)) = self.values.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(format!("values.{k} is {v}, not a finite number"));
+        }
+        if !self.thrust_n.is_finite() {
+            return Err(format!("thrust_n is {}, not a finite number", self.thrust_n));
+        }
+        if self.status == Status::Ok {
+            let missing = [
+                ("end_reason", self.end_reason.is_none()),
+                ("margins", self.margins.is_none()),
+                ("performance", self.performance.is_none()),
+                ("solver", self.solver.is_none()),
+            ];
+            if let Some((name, _)) = missing.iter().find(|(_, m)| *m) {
+                return Err(format!("an ok run without {name}"));
+            }
+        }
+        // The tables hold the counts as signed 64-bit integers (Parquet's INT64).
+        if let Some(w) = &self.solver {
+            for (name, n) in [("solver.steps", w.steps), ("solver.rhs_evaluations", w.rhs_evaluations)] {
+                if n > i64::MAX as u64 {
+                    return Err(format!("{name} = {n} is beyond any run (above 2^63 − 1)"));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The record of a dry run: the draws, no simulation.
+    pub fn planned(spec: &RunSpec) -> Self {
+        Self {
+            index: spec.index,
+            variant: None,
+            campaign_hash: String::new(),
+            thrust_n: spec.thrust_n,
+            sample: spec.sample,
+            values: spec.values.iter().cloned().collect(),
+            status: Status::Ok,
+            message: None,
+            end_reason: None,
+            risks: Risks::default(),
+            first_risk: None,
+            margins: None,
+            performance: None,
+            solver: None,
+        }
+    }
+}
+
+/// Builds the scenario of run `index` and simulates it.
+pub fn execute(sampler: &Sampler, index: u64, stop_at_first_risk: bool) -> RunRecord {
+    let spec = sampler.run(index);
+    let stop = stop_at_first_risk.then_some(sampler.counted());
+    execute_spec(sampler, &spec, stop)
+}
+
+/// Simulates the run `spec` (its thrust and values applied to the
+/// campaign's base), stopping at the first risk of `stop_at_first_of`.
+pub fn execute_spec(sampler: &Sampler, spec: &RunSpec, stop_at_first_of: Option<RiskSet>) -> RunRecord {
+    execute_spec_observed(sampler, spec, stop_at_first_of, None, &mut NoObserver).record
+}
+
+/// What [`execute_observed`] made: the record, and the scenario and metrics
+/// behind it (`None` for an invalid sample, resp. a failed run).
+#[derive(Debug, Clone)]
+pub struct Executed {
+    pub record: RunRecord,
+    pub scenario: Option<Scenario>,
+    pub metrics: Option<Metrics>,
+}
+
+/// [`execute`] with an observer that gets a sample every `sample_every_s`
+/// (read off the dense output: the steps, and so the record, are the same
+/// as without it).
+pub fn execute_observed(
+    sampler: &Sampler,
+    index: u64,
+    stop_at_first_risk: bool,
+    sample_every_s: Option<f64>,
+    observer: &mut impl Observer,
+) -> Executed {
+    let spec = sampler.run(index);
+    let stop = stop_at_first_risk.then_some(sampler.counted());
+    execute_spec_observed(sampler, &spec, stop, sample_every_s, observer)
+}
+
+/// [`execute_spec`] with an observer (see [`execute_observed`]).
+pub fn execute_spec_observed(
+    sampler: &Sampler,
+    spec: &RunSpec,
+    stop_at_first_of: Option<RiskSet>,
+    sample_every_s: Option<f64>,
+    observer: &mut impl Observer,
+) -> Executed {
+    let mut rec = RunRecord::planned(spec);
+    rec.campaign_hash = sampler.campaign_hash().to_string();
+    rec.variant = sampler.variant_name(spec.variant);
+    let scenario = match sampler.scenario(spec) {
+        Ok(s) => s,
+        Err(e) => {
+            rec.status = Status::InvalidSample;
+            rec.message = Some(e);
+            return Executed { record: rec, scenario: None, metrics: None };
+        }
+    };
+    // A classify-only campaign stops at its first counted risk: stopping at
+    // an uncounted one (an early slack) would hide the counted ones.
+    let opts = RunOptions { stop_at_first_of, sample_every_s, ..RunOptions::default() };
+    // A panic inside one run (a bug reached by some hostile value) is that
+    // run's failure, not the campaign's end.
+    let result = match tcs_io::guard::catch_panic(|| simulate(&scenario, &opts, observer)) {
+        Ok(r) => r,
+        Err(what) => {
+            rec.status = Status::NumericalFailure;
+            rec.end_reason = Some(EndReason::NumericalFailure);
+            rec.message = Some(what);
+            return Executed { record: rec, scenario: Some(scenario), metrics: None };
+        }
+    };
+    let mut metrics = None;
+    match result {
+        Ok(m) => {
+            rec.end_reason = Some(m.end_reason);
+            rec.risks = m.risks;
+            rec.first_risk = m.risks.first().map(|(r, _)| r.name().to_string());
+            let margins = Margins::from_metrics(&m);
+            let load = tcs_core::params::Derived::new(&scenario.params, &scenario.thresholds).rupture_load;
+            rec.performance = Some(PerformanceValues::new(&margins, &scenario.thresholds, load, sampler.counted()));
+            rec.margins = Some(margins);
+            rec.solver = Some(Work { steps: m.solver.steps, rhs_evaluations: m.solver.rhs_evaluations });
+            metrics = Some(m);
+        }
+        Err(RunError::Numerical(e)) => {
+            rec.status = Status::NumericalFailure;
+            rec.end_reason = Some(EndReason::NumericalFailure);
+            rec.message = Some(e.to_string());
+        }
+        Err(RunError::Input(e)) => {
+            rec.status = Status::InvalidSample;
+            rec.message = Some(e.to_string());
+        }
+    }
+    Executed { record: rec, scenario: Some(scenario), metrics }
+}

@@ -1,0 +1,1115 @@
+//! Hostile and damaged output folders, planted links, locks and failing
+//! runs: the readers (`report`, `regress`, `merge`, `--resume`) and the
+//! writers must give exit 2 (or the documented code) with the file and the
+//! field, a correct result, never a panic or a hang, and never write through
+//! a link. Each case counts in the corpus figure of the issue's closing note.
+
+use crate::common;
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use serde_json::Value;
+
+fn s(p: &Path) -> String {
+    p.to_str().unwrap().to_string()
+}
+
+fn run(args: &[&str], cwd: &Path) -> (Option<i32>, String) {
+    let args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
+    let (code, text, _) = hostile_run(&args, cwd);
+    assert!(!text.contains("panicked"), "{args:?}: {text}");
+    (code, text)
+}
+
+fn hostile_run(args: &[String], cwd: &Path) -> (Option<i32>, String, f64) {
+    let (status, out, err, secs) = common::tcs_limited(args, Some(cwd), std::time::Duration::from_secs(30));
+    (status.and_then(|s| s.code()), out + &err, secs)
+}
+
+fn expect(args: &[&str], cwd: &Path, code: i32, fragment: &str) -> String {
+    let (c, text) = run(args, cwd);
+    assert_eq!(c, Some(code), "{args:?}: {text}");
+    assert!(text.contains(fragment), "{args:?}: expected {fragment:?} in: {text}");
+    text
+}
+
+const CAMPAIGN: &str = r#"{"name": "hz", "seed": 5, "samples": 6, "thrust_n": [0.5, 2],
+  "base": {"duration_s": 20},
+  "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0, 1]},
+                  "deviation.rel_velocity_m_s.y": {"uniform": [-0.5, 0.2]}},
+  "risk_map": [{"field": "deviation.target_rate_deg_s.z", "bins": 2}]}"#;
+
+/// A finished campaign folder and its campaign file, made once.
+fn fixture() -> &'static (PathBuf, PathBuf) {
+    static F: OnceLock<(PathBuf, PathBuf)> = OnceLock::new();
+    F.get_or_init(|| {
+        let d = common::tmpdir("hostile-out-fixture");
+        let file = d.join("c.json");
+        std::fs::write(&file, CAMPAIGN).unwrap();
+        let out = d.join("base");
+        let (c, t) = run(&["campaign", "run", &s(&file), "--out", &s(&out), "--quiet"], &d);
+        assert_eq!(c, Some(0), "{t}");
+        (file, out)
+    })
+}
+
+/// A copy of the fixture's output folder.
+fn copy(name: &str) -> (PathBuf, PathBuf) {
+    let (file, base) = fixture();
+    let d = common::tmpdir(name);
+    let out = d.join("o");
+    std::fs::create_dir_all(&out).unwrap();
+    for e in std::fs::read_dir(base).unwrap() {
+        let e = e.unwrap();
+        if e.file_type().unwrap().is_file() && e.file_name() != ".tcs.lock" {
+            std::fs::copy(e.path(), out.join(e.file_name())).unwrap();
+        }
+    }
+    let f = d.join("c.json");
+    std::fs::copy(file, &f).unwrap();
+    (f, out)
+}
+
+fn edit(p: &Path, f: impl FnOnce(&mut Value)) {
+    let mut v: Value = serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap();
+    f(&mut v);
+    std::fs::write(p, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+}
+
+/// A named damage to an output folder, and the message fragment it must give.
+type Case = (&'static str, Box<dyn Fn(&Path)>, &'static str);
+
+fn regress(cur: &Path) -> Vec<String> {
+    vec!["regress".into(), "--baseline".into(), s(&fixture().1), "--current".into(), s(cur)]
+}
+
+fn expect_regress(name: &str, mutate: impl FnOnce(&Path), code: i32, fragment: &str) {
+    let (_, out) = copy(name);
+    mutate(&out);
+    let a = regress(&out);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    expect(&a, out.parent().unwrap(), code, fragment);
+}
+
+#[test]
+fn regress_refuses_damaged_or_incomparable_outputs() {
+    let rm = |o: &Path| o.join("risk_map.json");
+    let sm = |o: &Path| o.join("summary.json");
+    expect_regress("r-same", |_| {}, 0, "no significant change");
+    expect_regress(
+        "r-count",
+        |o| edit(&rm(o), |v| v["thrust_levels"][0]["risks"]["collision"]["count"] = 999.into()),
+        2,
+        "thrust_levels[0].risks.collision.count`: 999 > n",
+    );
+    expect_regress(
+        "r-cell-count",
+        |o| edit(&rm(o), |v| v["thrust_levels"][1]["cells"][0]["risks"]["any"]["count"] = 100.into()),
+        2,
+        "cells[0].risks.any.count",
+    );
+    expect_regress(
+        "r-cell-deleted",
+        |o| edit(&rm(o), |v| v["thrust_levels"][0]["cells"].as_array_mut().unwrap().truncate(1)),
+        2,
+        "risk_map.json thrust_levels[0].cells`: 1 cells, the axes give 2",
+    );
+    expect_regress(
+        "r-margin-deleted",
+        |o| {
+            edit(&sm(o), |v| {
+                v["thrust_levels"][0]["margins"].as_object_mut().unwrap().remove("distance_min_m");
+            })
+        },
+        2,
+        "thrust_levels[0].margins`: the two sides hold different margins",
+    );
+    expect_regress(
+        "r-utf8-hash",
+        |o| {
+            for f in [rm(o), sm(o)] {
+                edit(&f, |v| v["campaign"]["hash"] = "xéééééééééééééééééééé".into());
+            }
+        },
+        2,
+        "(hash xééééééééééé)",
+    );
+    expect_regress(
+        "r-n-over-runs",
+        |o| edit(&rm(o), |v| v["thrust_levels"][0]["n"] = 1000.into()),
+        2,
+        "thrust_levels[0].n`",
+    );
+    expect_regress(
+        "r-huge-counts",
+        |o| {
+            edit(&rm(o), |v| {
+                let l = &mut v["thrust_levels"][0];
+                l["runs"] = 10_000_000_000_000_000_000u64.into();
+                l["n"] = 10_000_000_000_000_000_000u64.into();
+                l["risks"]["any"]["count"] = 9_000_000_000_000_000_000u64.into();
+            })
+        },
+        2,
+        "≤ 10000000",
+    );
+    expect_regress(
+        "r-trailing",
+        |o| std::fs::write(rm(o), std::fs::read_to_string(rm(o)).unwrap() + "\n{}").unwrap(),
+        2,
+        "trailing content",
+    );
+    expect_regress(
+        "r-symlink",
+        |o| {
+            std::fs::rename(rm(o), o.join("real.json")).unwrap();
+            std::os::unix::fs::symlink(o.join("real.json"), rm(o)).unwrap();
+        },
+        2,
+        "not a regular file",
+    );
+    expect_regress("r-missing-summary", |o| std::fs::remove_file(sm(o)).unwrap(), 2, "summary.json: missing");
+    expect_regress(
+        "r-edges-reversed",
+        |o| edit(&rm(o), |v| v["axes"][0]["edges"] = serde_json::json!([1.0, 0.5, 0.0])),
+        2,
+        "axes[0].edges",
+    );
+    expect_regress(
+        "r-schema",
+        |o| {
+            for f in [rm(o), sm(o)] {
+                edit(&f, |v| v["schema_version"] = 99.into());
+            }
+        },
+        2,
+        "schema versions differ",
+    );
+    expect_regress(
+        "r-summary-level-deleted",
+        |o| edit(&sm(o), |v| v["thrust_levels"].as_array_mut().unwrap().truncate(1)),
+        2,
+        "summary.json thrust_levels",
+    );
+    expect_regress(
+        "r-margin-inf-text",
+        |o| {
+            let t = std::fs::read_to_string(sm(o)).unwrap();
+            let t = t.replacen("\"p50\": ", "\"p50\": 1e999, \"x\": ", 1);
+            std::fs::write(sm(o), t).unwrap();
+        },
+        2,
+        "number out of range",
+    );
+    expect_regress("r-array", |o| std::fs::write(rm(o), "[]").unwrap(), 2, "risk_map.json:");
+}
+
+#[test]
+fn regress_json_io_error_is_exit_4_and_closed_stdout_keeps_the_file() {
+    let (_, out) = copy("r-json");
+    let mut a = regress(&out);
+    a.extend(["--json".into(), "/nonexistent/x.json".into()]);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    let t = expect(&a, &out, 4, "/nonexistent");
+    assert!(!t.contains("no significant change"), "{t}");
+    // stdout closed at once: the JSON is still written, and no panic.
+    let json = out.join("r.json");
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_tcs"));
+    cmd.args(regress(&out)).arg("--json").arg(&json).stdout(std::process::Stdio::piped());
+    let mut child = cmd.stderr(std::process::Stdio::piped()).spawn().unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!e.contains("panicked"), "{e}");
+    let v: Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(v["campaign"], "hz");
+}
+
+#[test]
+fn report_refuses_damaged_maps_and_timeseries() {
+    let rm = |o: &Path| o.join("risk_map.json");
+    let cases: Vec<Case> = vec![
+        (
+            "p-cell-index",
+            Box::new(move |o: &Path| {
+                edit(&rm(o), |v| v["thrust_levels"][0]["cells"][1]["index"] = serde_json::json!([7]))
+            }),
+            "cells[1].index`: [7] is not a cell",
+        ),
+        (
+            "p-edges-one",
+            Box::new(move |o: &Path| edit(&rm(o), |v| v["axes"][0]["edges"] = serde_json::json!([0.0]))),
+            "axes[0].edges",
+        ),
+        (
+            "p-edges-span",
+            Box::new(move |o: &Path| edit(&rm(o), |v| v["axes"][0]["edges"] = serde_json::json!([-1e308, 0.0, 1e308]))),
+            "finite span",
+        ),
+        ("p-array", Box::new(move |o: &Path| std::fs::write(rm(o), "[]").unwrap()), "not a JSON object"),
+        ("p-garbage", Box::new(move |o: &Path| std::fs::write(rm(o), "{\"x\": ").unwrap()), "risk_map.json:1:"),
+        (
+            "p-three-axes",
+            Box::new(move |o: &Path| {
+                edit(&rm(o), |v| {
+                    let a = v["axes"][0].clone();
+                    v["axes"] = serde_json::json!([a.clone(), a.clone(), a]);
+                })
+            }),
+            "at most two axes",
+        ),
+        (
+            "p-report-link",
+            Box::new(|o: &Path| {
+                std::fs::write(o.join("victim.txt"), "keep").unwrap();
+                std::os::unix::fs::symlink(o.join("victim.txt"), o.join("report.html")).unwrap();
+            }),
+            "report.html: is a symbolic link",
+        ),
+        (
+            "p-figures-link",
+            Box::new(|o: &Path| {
+                std::fs::create_dir_all(o.join("elsewhere")).unwrap();
+                std::os::unix::fs::symlink(o.join("elsewhere"), o.join("figures")).unwrap();
+            }),
+            "figures: is a symbolic link",
+        ),
+    ];
+    for (name, mutate, fragment) in cases {
+        let (_, out) = copy(name);
+        mutate(&out);
+        expect(&["report", &s(&out)], &out, 2, fragment);
+        if name == "p-report-link" {
+            assert_eq!(std::fs::read_to_string(out.join("victim.txt")).unwrap(), "keep");
+        }
+        if name == "p-figures-link" {
+            assert_eq!(std::fs::read_dir(out.join("elsewhere")).unwrap().count(), 0);
+        }
+    }
+}
+
+/// Margins spanning more than f64::MAX: drawn (huge values left out of the
+/// axis), no hang, exit 0.
+#[test]
+fn report_on_margins_beyond_f64_max_span_ends() {
+    let (_, out) = copy("p-huge-margins");
+    let t = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    let mut lines: Vec<String> = t.lines().map(String::from).collect();
+    for (i, l) in lines.iter_mut().enumerate() {
+        let mut v: Value = serde_json::from_str(l).unwrap();
+        if !v["margins"].is_null() {
+            v["margins"]["distance_min_m"] = if i % 2 == 0 { 1.7e308 } else { -1.7e308 }.into();
+        }
+        *l = v.to_string();
+    }
+    std::fs::write(out.join("runs.jsonl"), lines.join("\n") + "\n").unwrap();
+    expect(&["report", &s(&out)], &out, 0, "report.html");
+}
+
+/// A risk map's values reach the figures' file names (thrust levels,
+/// risk names): a thrust of 1e308 printed in full was a 300-byte name the
+/// file system refused (exit 4, found by `hostile_props`), and a risk
+/// named with a path must not leave `figures/`. The report completes, and
+/// every file it writes lies in `figures/` with a name under 100 bytes.
+#[test]
+fn report_file_names_from_hostile_values_stay_short_and_inside() {
+    let (_, out) = copy("p-hostile-names");
+    edit(&out.join("risk_map.json"), |v| {
+        v["thrust_levels"][0]["thrust_n"] = 1e308.into();
+        v["thrust_levels"][1]["thrust_n"] = 1e-300.into();
+        v["risk_names"][0] = "../../escaped/x".into();
+    });
+    let (code, text) = run(&["report", &s(&out)], &out);
+    assert!(code == Some(0) || code == Some(2), "{code:?}: {text}");
+    assert!(!text.contains("too long"), "{text}");
+    assert!(!out.parent().unwrap().join("escaped").exists() && !out.join("escaped").exists());
+    if let Ok(rd) = std::fs::read_dir(out.join("figures")) {
+        for e in rd {
+            let n = e.unwrap().file_name();
+            assert!(n.len() < 100, "{n:?}");
+        }
+    }
+}
+
+fn simulate_fixture(name: &str) -> PathBuf {
+    let d = common::tmpdir(name);
+    std::fs::write(d.join("s.json"), r#"{"duration_s": 20}"#).unwrap();
+    let out = d.join("o");
+    let (c, t) = run(&["simulate", &s(&d.join("s.json")), "--out", &s(&out), "--sample-every", "1"], &d);
+    assert_eq!(c, Some(0), "{t}");
+    out
+}
+
+#[test]
+fn report_refuses_partial_simulation_outputs() {
+    let ts = |o: &Path| o.join("timeseries.csv");
+    let cases: Vec<Case> = vec![
+        (
+            "t-truncated",
+            Box::new(move |o: &Path| {
+                let t = std::fs::read_to_string(ts(o)).unwrap();
+                std::fs::write(ts(o), &t[..t.len() - 25]).unwrap();
+            }),
+            "the last line is cut",
+        ),
+        // Cut at a line end, the header alone, a row out of time order: drawn
+        // as if the run ended there (found by the second hunt).
+        (
+            "t-cut-at-a-line-end",
+            Box::new(move |o: &Path| {
+                let t = std::fs::read_to_string(ts(o)).unwrap();
+                let keep: Vec<&str> = t.lines().take(11).collect();
+                std::fs::write(ts(o), keep.join("\n") + "\n").unwrap();
+            }),
+            "it ends at 9 s, the run at 20 s (metrics.json): cut short",
+        ),
+        (
+            "t-header-alone",
+            Box::new(move |o: &Path| {
+                let t = std::fs::read_to_string(ts(o)).unwrap();
+                std::fs::write(ts(o), t.lines().next().unwrap().to_string() + "\n").unwrap();
+            }),
+            "timeseries.csv: no rows",
+        ),
+        (
+            "t-out-of-order",
+            Box::new(move |o: &Path| {
+                let t = std::fs::read_to_string(ts(o)).unwrap();
+                std::fs::write(ts(o), t.replacen("\n5,", "\n1e308,", 1)).unwrap();
+            }),
+            "line 8: t_s = 6 does not follow the row before",
+        ),
+        (
+            "t-short-row",
+            Box::new(move |o: &Path| {
+                let t = std::fs::read_to_string(ts(o)).unwrap();
+                std::fs::write(ts(o), t + "1,2,3\n").unwrap();
+            }),
+            "timeseries.csv:23: 3 values, the header has 26",
+        ),
+        (
+            "t-bad-number",
+            Box::new(move |o: &Path| {
+                let t = std::fs::read_to_string(ts(o)).unwrap();
+                std::fs::write(ts(o), t.replacen("\n0,", "\nzero,", 1)).unwrap();
+            }),
+            "column t_s: `zero` is not a number",
+        ),
+        (
+            "t-header",
+            Box::new(move |o: &Path| std::fs::write(ts(o), "a,b\n1,2\n").unwrap()),
+            "not the header tcs writes",
+        ),
+        (
+            "t-no-metrics",
+            Box::new(|o: &Path| std::fs::remove_file(o.join("metrics.json")).unwrap()),
+            "metrics.json: missing",
+        ),
+    ];
+    for (name, mutate, fragment) in cases {
+        let out = simulate_fixture(name);
+        mutate(&out);
+        expect(&["report", &s(&out)], &out, 2, fragment);
+    }
+}
+
+#[test]
+fn simulate_never_writes_through_a_link() {
+    let d = common::tmpdir("sim-link");
+    std::fs::write(d.join("s.json"), r#"{"duration_s": 5}"#).unwrap();
+    std::fs::write(d.join("victim.txt"), "keep").unwrap();
+    for name in ["metrics.json", "timeseries.csv", "scenario.json"] {
+        let out = d.join(format!("o-{name}"));
+        std::fs::create_dir_all(&out).unwrap();
+        std::os::unix::fs::symlink(d.join("victim.txt"), out.join(name)).unwrap();
+        expect(&["simulate", &s(&d.join("s.json")), "--out", &s(&out)], &d, 2, &format!("{name}: is a symbolic link"));
+        assert_eq!(std::fs::read_to_string(d.join("victim.txt")).unwrap(), "keep");
+    }
+}
+
+fn run_args(f: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut a: Vec<String> =
+        ["campaign", "run", &s(f), "--out", &s(out), "--quiet"].iter().map(|x| x.to_string()).collect();
+    a.extend(extra.iter().map(|x| x.to_string()));
+    a
+}
+
+fn expect_run(f: &Path, out: &Path, extra: &[&str], code: i32, fragment: &str) -> String {
+    let a = run_args(f, out, extra);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    expect(&a, out.parent().unwrap(), code, fragment)
+}
+
+#[test]
+fn campaign_run_refuses_planted_links_and_foreign_journals() {
+    // A link at a fixed temporary name of old versions: never touched.
+    let (f, out) = copy("l-tmp");
+    std::fs::write(out.parent().unwrap().join("victim.txt"), "keep").unwrap();
+    for n in ["manifest.tmp", "runs.jsonl.tmp", "risk_map.tmp", "summary.tmp"] {
+        std::os::unix::fs::symlink(out.parent().unwrap().join("victim.txt"), out.join(n)).unwrap();
+    }
+    expect_run(&f, &out, &[], 0, "");
+    assert_eq!(std::fs::read_to_string(out.parent().unwrap().join("victim.txt")).unwrap(), "keep");
+
+    for (i, name) in
+        ["manifest.json", "risk_map.json", "summary.json", "campaign.json", "samples.jsonl"].iter().enumerate()
+    {
+        let (f, out) = copy(&format!("l-final-{i}"));
+        let victim = out.parent().unwrap().join("victim.txt");
+        std::fs::write(&victim, "keep").unwrap();
+        let _ = std::fs::remove_file(out.join(name));
+        std::os::unix::fs::symlink(&victim, out.join(name)).unwrap();
+        expect_run(&f, &out, &[], 2, &format!("{name}: is a symbolic link"));
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
+    }
+
+    // A dangling runs.jsonl: the journal is not put where it points.
+    let d = common::tmpdir("l-dangling");
+    let f = d.join("c.json");
+    std::fs::write(&f, CAMPAIGN).unwrap();
+    let out = d.join("o");
+    std::fs::create_dir_all(&out).unwrap();
+    std::os::unix::fs::symlink(d.join("elsewhere.jsonl"), out.join("runs.jsonl")).unwrap();
+    expect_run(&f, &out, &[], 2, "runs.jsonl: is a symbolic link");
+    assert!(!d.join("elsewhere.jsonl").exists());
+
+    // A journal of another seed under this campaign's manifest.
+    let (f, out) = copy("l-foreign");
+    let other = out.parent().unwrap().join("other");
+    let f2 = out.parent().unwrap().join("c2.json");
+    std::fs::write(&f2, CAMPAIGN.replace("\"seed\": 5", "\"seed\": 6")).unwrap();
+    expect_run(&f2, &other, &[], 0, "");
+    std::fs::copy(other.join("runs.jsonl"), out.join("runs.jsonl")).unwrap();
+    edit(&out.join("manifest.json"), |v| v["complete"] = false.into());
+    expect_run(&f, &out, &["--resume"], 2, "field `campaign_hash` of run 0 is not what campaign `hz`");
+    // With the hash rewritten to this campaign's, the draws still give it away.
+    let hash = serde_json::from_str::<Value>(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap()
+        ["campaign_hash"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let forged: String = std::fs::read_to_string(out.join("runs.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: Value = serde_json::from_str(l).unwrap();
+            v["campaign_hash"] = hash.clone().into();
+            v.to_string() + "\n"
+        })
+        .collect();
+    std::fs::write(out.join("runs.jsonl"), forged).unwrap();
+    expect_run(&f, &out, &["--resume"], 2, "field `values` of run 0 is not what campaign `hz`");
+    // Complete, not resumed: reported again only after the same check.
+    edit(&out.join("manifest.json"), |v| v["complete"] = true.into());
+    expect_run(&f, &out, &[], 2, "another campaign or seed");
+
+    // Index outside the campaign.
+    let (f, out) = copy("l-index");
+    let mut t = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    let mut v: Value = serde_json::from_str(t.lines().next().unwrap()).unwrap();
+    v["index"] = 99.into();
+    t.push_str(&(v.to_string() + "\n"));
+    std::fs::write(out.join("runs.jsonl"), t).unwrap();
+    edit(&out.join("manifest.json"), |v| v["complete"] = false.into());
+    expect_run(&f, &out, &["--resume"], 2, "run index 99 is outside this campaign's 0..12");
+
+    // A damaged manifest.
+    let (f, out) = copy("l-manifest");
+    std::fs::write(out.join("manifest.json"), "{\"schema_version\": ").unwrap();
+    expect_run(&f, &out, &[], 2, "not a tcs manifest");
+
+    // The progress count comes from the journal: 3 of 12 are there.
+    let (f, out) = copy("l-count");
+    let t = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    let three: String = t.lines().take(3).map(|l| format!("{l}\n")).collect();
+    std::fs::write(out.join("runs.jsonl"), three).unwrap();
+    edit(&out.join("manifest.json"), |v| {
+        v["complete"] = false.into();
+        v["runs_done"] = 0.into();
+    });
+    expect_run(&f, &out, &[], 2, "already holds 3 of 12 runs");
+    // and --resume finishes it to the same bytes as the fixture.
+    expect_run(&f, &out, &["--resume"], 0, "");
+    assert_eq!(std::fs::read(out.join("runs.jsonl")).unwrap(), std::fs::read(fixture().1.join("runs.jsonl")).unwrap());
+}
+
+#[test]
+fn a_locked_folder_names_the_holder() {
+    let (f, out) = copy("lock");
+    let _held = tcs_io::fsio::DirLock::acquire(&out).unwrap();
+    let t = expect_run(&f, &out, &[], 4, &format!("in use by another tcs process (pid {})", std::process::id()));
+    assert!(t.contains(".tcs.lock"), "{t}");
+    let (c, _) = run(&["campaign", "merge", &s(&out), "--out", &s(&out)], &out);
+    assert_eq!(c, Some(4));
+}
+
+#[test]
+fn merge_refuses_foreign_and_damaged_shards_and_never_leaves_a_complete_manifest() {
+    let d = common::tmpdir("m-shards");
+    let f = d.join("c.json");
+    std::fs::write(&f, CAMPAIGN).unwrap();
+    let sh = d.join("sh");
+    for k in 1..=2 {
+        let a = run_args(&f, &sh, &["--shard", &format!("{k}/2")]);
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        expect(&a, &d, 0, "");
+    }
+    // Into one of its own shards: refused, the shard left as it was (it had
+    // become the whole campaign, no longer mergeable or resumable; found by
+    // the second hostile-input hunt).
+    let shard1 = sh.join("shard-1-of-2");
+    let before = std::fs::read(shard1.join("runs.jsonl")).unwrap();
+    expect(&["campaign", "merge", &s(&sh), "--out", &s(&shard1)], &d, 2, "is the shard folder");
+    assert_eq!(std::fs::read(shard1.join("runs.jsonl")).unwrap(), before);
+    let merged = d.join("merged");
+    expect(&["campaign", "merge", &s(&sh), "--out", &s(&merged)], &d, 0, "every index once");
+    assert_eq!(
+        std::fs::read(merged.join("runs.jsonl")).unwrap(),
+        std::fs::read(fixture().1.join("runs.jsonl")).unwrap()
+    );
+
+    // A damaged line in a shard.
+    let bad = d.join("bad");
+    std::fs::create_dir_all(bad.join("shard-1-of-2")).unwrap();
+    for k in 1..=2 {
+        let from = sh.join(format!("shard-{k}-of-2"));
+        let to = bad.join(format!("shard-{k}-of-2"));
+        std::fs::create_dir_all(&to).unwrap();
+        for n in ["manifest.json", "campaign.json", "runs.jsonl"] {
+            std::fs::copy(from.join(n), to.join(n)).unwrap();
+        }
+    }
+    let j = bad.join("shard-2-of-2/runs.jsonl");
+    let good = std::fs::read_to_string(&j).unwrap();
+    // A complete manifest always comes with its risk map: a failing merge
+    // leaves the previous complete output as it was, or no manifest.
+    let consistent = |dir: &Path| {
+        if let Ok(t) = std::fs::read_to_string(dir.join("manifest.json")) {
+            assert!(!t.contains("\"complete\": true") || dir.join("risk_map.json").is_file(), "{t}");
+        }
+    };
+    for line in ["{\"index\": \"x\"}", "{}", "{\"index\": 3}", "{\"index\": 3, \"garbage\": 1}"] {
+        std::fs::write(&j, format!("{good}{line}\n")).unwrap();
+        expect(&["campaign", "merge", &s(&bad), "--out", &s(&d.join("m-bad"))], &d, 2, "not a run record");
+        consistent(&d.join("m-bad"));
+        expect(&["campaign", "merge", &s(&bad), "--out", &s(&merged)], &d, 2, "not a run record");
+        consistent(&merged);
+    }
+
+    // Missing indices after a complete merge: the manifest goes.
+    expect(&["campaign", "merge", &s(&sh), "--out", &s(&merged)], &d, 0, "every index once");
+    expect(&["campaign", "merge", &s(&sh.join("shard-1-of-2")), "--out", &s(&merged)], &d, 2, "missing run indices");
+
+    // A shard of another seed (its manifest says so).
+    let f2 = d.join("c2.json");
+    std::fs::write(&f2, CAMPAIGN.replace("\"seed\": 5", "\"seed\": 6")).unwrap();
+    let other = d.join("other");
+    let a = run_args(&f2, &other, &["--shard", "2/2"]);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    expect(&a, &d, 0, "");
+    expect(
+        &["campaign", "merge", &s(&sh.join("shard-1-of-2")), &s(&other), "--out", &s(&d.join("m2"))],
+        &d,
+        2,
+        "belongs to campaign `hz`",
+    );
+    // Another seed's journal under this campaign's manifest.
+    let mixed = d.join("mixed");
+    for k in 1..=2 {
+        let to = mixed.join(format!("shard-{k}-of-2"));
+        std::fs::create_dir_all(&to).unwrap();
+        for n in ["manifest.json", "campaign.json", "runs.jsonl"] {
+            std::fs::copy(sh.join(format!("shard-{k}-of-2")).join(n), to.join(n)).unwrap();
+        }
+    }
+    std::fs::copy(other.join("shard-2-of-2/runs.jsonl"), mixed.join("shard-2-of-2/runs.jsonl")).unwrap();
+    expect(&["campaign", "merge", &s(&mixed), "--out", &s(&d.join("m3"))], &d, 2, "another campaign or seed");
+    // A merge output whose journal is a link.
+    let m4 = d.join("m4");
+    std::fs::create_dir_all(&m4).unwrap();
+    std::os::unix::fs::symlink(d.join("victim"), m4.join("runs.jsonl")).unwrap();
+    expect(&["campaign", "merge", &s(&sh), "--out", &s(&m4)], &d, 2, "runs.jsonl: is a symbolic link");
+    assert!(!d.join("victim").exists());
+}
+
+#[test]
+fn failures_are_never_silent() {
+    let d = common::tmpdir("fail");
+    let f = d.join("c.json");
+    std::fs::write(
+        &f,
+        r#"{"name": "allfail", "seed": 1, "samples": 3, "thrust_n": [0.5],
+            "base": {"duration_s": 100, "tolerance": {"max_steps": 10}},
+            "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0, 1]}}}"#,
+    )
+    .unwrap();
+    let out = d.join("o");
+    let t = expect_run(&f, &out, &[], 5, "error: 3 of 3 runs failed (first indices: 0, 1, 2)");
+    assert!(t.contains("--allow-failures"), "{t}");
+    let t = expect_run(&f, &out, &["--allow-failures"], 0, "warning: 3 of 3 runs failed");
+    assert!(!t.contains("exit 5"), "{t}");
+    // Without --quiet the table is printed, and the failure said after it.
+    let a = ["campaign", "run", &s(&f), "--out", &s(&out)];
+    let (c, t) = run(&a, &d);
+    assert_eq!(c, Some(5), "{t}");
+    assert!(t.contains("3 of 3 runs failed"), "{t}");
+
+    let e = d.join("e.json");
+    std::fs::write(
+        &e,
+        r#"{"name": "efail", "thrust_n": [0.5], "base": {"duration_s": 100, "tolerance": {"max_steps": 10}},
+            "axes": [{"name": "v", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s", "range": [0, 1],
+                      "scan_points": 2, "tolerance": 0.5}]}"#,
+    )
+    .unwrap();
+    let a = ["envelope", &s(&e), "--out", &s(&d.join("eo")), "--quiet"];
+    expect(&a, &d, 5, "2 scan points or rays failed (numerically");
+    let a = ["envelope", &s(&e), "--out", &s(&d.join("eo")), "--quiet", "--allow-failures"];
+    expect(&a, &d, 0, "warning: 2 scan points");
+}
+
+#[test]
+fn inputs_must_be_small_regular_files() {
+    let d = common::tmpdir("inputs");
+    let big = d.join("big.json");
+    let mut text = String::from("{\"name\": \"");
+    text.push_str(&"x".repeat(17 * 1024 * 1024));
+    text.push_str("\"}");
+    std::fs::write(&big, text).unwrap();
+    expect(&["simulate", &s(&big)], &d, 2, "larger than the limit of 16777216 bytes");
+    expect(&["simulate", &s(&d)], &d, 2, "not a regular file");
+    expect(&["simulate", "/dev/zero"], &d, 2, "/dev/zero: not a regular file");
+    expect(&["campaign", "run", "/dev/zero", "--out", &s(&d.join("o"))], &d, 2, "/dev/zero: not a regular file");
+    expect(&["envelope", "/dev/urandom", "--out", &s(&d.join("o"))], &d, 2, "not a regular file");
+    expect(&["simulate", &s(&d.join("missing.json"))], &d, 2, "cannot read");
+    let fifo = d.join("fifo.json");
+    assert!(std::process::Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    expect(&["simulate", &s(&fifo)], &d, 2, "fifo.json: not a regular file");
+    let bin = d.join("bin.json");
+    std::fs::write(&bin, [0xff, 0xfe, 0x7b, 0x7d]).unwrap();
+    expect(&["simulate", &s(&bin)], &d, 2, "not UTF-8");
+}
+
+#[test]
+fn slurm_script_quotes_paths_and_refuses_line_breaks() {
+    let d = common::tmpdir("slurm q");
+    let f = d.join("c.json");
+    std::fs::write(&f, CAMPAIGN).unwrap();
+    let out = d.join("out dir 'x'");
+    expect(&["campaign", "slurm", &s(&f), "--shards", "2", "--out", &s(&out)], &d, 0, "hz.sbatch");
+    let script = std::fs::read_to_string(out.join("hz.sbatch")).unwrap();
+    let canon = s(&out.canonicalize().unwrap());
+    let quoted = format!("'{}'", canon.replace('\'', "'\\''"));
+    assert!(script.contains(&format!("--out {quoted} --threads")), "{script}");
+    assert!(script.contains(&format!("#SBATCH --output=\"{canon}/slurm-%A_%a.log\"")), "{script}");
+    assert_eq!(script.lines().filter(|l| !l.starts_with('#')).count(), 2, "{script}");
+    let bad = d.join("a\nb");
+    expect(&["campaign", "slurm", &s(&f), "--shards", "2", "--out", &s(&bad)], &d, 2, "line break");
+}
+
+/// `tcs bench` used to exit 0 after printing an accuracy FAIL.
+#[test]
+fn bench_accuracy_fail_is_exit_5() {
+    let d = common::tmpdir("bench-fail");
+    // S2 with RODAS5P at rtol 1e-4 completes and breaks the accuracy
+    // contract (374 bridle slack episodes the tight run does not have).
+    let t = expect(&["bench", "--scenario", "s2", "--method", "rodas5p", "--rtol", "1e-4"], &d, 5, "accuracy FAIL");
+    assert!(t.contains("error: accuracy contract FAILED for 1: S2"), "{t}");
+    assert!(t.contains("FAIL bridle_slack.episodes"), "{t}");
+}
+
+/// `tcs bench --verdicts`: a campaign beyond the verdict check's limit, or
+/// a bad file, is exit 2 before any scenario is timed; a small campaign is
+/// checked run by run (12 runs of 20 s, each at the default and tight).
+#[test]
+fn bench_verdicts_checks_a_campaign_and_refuses_a_huge_one() {
+    let d = common::tmpdir("bench-verdicts");
+    let big = d.join("big.json");
+    std::fs::write(&big, CAMPAIGN.replace(r#""samples": 6"#, r#""samples": 100000"#)).unwrap();
+    let t = expect(&["bench", "--quick", "--scenario", "s1", "--verdicts", &s(&big)], &d, 2, "at most 100000");
+    assert!(!t.contains("S1 Case 1"), "refused before timing: {t}");
+    let t = expect(&["bench", "--quick", "--scenario", "s1", "--verdicts", &s(&d)], &d, 2, "not a regular file");
+    assert!(!t.contains("S1 Case 1"), "{t}");
+    let small = d.join("small.json");
+    std::fs::write(&small, CAMPAIGN).unwrap();
+    let t = expect(
+        &["bench", "--quick", "--scenario", "s1", "--method", "rodas5p", "--verdicts", &s(&small)],
+        &d,
+        0,
+        "verdicts of",
+    );
+    assert!(t.contains(": 12 runs,") && t.contains("0 violations"), "{t}");
+}
+
+/// `tcs ... | head -1`: a closed standard output ends the program quietly
+/// (by SIGPIPE, as any Unix filter), never with a panic message.
+#[test]
+fn closed_stdout_ends_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let (file, _) = fixture();
+    let d = common::tmpdir("pipe");
+    std::fs::write(d.join("s.json"), r#"{"duration_s": 5}"#).unwrap();
+    let runs: [Vec<String>; 3] = [
+        vec!["simulate".into(), s(&d.join("s.json")), "--json".into()],
+        vec!["campaign".into(), "run".into(), s(file), "--out".into(), s(&d.join("o"))],
+        vec!["--help".into()],
+    ];
+    for args in runs {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_tcs"))
+            .args(&args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(!e.contains("panicked") && !e.contains("Broken pipe"), "{args:?}: {e}");
+        assert!(o.status.success() || o.status.signal() == Some(13), "{args:?}: {:?} {e}", o.status);
+    }
+}
+
+/// A hand-edited hash with multi-byte characters used to be sliced by
+/// bytes (a panic in regress, --resume and merge).
+#[test]
+fn multibyte_hashes_are_named_not_sliced() {
+    let (f, out) = copy("utf8-resume");
+    edit(&out.join("manifest.json"), |v| v["campaign_hash"] = "xéééééééééééééééééééé".into());
+    expect_run(&f, &out, &["--resume"], 2, "(hash xééééééééééé, seed 5, shard None), not `hz`");
+    let m = out.parent().unwrap().join("m");
+    expect(&["campaign", "merge", &s(&out), "--out", &s(&m)], &out, 2, "belongs to campaign `hz` (hash xééééééééééé");
+}
+
+/// Found by a hostile-input hunt after the corpus: a full device on stdout
+/// (`> /dev/full`) is an I/O error, exit 4, not a panic; `regress --json`
+/// onto a file of a compared folder is refused (it would destroy the
+/// baseline); `report` refuses a folder whose files belong to two
+/// campaigns; an envelope with only a probabilistic part reports, and one
+/// with nothing to compute is refused; an orbit inside the Earth is bad
+/// input.
+#[test]
+fn found_by_the_hunt() {
+    let (file, out) = fixture();
+    let d = common::tmpdir("hunt");
+    // /dev/full.
+    std::fs::write(d.join("s.json"), r#"{"duration_s": 5}"#).unwrap();
+    let full = std::fs::File::create("/dev/full").unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_tcs"))
+        .args(["simulate", &s(&d.join("s.json"))])
+        .stdout(full)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(4), "{e}");
+    assert!(e.contains("No space left on device") && !e.contains("panicked"), "{e}");
+    // regress --json onto its own baseline.
+    let rm = out.join("risk_map.json");
+    let before = std::fs::read(&rm).unwrap();
+    expect(
+        &["regress", "--baseline", &s(out), "--current", &s(out), "--json", &s(&rm)],
+        &d,
+        2,
+        "an input of this comparison",
+    );
+    assert_eq!(std::fs::read(&rm).unwrap(), before);
+    // A folder that mixes two campaigns.
+    let other = d.join("other.json");
+    std::fs::write(&other, std::fs::read_to_string(file).unwrap().replace("\"seed\": 5", "\"seed\": 6")).unwrap();
+    let o2 = d.join("o2");
+    expect(&["campaign", "run", &s(&other), "--out", &s(&o2), "--quiet"], &d, 0, "");
+    let mixed = d.join("mixed");
+    std::fs::create_dir_all(&mixed).unwrap();
+    for f in ["summary.json", "manifest.json", "runs.jsonl", "campaign.json"] {
+        std::fs::copy(out.join(f), mixed.join(f)).unwrap();
+    }
+    std::fs::copy(o2.join("risk_map.json"), mixed.join("risk_map.json")).unwrap();
+    expect(&["report", &s(&mixed)], &d, 2, "not one tcs output folder");
+    // Envelopes: probabilistic only, and nothing at all.
+    let prob = d.join("prob.json");
+    std::fs::write(
+        &prob,
+        r#"{"name": "p", "thrust_n": [0.5], "base": {"duration_s": 5}, "probabilistic": {"campaign": {"name": "pp", "seed": 1,
+            "samples": 3, "thrust_n": [0.5], "base": {"duration_s": 5}, "dispersions": {"deviation.rel_velocity_m_s.y": {"fixed": 0.1}}},
+            "scales": [0, 1], "target": 0.5}}"#,
+    )
+    .unwrap();
+    expect(&["envelope", &s(&prob), "--out", &s(&d.join("eo")), "--quiet"], &d, 0, "");
+    expect(&["report", &s(&d.join("eo"))], &d, 0, "report.html");
+    let empty = d.join("empty.json");
+    std::fs::write(&empty, r#"{"name": "e", "thrust_n": [0.5], "axes": []}"#).unwrap();
+    expect(&["envelope", &s(&empty), "--out", &s(&d.join("ee")), "--quiet"], &d, 2, "nothing to compute");
+    // An orbit inside the Earth is bad input, not a numerical failure.
+    std::fs::write(d.join("a0.json"), r#"{"duration_s": 10, "params": {"a0_m": 1}}"#).unwrap();
+    expect(&["simulate", &s(&d.join("a0.json"))], &d, 2, "params.a0_m");
+}
+
+/// `campaign rank --out` naming one of the folder's own files (found by the
+/// hostile-input hunt of 2026-12-18: it replaced runs.jsonl with rank.json,
+/// after which every reader failed on line 1) is refused, the file untouched.
+#[test]
+fn rank_never_writes_over_the_folders_own_files() {
+    let (_, out) = copy("hostile-rank-out");
+    let d = out.parent().unwrap();
+    for name in ["runs.jsonl", "manifest.json", "campaign.json", "risk_map.json", "summary.json"] {
+        let target = out.join(name);
+        let before = std::fs::read(&target).unwrap();
+        expect(&["campaign", "rank", &s(&out), "--out", &s(&target)], d, 2, "would overwrite the folder's");
+        assert_eq!(std::fs::read(&target).unwrap(), before, "{name} changed");
+    }
+    expect(&["campaign", "rank", &s(&out)], d, 0, "Spearman");
+    assert!(out.join("rank.json").is_file());
+}
+
+/// `simulate F --plot` without `--out` writes into reports/<stem>: a file
+/// named `...json` has the stem `..`, which wrote the outputs next to
+/// reports/ (found by the hunt); such a stem becomes reports/simulation.
+#[test]
+fn simulate_plot_folder_stays_inside_reports() {
+    let d = common::tmpdir("hostile-plot-stem");
+    std::fs::write(d.join("...json"), r#"{"duration_s": 3}"#).unwrap();
+    expect(&["simulate", "...json", "--plot"], &d, 0, "reports/simulation/report.html");
+    assert!(d.join("reports/simulation/metrics.json").is_file());
+    for name in ["metrics.json", "timeseries.csv", "scenario.json", "report.html", "figures"] {
+        assert!(!d.join(name).exists(), "{name} written outside reports/");
+    }
+}
+
+/// A normal truncated to [38.4σ, 39σ] (std 0.001 m on [0.0384, 0.039] m):
+/// every draw was NaN beyond 37.7σ, written as null, and the campaign could
+/// then not read its own journal (found by the hunt). Now each draw lies
+/// inside the interval, the runs complete, and the folder reads back.
+#[test]
+fn a_tail_beyond_37_sigma_is_sampled_and_its_journal_reads_back() {
+    let d = common::tmpdir("hostile-far-tail");
+    let f = d.join("tn.json");
+    std::fs::write(
+        &f,
+        r#"{"name": "tn", "seed": 1, "samples": 12, "thrust_n": [0.5], "base": {"duration_s": 1},
+  "dispersions": {"deviation.target_rate_deg_s.z": {"uniform": [0, 1]},
+    "deviation.tether_elongation_m": {"normal": {"mean": 0, "std": 0.001, "truncate": [0.0384, 0.039]}}}}"#,
+    )
+    .unwrap();
+    let out = d.join("o");
+    expect(&["campaign", "run", &s(&f), "--out", &s(&out), "--quiet"], &d, 0, "");
+    let text = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    let mut xs = Vec::new();
+    for l in text.lines() {
+        let r: Value = serde_json::from_str(l).unwrap();
+        assert_eq!(r["status"], "ok", "{l}");
+        let x = r["values"]["deviation.tether_elongation_m"].as_f64().unwrap_or(f64::NAN);
+        assert!((0.0384..=0.039).contains(&x), "{l}");
+        xs.push(x);
+    }
+    assert_eq!(xs.len(), 12);
+    // Sampled in the tail, not collapsed onto a bound: the tail falls at
+    // rate ≈ a/σ = 38 400 1/m, so the draws spread over ~1e-4 m above 0.0384.
+    assert!(xs.iter().all(|x| *x < 0.0386), "{xs:?}");
+    assert!(xs.iter().any(|x| *x > 0.038401), "{xs:?}");
+    expect(&["campaign", "run", &s(&f), "--out", &s(&out), "--quiet", "--resume"], &d, 0, "");
+    expect(&["campaign", "export", &s(&out), "--format", "csv"], &d, 0, "exported 12 runs");
+}
+
+/// A subset-simulation study of `risk` at 2 N over two inputs, runs of
+/// 0.01 s (fast; tether slack is found there, collision never), in `d`.
+fn tiny_rare_study(d: &Path, risk: &str) -> PathBuf {
+    let f = d.join(format!("rare-{risk}.json"));
+    let text = r#"{"name": "rs", "seed": 1, "thrust_n": [2], "base": {"duration_s": 0.01},
+  "dispersions": {"deviation.rel_velocity_m_s.y": {"normal": {"mean": 0, "std": 0.2}},
+                  "deviation.rel_velocity_m_s.x": {"uniform": [0, 0.1]}},
+  "rare": {"risk": "RISK", "subset": {"samples_per_level": 20, "max_levels": 3}}}"#;
+    std::fs::write(&f, text.replace("RISK", risk)).unwrap();
+    f
+}
+
+/// A study journal whose `ok` record lacks its performance values (or
+/// margins) made `rare --resume` panic (found by the hunt): it is a damaged
+/// line, exit 2 naming the file and line.
+#[test]
+fn study_resume_refuses_an_ok_record_without_its_values() {
+    let d = common::tmpdir("hostile-study-null");
+    let f = tiny_rare_study(&d, "tether_slack");
+    for (field, what) in [("performance", "an ok run without performance"), ("margins", "an ok run without margins")] {
+        let out = d.join(format!("o-{field}"));
+        expect(&["rare", &s(&f), "--out", &s(&out)], &d, 0, "");
+        edit(&out.join("study.json"), |v| v["complete"] = Value::Bool(false));
+        let journal = out.join("evaluations.jsonl");
+        let text = std::fs::read_to_string(&journal).unwrap();
+        let mut lines: Vec<String> = text.lines().take(20).map(String::from).collect();
+        let k = lines.iter().position(|l| l.contains(r#""status":"ok""#)).expect("an ok run");
+        let mut e: Value = serde_json::from_str(&lines[k]).unwrap();
+        e["record"][field] = Value::Null;
+        lines[k] = e.to_string();
+        std::fs::write(&journal, lines.join("\n") + "\n").unwrap();
+        let fragment = format!("evaluations.jsonl:{}: not a study evaluation: {what}", k + 1);
+        expect(&["rare", &s(&f), "--out", &s(&out), "--resume"], &d, 2, &fragment);
+    }
+}
+
+/// A rare study in which no sample fails (P = 0, its CoV null, as the
+/// README says) is a valid output: `tcs report` refused it ("invalid type:
+/// null, expected f64", found by the hunt) and would have drawn its failure
+/// level at a floor of 1e-300.
+#[test]
+fn report_draws_a_rare_study_that_found_no_failure() {
+    let d = common::tmpdir("hostile-rare-zero");
+    let f = tiny_rare_study(&d, "collision");
+    let out = d.join("o");
+    expect(&["rare", &s(&f), "--out", &s(&out)], &d, 0, "");
+    let r: Value = serde_json::from_slice(&std::fs::read(out.join("rare.json")).unwrap()).unwrap();
+    assert_eq!(r["results"][0]["probability"], 0.0, "{r}");
+    assert!(r["results"][0]["cov"].is_null(), "{r}");
+    expect(&["report", &s(&out)], &d, 0, "report.html");
+    let svg = std::fs::read_to_string(out.join("figures/rare_levels.svg")).unwrap();
+    assert!(!svg.contains("-300"), "the failure level drawn at 1e-300");
+}
+
+/// Solver counts beyond a signed 64-bit integer (what Parquet stores) are a
+/// damaged record: `export --format parquet` gave exit 4 (an I/O error),
+/// now exit 2 naming the journal line.
+#[test]
+fn export_refuses_counts_beyond_i64() {
+    let (_, out) = copy("hostile-export-i64");
+    let journal = out.join("runs.jsonl");
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut r: Value = serde_json::from_str(&lines[2]).unwrap();
+    r["solver"]["steps"] = Value::from(u64::MAX);
+    lines[2] = r.to_string();
+    std::fs::write(&journal, lines.join("\n") + "\n").unwrap();
+    for format in ["parquet", "csv"] {
+        let o = out.parent().unwrap().join(format!("t.{format}"));
+        expect(
+            &["campaign", "export", &s(&out), "--format", format, "--out", &s(&o)],
+            out.parent().unwrap(),
+            2,
+            "runs.jsonl:3: not a run record: solver.steps = 18446744073709551615 is beyond any run",
+        );
+    }
+}
+
+/// An output folder that is itself a symbolic link is refused by every
+/// writer (`simulate --out`, `campaign run`, `report`): `simulate` and
+/// `campaign run` wrote through it (found by the hunt), while `rerun`
+/// refused a link at its default folder. A link above the folder is
+/// followed (the user's own path).
+#[test]
+fn an_output_folder_that_is_a_link_is_refused() {
+    let d = common::tmpdir("hostile-out-link");
+    std::fs::create_dir_all(d.join("real")).unwrap();
+    std::os::unix::fs::symlink(d.join("real"), d.join("lnk")).unwrap();
+    std::fs::write(d.join("s.json"), r#"{"duration_s": 3}"#).unwrap();
+    let (f, _) = copy("hostile-out-link-c");
+    let link = s(&d.join("lnk"));
+    expect(&["simulate", "s.json", "--out", &link], &d, 2, "lnk: is a symbolic link");
+    expect(&["campaign", "run", &s(&f), "--out", &link, "--quiet"], &d, 2, "lnk: is a symbolic link");
+    assert_eq!(std::fs::read_dir(d.join("real")).unwrap().count(), 0, "written through the link");
+    expect(&["simulate", "s.json", "--out", &format!("{link}/sub")], &d, 0, "");
+    assert!(d.join("real/sub/metrics.json").is_file());
+    std::os::unix::fs::symlink(d.join("real/sub"), d.join("lnk2")).unwrap();
+    expect(&["report", &s(&d.join("lnk2"))], &d, 2, "lnk2: is a symbolic link");
+    assert!(!d.join("real/sub/report.html").exists());
+}
+
+/// An envelope journals its probes (`probes.jsonl`): one stopped part way
+/// (here: its journal cut to 5 lines and a torn sixth, as a kill leaves
+/// it) loses nothing; run again into the folder, it replays those probes
+/// and writes the same envelope.json byte for byte. Before, a killed
+/// envelope left nothing but its lock (found by the hunt). A journal of
+/// another envelope file, or damaged before its last line, is refused.
+#[test]
+fn a_stopped_envelope_resumes_from_its_probe_journal() {
+    let d = common::tmpdir("hostile-env-journal");
+    let f = d.join("e.json");
+    let text = r#"{"name": "ej", "thrust_n": [0.5, 2], "base": {"duration_s": 30},
+  "axes": [{"name": "v", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s", "range": [0, 1],
+            "scan_points": 5, "tolerance": 0.05}]}"#;
+    std::fs::write(&f, text).unwrap();
+    let (full, part) = (d.join("full"), d.join("part"));
+    expect(&["envelope", &s(&f), "--out", &s(&full), "--quiet"], &d, 0, "");
+    let journal = std::fs::read_to_string(full.join("probes.jsonl")).unwrap();
+    let lines: Vec<&str> = journal.lines().collect();
+    assert!(lines.len() >= 10, "{} probes", lines.len());
+    std::fs::create_dir_all(&part).unwrap();
+    let cut = lines[..5].join("\n") + "\n" + &lines[5][..20];
+    std::fs::write(part.join("probes.jsonl"), cut).unwrap();
+    expect(&["envelope", &s(&f), "--out", &s(&part)], &d, 0, "(5 of them replayed from");
+    assert_eq!(common::read(&full.join("envelope.json")), common::read(&part.join("envelope.json")));
+    let again = std::fs::read_to_string(part.join("probes.jsonl")).unwrap();
+    assert_eq!(again.lines().count(), lines.len(), "the torn line dropped, every probe journaled once");
+
+    // The probabilistic part's runs are journaled too (a killed envelope
+    // had lost them all): cut to 7 runs and a torn eighth, it replays them.
+    let pf = d.join("p.json");
+    std::fs::write(
+        &pf,
+        r#"{"name": "ep", "thrust_n": [0.5], "base": {"duration_s": 30}, "axes": [],
+  "probabilistic": {"campaign": {"name": "epc", "seed": 3, "samples": 6, "thrust_n": [0.5, 2], "base": {"duration_s": 30},
+     "dispersions": {"deviation.rel_velocity_m_s.y": {"normal": {"mean": 0.0, "std": 0.5}}}},
+   "scales": [0.5, 1.0], "target": 0.5}}"#,
+    )
+    .unwrap();
+    let (pfull, ppart) = (d.join("pfull"), d.join("ppart"));
+    expect(&["envelope", &s(&pf), "--out", &s(&pfull), "--quiet"], &d, 0, "");
+    let pj = std::fs::read_to_string(pfull.join("probes.jsonl")).unwrap();
+    let plines: Vec<&str> = pj.lines().collect();
+    assert_eq!(plines.len(), 24, "2 scales × 2 thrust levels × 6 samples, one line each");
+    assert!(plines.iter().all(|l| l.contains(r#""run":{"scale":"#)), "{}", plines[0]);
+    std::fs::create_dir_all(&ppart).unwrap();
+    std::fs::write(ppart.join("probes.jsonl"), plines[..7].join("\n") + "\n" + &plines[7][..20]).unwrap();
+    expect(&["envelope", &s(&pf), "--out", &s(&ppart)], &d, 0, "(7 of them replayed from");
+    assert_eq!(common::read(&pfull.join("envelope.json")), common::read(&ppart.join("envelope.json")));
+    assert_eq!(std::fs::read_to_string(ppart.join("probes.jsonl")).unwrap().lines().count(), 24);
+
+    // Another file's journal, and a damaged middle line.
+    let other = d.join("other.json");
+    std::fs::write(&other, text.replace("\"scan_points\": 5", "\"scan_points\": 6")).unwrap();
+    let o = d.join("o");
+    std::fs::create_dir_all(&o).unwrap();
+    std::fs::copy(full.join("probes.jsonl"), o.join("probes.jsonl")).unwrap();
+    expect(
+        &["envelope", &s(&other), "--out", &s(&o), "--quiet"],
+        &d,
+        2,
+        "probes.jsonl:1: a probe of another envelope file",
+    );
+    let m = d.join("m");
+    std::fs::create_dir_all(&m).unwrap();
+    std::fs::write(m.join("probes.jsonl"), format!("{}\nnot json\n{}\n", lines[0], lines[1])).unwrap();
+    expect(&["envelope", &s(&f), "--out", &s(&m), "--quiet"], &d, 2, "probes.jsonl:2: not an envelope probe");
+    // One endless line is refused without reading it all into memory.
+    // (64 MiB + 1 of zeros: a sparse file, no newline.)
+    std::fs::File::create(m.join("probes.jsonl")).unwrap().set_len((64 << 20) + 1).unwrap();
+    expect(
+        &["envelope", &s(&f), "--out", &s(&m), "--quiet"],
+        &d,
+        2,
+        "probes.jsonl:1: a line longer than 67108864 bytes: not a tcs journal",
+    );
+}
+
+/// One endless line planted at the end of runs.jsonl (64 MiB + 1 of zeros,
+/// no newline) is refused by every reader of the journal, naming the line,
+/// after reading at most 64 MiB: the campaign journal had been read line
+/// by line without a bound, so such a file was read whole into memory
+/// (found on review: the study's and the envelope's journals were bounded,
+/// the campaign's was not). Every reader now goes through one bounded
+/// reader (`fsio::JournalLines`).
+#[test]
+fn an_endless_journal_line_is_refused_by_every_reader() {
+    let (f, out) = copy("hostile-endless-line");
+    let journal = out.join("runs.jsonl");
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let n = text.lines().count() as u64;
+    let len = std::fs::metadata(&journal).unwrap().len();
+    std::fs::OpenOptions::new().write(true).open(&journal).unwrap().set_len(len + (64 << 20) + 1).unwrap();
+    let d = out.parent().unwrap();
+    let what = format!("runs.jsonl:{}: a line longer than 67108864 bytes: not a tcs journal", n + 1);
+    expect(&["campaign", "run", &s(&f), "--out", &s(&out), "--resume", "--quiet"], d, 2, &what);
+    expect(&["campaign", "export", &s(&out), "--format", "csv", "--out", &s(&d.join("t.csv"))], d, 2, &what);
+    expect(&["campaign", "rank", &s(&out)], d, 2, &what);
+    expect(&["report", &s(&out)], d, 2, &what);
+    // Nothing computed is lost: the journal is as it was.
+    assert_eq!(std::fs::metadata(&journal).unwrap().len(), len + (64 << 20) + 1);
+    assert!(std::fs::read(&journal).unwrap().starts_with(text.as_bytes()));
+}
