@@ -15,8 +15,13 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 stamp=$(date -u +%Y%m%dT%H%M%SZ)
 out=reports/nightly/$stamp
-cargo build --release -q
-./target/release/tcs campaign run campaigns/nightly.json --out "$out" --quiet
+# TCS_BIN=PATH uses a binary already built (CI reuses the one its tests built).
+tcs=${TCS_BIN:-}
+if [ -z "$tcs" ]; then
+  cargo build --release -q
+  tcs=./target/release/tcs
+fi
+"$tcs" campaign run campaigns/nightly.json --out "$out" --quiet
 mkdir -p reports/nightly
 ln -sfn "$stamp" reports/nightly/latest
 if [ "${1:-}" = "--refresh-baseline" ]; then
@@ -26,7 +31,7 @@ if [ "${1:-}" = "--refresh-baseline" ]; then
   exit 0
 fi
 set +e
-./target/release/tcs regress --baseline reports/baselines/nightly --current "$out" --json "$out/regress.json" > "$out/regress.txt"
+"$tcs" regress --baseline reports/baselines/nightly --current "$out" --json "$out/regress.json" > "$out/regress.txt"
 rc=$?
 set -e
 cat "$out/regress.txt"

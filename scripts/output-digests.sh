@@ -58,5 +58,9 @@ PY
   $tcs "${cmd[@]}" --out "$out/$n" > "$out/$n.txt" 2>&1 || echo "exit $?" >> "$out/$n.txt"
   $tcs report "$out/$n" > /dev/null 2>&1 || echo "report exit $?" >> "$out/$n.txt"
 done
+# Outputs name their folder (rerun commands, messages): DIR stands for it,
+# so that two runs into different folders compare.
 cd "$out"
-find . -type f ! -name '.tcs.lock' | sort | xargs sha256sum
+find . -type f ! -name '.tcs.lock' ! -path './inputs/*' | sort | while read -r f; do
+  printf '%s  %s\n' "$(sed "s#$out#DIR#g" "$f" | sha256sum | cut -d' ' -f1)" "$f"
+done

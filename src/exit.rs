@@ -100,7 +100,8 @@ fn classified(c: &(dyn std::error::Error + 'static)) -> Option<ErrorKind> {
         tcs_campaign::RunnerError,
         tcs_campaign::outputs::table::TableError,
         tcs_campaign::merge::MergeError,
-        tcs_campaign::studies::study::StudyError
+        tcs_campaign::studies::study::StudyError,
+        tcs_report::ReportError
     );
     None
 }

@@ -8,7 +8,6 @@ mod cluster_cmd;
 mod envelope_cmd;
 mod exit;
 mod input;
-mod plots;
 mod rank_cmd;
 mod report_cmd;
 mod rerun_cmd;

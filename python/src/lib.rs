@@ -268,11 +268,25 @@ fn runs_csv<'py>(py: Python<'py>, dir: PathBuf) -> PyResult<Bound<'py, PyBytes>>
     Ok(PyBytes::new(py, &bytes))
 }
 
+/// `report(dir)` -> a dict: `html` (DIR/report.html), `figures_dir`,
+/// `figures` (count): the report of any output folder, drawn by the code of
+/// `tcs report` ([`tcs_report::report`]).
+#[pyfunction]
+fn report<'py>(py: Python<'py>, dir: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    let w = detached(py, move || Ok(tcs_report::report(&dir)?))?;
+    let d = PyDict::new(py);
+    d.set_item("html", w.html)?;
+    d.set_item("figures_dir", w.figures_dir)?;
+    d.set_item("figures", w.figures)?;
+    Ok(d)
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(run_campaign, m)?)?;
     m.add_function(wrap_pyfunction!(runs_csv, m)?)?;
+    m.add_function(wrap_pyfunction!(report, m)?)?;
     m.add("TIMESERIES_COLUMNS", series::COLUMNS.to_vec())?;
     m.add("MAX_THREADS", MAX_THREADS)?;
     m.add("MAX_SERIES_SAMPLES", tcs_io::limits::MAX_SERIES_SAMPLES)?;

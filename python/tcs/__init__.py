@@ -35,6 +35,7 @@ __all__ = [
     "simulate",
     "run_campaign",
     "load_campaign",
+    "report",
     "CampaignRun",
     "TcsError",
     "InputError",
@@ -238,6 +239,16 @@ def load_campaign(dir: PathLike) -> pd.DataFrame:
     still being written too (its finished runs)."""
     data = _native.runs_csv(os.fspath(dir))
     return pd.read_csv(io.BytesIO(data), **_EXACT_FLOATS)
+
+
+def report(dir: PathLike) -> pathlib.Path:
+    """Draws the report of an output folder of any kind (``simulate``,
+    campaign, envelope, rare, sensitivity), as ``tcs report DIR`` does:
+    figures (SVG, PNG and their data as JSON) in ``DIR/figures/`` and a
+    self-contained ``DIR/report.html``, which it returns. A missing or
+    damaged file of the folder raises :class:`InputError` naming it."""
+    d = _native.report(os.fspath(dir))
+    return pathlib.Path(d["html"])
 
 
 # Each number of a CSV parses to the bits of the value written (the shortest

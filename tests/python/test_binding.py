@@ -10,6 +10,7 @@ import json
 import os
 import pathlib
 import runpy
+import shutil
 import subprocess
 import threading
 import time
@@ -211,6 +212,29 @@ def test_run_campaign_writes_the_cli_folder(tmp_path):
     again = tcs.run_campaign(CAMPAIGN, out=tmp_path / "py", resume=True)
     assert (again.ran, again.already_done) == (0, 12)
     assert (tmp_path / "py" / "runs.jsonl").read_bytes() == (tmp_path / "cli" / "runs.jsonl").read_bytes()
+
+
+def test_report_draws_what_the_cli_draws(tmp_path):
+    """tcs.report on a campaign folder writes the report.html and figures
+    that `tcs report` writes on the same folder, byte for byte (the page
+    names the folder in its rerun commands, so both draw the one folder);
+    a folder that is no tcs output is an InputError with the CLI's exit-2
+    message."""
+    r = tcs.run_campaign(CAMPAIGN, out=tmp_path / "c", threads=2)
+    html = tcs.report(r.out)
+    assert html == r.out / "report.html"
+    figs = r.out / "figures"
+    py = {p.name: p.read_bytes() for p in [html, *figs.iterdir()]}
+    assert any(n.endswith(".png") for n in py) and any(n.endswith(".svg") for n in py)
+    html.unlink()
+    shutil.rmtree(figs)
+    cli("report", r.out)
+    assert {p.name: p.read_bytes() for p in [html, *figs.iterdir()]} == py
+    (tmp_path / "empty").mkdir()
+    message, code = cli_error("report", tmp_path / "empty")
+    with pytest.raises(tcs.InputError) as e:
+        tcs.report(tmp_path / "empty")
+    assert code == 2 and str(e.value) == message and "not a tcs output folder" in message
 
 
 def test_resume_finishes_a_cut_journal(tmp_path):

@@ -9,7 +9,8 @@
 use std::path::Path;
 use std::sync::Once;
 
-use anyhow::Context;
+use crate::{ReportError, Result};
+
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -53,16 +54,21 @@ impl<B: DrawingBackend> DrawingBackend for TextFix<B> {
     fn get_size(&self) -> (u32, u32) {
         self.0.get_size()
     }
-    fn ensure_prepared(&mut self) -> Result<(), DErr<B>> {
+    fn ensure_prepared(&mut self) -> std::result::Result<(), DErr<B>> {
         self.0.ensure_prepared()
     }
-    fn present(&mut self) -> Result<(), DErr<B>> {
+    fn present(&mut self) -> std::result::Result<(), DErr<B>> {
         self.0.present()
     }
-    fn draw_pixel(&mut self, p: Coord, c: plotters_backend::BackendColor) -> Result<(), DErr<B>> {
+    fn draw_pixel(&mut self, p: Coord, c: plotters_backend::BackendColor) -> std::result::Result<(), DErr<B>> {
         self.0.draw_pixel(p, c)
     }
-    fn draw_line<S: plotters_backend::BackendStyle>(&mut self, a: Coord, b: Coord, s: &S) -> Result<(), DErr<B>> {
+    fn draw_line<S: plotters_backend::BackendStyle>(
+        &mut self,
+        a: Coord,
+        b: Coord,
+        s: &S,
+    ) -> std::result::Result<(), DErr<B>> {
         self.0.draw_line(a, b, s)
     }
     fn draw_rect<S: plotters_backend::BackendStyle>(
@@ -71,14 +77,14 @@ impl<B: DrawingBackend> DrawingBackend for TextFix<B> {
         b: Coord,
         s: &S,
         fill: bool,
-    ) -> Result<(), DErr<B>> {
+    ) -> std::result::Result<(), DErr<B>> {
         self.0.draw_rect(a, b, s, fill)
     }
     fn draw_path<S: plotters_backend::BackendStyle, I: IntoIterator<Item = Coord>>(
         &mut self,
         path: I,
         s: &S,
-    ) -> Result<(), DErr<B>> {
+    ) -> std::result::Result<(), DErr<B>> {
         self.0.draw_path(path, s)
     }
     fn draw_circle<S: plotters_backend::BackendStyle>(
@@ -87,17 +93,17 @@ impl<B: DrawingBackend> DrawingBackend for TextFix<B> {
         r: u32,
         s: &S,
         fill: bool,
-    ) -> Result<(), DErr<B>> {
+    ) -> std::result::Result<(), DErr<B>> {
         self.0.draw_circle(c, r, s, fill)
     }
     fn fill_polygon<S: plotters_backend::BackendStyle, I: IntoIterator<Item = Coord>>(
         &mut self,
         vert: I,
         s: &S,
-    ) -> Result<(), DErr<B>> {
+    ) -> std::result::Result<(), DErr<B>> {
         self.0.fill_polygon(vert, s)
     }
-    fn blit_bitmap(&mut self, pos: Coord, size: (u32, u32), src: &[u8]) -> Result<(), DErr<B>> {
+    fn blit_bitmap(&mut self, pos: Coord, size: (u32, u32), src: &[u8]) -> std::result::Result<(), DErr<B>> {
         self.0.blit_bitmap(pos, size, src)
     }
     fn draw_text<T: plotters_backend::BackendTextStyle>(
@@ -105,7 +111,7 @@ impl<B: DrawingBackend> DrawingBackend for TextFix<B> {
         text: &str,
         style: &T,
         pos: Coord,
-    ) -> Result<(), DErr<B>> {
+    ) -> std::result::Result<(), DErr<B>> {
         use ab_glyph::{Font, ScaleFont};
         use plotters_backend::text_anchor::{HPos, VPos};
         let color = style.color();
@@ -165,7 +171,7 @@ pub struct Figure {
     pub svg: String,
 }
 
-type Res = anyhow::Result<()>;
+type Res = Result<()>;
 
 /// Something that draws itself on any backend.
 pub trait Plot {
@@ -198,47 +204,39 @@ pub fn file_stem(name: &str) -> String {
 
 /// Renders `plot` to DIR/NAME.svg and DIR/NAME.png, and its data to
 /// DIR/NAME.json.
-pub fn save(
-    dir: &Path,
-    name: &str,
-    caption: &str,
-    size: (u32, u32),
-    plot: &(impl Plot + Data),
-) -> anyhow::Result<Figure> {
+pub fn save(dir: &Path, name: &str, caption: &str, size: (u32, u32), plot: &(impl Plot + Data)) -> Result<Figure> {
     let name = &file_stem(name);
     init_fonts();
     if std::fs::symlink_metadata(dir).is_ok_and(|m| m.file_type().is_symlink()) {
-        return Err(crate::exit::BadInput(format!(
+        return Err(ReportError::bad(format!(
             "{}: is a symbolic link; tcs never writes its figures through a link: remove it",
             dir.display()
-        ))
-        .into());
+        )));
     }
     if std::fs::symlink_metadata(dir).is_ok_and(|m| !m.is_dir()) {
-        return Err(crate::exit::BadInput(format!(
+        return Err(ReportError::bad(format!(
             "{}: exists and is not a folder; tcs writes its figures into a folder of that name: move it",
             dir.display()
-        ))
-        .into());
+        )));
     }
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(|e| ReportError::io(format!("creating {}: {e}", dir.display())))?;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         plot.draw(&root)?;
         root.present()?;
     }
-    tcs_io::fsio::write_file(&dir.join(format!("{name}.svg")), svg.as_bytes()).map_err(anyhow::Error::from)?;
+    tcs_io::fsio::write_file(&dir.join(format!("{name}.svg")), svg.as_bytes())?;
     let png = dir.join(format!("{name}.png"));
-    let tmp = tcs_io::fsio::temp_path_for(&png).map_err(anyhow::Error::from)?;
+    let tmp = tcs_io::fsio::temp_path_for(&png)?;
     {
         let root = TextFix(BitMapBackend::new(&tmp, size)).into_drawing_area();
         plot.draw(&root)?;
         root.present()?;
     }
-    tcs_io::fsio::persist(tmp, &png).map_err(anyhow::Error::from)?;
+    tcs_io::fsio::persist(tmp, &png)?;
     let data = serde_json::to_vec_pretty(&plot.data())?;
-    tcs_io::fsio::write_file(&dir.join(format!("{name}.json")), &data).map_err(anyhow::Error::from)?;
+    tcs_io::fsio::write_file(&dir.join(format!("{name}.json")), &data)?;
     Ok(Figure { name: name.to_string(), caption: caption.to_string(), svg })
 }
 
@@ -684,7 +682,7 @@ fn layout<DB: DrawingBackend>(
     title: &str,
     entries: &[(String, Mark)],
     note: &str,
-) -> anyhow::Result<PlotAndLegend<DB>>
+) -> Result<PlotAndLegend<DB>>
 where
     DB::ErrorType: 'static,
 {
