@@ -119,6 +119,10 @@ fn rhs_ns() -> f64 {
     batches[2]
 }
 
+#[expect(
+    clippy::too_many_lines,
+    reason = "the benchmark's scenario table, its runs and its printed table in one place"
+)]
 pub fn run(repo: &Path, o: &BenchOptions) -> anyhow::Result<i32> {
     let scenarios: Vec<(&str, &str, &str, f64)> = vec![
         ("s1", "S1 Case 1 (0.5 deg/s, 0.5 N, 3000 s)", "case1_target_spin", 3000.0),

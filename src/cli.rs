@@ -240,6 +240,7 @@ pub enum CampaignCommand {
     },
 }
 
+#[expect(clippy::too_many_lines, reason = "the dispatch of every subcommand: one arm each")]
 pub fn run(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
         Command::Simulate { scenario, out, sample_every, json, plot } => {

@@ -11,6 +11,7 @@ use tcs_io::fsio;
 
 use crate::exit::{self, BadInput};
 
+#[expect(clippy::too_many_lines, reason = "load, lock, run with progress, write and summarise an envelope")]
 pub fn envelope(
     file: &Path,
     out: Option<&Path>,

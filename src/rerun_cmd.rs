@@ -111,6 +111,7 @@ pub struct RerunArgs {
     pub plot: bool,
 }
 
+#[expect(clippy::too_many_lines, reason = "rerun, compare field by field with the journal, write and report")]
 pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
     let c: Campaign = table::folder_campaign(&a.dir).map_err(anyhow::Error::from)?;
     let total = c.total_runs();

@@ -83,6 +83,7 @@ fn check_page(out: &Path, profile: &Path, expect: &[&str]) {
 
 #[test]
 #[ignore = "needs chromium: .ci/run installs it"]
+#[expect(clippy::too_many_lines, reason = "one browser session over every report kind")]
 fn every_figure_kind_renders_in_headless_chromium() {
     let dir: PathBuf = std::env::temp_dir().join(format!("tcs-browser-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

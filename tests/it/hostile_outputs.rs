@@ -93,6 +93,7 @@ fn expect_regress(name: &str, mutate: impl FnOnce(&Path), code: i32, fragment: &
 }
 
 #[test]
+#[expect(clippy::too_many_lines, reason = "one damaged output after another, each with its expected message")]
 fn regress_refuses_damaged_or_incomparable_outputs() {
     let rm = |o: &Path| o.join("risk_map.json");
     let sm = |o: &Path| o.join("summary.json");

@@ -74,6 +74,7 @@ fn study(name: &str, y: Value, rare: Value) -> Value {
 /// [0, 3] m/s: P = (Φ(−a/σ) − Φ(−15))/(½ − Φ(−15))) covers its exact value
 /// too, with its design point at y = a.
 #[test]
+#[expect(clippy::too_many_lines, reason = "the reference grid, both methods and their checks against it")]
 fn rare_estimates_match_the_one_dimensional_reference() {
     let grid: Vec<f64> = (0..=24).map(|k| 0.3 + 0.05 * k as f64).collect();
     for side in [1.0, -1.0] {

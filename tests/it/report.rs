@@ -120,6 +120,7 @@ fn a_far_threshold_does_not_flatten_the_distance() {
 }
 
 #[test]
+#[expect(clippy::too_many_lines, reason = "one campaign report checked figure by figure")]
 fn campaign_report_draws_prisk_heatmaps_cdfs_and_the_runs_to_look_at() {
     let dir = tmpdir("camp");
     let file = dir.join("c.json");

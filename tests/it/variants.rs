@@ -82,6 +82,7 @@ fn flagged(r: &Value, risk: &str, counted: &[String]) -> bool {
 /// carry the same draws in every variant and at every thrust level, and the
 /// outputs are the same bytes on 1 and 2 threads.
 #[test]
+#[expect(clippy::too_many_lines, reason = "the comparison checked pair by pair over one campaign")]
 fn comparison_matches_the_journal_pair_by_pair() {
     let dir = tmpdir("variants-known");
     let file = write_campaign(&dir, PAIRS);

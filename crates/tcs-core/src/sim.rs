@@ -687,6 +687,10 @@ fn cable_switch(
     Some(ts)
 }
 
+#[expect(
+    clippy::too_many_lines,
+    reason = "the driver's step loop and event walk; carved into named parts by the decisions issue"
+)]
 fn drive<S: Stepper<{ crate::model::N }>>(
     scenario: &Scenario,
     opts: &RunOptions,

@@ -174,6 +174,7 @@ fn table(header: &[String], rows: &[Vec<String>]) -> String {
 
 // ---------------------------------------------------------------- simulate
 
+#[expect(clippy::too_many_lines, reason = "the simulate report's figures in page order")]
 fn simulation(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
     let path = dir.join("timeseries.csv");
     let text = read_text(&path)?;
@@ -438,6 +439,10 @@ fn parse_timeseries<'a>(text: &'a str, path: &Path) -> Result<BTreeMap<&'a str, 
 
 // ---------------------------------------------------------------- campaign
 
+#[expect(
+    clippy::too_many_lines,
+    reason = "the campaign report's sections in page order; split with the typed outputs of the report"
+)]
 fn campaign(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
     let map = read_json(&dir.join("risk_map.json"))?;
     {
@@ -941,6 +946,7 @@ impl Drill {
 
 // ---------------------------------------------------------------- envelope
 
+#[expect(clippy::too_many_lines, reason = "the envelope report's figures in page order")]
 fn envelope(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
     let e = read_json(&dir.join("envelope.json"))?;
     let name = e["name"].as_str().unwrap_or("envelope").to_string();
@@ -1841,6 +1847,10 @@ const OVERLAY_SAMPLES: f64 = 600.0;
 /// The runs to look at of one thrust level, rerun in-process (as `tcs
 /// campaign rerun` does) and overlaid: tension, distance, ψ1, tug pitch and
 /// θ against time. Err: a note saying why there is no overlay.
+#[expect(
+    clippy::too_many_lines,
+    reason = "rerun, then draw the five panels of one figure; split with the typed outputs of the report"
+)]
 fn overlay_figure(
     out: &Path,
     c: &tcs_campaign::Campaign,

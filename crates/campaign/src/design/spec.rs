@@ -231,6 +231,10 @@ impl Campaign {
     }
 
     /// Validates a parsed file.
+    #[expect(
+        clippy::too_many_lines,
+        reason = "every field's check in the file's order, each naming its field; a list, not a flow"
+    )]
     pub fn new(file: CampaignFile) -> Result<Self, SpecError> {
         check_name("name", &file.name)?;
         if file.thrust_n.is_empty() {

@@ -218,6 +218,7 @@ pub fn check_map(which: &str, m: &RiskMap) -> Result<(), NotComparable> {
 }
 
 /// Compares two outputs of the same campaign; `Err` when not comparable.
+#[expect(clippy::too_many_lines, reason = "the tests of one comparison in the order regress.txt reports them")]
 pub fn compare(
     base: (&RiskMap, &Summary),
     cur: (&RiskMap, &Summary),

@@ -379,6 +379,10 @@ fn flag_bits(f: &Counts) -> u8 {
 }
 
 /// Builds the risk map and the summary from records (any order).
+#[expect(
+    clippy::too_many_lines,
+    reason = "one pass over the records filling every cell, level and variant's counts; splitting it would pass the accumulators around"
+)]
 pub fn build(c: &Campaign, records: impl IntoIterator<Item = RunRecord>) -> (RiskMap, Summary) {
     let ncells: usize = c.axes.iter().map(|a| a.edges.len() - 1).product::<usize>().max(1);
     let levels_n = c.file.thrust_n.len();

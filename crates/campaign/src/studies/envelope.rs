@@ -181,6 +181,7 @@ pub struct Envelope {
 }
 
 impl Envelope {
+    #[expect(clippy::too_many_lines, reason = "every field's check in the file's order, each naming its field")]
     pub fn new(file: EnvelopeFile) -> Result<Self, SpecError> {
         crate::design::spec::check_name("name", &file.name)?;
         if file.thrust_n.is_empty() {
@@ -787,6 +788,10 @@ pub fn scale_distribution(d: &Distribution, s: f64) -> Distribution {
 /// Runs the envelope; `on_probe` is called after every simulation (for
 /// progress); with `journal` every probe of the axes and planes is taken
 /// from it or appended to it ([`ProbeJournal`]).
+#[expect(
+    clippy::too_many_lines,
+    reason = "the stages of an envelope (axes, planes, probabilistic part) over one shared pool of probes"
+)]
 pub fn run(env: &Envelope, on_probe: &(dyn Fn() + Sync), journal: Option<&ProbeJournal>) -> EnvelopeReport {
     let f = &env.file;
     let base = &env.base_value;
@@ -1026,6 +1031,7 @@ fn switch_text(b: &Boundary, unit: &str) -> String {
 }
 
 /// The tables of an envelope report.
+#[expect(clippy::too_many_lines, reason = "one table after another, in the order envelope.md shows them")]
 pub fn tables(r: &EnvelopeReport) -> Vec<Table> {
     let mut out = Vec::new();
     let mut names: Vec<&str> = Vec::new();

@@ -315,6 +315,10 @@ fn chain(
 }
 
 /// Estimates P(g(u) ≥ 0) for u standard normal in `dim` dimensions.
+#[expect(
+    clippy::too_many_lines,
+    reason = "subset simulation's level loop with its seeds, chains and stopping rule in one place"
+)]
 pub fn subset_simulation(dim: usize, g: &LimitState, o: &SubsetOptions) -> Result<SubsetResult, String> {
     let (nc, ns) = o.chains()?;
     let n = o.samples_per_level;

@@ -214,6 +214,7 @@ const CAMPAIGN_ONLY: [&str; 4] = ["samples", "sampler", "risk_map", "stop_at_fir
 impl Study {
     /// Validates a study file (parsed JSON) with its block `rare` or
     /// `sensitivity`; errors name the field.
+    #[expect(clippy::too_many_lines, reason = "every field's check of both study blocks, each naming its field")]
     pub fn from_value(mut v: Value, block: &str) -> Result<Self, SpecError> {
         let value = v.clone();
         let obj = v.as_object_mut().ok_or_else(|| err("", "a study file is a JSON object"))?;
@@ -856,6 +857,7 @@ fn stopped(journal: &Journal, m: String) -> StudyError {
 
 /// Runs a rare study into `cfg.out`: `evaluations.jsonl`, `rare.json`,
 /// failure scenario files, `study.json`.
+#[expect(clippy::too_many_lines, reason = "the pilot, the method and the report of a rare study over one journal")]
 pub fn run_rare(
     study: &Study,
     cfg: &StudyConfig,

@@ -471,6 +471,10 @@ impl Model {
 
     /// [`Model::jacobian_into`] from the kinematics at (t, y) in `modes`,
     /// already computed (the time enters through them only).
+    #[expect(
+        clippy::too_many_lines,
+        reason = "the analytic Jacobian of eqs. 3-18 block by block, each block beside the term it derives"
+    )]
     pub fn jacobian_with(&self, y: &State, modes: &Modes, kin: &Kinematics, jac: &mut FullJacobian) {
         let mp = self.params.node_mass_kg;
         let m1 = kin.m1;
