@@ -67,7 +67,7 @@ pub struct BenchOptions<'a> {
     pub json: bool,
     pub quick: bool,
     pub methods: &'a [Method],
-    pub only: &'a [String],
+    pub only: &'a [BenchScenario],
     pub rtol: Option<f64>,
     /// Members of each conditioning ensemble (the tight run included).
     pub ensemble: usize,
@@ -77,8 +77,26 @@ pub struct BenchOptions<'a> {
     pub control: Option<&'a Path>,
 }
 
-fn load(repo: &Path, name: &str) -> anyhow::Result<Scenario> {
-    crate::input::read_json(&repo.join("campaigns/scenarios").join(format!("{name}.json")))
+/// The standard scenarios `tcs bench` runs (`--scenario`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchScenario {
+    S1,
+    S2,
+    S3,
+    S4,
+}
+
+/// The shipped scenario files the benchmark runs, embedded in the binary
+/// (an installed `tcs bench` needs no checkout).
+fn load(name: &str) -> anyhow::Result<Scenario> {
+    let text = match name {
+        "case1_target_spin" => include_str!("../campaigns/scenarios/case1_target_spin.json"),
+        "case2_transversal" => include_str!("../campaigns/scenarios/case2_transversal.json"),
+        "case3_longitudinal" => include_str!("../campaigns/scenarios/case3_longitudinal.json"),
+        "table3_0p5n" => include_str!("../campaigns/scenarios/table3_0p5n.json"),
+        other => anyhow::bail!("internal error: no embedded scenario {other}"),
+    };
+    Ok(tcs_io::input::parse_json(text, &format!("campaigns/scenarios/{name}.json"))?)
 }
 
 /// CPU time of the calling thread (s).
@@ -123,16 +141,13 @@ fn rhs_ns() -> f64 {
     clippy::too_many_lines,
     reason = "the benchmark's scenario table, its runs and its printed table in one place"
 )]
-pub fn run(repo: &Path, o: &BenchOptions) -> anyhow::Result<i32> {
-    let scenarios: Vec<(&str, &str, &str, f64)> = vec![
-        ("s1", "S1 Case 1 (0.5 deg/s, 0.5 N, 3000 s)", "case1_target_spin", 3000.0),
-        ("s2", "S2 Case 2 (0.1 m/s transversal, 0.5 N, 7000 s)", "case2_transversal", 7000.0),
-        ("s3", "S3 Case 3 (-0.1 m/s longitudinal, 2 N, 2000 s)", "case3_longitudinal", 2000.0),
-        ("s4", "S4 Table 3 reorbit (0.5 N, 22.59 h)", "table3_0p5n", 0.0),
+pub fn run(o: &BenchOptions) -> anyhow::Result<i32> {
+    let scenarios: Vec<(BenchScenario, &str, &str, f64)> = vec![
+        (BenchScenario::S1, "S1 Case 1 (0.5 deg/s, 0.5 N, 3000 s)", "case1_target_spin", 3000.0),
+        (BenchScenario::S2, "S2 Case 2 (0.1 m/s transversal, 0.5 N, 7000 s)", "case2_transversal", 7000.0),
+        (BenchScenario::S3, "S3 Case 3 (-0.1 m/s longitudinal, 2 N, 2000 s)", "case3_longitudinal", 2000.0),
+        (BenchScenario::S4, "S4 Table 3 reorbit (0.5 N, 22.59 h)", "table3_0p5n", 0.0),
     ];
-    if let Some(bad) = o.only.iter().find(|x| !scenarios.iter().any(|(k, ..)| k == x)) {
-        return Err(exit::BadInput(format!("--scenario: unknown scenario `{bad}` (s1, s2, s3, s4)")).into());
-    }
     // The control section and the verdict campaign are read and checked
     // before any row runs.
     let control = match o.control {
@@ -167,10 +182,10 @@ pub fn run(repo: &Path, o: &BenchOptions) -> anyhow::Result<i32> {
     let rtol = o.rtol.unwrap_or(tcs_core::params::Tolerance::default().rtol);
     let mut rows = Vec::new();
     for (key, label, file, dur) in scenarios {
-        if (o.quick && file == "table3_0p5n") || (!o.only.is_empty() && !o.only.iter().any(|x| x == key)) {
+        if (o.quick && file == "table3_0p5n") || (!o.only.is_empty() && !o.only.contains(&key)) {
             continue;
         }
-        let mut s = load(repo, file)?;
+        let mut s = load(file)?;
         if dur > 0.0 {
             s.duration_s = Some(dur);
         }

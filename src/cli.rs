@@ -81,12 +81,12 @@ pub enum Command {
         /// check still runs).
         #[arg(long)]
         quick: bool,
-        /// Methods to run (dopri5, ros34pw2, rodas5p); default all.
-        #[arg(long, value_delimiter = ',')]
-        method: Vec<String>,
-        /// Scenarios to run (s1, s2, s3, s4); default all.
-        #[arg(long, value_delimiter = ',')]
-        scenario: Vec<String>,
+        /// Methods to run; default all.
+        #[arg(long, value_delimiter = ',', value_enum, ignore_case = true)]
+        method: Vec<BenchMethod>,
+        /// Scenarios to run; default all.
+        #[arg(long, value_delimiter = ',', value_enum, ignore_case = true)]
+        scenario: Vec<crate::bench_cmd::BenchScenario>,
         /// Relative (and absolute) tolerance for every method, instead of
         /// the default tolerance.
         #[arg(long)]
@@ -283,25 +283,9 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             crate::envelope_cmd::regress(&baseline, &current, &o, json.as_deref())
         }
         Command::Bench { json, quick, method, scenario, rtol, ensemble, verdicts, control } => {
-            let mut methods = Vec::new();
-            for m in if method.is_empty() {
-                vec!["dopri5".to_string(), "ros34pw2".to_string(), "rodas5p".to_string()]
-            } else {
-                method
-            } {
-                methods.push(match m.as_str() {
-                    "dopri5" => tcs_core::params::Method::Dopri5,
-                    "ros34pw2" => tcs_core::params::Method::Ros34pw2,
-                    "rodas5p" => tcs_core::params::Method::Rodas5p,
-                    other => {
-                        return Err(crate::exit::BadInput(format!(
-                            "--method: unknown method `{other}` (dopri5, ros34pw2, rodas5p)"
-                        ))
-                        .into())
-                    }
-                });
-            }
-            let repo = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+            let chosen = if method.is_empty() { BenchMethod::ALL.to_vec() } else { method };
+            let methods: Vec<tcs_core::params::Method> =
+                chosen.into_iter().map(tcs_core::params::Method::from).collect();
             if let Some(r) = rtol {
                 // The tight reference runs 1000× tighter: below 1e-15 doubles
                 // cannot resolve a step, and every run failed (exit 3).
@@ -315,7 +299,6 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                     .into());
                 }
             }
-            let scenario: Vec<String> = scenario.iter().map(|s| s.to_lowercase()).collect();
             if !(1..=64).contains(&ensemble) {
                 return Err(crate::exit::BadInput(format!("--ensemble: must be 1 to 64, got {ensemble}")).into());
             }
@@ -329,7 +312,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                 verdicts: verdicts.as_deref(),
                 control: control.as_deref(),
             };
-            crate::bench_cmd::run(&repo, &o)
+            crate::bench_cmd::run(&o)
         }
         Command::Rare(a) => crate::study_cmd::rare(a),
         Command::Sensitivity(a) => crate::study_cmd::sensitivity(a),
@@ -367,5 +350,27 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                 })
             }
         },
+    }
+}
+
+/// The integration methods `tcs bench --method` takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchMethod {
+    Dopri5,
+    Ros34pw2,
+    Rodas5p,
+}
+
+impl BenchMethod {
+    const ALL: [BenchMethod; 3] = [BenchMethod::Dopri5, BenchMethod::Ros34pw2, BenchMethod::Rodas5p];
+}
+
+impl From<BenchMethod> for tcs_core::params::Method {
+    fn from(m: BenchMethod) -> Self {
+        match m {
+            BenchMethod::Dopri5 => Self::Dopri5,
+            BenchMethod::Ros34pw2 => Self::Ros34pw2,
+            BenchMethod::Rodas5p => Self::Rodas5p,
+        }
     }
 }

@@ -17,7 +17,7 @@ mod term;
 
 use clap::Parser;
 
-fn main() {
+fn main() -> std::process::ExitCode {
     exit::quiet_broken_pipe();
     exit::quiet_stdio_panics();
     let args = cli::Cli::parse();
@@ -39,5 +39,6 @@ fn main() {
             None => std::panic::resume_unwind(p),
         },
     };
-    std::process::exit(code);
+    // Every code is 0..=255 (src/exit.rs).
+    std::process::ExitCode::from(u8::try_from(code).unwrap_or(u8::MAX))
 }

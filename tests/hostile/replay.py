@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Replays the hostile corpus (cases.tsv) against any tcs binary and
+"""Replays the hostile corpus (tests/hostile/<command>/NNN-name.json, each
+with its expected outcome in NNN-name.expect) against any tcs binary and
 classifies each case: ok (expected exit code and message), panic, hang
 (over the time limit), abort (killed by a signal, e.g. a failed allocation
 under the memory limit), or wrong (another exit code or message).
@@ -28,13 +29,16 @@ def main():
 
     counts = {}
     tmp = tempfile.mkdtemp(prefix="tcs-replay-")
-    for n, line in enumerate(open(os.path.join(ROOT, "cases.tsv"), encoding="utf-8")):
-        if line.startswith("#") or not line.strip():
-            continue
-        inp, cmd, code, frag = line.rstrip("\n").split("\t")
+    cases = []
+    for group in sorted(d for d in os.listdir(ROOT) if os.path.isdir(os.path.join(ROOT, d))):
+        for name in sorted(os.listdir(os.path.join(ROOT, group))):
+            if name.endswith(".expect"):
+                fields = dict(l.split(": ", 1) for l in open(os.path.join(ROOT, group, name), encoding="utf-8").read().splitlines() if ": " in l)
+                cases.append((os.path.join(group, name[: -len(".expect")] + ".json"), fields["command"], fields["exit"], fields["message"]))
+    for n, (inp, cmd, code, frag) in enumerate(cases):
         out = os.path.join(tmp, f"out-{n}")
         os.makedirs(out)
-        args = [x.replace("{file}", os.path.join(ROOT, "inputs", inp)).replace("{out}", out) for x in cmd.split(" ")]
+        args = [x.replace("{file}", os.path.join(ROOT, inp)).replace("{out}", out) for x in cmd.split(" ")]
         try:
             p = subprocess.run([a.tcs] + args, cwd=out, capture_output=True, timeout=a.limit_s,
                                preexec_fn=limits, stdin=subprocess.DEVNULL)

@@ -1,7 +1,10 @@
-//! The hostile-input corpus: every case of `tests/hostile/cases.tsv` (made
-//! by `tests/hostile/gen.py`) runs the `tcs` binary on its input under a
-//! CPU-time guard and must exit with the expected code and a message
-//! holding the expected fragment, without a panic, a hang or an abort.
+//! The hostile-input corpus: `tests/hostile/<command>/` holds one input
+//! file per case (`NNN-name.json`) with its expected outcome beside it
+//! (`NNN-name.expect`: the command, `{file}` standing for the input and
+//! `{out}` for a fresh output folder; the exit code; a fragment of the
+//! message). Every case runs the `tcs` binary under a CPU-time guard and
+//! must exit with that code and a message holding that fragment, without a
+//! panic, a hang or an abort. A new case is two files, reviewed like code.
 
 use crate::common;
 
@@ -18,30 +21,61 @@ pub fn run_limited(args: &[String], cwd: &Path) -> (Option<i32>, String, f64) {
 }
 
 struct Case {
+    /// The input, relative to tests/hostile/.
     input: String,
     command: String,
     code: i32,
     fragment: String,
 }
 
+/// Every case of the corpus, sorted by command folder and name.
 fn cases() -> Vec<Case> {
-    let text = std::fs::read_to_string(common::repo().join("tests/hostile/cases.tsv")).unwrap();
-    text.lines()
-        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-        .map(|l| {
-            let f: Vec<&str> = l.split('\t').collect();
-            assert_eq!(f.len(), 4, "cases.tsv: {l}");
-            Case { input: f[0].into(), command: f[1].into(), code: f[2].parse().unwrap(), fragment: f[3].into() }
-        })
-        .collect()
+    let root = common::repo().join("tests/hostile");
+    let mut out = Vec::new();
+    let mut groups: Vec<PathBuf> =
+        std::fs::read_dir(&root).unwrap().map(|e| e.unwrap().path()).filter(|p| p.is_dir()).collect();
+    groups.sort();
+    for g in groups {
+        let mut expects: Vec<PathBuf> = std::fs::read_dir(&g)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "expect"))
+            .collect();
+        expects.sort();
+        for e in expects {
+            let text = std::fs::read_to_string(&e).unwrap();
+            let field = |k: &str| -> String {
+                let v = text.lines().find_map(|l| l.strip_prefix(&format!("{k}: ")));
+                v.unwrap_or_else(|| panic!("{}: no `{k}: ` line", e.display())).to_string()
+            };
+            let input = e.with_extension("json").strip_prefix(&root).unwrap().to_str().unwrap().to_string();
+            out.push(Case {
+                input,
+                command: field("command"),
+                code: field("exit").parse().unwrap_or_else(|_| panic!("{}: exit is not a number", e.display())),
+                fragment: field("message"),
+            });
+        }
+    }
+    out
 }
 
 #[test]
-fn corpus_has_at_least_150_cases_with_their_files() {
+fn corpus_has_at_least_248_cases_each_with_input_and_outcome() {
     let c = cases();
-    assert!(c.len() >= 150, "{} cases", c.len());
+    assert!(c.len() >= 248, "{} cases", c.len());
+    let root = common::repo().join("tests/hostile");
     for k in &c {
-        assert!(common::repo().join("tests/hostile/inputs").join(&k.input).is_file(), "{}", k.input);
+        assert!(root.join(&k.input).is_file(), "{}: no input beside its .expect", k.input);
+        assert!(!k.fragment.is_empty(), "{}: empty message fragment", k.input);
+    }
+    // Every input has its expected outcome.
+    for g in std::fs::read_dir(&root).unwrap().map(|e| e.unwrap().path()).filter(|p| p.is_dir()) {
+        for f in std::fs::read_dir(&g).unwrap().map(|e| e.unwrap().path()) {
+            if f.extension().is_some_and(|x| x == "json") {
+                assert!(f.with_extension("expect").is_file(), "{}: no .expect beside it", f.display());
+            }
+        }
     }
 }
 
@@ -49,7 +83,7 @@ fn corpus_has_at_least_150_cases_with_their_files() {
 fn every_hostile_input_gives_its_exit_code_and_message() {
     let all = cases();
     let root = common::tmpdir("hostile");
-    let inputs = common::repo().join("tests/hostile/inputs");
+    let inputs = common::repo().join("tests/hostile");
     let failures = std::sync::Mutex::new(Vec::new());
     let next = std::sync::atomic::AtomicUsize::new(0);
     std::thread::scope(|s| {

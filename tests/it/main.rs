@@ -7,6 +7,7 @@
 //! `... slurm::` after installing Chromium and starting a local cluster.
 
 mod analyst;
+mod architecture;
 mod browser;
 mod campaign;
 mod cli;
