@@ -84,7 +84,7 @@ fn default_out(dir: &Path, index: u64) -> anyhow::Result<PathBuf> {
 fn compared(r: &RunRecord) -> anyhow::Result<Vec<(String, Value)>> {
     let v = serde_json::to_value(r)?;
     let mut out = Vec::new();
-    for m in tcs_campaign::run::record::MARGIN_NAMES {
+    for m in tcs_campaign::run::record::Margin::NAMES {
         out.push((format!("margins.{m}"), v["margins"].get(m).cloned().unwrap_or(Value::Null)));
     }
     for risk in tcs_core::Risk::ALL {

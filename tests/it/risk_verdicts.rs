@@ -17,8 +17,8 @@ use crate::common;
 use crate::common::{repo, run, scenario};
 use rayon::prelude::*;
 use tcs_campaign::design::sampling::Sampler;
+use tcs_campaign::run::record::performance_values;
 use tcs_campaign::run::record::Margins;
-use tcs_campaign::run::record::PerformanceValues;
 use tcs_campaign::Campaign;
 use tcs_core::{EndReason, Model, Risk, RiskSet, Scenario};
 
@@ -43,7 +43,7 @@ fn assert_consistent(s: &Scenario, what: &str) {
     // The performance values (the rare-event limit state) have the
     // verdicts' signs, and "any" is ≥ 0 exactly when a counted risk occurred.
     let perf =
-        PerformanceValues::new(&Margins::from_metrics(&m), &s.thresholds, rupture_load(s), RiskSet::default_counted());
+        performance_values(&Margins::from_metrics(&m), &s.thresholds, rupture_load(s), RiskSet::default_counted());
     for r in Risk::ALL {
         assert_eq!(perf.get(r) >= 0.0, flags[r.index()], "{what}: performance of {r} = {}", perf.get(r));
     }

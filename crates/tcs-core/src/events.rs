@@ -59,34 +59,80 @@ pub struct ChannelDef {
     pub feeds: Feeds,
 }
 
-/// Channel indices (positions in [`CHANNELS`]).
+/// Channel indices (positions in [`CHANNELS`]), each found in the table by
+/// its channel's name when the crate compiles (a name missing from the
+/// table is a compile error), so the table is the one place that orders
+/// the channels.
 pub mod ch {
-    pub const TETHER_T: usize = 0;
-    pub const TETHER_T_NEG: usize = 1;
-    pub const BRIDLE_T: usize = 2;
-    pub const DIST_NEG: usize = 6;
-    pub const PSI1: usize = 7;
-    pub const PSI2: usize = 8;
+    use super::index_of;
+    pub const TETHER_T: usize = index_of("tether_tension_n");
+    pub const TETHER_T_NEG: usize = index_of("-tether_tension_n");
+    /// The four bridles' tensions, in order.
+    pub const BRIDLE_T: usize = index_of("bridle_tension_n[0]");
+    pub const DIST_NEG: usize = index_of("-distance_m");
+    pub const PSI1: usize = index_of("psi1_deg");
+    pub const PSI2: usize = index_of("psi2_deg");
     /// α, −α, β, −β, γ, −γ of the tug.
-    pub const TUG_EULER: usize = 9;
+    pub const TUG_EULER: usize = index_of("tug_alpha_deg");
     /// The same for the target.
-    pub const TARGET_EULER: usize = 15;
-    pub const THETA: usize = 21;
-    pub const THETA_NEG: usize = 22;
-    pub const PHI: usize = 23;
-    pub const PHI_NEG: usize = 24;
-    pub const TETHER_SHORT: usize = 25;
-    pub const BRIDLE_SHORT: usize = 26;
+    pub const TARGET_EULER: usize = index_of("target_alpha_deg");
+    pub const THETA: usize = index_of("theta_deg");
+    pub const THETA_NEG: usize = index_of("-theta_deg");
+    pub const PHI: usize = index_of("phi_deg");
+    pub const PHI_NEG: usize = index_of("-phi_deg");
+    pub const TETHER_SHORT: usize = index_of("tether_shortfall_m");
+    /// The four bridles' shortfalls, in order.
+    pub const BRIDLE_SHORT: usize = index_of("bridle_shortfall_m[0]");
 }
 
-pub const NCH: usize = 30;
+/// The position of the channel named `name` in [`CHANNELS`] (at compile
+/// time; a missing name stops the build).
+const fn index_of(name: &str) -> usize {
+    let mut k = 0;
+    while k < NCH {
+        if str_eq(CHANNELS[k].name, name) {
+            return k;
+        }
+        k += 1;
+    }
+    panic!("no channel of that name")
+}
+
+const fn str_eq(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
+/// Channels in the table.
+pub const NCH: usize = TABLE.len();
 
 const fn c(name: &'static str, value: fn(&Observables) -> f64, feeds: Feeds) -> ChannelDef {
     ChannelDef { name, value, feeds }
 }
 
+/// [`TABLE`] as an array (what the per-step arrays of values are sized by).
+pub const CHANNELS: [ChannelDef; NCH] = {
+    let mut a = [TABLE[0]; NCH];
+    let mut k = 0;
+    while k < NCH {
+        a[k] = TABLE[k];
+        k += 1;
+    }
+    a
+};
+
 /// The channel table. Angles in degrees, θ unwrapped.
-pub const CHANNELS: [ChannelDef; NCH] = [
+const TABLE: &[ChannelDef] = &[
     c("tether_tension_n", |o| o.tether_tension_n, Feeds::Risk(Risk::Rupture)),
     c("-tether_tension_n", |o| -o.tether_tension_n, Feeds::Extreme),
     c("bridle_tension_n[0]", |o| o.bridle_tension_n[0], Feeds::Risk(Risk::Rupture)),

@@ -39,6 +39,6 @@ pub use error::{Classified, ErrorKind, InputError, Num, NumericalFailure};
 pub use metrics::{EndReason, Metrics, SlackSummary};
 pub use model::{Model, Observables};
 pub use params::{Params, Thresholds, Tolerance};
-pub use risk::{DecidingMargins, Risk, RiskClass, RiskSet, Risks};
+pub use risk::{DecidingMargins, PerRisk, Risk, RiskClass, RiskSet, Risks};
 pub use scenario::{AfterRupture, Deviation, End, Scenario};
 pub use sim::{simulate, NoObserver, Observer, Recorder, RunError, RunOptions};

@@ -284,6 +284,90 @@ impl FromIterator<Risk> for RiskSet {
     }
 }
 
+/// One value per risk and one for "any" counted risk (probabilities, counts,
+/// performance values). In files an object with one key per risk, in
+/// [`Risk::ALL`] order, then `any`; an unknown or missing key is refused.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(from = "PerRiskJson<T>", into = "PerRiskJson<T>")]
+#[serde(bound(serialize = "T: Serialize + Clone", deserialize = "T: Deserialize<'de>"))]
+pub struct PerRisk<T> {
+    /// Indexed by [`Risk::index`].
+    pub risks: [T; Risk::COUNT],
+    /// Over the counted risks.
+    pub any: T,
+}
+
+impl<T> PerRisk<T> {
+    /// Each risk's value from `f`, and `any`.
+    pub fn from_fn(f: impl FnMut(Risk) -> T, any: T) -> Self {
+        Self { risks: Risk::ALL.map(f), any }
+    }
+}
+
+impl<T: Copy> PerRisk<T> {
+    pub fn get(&self, r: Risk) -> T {
+        self.risks[r.index()]
+    }
+
+    /// (name, value) in report order, `any` last.
+    pub fn entries(&self) -> [(&'static str, T); Risk::COUNT + 1] {
+        let mut out = [("any", self.any); Risk::COUNT + 1];
+        for r in Risk::ALL {
+            out[r.index()] = (r.name(), self.get(r));
+        }
+        out
+    }
+}
+
+impl PerRisk<f64> {
+    /// The largest value over `set` (the performance of "any risk of the set").
+    pub fn max_over(&self, set: RiskSet) -> f64 {
+        set.iter().map(|r| self.get(r)).fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+impl<T> std::ops::Index<Risk> for PerRisk<T> {
+    type Output = T;
+    fn index(&self, r: Risk) -> &T {
+        &self.risks[r.index()]
+    }
+}
+
+impl<T> std::ops::IndexMut<Risk> for PerRisk<T> {
+    fn index_mut(&mut self, r: Risk) -> &mut T {
+        &mut self.risks[r.index()]
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PerRiskJson<T> {
+    tether_slack: T,
+    bridle_slack: T,
+    collision: T,
+    rupture: T,
+    intertwist: T,
+    attitude_loss: T,
+    spin: T,
+    any: T,
+}
+
+impl<T> From<PerRiskJson<T>> for PerRisk<T> {
+    fn from(j: PerRiskJson<T>) -> Self {
+        Self {
+            risks: [j.tether_slack, j.bridle_slack, j.collision, j.rupture, j.intertwist, j.attitude_loss, j.spin],
+            any: j.any,
+        }
+    }
+}
+
+impl<T> From<PerRisk<T>> for PerRiskJson<T> {
+    fn from(p: PerRisk<T>) -> Self {
+        let [tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin] = p.risks;
+        Self { tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin, any: p.any }
+    }
+}
+
 /// First time (s) of each risk in a run, `None` where it did not occur.
 /// In files it is an object with one key per risk.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -351,6 +435,24 @@ impl From<Risks> for RisksJson {
     fn from(r: Risks) -> Self {
         let [tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin] = r.0;
         RisksJson { tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin }
+    }
+}
+
+#[cfg(test)]
+mod per_risk_tests {
+    use super::*;
+
+    /// The file form names each risk as [`Risk::name`] does, in
+    /// [`Risk::ALL`] order, then `any`; and reads back the same values.
+    #[test]
+    fn per_risk_keys_are_the_risks_names_in_order() {
+        let p = PerRisk::from_fn(|r| r.index() as u8, 7);
+        let text = serde_json::to_string(&p).unwrap();
+        let names: Vec<String> = Risk::ALL.iter().map(|r| r.name().to_string()).chain(["any".to_string()]).collect();
+        let expected = names.iter().enumerate().map(|(i, n)| format!("\"{n}\":{i}")).collect::<Vec<_>>().join(",");
+        assert_eq!(text, format!("{{{expected}}}"));
+        assert_eq!(serde_json::from_str::<PerRisk<u8>>(&text).unwrap(), p);
+        assert!(serde_json::from_str::<PerRisk<u8>>(&text.replace("\"spin\"", "\"spun\"")).is_err());
     }
 }
 

@@ -28,6 +28,7 @@ use std::path::PathBuf;
 
 use crate::plots::{save, Figure, Heat, Lines, Panels, Scale, Style, Tornado, NO_RISK, RISK};
 
+use tcs_campaign::run::record::Margin;
 use tcs_io::fsio;
 use tcs_io::limits::{MAX_OUTPUT_READ_BYTES, MAX_SERIES_SAMPLES};
 
@@ -824,13 +825,13 @@ type RunRef = (f64, u64, String);
 
 /// Deciding margins, and whether larger is worse.
 const DRILL_MARGINS: [(&str, bool); 7] = [
-    ("distance_min_m", false),
-    ("tether_tension_max_n", true),
-    ("psi1_max_deg", true),
-    ("tug_euler_max_abs_deg", true),
-    ("theta_max_abs_deg", true),
-    ("tether_slack_severity", true),
-    ("bridle_slack_severity", true),
+    (Margin::DistanceMin.name(), false),
+    (Margin::TetherTensionMax.name(), true),
+    (Margin::Psi1Max.name(), true),
+    (Margin::TugEulerMaxAbs.name(), true),
+    (Margin::ThetaMaxAbs.name(), true),
+    (Margin::TetherSlackSeverity.name(), true),
+    (Margin::BridleSlackSeverity.name(), true),
 ];
 
 impl Drill {

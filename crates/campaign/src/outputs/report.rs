@@ -13,12 +13,12 @@
 //! variants neither block is written (the file is as before).
 
 use serde::{Deserialize, Serialize};
-use tcs_core::{Risk, RiskSet, Risks};
+use tcs_core::{PerRisk, Risk, RiskSet, Risks};
 
 use crate::design::spec::{Axis, Campaign, SamplerKind};
 use crate::error::RunnerError;
 use crate::outputs::stats::{mcnemar_exact_p, newcombe_paired_difference, quantile_sorted, wilson, Z95};
-use crate::run::record::{RunRecord, Status, MARGIN_NAMES};
+use crate::run::record::{Margin, RunRecord, Status};
 use crate::run::runner::{SCHEMA_VERSION, TCS_VERSION};
 
 /// Count, probability and 95% Wilson interval of one risk.
@@ -36,57 +36,14 @@ impl RiskStat {
 }
 
 /// Every risk, and `any` (a run with at least one counted risk).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RiskStats {
-    pub tether_slack: RiskStat,
-    pub bridle_slack: RiskStat,
-    pub collision: RiskStat,
-    pub rupture: RiskStat,
-    pub intertwist: RiskStat,
-    pub attitude_loss: RiskStat,
-    pub spin: RiskStat,
-    pub any: RiskStat,
-}
+pub type RiskStats = PerRisk<RiskStat>;
 
 /// Counts of each risk in [`Risk::ALL`] order, then `any`.
 type Counts = [u64; Risk::COUNT + 1];
 
-impl RiskStats {
-    fn new(counts: &Counts, n: u64) -> Self {
-        let s = |i: usize| RiskStat::new(counts[i], n);
-        Self {
-            tether_slack: s(Risk::TetherSlack.index()),
-            bridle_slack: s(Risk::BridleSlack.index()),
-            collision: s(Risk::Collision.index()),
-            rupture: s(Risk::Rupture.index()),
-            intertwist: s(Risk::Intertwist.index()),
-            attitude_loss: s(Risk::AttitudeLoss.index()),
-            spin: s(Risk::Spin.index()),
-            any: s(Risk::COUNT),
-        }
-    }
-
-    pub fn get(&self, r: Risk) -> RiskStat {
-        match r {
-            Risk::TetherSlack => self.tether_slack,
-            Risk::BridleSlack => self.bridle_slack,
-            Risk::Collision => self.collision,
-            Risk::Rupture => self.rupture,
-            Risk::Intertwist => self.intertwist,
-            Risk::AttitudeLoss => self.attitude_loss,
-            Risk::Spin => self.spin,
-        }
-    }
-
-    /// (name, stat) in report order, `any` last.
-    pub fn entries(&self) -> [(&'static str, RiskStat); Risk::COUNT + 1] {
-        let mut out = [("any", self.any); Risk::COUNT + 1];
-        for r in Risk::ALL {
-            out[r.index()] = (r.name(), self.get(r));
-        }
-        out
-    }
+/// The statistics of `counts` out of `n` runs.
+fn risk_stats(counts: &Counts, n: u64) -> RiskStats {
+    PerRisk::from_fn(|r| RiskStat::new(counts[r.index()], n), RiskStat::new(counts[Risk::COUNT], n))
 }
 
 /// The flags of one run: each risk, then any counted one.
@@ -360,7 +317,7 @@ fn new_acc(c: &Campaign, ncells: usize) -> Acc {
         counts: [0; Risk::COUNT + 1],
         cells: vec![(0, [0; Risk::COUNT + 1]); if c.axes.is_empty() { 0 } else { ncells }],
         outside: 0,
-        margins: vec![Vec::new(); MARGIN_NAMES.len()],
+        margins: vec![Vec::new(); Margin::COUNT],
         first: Default::default(),
         ends: Default::default(),
         steps: 0,
@@ -521,7 +478,7 @@ fn levels(c: &Campaign, acc: Vec<Acc>) -> (Vec<ThrustLevel>, Vec<SummaryLevel>) 
                     rest /= nb;
                 }
                 let bounds = index.iter().zip(&c.axes).map(|(i, ax)| [ax.edges[*i], ax.edges[*i + 1]]).collect();
-                Cell { index, bounds, n: *n, risks: RiskStats::new(counts, *n) }
+                Cell { index, bounds, n: *n, risks: risk_stats(counts, *n) }
             })
             .collect();
         levels.push(ThrustLevel {
@@ -530,11 +487,11 @@ fn levels(c: &Campaign, acc: Vec<Acc>) -> (Vec<ThrustLevel>, Vec<SummaryLevel>) 
             n: a.n,
             numerical_failures: a.failures,
             invalid_samples: a.invalid,
-            risks: RiskStats::new(&a.counts, a.n),
+            risks: risk_stats(&a.counts, a.n),
             outside_map: a.outside,
             cells,
         });
-        let margins = MARGIN_NAMES.iter().zip(a.margins).map(|(n, v)| (n.to_string(), MarginStats::new(v))).collect();
+        let margins = Margin::NAMES.iter().zip(a.margins).map(|(n, v)| (n.to_string(), MarginStats::new(v))).collect();
         summary_levels.push(SummaryLevel {
             thrust_n: *f,
             n: a.n,
@@ -808,8 +765,8 @@ mod tests {
         let vs = map.variants.as_ref().unwrap();
         assert_eq!(vs[0].thrust_levels, map.thrust_levels);
         assert_eq!((vs[1].thrust_levels[0].n, vs[1].thrust_levels[0].numerical_failures), (5, 1));
-        assert_eq!(vs[0].thrust_levels[0].risks.collision.count, 3);
-        assert_eq!(vs[1].thrust_levels[0].risks.collision.count, 3);
+        assert_eq!(vs[0].thrust_levels[0].risks[Risk::Collision].count, 3);
+        assert_eq!(vs[1].thrust_levels[0].risks[Risk::Collision].count, 3);
         assert_eq!(summary.variants.as_ref().unwrap().len(), 2);
         let text = table(&map);
         assert!(text.contains("variant r (reference):") && text.contains("paired against r"), "{text}");

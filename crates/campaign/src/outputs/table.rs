@@ -16,7 +16,7 @@ use std::path::Path;
 use tcs_core::Risk;
 
 use crate::design::spec::Campaign;
-use crate::run::record::{RunRecord, Status, MARGIN_NAMES};
+use crate::run::record::{Margin, RunRecord, Status};
 
 /// The flat table next to the journal.
 pub use crate::run::runner::RUNS_CSV;
@@ -92,8 +92,8 @@ pub fn columns(c: &Campaign) -> Vec<Column> {
     v.push(col("end_reason", Kind::Text, true));
     v.push(col("first_risk", Kind::Text, true));
     v.extend(Risk::ALL.iter().map(|r| col(&format!("{}_first_time_s", r.name()), Kind::F64, true)));
-    for m in MARGIN_NAMES {
-        v.push(col(m, if m.ends_with("_episodes") { Kind::U64 } else { Kind::F64 }, true));
+    for m in Margin::ALL {
+        v.push(col(m.name(), if m.is_count() { Kind::U64 } else { Kind::F64 }, true));
     }
     // Performance values: dimensionless, ≥ 0 exactly when the risk occurred.
     v.extend(Risk::ALL.iter().map(|r| col(&format!("{}_performance", r.name()), Kind::F64, true)));
@@ -139,11 +139,12 @@ pub fn row(paths: &[String], with_variant: bool, r: &RunRecord) -> Result<Vec<Ce
     v.extend(Risk::ALL.iter().map(|k| r.risks.get(*k).map_or(Cell::Null, Cell::F64)));
     match &r.margins {
         Some(m) => {
-            for (name, x) in MARGIN_NAMES.iter().zip(m.as_array()) {
-                v.push(if name.ends_with("_episodes") { Cell::U64(x as u64) } else { Cell::F64(x) });
+            for k in Margin::ALL {
+                let x = k.of(m);
+                v.push(if k.is_count() { Cell::U64(x as u64) } else { Cell::F64(x) });
             }
         }
-        None => v.extend(MARGIN_NAMES.iter().map(|_| Cell::Null)),
+        None => v.extend(Margin::ALL.map(|_| Cell::Null)),
     }
     match &r.performance {
         Some(p) => {

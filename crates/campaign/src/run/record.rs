@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 use tcs_core::sim::Observer;
 use tcs_core::sim::{simulate, RunError, RunOptions};
-use tcs_core::{DecidingMargins, EndReason, Metrics, NoObserver, Risk, RiskSet, Risks, Scenario};
+use tcs_core::{DecidingMargins, EndReason, Metrics, NoObserver, PerRisk, RiskSet, Risks, Scenario};
 
 use crate::design::sampling::{RunSpec, Sampler};
 
@@ -56,25 +56,110 @@ pub struct Margins {
     pub retaut_jump_max_n: f64,
 }
 
-/// Margin names in report order.
-pub const MARGIN_NAMES: [&str; 16] = [
-    "tether_tension_max_n",
-    "bridle_tension_max_n",
-    "distance_min_m",
-    "psi1_max_deg",
-    "tug_euler_max_abs_deg",
-    "theta_max_abs_deg",
-    "phi_max_abs_deg",
-    "tether_slack_depth_max_m",
-    "tether_slack_time_s",
-    "tether_slack_episodes",
-    "tether_slack_severity",
-    "bridle_slack_depth_max_m",
-    "bridle_slack_time_s",
-    "bridle_slack_episodes",
-    "bridle_slack_severity",
-    "retaut_jump_max_n",
-];
+/// One field of [`Margins`], in report order: its name in files (units in
+/// the name, the key of `margins` in runs.jsonl, a column of runs.csv) and
+/// its value. The one place that names the margins.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Margin {
+    TetherTensionMax,
+    BridleTensionMax,
+    DistanceMin,
+    Psi1Max,
+    TugEulerMaxAbs,
+    ThetaMaxAbs,
+    PhiMaxAbs,
+    TetherSlackDepthMax,
+    TetherSlackTime,
+    TetherSlackEpisodes,
+    TetherSlackSeverity,
+    BridleSlackDepthMax,
+    BridleSlackTime,
+    BridleSlackEpisodes,
+    BridleSlackSeverity,
+    RetautJumpMax,
+}
+
+impl Margin {
+    pub const COUNT: usize = 16;
+    /// Every margin in report order.
+    pub const ALL: [Margin; Margin::COUNT] = [
+        Margin::TetherTensionMax,
+        Margin::BridleTensionMax,
+        Margin::DistanceMin,
+        Margin::Psi1Max,
+        Margin::TugEulerMaxAbs,
+        Margin::ThetaMaxAbs,
+        Margin::PhiMaxAbs,
+        Margin::TetherSlackDepthMax,
+        Margin::TetherSlackTime,
+        Margin::TetherSlackEpisodes,
+        Margin::TetherSlackSeverity,
+        Margin::BridleSlackDepthMax,
+        Margin::BridleSlackTime,
+        Margin::BridleSlackEpisodes,
+        Margin::BridleSlackSeverity,
+        Margin::RetautJumpMax,
+    ];
+    /// Every margin's name in report order.
+    pub const NAMES: [&'static str; Margin::COUNT] = {
+        let mut a = [""; Margin::COUNT];
+        let mut k = 0;
+        while k < Margin::COUNT {
+            a[k] = Margin::ALL[k].name();
+            k += 1;
+        }
+        a
+    };
+
+    /// The name in files.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Margin::TetherTensionMax => "tether_tension_max_n",
+            Margin::BridleTensionMax => "bridle_tension_max_n",
+            Margin::DistanceMin => "distance_min_m",
+            Margin::Psi1Max => "psi1_max_deg",
+            Margin::TugEulerMaxAbs => "tug_euler_max_abs_deg",
+            Margin::ThetaMaxAbs => "theta_max_abs_deg",
+            Margin::PhiMaxAbs => "phi_max_abs_deg",
+            Margin::TetherSlackDepthMax => "tether_slack_depth_max_m",
+            Margin::TetherSlackTime => "tether_slack_time_s",
+            Margin::TetherSlackEpisodes => "tether_slack_episodes",
+            Margin::TetherSlackSeverity => "tether_slack_severity",
+            Margin::BridleSlackDepthMax => "bridle_slack_depth_max_m",
+            Margin::BridleSlackTime => "bridle_slack_time_s",
+            Margin::BridleSlackEpisodes => "bridle_slack_episodes",
+            Margin::BridleSlackSeverity => "bridle_slack_severity",
+            Margin::RetautJumpMax => "retaut_jump_max_n",
+        }
+    }
+
+    /// A count of episodes (an integer in files), not a measured value.
+    pub const fn is_count(self) -> bool {
+        matches!(self, Margin::TetherSlackEpisodes | Margin::BridleSlackEpisodes)
+    }
+
+    /// This margin of `m` (a count as a float).
+    pub fn of(self, m: &Margins) -> f64 {
+        match self {
+            Margin::TetherTensionMax => m.tether_tension_max_n,
+            Margin::BridleTensionMax => m.bridle_tension_max_n,
+            Margin::DistanceMin => m.distance_min_m,
+            Margin::Psi1Max => m.psi1_max_deg,
+            Margin::TugEulerMaxAbs => m.tug_euler_max_abs_deg,
+            Margin::ThetaMaxAbs => m.theta_max_abs_deg,
+            Margin::PhiMaxAbs => m.phi_max_abs_deg,
+            Margin::TetherSlackDepthMax => m.tether_slack_depth_max_m,
+            Margin::TetherSlackTime => m.tether_slack_time_s,
+            Margin::TetherSlackEpisodes => m.tether_slack_episodes as f64,
+            Margin::TetherSlackSeverity => m.tether_slack_severity,
+            Margin::BridleSlackDepthMax => m.bridle_slack_depth_max_m,
+            Margin::BridleSlackTime => m.bridle_slack_time_s,
+            Margin::BridleSlackEpisodes => m.bridle_slack_episodes as f64,
+            Margin::BridleSlackSeverity => m.bridle_slack_severity,
+            Margin::RetautJumpMax => m.retaut_jump_max_n,
+        }
+    }
+}
 
 impl Margins {
     pub fn from_metrics(m: &Metrics) -> Self {
@@ -99,25 +184,9 @@ impl Margins {
         }
     }
 
-    pub fn as_array(&self) -> [f64; 16] {
-        [
-            self.tether_tension_max_n,
-            self.bridle_tension_max_n,
-            self.distance_min_m,
-            self.psi1_max_deg,
-            self.tug_euler_max_abs_deg,
-            self.theta_max_abs_deg,
-            self.phi_max_abs_deg,
-            self.tether_slack_depth_max_m,
-            self.tether_slack_time_s,
-            self.tether_slack_episodes as f64,
-            self.tether_slack_severity,
-            self.bridle_slack_depth_max_m,
-            self.bridle_slack_time_s,
-            self.bridle_slack_episodes as f64,
-            self.bridle_slack_severity,
-            self.retaut_jump_max_n,
-        ]
+    /// Every margin's value in [`Margin::ALL`] order.
+    pub fn as_array(&self) -> [f64; Margin::COUNT] {
+        Margin::ALL.map(|k| k.of(self))
     }
 
     /// The margins that decide the risks ([`tcs_core::Risk::rule`]).
@@ -138,47 +207,19 @@ impl Margins {
 /// normalised distance of its margin past its threshold, ≥ 0 exactly when
 /// the risk occurred) and that of "any" counted risk (the largest over the
 /// campaign's counted set). The limit-state function of `tcs rare`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PerformanceValues {
-    pub tether_slack: f64,
-    pub bridle_slack: f64,
-    pub collision: f64,
-    pub rupture: f64,
-    pub intertwist: f64,
-    pub attitude_loss: f64,
-    pub spin: f64,
-    /// Over the counted risks.
-    pub any: f64,
-}
+pub type PerformanceValues = PerRisk<f64>;
 
-impl PerformanceValues {
-    /// From a run's margins, its scenario's thresholds and rupture load.
-    pub fn new(m: &Margins, th: &tcs_core::params::Thresholds, rupture_load_n: f64, counted: RiskSet) -> Self {
-        let [tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin] =
-            m.deciding().performance(th, rupture_load_n);
-        let mut p = Self { tether_slack, bridle_slack, collision, rupture, intertwist, attitude_loss, spin, any: 0.0 };
-        p.any = p.of(counted);
-        p
-    }
-
-    /// The value of one risk.
-    pub fn get(&self, r: Risk) -> f64 {
-        match r {
-            Risk::TetherSlack => self.tether_slack,
-            Risk::BridleSlack => self.bridle_slack,
-            Risk::Collision => self.collision,
-            Risk::Rupture => self.rupture,
-            Risk::Intertwist => self.intertwist,
-            Risk::AttitudeLoss => self.attitude_loss,
-            Risk::Spin => self.spin,
-        }
-    }
-
-    /// The largest value over `set` (the performance of "any risk of the set").
-    pub fn of(&self, set: RiskSet) -> f64 {
-        set.iter().map(|r| self.get(r)).fold(f64::NEG_INFINITY, f64::max)
-    }
+/// A run's performance values from its margins, its scenario's thresholds
+/// and rupture load, "any" over the `counted` risks.
+pub fn performance_values(
+    m: &Margins,
+    th: &tcs_core::params::Thresholds,
+    rupture_load_n: f64,
+    counted: RiskSet,
+) -> PerformanceValues {
+    let mut p = PerRisk { risks: m.deciding().performance(th, rupture_load_n), any: 0.0 };
+    p.any = p.max_over(counted);
+    p
 }
 
 /// Integrator work of a run.
@@ -350,7 +391,7 @@ pub fn execute_spec_observed(
             rec.first_risk = m.risks.first().map(|(r, _)| r.name().to_string());
             let margins = Margins::from_metrics(&m);
             let load = tcs_core::params::Derived::new(&scenario.params, &scenario.thresholds).rupture_load;
-            rec.performance = Some(PerformanceValues::new(&margins, &scenario.thresholds, load, sampler.counted()));
+            rec.performance = Some(performance_values(&margins, &scenario.thresholds, load, sampler.counted()));
             rec.margins = Some(margins);
             rec.solver = Some(Work { steps: m.solver.steps, rhs_evaluations: m.solver.rhs_evaluations });
             metrics = Some(m);
@@ -366,4 +407,30 @@ pub fn execute_spec_observed(
         }
     }
     Executed { record: rec, scenario: Some(scenario), metrics }
+}
+
+#[cfg(test)]
+mod margin_tests {
+    use super::*;
+
+    /// [`Margin::NAMES`] are exactly the keys [`Margins`] is read and
+    /// written with (a missing or unknown key is refused), in order, and
+    /// [`Margin::of`] reads the field of that name.
+    #[test]
+    fn margin_names_are_the_file_keys_in_order() {
+        // Counts are integers in files, the rest floats (written as `1.0`).
+        let fields: Vec<String> = Margin::ALL
+            .iter()
+            .enumerate()
+            .map(|(i, k)| format!("\"{}\": {}{}", k.name(), i + 1, if k.is_count() { "" } else { ".0" }))
+            .collect();
+        let text = format!("{{{}}}", fields.join(", "));
+        let m: Margins = serde_json::from_str(&text).unwrap();
+        assert_eq!(m.as_array(), std::array::from_fn(|i| (i + 1) as f64));
+        let written = serde_json::to_string(&m).unwrap();
+        assert_eq!(written, text.replace(": ", ":").replace(", ", ","));
+        for k in Margin::ALL {
+            assert_eq!(k.is_count(), k.name().ends_with("_episodes"), "{k:?}");
+        }
+    }
 }

@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use tcs_core::Risk;
 
 use crate::design::spec::Campaign;
-use crate::run::record::{RunRecord, Status, MARGIN_NAMES};
+use crate::run::record::{Margin, RunRecord, Status};
 use crate::run::runner::{SCHEMA_VERSION, TCS_VERSION};
 use crate::studies::sensitivity::spearman;
 
@@ -151,7 +151,7 @@ pub fn rank(c: &Campaign, records: &[RunRecord]) -> RankReport {
         let cols: Vec<Vec<f64>> =
             inputs.iter().map(|p| ok.iter().map(|r| r.values.get(p).copied().unwrap_or(f64::NAN)).collect()).collect();
         let mut margins = BTreeMap::new();
-        for (k, name) in MARGIN_NAMES.iter().enumerate() {
+        for (k, name) in Margin::NAMES.iter().enumerate() {
             let m: Vec<f64> = ok.iter().map(|r| r.margins.expect("ok").as_array()[k]).collect();
             let rho: BTreeMap<String, Option<f64>> =
                 inputs.iter().zip(&cols).map(|(p, x)| (p.clone(), spearman(x, &m))).collect();

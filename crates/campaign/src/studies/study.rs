@@ -51,7 +51,7 @@ use crate::design::normal::normal_cdf;
 use crate::design::sampling::{quantile, RunSpec, Sampler};
 use crate::design::spec::{Campaign, CampaignFile, Distribution, NormalSpec, SpecError};
 use crate::error::RunnerError;
-use crate::run::record::{execute_spec, RunRecord, Status, MARGIN_NAMES};
+use crate::run::record::{execute_spec, Margin, RunRecord, Status};
 use crate::run::runner::{readable, short_hash, SCHEMA_VERSION, TCS_VERSION};
 use crate::studies::rare::{self, ImportanceOptions, Key, Mcmc, SubsetLevel, SubsetOptions, FORM_LEVEL, IS_LEVEL};
 use crate::studies::sensitivity::{self, MAX_INPUTS};
@@ -879,9 +879,9 @@ pub fn run_rare(
         let g = |u: &[f64], key: Key| -> Result<f64, String> {
             let rec =
                 evaluate(study, &sampler, &journal, progress, ti, key, u, standard_to_value, Some(risks), &|r| {
-                    r.performance.map(|p| p.of(risks))
+                    r.performance.map(|p| p.max_over(risks))
                 })?;
-            Ok(rec.performance.expect("an ok record has performance values").of(risks))
+            Ok(rec.performance.expect("an ok record has performance values").max_over(risks))
         };
         let seed = level_seed(c.file.seed, ti);
         let res = pool.install(|| match block.method {
@@ -1064,7 +1064,7 @@ pub struct SensitivityReport {
 
 /// The outputs of a run whose indices a sensitivity study reports.
 pub fn output_names() -> Vec<String> {
-    let mut v: Vec<String> = MARGIN_NAMES.iter().map(|s| s.to_string()).collect();
+    let mut v: Vec<String> = Margin::NAMES.iter().map(|s| s.to_string()).collect();
     v.extend(Risk::ALL.iter().map(|r| format!("performance.{}", r.name())));
     v.push("performance.any".into());
     v.extend(Risk::ALL.iter().map(|r| format!("risk.{}", r.name())));
