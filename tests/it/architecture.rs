@@ -71,6 +71,23 @@ fn each_room_uses_only_the_rooms_below_it() {
     assert!(broken.is_empty(), "uses that break the rooms' order:\n{}", broken.join("\n"));
 }
 
+/// The report reads every file of a folder with its writer's type (a
+/// missing or mistyped field is exit 2 naming it), never as untyped JSON.
+#[test]
+fn the_report_reads_no_output_as_untyped_json() {
+    let hits = uses(
+        &common::repo().join("crates/tcs-report/src"),
+        &[
+            "parse::<Value>",
+            "from_slice::<Value>",
+            "from_str::<Value>",
+            "from_reader::<",
+            ": Value = tcs_io::json::parse",
+        ],
+    );
+    assert!(hits.is_empty(), "untyped reads of tcs outputs:\n{}", hits.join("\n"));
+}
+
 #[test]
 fn the_lower_crates_do_not_depend_on_the_upper_ones() {
     let repo = common::repo();

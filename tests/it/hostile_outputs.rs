@@ -249,6 +249,35 @@ fn report_refuses_damaged_maps_and_timeseries() {
             "finite span",
         ),
         ("p-array", Box::new(move |o: &Path| std::fs::write(rm(o), "[]").unwrap()), "not a JSON object"),
+        // Read with the writer's types: a field missing or of the wrong type
+        // is named (it was drawn as a zero when the report read untyped JSON).
+        (
+            "p-missing-field",
+            Box::new(move |o: &Path| {
+                edit(&rm(o), |v| {
+                    v["thrust_levels"][0].as_object_mut().unwrap().remove("n");
+                })
+            }),
+            "field `thrust_levels[0]`: missing field `n`",
+        ),
+        (
+            "p-mistyped-summary",
+            Box::new(move |o: &Path| edit(&o.join("summary.json"), |v| v["campaign"]["seed"] = serde_json::json!("7"))),
+            "summary.json:",
+        ),
+        (
+            "p-mistyped-record",
+            Box::new(move |o: &Path| {
+                let j = o.join("runs.jsonl");
+                let text = std::fs::read_to_string(&j).unwrap();
+                let mut lines: Vec<String> = text.lines().map(String::from).collect();
+                let mut r: Value = serde_json::from_str(&lines[0]).unwrap();
+                r["thrust_n"] = serde_json::json!("strong");
+                lines[0] = r.to_string();
+                std::fs::write(&j, lines.join("\n") + "\n").unwrap();
+            }),
+            "runs.jsonl:1: not a run record (field `thrust_n`)",
+        ),
         ("p-garbage", Box::new(move |o: &Path| std::fs::write(rm(o), "{\"x\": ").unwrap()), "risk_map.json:1:"),
         (
             "p-three-axes",

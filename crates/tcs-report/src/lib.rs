@@ -8,8 +8,13 @@
 //! `tcs.report(dir)` both call [`report`]; neither prints from here.
 //!
 //! The folder's files are tcs's own outputs, read back with no link
-//! followed and a size limit; one that is missing or damaged is bad input
-//! ([`ReportError`] of kind `BadInput`, exit 2) naming the file.
+//! followed and a size limit, each with the type its writer wrote it with
+//! (`RiskMap`, `Summary`, `Manifest`, `RunRecord`, `CampaignFile`,
+//! `Metrics`, `Scenario`, `EnvelopeReport`, `RareReport`,
+//! `SensitivityReport`): one that is missing, damaged, or has a field
+//! missing or of the wrong type is bad input ([`ReportError`] of kind
+//! `BadInput`, exit 2) naming the file, the line and the field. The
+//! drawing code then indexes the checked values' JSON form by key.
 
 pub mod error;
 mod plots;
@@ -41,14 +46,24 @@ fn read_text(p: &Path) -> Result<String> {
         .map_err(|_| ReportError::bad(format!("{}: not UTF-8: not a tcs output folder", p.display())))
 }
 
-fn read_json(p: &Path) -> Result<Value> {
+/// Reads one of the folder's files with the type its writer wrote it with
+/// (strict: a missing, unknown or mistyped field is bad input naming the
+/// file, the line and the field).
+fn read_typed<T: serde::de::DeserializeOwned + serde::Serialize>(p: &Path) -> Result<T> {
     let t = read_text(p)?;
-    let v: Value = tcs_io::json::parse(&t, &p.display().to_string())
-        .map_err(|e| ReportError::bad(format!("{e}: not a tcs output folder")))?;
-    if !v.is_object() {
+    // Every output file of tcs is one JSON object.
+    if !t.trim_start().starts_with('{') {
         return Err(ReportError::bad(format!("{}: not a JSON object: not a tcs output folder", p.display())));
     }
-    Ok(v)
+    tcs_io::json::parse(&t, &p.display().to_string())
+        .map_err(|e| ReportError::bad(format!("{e}: not a tcs output folder")))
+}
+
+/// [`read_typed`], then the value as JSON for the drawing code, which
+/// indexes it by key: every file is checked against its writer's type
+/// first, so a key the drawing code reads is there with its type.
+fn read_checked<T: serde::de::DeserializeOwned + serde::Serialize>(p: &Path) -> Result<Value> {
+    Ok(serde_json::to_value(read_typed::<T>(p)?)?)
 }
 
 fn esc(s: &str) -> String {
@@ -180,12 +195,12 @@ fn simulation(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
     let path = dir.join("timeseries.csv");
     let text = read_text(&path)?;
     // metrics.json is written last: without it the output is incomplete.
-    let metrics = read_json(&dir.join("metrics.json"))?;
+    let metrics = read_checked::<tcs_core::Metrics>(&dir.join("metrics.json"))?;
     let cols = parse_timeseries(&text, &path)?;
     let col = |n: &str| -> Result<&Vec<f64>> {
         cols.get(n).ok_or_else(|| ReportError::bad(format!("timeseries.csv has no column {n}")))
     };
-    let scenario = read_json(&dir.join("scenario.json")).unwrap_or(Value::Null);
+    let scenario = read_checked::<tcs_core::Scenario>(&dir.join("scenario.json")).unwrap_or(Value::Null);
     // The part after a mission-ending event is not drawn: the run ends
     // there (with "after_rupture": "cut" a rupture does not end it).
     let cut = scenario["after_rupture"].as_str() == Some("cut");
@@ -445,20 +460,22 @@ fn parse_timeseries<'a>(text: &'a str, path: &Path) -> Result<BTreeMap<&'a str, 
     reason = "the campaign report's sections in page order; split with the typed outputs of the report"
 )]
 fn campaign(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
-    let map = read_json(&dir.join("risk_map.json"))?;
+    let typed: tcs_campaign::outputs::report::RiskMap = read_typed(&dir.join("risk_map.json"))?;
+    let map = serde_json::to_value(&typed)?;
     {
-        let p = dir.join("risk_map.json");
-        let typed: tcs_campaign::outputs::report::RiskMap = serde_json::from_value(map.clone())
-            .map_err(|e| ReportError::bad(format!("{}: {e}: not a tcs risk map", p.display())))?;
         tcs_campaign::outputs::regress::check_map(&dir.display().to_string(), &typed)
             .map_err(|e| ReportError::bad(format!("{e}: not a tcs output folder")))?;
         // Every file of the folder belongs to the risk map's campaign.
         let hash = typed.campaign.hash.as_str();
-        for (file, key) in [("summary.json", "/campaign/hash"), ("manifest.json", "/campaign_hash")] {
+        for file in ["summary.json", "manifest.json"] {
             let q = dir.join(file);
             if q.exists() {
-                let v = read_json(&q)?;
-                let h = v.pointer(key).and_then(Value::as_str).unwrap_or("");
+                let h = if file == "summary.json" {
+                    read_typed::<tcs_campaign::outputs::report::Summary>(&q)?.campaign.hash
+                } else {
+                    read_typed::<tcs_campaign::Manifest>(&q)?.campaign_hash
+                };
+                let h = h.as_str();
                 if h != hash {
                     return Err(ReportError::bad(format!(
                         "{}: belongs to campaign {} but risk_map.json to {}: not one tcs output folder",
@@ -470,7 +487,7 @@ fn campaign(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
             }
         }
     }
-    let camp = read_json(&dir.join("campaign.json")).unwrap_or(Value::Null);
+    let camp = read_checked::<tcs_campaign::CampaignFile>(&dir.join("campaign.json")).unwrap_or(Value::Null);
     let mut base = camp["base"].clone();
     if let (Some(over), Some(th)) =
         (camp["thresholds"].as_object(), base.get_mut("thresholds").and_then(Value::as_object_mut))
@@ -533,12 +550,18 @@ fn campaign(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
                 if line.is_blank() {
                     continue;
                 }
-                let parsed = if line.complete { serde_json::from_slice::<Value>(line.bytes).ok() } else { None };
-                let Some(r) = parsed else {
-                    if !line.complete || lines.rest_is_blank()? {
-                        break; // a torn last write
+                let complete = line.complete;
+                let origin = format!("{}:{no}", journal.display());
+                let text = if complete { std::str::from_utf8(line.bytes).ok() } else { None };
+                let parsed = text.map(|t| tcs_io::json::parse::<tcs_campaign::RunRecord>(t, &origin));
+                let r = match parsed {
+                    Some(Ok(rec)) => serde_json::to_value(rec)?,
+                    _ if !complete || lines.rest_is_blank()? => break, // a torn last write
+                    Some(Err(e)) => {
+                        let field = if e.field.is_empty() { String::new() } else { format!(" (field `{}`)", e.field) };
+                        return Err(ReportError::bad(format!("{origin}: not a run record{field}: {}", e.message)));
                     }
-                    return Err(ReportError::bad(format!("{}:{no}: not a run record", journal.display())));
+                    None => return Err(ReportError::bad(format!("{origin}: not a run record"))),
                 };
                 let Some(i) = r["index"].as_u64() else {
                     return Err(ReportError::bad(format!("{}:{no}: a record without an index", journal.display())));
@@ -949,12 +972,10 @@ impl Drill {
 
 #[expect(clippy::too_many_lines, reason = "the envelope report's figures in page order")]
 fn envelope(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
-    let e = read_json(&dir.join("envelope.json"))?;
+    let typed: tcs_campaign::studies::envelope::EnvelopeReport = read_typed(&dir.join("envelope.json"))?;
+    let e = serde_json::to_value(&typed)?;
     let name = e["name"].as_str().unwrap_or("envelope").to_string();
     let has_axes = e["axes"].as_array().is_some_and(|a| !a.is_empty());
-    let typed: tcs_campaign::studies::envelope::EnvelopeReport = serde_json::from_value(e.clone()).map_err(|err| {
-        ReportError::bad(format!("{}: not a tcs envelope.json: {err}", dir.join("envelope.json").display()))
-    })?;
     let mut figs = Vec::new();
     // Critical magnitude against thrust, per deviation axis and risk.
     let mut axis_names: Vec<&str> = Vec::new();
@@ -1132,9 +1153,7 @@ fn sig3(x: f64) -> String {
 }
 
 fn rare(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
-    let v = read_json(&dir.join("rare.json"))?;
-    let r: tcs_campaign::studies::study::RareReport = serde_json::from_value(v)
-        .map_err(|e| ReportError::bad(format!("{}: not a tcs rare.json: {e}", dir.display())))?;
+    let r: tcs_campaign::studies::study::RareReport = read_typed(&dir.join("rare.json"))?;
     let mut summary = String::new();
     let _ = writeln!(
         summary,
@@ -1207,9 +1226,7 @@ fn rare(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
 }
 
 fn sensitivity(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
-    let v = read_json(&dir.join("sensitivity.json"))?;
-    let r: tcs_campaign::studies::study::SensitivityReport = serde_json::from_value(v)
-        .map_err(|e| ReportError::bad(format!("{}: not a tcs sensitivity.json: {e}", dir.display())))?;
+    let r: tcs_campaign::studies::study::SensitivityReport = read_typed(&dir.join("sensitivity.json"))?;
     let short = |p: &str| short_path(p).to_string();
     let mut summary = String::new();
     let _ = writeln!(
