@@ -59,8 +59,16 @@ PY
   $tcs report "$out/$n" > /dev/null 2>&1 || echo "report exit $?" >> "$out/$n.txt"
 done
 # Outputs name their folder (rerun commands, messages): DIR stands for it,
-# so that two runs into different folders compare.
+# so that two runs into different folders compare. An envelope's
+# probes.jsonl is appended in the order probes finish (thread timing): its
+# digest is of its sorted lines. The terminal output (*.txt) loses its
+# progress and timing lines.
 cd "$out"
 find . -type f ! -name '.tcs.lock' ! -path './inputs/*' | sort | while read -r f; do
-  printf '%s  %s\n' "$(sed "s#$out#DIR#g" "$f" | sha256sum | cut -d' ' -f1)" "$f"
+  case $f in
+    */probes.jsonl) d=$(sort "$f" | sed "s#$out#DIR#g" | sha256sum) ;;
+    *.txt) d=$(sed "s#$out#DIR#g" "$f" | grep -v 'simulations, [0-9.]*/s\|runs made\|runs/s\|in [0-9.]* s\|[0-9.]* s wall\|ran in\|, [0-9.]* s)' | sha256sum) ;;
+    *) d=$(sed "s#$out#DIR#g" "$f" | sha256sum) ;;
+  esac
+  printf '%s  %s\n' "${d%% *}" "$f"
 done

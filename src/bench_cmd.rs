@@ -263,7 +263,7 @@ pub fn run(o: &BenchOptions) -> anyhow::Result<i32> {
                 accuracy: acc,
             };
             if !o.json {
-                print_row(&row);
+                print_row(&row)?;
             }
             rows.push(row);
         }
@@ -277,12 +277,12 @@ pub fn run(o: &BenchOptions) -> anyhow::Result<i32> {
             let rep = accuracy::verdict_check(&c, o.ensemble, &|_| {
                 let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 if !quiet && (k % 50 == 0 || k == total) {
-                    eprint!("\rverdicts: {k}/{total} runs ");
+                    err!("\rverdicts: {k}/{total} runs ");
                 }
             });
             if !o.json {
-                eprintln!();
-                println!(
+                errln!();
+                outln!(
                     "verdicts of {}: {} runs, {} differ from the tight run ({} ill-conditioned, {} violations), {} not compared",
                     path.display(),
                     rep.runs,
@@ -292,7 +292,7 @@ pub fn run(o: &BenchOptions) -> anyhow::Result<i32> {
                     rep.not_compared.len()
                 );
                 for d in &rep.differences {
-                    println!(
+                    outln!(
                         "  run {}: [{}] vs tight [{}]{}",
                         d.index,
                         d.run.join(", "),
@@ -300,7 +300,7 @@ pub fn run(o: &BenchOptions) -> anyhow::Result<i32> {
                         if d.ill_conditioned { " (ill-conditioned)" } else { " VIOLATION" }
                     );
                     for e in &d.evidence {
-                        println!("    {e}");
+                        outln!("    {e}");
                     }
                 }
             }
@@ -309,9 +309,9 @@ pub fn run(o: &BenchOptions) -> anyhow::Result<i32> {
     };
     let report = BenchReport { rhs_ns_per_evaluation: ns, rows, verdicts };
     if o.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        println!("right-hand side: {ns:.0} ns per evaluation (single core)");
+        outln!("right-hand side: {ns:.0} ns per evaluation (single core)");
     }
     let failed: Vec<String> = report
         .rows
@@ -322,10 +322,10 @@ pub fn run(o: &BenchOptions) -> anyhow::Result<i32> {
     let verdict_violations = report.verdicts.as_ref().map_or(0, |v| v.violations());
     if !failed.is_empty() || verdict_violations > 0 {
         if !failed.is_empty() {
-            eprintln!("error: accuracy contract FAILED for {}: {}", failed.len(), failed.join(", "));
+            errln!("error: accuracy contract FAILED for {}: {}", failed.len(), failed.join(", "));
         }
         if verdict_violations > 0 {
-            eprintln!("error: {verdict_violations} verdicts differ from the tight run's and are not ill-conditioned");
+            errln!("error: {verdict_violations} verdicts differ from the tight run's and are not ill-conditioned");
         }
         return Ok(exit::FAILED_RUNS);
     }
@@ -351,9 +351,9 @@ fn set_rtol(c: &mut tcs_campaign::Campaign, r: f64) -> Result<(), String> {
     Ok(())
 }
 
-fn print_row(row: &BenchRow) {
-    println!("{} — {} at rtol {:.0e}", row.scenario, row.method, row.rtol);
-    println!(
+fn print_row(row: &BenchRow) -> anyhow::Result<()> {
+    outln!("{} — {} at rtol {:.0e}", row.scenario, row.method, row.rtol);
+    outln!(
         "  {:.4} s/run ({:.1} runs/core-s; wall {:.4} s), {} steps, {} rejected, {} RHS, {} Jacobians",
         row.cpu_s_per_run,
         row.runs_per_core_second,
@@ -364,9 +364,9 @@ fn print_row(row: &BenchRow) {
         row.jacobians
     );
     match &row.accuracy {
-        None => println!("  accuracy not checked (--quick)"),
+        None => outln!("  accuracy not checked (--quick)"),
         Some(a) => {
-            println!(
+            outln!(
                 "  accuracy {} (worst {:.2} of tol at {}; ensemble of {})",
                 if a.ok { "ok" } else { "FAIL" },
                 a.worst_score,
@@ -375,13 +375,13 @@ fn print_row(row: &BenchRow) {
             );
             for c in &a.ill_conditioned {
                 if let (Some(v), Some((lo, hi))) = (c.value, c.ensemble_range) {
-                    println!(
+                    outln!(
                         "    ill-conditioned: {} = {v:.6} in [{lo:.6}, {hi:.6}] {}",
                         c.metric,
                         if c.ok { "ok" } else { "FAIL" }
                     );
                 } else {
-                    println!(
+                    outln!(
                         "    ill-conditioned: {} (differs between members) {}",
                         c.metric,
                         if c.ok { "ok" } else { "FAIL" }
@@ -389,8 +389,9 @@ fn print_row(row: &BenchRow) {
                 }
             }
             for c in a.failures.iter().filter(|c| !c.ill_conditioned) {
-                println!("    FAIL {}: {:?} vs tight {:?} (tol {:?})", c.metric, c.value, c.tight, c.tol);
+                outln!("    FAIL {}: {:?} vs tight {:?} (tol {:?})", c.metric, c.value, c.tight, c.tol);
             }
         }
     }
+    Ok(())
 }

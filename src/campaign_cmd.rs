@@ -114,11 +114,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     if a.dry_run {
         let n = runner::dry_run(&c, &out, a.shard).map_err(anyhow::Error::from)?;
         if !a.quiet {
-            println!(
-                "campaign {}: wrote the draws of {n} runs to {}",
-                c.file.name,
-                out.join(runner::SAMPLES).display()
-            );
+            outln!("campaign {}: wrote the draws of {n} runs to {}", c.file.name, out.join(runner::SAMPLES).display());
         }
         return Ok(exit::OK);
     }
@@ -126,14 +122,14 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     let progress = CliProgress::new(a.quiet);
     if !a.quiet {
         if let Some(src) = &a.shard_source {
-            eprintln!("{src}");
+            errln!("{src}");
         }
         let shard = a.shard.map(|s| format!(", shard {}/{}", s.k, s.n)).unwrap_or_default();
         let variants = match c.variants.len() {
             0 => String::new(),
             n => format!(" × {n} variants"),
         };
-        eprintln!(
+        errln!(
             "campaign {}: {} runs ({} samples × {} thrust levels{variants}{shard}), hash {}, output {}",
             c.file.name,
             c.total_runs(),
@@ -148,7 +144,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         tcs_campaign::pipeline::run_and_report(&c, &cfg, &progress).map_err(anyhow::Error::from)?;
     if !a.quiet {
         let rate = if outcome.wall_s > 0.0 { outcome.ran as f64 / outcome.wall_s } else { 0.0 };
-        println!(
+        outln!(
             "{} made ({} already done{}), {:.1} s on {}, {} runs/s",
             crate::term::count(outcome.ran, "run"),
             outcome.already_done,
@@ -157,16 +153,16 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             crate::term::count(outcome.threads as u64, "thread"),
             crate::term::sig3(rate)
         );
-        println!(
+        outln!(
             "risk probabilities (95% Wilson interval), per {}thrust level:",
             if c.variants.is_empty() { "" } else { "variant and " }
         );
-        print!("{}", report::table(&map));
-        println!("any = at least one of: {}", map.counted_risks.join(", "));
+        out!("{}", report::table(&map));
+        outln!("any = at least one of: {}", map.counted_risks.join(", "));
         if a.shard.is_some() {
-            println!("wrote {}/ (this shard's runs; `tcs campaign merge` combines the shards)", out.display());
+            outln!("wrote {}/ (this shard's runs; `tcs campaign merge` combines the shards)", out.display());
         } else {
-            println!("wrote {}/risk_map.json, summary.json, runs.jsonl, runs.csv, manifest.json", out.display());
+            outln!("wrote {}/risk_map.json, summary.json, runs.jsonl, runs.csv, manifest.json", out.display());
         }
     }
     Ok(failures_code(failed, &first_failed, outcome.in_scope, a.allow_failures))
@@ -197,7 +193,7 @@ fn on_interrupt_write_manifest(c: &Campaign, shard: Option<Shard>, out: &Path) {
         }
         match runner::write_interrupted_manifest(&c, shard, &out) {
             Ok((done, _guard)) => {
-                eprintln!(
+                errln!(
                     "interrupted: {} holds {done} runs; finish with --resume (same --out{})",
                     out.display(),
                     if shard.is_some() { " and --shard" } else { "" }
@@ -205,7 +201,7 @@ fn on_interrupt_write_manifest(c: &Campaign, shard: Option<Shard>, out: &Path) {
                 std::process::exit(128 + sig);
             }
             Err(e) => {
-                eprintln!("interrupted: {e}");
+                errln!("interrupted: {e}");
                 std::process::exit(128 + sig);
             }
         }
@@ -226,7 +222,7 @@ pub fn failures_code(failed: u64, first: &[u64], of: u64, allow: bool) -> i32 {
     }
     let list: Vec<String> = first.iter().map(u64::to_string).collect();
     let more = if failed as usize > first.len() { ", ..." } else { "" };
-    eprintln!(
+    errln!(
         "{}: {failed} of {of} runs failed (first indices: {}{more}); their records carry the message{}",
         if allow { "warning" } else { "error" },
         list.join(", "),
@@ -355,7 +351,7 @@ impl Progress for CliProgress {
                 crate::term::sig3(rate),
                 left
             );
-            eprintln!("{}", progress_line(&head, &self.risk_text()));
+            errln!("{}", progress_line(&head, &self.risk_text()));
         }
     }
 

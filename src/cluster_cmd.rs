@@ -14,7 +14,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<i32> {
     let t0 = Instant::now();
     match merge::merge(dirs, out) {
         Ok(m) => {
-            println!(
+            outln!(
                 "merged {} shard folders of campaign {}: {} runs, every index once, in {:.2} s; wrote {}/risk_map.json, summary.json, runs.jsonl, runs.csv, manifest.json",
                 m.shards,
                 m.campaign,
@@ -120,7 +120,7 @@ pub fn slurm(a: SlurmArgs) -> anyhow::Result<i32> {
     let path = out.join(format!("{}.sbatch", c.file.name));
     tcs_io::fsio::write_file(&path, script(&tcs, &campaign, &out, &c.file.name, &a).as_bytes())
         .map_err(anyhow::Error::from)?;
-    println!(
+    outln!(
         "wrote {} ({} array tasks, {} runs each on average, shards in {}/shard-K-of-{})",
         path.display(),
         a.shards,
@@ -129,7 +129,7 @@ pub fn slurm(a: SlurmArgs) -> anyhow::Result<i32> {
         a.shards
     );
     if !a.submit {
-        println!("submit with: sbatch {}", shell_quote(&path.display().to_string()));
+        outln!("submit with: sbatch {}", shell_quote(&path.display().to_string()));
         return Ok(exit::OK);
     }
     let o = Command::new("sbatch").arg("--parsable").arg(&path).output().context("running sbatch")?;
@@ -137,9 +137,9 @@ pub fn slurm(a: SlurmArgs) -> anyhow::Result<i32> {
         bail!("sbatch failed: {}", String::from_utf8_lossy(&o.stderr));
     }
     let job = String::from_utf8_lossy(&o.stdout).trim().split(';').next().unwrap_or("").to_string();
-    println!("submitted job array {job}");
+    outln!("submitted job array {job}");
     if !a.wait {
-        println!("merge when done: tcs campaign merge {} --out {}", out.display(), out.display());
+        outln!("merge when done: tcs campaign merge {} --out {}", out.display(), out.display());
         return Ok(exit::OK);
     }
     let t0 = Instant::now();
@@ -150,6 +150,6 @@ pub fn slurm(a: SlurmArgs) -> anyhow::Result<i32> {
         }
         std::thread::sleep(Duration::from_millis(500));
     }
-    println!("job array {job} finished after {:.1} s", t0.elapsed().as_secs_f64());
+    outln!("job array {job} finished after {:.1} s", t0.elapsed().as_secs_f64());
     merge(std::slice::from_ref(&out), &out)
 }

@@ -66,16 +66,16 @@ pub fn envelope(
             *l = Instant::now();
             let el = t0.elapsed().as_secs_f64();
             if show {
-                eprint!("\r{n} simulations, {:.1}/s, {el:.0} s", n as f64 / el.max(1e-9));
+                err!("\r{n} simulations, {:.1}/s, {el:.0} s", n as f64 / el.max(1e-9));
             } else {
-                eprintln!("{n} simulations, {:.1}/s, {el:.0} s", n as f64 / el.max(1e-9));
+                errln!("{n} simulations, {:.1}/s, {el:.0} s", n as f64 / el.max(1e-9));
             }
         }
     };
     let journal = envelope::ProbeJournal::open(&out.join(envelope::PROBES), &env).map_err(anyhow::Error::from)?;
     let report = pool.install(|| envelope::run(&env, &on_probe, Some(&journal)));
     if show {
-        eprint!("\r\x1b[K");
+        err!("\r\x1b[K");
     }
     let wall = t0.elapsed().as_secs_f64();
     fsio::write_file(&out.join("envelope.json"), (serde_json::to_string_pretty(&report)? + "\n").as_bytes())
@@ -87,46 +87,46 @@ pub fn envelope(
         // (the whole of it is in envelope.md).
         for t in envelope::tables(&report).iter().filter(|t| t.title != "Each risk on its own") {
             if t.title == "Critical deviations" {
-                println!("{}:", t.title);
+                outln!("{}:", t.title);
                 // One line per deviation when it fits, else one per thrust level.
                 for r in &t.rows {
                     let cells: Vec<String> =
                         t.header.iter().skip(1).zip(r.iter().skip(1)).map(|(h, c)| format!("{h}: {c}")).collect();
                     let one = format!("  {}: {}", r[0], cells.join("; "));
                     if crate::term::width(&one) <= crate::term::WIDTH {
-                        println!("{one}");
+                        outln!("{one}");
                     } else {
-                        print!("{}", crate::term::wrap(&format!("{}:", r[0]), "  ", "    "));
+                        out!("{}", crate::term::wrap(&format!("{}:", r[0]), "  ", "    "));
                         for c in &cells {
-                            print!("{}", crate::term::wrap(c, "    ", "      "));
+                            out!("{}", crate::term::wrap(c, "    ", "      "));
                         }
                     }
                 }
             } else if t.title == "Non-monotone boundaries" {
-                println!("{}:", t.title);
+                outln!("{}:", t.title);
                 for r in &t.rows {
                     // deviation, F (N), risk, switches
                     let head = format!("{}, F = {} N, {}:", r[0], r[1], r[2]);
-                    print!("{}", crate::term::wrap(&head, "  ", "    "));
-                    print!("{}", crate::term::wrap(&r[3..].join(" "), "    ", "    "));
+                    out!("{}", crate::term::wrap(&head, "  ", "    "));
+                    out!("{}", crate::term::wrap(&r[3..].join(" "), "    ", "    "));
                 }
             }
         }
-        println!("{} simulations in {wall:.1} s; wrote {}/envelope.json and envelope.md", report.runs, out.display());
+        outln!("{} simulations in {wall:.1} s; wrote {}/envelope.json and envelope.md", report.runs, out.display());
         let replayed = journal.replayed.load(std::sync::atomic::Ordering::Relaxed);
         if replayed > 0 {
-            println!("({replayed} of them replayed from {}/{})", out.display(), envelope::PROBES);
+            outln!("({replayed} of them replayed from {}/{})", out.display(), envelope::PROBES);
         }
     }
     if let Some(e) = journal.error.lock().unwrap_or_else(|e| e.into_inner()).take() {
-        eprintln!("warning: {}/{e}: the envelope is complete, but its journal is not", out.display());
+        errln!("warning: {}/{e}: the envelope is complete, but its journal is not", out.display());
     }
     let failed = failed_probes(&report);
     if failed.is_empty() {
         return Ok(exit::OK);
     }
     let first: Vec<&str> = failed.iter().take(crate::campaign_cmd::FIRST_FAILED).map(String::as_str).collect();
-    eprintln!(
+    errln!(
         "{}: {} scan points or rays failed (numerically, or a value the model refuses; counted as unsafe): {}{}{}",
         if allow_failures { "warning" } else { "error" },
         failed.len(),
@@ -198,6 +198,6 @@ pub fn regress(baseline: &Path, current: &Path, o: &Options, json: Option<&Path>
         }
         fsio::write_file(p, (serde_json::to_string_pretty(&c)? + "\n").as_bytes()).map_err(anyhow::Error::from)?;
     }
-    print!("{}", regress::table(&c, o));
+    out!("{}", regress::table(&c, o));
     Ok(if c.changed() { exit::CHANGED } else { exit::OK })
 }

@@ -110,36 +110,15 @@ pub fn code_of(e: &anyhow::Error) -> i32 {
     code(kind_of(e))
 }
 
-/// Ends the process quietly when standard output is closed (a write to a
-/// closed pipe kills it with SIGPIPE, as for any Unix filter), instead of a
-/// panic in `println!`.
-/// A failed write to standard output or error (`> /dev/full`, a full disk)
-/// panics inside `print!`; this hook and [`stdio_failure`] turn it into an
-/// I/O error (exit 4) with one line, instead of a panic and a backtrace.
-pub fn quiet_stdio_panics() {
-    let default = std::panic::take_hook();
-    std::panic::set_hook(Box::new(move |info| {
-        if !is_stdio_failure(&panic_text(info.payload())) {
-            default(info);
-        }
-    }));
+/// A failed write to standard output (`> /dev/full`, a full disk): an I/O
+/// error, exit 4, with one line saying so.
+pub fn stdout_failed(e: std::io::Error) -> anyhow::Error {
+    Io(format!("failed printing to stdout: {e}")).into()
 }
 
-fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
-    p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_default()
-}
-
-fn is_stdio_failure(text: &str) -> bool {
-    text.starts_with("failed printing to stdout") || text.starts_with("failed printing to stderr")
-}
-
-/// The message of a caught panic that was a failed write to stdout or
-/// stderr (see [`quiet_stdio_panics`]).
-pub fn stdio_failure(p: &(dyn std::any::Any + Send)) -> Option<String> {
-    let t = panic_text(p);
-    is_stdio_failure(&t).then_some(t)
-}
-
+/// Ends the process quietly when standard output is closed (`tcs ... |
+/// head -1`): a write to a closed pipe kills it with SIGPIPE, as for any
+/// Unix filter, instead of an error for every line.
 pub fn quiet_broken_pipe() {
     #[cfg(unix)]
     // SAFETY: setting a signal's disposition to its default at start-up,

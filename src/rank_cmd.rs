@@ -55,10 +55,10 @@ pub fn rank(dir: &Path, out: Option<&Path>) -> anyhow::Result<i32> {
         "tug_euler_max_abs_deg",
         "theta_max_abs_deg",
     ];
-    println!("campaign {}: the strongest inputs of each deciding margin (Spearman ρ)", c.file.name);
-    println!("and of each risk (log-odds per standard deviation of the input, ridge logistic fit)");
+    outln!("campaign {}: the strongest inputs of each deciding margin (Spearman ρ)", c.file.name);
+    outln!("and of each risk (log-odds per standard deviation of the input, ridge logistic fit)");
     for l in &report.levels {
-        println!(
+        outln!(
             "{}{} N ({} runs{}):",
             l.variant.as_ref().map(|v| format!("variant {v}, ")).unwrap_or_default(),
             l.thrust_n,
@@ -67,12 +67,12 @@ pub fn rank(dir: &Path, out: Option<&Path>) -> anyhow::Result<i32> {
         );
         for m in DECIDING {
             let r = &l.margins[m];
-            println!("{}", line(&format!("  {m:<24} "), &r.ranking, &|p| r.spearman[p].unwrap_or(f64::NAN)));
+            outln!("{}", line(&format!("  {m:<24} "), &r.ranking, &|p| r.spearman[p].unwrap_or(f64::NAN)));
         }
         for (name, f) in &l.risks {
             match &f.note {
                 Some(_) => {}
-                None => println!(
+                None => outln!(
                     "{}",
                     line(&format!("  {:<24} ", format!("{name} ({} runs)", f.occurred)), &f.ranking, &|p| f
                         .coefficients[p])
@@ -81,9 +81,9 @@ pub fn rank(dir: &Path, out: Option<&Path>) -> anyhow::Result<i32> {
         }
         let never: Vec<&str> = l.risks.iter().filter(|(_, f)| f.note.is_some()).map(|(n, _)| n.as_str()).collect();
         if !never.is_empty() {
-            println!("  no fit (in no run or in every run): {}", never.join(", "));
+            outln!("  no fit (in no run or in every run): {}", never.join(", "));
         }
     }
-    println!("wrote {}", path.display());
+    outln!("wrote {}", path.display());
     Ok(exit::OK)
 }

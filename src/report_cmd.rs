@@ -6,6 +6,6 @@ use std::path::Path;
 /// Draws `dir`'s report and prints where it went; exit 0.
 pub fn run(dir: &Path) -> anyhow::Result<i32> {
     let w = tcs_report::report(dir)?;
-    println!("wrote {} ({} figures, SVG and PNG in {})", w.html.display(), w.figures, w.figures_dir.display());
+    outln!("wrote {} ({} figures, SVG and PNG in {})", w.html.display(), w.figures, w.figures_dir.display());
     Ok(crate::exit::OK)
 }

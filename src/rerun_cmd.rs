@@ -44,7 +44,7 @@ fn journal_record(journal: &Path, index: u64) -> anyhow::Result<Option<(u64, Run
         if idx.index == index {
             let rec: RunRecord = serde_json::from_slice(line.bytes)
                 .map_err(|e| e.to_string())
-                .and_then(|r: RunRecord| r.check().map(|()| r))
+                .and_then(|r: RunRecord| r.check().map(|()| r).map_err(|e| e.to_string()))
                 .map_err(|e| BadInput(format!("{}:{no}: not a run record: {e}", journal.display())))?;
             return Ok(Some((no, rec)));
         }
@@ -167,7 +167,7 @@ pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
     if executed.scenario.is_some() {
         wrote.extend(["timeseries.csv", "scenario.json"]);
     }
-    println!(
+    outln!(
         "campaign {} run {}{}: thrust {} N, sample {}, {}",
         c.file.name,
         a.index,
@@ -176,28 +176,28 @@ pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
         record.sample,
         record.values.iter().map(|(k, v)| format!("{k} = {v}")).collect::<Vec<_>>().join(", ")
     );
-    println!(
+    outln!(
         "  status {}, end reason {}, first risk {}",
         serde_json::to_value(record.status)?.as_str().unwrap_or("?"),
         record.end_reason.map_or("none", |e| e.name()),
         record.first_risk.as_deref().unwrap_or("none")
     );
     if let Some(m) = &record.message {
-        println!("  message: {m}");
+        outln!("  message: {m}");
     }
     if wrote.is_empty() {
-        println!("  wrote nothing (the sample is invalid: no scenario)");
+        outln!("  wrote nothing (the sample is invalid: no scenario)");
     } else {
-        println!("  wrote {}/{}", out.display(), wrote.join(", "));
+        outln!("  wrote {}/{}", out.display(), wrote.join(", "));
     }
     if stop {
-        println!(
+        outln!(
             "  note: the campaign stops each run at its first counted risk (stop_at_first_risk); `tcs simulate` of scenario.json runs to the end"
         );
     }
     let code = match &found {
         None => {
-            println!(
+            outln!(
                 "run {} is not in {} (a partial campaign, or another shard's run): nothing to compare",
                 a.index,
                 journal.display()
@@ -218,7 +218,7 @@ pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
                 } else {
                     "no margins (a failed run)".to_string()
                 };
-                println!(
+                outln!(
                     "run {} reproduced: {margins}, {} risk times, end reason, status and solver work equal {}:{no}",
                     a.index,
                     tcs_core::Risk::COUNT,
@@ -226,7 +226,7 @@ pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
                 );
                 exit::OK
             } else {
-                eprintln!(
+                errln!(
                     "error: run {} differs from {}:{no} in {} fields: {}; exit {}",
                     a.index,
                     journal.display(),
@@ -267,7 +267,7 @@ pub fn export(dir: &Path, format: Format, out: Option<&Path>) -> anyhow::Result<
         Format::Parquet => tcs_campaign::outputs::parquet_out::write_parquet(&c, &journal, &out),
     }
     .map_err(anyhow::Error::from)?;
-    println!(
+    outln!(
         "exported {rows} runs of campaign {} to {} ({} columns) in {:.2} s",
         c.file.name,
         out.display(),

@@ -40,11 +40,11 @@ pub fn run(path: &Path, out: Option<&Path>, sample_every: f64, json: bool) -> an
         }
     };
     if json {
-        println!("{}", serde_json::to_string_pretty(&metrics)?);
+        outln!("{}", serde_json::to_string_pretty(&metrics)?);
     } else {
-        print_summary(&scenario, &metrics, path);
+        print_summary(&scenario, &metrics, path)?;
         if let Some(dir) = out {
-            println!("wrote {}/metrics.json, timeseries.csv and scenario.json", dir.display());
+            outln!("wrote {}/metrics.json, timeseries.csv and scenario.json", dir.display());
         }
     }
     Ok(exit::OK)
@@ -57,7 +57,7 @@ pub const OUTPUT_NAMES: [&str; 3] = ["metrics.json", "scenario.json", "timeserie
 /// [`tcs_io::limits::MAX_SERIES_SAMPLES`] rows over a run of
 /// `duration_s` ([`series::check_sample_every`]).
 pub fn check_sample_every(sample_every: f64, duration_s: f64) -> anyhow::Result<()> {
-    series::check_sample_every("--sample-every", sample_every, duration_s).map_err(|m| BadInput(m).into())
+    Ok(series::check_sample_every("--sample-every", sample_every, duration_s)?)
 }
 
 /// Creates the output folder and refuses it when it or one of its files is
@@ -183,69 +183,81 @@ fn unsign_zeros(line: &str) -> String {
     out
 }
 
-fn print_summary(s: &Scenario, m: &Metrics, path: &Path) {
+fn print_summary(s: &Scenario, m: &Metrics, path: &Path) -> anyhow::Result<()> {
     // Every line of the summary without signed zeros.
-    macro_rules! println {
-        ($($a:tt)*) => { std::println!("{}", unsign_zeros(&format!($($a)*))) };
+    macro_rules! say {
+        ($($a:tt)*) => { outln!("{}", unsign_zeros(&format!($($a)*))) };
     }
-    println!(
+    say!(
         "{}  (F = {} N, t = {:.1} s, ended by {})",
         s.name.as_deref().unwrap_or(&path.display().to_string()),
         s.thrust_n,
         m.final_state.t_s,
         m.end_reason.name()
     );
-    println!("risks:");
+    say!("risks:");
     let mut any = false;
     for (r, t) in m.risks.iter() {
         if let Some(t) = t {
-            println!("  {:<14} first at t = {t:.3} s ({})", r.name(), r.class().name().replace('_', "-"));
+            say!("  {:<14} first at t = {t:.3} s ({})", r.name(), r.class().name().replace('_', "-"));
             any = true;
         }
     }
     if !any {
-        println!("  none");
+        say!("  none");
     }
-    println!("extremes:");
-    println!(
+    say!("extremes:");
+    say!(
         "  tether tension     {:.4} .. {:.4} N (steady {:.4} N)",
-        m.tether_tension_min_n, m.tether_tension_max_n, m.steady_tension_n
+        m.tether_tension_min_n,
+        m.tether_tension_max_n,
+        m.steady_tension_n
     );
-    println!(
+    say!(
         "  bridle tension max {:.4} {:.4} {:.4} {:.4} N",
-        m.bridle_tension_max_n[0], m.bridle_tension_max_n[1], m.bridle_tension_max_n[2], m.bridle_tension_max_n[3]
+        m.bridle_tension_max_n[0],
+        m.bridle_tension_max_n[1],
+        m.bridle_tension_max_n[2],
+        m.bridle_tension_max_n[3]
     );
-    println!("  steady elongation  {:.4e} m", m.steady_elongation_m);
-    println!("  distance min       {:.3} m", m.distance_min_m);
-    println!(
+    say!("  steady elongation  {:.4e} m", m.steady_elongation_m);
+    say!("  distance min       {:.3} m", m.distance_min_m);
+    say!(
         "  theta              {:.3} .. {:.3} deg, phi {:.3} .. {:.3} deg",
-        m.theta_min_deg, m.theta_max_deg, m.phi_min_deg, m.phi_max_deg
+        m.theta_min_deg,
+        m.theta_max_deg,
+        m.phi_min_deg,
+        m.phi_max_deg
     );
-    println!("  psi1, psi2 max     {:.3}, {:.3} deg", m.psi1_max_deg, m.psi2_max_deg);
+    say!("  psi1, psi2 max     {:.3}, {:.3} deg", m.psi1_max_deg, m.psi2_max_deg);
     let e = m.tug_euler_max_abs_deg;
     let g = m.target_euler_max_abs_deg;
-    println!("  tug |euler| max    {:.3} {:.3} {:.3} deg (alpha beta gamma)", e[0], e[1], e[2]);
-    println!("  target |euler| max {:.3} {:.3} {:.3} deg", g[0], g[1], g[2]);
+    say!("  tug |euler| max    {:.3} {:.3} {:.3} deg (alpha beta gamma)", e[0], e[1], e[2]);
+    say!("  target |euler| max {:.3} {:.3} {:.3} deg", g[0], g[1], g[2]);
     for (name, sl) in [("tether", &m.tether_slack), ("bridles", &m.bridle_slack)] {
-        println!(
+        say!(
             "  {name:<7} slack     {} episodes, deepest {:.3e} m, longest {:.3} s, total {:.3} s, severity {:.3}, retaut jump {:.3} N",
             sl.episodes, sl.depth_max_m, sl.duration_max_s, sl.time_total_s, sl.severity, sl.retaut_jump_max_n
         );
     }
     let f = &m.final_state;
-    println!("final:");
-    println!(
+    say!("final:");
+    say!(
         "  a = {:.3} km, e = {:.3e}, perigee radius = {:.3} km, graveyard reached: {}",
         f.a_m / 1e3,
         f.e,
         f.perigee_radius_m / 1e3,
         f.reached_graveyard
     );
-    println!("  tug mass {:.4} kg (fuel used {:.4} kg)", f.tug_mass_kg, f.fuel_used_kg);
-    println!(
+    say!("  tug mass {:.4} kg (fuel used {:.4} kg)", f.tug_mass_kg, f.fuel_used_kg);
+    say!(
         "solver: {} steps, {} rejected, {} rhs evaluations, {} cable switches",
-        m.solver.steps, m.solver.rejected, m.solver.rhs_evaluations, m.solver.mode_switches
+        m.solver.steps,
+        m.solver.rejected,
+        m.solver.rhs_evaluations,
+        m.solver.mode_switches
     );
+    Ok(())
 }
 
 #[cfg(test)]

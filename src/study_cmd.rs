@@ -22,7 +22,7 @@ fn study_error(e: StudyError) -> anyhow::Result<i32> {
     match e {
         StudyError::Runner(e) => Err(anyhow::Error::from(e)),
         StudyError::Stopped(m) => {
-            eprintln!("error: the study stopped: {m}\n(the journal keeps every run made; fix the cause, then rerun with --resume)");
+            errln!("error: the study stopped: {m}\n(the journal keeps every run made; fix the cause, then rerun with --resume)");
             Ok(exit::FAILED_RUNS)
         }
     }
@@ -70,7 +70,7 @@ impl StudyProgress for Counter {
             bar.set_message(format!("at most {max_runs}"));
             *self.bar.lock().unwrap() = Some(bar);
         } else {
-            eprintln!("{thrust_n} N: at most {max_runs} runs");
+            errln!("{thrust_n} N: at most {max_runs} runs");
         }
     }
 
@@ -92,7 +92,7 @@ impl StudyProgress for Counter {
             *last = Instant::now();
             let ran = self.ran.load(Ordering::Relaxed);
             let el = self.start.lock().unwrap().elapsed().as_secs_f64().max(1e-9);
-            eprintln!(
+            errln!(
                 "  {ran} runs made, {} replayed, {:.3} runs/s",
                 self.replayed.load(Ordering::Relaxed),
                 ran as f64 / el
@@ -105,7 +105,7 @@ impl StudyProgress for Counter {
             bar.finish_and_clear();
         }
         if !self.quiet {
-            eprintln!("{summary}");
+            errln!("{summary}");
         }
     }
 }
@@ -127,8 +127,8 @@ fn sig(x: f64) -> String {
     }
 }
 
-fn print_outcome(o: &study::StudyOutcome, t0: Instant) {
-    println!(
+fn print_outcome(o: &study::StudyOutcome, t0: Instant) -> anyhow::Result<()> {
+    outln!(
         "{} runs made, {} replayed from the journal, {:.1} s on {} thread{}",
         o.ran,
         o.replayed,
@@ -136,6 +136,7 @@ fn print_outcome(o: &study::StudyOutcome, t0: Instant) {
         o.threads,
         if o.threads == 1 { "" } else { "s" }
     );
+    Ok(())
 }
 
 /// `tcs rare FILE`.
@@ -144,7 +145,7 @@ pub fn rare(a: Args) -> anyhow::Result<i32> {
     let (out, _lock) = prepare(&a, &s)?;
     let study::StudyKind::Rare(block) = &s.kind else { unreachable!("loaded as a rare study") };
     if !a.quiet {
-        eprintln!(
+        errln!(
             "rare {}: P({}) by {} at {} thrust levels, {} dispersed inputs, hash {}, output {}",
             s.campaign.file.name,
             if s.risk_name == "any" { format!("any of {}", s.risks.names().join(", ")) } else { s.risk_name.clone() },
@@ -162,11 +163,11 @@ pub fn rare(a: Args) -> anyhow::Result<i32> {
         Err(e) => return study_error(e),
     };
     if !a.quiet {
-        print_outcome(&outcome, t0);
-        println!("| F (N) | P({}) | CoV | 95% interval | runs | brute force, same CoV |", report.risk);
-        println!("| --- | --- | --- | --- | --- | --- |");
+        print_outcome(&outcome, t0)?;
+        outln!("| F (N) | P({}) | CoV | 95% interval | runs | brute force, same CoV |", report.risk);
+        outln!("| --- | --- | --- | --- | --- | --- |");
         for r in &report.results {
-            println!(
+            outln!(
                 "| {} | {}{} | {} | [{}, {}] | {} | {} |",
                 r.thrust_n,
                 sig(r.probability),
@@ -178,7 +179,7 @@ pub fn rare(a: Args) -> anyhow::Result<i32> {
                 r.brute_force_runs_same_cov.map_or("—".into(), |b| format!("{:.0}", b))
             );
         }
-        println!("wrote {}/rare.json, evaluations.jsonl, failures/ (scenario files for tcs simulate)", out.display());
+        outln!("wrote {}/rare.json, evaluations.jsonl, failures/ (scenario files for tcs simulate)", out.display());
     }
     Ok(exit::OK)
 }
@@ -190,7 +191,7 @@ pub fn sensitivity(a: Args) -> anyhow::Result<i32> {
     let study::StudyKind::Sensitivity(block) = &s.kind else { unreachable!("loaded as a sensitivity study") };
     let d = s.campaign.dims.len();
     if !a.quiet {
-        eprintln!(
+        errln!(
             "sensitivity {}: {} inputs, N = {}, {} runs per thrust level × {}, hash {}, output {}",
             s.campaign.file.name,
             d,
@@ -208,13 +209,13 @@ pub fn sensitivity(a: Args) -> anyhow::Result<i32> {
         Err(e) => return study_error(e),
     };
     if !a.quiet {
-        print_outcome(&outcome, t0);
-        println!("largest total Sobol' indices (first-order in brackets) of each risk's performance value:");
+        print_outcome(&outcome, t0)?;
+        outln!("largest total Sobol' indices (first-order in brackets) of each risk's performance value:");
         for r in &report.results {
-            println!("{} N:", r.thrust_n);
+            outln!("{} N:", r.thrust_n);
             for o in r.outputs.iter().filter(|o| o.output.starts_with("performance.")) {
                 if o.note.is_some() {
-                    println!("  {:<15} constant: no index", o.output.trim_start_matches("performance."));
+                    outln!("  {:<15} constant: no index", o.output.trim_start_matches("performance."));
                     continue;
                 }
                 let mut v: Vec<(&String, f64)> = o.total.iter().map(|(k, x)| (k, *x)).collect();
@@ -229,10 +230,10 @@ pub fn sensitivity(a: Args) -> anyhow::Result<i32> {
                     }
                     line += &item;
                 }
-                println!("{line}");
+                outln!("{line}");
             }
         }
-        println!("wrote {}/sensitivity.json, evaluations.jsonl", out.display());
+        outln!("wrote {}/sensitivity.json, evaluations.jsonl", out.display());
     }
     Ok(exit::OK)
 }

@@ -196,7 +196,7 @@ fn simulate<'py>(
     let (metrics, rows) = detached(py, move || {
         let source = Source::new(path, text, origin)?;
         let scenario: Scenario = source.parse()?;
-        series::check_sample_every("sample_every", sample_every_s, scenario.t_end_s()).map_err(Error::input)?;
+        series::check_sample_every("sample_every", sample_every_s, scenario.t_end_s())?;
         let opts = RunOptions { sample_every_s: Some(sample_every_s), ..RunOptions::default() };
         let mut rows = Rows(Vec::new());
         // The messages of `tcs simulate`: the origin, then the engine's.

@@ -254,23 +254,37 @@ impl RiskSet {
     }
 
     /// Parses a list of names; the error names the unknown one.
-    pub fn from_names<S: AsRef<str>>(names: &[S]) -> Result<Self, String> {
+    pub fn from_names<S: AsRef<str>>(names: &[S]) -> Result<Self, RiskNameError> {
         let mut s = Self::EMPTY;
         for n in names {
             let n = n.as_ref();
             match Risk::from_name(n) {
-                Some(r) if s.contains(r) => return Err(format!("risk `{n}` is listed twice")),
+                Some(r) if s.contains(r) => return Err(RiskNameError::Twice(n.to_string())),
                 Some(r) => s.insert(r),
-                None => {
-                    let all: Vec<&str> = Risk::ALL.iter().map(|r| r.name()).collect();
-                    return Err(format!("unknown risk `{n}`; risks: {}", all.join(", ")));
-                }
+                None => return Err(RiskNameError::Unknown(n.to_string())),
             }
         }
         if s.is_empty() {
-            return Err("needs at least one risk".into());
+            return Err(RiskNameError::Empty);
         }
         Ok(s)
+    }
+}
+
+/// Why a list of risk names is not a [`RiskSet`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RiskNameError {
+    #[error("risk `{0}` is listed twice")]
+    Twice(String),
+    #[error("unknown risk `{0}`; risks: {names}", names = Risk::ALL.map(Risk::name).join(", "))]
+    Unknown(String),
+    #[error("needs at least one risk")]
+    Empty,
+}
+
+impl crate::Classified for RiskNameError {
+    fn kind(&self) -> crate::ErrorKind {
+        crate::ErrorKind::BadInput
     }
 }
 
@@ -470,7 +484,7 @@ mod tests {
         assert_eq!(d.names(), ["collision", "rupture", "intertwist", "attitude_loss", "spin"]);
         assert!(RiskSet::from_names(&["spin", "spin"]).is_err());
         assert!(RiskSet::from_names::<&str>(&[]).is_err());
-        assert!(RiskSet::from_names(&["slack"]).unwrap_err().contains("unknown risk `slack`"));
+        assert!(RiskSet::from_names(&["slack"]).unwrap_err().to_string().contains("unknown risk `slack`"));
     }
 
     /// The performance values' signs are the verdicts, also at a margin

@@ -509,7 +509,7 @@ fn check_variants(
 pub fn counted_risks(field: &str, names: Option<&[String]>) -> Result<RiskSet, SpecError> {
     match names {
         None => Ok(RiskSet::default_counted()),
-        Some(v) => RiskSet::from_names(v).map_err(|m| err(field, m)),
+        Some(v) => RiskSet::from_names(v).map_err(|m| err(field, m.to_string())),
     }
 }
 

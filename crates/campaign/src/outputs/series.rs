@@ -72,14 +72,20 @@ pub fn row(o: &Observables) -> [f64; 26] {
 /// The sample interval `sample_every_s`: a positive number of seconds, and
 /// at most [`MAX_SERIES_SAMPLES`] rows over a run of `duration_s`. The
 /// message names the option as `name` (`--sample-every`, `sample_every`).
-pub fn check_sample_every(name: &str, sample_every_s: f64, duration_s: f64) -> Result<(), String> {
+pub fn check_sample_every(name: &str, sample_every_s: f64, duration_s: f64) -> Result<(), tcs_core::InputError> {
     if !(sample_every_s.is_finite() && sample_every_s > 0.0) {
-        return Err(format!("{name}: must be a positive number of seconds, got {}", tcs_core::Num(sample_every_s)));
+        return Err(tcs_core::InputError::field(
+            name,
+            format!("must be a positive number of seconds, got {}", tcs_core::Num(sample_every_s)),
+        ));
     }
     let rows = duration_s / sample_every_s;
     if rows.is_nan() || rows > MAX_SERIES_SAMPLES {
-        return Err(format!(
-            "{name}: {sample_every_s} s over a {duration_s} s run gives {rows:.3e} rows of timeseries.csv, more than the limit of {MAX_SERIES_SAMPLES:.0} rows (duration / {name})"
+        return Err(tcs_core::InputError::field(
+            name,
+            format!(
+                "{sample_every_s} s over a {duration_s} s run gives {rows:.3e} rows of timeseries.csv, more than the limit of {MAX_SERIES_SAMPLES:.0} rows (duration / {name})"
+            ),
         ));
     }
     Ok(())
@@ -93,10 +99,13 @@ mod tests {
     fn sample_every_is_bounded() {
         assert!(check_sample_every("--sample-every", 1.0, 3000.0).is_ok());
         assert!(check_sample_every("--sample-every", 0.003, 3000.0).is_ok());
-        let e = check_sample_every("--sample-every", 0.001, 3000.0).unwrap_err();
+        let e = check_sample_every("--sample-every", 0.001, 3000.0).unwrap_err().to_string();
         assert!(e.contains("3.000e6 rows") && e.contains("limit of 1000000 rows"), "{e}");
         for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-            assert!(check_sample_every("sample_every", bad, 1.0).unwrap_err().starts_with("sample_every: must be"));
+            assert!(check_sample_every("sample_every", bad, 1.0)
+                .unwrap_err()
+                .to_string()
+                .starts_with("sample_every: must be"));
         }
     }
 }

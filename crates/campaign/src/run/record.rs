@@ -229,6 +229,18 @@ pub struct Work {
     pub rhs_evaluations: u64,
 }
 
+/// A record that reads as JSON but not as a run (a non-finite value, an
+/// `ok` run without its margins, ...): a damaged journal line.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct DamagedRecord(pub String);
+
+impl tcs_core::Classified for DamagedRecord {
+    fn kind(&self) -> tcs_core::ErrorKind {
+        tcs_core::ErrorKind::BadInput
+    }
+}
+
 /// One line of `runs.jsonl`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunRecord {
@@ -263,12 +275,12 @@ impl RunRecord {
     /// drawn values, and an `ok` run's end reason, margins, performance
     /// values and solver work present (the statistics, studies and reports
     /// read them). A record that fails is a damaged line.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), DamagedRecord> {
         if let Some((k, v)) = self.values.iter().find(|(_, v)| !v.is_finite()) {
-            return Err(format!("values.{k} is {v}, not a finite number"));
+            return Err(DamagedRecord(format!("values.{k} is {v}, not a finite number")));
         }
         if !self.thrust_n.is_finite() {
-            return Err(format!("thrust_n is {}, not a finite number", self.thrust_n));
+            return Err(DamagedRecord(format!("thrust_n is {}, not a finite number", self.thrust_n)));
         }
         if self.status == Status::Ok {
             let missing = [
@@ -278,14 +290,14 @@ impl RunRecord {
                 ("solver", self.solver.is_none()),
             ];
             if let Some((name, _)) = missing.iter().find(|(_, m)| *m) {
-                return Err(format!("an ok run without {name}"));
+                return Err(DamagedRecord(format!("an ok run without {name}")));
             }
         }
         // The tables hold the counts as signed 64-bit integers (Parquet's INT64).
         if let Some(w) = &self.solver {
             for (name, n) in [("solver.steps", w.steps), ("solver.rhs_evaluations", w.rhs_evaluations)] {
                 if n > i64::MAX as u64 {
-                    return Err(format!("{name} = {n} is beyond any run (above 2^63 − 1)"));
+                    return Err(DamagedRecord(format!("{name} = {n} is beyond any run (above 2^63 − 1)")));
                 }
             }
         }
@@ -379,7 +391,7 @@ pub fn execute_spec_observed(
         Err(what) => {
             rec.status = Status::NumericalFailure;
             rec.end_reason = Some(EndReason::NumericalFailure);
-            rec.message = Some(what);
+            rec.message = Some(what.to_string());
             return Executed { record: rec, scenario: Some(scenario), metrics: None };
         }
     };

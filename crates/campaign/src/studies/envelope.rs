@@ -122,7 +122,7 @@ fn err(field: impl Into<String>, message: impl Into<String>) -> SpecError {
 fn risk_set(field: &str, names: &Option<Vec<String>>, default: RiskSet) -> Result<RiskSet, SpecError> {
     match names {
         None => Ok(default),
-        Some(v) => RiskSet::from_names(v).map_err(|m| err(field, m)),
+        Some(v) => RiskSet::from_names(v).map_err(|m| err(field, m.to_string())),
     }
 }
 
@@ -334,7 +334,7 @@ fn probe(base: &Value, thrust: f64, sets: &[(&str, f64)]) -> Probe {
     match tcs_io::guard::catch_panic(|| simulate(&s, &RunOptions::default(), &mut NoObserver)) {
         Ok(Ok(m)) => Probe { risks: Some(m.risks), failure: None },
         Ok(Err(e)) => Probe { risks: None, failure: Some(e.to_string()) },
-        Err(panic) => Probe { risks: None, failure: Some(panic) },
+        Err(panic) => Probe { risks: None, failure: Some(panic.to_string()) },
     }
 }
 

@@ -461,7 +461,7 @@ impl Journal {
                 }
                 let e: Evaluation = serde_json::from_slice(line.bytes)
                     .map_err(|e| e.to_string())
-                    .and_then(|e: Evaluation| e.record.check().map(|()| e))
+                    .and_then(|e: Evaluation| e.record.check().map(|()| e).map_err(|e| e.to_string()))
                     .map_err(|e| {
                         RunnerError::Conflict(format!("{}:{no}: not a study evaluation: {e}", path.display()))
                     })?;
@@ -529,7 +529,7 @@ impl Journal {
                 let no = line.no;
                 let e: Evaluation = serde_json::from_slice(line.bytes)
                     .map_err(|e| e.to_string())
-                    .and_then(|e: Evaluation| e.record.check().map(|()| e))
+                    .and_then(|e: Evaluation| e.record.check().map(|()| e).map_err(|e| e.to_string()))
                     .map_err(|e| {
                         RunnerError::Conflict(format!("{}:{no}: not a study evaluation: {e}", self.path.display()))
                     })?;
