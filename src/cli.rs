@@ -37,7 +37,7 @@ pub enum Command {
         #[arg(long)]
         plot: bool,
     },
-    /// Figures (SVG, PNG) and a self-contained report.html for a simulate, campaign or envelope output folder.
+    /// Figures (SVG, PNG) and a self-contained report.html for an output folder of simulate, campaign run, envelope, rare or sensitivity.
     Report { dir: PathBuf },
     /// Safe-envelope tables: critical deviation magnitudes per thrust level.
     Envelope {
@@ -46,10 +46,8 @@ pub enum Command {
         /// Output folder for envelope.json and envelope.md (default reports/<name>).
         #[arg(long)]
         out: Option<PathBuf>,
-        #[arg(long)]
-        threads: Option<usize>,
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        workers: Workers,
         /// Exit 0 even when some runs failed numerically (otherwise exit 5).
         #[arg(long)]
         allow_failures: bool,
@@ -127,11 +125,21 @@ pub struct StudyArgs {
     /// Output folder for the study's results and evaluations.jsonl (default reports/<name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    #[arg(long)]
-    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub workers: Workers,
     /// Finish an interrupted study in the same --out folder (its runs are replayed from the journal).
     #[arg(long)]
     pub resume: bool,
+}
+
+/// How a long command runs, shared by `campaign run`, `envelope`, `rare`
+/// and `sensitivity`.
+#[derive(clap::Args, Debug, Clone, Copy)]
+pub struct Workers {
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress and no table.
     #[arg(long)]
     pub quiet: bool,
 }
@@ -145,18 +153,14 @@ pub enum CampaignCommand {
         /// Output folder (default reports/<campaign name>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
+        #[command(flatten)]
+        workers: Workers,
         /// Finish an interrupted campaign in the same --out folder.
         #[arg(long)]
         resume: bool,
         /// Write the sampled deviations (samples.jsonl) without simulating.
         #[arg(long)]
         dry_run: bool,
-        /// No progress and no table.
-        #[arg(long)]
-        quiet: bool,
         /// Exit 0 even when some runs failed (numerical failure, invalid sample); otherwise exit 5.
         #[arg(long)]
         allow_failures: bool,
@@ -265,7 +269,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             }
         }
         Command::Report { dir } => crate::report_cmd::run(&dir),
-        Command::Envelope { file, out, threads, quiet, allow_failures } => {
+        Command::Envelope { file, out, workers: Workers { threads, quiet }, allow_failures } => {
             crate::envelope_cmd::envelope(&file, out.as_deref(), threads, quiet, allow_failures)
         }
         Command::Regress { baseline, current, alpha, quantile_tolerance, json } => {
@@ -318,7 +322,16 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Sensitivity(a) => crate::study_cmd::sensitivity(a),
         Command::Campaign { command } => match command {
             CampaignCommand::Rank { dir, out } => crate::rank_cmd::rank(&dir, out.as_deref()),
-            CampaignCommand::Run { file, out, threads, resume, dry_run, quiet, allow_failures, shard, shard_count } => {
+            CampaignCommand::Run {
+                file,
+                out,
+                workers: Workers { threads, quiet },
+                resume,
+                dry_run,
+                allow_failures,
+                shard,
+                shard_count,
+            } => {
                 let (shard, shard_source) = crate::campaign_cmd::resolve_shard(shard.as_deref(), shard_count)?;
                 crate::campaign_cmd::run(crate::campaign_cmd::Args {
                     file,

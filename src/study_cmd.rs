@@ -111,7 +111,7 @@ impl StudyProgress for Counter {
 }
 
 fn prepare(a: &Args, s: &Study) -> anyhow::Result<(PathBuf, tcs_io::fsio::DirLock)> {
-    crate::input::check_threads(a.threads)?;
+    crate::input::check_threads(a.workers.threads)?;
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("reports").join(&s.campaign.file.name));
     let lock = tcs_io::fsio::DirLock::acquire(&out).map_err(anyhow::Error::from)?;
     Ok((out, lock))
@@ -144,7 +144,7 @@ pub fn rare(a: Args) -> anyhow::Result<i32> {
     let s = load(&a.file, "rare")?;
     let (out, _lock) = prepare(&a, &s)?;
     let study::StudyKind::Rare(block) = &s.kind else { unreachable!("loaded as a rare study") };
-    if !a.quiet {
+    if !a.workers.quiet {
         errln!(
             "rare {}: P({}) by {} at {} thrust levels, {} dispersed inputs, hash {}, output {}",
             s.campaign.file.name,
@@ -156,13 +156,13 @@ pub fn rare(a: Args) -> anyhow::Result<i32> {
             out.display()
         );
     }
-    let cfg = StudyConfig { out: out.clone(), threads: a.threads, resume: a.resume };
+    let cfg = StudyConfig { out: out.clone(), threads: a.workers.threads, resume: a.resume };
     let t0 = Instant::now();
-    let (report, outcome) = match study::run_rare(&s, &cfg, &Counter::new(a.quiet)) {
+    let (report, outcome) = match study::run_rare(&s, &cfg, &Counter::new(a.workers.quiet)) {
         Ok(x) => x,
         Err(e) => return study_error(e),
     };
-    if !a.quiet {
+    if !a.workers.quiet {
         print_outcome(&outcome, t0)?;
         outln!("| F (N) | P({}) | CoV | 95% interval | runs | brute force, same CoV |", report.risk);
         outln!("| --- | --- | --- | --- | --- | --- |");
@@ -190,7 +190,7 @@ pub fn sensitivity(a: Args) -> anyhow::Result<i32> {
     let (out, _lock) = prepare(&a, &s)?;
     let study::StudyKind::Sensitivity(block) = &s.kind else { unreachable!("loaded as a sensitivity study") };
     let d = s.campaign.dims.len();
-    if !a.quiet {
+    if !a.workers.quiet {
         errln!(
             "sensitivity {}: {} inputs, N = {}, {} runs per thrust level × {}, hash {}, output {}",
             s.campaign.file.name,
@@ -202,13 +202,13 @@ pub fn sensitivity(a: Args) -> anyhow::Result<i32> {
             out.display()
         );
     }
-    let cfg = StudyConfig { out: out.clone(), threads: a.threads, resume: a.resume };
+    let cfg = StudyConfig { out: out.clone(), threads: a.workers.threads, resume: a.resume };
     let t0 = Instant::now();
-    let (report, outcome) = match study::run_sensitivity(&s, &cfg, &Counter::new(a.quiet)) {
+    let (report, outcome) = match study::run_sensitivity(&s, &cfg, &Counter::new(a.workers.quiet)) {
         Ok(x) => x,
         Err(e) => return study_error(e),
     };
-    if !a.quiet {
+    if !a.workers.quiet {
         print_outcome(&outcome, t0)?;
         outln!("largest total Sobol' indices (first-order in brackets) of each risk's performance value:");
         for r in &report.results {
