@@ -67,7 +67,7 @@ cd "$out"
 find . -type f ! -name '.tcs.lock' ! -path './inputs/*' | sort | while read -r f; do
   case $f in
     */probes.jsonl) d=$(sort "$f" | sed "s#$out#DIR#g" | sha256sum) ;;
-    *.txt) d=$(sed "s#$out#DIR#g" "$f" | grep -v 'simulations, [0-9.]*/s\|runs made\|runs/s\|in [0-9.]* s\|[0-9.]* s wall\|ran in\|, [0-9.]* s)' | sha256sum) ;;
+    *.txt) d=$(sed "s#$out#DIR#g" "$f" | { grep -v 'simulations, [0-9.]*/s\|runs made\|runs/s\|in [0-9.]* s\|[0-9.]* s wall\|ran in\|, [0-9.]* s)' || true; } | sha256sum) ;;
     *) d=$(sed "s#$out#DIR#g" "$f" | sha256sum) ;;
   esac
   printf '%s  %s\n' "${d%% *}" "$f"

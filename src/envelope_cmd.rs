@@ -25,6 +25,20 @@ pub fn envelope(
     crate::input::check_threads(threads)?;
     let _lock = fsio::DirLock::acquire(&out).map_err(anyhow::Error::from)?;
     fsio::check_targets(&out, &["envelope.json", "envelope.md", envelope::PROBES]).map_err(anyhow::Error::from)?;
+    // An envelope is written only into a new or empty folder or one of its
+    // own (its envelope.json or probe journal): nothing of the user's is
+    // replaced.
+    if !out.join("envelope.json").exists() && !out.join(envelope::PROBES).exists() {
+        let foreign = fsio::foreign_entries(&out, |_, _| false)?;
+        if let Some(first) = foreign.first() {
+            return Err(BadInput(format!(
+                "--out {}: not empty and not a tcs envelope folder (no envelope.json or {}; it holds `{first}`): tcs writes an envelope only into a new or empty folder or one of its own; use another --out",
+                out.display(),
+                envelope::PROBES
+            ))
+            .into());
+        }
+    }
     // The folder may hold this file's envelope (it is made again), not
     // another one's: that would be lost.
     let existing = out.join("envelope.json");

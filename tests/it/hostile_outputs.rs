@@ -1143,3 +1143,59 @@ fn an_endless_journal_line_is_refused_by_every_reader() {
     assert_eq!(std::fs::metadata(&journal).unwrap().len(), len + (64 << 20) + 1);
     assert!(std::fs::read(&journal).unwrap().starts_with(text.as_bytes()));
 }
+
+/// `--out` at a folder of the user's (`cd proj && tcs campaign run x.json
+/// --out .`) replaced their own summary.json or runs.csv, exit 0 (issue
+/// "Reliability III", item 1): every writer refuses a non-empty folder that
+/// is not its kind of tcs folder, exit 2, and leaves the user's file as it
+/// was; a new or empty folder, or the writer's own, is used as before.
+#[test]
+fn no_writer_replaces_the_users_files() {
+    let (file, _) = fixture();
+    let d = common::tmpdir("hostile-user-folder");
+    let user = |name: &str, file: &str| {
+        let p = d.join(name);
+        std::fs::create_dir_all(&p).unwrap();
+        std::fs::write(p.join(file), "the user's own\n").unwrap();
+        p
+    };
+    let kept = |p: &Path, file: &str| assert_eq!(std::fs::read_to_string(p.join(file)).unwrap(), "the user's own\n");
+    // campaign run, a dry run, a merge: the user's summary.json / runs.csv stay.
+    let p = user("proj", "summary.json");
+    expect(&["campaign", "run", &s(file), "--out", &s(&p), "--quiet"], &d, 2, "not a tcs campaign folder");
+    expect(&["campaign", "run", &s(file), "--out", &s(&p), "--dry-run"], &d, 2, "it holds `summary.json`");
+    kept(&p, "summary.json");
+    let q = user("proj-csv", "runs.csv");
+    let shard = q.join("shard-1-of-1");
+    expect(&["campaign", "run", &s(file), "--out", &s(&q), "--shard", "1/1", "--quiet"], &d, 0, "");
+    assert!(shard.join("manifest.json").is_file());
+    expect(&["campaign", "merge", &s(&q), "--out", &s(&q)], &d, 2, "it holds `runs.csv`");
+    kept(&q, "runs.csv");
+    // A folder holding only shard folders is a cluster run's: merged into.
+    std::fs::remove_file(q.join("runs.csv")).unwrap();
+    expect(&["campaign", "merge", &s(&q), "--out", &s(&q)], &d, 0, "merged 1 shard folders");
+    // The current folder, as `--out .`.
+    let cwd = user("cwd", "risk_map.json");
+    expect(&["campaign", "run", &s(file), "--out", ".", "--quiet"], &cwd, 2, "not a tcs campaign folder");
+    kept(&cwd, "risk_map.json");
+    // An envelope and a study.
+    let env = d.join("e.json");
+    std::fs::write(
+        &env,
+        r#"{"name": "e", "thrust_n": [2], "base": {"duration_s": 20},
+            "axes": [{"name": "away", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s", "direction": -1,
+                      "range": [0, 1], "scan_points": 2, "tolerance": 0.5}]}"#,
+    )
+    .unwrap();
+    let e = user("env", "envelope.md");
+    expect(&["envelope", &s(&env), "--out", &s(&e), "--quiet"], &d, 2, "not a tcs envelope folder");
+    kept(&e, "envelope.md");
+    let st = user("study", "rare.json");
+    let f = tiny_rare_study(&d, "collision");
+    expect(&["rare", &s(&f), "--out", &s(&st), "--quiet"], &d, 2, "not a tcs rare study folder");
+    kept(&st, "rare.json");
+    // An empty folder is used.
+    let empty = d.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    expect(&["campaign", "run", &s(file), "--out", &s(&empty), "--quiet"], &d, 0, "");
+}

@@ -203,14 +203,15 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
     }
     let _lock = fsio::DirLock::acquire(out)?;
     fsio::check_targets(out, &runner::OUTPUT_NAMES)?;
+    if Manifest::read(out)?.is_none() {
+        runner::refuse_foreign_folder(out)?;
+    }
     let journal = out.join(RUNS);
     // An older manifest saying `complete` must not survive a failing merge:
-    // it goes first, and the new one is written last.
-    match fs::remove_file(out.join(MANIFEST)) {
-        Ok(()) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-        Err(e) => return Err(MergeError::Io { path: out.join(MANIFEST), source: e }),
-    }
+    // an incomplete one (0 runs done) replaces it first, so that a merge
+    // that fails part way leaves a folder that is still the campaign's
+    // (merged again, or resumed), and the complete one is written last.
+    Manifest::new(&c, None, 0).write(out)?;
     fsio::write_with(&journal, |w| lines.values().try_for_each(|l| w.write_all(l)))?;
     runner::write_campaign_copy(&c, out)?;
     crate::pipeline::write_reports(&c, out)?;

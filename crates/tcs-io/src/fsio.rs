@@ -87,6 +87,32 @@ pub fn check_target_dir(path: &Path) -> Result<(), FsError> {
     }
 }
 
+/// The entries of `dir` that are neither tcs's lock file nor one of its
+/// temporaries nor accepted by `ours` (given the name and whether it is a
+/// folder), sorted; none when `dir` does not exist. A writer that finds
+/// one in a folder without its manifest is looking at a folder of the
+/// user's and must not write there (nothing tcs did not write is ever
+/// replaced).
+pub fn foreign_entries(dir: &Path, ours: impl Fn(&str, bool) -> bool) -> Result<Vec<String>, FsError> {
+    let entries = match fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(io(dir, e)),
+    };
+    let mut out = Vec::new();
+    for e in entries {
+        let e = e.map_err(|e| io(dir, e))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        let is_dir = e.file_type().map_err(|err| io(&e.path(), err))?.is_dir();
+        let temporary = name.starts_with(".tcs-") && name.contains(".tmp");
+        if name != LOCK_FILE && !temporary && !ours(&name, is_dir) {
+            out.push(name);
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
 /// Refuses if any of `names` in `dir` is a link or not a regular file.
 pub fn check_targets(dir: &Path, names: &[&str]) -> Result<(), FsError> {
     names.iter().try_for_each(|n| check_target(&dir.join(n)))

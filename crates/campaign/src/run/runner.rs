@@ -388,9 +388,29 @@ fn prepare(c: &Campaign, cfg: &RunConfig) -> Result<(), RunnerError> {
                     cfg.out.display()
                 )));
             }
+            refuse_foreign_folder(&cfg.out)?;
         }
     }
     Ok(())
+}
+
+/// A campaign is written only into a new or empty folder or one of its
+/// own (with its manifest): a folder without a manifest may hold shard
+/// folders (`shard-K-of-N`, a cluster run's) and a dry run's samples, and
+/// nothing else, so that `--out .` in a folder of the user's replaces none
+/// of the user's files (their own `summary.json`, `runs.csv`).
+pub fn refuse_foreign_folder(dir: &Path) -> Result<(), RunnerError> {
+    let foreign = fsio::foreign_entries(dir, |name, is_dir| {
+        (is_dir && name.starts_with("shard-") && name.contains("-of-")) || (!is_dir && name == SAMPLES)
+    })?;
+    match foreign.first() {
+        None => Ok(()),
+        Some(first) => Err(RunnerError::Conflict(format!(
+            "{}: not empty and not a tcs campaign folder (no {MANIFEST}; it holds `{first}`{}): tcs writes a campaign only into a new or empty folder or one of its own; use another --out",
+            dir.display(),
+            if foreign.len() > 1 { format!(" and {} more", foreign.len() - 1) } else { String::new() }
+        ))),
+    }
 }
 
 /// Runs every missing run in scope, in parallel, appending to the journal;
@@ -502,6 +522,9 @@ pub fn readable(mut rec: RunRecord) -> RunRecord {
 /// Writes the draws of every run in scope to `DIR/samples.jsonl`, without
 /// simulating: the same records as `runs.jsonl` with status `planned`.
 pub fn dry_run(c: &Campaign, out: &Path, shard: Option<Shard>) -> Result<u64, RunnerError> {
+    if Manifest::read(out)?.is_none() {
+        refuse_foreign_folder(out)?;
+    }
     fs::create_dir_all(out).map_err(|e| io(out, e))?;
     let path = out.join(SAMPLES);
     let sampler = Sampler::new(c);

@@ -681,7 +681,17 @@ fn prepare(study: &Study, cfg: &StudyConfig) -> Result<(), RunnerError> {
                 cfg.out.display()
             )))
         }
-        None => {}
+        None => {
+            // Only into a new or empty folder: nothing of the user's is replaced.
+            let foreign = fsio::foreign_entries(&cfg.out, |_, _| false)?;
+            if let Some(first) = foreign.first() {
+                return Err(RunnerError::Conflict(format!(
+                    "{}: not empty and not a tcs {} study folder (no {STUDY_MANIFEST}; it holds `{first}`): tcs writes a study only into a new or empty folder or one of its own; use another --out",
+                    cfg.out.display(),
+                    study.kind.block_name()
+                )));
+            }
+        }
     }
     Ok(())
 }
