@@ -1171,8 +1171,11 @@ fn no_writer_replaces_the_users_files() {
     assert!(shard.join("manifest.json").is_file());
     expect(&["campaign", "merge", &s(&q), "--out", &s(&q)], &d, 2, "it holds `runs.csv`");
     kept(&q, "runs.csv");
-    // A folder holding only shard folders is a cluster run's: merged into.
+    // A folder holding only what a cluster run leaves (shard folders, the
+    // job script, Slurm's logs) is merged into.
     std::fs::remove_file(q.join("runs.csv")).unwrap();
+    std::fs::write(q.join("hz.sbatch"), "#!/bin/bash\n").unwrap();
+    std::fs::write(q.join("slurm-17_0.log"), "").unwrap();
     expect(&["campaign", "merge", &s(&q), "--out", &s(&q)], &d, 0, "merged 1 shard folders");
     // The current folder, as `--out .`.
     let cwd = user("cwd", "risk_map.json");

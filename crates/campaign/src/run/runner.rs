@@ -395,13 +395,19 @@ fn prepare(c: &Campaign, cfg: &RunConfig) -> Result<(), RunnerError> {
 }
 
 /// A campaign is written only into a new or empty folder or one of its
-/// own (with its manifest): a folder without a manifest may hold shard
-/// folders (`shard-K-of-N`, a cluster run's) and a dry run's samples, and
-/// nothing else, so that `--out .` in a folder of the user's replaces none
-/// of the user's files (their own `summary.json`, `runs.csv`).
+/// own (with its manifest): a folder without a manifest may hold what a
+/// cluster run puts there before the merge (`shard-K-of-N` folders, the
+/// `NAME.sbatch` script of `tcs campaign slurm` and Slurm's
+/// `slurm-JOB_TASK.log` files) and a dry run's samples, and nothing else,
+/// so that `--out .` in a folder of the user's replaces none of the user's
+/// files (their own `summary.json`, `runs.csv`).
 pub fn refuse_foreign_folder(dir: &Path) -> Result<(), RunnerError> {
     let foreign = fsio::foreign_entries(dir, |name, is_dir| {
-        (is_dir && name.starts_with("shard-") && name.contains("-of-")) || (!is_dir && name == SAMPLES)
+        if is_dir {
+            name.starts_with("shard-") && name.contains("-of-")
+        } else {
+            name == SAMPLES || name.ends_with(".sbatch") || (name.starts_with("slurm-") && name.ends_with(".log"))
+        }
     })?;
     match foreign.first() {
         None => Ok(()),
