@@ -551,17 +551,18 @@ fn campaign(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
                     continue;
                 }
                 let complete = line.complete;
-                let origin = format!("{}:{no}", journal.display());
                 let text = if complete { std::str::from_utf8(line.bytes).ok() } else { None };
-                let parsed = text.map(|t| tcs_io::json::parse::<tcs_campaign::RunRecord>(t, &origin));
+                // The message names file:line itself (built only on a failure).
+                let parsed = text.map(|t| tcs_io::json::parse::<tcs_campaign::RunRecord>(t, ""));
                 let r = match parsed {
                     Some(Ok(rec)) => serde_json::to_value(rec)?,
                     _ if !complete || lines.rest_is_blank()? => break, // a torn last write
                     Some(Err(e)) => {
                         let field = if e.field.is_empty() { String::new() } else { format!(" (field `{}`)", e.field) };
-                        return Err(ReportError::bad(format!("{origin}: not a run record{field}: {}", e.message)));
+                        let at = journal.display();
+                        return Err(ReportError::bad(format!("{at}:{no}: not a run record{field}: {}", e.message)));
                     }
-                    None => return Err(ReportError::bad(format!("{origin}: not a run record"))),
+                    None => return Err(ReportError::bad(format!("{}:{no}: not a run record", journal.display()))),
                 };
                 let Some(i) = r["index"].as_u64() else {
                     return Err(ReportError::bad(format!("{}:{no}: a record without an index", journal.display())));
