@@ -95,12 +95,61 @@ mod tests {
     }
 }
 
-/// A run that could not be completed numerically. It carries the time and a
-/// readable summary of the state where it happened; it is never a panic.
+/// A run that could not be completed numerically. It carries the time,
+/// what went wrong and a readable summary of the state where it happened;
+/// it is never a panic.
 #[derive(Debug, Clone, PartialEq, Error)]
-#[error("numerical failure at t = {t_s:.6} s: {message}; state: {state}")]
+#[error("numerical failure at t = {t_s:.6} s: {kind}; state: {state}")]
 pub struct NumericalFailure {
     pub t_s: f64,
-    pub message: String,
+    pub kind: FailureKind,
     pub state: String,
+}
+
+/// Why a run failed numerically: each way the driver gives up, one
+/// variant (its message is the variant's `Display`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FailureKind {
+    /// The step the error control asks for fell below 1e-13·max(|t|, 1) s.
+    StepUnderflow { h_s: f64 },
+    /// More than `tolerance.max_steps` steps.
+    StepLimit { max_steps: u64 },
+    /// The state became NaN or infinite.
+    NonFinite,
+    /// 10 000 cable switches within `span_s` (< 1e-4 s) of simulated time.
+    Chatter { switches: u32, span_s: f64 },
+    /// More cable switches in one run than [`crate::sim::MAX_MODE_SWITCHES`].
+    SwitchLimit { max_switches: u64 },
+    /// The thrust burnt the tug's mass to below 1e-6 of its initial value
+    /// (the model has no dry mass; nothing after this is physical).
+    MassExhausted,
+}
+
+impl FailureKind {
+    /// The kind's name in snake case (`step_underflow`, …).
+    pub fn name(&self) -> &'static str {
+        match self {
+            FailureKind::StepUnderflow { .. } => "step_underflow",
+            FailureKind::StepLimit { .. } => "step_limit",
+            FailureKind::NonFinite => "non_finite_state",
+            FailureKind::Chatter { .. } => "cable_chatter",
+            FailureKind::SwitchLimit { .. } => "switch_limit",
+            FailureKind::MassExhausted => "mass_exhausted",
+        }
+    }
+}
+
+impl std::fmt::Display for FailureKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FailureKind::StepUnderflow { h_s } => write!(f, "step size underflow (h = {h_s:.3e} s)"),
+            FailureKind::StepLimit { max_steps } => write!(f, "more than tolerance.max_steps = {max_steps} steps"),
+            FailureKind::NonFinite => write!(f, "state became non-finite"),
+            FailureKind::Chatter { switches, span_s } => {
+                write!(f, "cable modes chatter: {switches} switches in {span_s:.3e} s of simulated time")
+            }
+            FailureKind::SwitchLimit { max_switches } => write!(f, "more than {max_switches} cable switches"),
+            FailureKind::MassExhausted => write!(f, "the tug's mass is exhausted (all of it burnt as propellant)"),
+        }
+    }
 }

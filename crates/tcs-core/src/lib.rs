@@ -35,7 +35,7 @@ pub mod risk;
 pub mod scenario;
 pub mod sim;
 
-pub use error::{Classified, ErrorKind, InputError, Num, NumericalFailure};
+pub use error::{Classified, ErrorKind, FailureKind, InputError, Num, NumericalFailure};
 pub use metrics::{EndReason, Metrics, SlackSummary};
 pub use model::{Model, Observables};
 pub use params::{Params, Thresholds, Tolerance};
