@@ -22,7 +22,7 @@
 //! there (a one-sided difference on the dense output over 10⁻⁴ of the step:
 //! the probe at b − δ serves every channel and every cable switch at once).
 //! A slope that changes sign across the step means an interior extremum; it
-//! is refined by golden-section search on the dense output whenever it can
+//! is refined by Brent's maximiser on the dense output whenever it can
 //! matter: when the bound max(v(a), v(b)) + max(|v'(a)|, |v'(b)|)·(b − a)
 //! (exact for a parabola with a factor 2 to spare) exceeds the running
 //! extreme or reaches a level the channel is watched for. The channel is
@@ -37,7 +37,7 @@
 //! smooth dynamics (a cable switch cuts the step, so no step sees a kink of
 //! the tensions).
 
-use crate::integrator::{brent_root, golden_max};
+use crate::integrator::{brent_max, brent_root};
 use crate::metrics::SlackSummary;
 use crate::model::Observables;
 use crate::risk::Risk;
@@ -57,6 +57,11 @@ pub struct ChannelDef {
     pub name: &'static str,
     pub value: fn(&Observables) -> f64,
     pub feeds: Feeds,
+    /// An angle in (−180°, 180°] that wraps at ±180° (the first and third
+    /// 3-1-2 Euler angles): where a step's ends lie more than 180° apart the
+    /// body turned through 180° inside it, and the channel's supremum there
+    /// is 180°, which no sampled point reaches (see [`piecewise`]).
+    pub wraps: bool,
 }
 
 /// Channel indices (positions in [`CHANNELS`]), each found in the table by
@@ -117,7 +122,12 @@ const fn str_eq(a: &str, b: &str) -> bool {
 pub const NCH: usize = TABLE.len();
 
 const fn c(name: &'static str, value: fn(&Observables) -> f64, feeds: Feeds) -> ChannelDef {
-    ChannelDef { name, value, feeds }
+    ChannelDef { name, value, feeds, wraps: false }
+}
+
+/// [`c`] for an angle that wraps at ±180°.
+const fn wrapping(name: &'static str, value: fn(&Observables) -> f64, feeds: Feeds) -> ChannelDef {
+    ChannelDef { name, value, feeds, wraps: true }
 }
 
 /// [`TABLE`] as an array (what the per-step arrays of values are sized by).
@@ -144,18 +154,18 @@ const TABLE: &[ChannelDef] = &[
     c("psi2_deg", |o| o.psi2_rad.to_degrees(), Feeds::Extreme),
     // Euler angles as signed pairs, as θ and φ: |α| would add a kink where
     // α crosses 0, a second extremum in a step that the slopes cannot see.
-    c("tug_alpha_deg", |o| o.tug_euler_rad[0].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
-    c("-tug_alpha_deg", |o| -o.tug_euler_rad[0].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
+    wrapping("tug_alpha_deg", |o| o.tug_euler_rad[0].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
+    wrapping("-tug_alpha_deg", |o| -o.tug_euler_rad[0].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
     c("tug_beta_deg", |o| o.tug_euler_rad[1].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
     c("-tug_beta_deg", |o| -o.tug_euler_rad[1].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
-    c("tug_gamma_deg", |o| o.tug_euler_rad[2].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
-    c("-tug_gamma_deg", |o| -o.tug_euler_rad[2].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
-    c("target_alpha_deg", |o| o.target_euler_rad[0].to_degrees(), Feeds::Extreme),
-    c("-target_alpha_deg", |o| -o.target_euler_rad[0].to_degrees(), Feeds::Extreme),
+    wrapping("tug_gamma_deg", |o| o.tug_euler_rad[2].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
+    wrapping("-tug_gamma_deg", |o| -o.tug_euler_rad[2].to_degrees(), Feeds::Risk(Risk::AttitudeLoss)),
+    wrapping("target_alpha_deg", |o| o.target_euler_rad[0].to_degrees(), Feeds::Extreme),
+    wrapping("-target_alpha_deg", |o| -o.target_euler_rad[0].to_degrees(), Feeds::Extreme),
     c("target_beta_deg", |o| o.target_euler_rad[1].to_degrees(), Feeds::Extreme),
     c("-target_beta_deg", |o| -o.target_euler_rad[1].to_degrees(), Feeds::Extreme),
-    c("target_gamma_deg", |o| o.target_euler_rad[2].to_degrees(), Feeds::Extreme),
-    c("-target_gamma_deg", |o| -o.target_euler_rad[2].to_degrees(), Feeds::Extreme),
+    wrapping("target_gamma_deg", |o| o.target_euler_rad[2].to_degrees(), Feeds::Extreme),
+    wrapping("-target_gamma_deg", |o| -o.target_euler_rad[2].to_degrees(), Feeds::Extreme),
     c("theta_deg", |o| o.theta_rad.to_degrees(), Feeds::Risk(Risk::Spin)),
     c("-theta_deg", |o| -o.theta_rad.to_degrees(), Feeds::Risk(Risk::Spin)),
     c("phi_deg", |o| o.phi_rad.to_degrees(), Feeds::Extreme),
@@ -281,13 +291,13 @@ fn interior(seg: &Segment, k: usize, sign: f64, trigger: f64) -> bool {
     interior_extremum(seg.va[k], seg.vb[k], seg.da[k], seg.db[k], seg.b - seg.a, sign, trigger)
 }
 
-/// The interior extremum of channel k (`sign` 1: max, −1: min) by golden
-/// section on the dense output, as a point strictly inside, if it beats
+/// The interior extremum of channel k (`sign` 1: max, −1: min) by Brent's
+/// maximiser on the dense output, as a point strictly inside, if it beats
 /// both ends.
 fn refine(seg: &Segment, k: usize, sign: f64, probe: &mut impl Probe) -> Option<(f64, f64)> {
     let f = CHANNELS[k].value;
     let tol = 1e-9 * (seg.b - seg.a);
-    let (t, v) = golden_max(|s| sign * f(&probe.observe(s)), seg.a, seg.b, tol);
+    let (t, v) = brent_max(|s| sign * f(&probe.observe(s)), seg.a, seg.b, tol);
     let edge = (sign * seg.va[k]).max(sign * seg.vb[k]);
     (t > seg.a && t < seg.b && v > edge).then_some((t, sign * v))
 }
@@ -304,6 +314,13 @@ pub fn piecewise(
     min_trigger: Option<f64>,
     probe: &mut impl Probe,
 ) -> Piecewise {
+    if CHANNELS[k].wraps && (seg.vb[k] - seg.va[k]).abs() > WRAP_DEG {
+        // The angle passed ±180° inside the step: it rises to its supremum
+        // 180° at the wrap (and comes back from it after), so the pieces
+        // are a → wrap (monotone up to 180°) and wrap → b.
+        let tw = wrap_time(seg, k, probe);
+        return Piecewise { t: [seg.a, tw, seg.b], v: [seg.va[k], WRAP_DEG, seg.vb[k]], n: 3 };
+    }
     let mut p = Piecewise { t: [seg.a, seg.b, 0.0], v: [seg.va[k], seg.vb[k], 0.0], n: 2 };
     let ext = if interior(seg, k, 1.0, max_trigger) {
         refine(seg, k, 1.0, probe)
@@ -316,6 +333,30 @@ pub fn piecewise(
         p = Piecewise { t: [seg.a, t, seg.b], v: [seg.va[k], v, seg.vb[k]], n: 3 };
     }
     p
+}
+
+/// Where a wrapping angle reaches ±180°.
+const WRAP_DEG: f64 = 180.0;
+
+/// The time in (a, b) where wrapping channel k jumps by ±360°: the last
+/// point still within 180° of its value at a, by bisection on the dense
+/// output to 1e-9 of the step.
+fn wrap_time(seg: &Segment, k: usize, probe: &mut impl Probe) -> f64 {
+    let f = CHANNELS[k].value;
+    let (mut lo, mut hi) = (seg.a, seg.b);
+    let tol = 1e-9 * (seg.b - seg.a);
+    while hi - lo > tol {
+        let m = 0.5 * (lo + hi);
+        if m <= lo || m >= hi {
+            break;
+        }
+        if (f(&probe.observe(m)) - seg.va[k]).abs() <= WRAP_DEG {
+            lo = m;
+        } else {
+            hi = m;
+        }
+    }
+    lo
 }
 
 /// The time in (p, q] where channel k changes from not passing `level` at
@@ -477,6 +518,72 @@ mod tests {
         assert_eq!(CHANNELS[ch::TETHER_SHORT].name, "tether_shortfall_m");
         assert_eq!(CHANNELS[ch::BRIDLE_SHORT + 3].name, "bridle_shortfall_m[3]");
         assert_eq!(CHANNELS[ch::BRIDLE_T + 3].name, "bridle_tension_n[3]");
+    }
+
+    /// A probe whose target yaw α(t) turns at `rate_deg` per unit time from
+    /// `start_deg`, kept in (−180°, 180°] as the model reports it.
+    struct Tumbling {
+        start_deg: f64,
+        rate_deg: f64,
+    }
+
+    impl Probe for Tumbling {
+        fn observe(&mut self, t: f64) -> Observables {
+            let a = (self.start_deg + self.rate_deg * t + 180.0).rem_euclid(360.0) - 180.0;
+            Observables {
+                t_s: t,
+                tether_tension_n: 0.0,
+                bridle_tension_n: [0.0; 4],
+                tether_length_m: 100.0,
+                tether_elongation_m: 0.0,
+                bridle_elongation_m: [0.0; 4],
+                theta_rad: 0.0,
+                phi_rad: 0.0,
+                tug_euler_rad: [0.0; 3],
+                target_euler_rad: [a.to_radians(), 0.0, 0.0],
+                psi1_rad: 0.0,
+                psi2_rad: 0.0,
+                distance_m: 100.0,
+                tug_mass_kg: 1.0,
+                a_m: 4.2e7,
+                e: 0.0,
+                perigee_radius_m: 4.2e7,
+                thrust_n: 0.0,
+                tug_control_torque_n_m: [0.0; 3],
+            }
+        }
+    }
+
+    fn segment(probe: &mut Tumbling) -> Segment {
+        let (oa, ob) = (probe.observe(0.0), probe.observe(1.0));
+        let va = std::array::from_fn(|k| (CHANNELS[k].value)(&oa));
+        let vb = std::array::from_fn(|k| (CHANNELS[k].value)(&ob));
+        let d =
+            std::array::from_fn(|k| if CHANNELS[k].name.starts_with('-') { -probe.rate_deg } else { probe.rate_deg });
+        Segment { a: 0.0, b: 1.0, va, da: d, vb, db: d }
+    }
+
+    /// An angle that passes ±180° inside a step reached 180°: both the
+    /// channel and its negation get a point (t, 180°) at the wrap (closed
+    /// form: 170° + 20°·t wraps at t = 0.5), so |α|'s maximum is the 180°
+    /// the tumbling body reached, not the 170° of the wrapped ends. A step
+    /// that does not wrap keeps its two ends.
+    #[test]
+    fn a_wrapping_angle_reaches_180_inside_the_step() {
+        let mut p = Tumbling { start_deg: 170.0, rate_deg: 20.0 };
+        let seg = segment(&mut p);
+        for k in [ch::TARGET_EULER, ch::TARGET_EULER + 1] {
+            let pw = piecewise(&seg, k, f64::NEG_INFINITY, None, &mut p);
+            assert_eq!(pw.n, 3, "{}", CHANNELS[k].name);
+            assert_eq!(pw.v[1], 180.0);
+            assert!((pw.t[1] - 0.5).abs() < 1e-8, "{} wraps at {}", CHANNELS[k].name, pw.t[1]);
+        }
+        let mut p = Tumbling { start_deg: 10.0, rate_deg: 20.0 };
+        let seg = segment(&mut p);
+        let pw = piecewise(&seg, ch::TARGET_EULER, f64::NEG_INFINITY, None, &mut p);
+        assert_eq!(pw.n, 2);
+        // 30° through radians and back: within rounding.
+        assert!((pw.v[0] - 10.0).abs() < 1e-12 && (pw.v[1] - 30.0).abs() < 1e-12, "{:?}", pw.v);
     }
 
     #[test]

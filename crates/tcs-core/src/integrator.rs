@@ -30,64 +30,20 @@
 //!   (Table 3's reorbit at 0.5 N: 22 554 steps → 13 216; with the
 //!   attitude hold 103 839 → 13 168). Dense output: Steinebach's
 //!   4th-order interpolant.
-//!   Default rtol = atol = 1e-8, the node's states weighted 0.01 in the
+//!   Default rtol = atol = 5e-8, the node's states weighted 0.01 in the
 //!   error norm while every cable is taut (`Tolerance::node_error_weight`).
-//!   The default is held to the **accuracy contract**
-//!   (`tcs_campaign::studies::accuracy`, README "Speed"): every metric within
-//!   max(1e-4 relative, a decision-scale floor per kind: 1e-3°, 1e-4 N,
-//!   1e-4 m, 1e-3 s, ...) of DOPRI5 at 1000× tighter tolerance, a metric
-//!   that an ensemble of tight runs with 1e-9 relative initial-state
-//!   perturbations spreads wider than that (ill-conditioned) within the
-//!   ensemble's range, and the nightly campaign's verdicts unchanged but
-//!   for runs the ensemble shows to be ill-conditioned. At 1e-8
-//!   (`tcs bench --method rodas5p`): every well-conditioned metric of
-//!   S1–S4 within a third of its tolerance (S1 0.31, its tether slack
-//!   time); nightly (`--verdicts campaigns/nightly.json`): 5 of 450
-//!   verdicts differ from the tight run, all ill-conditioned. 2e-8 keeps
-//!   it too (worst 0.29), 3e-8 breaks it on S1 (1.61 on that slack time)
-//!   and 5e-8 on S3 (2.42 on its summed bridle slack time): the default
-//!   keeps a factor 3 from the first failure. Before the orbit drift the
-//!   limit was 5e-9 (7e-9 broke S3 at 1.03 on the same slack time; with
-//!   the drift S3 is at 0.05 at 5e-9): the left-out drift of the thrust
-//!   direction was an error no tolerance bought back cheaply. 5e-9 in
-//!   turn had needed the cables' hysteresis (`model::TENSION_BAND_M`):
-//!   switched at exactly h = 0, two of the 300 runs of the shipped
-//!   dispersion campaign (indices 2 and 67) ended at 5e-9 in cable
-//!   chatter, over 1 000 000 slack/taut switches by ~1000 s, a bridle
-//!   held at its natural length that the driver stepped switch by switch
-//!   (run 2 at 3e-9: 189 282 switches in 218 006 steps; with the
-//!   hysteresis, at 5e-9: 984 in 25 083). Steps at the defaults so far
-//!   (S1, S4): 3e-9 6 018 and 28 947; 5e-9 5 218 and 22 554; 1e-8 with
-//!   the drift 4 338 and 11 470. What did not pay: weighting the relative
-//!   velocity or the node's states 0.1 in every phase (12–17% fewer
-//!   steps, but S3 then at 0.83 of its tolerance at 5e-9 and failing at
-//!   4e-9); the node weighted 0.001 instead of 0.01 (9% fewer steps on
-//!   S1 at 3e-9: the relative velocity then binds the step); Hairer's
-//!   rodas step-size controller (Gustafsson's predictive step, growth
-//!   ≤ 6, none after a rejection) instead of the PI one, measured at
-//!   1e-8 (commit a2f8776 plus the controller): 5–7% fewer steps (S1
-//!   4 338 → 4 082, S3 6 365 → 5 894, S4 11 470 → 10 827, `quick`
-//!   450 223 → 418 568), the contract kept (S1 0.27, nightly 5 of 450
-//!   ill-conditioned) but broken at 2e-8 (S1 2.10 on its tether slack
-//!   time, where PI holds at 0.29), and about what the PI controller
-//!   gives at rtol 1.35e-8 (S1 4 031, S3 5 902, S4 10 787 steps): fewer
-//!   steps bought with accuracy, not a cheaper step.
-//!
-//!   What sets the step at 1e-8 is the method's own truncation error,
-//!   not the Jacobian, not one component. With the structured Jacobian
-//!   replaced by a dense central-difference one of all 33 columns and a
-//!   dense LU (a throwaway build of commit 787d52d): S1 4 338 → 4 338
-//!   steps (127 → 131 rejected), S2 3 922 → 3 923, S3 6 365 → 6 350, so the
-//!   analytic J misses nothing that costs steps. The error norm's largest
-//!   term (a debug count, not shipped) was the relative velocity ḋ_y in
-//!   2 246 of S1's 4 465 attempts and the node's velocity ṗ in 1 541; in
-//!   S3 ṗ in 5 532 of 6 936; in S2 the target's quaternion q2 in 2 531.
-//!   Weighting ḋ 0.1 in the norm (and ṗ with it) moves the bound to the
-//!   next component: S1 4 100, S2 3 638, S3 5 895 steps (−5 to −7%). And
-//!   the step count follows the order-5 law, tol^(−1/5): at 5e-8, past
-//!   the contract, S1 still takes 3 026 steps (34 runs per core-second
-//!   on the day's machine), 2.6 times the ~1 150 that 100 runs per
-//!   core-second would allow at the day's 8.7 µs a step at 1e-8.
+//!   The default is the loosest tolerance that keeps the **accuracy
+//!   contract** (`tcs_campaign::studies::accuracy`, README "Speed"): the
+//!   physical extremes within 1e-4 relative (or a unit floor) of DOPRI5 at
+//!   1000× tighter tolerance, the deciding margins and risk times within
+//!   1e-3, the slack episodes' durations and counts within 1e-2, the
+//!   campaign's verdicts and risk probabilities those of the tight
+//!   campaign but for runs a perturbation ensemble shows ill-conditioned.
+//!   What binds it is the extremes: at 1e-7 S1's bridle tension maximum
+//!   and S2's ψ2 maximum leave their 1e-4. The step count follows the
+//!   order-5 law, tol^(−1/5), and what sets a step is the method's own
+//!   truncation error, not the Jacobian and not one component (the
+//!   measurements: `docs/performance.md`).
 //! - **DOPRI5** (`tolerance.method = "dopri5"`; Dormand & Prince 1980;
 //!   Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.5) with FSAL,
 //!   Shampine's 4th-order continuous extension (Hairer's `contd5`),
@@ -102,39 +58,9 @@
 //!   default tolerance it misses the 1e-4 self-consistency on S1's steady
 //!   tension and on the ψ2 maxima of S2 and S4, so it is an option.
 //!
-//! What was measured on the way: ROS34PW2 with only the node's 6×6 block
-//! in J (commit 492995f, `tcs bench --method ros34pw2 --quick`, rtol 1e-8)
-//! took 232 462 steps for S1, DOPRI5-like; the node's full rows (its
-//! coupling to d, ḋ, the attitudes and rates) cut that several-fold, and left
-//! RODAS5P, which as a non-W method loses its order to an inexact J, at
-//! DOPRI5's count; only the whole Jacobian let both take the steps the
-//! physics sets. An IMEX additive Runge–Kutta method (ARK5(4)8L\[2\]SA with
-//! the whole J as its implicit part; commit c7ebf60, `tcs bench --method
-//! ark548l2sa,rodas5p --scenario s1 --rtol 1e-9 --quick`) was dropped: its
-//! ESDIRK part has stage order 2, and the node's local error (order
-//! reduction) held it at 32 837 steps with 11 789 rejected, against
-//! RODAS5P's 25 535 and 74 in the same run. The node's weight in the error
-//! norm (0.1) then halved RODAS5P's steps at unchanged accuracy
-//! (`Tolerance::node_error_weight`).
-//!
-//! The last factor of 2.8 (S1 from 10 451 steps and 0.075 s to 6 018 and
-//! 0.027 s) came from three places. (1) The steady means were trapezoidal
-//! sums over the steps, an O(h²) error that no tolerance controls and that
-//! bound the tolerance (S1's steady tension 2.6e-5 relative off at the old
-//! default, S3's 1.0e-4 with the node weight at 0.01); on the dense output
-//! by Gauss–Legendre they are exact to the interpolant
-//! (`sim::SteadyMeans`). (2) The node's
-//! ṗ then bound most steps even at weight 0.1 (S1: 9 547 of 10 451 steps had
-//! it as the largest error component); weighting it only while all cables
-//! are taut — the node in free flight on a slack side weighs 1 — let the
-//! weight drop to 0.01 without moving the slack times (weight 0 in every
-//! phase had put them 9 and 17 ms off). (3) Per step: one Jacobian per
-//! accepted step (a retry after a rejection reuses it), the q-columns of J
-//! as 3×3 blocks times Ξ(q) (`frames::rotation_of_quat_change`), zeroing by
-//! slice (nalgebra's element iterator took half of the Jacobian's time),
-//! and a column-oriented LU solve that multiplies by the reciprocal
-//! diagonal (the back substitution's chain of divisions was the solve's
-//! main cost).
+//! What else was tried (an IMEX method, W-methods with partial
+//! Jacobians, other controllers and error weights) and what each measured:
+//! `docs/performance.md`.
 //!
 //! Entries of J that cancel by symmetry in the right-hand side but not in
 //! J's own sums are flushed (see `Model::jacobian`): they would otherwise
@@ -1059,38 +985,84 @@ pub fn brent_root(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, fa: f64, fb: f6
     }
 }
 
-/// Golden-section search for the maximum of a unimodal f on [a, b];
-/// returns (t, f(t)) within `tol` in t.
-pub fn golden_max(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, tol: f64) -> (f64, f64) {
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut a, mut b) = (a, b);
-    let mut x1 = b - g * (b - a);
-    let mut x2 = a + g * (b - a);
-    let mut f1 = f(x1);
-    let mut f2 = f(x2);
+/// The maximum of a unimodal f on [a, b] by Brent's method for
+/// minimisation (golden-section steps where the parabola through the last
+/// three points is not trusted, parabolic ones where it is); returns
+/// (t, f(t)) with t within about max(`tol`, √ε·(b − a)) of the maximiser
+/// (a smooth peak is flat to rounding over √ε of its scale: no finer t
+/// means anything).
+///
+/// Written here rather than taken from a crate: the event walk needs it on
+/// a closure over the step's dense output, with the caller's tolerance and
+/// no allocation, and it is forty lines. On a smooth peak it takes about
+/// 8–12 evaluations (golden section alone needs 45 for the same
+/// 1e-9·(b − a) bracket; near a smooth peak the parabolic steps converge
+/// superlinearly).
+pub fn brent_max(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, tol: f64) -> (f64, f64) {
+    const C: f64 = 0.381_966_011_250_105_1; // (3 − √5)/2
+    let (mut a, mut b) = (a.min(b), a.max(b));
+    let mut x = a + C * (b - a);
+    let (mut w, mut v) = (x, x);
+    // Minimise g = −f.
+    let mut fx = -f(x);
+    let (mut fw, mut fv) = (fx, fx);
+    let (mut d, mut e) = (0.0_f64, 0.0_f64);
+    let tol = tol.max(f64::EPSILON.sqrt() * (b - a));
     for _ in 0..200 {
-        if (b - a).abs() <= tol {
+        let xm = 0.5 * (a + b);
+        let tol1 = 0.5 * tol + 2.0 * f64::EPSILON * x.abs();
+        let tol2 = 2.0 * tol1;
+        if (x - xm).abs() <= tol2 - 0.5 * (b - a) {
             break;
         }
-        if f1 >= f2 {
-            b = x2;
-            x2 = x1;
-            f2 = f1;
-            x1 = b - g * (b - a);
-            f1 = f(x1);
+        let mut golden = true;
+        if e.abs() > tol1 {
+            let r = (x - w) * (fx - fv);
+            let mut q = (x - v) * (fx - fw);
+            let mut p = (x - v) * q - (x - w) * r;
+            q = 2.0 * (q - r);
+            if q > 0.0 {
+                p = -p;
+            }
+            q = q.abs();
+            let e_old = e;
+            e = d;
+            if p.abs() < (0.5 * q * e_old).abs() && p > q * (a - x) && p < q * (b - x) {
+                d = p / q;
+                let u = x + d;
+                if u - a < tol2 || b - u < tol2 {
+                    d = tol1.copysign(xm - x);
+                }
+                golden = false;
+            }
+        }
+        if golden {
+            e = if x >= xm { a - x } else { b - x };
+            d = C * e;
+        }
+        let u = if d.abs() >= tol1 { x + d } else { x + tol1.copysign(d) };
+        let fu = -f(u);
+        if fu <= fx {
+            if u >= x {
+                a = x;
+            } else {
+                b = x;
+            }
+            (v, fv, w, fw, x, fx) = (w, fw, x, fx, u, fu);
         } else {
-            a = x1;
-            x1 = x2;
-            f1 = f2;
-            x2 = a + g * (b - a);
-            f2 = f(x2);
+            if u < x {
+                a = u;
+            } else {
+                b = u;
+            }
+            if fu <= fw || w == x {
+                (v, fv, w, fw) = (w, fw, u, fu);
+            } else if fu <= fv || v == x || v == w {
+                (v, fv) = (u, fu);
+            }
         }
     }
-    if f1 >= f2 {
-        (x1, f1)
-    } else {
-        (x2, f2)
-    }
+    (x, -fx)
 }
 
 #[cfg(test)]
@@ -1410,10 +1382,38 @@ mod tests {
         assert!(g(t) >= 0.0, "must return the b side");
     }
 
+    /// Brent's maximiser finds a parabola's peak, and an asymmetric one's
+    /// (closed forms: 0.3 and 2; sin on [0, 3] at π/2), in far fewer
+    /// evaluations than golden section's 45 for the same bracket, and stays
+    /// inside [a, b] on a monotone function (the maximum at an end).
     #[test]
-    fn golden_max_finds_peak() {
-        let (t, v) = golden_max(|t: f64| -(t - 0.3).powi(2) + 2.0, 0.0, 1.0, 1e-10);
+    fn brent_max_finds_peaks() {
+        let mut n = 0;
+        let (t, v) = brent_max(
+            |t: f64| {
+                n += 1;
+                -(t - 0.3).powi(2) + 2.0
+            },
+            0.0,
+            1.0,
+            1e-10,
+        );
         // f is flat to rounding within 1e-8 of the peak: t is good to ~1e-8.
-        assert!((t - 0.3).abs() < 1e-7 && (v - 2.0).abs() < 1e-14);
+        assert!((t - 0.3).abs() < 1e-7 && (v - 2.0).abs() < 1e-14, "{t} {v}");
+        assert!(n <= 12, "{n} evaluations");
+        let mut n = 0;
+        let (t, v) = brent_max(
+            |t: f64| {
+                n += 1;
+                t.sin()
+            },
+            0.0,
+            3.0,
+            3e-9,
+        );
+        assert!((t - std::f64::consts::FRAC_PI_2).abs() < 1e-7 && (v - 1.0).abs() < 1e-14, "{t} {v}");
+        assert!(n <= 15, "{n} evaluations");
+        let (t, _) = brent_max(|t: f64| t, 2.0, 5.0, 1e-9);
+        assert!(t > 5.0 - 1e-6 && t <= 5.0, "{t}");
     }
 }
