@@ -282,27 +282,7 @@ pub fn run(o: &BenchOptions) -> anyhow::Result<i32> {
             });
             if !o.json {
                 errln!();
-                outln!(
-                    "verdicts of {}: {} runs, {} differ from the tight run ({} ill-conditioned, {} violations), {} not compared",
-                    path.display(),
-                    rep.runs,
-                    rep.differences.len(),
-                    rep.differences.len() - rep.violations(),
-                    rep.violations(),
-                    rep.not_compared.len()
-                );
-                for d in &rep.differences {
-                    outln!(
-                        "  run {}: [{}] vs tight [{}]{}",
-                        d.index,
-                        d.run.join(", "),
-                        d.tight.join(", "),
-                        if d.ill_conditioned { " (ill-conditioned)" } else { " VIOLATION" }
-                    );
-                    for e in &d.evidence {
-                        outln!("    {e}");
-                    }
-                }
+                print_verdicts(path, &rep)?;
             }
             Some(rep)
         }
@@ -319,17 +299,90 @@ pub fn run(o: &BenchOptions) -> anyhow::Result<i32> {
         .filter(|r| r.accuracy.as_ref().is_some_and(|a| !a.ok))
         .map(|r| format!("{} {}", r.scenario, r.method))
         .collect();
-    let verdict_violations = report.verdicts.as_ref().map_or(0, |v| v.violations());
-    if !failed.is_empty() || verdict_violations > 0 {
+    let campaign_failed = report.verdicts.as_ref().is_some_and(|v| !v.ok());
+    if !failed.is_empty() || campaign_failed {
         if !failed.is_empty() {
             errln!("error: accuracy contract FAILED for {}: {}", failed.len(), failed.join(", "));
         }
-        if verdict_violations > 0 {
-            errln!("error: {verdict_violations} verdicts differ from the tight run's and are not ill-conditioned");
+        if let Some(v) = report.verdicts.as_ref().filter(|v| !v.ok()) {
+            errln!(
+                "error: the campaign part of the contract FAILED: {} verdict and {} margin violations ({} allowed), \
+                 {} risk probabilities off the tight campaign's",
+                v.violations(),
+                v.margin_violations(),
+                v.allowed_violations(),
+                v.probability_failures().count()
+            );
         }
         return Ok(exit::FAILED_RUNS);
     }
     Ok(exit::OK)
+}
+
+/// The campaign part of the contract, as the terminal shows it.
+fn print_verdicts(path: &Path, rep: &accuracy::VerdictReport) -> anyhow::Result<()> {
+    outln!(
+        "verdicts of {}: {} runs, {} differ from the tight run ({} ill-conditioned, {} violations), {} not compared",
+        path.display(),
+        rep.runs,
+        rep.differences.len(),
+        rep.differences.len() - rep.violations(),
+        rep.violations(),
+        rep.not_compared.len()
+    );
+    for d in &rep.differences {
+        outln!(
+            "  run {}: [{}] vs tight [{}]{}",
+            d.index,
+            d.run.join(", "),
+            d.tight.join(", "),
+            if d.ill_conditioned { " (ill-conditioned)" } else { " VIOLATION" }
+        );
+        for e in &d.evidence {
+            outln!("    {e}");
+        }
+    }
+    outln!(
+        "decisions: {} counted risks' margins or first times off by more than 1e-3 relative ({} ill-conditioned, {} violations)",
+        rep.margin_differences.len(),
+        rep.margin_differences.len() - rep.margin_violations(),
+        rep.margin_violations()
+    );
+    for d in rep.margin_differences.iter().filter(|d| !d.ill_conditioned) {
+        let what = if d.quantity == "margin" { "margin" } else { "first time" };
+        outln!(
+            "  run {}: {} {what} {:.6} vs tight {:.6} (tol {:.1e}) VIOLATION",
+            d.index,
+            d.risk,
+            d.run,
+            d.tight,
+            d.tol
+        );
+    }
+    let worst = rep.probabilities.iter().max_by(|a, b| a.score.total_cmp(&b.score));
+    if let Some(w) = worst {
+        outln!(
+            "risk probabilities: worst {} at {} N{}: {}/{} vs tight {}/{} ({} ill-conditioned flips), {:.3} half-widths (at most {}){}",
+            w.risk,
+            tcs_core::Num(w.thrust_n),
+            if w.variant > 0 { format!(" (variant {})", w.variant) } else { String::new() },
+            w.count,
+            w.runs,
+            w.tight_count,
+            w.runs,
+            w.ill_conditioned_flips,
+            w.score,
+            accuracy::PROBABILITY_HALF_WIDTHS,
+            if w.ok { "" } else { " FAILED" }
+        );
+    }
+    outln!(
+        "violations: {} of {} allowed (1 per 1 000 runs){}",
+        rep.violations() + rep.margin_violations(),
+        rep.allowed_violations(),
+        if rep.ok() { "" } else { " FAILED" }
+    );
+    Ok(())
 }
 
 /// Sets the base scenario's rtol and atol of a loaded campaign (`--rtol`

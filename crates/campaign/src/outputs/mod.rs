@@ -1,5 +1,5 @@
 //! What a campaign's journal becomes: risk maps, summaries, regression
-//! tests, flat tables and time series.
+//! tests, flat tables, time series and the accuracy contract's tolerances.
 
 pub mod parquet_out;
 pub mod regress;
@@ -7,3 +7,4 @@ pub mod report;
 pub mod series;
 pub mod stats;
 pub mod table;
+pub mod tolerance;

@@ -362,6 +362,21 @@ pub fn execute_observed(
     execute_spec_observed(sampler, &spec, stop, sample_every_s, observer)
 }
 
+/// [`execute`] with every component of the run's initial state perturbed
+/// by `p` (the accuracy contract's conditioning ensembles, applied to a
+/// campaign: `tcs regress --calibrate`).
+pub fn execute_perturbed(
+    sampler: &Sampler,
+    index: u64,
+    stop_at_first_risk: bool,
+    p: tcs_core::sim::Perturbation,
+) -> RunRecord {
+    let spec = sampler.run(index);
+    let stop = stop_at_first_risk.then_some(sampler.counted());
+    let opts = RunOptions { stop_at_first_of: stop, perturb_initial_state: Some(p), ..RunOptions::default() };
+    execute_with(sampler, &spec, opts, &mut NoObserver).record
+}
+
 /// [`execute_spec`] with an observer (see [`execute_observed`]).
 pub fn execute_spec_observed(
     sampler: &Sampler,
@@ -370,6 +385,13 @@ pub fn execute_spec_observed(
     sample_every_s: Option<f64>,
     observer: &mut impl Observer,
 ) -> Executed {
+    // A classify-only campaign stops at its first counted risk: stopping at
+    // an uncounted one (an early slack) would hide the counted ones.
+    let opts = RunOptions { stop_at_first_of, sample_every_s, ..RunOptions::default() };
+    execute_with(sampler, spec, opts, observer)
+}
+
+fn execute_with(sampler: &Sampler, spec: &RunSpec, opts: RunOptions, observer: &mut impl Observer) -> Executed {
     let mut rec = RunRecord::planned(spec);
     rec.campaign_hash = sampler.campaign_hash().to_string();
     rec.variant = sampler.variant_name(spec.variant);
@@ -381,9 +403,6 @@ pub fn execute_spec_observed(
             return Executed { record: rec, scenario: None, metrics: None };
         }
     };
-    // A classify-only campaign stops at its first counted risk: stopping at
-    // an uncounted one (an early slack) would hide the counted ones.
-    let opts = RunOptions { stop_at_first_of, sample_every_s, ..RunOptions::default() };
     // A panic inside one run (a bug reached by some hostile value) is that
     // run's failure, not the campaign's end.
     let result = match tcs_io::guard::catch_panic(|| simulate(&scenario, &opts, observer)) {

@@ -1,17 +1,27 @@
-//! The accuracy contract: what "accurate enough" means for a run, in the
-//! terms an analyst decides by, checked by `tcs bench`, by the convergence
-//! tests and, for verdicts, over a whole campaign (`tcs bench --verdicts`).
+//! The accuracy contract: what "accurate enough" means for a run and for a
+//! campaign, in the terms an analyst decides by, checked by `tcs bench`, by
+//! the convergence tests and, for verdicts, over a whole campaign
+//! (`tcs bench --verdicts`).
 //!
 //! # The contract
 //! A run at the default tolerance is compared with a **tight run** of the
 //! same scenario (DOPRI5, an independent explicit method, at 1000× tighter
-//! rtol and atol; `tight`). Every metric of `metrics.json` (the solver's
+//! rtol and atol; [`tight`]). Every metric of `metrics.json` (the solver's
 //! work counts aside) must lie within
 //!
-//! > tol = max(1e-4 · |tight value|, floor of its kind)
+//! > tol = max(rel · |tight value|, floor of its kind)
 //!
-//! of the tight value, where the floor is the decision scale of the kind
-//! of quantity, read off the unit in the metric's name:
+//! of the tight value. The relative part `rel` is the class of what the
+//! metric is for ([`Class`]):
+//!
+//! | class | metrics | rel |
+//! |---|---|---|
+//! | physical extremes | the tensions, distances, angles and final state a designer reads (`tether_tension_max_n`, `distance_min_m`, `psi1_max_deg`, a slack's depth and re-tautening jump, …) | 1e-4 |
+//! | decisions | each risk's deciding margin not already an extreme (the slack severities) and the risks' first times | 1e-3 |
+//! | operations | the slack episodes' summed and longest durations, their first time and their counts | 1e-2 |
+//!
+//! and the floor is the decision scale of the kind of quantity, read off
+//! the unit in the metric's name:
 //!
 //! | kind | names | floor |
 //! |---|---|---|
@@ -23,8 +33,8 @@
 //! | ratio | slack `severity` (to its thresholds, whose scale is 1), `e` | 1e-4, 1e-6 |
 //! | count | `episodes` | exact (0.5) |
 //!
-//! and every discrete result (end reason, whether a value exists, e.g. a
-//! first slack time, graveyard reached) must be the tight run's.
+//! Every discrete result (end reason, whether a value exists, e.g. a first
+//! slack time, graveyard reached) must be the tight run's.
 //!
 //! **Ill-conditioned metrics.** Some metrics are not decided by the
 //! integrator at all: the tug-attitude maximum of a longitudinal bounce is
@@ -37,15 +47,31 @@
 //! of the initial state does — and it must then lie within the ensemble's
 //! range widened by its tol. `tcs bench` lists them.
 //!
-//! **Verdicts.** Over a campaign (the nightly one), each run's set of risks
-//! at the default tolerance must be the tight run's, apart from runs whose
-//! own ensemble shows the verdict itself to be ill-conditioned: for every
-//! risk on which they differ, the members disagree on it, or its first
-//! time or its deciding margin spreads over more
-//! than its tol ([`risk_ill_conditioned`], [`verdict_check`]). Measured:
-//! in the nightly campaign the runs whose verdicts move are chaotic ones —
-//! run 199's collision comes at 1127–1151 s across 8 members, and
-//! rtol 1e-9 and 2e-9 find it where 3e-9, 5e-9 and 1e-8 pass at 23–32 m.
+//! **A campaign** ([`verdict_check`]): every run at the campaign's own
+//! tolerance and tight.
+//! - *Verdicts*: a run whose set of risks differs from the tight run's is
+//!   allowed when its own ensemble shows the verdict ill-conditioned (for
+//!   every risk on which they differ, the members disagree on it, or its
+//!   first time or its deciding margin spreads over more than its tol:
+//!   [`risk_ill_conditioned`]); the others, *violations*, are at most 1 per
+//!   1 000 runs ([`MAX_VIOLATIONS_PER_RUN`]).
+//! - *Decisions*: each counted risk's deciding margin where the risk did
+//!   not occur (how close the run came), and its first time where it did
+//!   (when), within max(1e-3 relative, its unit floor) of the tight run's,
+//!   or else ill-conditioned in the run's ensemble (a wider spread); the
+//!   others are violations too. A margin far past its threshold (a
+//!   tumbling tug's attitude, a slack's severity of 300) decides nothing
+//!   the verdict does not, and is chaotic: it is not compared.
+//! - *Probabilities*: every risk's probability at every thrust level (and
+//!   variant) within 0.1 of its Wilson 95% half-width of the tight
+//!   campaign's, once the runs whose flip is ill-conditioned are set aside
+//!   (they flip between members of one tight ensemble too: a rare risk's
+//!   half-width at 150 runs is 2–3 runs' worth, and one chaotic collision
+//!   would use it all).
+//!
+//! Measured: in the nightly campaign the runs whose verdicts move are
+//! chaotic ones — run 199's collision comes at 1127–1151 s across 8
+//! members.
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -54,80 +80,18 @@ use tcs_core::params::Method;
 use tcs_core::sim::Perturbation;
 use tcs_core::{simulate, Metrics, NoObserver, RiskSet, RunError, RunOptions, Scenario};
 
-/// Relative part of every metric's tolerance.
-pub const REL_TOL: f64 = 1e-4;
+pub use crate::outputs::tolerance::{margin_tol, Class, Kind, DECISION_REL_TOL, OPERATIONAL_REL_TOL, REL_TOL};
+
+/// Verdict and margin violations allowed per run of a campaign (1 per 1 000).
+pub const MAX_VIOLATIONS_PER_RUN: f64 = 1e-3;
+/// A risk probability may differ from the tight campaign's by this
+/// fraction of its Wilson 95% half-width.
+pub const PROBABILITY_HALF_WIDTHS: f64 = 0.1;
+
 /// Relative size of the initial-state perturbations of the ensemble.
 pub const PERTURBATION_REL: f64 = 1e-9;
 /// The tight run's tolerance: this many times tighter than the run's.
 pub const TIGHTER: f64 = 1000.0;
-
-/// The kind of a metric, from the unit in its name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Kind {
-    Angle,
-    Tension,
-    Distance,
-    Time,
-    Mass,
-    Ratio,
-    Count,
-    /// Dimensionless orbit quantities (eccentricity).
-    Dimensionless,
-}
-
-impl Kind {
-    /// The decision-scale floor of the tolerance (SI, degrees for angles).
-    pub fn floor(self) -> f64 {
-        match self {
-            Kind::Angle => 1e-3,
-            Kind::Tension => 1e-4,
-            Kind::Distance => 1e-4,
-            Kind::Time => 1e-3,
-            Kind::Mass => 1e-6,
-            Kind::Ratio => 1e-4,
-            Kind::Count => 0.5,
-            Kind::Dimensionless => 1e-6,
-        }
-    }
-
-    /// The contract's tolerance for a value of this kind whose tight value
-    /// is `reference`: max(1e-4·|reference|, the floor).
-    pub fn tol(self, reference: f64) -> f64 {
-        (REL_TOL * reference.abs()).max(self.floor())
-    }
-
-    /// The kind of the flattened metric `name` (e.g. `tether_slack.depth_max_m`,
-    /// `tug_euler_max_abs_deg[1]`, `risks.collision`), or `None` for one
-    /// outside the contract (the solver's counts).
-    pub fn of(name: &str) -> Option<Kind> {
-        if name.starts_with("solver.") {
-            return None;
-        }
-        if name.starts_with("risks.") {
-            return Some(Kind::Time);
-        }
-        let base = name.split('[').next().unwrap_or(name);
-        let leaf = base.rsplit('.').next().unwrap_or(base);
-        Some(if leaf.ends_with("_deg") {
-            Kind::Angle
-        } else if leaf.ends_with("_n") {
-            Kind::Tension
-        } else if leaf.ends_with("_m") {
-            Kind::Distance
-        } else if leaf.ends_with("_s") {
-            Kind::Time
-        } else if leaf.ends_with("_kg") {
-            Kind::Mass
-        } else if leaf == "severity" {
-            Kind::Ratio
-        } else if leaf == "episodes" {
-            Kind::Count
-        } else {
-            Kind::Dimensionless
-        })
-    }
-}
 
 /// One metric's value: a number, or something discrete (text, a flag,
 /// null).
@@ -163,10 +127,11 @@ fn values(m: &Metrics) -> Vec<(String, Kind, Val)> {
 pub struct MetricCheck {
     pub metric: String,
     pub kind: Kind,
+    pub class: Class,
     /// The run's value (numbers; `null` for a discrete metric).
     pub value: Option<f64>,
     pub tight: Option<f64>,
-    /// The tolerance, max(1e-4·|tight|, floor).
+    /// The tolerance, max(rel·|tight|, floor).
     pub tol: Option<f64>,
     /// (min, max) over the ensemble (numbers only; the tight run included).
     pub ensemble_range: Option<(f64, f64)>,
@@ -242,6 +207,7 @@ pub fn check(run: &Metrics, ensemble: &[Metrics]) -> ContractReport {
     let members: Vec<_> = ensemble.iter().map(values).collect();
     let mut checks = Vec::with_capacity(mine.len());
     for (i, (name, kind, v)) in mine.into_iter().enumerate() {
+        let class = Class::of(&name);
         // The names line up: the same struct serialised.
         let column: Vec<&Val> = members.iter().map(|m| &m[i].2).collect();
         let tight = column[0];
@@ -254,7 +220,7 @@ pub fn check(run: &Metrics, ensemble: &[Metrics]) -> ContractReport {
             .collect();
         let c = match (&v, tight, all_num) {
             (Val::Num(x), Val::Num(y), Some(nums)) if x.is_finite() => {
-                let tol = kind.tol(*y);
+                let tol = kind.tol(class, *y);
                 let (lo, hi) = range(nums);
                 let ill = hi - lo > tol;
                 let score = if ill { ((lo - tol - x).max(x - hi - tol).max(0.0)) / tol } else { (x - y).abs() / tol };
@@ -262,6 +228,7 @@ pub fn check(run: &Metrics, ensemble: &[Metrics]) -> ContractReport {
                 MetricCheck {
                     metric: name,
                     kind,
+                    class,
                     value: Some(*x),
                     tight: Some(*y),
                     tol: Some(tol),
@@ -285,7 +252,7 @@ pub fn check(run: &Metrics, ensemble: &[Metrics]) -> ContractReport {
                 let nums: Vec<f64> = column.iter().filter_map(|m| fin(m)).collect();
                 let others: Vec<&Val> = column.iter().copied().filter(|m| fin(m).is_none()).collect();
                 let scale = fin(tight).or(nums.first().copied()).unwrap_or(0.0);
-                let tol = kind.tol(scale);
+                let tol = kind.tol(class, scale);
                 let (lo, hi) = range(nums.iter().copied());
                 let ill = (!nums.is_empty() && !others.is_empty())
                     || others.iter().any(|m| !same(m, others[0]))
@@ -300,6 +267,7 @@ pub fn check(run: &Metrics, ensemble: &[Metrics]) -> ContractReport {
                 MetricCheck {
                     metric: name,
                     kind,
+                    class,
                     value: num(&v),
                     tight: num(tight),
                     tol: (!nums.is_empty()).then_some(tol),
@@ -361,7 +329,7 @@ fn deciding_kind(r: tcs_core::Risk) -> Kind {
 /// Is the verdict on risk `r` ill-conditioned in `ensemble` (tight runs
 /// with 1e-9 relative initial-state perturbations)? Yes when the members
 /// disagree on it, when its first time spreads over more than the
-/// contract's tolerance for it (max(1e-4 relative, 1e-3 s)) among the
+/// contract's tolerance for it (max(1e-3 relative, 1e-3 s)) among the
 /// members (the trajectory is chaotic there: e.g. a collision whose time
 /// moves by 20 s), or when its deciding margin spreads wider than its
 /// tolerance. The evidence, if so.
@@ -374,16 +342,55 @@ pub fn risk_ill_conditioned(ensemble: &[Metrics], r: tcs_core::Risk) -> Option<S
     let times: Vec<f64> = ensemble.iter().filter_map(|m| m.risks.get(r)).collect();
     let (lo, hi) = range(times.iter().copied());
     if let Some(&t0) = times.first() {
-        if hi - lo > Kind::Time.tol(t0) {
+        if hi - lo > Kind::Time.tol(Class::Decision, t0) {
             return Some(format!("{name}: its first time spreads {lo:.3}–{hi:.3} s over the ensemble"));
         }
     }
     let (lo, hi) = range(ensemble.iter().map(|m| m.deciding().of(r)));
-    let tol = deciding_kind(r).tol(ensemble[0].deciding().of(r));
+    let tol = deciding_kind(r).tol(Class::Decision, ensemble[0].deciding().of(r));
     (hi - lo > tol).then(|| format!("{name}: its deciding margin spreads {lo:.6}–{hi:.6} (tol {tol:.1e})"))
 }
 
-/// The verdict part of the contract over a campaign.
+/// One campaign run on which a counted risk's deciding margin (where the
+/// risk did not occur) or its first time (where it did) differs from the
+/// tight run's by more than its tol.
+#[derive(Debug, Clone, Serialize)]
+pub struct MarginDifference {
+    pub index: u64,
+    pub risk: String,
+    /// `margin` (the risk absent on both sides) or `first_time_s` (present
+    /// on both).
+    pub quantity: String,
+    pub run: f64,
+    pub tight: f64,
+    /// max(1e-3·|tight|, the unit floor).
+    pub tol: f64,
+    /// The margin spreads wider than its tol over the run's ensemble.
+    pub ill_conditioned: bool,
+    pub evidence: Option<String>,
+}
+
+/// One risk's probability at one thrust level (and variant) at the run's
+/// tolerance and tight.
+#[derive(Debug, Clone, Serialize)]
+pub struct ProbabilityCheck {
+    pub variant: usize,
+    pub thrust_n: f64,
+    pub risk: String,
+    pub runs: u64,
+    pub count: u64,
+    pub tight_count: u64,
+    /// Runs of this risk and level whose flip is ill-conditioned.
+    pub ill_conditioned_flips: u64,
+    /// The tight count's Wilson 95% half-width, as a probability.
+    pub half_width: f64,
+    /// (|count − tight count| − ill-conditioned flips)⁺ / runs, over the
+    /// half-width: ≤ [`PROBABILITY_HALF_WIDTHS`] passes.
+    pub score: f64,
+    pub ok: bool,
+}
+
+/// The campaign part of the contract.
 #[derive(Debug, Clone, Serialize)]
 pub struct VerdictReport {
     pub runs: u64,
@@ -391,12 +398,35 @@ pub struct VerdictReport {
     /// failure of both the run and its tight run), by index.
     pub not_compared: Vec<u64>,
     pub differences: Vec<VerdictDifference>,
+    pub margin_differences: Vec<MarginDifference>,
+    pub probabilities: Vec<ProbabilityCheck>,
     pub ensemble_members: usize,
 }
 
 impl VerdictReport {
+    /// Verdict differences that are not ill-conditioned.
     pub fn violations(&self) -> usize {
         self.differences.iter().filter(|d| !d.ill_conditioned).count()
+    }
+
+    /// Deciding-margin differences that are not ill-conditioned.
+    pub fn margin_violations(&self) -> usize {
+        self.margin_differences.iter().filter(|d| !d.ill_conditioned).count()
+    }
+
+    /// The violations the contract allows: 1 per 1 000 runs.
+    pub fn allowed_violations(&self) -> usize {
+        (self.runs as f64 * MAX_VIOLATIONS_PER_RUN).floor() as usize
+    }
+
+    /// Probabilities off by more than [`PROBABILITY_HALF_WIDTHS`] of their half-width.
+    pub fn probability_failures(&self) -> impl Iterator<Item = &ProbabilityCheck> {
+        self.probabilities.iter().filter(|p| !p.ok)
+    }
+
+    pub fn ok(&self) -> bool {
+        self.violations() + self.margin_violations() <= self.allowed_violations()
+            && self.probability_failures().next().is_none()
     }
 }
 
@@ -410,86 +440,266 @@ fn verdict(m: &Metrics) -> Vec<String> {
 pub const MAX_VERDICT_RUNS: u64 = 100_000;
 
 /// What one run of the verdict check gave.
-enum Outcome {
-    Same,
-    /// Not comparable: an invalid sample (the campaign refuses it too), or
-    /// a numerical failure in both the run and its tight run.
-    Skipped,
-    Differs(VerdictDifference),
+struct Outcome {
+    /// (variant, thrust index, risks at the run's tolerance, tight risks,
+    /// risks whose flip is ill-conditioned) as bit sets; `None`: not
+    /// comparable (an invalid sample, which the campaign refuses too, or a
+    /// numerical failure in both the run and its tight run).
+    sets: Option<(usize, usize, u8, u8, u8)>,
+    difference: Option<VerdictDifference>,
+    margins: Vec<MarginDifference>,
 }
 
-/// Runs every run of `c` at its own tolerance and tight, and for each run
-/// whose risk set differs, an ensemble of `members` tight runs. A run that
-/// stops at its first risk (`stop_at_first_risk`) is compared on the risks
-/// found up to there. A run that fails numerically on one side only, or
-/// whose ensemble fails, is a violation (its verdict is `numerical_failure`
-/// on that side). Only the differences are kept in memory.
-pub fn verdict_check(c: &crate::Campaign, members: usize, on_run: &(dyn Fn(u64) + Sync)) -> VerdictReport {
-    let sampler = crate::design::sampling::Sampler::new(c);
-    let stop: Option<RiskSet> = c.file.stop_at_first_risk.then_some(sampler.counted());
-    let opts = RunOptions { stop_at_first_of: stop, ..RunOptions::default() };
+fn bits(m: &Metrics) -> u8 {
+    tcs_core::Risk::ALL.into_iter().filter(|&r| m.risks.get(r).is_some()).fold(0, |b, r| b | 1 << r.index())
+}
+
+/// What decides a counted risk: where it did not occur, how close its
+/// margin came; where it occurred, when (its first time). A margin far past
+/// its threshold decides nothing more.
+fn decision_quantity(r: tcs_core::Risk, x: &Metrics) -> f64 {
+    match x.risks.get(r) {
+        Some(t) => t,
+        None => x.deciding().of(r),
+    }
+}
+
+/// The tolerance of [`decision_quantity`] (decision class, 1e-3).
+fn decision_tol(r: tcs_core::Risk, occurred: bool, reference: f64) -> f64 {
+    if occurred {
+        Kind::Time.tol(Class::Decision, reference)
+    } else {
+        deciding_kind(r).tol(Class::Decision, reference)
+    }
+}
+
+/// The counted risks with the same verdict in the run and its tight run
+/// whose deciding quantity differs by more than its tolerance (a NaN
+/// difference counts), each with whether it occurred.
+fn decisions_off(counted: RiskSet, m: &Metrics, t: &Metrics) -> Vec<(tcs_core::Risk, bool)> {
+    tcs_core::Risk::ALL
+        .into_iter()
+        .filter(|&r| counted.contains(r) && m.risks.get(r).is_some() == t.risks.get(r).is_some())
+        .map(|r| (r, t.risks.get(r).is_some()))
+        .filter(|&(r, occurred)| {
+            let (a, b) = (decision_quantity(r, m), decision_quantity(r, t));
+            let within = (a - b).abs().partial_cmp(&decision_tol(r, occurred, b)).is_some_and(|o| o.is_le());
+            (a.is_finite() || b.is_finite()) && !within
+        })
+        .collect()
+}
+
+/// The decision differences of run `i`, each judged ill-conditioned or not
+/// by the tight run's ensemble.
+fn margin_differences(
+    i: u64,
+    off: &[(tcs_core::Risk, bool)],
+    m: &Metrics,
+    t: &Metrics,
+    ens: &Result<Vec<Metrics>, RunError>,
+) -> Vec<MarginDifference> {
+    let mut margins = Vec::new();
+    for &(r, occurred) in off {
+        let (a, b) = (decision_quantity(r, m), decision_quantity(r, t));
+        let tol = decision_tol(r, occurred, b);
+        let what = if occurred { "first time" } else { "deciding margin" };
+        let evidence = match ens {
+            Err(e) => Some(format!("an ensemble member failed numerically: {e}")),
+            Ok(e) => {
+                let (lo, hi) = range(e.iter().map(|x| decision_quantity(r, x)));
+                let present = e.iter().filter(|x| x.risks.get(r).is_some()).count();
+                if present != 0 && present != e.len() {
+                    Some(format!("{}: {present} of {} ensemble members have it", r.name(), e.len()))
+                } else {
+                    (hi - lo > tol).then(|| format!("{}: its {what} spreads {lo:.6}–{hi:.6}", r.name()))
+                }
+            }
+        };
+        let ill = ens.is_ok() && evidence.is_some();
+        margins.push(MarginDifference {
+            index: i,
+            risk: r.name().into(),
+            quantity: if occurred { "first_time_s" } else { "margin" }.into(),
+            run: a,
+            tight: b,
+            tol,
+            ill_conditioned: ill,
+            evidence,
+        });
+    }
+    margins
+}
+
+/// Compares one run with its tight run (and, where they differ, with the
+/// tight run's ensemble).
+fn compare(sampler: &crate::design::sampling::Sampler<'_>, i: u64, opts: &RunOptions, members: usize) -> Outcome {
+    let none = Outcome { sets: None, difference: None, margins: Vec::new() };
     let failed = || vec!["numerical_failure".to_string()];
-    let compare = |i: u64| -> Outcome {
-        let spec = sampler.run(i);
-        let Ok(s) = sampler.scenario(&spec) else { return Outcome::Skipped };
-        let m = simulate(&s, &opts, &mut NoObserver);
-        let t = simulate(&tight(&s), &opts, &mut NoObserver);
-        let (m, t) = match (m, t) {
-            (Ok(m), Ok(t)) => (m, t),
-            (Err(_), Err(_)) => return Outcome::Skipped,
-            (m, t) => {
-                let side = |r: &Result<Metrics, RunError>| r.as_ref().map_or_else(|_| failed(), verdict);
-                let why = match (&m, &t) {
-                    (Err(e), _) => format!("the run failed numerically: {e}"),
-                    (_, Err(e)) => format!("the tight run failed numerically: {e}"),
-                    _ => unreachable!(),
-                };
-                return Outcome::Differs(VerdictDifference {
+    let spec = sampler.run(i);
+    let Ok(s) = sampler.scenario(&spec) else { return none };
+    let m = simulate(&s, opts, &mut NoObserver);
+    let t = simulate(&tight(&s), opts, &mut NoObserver);
+    let (m, t) = match (m, t) {
+        (Ok(m), Ok(t)) => (m, t),
+        (Err(_), Err(_)) => return none,
+        (m, t) => {
+            let side = |r: &Result<Metrics, RunError>| r.as_ref().map_or_else(|_| failed(), verdict);
+            let why = match (&m, &t) {
+                (Err(e), _) => format!("the run failed numerically: {e}"),
+                (_, Err(e)) => format!("the tight run failed numerically: {e}"),
+                _ => unreachable!(),
+            };
+            let sets = |r: &Result<Metrics, RunError>| r.as_ref().map_or(0, bits);
+            return Outcome {
+                sets: Some((spec.variant, spec.thrust_index, sets(&m), sets(&t), 0)),
+                difference: Some(VerdictDifference {
                     index: i,
                     run: side(&m),
                     tight: side(&t),
                     ill_conditioned: false,
                     evidence: vec![why],
-                });
-            }
-        };
-        let (a, b) = (verdict(&m), verdict(&t));
-        if a == b {
-            return Outcome::Same;
+                }),
+                margins: Vec::new(),
+            };
         }
-        let (ill, evidence) = match ensemble(&s, members, &opts) {
+    };
+    let off = decisions_off(sampler.counted(), &m, &t);
+    let differs = bits(&m) != bits(&t);
+    if !differs && off.is_empty() {
+        return Outcome { sets: Some((spec.variant, spec.thrust_index, bits(&m), bits(&t), 0)), ..none };
+    }
+    let ens = ensemble(&s, members, opts);
+    let margins = margin_differences(i, &off, &m, &t, &ens);
+    let mut ill_bits = 0u8;
+    let difference = differs.then(|| {
+        let (ill, evidence) = match &ens {
             Err(e) => (false, vec![format!("an ensemble member failed numerically: {e}")]),
             Ok(e) => {
-                let differing =
-                    tcs_core::Risk::ALL.into_iter().filter(|&r| m.risks.get(r).is_some() != t.risks.get(r).is_some());
-                let evidence: Vec<Option<String>> = differing.map(|r| risk_ill_conditioned(&e, r)).collect();
+                let differing: Vec<tcs_core::Risk> = tcs_core::Risk::ALL
+                    .into_iter()
+                    .filter(|&r| m.risks.get(r).is_some() != t.risks.get(r).is_some())
+                    .collect();
+                let evidence: Vec<Option<String>> = differing.iter().map(|&r| risk_ill_conditioned(e, r)).collect();
+                for (r, ev) in differing.iter().zip(&evidence) {
+                    if ev.is_some() {
+                        ill_bits |= 1 << r.index();
+                    }
+                }
                 (evidence.iter().all(Option::is_some), evidence.into_iter().flatten().collect())
             }
         };
-        Outcome::Differs(VerdictDifference { index: i, run: a, tight: b, ill_conditioned: ill, evidence })
-    };
-    let kept: Vec<(u64, Outcome)> = (0..c.total_runs())
+        VerdictDifference { index: i, run: verdict(&m), tight: verdict(&t), ill_conditioned: ill, evidence }
+    });
+    Outcome { sets: Some((spec.variant, spec.thrust_index, bits(&m), bits(&t), ill_bits)), difference, margins }
+}
+
+/// Each risk's probability per variant and thrust level, at the run's
+/// tolerance and tight, from the runs' risk sets.
+fn probabilities(c: &crate::Campaign, sets: &[(usize, usize, u8, u8, u8)]) -> Vec<ProbabilityCheck> {
+    let levels = &c.file.thrust_n;
+    let variants = sets.iter().map(|s| s.0 + 1).max().unwrap_or(0);
+    let mut out = Vec::new();
+    for v in 0..variants {
+        for (li, &thrust_n) in levels.iter().enumerate() {
+            let here: Vec<_> = sets.iter().filter(|s| s.0 == v && s.1 == li).collect();
+            let n = here.len() as u64;
+            if n == 0 {
+                continue;
+            }
+            for r in tcs_core::Risk::ALL {
+                let bit = 1u8 << r.index();
+                let count = here.iter().filter(|s| s.2 & bit != 0).count() as u64;
+                let tight_count = here.iter().filter(|s| s.3 & bit != 0).count() as u64;
+                let ill = here.iter().filter(|s| s.4 & bit != 0).count() as u64;
+                let [lo, hi] = crate::outputs::stats::wilson(tight_count, n, 1.96).expect("n > 0");
+                let half_width = 0.5 * (hi - lo);
+                let excess = (count.abs_diff(tight_count).saturating_sub(ill)) as f64 / n as f64;
+                let score = excess / half_width;
+                out.push(ProbabilityCheck {
+                    variant: v,
+                    thrust_n,
+                    risk: r.name().into(),
+                    runs: n,
+                    count,
+                    tight_count,
+                    ill_conditioned_flips: ill,
+                    half_width,
+                    score,
+                    ok: score <= PROBABILITY_HALF_WIDTHS,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// Runs every run of `c` at its own tolerance and tight; for each run
+/// whose risk set or a counted risk's deciding margin differs, an
+/// ensemble of `members` tight runs. A run that stops at its first risk
+/// (`stop_at_first_risk`) is compared on the risks found up to there. A
+/// run that fails numerically on one side only, or whose ensemble fails,
+/// is a violation (its verdict is `numerical_failure` on that side). Only
+/// the differences and a byte of risks per run are kept in memory.
+pub fn verdict_check(c: &crate::Campaign, members: usize, on_run: &(dyn Fn(u64) + Sync)) -> VerdictReport {
+    let sampler = crate::design::sampling::Sampler::new(c);
+    let stop: Option<RiskSet> = c.file.stop_at_first_risk.then_some(sampler.counted());
+    let opts = RunOptions { stop_at_first_of: stop, ..RunOptions::default() };
+    let outcomes: Vec<(u64, Outcome)> = (0..c.total_runs())
         .into_par_iter()
-        .filter_map(|i| {
-            let r = compare(i);
+        .map(|i| {
+            let r = compare(&sampler, i, &opts, members);
             on_run(i);
-            (!matches!(r, Outcome::Same)).then_some((i, r))
+            (i, r)
         })
         .collect();
     let mut rep = VerdictReport {
         runs: c.total_runs(),
         not_compared: Vec::new(),
         differences: Vec::new(),
+        margin_differences: Vec::new(),
+        probabilities: Vec::new(),
         ensemble_members: members,
     };
-    for (i, r) in kept {
-        match r {
-            Outcome::Skipped => rep.not_compared.push(i),
-            Outcome::Differs(d) => rep.differences.push(d),
-            Outcome::Same => {}
+    let mut sets = Vec::with_capacity(outcomes.len());
+    for (i, o) in outcomes {
+        match o.sets {
+            None => rep.not_compared.push(i),
+            Some(s) => sets.push(s),
         }
+        rep.differences.extend(o.difference);
+        rep.margin_differences.extend(o.margins);
     }
+    rep.probabilities = probabilities(c, &sets);
     rep
+}
+
+/// The chaos calibration of a campaign's output (`tcs regress
+/// --calibrate`): `members` replicas of every run of `c` with its initial
+/// state perturbed by [`PERTURBATION_REL`] (member k by the ensemble's
+/// perturbation k), and each margin quantile's largest distance from
+/// `base`, the output's own summary. `on_run` is called once per run done.
+pub fn chaos_calibration(
+    c: &crate::Campaign,
+    base: &crate::outputs::report::Summary,
+    members: usize,
+    on_run: &(dyn Fn() + Sync),
+) -> crate::outputs::regress::Chaos {
+    let sampler = crate::design::sampling::Sampler::new(c);
+    let summaries: Vec<crate::outputs::report::Summary> = (1..=members.max(1))
+        .map(|k| {
+            let records: Vec<crate::run::record::RunRecord> = (0..c.total_runs())
+                .into_par_iter()
+                .map(|i| {
+                    let r =
+                        crate::run::record::execute_perturbed(&sampler, i, c.file.stop_at_first_risk, perturbation(k));
+                    on_run();
+                    r
+                })
+                .collect();
+            crate::outputs::report::build(c, records).1
+        })
+        .collect();
+    crate::outputs::regress::Chaos::from_summaries(base, &summaries, PERTURBATION_REL)
 }
 
 #[cfg(test)]
@@ -570,15 +780,15 @@ mod tests {
         absent.tether_slack.first_episode_t_s = None;
         let ensemble = [tight.clone(), absent];
         let mut run = tight.clone();
-        // 0.6 ms off the tight run's, within its tolerance (1e-4 relative:
-        // 12 ms); 44 ms off is beyond it.
+        // 0.6 ms off the tight run's, within its tolerance (an operational
+        // time: 1e-2 relative, 1.23 s); 1.54 s off is beyond it.
         run.tether_slack.first_episode_t_s = Some(123.4567);
         let c = |r: &ContractReport| {
             r.checks.iter().find(|c| c.metric == "tether_slack.first_episode_t_s").cloned().unwrap()
         };
         let r = check(&run, &ensemble);
         assert!(c(&r).ill_conditioned && c(&r).ok, "{:?}", c(&r));
-        run.tether_slack.first_episode_t_s = Some(123.5);
+        run.tether_slack.first_episode_t_s = Some(125.0);
         assert!(!c(&check(&run, &ensemble)).ok);
         run.tether_slack.first_episode_t_s = None;
         assert!(c(&check(&run, &ensemble)).ok, "null is some member's value");
