@@ -54,10 +54,11 @@ fn convergence_case3_repeated_slack() {
     check("case3_longitudinal");
 }
 
-/// At 100× the default rtol and atol the contract fails on Case 3 (its
-/// repeated slack: the summed bridle slack time and the tug-attitude
-/// maximum move by several tolerances; `tcs bench --rtol 3e-7` shows the
-/// same on S1–S3).
+/// At 100× the default rtol and atol (2e-6) the contract fails on Case 3
+/// on its physical extremes: measured, the steady tension 56 tolerances
+/// off (1e-4 of 1.50 N), ψ1 and the tug's attitude maxima 2.2 and 2.3
+/// (`tcs bench --rtol 1e-6` shows the same on S1–S3: ψ1, ψ2 and the
+/// Euler maxima 3 to 79 tolerances off).
 #[test]
 fn the_contract_fails_at_100_times_the_default_tolerance() {
     let mut s = scenario("case3_longitudinal");
@@ -73,5 +74,6 @@ fn the_contract_fails_at_100_times_the_default_tolerance() {
     let r = accuracy::check(&loose, &e);
     let bad: Vec<_> = r.failures().map(|c| (c.metric.clone(), c.score)).collect();
     println!("case3 at 100× the tolerance: {bad:?}");
-    assert!(bad.iter().any(|(k, s)| k == "bridle_slack.time_total_s" && *s > 2.0), "{bad:?}");
+    assert!(bad.iter().any(|(k, s)| k == "steady_tension_n" && *s > 10.0), "{bad:?}");
+    assert!(bad.iter().any(|(k, s)| k == "psi1_max_deg" && *s > 1.5), "{bad:?}");
 }

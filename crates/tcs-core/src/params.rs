@@ -167,6 +167,11 @@ pub enum Method {
     Ros34pw2,
 }
 
+/// The default rtol and atol: the loosest tolerance that keeps the accuracy
+/// contract (`tcs_campaign::studies::accuracy`; the measurements in
+/// `docs/performance.md`).
+pub const DEFAULT_TOLERANCE: f64 = 2.0e-8;
+
 /// Integration tolerances: the local error of component i must stay below
 /// `atol + rtol·|y_i|` (SI units of that component).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -190,11 +195,11 @@ pub struct Tolerance {
     /// stiffly accurate step damps it at once), the reason DAE codes leave
     /// such variables out of the error test (IDA's `suppressalg`). What it
     /// still moves is the cable tensions, through the damping c·l̇: 0.01
-    /// lets ṗ carry 1e-6 m/s of local error at atol 1e-8, i.e. 1e-4 N
-    /// through c = 104 N s/m, 2e-4 of the smallest steady tension of the
+    /// lets ṗ carry 2e-6 m/s of local error at atol 2e-8, i.e. 2e-4 N
+    /// through c = 104 N s/m, 4e-4 of the smallest steady tension of the
     /// standard cases (0.5 N at 0.5 N thrust); relaxing at −300 1/s it
     /// does not accumulate, and the contract's tensions (1e-4 N floor) hold
-    /// at 0.31 of their tolerance or better. Applied in every phase (the weight not
+    /// at 0.26 of their tolerance or better. Applied in every phase (the weight not
     /// lifted while a cable is slack), 0 put Case 1's tether- and
     /// bridle-slack times 9 and 17 ms off the 1000× tighter run.
     pub node_error_weight: f64,
@@ -204,8 +209,8 @@ impl Default for Tolerance {
     fn default() -> Self {
         Self {
             method: Method::default(),
-            rtol: 1.0e-8,
-            atol: 1.0e-8,
+            rtol: DEFAULT_TOLERANCE,
+            atol: DEFAULT_TOLERANCE,
             initial_step_s: 1.0e-3,
             max_step_s: 10.0,
             max_steps: 200_000_000,
@@ -357,7 +362,7 @@ impl Thresholds {
 /// steady values.
 pub const MAX_ORBIT_RADIUS_M: f64 = 1e12;
 /// The loosest `tolerance.rtol` and `atol`. (What a loose tolerance buys
-/// is rough: the accuracy contract holds at the default 1e-8.)
+/// is rough: the accuracy contract holds at the default 2e-8.)
 pub const MAX_TOLERANCE: f64 = 0.1;
 
 /// The largest gravitational parameter `mu_m3_s2`: 1e21 m³/s², above the

@@ -28,14 +28,14 @@ use super::Model;
 /// max(0, T) by at most ε: a taut cable may push with up to ε, a slack
 /// stretched one miss a pull of up to ε (a taut cable compressed by up to
 /// 1 nm pulls only while lengthening, just after it re-tautened). For
-/// Table 1's k = 589 N/m, ε = 5.9e-7 N at this 1 nm, 1.2e-6 N at the
-/// default tolerance's 2 nm (below), 85 times below the accuracy
+/// Table 1's k = 589 N/m, ε = 5.9e-7 N at this 1 nm, 2.4e-6 N at the
+/// default tolerance's 4 nm (below), 42 times below the accuracy
 /// contract's 1e-4 N tension floor. The reported tension is always the
 /// physical one, max(0, T) while h > 0.
 pub const TENSION_BAND_M: f64 = 1e-9;
 
 /// Above the default tolerance the hysteresis grows with it: ε/k =
-/// max(1 nm, 0.2·max(atol, rtol)) (2 nm at the default 1e-8). A loose
+/// max(1 nm, 0.2·max(atol, rtol)) (4 nm at the default 2e-8). A loose
 /// tolerance's own error in a cable's length exceeds a fixed nanometre,
 /// and its noise then carried the cable across the band step after step
 /// (with a fixed 1 nm, Case 1 at rtol = atol = 1e-2 made 10⁶ switches by

@@ -159,9 +159,9 @@ fn slack_cables_mean_free_flight() {
 
 /// The quaternions are integrated without projection: their norm must stay
 /// 1 to 1e-10 over a 3000 s tumbling run (Case 1 with a tug spin too) with
-/// DOPRI5 at rtol 1e-9 (measured 5e-15), to 2e-7 with the default method
-/// and tolerance (measured 6.7e-8 at 5e-9, 1.05e-8 at the earlier default
-/// 3e-9, whose bound was 5e-8: its steps are ~30× longer; the rotation
+/// DOPRI5 at rtol 1e-9 (measured 5e-15), to 20·rtol with the default
+/// method and tolerance (measured 2.85e-7 at 2e-8, 6.7e-8 at 5e-9,
+/// 1.05e-8 at the earlier default 3e-9: its steps are ~30× longer; the rotation
 /// matrix normalises q, so the norm's drift does not reach the physics,
 /// and the accuracy contract on the metrics is what sets the tolerance).
 #[test]
@@ -173,7 +173,11 @@ fn quaternion_norm_preserved() {
     d.tolerance.method = tcs_core::params::Method::Dopri5;
     d.tolerance.rtol = 1e-9;
     d.tolerance.atol = 1e-9;
-    for (s, bound) in [(d, 1e-10), (s, 2e-7)] {
+    // The default's bound follows its tolerance: the norm error is local
+    // error accumulated over the run, 2e-7 at rtol 1e-8 became 4e-7 when
+    // the default went to 2e-8 (measured 2.85e-7).
+    let default_bound = 20.0 * s.tolerance.rtol;
+    for (s, bound) in [(d, 1e-10), (s, default_bound)] {
         let rec = run(&s, 50.0);
         let mut worst: f64 = 0.0;
         for (_, y) in &rec.states {
