@@ -25,8 +25,13 @@ fi
 mkdir -p reports/nightly
 ln -sfn "$stamp" reports/nightly/latest
 if [ "${1:-}" = "--refresh-baseline" ]; then
+  # The baseline carries its runs (for the paired tests) and its chaos
+  # calibration (two replicas with every initial state perturbed by 1e-9:
+  # the spread each margin quantile gets from the engine's own chaos).
+  "$tcs" regress --calibrate "$out" --members 2 --quiet
   mkdir -p reports/baselines/nightly
-  cp "$out"/risk_map.json "$out"/summary.json "$out"/manifest.json "$out"/campaign.json reports/baselines/nightly/
+  cp "$out"/risk_map.json "$out"/summary.json "$out"/manifest.json "$out"/campaign.json \
+    "$out"/runs.jsonl "$out"/chaos.json reports/baselines/nightly/
   echo "baseline refreshed from $out: review the change, then commit reports/baselines/nightly"
   exit 0
 fi

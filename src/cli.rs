@@ -54,21 +54,37 @@ pub enum Command {
     },
     /// Compare two outputs of the same campaign; exit 0 (no change), 1 (significant change), 2 (not comparable).
     Regress {
-        /// Baseline campaign output folder (risk_map.json, summary.json).
-        #[arg(long)]
-        baseline: PathBuf,
+        /// Baseline campaign output folder (risk_map.json, summary.json; with runs.jsonl on both
+        /// sides the paired tests run; with chaos.json the quantile bounds come from it).
+        #[arg(long, required_unless_present = "calibrate")]
+        baseline: Option<PathBuf>,
         /// Current campaign output folder.
-        #[arg(long)]
-        current: PathBuf,
+        #[arg(long, required_unless_present = "calibrate")]
+        current: Option<PathBuf>,
         /// Family-wise significance level (Holm–Bonferroni).
         #[arg(long, default_value_t = 0.05)]
         alpha: f64,
-        /// Relative tolerance on margin quantiles (p05, p50, p95).
+        /// Relative tolerance on margin quantiles (p05, p50, p95) where the baseline has no chaos
+        /// calibration (chaos.json).
         #[arg(long, default_value_t = 0.05)]
         quantile_tolerance: f64,
         /// Also write the comparison as JSON.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Compare two outputs whose campaigns differ only in `tolerance` (a convergence check);
+        /// any other difference of their campaign.json is exit 2, naming the first differing field.
+        #[arg(long)]
+        across_tolerances: bool,
+        /// Calibrate a finished campaign folder as a baseline: rerun its campaign --members
+        /// times with every run's initial state perturbed by 1e-9 relative and write
+        /// DIR/chaos.json (how far each margin quantile moves by the engine's own chaos).
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["baseline", "current", "across_tolerances", "json"])]
+        calibrate: Option<PathBuf>,
+        /// Perturbed replicas of the campaign for --calibrate.
+        #[arg(long, default_value_t = 2, requires = "calibrate")]
+        members: usize,
+        #[command(flatten)]
+        workers: Workers,
     },
     /// Benchmarks: the standard scenarios S1–S4 (wall time, steps, RHS evaluations, accuracy check).
     Bench {
@@ -272,7 +288,23 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Envelope { file, out, workers: Workers { threads, quiet }, allow_failures } => {
             crate::envelope_cmd::envelope(&file, out.as_deref(), threads, quiet, allow_failures)
         }
-        Command::Regress { baseline, current, alpha, quantile_tolerance, json } => {
+        Command::Regress {
+            baseline,
+            current,
+            alpha,
+            quantile_tolerance,
+            json,
+            across_tolerances,
+            calibrate,
+            members,
+            workers: Workers { threads, quiet },
+        } => {
+            if let Some(dir) = calibrate {
+                if !(1..=16).contains(&members) {
+                    return Err(crate::exit::BadInput(format!("--members: 1 to 16, got {members}")).into());
+                }
+                return crate::envelope_cmd::calibrate(&dir, members, threads, quiet);
+            }
             let ok = alpha > 0.0 && alpha < 1.0 && quantile_tolerance.is_finite() && quantile_tolerance >= 0.0;
             if !ok {
                 return Err(
@@ -284,7 +316,8 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
                 quantile_rel_tol: quantile_tolerance,
                 ..Default::default()
             };
-            crate::envelope_cmd::regress(&baseline, &current, &o, json.as_deref())
+            let (baseline, current) = baseline.zip(current).expect("clap requires both without --calibrate");
+            crate::envelope_cmd::regress(&baseline, &current, o, across_tolerances, json.as_deref())
         }
         Command::Bench { json, quick, method, scenario, rtol, ensemble, verdicts, control } => {
             let chosen = if method.is_empty() { BenchMethod::ALL.to_vec() } else { method };

@@ -192,13 +192,93 @@ fn input_file(p: &Path, dirs: &[&Path]) -> Option<PathBuf> {
     dirs.iter().flat_map(|d| FILES.iter().map(move |f| d.join(f))).find(|f| canon(f).as_ref() == Some(&target))
 }
 
-pub fn regress(baseline: &Path, current: &Path, o: &Options, json: Option<&Path>) -> anyhow::Result<i32> {
+/// The runs of a folder's runs.jsonl, if it has one.
+fn runs_of(dir: &Path) -> anyhow::Result<Option<Vec<tcs_campaign::RunRecord>>> {
+    let p = dir.join(tcs_campaign::run::runner::RUNS);
+    if fsio::check_target(&p).is_err() || !p.is_file() {
+        return Ok(None);
+    }
+    let records =
+        tcs_campaign::outputs::report::read_records(&p).map_err(|e| BadInput(format!("{}: {e}", p.display())))?;
+    Ok(Some(records))
+}
+
+/// The first field in which two campaign files differ, their tolerances
+/// (the base scenario's `tolerance` and any variant's `tolerance…`
+/// override) left out; `None` when they differ in tolerance only.
+fn non_tolerance_difference(a: &serde_json::Value, b: &serde_json::Value) -> Option<String> {
+    fn strip(v: &serde_json::Value) -> serde_json::Value {
+        let mut v = v.clone();
+        if let Some(base) = v.get_mut("base").and_then(|b| b.as_object_mut()) {
+            base.remove("tolerance");
+        }
+        if let Some(vs) = v.get_mut("variants").and_then(|x| x.as_array_mut()) {
+            for var in vs {
+                if let Some(o) = var.get_mut("overrides").and_then(|o| o.as_object_mut()) {
+                    o.retain(|k, _| k != "tolerance" && !k.starts_with("tolerance."));
+                }
+            }
+        }
+        // Free text is not part of what is compared.
+        if let Some(o) = v.as_object_mut() {
+            o.remove("description");
+        }
+        v
+    }
+    fn first(path: &str, a: &serde_json::Value, b: &serde_json::Value) -> Option<String> {
+        use serde_json::Value::{Array, Object};
+        match (a, b) {
+            (Object(x), Object(y)) => {
+                let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+                keys.into_iter().find_map(|k| {
+                    let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                    match (x.get(k), y.get(k)) {
+                        (Some(u), Some(w)) => first(&p, u, w),
+                        _ => Some(p),
+                    }
+                })
+            }
+            (Array(x), Array(y)) if x.len() == y.len() => {
+                x.iter().zip(y).enumerate().find_map(|(i, (u, w))| first(&format!("{path}[{i}]"), u, w))
+            }
+            _ => (a != b).then(|| path.to_string()),
+        }
+    }
+    first("", &strip(a), &strip(b))
+}
+
+pub fn regress(
+    baseline: &Path,
+    current: &Path,
+    mut o: Options,
+    across_tolerances: bool,
+    json: Option<&Path>,
+) -> anyhow::Result<i32> {
     let ma: RiskMap = read(baseline, "risk_map.json")?;
     let sa: Summary = read(baseline, "summary.json")?;
     let mb: RiskMap = read(current, "risk_map.json")?;
     let sb: Summary = read(current, "summary.json")?;
-    let c = regress::compare((&ma, &sa), (&mb, &sb), o)
-        .map_err(|e| BadInput(format!("{} vs {}: not comparable: {e}", baseline.display(), current.display())))?;
+    let not_comparable =
+        |e: String| BadInput(format!("{} vs {}: not comparable: {e}", baseline.display(), current.display()));
+    if across_tolerances {
+        let fa: serde_json::Value = read(baseline, "campaign.json")?;
+        let fb: serde_json::Value = read(current, "campaign.json")?;
+        if let Some(field) = non_tolerance_difference(&fa, &fb) {
+            return Err(not_comparable(format!(
+                "--across-tolerances: the campaigns differ in `{field}`, not only in their tolerance"
+            ))
+            .into());
+        }
+        o.across_tolerances = true;
+    }
+    let chaos = baseline.join(regress::CHAOS_FILE);
+    if fsio::check_target(&chaos).is_ok() && chaos.is_file() {
+        o.chaos = Some(crate::input::read_json(&chaos)?);
+    }
+    let (ra, rb) = (runs_of(baseline)?, runs_of(current)?);
+    let runs = ra.as_deref().zip(rb.as_deref()).map(|(a, b)| regress::Runs { baseline: a, current: b });
+    let c = regress::compare_runs((&ma, &sa), (&mb, &sb), runs, &o).map_err(|e| not_comparable(e.to_string()))?;
+    let o = &o;
     // The JSON file first: a closed stdout must not lose it. Never over a
     // file of the folders being compared.
     if let Some(p) = json {
@@ -214,4 +294,46 @@ pub fn regress(baseline: &Path, current: &Path, o: &Options, json: Option<&Path>
     }
     out!("{}", regress::table(&c, o));
     Ok(if c.changed() { exit::CHANGED } else { exit::OK })
+}
+
+/// `tcs regress --calibrate DIR`: the chaos calibration of a finished
+/// campaign folder, written to DIR/chaos.json.
+pub fn calibrate(dir: &Path, members: usize, threads: Option<usize>, quiet: bool) -> anyhow::Result<i32> {
+    let file: tcs_campaign::CampaignFile = read(dir, "campaign.json")?;
+    let c = tcs_campaign::Campaign::new(file)
+        .map_err(|e| BadInput(format!("{}: {e}", dir.join("campaign.json").display())))?;
+    let summary: Summary = read(dir, "summary.json")?;
+    if summary.campaign.hash != c.hash {
+        return Err(BadInput(format!(
+            "{}: summary.json belongs to another campaign than campaign.json",
+            dir.display()
+        ))
+        .into());
+    }
+    let total = c.total_runs() * members as u64;
+    if !quiet {
+        errln!(
+            "calibrating {}: {} perturbed replicas of {} runs (initial states × (1 ± 1e-9)), {total} runs",
+            dir.display(),
+            members,
+            c.total_runs()
+        );
+    }
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build()?;
+    let chaos = pool.install(|| {
+        tcs_campaign::studies::accuracy::chaos_calibration(&c, &summary, members, &|| {
+            let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if !quiet && (k % 100 == 0 || k == total) {
+                err!("\r{k}/{total} runs ");
+            }
+        })
+    });
+    if !quiet {
+        errln!();
+    }
+    let p = dir.join(regress::CHAOS_FILE);
+    fsio::write_file(&p, (serde_json::to_string_pretty(&chaos)? + "\n").as_bytes()).map_err(anyhow::Error::from)?;
+    outln!("wrote {}", p.display());
+    Ok(exit::OK)
 }

@@ -114,3 +114,82 @@ fn committed_nightly_baseline_matches_the_campaign_file() {
         assert!(any, "risk {r} never occurs in the nightly campaign");
     }
 }
+
+fn regress_args(a: &Path, b: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["regress", "--baseline", a.to_str().unwrap(), "--current", b.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    tcs(&args)
+}
+
+/// The gate tells the engine's chaos from a change, both ways. The
+/// baseline is calibrated (`--calibrate`: two replicas with every initial
+/// state perturbed by 1e-9 relative); a campaign that differs only by a
+/// tighter, contract-keeping tolerance (rtol = atol = 5e-9 against the
+/// default) passes `--across-tolerances`, its chaotic runs moved both ways;
+/// the same campaign with the tether's stiffness × 1.3 (589.05 → 765.77
+/// N/m) under the baseline's hash fails, and the report names the paired
+/// signed-rank test on the tether tension, its median difference positive
+/// at every thrust level (a stiffer spring stops the same relative motion
+/// with a higher peak force). The quantile bounds, widened by the
+/// order-statistic interval of 60 runs a level, need not see it: the
+/// paired tests are the gate's sharp edge.
+#[test]
+fn the_calibrated_gate_passes_chaos_and_fails_a_planted_change() {
+    let dir = tmpdir("gate");
+    let a = run(&dir, "a", "");
+    let o = tcs(&["regress", "--calibrate", a.to_str().unwrap(), "--members", "2", "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let chaos: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("chaos.json")).unwrap()).unwrap();
+    assert_eq!(chaos["members"], 2);
+    assert!(!chaos["spreads"].as_array().unwrap().is_empty());
+
+    let tight = run(&dir, "tight", r#", "tolerance": {"rtol": 5e-9, "atol": 5e-9}"#);
+    let o = regress_args(&a, &tight, &["--across-tolerances"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    println!("{out}");
+    assert_eq!(o.status.code(), Some(0), "{out}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("paired tests") && out.contains("chaos spread"), "{out}");
+    // Without the flag the two campaigns are different campaigns.
+    assert_eq!(regress_args(&a, &tight, &[]).status.code(), Some(2));
+
+    let c = run(&dir, "stiff", r#", "params": {"tether_stiffness_n_m": 765.77}"#);
+    let map: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("risk_map.json")).unwrap()).unwrap();
+    adopt_hash(&c, map["campaign"]["hash"].as_str().unwrap());
+    let json = dir.join("stiff.json.out");
+    let o = regress_args(&a, &c, &["--json", json.to_str().unwrap()]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    println!("{out}");
+    assert_eq!(o.status.code(), Some(1), "{out}");
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(r["chaos_calibrated"], true);
+    let paired: Vec<(String, String)> = r["paired_significant"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| (t["test"].as_str().unwrap().to_string(), t["quantity"].as_str().unwrap().to_string()))
+        .collect();
+    assert!(paired.contains(&("signed_rank".into(), "tether_tension_max_n".into())), "{paired:?}");
+    let tension: Vec<f64> = r["paired_significant"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|t| t["quantity"] == "tether_tension_max_n")
+        .map(|t| t["median_difference"].as_f64().unwrap())
+        .collect();
+    assert_eq!(tension.len(), 2, "{r}");
+    assert!(tension.iter().all(|d| *d > 0.0), "{tension:?}");
+    assert!(r["drifts"].as_array().unwrap().iter().all(|d| d["bound"].as_f64().unwrap() > 0.0), "{r}");
+}
+
+/// `--across-tolerances` compares campaigns that differ in their
+/// tolerance only: any other difference is exit 2, naming the field.
+#[test]
+fn across_tolerances_names_the_first_other_difference() {
+    let dir = tmpdir("across");
+    let a = run(&dir, "a", "");
+    let b = run(&dir, "b", r#", "tolerance": {"rtol": 1e-8}, "thresholds": {"collision_distance_m": 25}"#);
+    let o = regress_args(&a, &b, &["--across-tolerances"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("`base.thresholds.collision_distance_m`") && err.contains("not only in"), "{err}");
+}

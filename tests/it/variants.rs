@@ -443,8 +443,9 @@ fn regress_and_rank_go_variant_by_variant() {
     let o = tcs(&["regress", "--baseline", s(&a), "--current", s(&b)]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8_lossy(&o.stdout);
-    // 3 variants × 2 levels × (7 risks + any): 48 proportion tests.
-    assert!(text.contains("48 proportion tests") && text.contains("no significant change"), "{text}");
+    // 3 variants × 2 levels × (7 risks + any): 48 proportion tests; paired
+    // (both folders hold their runs): 3 × 2 × (7 risks + 16 margins) = 138.
+    assert!(text.contains("48 proportion and 138 paired tests") && text.contains("no significant change"), "{text}");
 
     // The stricter variant's collisions at 0.5 N vanish in `b`.
     let p = b.join("risk_map.json");

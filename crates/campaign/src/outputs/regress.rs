@@ -1,12 +1,37 @@
-//! Regression of risk statistics: did the risk probabilities or the margin
-//! quantiles of a campaign change between two runs of the same campaign?
+//! Regression of risk statistics: did the risk probabilities or the margins
+//! of a campaign change between two runs of the same campaign — a change
+//! of the physics, not the engine's own chaos?
 //!
-//! For every thrust level, every risk (and `any`) and every risk-map cell,
-//! the change of the proportion is tested (pooled two-proportion z-test, or
-//! Fisher's exact test when an expected count is below 5); the family of all
-//! these tests is corrected with Holm–Bonferroni at `alpha`. Margin
-//! quantiles (p05, p50, p95 of each margin) drift when
-//! |current − baseline| > tol·max(|baseline|, |current|) + abs_tol.
+//! - **Proportions.** For every thrust level, every risk (and `any`) and
+//!   every risk-map cell, the change of the proportion is tested (pooled
+//!   two-proportion z-test, or Fisher's exact test when an expected count
+//!   is below 5).
+//! - **Paired tests**, where both sides hold their runs (`runs.jsonl`) and
+//!   the runs are index-matched (the same draws): McNemar's exact test on
+//!   each risk's verdicts per level, and Wilcoxon's signed-rank test on
+//!   each margin's paired differences per level, with the differences
+//!   inside twice the accuracy contract's tolerance for that margin set
+//!   to zero (what any contract-keeping numerics may move). Chaos moves
+//!   single runs far but both ways; a change of the physics moves them
+//!   one way.
+//! - The family of all these tests is corrected with Holm–Bonferroni at
+//!   `alpha`.
+//! - **Margin quantiles** (p05, p50, p95 of each margin) drift when
+//!   |current − baseline| exceeds a bound. With a chaos calibration of
+//!   the baseline ([`Chaos`], `chaos.json`: how far each quantile moves
+//!   when every run's initial state is perturbed by 1e-9 relative, the
+//!   engine's own chaos), the bound is the larger of [`CHAOS_FACTOR`] ×
+//!   that spread and, where the baseline's runs are at hand, a resampling
+//!   bound: √2 × the half-width of the quantile's distribution-free
+//!   confidence interval from the baseline's order statistics, at the
+//!   family-wise level `alpha` over all the quantiles checked (Bonferroni)
+//!   — how far a quantile moves when its chaotic runs decorrelate
+//!   altogether, which a change of tolerance does to more runs than a
+//!   1e-9 perturbation. The decision contract's 1e-3 relative is added.
+//!   Without a calibration the bound is the fixed `quantile_rel_tol`,
+//!   tol·max(|baseline|, |current|). `abs_tol` is added to both. The
+//!   quantile bounds are the coarse check; a systematic change of a margin
+//!   is what the paired signed-rank test finds.
 //!
 //! A campaign with variants is compared variant by variant (each variant's
 //! levels against the same variant's): the family holds them all.
@@ -14,19 +39,140 @@
 use serde::{Deserialize, Serialize};
 
 use crate::outputs::report::{RiskMap, Summary, SummaryLevel, ThrustLevel};
-use crate::outputs::stats::{holm, proportion_change_p};
+use crate::outputs::stats::{holm, mcnemar_exact_p, proportion_change_p, signed_rank_p};
+use crate::run::record::{Margin, RunRecord, Status};
 
 #[derive(Debug, Clone)]
 pub struct Options {
     pub alpha: f64,
+    /// The fixed relative bound on a quantile's change, where the baseline
+    /// has no chaos calibration.
     pub quantile_rel_tol: f64,
     pub quantile_abs_tol: f64,
+    /// The baseline's chaos calibration, if it has one.
+    pub chaos: Option<Chaos>,
+    /// The two campaigns differ in their tolerance only (checked by the
+    /// caller): their hashes differ, their draws do not.
+    pub across_tolerances: bool,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Self { alpha: 0.05, quantile_rel_tol: 0.05, quantile_abs_tol: 1e-6 }
+        Self { alpha: 0.05, quantile_rel_tol: 0.05, quantile_abs_tol: 1e-6, chaos: None, across_tolerances: false }
     }
+}
+
+/// The name of a baseline's chaos calibration in its folder.
+pub const CHAOS_FILE: &str = "chaos.json";
+/// A quantile may move by this many times its chaos spread.
+pub const CHAOS_FACTOR: f64 = 2.0;
+/// And by the decision contract's relative tolerance on top.
+pub const CHAOS_REL_FLOOR: f64 = 1e-3;
+
+/// A baseline's chaos calibration: for each margin quantile, the largest
+/// distance from the baseline's value over `members` replicas of the
+/// campaign whose every run's initial state was perturbed by
+/// `perturbation_rel` (the accuracy contract's conditioning ensembles,
+/// applied to the whole campaign).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Chaos {
+    pub campaign_hash: String,
+    pub perturbation_rel: f64,
+    pub members: u64,
+    pub spreads: Vec<QuantileSpread>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuantileSpread {
+    /// The variant (absent in a campaign without variants).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
+    pub thrust_n: f64,
+    pub margin: String,
+    pub quantile: String,
+    pub spread: f64,
+}
+
+impl Chaos {
+    /// The spreads of `members` (the perturbed replicas' summaries) about
+    /// `base` (the baseline's own).
+    pub fn from_summaries(base: &Summary, members: &[Summary], perturbation_rel: f64) -> Chaos {
+        let mut spreads = Vec::new();
+        let groups = summary_groups(base);
+        for (gi, (variant, levels)) in groups.iter().enumerate() {
+            for (li, l) in levels.iter().enumerate() {
+                for (name, q) in &l.margins {
+                    for (qn, get) in QUANTILES {
+                        let Some(b) = get(q) else { continue };
+                        let spread = members
+                            .iter()
+                            .filter_map(|m| summary_groups(m).get(gi).and_then(|g| g.1.get(li)).cloned())
+                            .filter_map(|ml| ml.margins.get(name).and_then(get))
+                            .map(|x| (x - b).abs())
+                            .fold(0.0, f64::max);
+                        spreads.push(QuantileSpread {
+                            variant: variant.map(|v| v.1.to_string()),
+                            thrust_n: l.thrust_n,
+                            margin: name.clone(),
+                            quantile: qn.into(),
+                            spread,
+                        });
+                    }
+                }
+            }
+        }
+        Chaos { campaign_hash: base.campaign.hash.clone(), perturbation_rel, members: members.len() as u64, spreads }
+    }
+
+    fn spread(&self, variant: Option<&str>, thrust_n: f64, margin: &str, quantile: &str) -> Option<f64> {
+        self.spreads
+            .iter()
+            .find(|s| {
+                s.variant.as_deref() == variant
+                    && s.thrust_n.to_bits() == thrust_n.to_bits()
+                    && s.margin == margin
+                    && s.quantile == quantile
+            })
+            .map(|s| s.spread)
+    }
+}
+
+type QuantileOf = fn(&crate::outputs::report::MarginStats) -> Option<f64>;
+/// The quantiles the gate checks.
+const QUANTILES: [(&str, QuantileOf); 3] = [("p05", |q| q.p05), ("p50", |q| q.p50), ("p95", |q| q.p95)];
+
+/// One paired test: McNemar's on a risk's verdicts, or Wilcoxon's
+/// signed-rank on a margin's differences, over the index-matched runs of
+/// one level.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairedTest {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
+    pub thrust_n: f64,
+    /// A risk (McNemar) or a margin (signed rank).
+    pub quantity: String,
+    /// `mcnemar` or `signed_rank`.
+    pub test: String,
+    /// Runs that are `ok` on both sides.
+    pub pairs: u64,
+    /// McNemar: [baseline only, current only]; signed rank: [lower,
+    /// higher] in the current among the differences past the floor.
+    pub discordant: [u64; 2],
+    /// Signed rank: the median of the differences past the floor
+    /// (current − baseline).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_difference: Option<f64>,
+    pub p_value: f64,
+    pub significant: bool,
+}
+
+/// The runs of both sides, for the paired tests.
+#[derive(Debug, Clone, Copy)]
+pub struct Runs<'a> {
+    pub baseline: &'a [RunRecord],
+    pub current: &'a [RunRecord],
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -55,6 +201,8 @@ pub struct QuantileDrift {
     pub quantile: String,
     pub baseline: f64,
     pub current: f64,
+    /// The change allowed: from the chaos calibration, or the fixed tolerance.
+    pub bound: f64,
     pub drifted: bool,
 }
 
@@ -63,15 +211,21 @@ pub struct Comparison {
     pub campaign: String,
     pub hash: String,
     pub alpha: f64,
+    /// Proportion and paired tests in the Holm family.
     pub tests: usize,
     pub significant: Vec<ProportionTest>,
+    /// Paired tests run (0 where a side has no runs.jsonl).
+    pub paired_tests: usize,
+    pub paired_significant: Vec<PairedTest>,
+    /// The quantile bounds came from the baseline's chaos calibration.
+    pub chaos_calibrated: bool,
     pub drifts: Vec<QuantileDrift>,
     pub quantiles_checked: usize,
 }
 
 impl Comparison {
     pub fn changed(&self) -> bool {
-        !self.significant.is_empty() || !self.drifts.is_empty()
+        !self.significant.is_empty() || !self.paired_significant.is_empty() || !self.drifts.is_empty()
     }
 }
 
@@ -217,11 +371,117 @@ pub fn check_map(which: &str, m: &RiskMap) -> Result<(), NotComparable> {
     Ok(())
 }
 
-/// Compares two outputs of the same campaign; `Err` when not comparable.
-#[expect(clippy::too_many_lines, reason = "the tests of one comparison in the order regress.txt reports them")]
+/// Compares two outputs of the same campaign without their runs (no
+/// paired tests); `Err` when not comparable.
 pub fn compare(
     base: (&RiskMap, &Summary),
     cur: (&RiskMap, &Summary),
+    o: &Options,
+) -> Result<Comparison, NotComparable> {
+    compare_runs(base, cur, None, o)
+}
+
+/// The run pairs of one (variant, thrust bits) group.
+type PairGroup<'a> = ((Option<String>, u64), Vec<(&'a RunRecord, &'a RunRecord)>);
+
+/// The paired tests over index-matched runs: per level, McNemar on each
+/// risk and the signed-rank test on each margin. A run index on one side
+/// only, or with other draws (sample, thrust), is not comparable.
+pub fn paired_tests(runs: Runs<'_>) -> Result<Vec<PairedTest>, NotComparable> {
+    let both = |field: &str, message: String| NotComparable { side: String::new(), field: field.into(), message };
+    fn index(rs: &[RunRecord]) -> std::collections::BTreeMap<u64, &RunRecord> {
+        rs.iter().map(|r| (r.index, r)).collect()
+    }
+    let (a, b) = (index(runs.baseline), index(runs.current));
+    if a.len() != b.len() || a.keys().ne(b.keys()) {
+        return Err(both("runs.jsonl", "the two sides hold different runs (index sets differ)".into()));
+    }
+    // Groups (variant, thrust) in index order of their first run.
+    let mut groups: Vec<PairGroup<'_>> = Vec::new();
+    for (i, ra) in &a {
+        let rb = b[i];
+        if ra.sample != rb.sample || ra.thrust_n.to_bits() != rb.thrust_n.to_bits() || ra.variant != rb.variant {
+            return Err(both(
+                "runs.jsonl",
+                format!("run {i} has other draws on the two sides (sample, thrust or variant)"),
+            ));
+        }
+        if ra.status != Status::Ok || rb.status != Status::Ok {
+            continue;
+        }
+        let key = (ra.variant.clone(), ra.thrust_n.to_bits());
+        match groups.iter_mut().find(|g| g.0 == key) {
+            Some(g) => g.1.push((ra, rb)),
+            None => groups.push((key, vec![(ra, rb)])),
+        }
+    }
+    let mut out = Vec::new();
+    for ((variant, bits), pairs) in groups {
+        let thrust_n = f64::from_bits(bits);
+        let n = pairs.len() as u64;
+        for r in tcs_core::Risk::ALL {
+            let (mut only_a, mut only_b) = (0u64, 0u64);
+            for (x, y) in &pairs {
+                match (x.risks.get(r).is_some(), y.risks.get(r).is_some()) {
+                    (true, false) => only_a += 1,
+                    (false, true) => only_b += 1,
+                    _ => {}
+                }
+            }
+            out.push(PairedTest {
+                variant: variant.clone(),
+                thrust_n,
+                quantity: r.name().into(),
+                test: "mcnemar".into(),
+                pairs: n,
+                discordant: [only_a, only_b],
+                median_difference: None,
+                p_value: mcnemar_exact_p(only_a, only_b),
+                significant: false,
+            });
+        }
+        for m in Margin::ALL {
+            let mut d: Vec<f64> = pairs
+                .iter()
+                .filter_map(|(x, y)| Some((m.of(x.margins.as_ref()?), m.of(y.margins.as_ref()?))))
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .map(|(x, y)| {
+                    // What two contract-keeping runs may differ by is no change.
+                    let floor = 2.0 * crate::outputs::tolerance::margin_tol(m, x.abs().max(y.abs()));
+                    if (y - x).abs() <= floor {
+                        0.0
+                    } else {
+                        y - x
+                    }
+                })
+                .collect();
+            let p = signed_rank_p(&d);
+            d.retain(|x| *x != 0.0);
+            d.sort_by(f64::total_cmp);
+            let lower = d.iter().filter(|x| **x < 0.0).count() as u64;
+            out.push(PairedTest {
+                variant: variant.clone(),
+                thrust_n,
+                quantity: m.name().into(),
+                test: "signed_rank".into(),
+                pairs: n,
+                discordant: [lower, d.len() as u64 - lower],
+                median_difference: crate::outputs::stats::quantile_sorted(&d, 0.5),
+                p_value: p,
+                significant: false,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Compares two outputs of the same campaign, with the paired tests where
+/// `runs` holds both sides' runs; `Err` when not comparable.
+#[expect(clippy::too_many_lines, reason = "the tests of one comparison in the order regress.txt reports them")]
+pub fn compare_runs(
+    base: (&RiskMap, &Summary),
+    cur: (&RiskMap, &Summary),
+    runs: Option<Runs<'_>>,
     o: &Options,
 ) -> Result<Comparison, NotComparable> {
     let both = |field: &str, message: String| NotComparable { side: String::new(), field: field.into(), message };
@@ -235,7 +495,7 @@ pub fn compare(
             format!("schema versions differ: {} vs {}", ma.schema_version, mb.schema_version),
         ));
     }
-    if ma.campaign.hash != mb.campaign.hash {
+    if ma.campaign.hash != mb.campaign.hash && !o.across_tolerances {
         return Err(both(
             "campaign.hash",
             format!(
@@ -326,19 +586,69 @@ pub fn compare(
             }
         }
     }
-    let sig = holm(&tests.iter().map(|t| t.p_value).collect::<Vec<_>>(), o.alpha);
-    for (t, s) in tests.iter_mut().zip(sig) {
-        t.significant = s;
+    let mut paired = match runs {
+        Some(r) => paired_tests(r)?,
+        None => Vec::new(),
+    };
+    let p_values: Vec<f64> = tests.iter().map(|t| t.p_value).chain(paired.iter().map(|t| t.p_value)).collect();
+    let sig = holm(&p_values, o.alpha);
+    let (sig_prop, sig_paired) = sig.split_at(tests.len());
+    for (t, s) in tests.iter_mut().zip(sig_prop) {
+        t.significant = *s;
     }
+    for (t, s) in paired.iter_mut().zip(sig_paired) {
+        t.significant = *s;
+    }
+    if let Some(ch) = &o.chaos {
+        if ch.campaign_hash != ma.campaign.hash {
+            return Err(NotComparable {
+                side: "baseline".into(),
+                field: format!("{CHAOS_FILE} campaign_hash"),
+                message: "the chaos calibration is of another campaign".into(),
+            });
+        }
+    }
+    // The baseline's sorted margins per (variant, thrust, margin), for the
+    // resampling bound.
+    let mut sorted: std::collections::BTreeMap<(Option<String>, u64, &str), Vec<f64>> = Default::default();
+    if let (Some(r), Some(_)) = (runs, &o.chaos) {
+        for rec in r.baseline.iter().filter(|x| x.status == Status::Ok) {
+            let Some(mg) = &rec.margins else { continue };
+            for m in Margin::ALL {
+                let v = m.of(mg);
+                if v.is_finite() {
+                    sorted.entry((rec.variant.clone(), rec.thrust_n.to_bits(), m.name())).or_default().push(v);
+                }
+            }
+        }
+        sorted.values_mut().for_each(|v| v.sort_by(f64::total_cmp));
+    }
+    let quantiles_total: usize = summary_pairs
+        .iter()
+        .map(|(_, la, lb)| la.margins.keys().filter(|k| lb.margins.contains_key(*k)).count() * QUANTILES.len())
+        .sum();
+    let z = crate::design::normal::normal_quantile(1.0 - o.alpha / (2.0 * quantiles_total.max(1) as f64));
     let mut drifts = Vec::new();
     let mut checked = 0;
     for (variant, la, lb) in &summary_pairs {
         for (name, qa) in &la.margins {
             let Some(qb) = lb.margins.get(name) else { continue };
-            for (q, a, b) in [("p05", qa.p05, qb.p05), ("p50", qa.p50, qb.p50), ("p95", qa.p95, qb.p95)] {
-                if let (Some(a), Some(b)) = (a, b) {
+            for (q, get) in QUANTILES {
+                if let (Some(a), Some(b)) = (get(qa), get(qb)) {
                     checked += 1;
-                    let drifted = (b - a).abs() > o.quantile_rel_tol * a.abs().max(b.abs()) + o.quantile_abs_tol;
+                    let scale = a.abs().max(b.abs());
+                    let bound = match &o.chaos {
+                        Some(ch) => {
+                            let spread = ch.spread(variant.as_deref(), la.thrust_n, name, q).unwrap_or(0.0);
+                            let p = quantile_level(q);
+                            let resample = sorted
+                                .get(&(variant.clone(), la.thrust_n.to_bits(), name.as_str()))
+                                .map_or(0.0, |v| std::f64::consts::SQRT_2 * order_statistic_half_width(v, p, z));
+                            (CHAOS_FACTOR * spread).max(resample) + CHAOS_REL_FLOOR * scale + o.quantile_abs_tol
+                        }
+                        None => o.quantile_rel_tol * scale + o.quantile_abs_tol,
+                    };
+                    let drifted = (b - a).abs() > bound;
                     if drifted {
                         drifts.push(QuantileDrift {
                             variant: variant.clone(),
@@ -347,6 +657,7 @@ pub fn compare(
                             quantile: q.into(),
                             baseline: a,
                             current: b,
+                            bound,
                             drifted,
                         });
                     }
@@ -354,29 +665,59 @@ pub fn compare(
             }
         }
     }
-    let n_tests = tests.len();
+    let n_tests = tests.len() + paired.len();
     Ok(Comparison {
         campaign: ma.campaign.name.clone(),
         hash: ma.campaign.hash.clone(),
         alpha: o.alpha,
         tests: n_tests,
         significant: tests.into_iter().filter(|t| t.significant).collect(),
+        paired_tests: paired.len(),
+        paired_significant: paired.into_iter().filter(|t| t.significant).collect(),
+        chaos_calibrated: o.chaos.is_some(),
         drifts,
         quantiles_checked: checked,
     })
 }
 
+/// The level of a quantile's name (`p05` → 0.05).
+fn quantile_level(q: &str) -> f64 {
+    q.trim_start_matches('p').parse::<f64>().unwrap_or(50.0) / 100.0
+}
+
+/// Half the width of the distribution-free confidence interval of the
+/// p-quantile of the sorted sample `v`: the order statistics at ranks
+/// n·p ∓ z·√(n·p·(1 − p)) (the normal approximation of the binomial count
+/// below the quantile), clamped to the sample.
+fn order_statistic_half_width(v: &[f64], p: f64, z: f64) -> f64 {
+    let n = v.len();
+    if n < 2 {
+        return 0.0;
+    }
+    let (nf, sd) = (n as f64, (n as f64 * p * (1.0 - p)).sqrt());
+    let rank = |r: f64| (r.clamp(1.0, nf) as usize).clamp(1, n) - 1;
+    let (lo, hi) = (rank((nf * p - z * sd).floor()), rank((nf * p + z * sd).ceil()));
+    0.5 * (v[hi] - v[lo])
+}
+
 /// A readable table of what changed.
 pub fn table(c: &Comparison, o: &Options) -> String {
+    let bounds = if c.chaos_calibrated {
+        format!(
+            "bounds max({CHAOS_FACTOR}× the chaos spread, the resampling bound) + {CHAOS_REL_FLOOR} relative + {}",
+            o.quantile_abs_tol
+        )
+    } else {
+        format!("tolerance {}% + {}", 100.0 * o.quantile_rel_tol, o.quantile_abs_tol)
+    };
     let mut s = format!(
-        "campaign {} ({}): {} proportion tests (Holm–Bonferroni, family-wise α = {}), {} margin quantiles (tolerance {}% + {})\n",
+        "campaign {} ({}): {} proportion and {} paired tests (Holm–Bonferroni, family-wise α = {}), {} margin quantiles ({bounds})\n",
         c.campaign,
         crate::run::runner::short_hash(&c.hash),
-        c.tests,
+        c.tests - c.paired_tests,
+        c.paired_tests,
         c.alpha,
         c.quantiles_checked,
-        100.0 * o.quantile_rel_tol,
-        o.quantile_abs_tol
     );
     if !c.changed() {
         s += "no significant change\n";
@@ -402,20 +743,39 @@ pub fn table(c: &Comparison, o: &Options) -> String {
             );
         }
     }
+    if !c.paired_significant.is_empty() {
+        s += &format!(
+            "{:>8}  {:<28} {:<11} {:>6} {:>14} {:>12} {:>10}\n",
+            "thrust_n", "paired", "test", "pairs", "discordant", "median diff", "p"
+        );
+        for t in &c.paired_significant {
+            s += &format!(
+                "{:>8}  {:<28} {:<11} {:>6} {:>14} {:>12} {:>10.2e}\n",
+                t.thrust_n,
+                t.variant.as_ref().map_or(t.quantity.clone(), |v| format!("{v}/{}", t.quantity)),
+                t.test,
+                t.pairs,
+                format!("{} / {}", t.discordant[0], t.discordant[1]),
+                t.median_difference.map_or("-".to_string(), |m| format!("{m:.4e}")),
+                t.p_value
+            );
+        }
+    }
     if !c.drifts.is_empty() {
         s += &format!(
-            "{:>8}  {:<24} {:<5} {:>14} {:>14} {:>9}\n",
-            "thrust_n", "margin", "q", "baseline", "current", "change"
+            "{:>8}  {:<24} {:<5} {:>14} {:>14} {:>9} {:>12}\n",
+            "thrust_n", "margin", "q", "baseline", "current", "change", "bound"
         );
         for d in &c.drifts {
             s += &format!(
-                "{:>8}  {:<24} {:<5} {:>14.6} {:>14.6} {:>8.1}%\n",
+                "{:>8}  {:<24} {:<5} {:>14.6} {:>14.6} {:>8.1}% {:>12.4e}\n",
                 d.thrust_n,
                 d.variant.as_ref().map_or(d.margin.clone(), |v| format!("{v}/{}", d.margin)),
                 d.quantile,
                 d.baseline,
                 d.current,
-                100.0 * (d.current - d.baseline) / d.baseline.abs().max(1e-300)
+                100.0 * (d.current - d.baseline) / d.baseline.abs().max(1e-300),
+                d.bound
             );
         }
     }

@@ -222,9 +222,100 @@ pub fn holm(p: &[f64], alpha: f64) -> Vec<bool> {
     out
 }
 
+/// Two-sided p-value of Wilcoxon's signed-rank test that the paired
+/// differences `d` are symmetric about 0. Zero (and non-finite)
+/// differences are dropped, Wilcoxon's convention; tied |d| share their
+/// mid-rank. Exact up to [`SIGNED_RANK_EXACT_MAX`] non-zero differences
+/// (the null distribution of W⁺ counted over the 2ⁿ sign patterns, on
+/// doubled ranks so that mid-ranks stay integers), the normal
+/// approximation with the tie-corrected variance and a continuity
+/// correction above (Hollander & Wolfe, *Nonparametric Statistical
+/// Methods*, §3.1). Written here: statrs has no signed-rank test.
+pub fn signed_rank_p(d: &[f64]) -> f64 {
+    let mut a: Vec<(f64, bool)> =
+        d.iter().filter(|x| **x != 0.0 && x.is_finite()).map(|x| (x.abs(), *x > 0.0)).collect();
+    let n = a.len();
+    if n == 0 {
+        return 1.0;
+    }
+    a.sort_by(|x, y| x.0.total_cmp(&y.0));
+    // Doubled mid-ranks, and the tie groups' sizes.
+    let mut r2 = vec![0usize; n];
+    let mut ties = Vec::new();
+    let mut i = 0;
+    while i < n {
+        let mut j = i;
+        while j + 1 < n && a[j + 1].0 == a[i].0 {
+            j += 1;
+        }
+        r2[i..=j].iter_mut().for_each(|r| *r = i + j + 2);
+        ties.push((j - i + 1) as f64);
+        i = j + 1;
+    }
+    let w2: usize = (0..n).filter(|&k| a[k].1).map(|k| r2[k]).sum();
+    let total2: usize = r2.iter().sum();
+    let low = w2.min(total2 - w2);
+    if n <= SIGNED_RANK_EXACT_MAX {
+        let mut dist = vec![0.0f64; total2 + 1];
+        dist[0] = 1.0;
+        let mut top = 0;
+        for &r in &r2 {
+            for s in (0..=top).rev() {
+                let v = dist[s];
+                dist[s + r] += v;
+            }
+            top += r;
+            dist[..=top].iter_mut().for_each(|x| *x *= 0.5);
+        }
+        return (2.0 * dist[..=low].iter().sum::<f64>()).min(1.0);
+    }
+    let nf = n as f64;
+    let mean = nf * (nf + 1.0) / 4.0;
+    let var = nf * (nf + 1.0) * (2.0 * nf + 1.0) / 24.0 - ties.iter().map(|t| t * t * t - t).sum::<f64>() / 48.0;
+    if var <= 0.0 {
+        return 1.0;
+    }
+    let z = ((low as f64 / 2.0 - mean).abs() - 0.5).max(0.0) / var.sqrt();
+    libm::erfc(z / std::f64::consts::SQRT_2).min(1.0)
+}
+
+/// Up to this many non-zero differences [`signed_rank_p`] is exact.
+pub const SIGNED_RANK_EXACT_MAX: usize = 100;
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The signed-rank test's exact null distribution by hand: n = 5, all
+    /// positive, W⁺ = 15 is the one pattern of 32 at the top (two-sided
+    /// p = 2/32); one negative at rank 1, W⁺ = 14: P(W⁺ ≥ 14) = 2/32
+    /// (patterns {} and {1} below 2), two-sided 4/32. Mid-ranks of a tie:
+    /// [2, −2, 3] ranks 1.5, 1.5, 3, W⁺ = 4.5 of 6; the 8 patterns give
+    /// W⁺ ∈ {0, 1.5, 1.5, 3, 3, 4.5, 4.5, 6}, two-sided 2·P(W⁺ ≤ 1.5) = 6/8.
+    /// Zeros are dropped.
+    #[test]
+    fn signed_rank_exact_known_values() {
+        assert!((signed_rank_p(&[1.0, 2.0, 3.0, 4.0, 5.0]) - 2.0 / 32.0).abs() < 1e-15);
+        assert!((signed_rank_p(&[-1.0, 2.0, 3.0, 4.0, 5.0]) - 4.0 / 32.0).abs() < 1e-15);
+        assert!((signed_rank_p(&[2.0, -2.0, 3.0, 0.0]) - 0.75).abs() < 1e-15);
+        assert_eq!(signed_rank_p(&[0.0, 0.0]), 1.0);
+        // Symmetric differences: W⁺ at its mean.
+        assert_eq!(signed_rank_p(&[-1.0, 1.0, -2.0, 2.0]), 1.0);
+    }
+
+    /// Past the exact range the normal approximation takes over. Closed
+    /// form for d_k = +k (k odd), −k (k even), k = 1…101: W⁺ = 51² = 2601
+    /// of 5151, mean 2575.5, variance 101·102·203/24, so with the
+    /// continuity correction z = 0.084691 and p = erfc(z/√2) = 0.932507.
+    /// 150 all-positive differences are far beyond chance.
+    #[test]
+    fn signed_rank_normal_branch() {
+        let d: Vec<f64> = (1..=101).map(|k| if k % 2 == 1 { k as f64 } else { -(k as f64) }).collect();
+        let p = signed_rank_p(&d);
+        assert!((p - 0.932_507_1).abs() < 1e-6, "{p}");
+        let all: Vec<f64> = (1..=150).map(|k| k as f64).collect();
+        assert!(signed_rank_p(&all) < 1e-20);
+    }
 
     /// Wilson (1927) interval, checked against the closed form at k = 0:
     /// [0, z²/(n + z²)], and a textbook case: 10 of 100 → [0.0552, 0.1744].
