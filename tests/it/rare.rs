@@ -382,6 +382,59 @@ fn study_folders_are_guarded() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("holds a campaign"));
 }
 
+/// A study stopped between its first two files never leaves a folder that
+/// no run takes up again (#29 item 2): an empty `evaluations.jsonl`
+/// without `study.json` (what a kill between the two left with an older
+/// tcs, which created the journal first) starts afresh on a plain run;
+/// `study.json` without a journal (the order now) and `study.json` with an
+/// empty journal do too. Each ends with the bytes of an uninterrupted run.
+#[test]
+fn a_study_stopped_before_its_first_run_is_taken_up_again() {
+    let d = tmpdir("rare-stuck");
+    let mut v = study(
+        "stuck",
+        json!({"normal": {"mean": 0.0, "std": 0.2}}),
+        json!({"risk": "collision", "subset": {"samples_per_level": 100, "max_levels": 2}}),
+    );
+    v["base"]["duration_s"] = json!(20.0);
+    let f = write(&d, "a.json", &v);
+    let whole = d.join("whole");
+    let o = tcs(&["rare", &f, "--out", whole.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let manifest = std::fs::read(whole.join("study.json")).unwrap();
+    let mut incomplete: Value = serde_json::from_slice(&manifest).unwrap();
+    incomplete["complete"] = json!(false);
+    incomplete["runs_done"] = json!(0);
+    for (case, journal, with_manifest) in
+        [("journal-only", true, false), ("manifest-only", false, true), ("both-empty", true, true)]
+    {
+        let out = d.join(case);
+        std::fs::create_dir_all(&out).unwrap();
+        if journal {
+            std::fs::write(out.join("evaluations.jsonl"), "").unwrap();
+        }
+        if with_manifest {
+            std::fs::write(out.join("study.json"), incomplete.to_string()).unwrap();
+        }
+        let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--quiet"]);
+        assert_eq!(o.status.code(), Some(0), "{case}: {}", String::from_utf8_lossy(&o.stderr));
+        for name in ["rare.json", "evaluations.jsonl", "study.json"] {
+            assert!(
+                std::fs::read(out.join(name)).unwrap() == std::fs::read(whole.join(name)).unwrap(),
+                "{case}: {name}"
+            );
+        }
+    }
+    // A journal that holds something, without a manifest, is still not
+    // taken for a study's.
+    let out = d.join("foreign");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("evaluations.jsonl"), "{}\n").unwrap();
+    let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a tcs study folder"));
+}
+
 /// A study killed (SIGKILL) while it runs, then resumed, ends with the same
 /// bytes as an uninterrupted one: no run is lost or made twice.
 #[test]

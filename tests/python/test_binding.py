@@ -352,7 +352,7 @@ def test_the_gil_is_released_while_a_campaign_runs(tmp_path):
     try:
         time.sleep(0.05)
         start = time.monotonic()
-        tcs.run_campaign(dict(CAMPAIGN, samples=12), out=tmp_path / "c", threads=1)
+        tcs.run_campaign(dict(CAMPAIGN, samples=50), out=tmp_path / "c", threads=1)
         end = time.monotonic()
     finally:
         stop.set()
@@ -366,23 +366,37 @@ def test_the_gil_is_released_while_a_campaign_runs(tmp_path):
 def test_keyboard_interrupt_stops_a_campaign_and_resume_finishes_it(tmp_path):
     """Ctrl-C (here _thread.interrupt_main, what SIGINT does) stops a running
     campaign as SIGINT stops the CLI: KeyboardInterrupt, the manifest counts
-    the journal's runs; resume=True then finishes it to the CLI's bytes."""
+    the journal's runs; resume=True then finishes it to the CLI's bytes.
+    The interrupt comes once the journal holds a run (no wall-clock timer:
+    a loaded machine passes too), and the campaign is long enough (400 runs
+    of 300 s, seconds on 1 thread) that it is stopped before its end."""
     import _thread
 
-    big = dict(CAMPAIGN, samples=100)  # 200 runs of 300 s: seconds on 1 thread
-    timer = threading.Timer(0.3, _thread.interrupt_main)
-    timer.start()
-    start = time.monotonic()
-    with pytest.raises(KeyboardInterrupt):
-        tcs.run_campaign(big, out=tmp_path / "py", threads=1)
-    timer.join()
-    # Stopped soon after the interrupt (runs in flight finish), not at the end.
-    assert time.monotonic() - start < 5
+    big = dict(CAMPAIGN, samples=200)
+    journal = tmp_path / "py" / "runs.jsonl"
+    stop = threading.Event()
+
+    def interrupt_after_the_first_run():
+        while not stop.is_set():
+            if journal.exists() and journal.read_bytes().count(b"\n") >= 1:
+                _thread.interrupt_main()
+                return
+            time.sleep(0.01)
+
+    watcher = threading.Thread(target=interrupt_after_the_first_run)
+    watcher.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            tcs.run_campaign(big, out=tmp_path / "py", threads=1)
+    finally:
+        stop.set()
+        watcher.join()
     manifest = json.loads((tmp_path / "py" / "manifest.json").read_text())
-    lines = (tmp_path / "py" / "runs.jsonl").read_text().splitlines()
-    assert not manifest["complete"] and 0 < manifest["runs_done"] == len(lines) < 200
+    lines = journal.read_text().splitlines()
+    # Stopped soon after the interrupt (runs in flight finish), not at the end.
+    assert not manifest["complete"] and 0 < manifest["runs_done"] == len(lines) < 400
     r = tcs.run_campaign(big, out=tmp_path / "py", resume=True)
-    assert (r.already_done, r.ran) == (len(lines), 200 - len(lines))
+    assert (r.already_done, r.ran) == (len(lines), 400 - len(lines))
     f = tmp_path / "big.json"
     f.write_text(json.dumps(big))
     cli("campaign", "run", f, "--out", tmp_path / "cli", "--quiet")

@@ -667,15 +667,18 @@ fn prepare(study: &Study, cfg: &StudyConfig) -> Result<(), RunnerError> {
                     study.campaign.file.seed
                 )));
             }
-            if !cfg.resume && !m.complete && journal.exists() {
+            let held = crate::run::runner::journal_lines(&journal)?;
+            if !cfg.resume && !m.complete && held > 0 {
                 return Err(RunnerError::Conflict(format!(
-                    "{} already holds {} runs of this study: add --resume to finish it, or use another --out",
+                    "{} already holds {held} runs of this study: add --resume to finish it, or use another --out",
                     cfg.out.display(),
-                    crate::run::runner::journal_lines(&journal)?
                 )));
             }
         }
-        None if journal.exists() => {
+        // An empty journal without a manifest is a study stopped between
+        // the two files by an older tcs (which created the journal first):
+        // it holds nothing, so the folder starts afresh.
+        None if journal.exists() && fs::metadata(&journal).map_err(|e| io(&journal, e))?.len() > 0 => {
             return Err(RunnerError::Conflict(format!(
                 "{} has an {EVALUATIONS} but no {STUDY_MANIFEST}: not a tcs study folder",
                 cfg.out.display()
@@ -683,7 +686,7 @@ fn prepare(study: &Study, cfg: &StudyConfig) -> Result<(), RunnerError> {
         }
         None => {
             // Only into a new or empty folder: nothing of the user's is replaced.
-            let foreign = fsio::foreign_entries(&cfg.out, |_, _| false)?;
+            let foreign = fsio::foreign_entries(&cfg.out, |name, dir| name == EVALUATIONS && !dir)?;
             if let Some(first) = foreign.first() {
                 return Err(RunnerError::Conflict(format!(
                     "{}: not empty and not a tcs {} study folder (no {STUDY_MANIFEST}; it holds `{first}`): tcs writes a study only into a new or empty folder or one of its own; use another --out",
@@ -786,6 +789,11 @@ pub struct RareReport {
 fn begin(study: &Study, cfg: &StudyConfig) -> Result<(PathBuf, Journal), RunnerError> {
     prepare(study, cfg)?;
     let journal_path = cfg.out.join(EVALUATIONS);
+    if !cfg.out.join(STUDY_MANIFEST).exists() {
+        // The manifest first: a study stopped before its journal exists is
+        // a study folder of its own, which a plain run or --resume takes up.
+        write_manifest(study, &cfg.out, 0, false)?;
+    }
     let journal = Journal::open(&journal_path, study.max_runs())?;
     write_manifest(study, &cfg.out, journal.cache.len() as u64, false)?;
     fsio::write_file(

@@ -190,3 +190,23 @@ fn quaternion_norm_preserved() {
         assert!(worst < bound, "{worst}");
     }
 }
+
+/// The tracked attitude maximum is the largest angle reached, also through
+/// the ±180° cut: a tug spinning at 10 °/s about its z axis for 300 s
+/// turns through 180° 8 times, inside steps, and its α is reported in
+/// (−180°, 180°]. No 1-ms sample of the series may exceed the tracked
+/// maximum, which is 180° itself (a step whose ends straddle the cut
+/// reached it; before the wrapped channels this case gave 179.54° where
+/// the series reaches 179.9998°, from the independent comparison).
+#[test]
+fn attitude_maxima_reach_180_degrees_through_the_cut() {
+    let mut s = Scenario { duration_s: Some(300.0), ..Default::default() };
+    s.deviation.tug_rate_deg_s = [0.0, 0.0, 10.0];
+    let mut rec = States::default();
+    let m = simulate(&s, &RunOptions { sample_every_s: Some(1e-3), ..Default::default() }, &mut rec).expect("run");
+    let series = rec.obs.iter().map(|o| o.tug_euler_rad[0].to_degrees().abs()).fold(0.0, f64::max);
+    let tracked = m.tug_euler_max_abs_deg[0];
+    assert!(series > 179.99, "the series reaches {series}");
+    assert!(tracked >= series - 1e-9, "tracked {tracked} below the series' {series}");
+    assert_eq!(tracked, 180.0);
+}
