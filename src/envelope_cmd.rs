@@ -63,7 +63,7 @@ pub fn envelope(
             .into());
         }
     }
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build()?;
+    let pool = worker_pool(threads)?;
     let t0 = Instant::now();
     let done = std::sync::atomic::AtomicU64::new(0);
     let last = std::sync::Mutex::new(Instant::now());
@@ -320,7 +320,7 @@ pub fn calibrate(dir: &Path, members: usize, threads: Option<usize>, quiet: bool
         );
     }
     let done = std::sync::atomic::AtomicU64::new(0);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build()?;
+    let pool = worker_pool(threads)?;
     let chaos = pool.install(|| {
         tcs_campaign::studies::accuracy::chaos_calibration(&c, &summary, members, &|| {
             let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
@@ -336,4 +336,15 @@ pub fn calibrate(dir: &Path, members: usize, threads: Option<usize>, quiet: bool
     fsio::write_file(&p, (serde_json::to_string_pretty(&chaos)? + "\n").as_bytes()).map_err(anyhow::Error::from)?;
     outln!("wrote {}", p.display());
     Ok(exit::OK)
+}
+
+/// The worker pool of an envelope or a calibration (threads as
+/// `tcs_io::limits::pool_threads` allows); a refusal of the system is an
+/// I/O-class error (exit 4).
+fn worker_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, tcs_campaign::RunnerError> {
+    let n = tcs_io::limits::pool_threads(threads, u64::MAX);
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .map_err(|e| tcs_campaign::RunnerError::ThreadPool(format!("could not start {n} worker threads: {e}")))
 }

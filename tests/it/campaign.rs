@@ -52,6 +52,17 @@ fn same_bytes_on_1_and_2_threads() {
     run_campaign(&file, &dir.join("t3"), &["--threads", "3"]);
     assert_same(&dir.join("t1"), &dir.join("t2"));
     assert_same(&dir.join("t1"), &dir.join("t3"));
+    // The documented maximum, 4 096: the pool starts one thread per run at
+    // most and 4 per core (it took seconds to start thousands, and could
+    // abort under an address-space limit), and the bytes are the same.
+    let out = dir.join("t4096");
+    let o = tcs(&["campaign", "run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "4096"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+    let text = String::from_utf8_lossy(&o.stdout);
+    let expect = format!(" on {} threads", 36.min(4 * cores));
+    assert!(text.contains(&expect), "{expect} not in {text}");
+    assert_same(&dir.join("t1"), &out);
     let map: serde_json::Value = serde_json::from_slice(&read(&dir.join("t1/risk_map.json"))).unwrap();
     assert_eq!(map["schema_version"], 3);
     let levels = map["thrust_levels"].as_array().unwrap();

@@ -38,7 +38,9 @@ impl Classified for RunnerError {
     fn kind(&self) -> ErrorKind {
         match self {
             RunnerError::Io { .. } => ErrorKind::Io,
-            RunnerError::ThreadPool(_) | RunnerError::Record { .. } => ErrorKind::Internal,
+            // The system refused threads (a process or address-space limit).
+            RunnerError::ThreadPool(_) => ErrorKind::Io,
+            RunnerError::Record { .. } => ErrorKind::Internal,
             RunnerError::Conflict(_) => ErrorKind::BadInput,
             RunnerError::File(e) => e.kind(),
             RunnerError::Stopped { .. } => ErrorKind::Interrupted,

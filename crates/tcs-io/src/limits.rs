@@ -47,3 +47,34 @@ pub const MAX_INPUT_BYTES: u64 = 16 * 1024 * 1024;
 pub const MAX_OUTPUT_READ_BYTES: u64 = 1024 * 1024 * 1024;
 /// Worker threads (`--threads`): each is a real thread with its own stack.
 pub const MAX_THREADS: usize = 4096;
+/// A worker pool has at most this many threads per core the machine
+/// reports: the runs are CPU-bound, so more only cost their start (1 000
+/// threads took 10–14 s to run 8 runs) and address space.
+pub const THREADS_PER_CORE: usize = 4;
+
+/// The threads a worker pool starts for `work` items: what was asked
+/// (`None`: one per core), at most one per item and at most
+/// [`THREADS_PER_CORE`] per core, at least 1. The outputs do not depend on
+/// it (every run is its own and written in index order).
+pub fn pool_threads(requested: Option<usize>, work: u64) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+    let items = usize::try_from(work).unwrap_or(usize::MAX);
+    requested.unwrap_or(cores).min(cores.saturating_mul(THREADS_PER_CORE)).min(items).max(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The pool never exceeds the work or the per-core cap, and a request
+    /// below both is what it gets.
+    #[test]
+    fn pool_threads_follow_the_work_and_the_machine() {
+        let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+        assert_eq!(pool_threads(Some(MAX_THREADS), 8), 8.min(cores * THREADS_PER_CORE));
+        assert_eq!(pool_threads(Some(MAX_THREADS), u64::MAX), cores * THREADS_PER_CORE);
+        assert_eq!(pool_threads(None, u64::MAX), cores);
+        assert_eq!(pool_threads(Some(1), 100), 1);
+        assert_eq!(pool_threads(Some(3), 0), 1);
+    }
+}

@@ -431,11 +431,11 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
     Manifest::new(c, cfg.shard, already).write(&cfg.out)?;
     write_campaign_copy(c, &cfg.out)?;
 
-    let threads = cfg.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    let threads = tcs_io::limits::pool_threads(cfg.threads, to_run);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| RunnerError::ThreadPool(e.to_string()))?;
+        .map_err(|e| RunnerError::ThreadPool(format!("could not start {threads} worker threads: {e}")))?;
     let file = fsio::open_append(&journal)?;
     let writer = Mutex::new((file, already, Instant::now()));
     let write_error: Mutex<Option<RunnerError>> = Mutex::new(None);

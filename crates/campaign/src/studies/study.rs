@@ -834,8 +834,11 @@ fn level_seed(seed: u64, ti: usize) -> u64 {
 }
 
 fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, RunnerError> {
-    let threads = threads.unwrap_or_else(rayon::current_num_threads).max(1);
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| RunnerError::ThreadPool(e.to_string()))
+    let threads = tcs_io::limits::pool_threads(threads, u64::MAX);
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| RunnerError::ThreadPool(format!("could not start {threads} worker threads: {e}")))
 }
 
 /// An error of a study that stopped: the run failed, or the journal.
