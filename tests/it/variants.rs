@@ -325,6 +325,24 @@ fn bad_variants_are_refused_naming_the_field() {
         r#"[{"name": "a", "overrides": {"deviation.target_rate_deg_s.z": 1}}]"#,
         &["variants[0].overrides.deviation.target_rate_deg_s.z", "dispersed"],
     );
+    // A whole vector or section holding the dispersed path (the draws
+    // would replace its z and keep its x and y: half applied).
+    bad(
+        r#"[{"name": "a", "overrides": {"deviation.target_rate_deg_s": [1, 1, 1]}}]"#,
+        &["variants[0].overrides.deviation.target_rate_deg_s", "holds the dispersed `deviation.target_rate_deg_s.z`"],
+    );
+    bad(
+        r#"[{"name": "a", "overrides": {"deviation": {}}}]"#,
+        &["variants[0].overrides.deviation", "holds the dispersed"],
+    );
+    // A path that only starts with the same letters is not covered.
+    let ok = tmpdir("variants-prefix");
+    let text = r#"{"name": "p", "seed": 1, "samples": 2, "thrust_n": [0.5], "base": {"duration_s": 20},
+        "dispersions": {"deviation.tug_rate_deg_s.z": {"uniform": [0, 0.1]}},
+        "variants": [{"name": "a", "overrides": {"deviation.tug_euler_deg": [1, 0, 0]}}]}"#;
+    let file = write_campaign(&ok, text);
+    let o = tcs(&["campaign", "run", s(&file), "--out", s(&ok.join("o")), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     bad(r#"[{"name": "a"}, {"name": "a"}]"#, &["variants[1].name", "also the name of variants[0]"]);
     bad(r#"[{"name": "a/b"}]"#, &["variants[0].name"]);
     bad(r#"[]"#, &["variants", "1 to 16"]);

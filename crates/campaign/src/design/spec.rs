@@ -477,6 +477,15 @@ fn check_variants(
             if dispersions.contains_key(path) {
                 return Err(err(field, "is dispersed: the draws would overwrite the override"));
             }
+            // An override of a whole section or vector that holds a
+            // dispersed path would be half replaced by the draws.
+            let covers = |d: &str| d.strip_prefix(path.as_str()).is_some_and(|rest| rest.starts_with('.'));
+            if let Some(d) = dispersions.keys().find(|d| covers(d)) {
+                return Err(err(
+                    field,
+                    format!("holds the dispersed `{d}`: the draws would overwrite part of the override; override the other fields one by one"),
+                ));
+            }
             // Each override alone on the base, so that an error names it.
             let mut alone = base.clone();
             paths::set_value(&mut alone, path, x.clone()).map_err(|m| err(&field, m))?;
