@@ -110,7 +110,9 @@ fn rerun_names_the_fields_that_differ_and_exits_1() {
     let mut lines = journal(&out);
     let before = lines[4]["margins"]["distance_min_m"].as_f64().unwrap();
     lines[4]["margins"]["distance_min_m"] = (before + 1.0).into();
-    lines[4]["end_reason"] = "collision".into();
+    // Another end reason that agrees with the rest of the line (a
+    // collision end without a collision time would be a damaged line).
+    lines[4]["end_reason"] = "graveyard".into();
     let body: String = lines.iter().map(|l| l.to_string() + "\n").collect();
     std::fs::write(out.join("runs.jsonl"), body).unwrap();
     let alt = dir.join("alt");
@@ -123,7 +125,7 @@ fn rerun_names_the_fields_that_differ_and_exits_1() {
         stderr.contains(&format!("margins.distance_min_m (runs.jsonl {}, rerun {before})", before + 1.0)),
         "{stderr}"
     );
-    assert!(stderr.contains("end_reason (runs.jsonl \"collision\", rerun \"duration\")"), "{stderr}");
+    assert!(stderr.contains("end_reason (runs.jsonl \"graveyard\", rerun \"duration\")"), "{stderr}");
     // The files are written all the same, into --out.
     assert!(alt.join("metrics.json").exists() && alt.join("scenario.json").exists());
     assert!(!out.join("runs").exists());

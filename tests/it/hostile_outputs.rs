@@ -1202,3 +1202,77 @@ fn no_writer_replaces_the_users_files() {
     std::fs::create_dir_all(&empty).unwrap();
     expect(&["campaign", "run", &s(file), "--out", &s(&empty), "--quiet"], &d, 0, "");
 }
+
+/// A journal line must agree with itself and with its margins (#29 item
+/// 3): `--resume` and `merge` refuse, exit 2 naming file:line, a line whose
+/// risk time has no performance value past its threshold (a collision
+/// added to a run that never came near), a consistent-looking edit of the
+/// verdict that its margins do not give, status ok with a numerical
+/// failure's end reason, a `first_risk` that is not the earliest, and a
+/// second line for a run with other content. Before, the first was
+/// counted on resume (P(collision) 0/4 → 1/4, exit 0).
+#[test]
+fn self_contradicting_records_are_damaged_lines() {
+    let (_, base) = fixture();
+    let text = std::fs::read_to_string(base.join("runs.jsonl")).unwrap();
+    let lines: Vec<Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let k = lines.iter().position(|v| v["status"] == "ok" && v["risks"]["collision"].is_null()).unwrap();
+    fn earliest(v: &Value) -> Value {
+        let risks = v["risks"].as_object().unwrap();
+        let first =
+            risks.iter().filter_map(|(n, t)| t.as_f64().map(|t| (t, n.clone()))).min_by(|a, b| a.0.total_cmp(&b.0));
+        first.map_or(Value::Null, |(_, n)| n.into())
+    }
+    let collision = |v: &mut Value| {
+        v["risks"]["collision"] = 5.0.into();
+        v["first_risk"] = earliest(v);
+    };
+    type Edit<'a> = Box<dyn Fn(&mut Value) + 'a>;
+    let cases: Vec<(&str, Edit<'_>, &str)> = vec![
+        ("rc-time", Box::new(collision), "risks.collision is a time but performance.collision"),
+        (
+            "rc-verdict",
+            Box::new(move |v: &mut Value| {
+                collision(v);
+                v["performance"]["collision"] = 0.5.into();
+            }),
+            "performance.collision is not what its margins give",
+        ),
+        (
+            "rc-status",
+            Box::new(|v: &mut Value| v["end_reason"] = "numerical_failure".into()),
+            "status ok with end_reason numerical_failure",
+        ),
+        (
+            "rc-first",
+            Box::new(|v: &mut Value| v["first_risk"] = "collision".into()),
+            "first_risk is `collision` but the earliest risk time is",
+        ),
+    ];
+    for (name, f, fragment) in cases {
+        let (file, out) = copy(name);
+        let mut edited = lines.clone();
+        f(&mut edited[k]);
+        let body: String = edited.iter().map(|v| v.to_string() + "\n").collect();
+        std::fs::write(out.join("runs.jsonl"), body).unwrap();
+        edit(&out.join("manifest.json"), |v| v["complete"] = false.into());
+        let e = expect_run(&file, &out, &["--resume"], 2, fragment);
+        assert!(e.contains(&format!("runs.jsonl:{}: ", k + 1)), "{name}: names the line: {e}");
+        let merged = out.parent().unwrap().join("merged");
+        expect(&["campaign", "merge", &s(&out), "--out", &s(&merged)], &out, 2, fragment);
+        assert!(!merged.join("risk_map.json").exists(), "{name}: nothing merged");
+    }
+    // One run, two results.
+    let (file, out) = copy("rc-twice");
+    let mut again = lines[k].clone();
+    again["solver"]["steps"] = (again["solver"]["steps"].as_u64().unwrap() + 1).into();
+    std::fs::write(out.join("runs.jsonl"), format!("{text}{again}\n")).unwrap();
+    edit(&out.join("manifest.json"), |v| v["complete"] = false.into());
+    let e = expect_run(&file, &out, &["--resume"], 2, "with other content: one run, two results");
+    assert!(e.contains(&format!("runs.jsonl:{}: run {k} is also line {}", lines.len() + 1, k + 1)), "{e}");
+    // The same line twice is one result (a journal may repeat a run).
+    let (file, out) = copy("rc-repeat");
+    std::fs::write(out.join("runs.jsonl"), format!("{text}{}\n", text.lines().nth(k).unwrap())).unwrap();
+    edit(&out.join("manifest.json"), |v| v["complete"] = false.into());
+    expect_run(&file, &out, &["--resume"], 0, "");
+}

@@ -480,7 +480,9 @@ fn check_variants(
             // An override of a whole section or vector that holds a
             // dispersed path would be half replaced by the draws.
             let covers = |d: &str| d.strip_prefix(path.as_str()).is_some_and(|rest| rest.starts_with('.'));
-            if let Some(d) = dispersions.keys().find(|d| covers(d)) {
+            // (A null removes the section: the dispersion then has no field
+            // in that variant, which the check of every variant's paths names.)
+            if let Some(d) = dispersions.keys().find(|d| !x.is_null() && covers(d)) {
                 return Err(err(
                     field,
                     format!("holds the dispersed `{d}`: the draws would overwrite part of the override; override the other fields one by one"),

@@ -491,13 +491,13 @@ pub fn compare_runs(
     check_output("current", mb, sb)?;
     if ma.schema_version != mb.schema_version {
         return Err(both(
-            "schema_version",
+            "risk_map.json schema_version",
             format!("schema versions differ: {} vs {}", ma.schema_version, mb.schema_version),
         ));
     }
     if ma.campaign.hash != mb.campaign.hash && !o.across_tolerances {
         return Err(both(
-            "campaign.hash",
+            "risk_map.json campaign.hash",
             format!(
                 "different campaigns: baseline `{}` (hash {}) vs current `{}` (hash {})",
                 ma.campaign.name,
@@ -508,16 +508,19 @@ pub fn compare_runs(
         ));
     }
     if sa.campaign.hash != ma.campaign.hash || sb.campaign.hash != mb.campaign.hash {
-        return Err(both("campaign.hash", "a summary.json and its risk_map.json belong to different campaigns".into()));
+        return Err(both(
+            "summary.json campaign.hash",
+            "a summary.json and its risk_map.json belong to different campaigns".into(),
+        ));
     }
     let (ga, gb) = (map_groups(ma), map_groups(mb));
     let (gsa, gsb) = (summary_groups(sa), summary_groups(sb));
     if ga.iter().map(|g| g.0).ne(gb.iter().map(|g| g.0)) {
-        return Err(both("variants", "the two sides hold different variants".into()));
+        return Err(both("risk_map.json variants", "the two sides hold different variants".into()));
     }
     let thrusts = |ls: &[ThrustLevel]| ls.iter().map(|l| l.thrust_n).collect::<Vec<_>>();
     if ga.iter().zip(&gb).any(|(a, b)| thrusts(a.1) != thrusts(b.1)) || ma.axes != mb.axes {
-        return Err(both("thrust_levels", "thrust levels or risk-map axes differ".into()));
+        return Err(both("risk_map.json thrust_levels", "thrust levels or risk-map axes differ".into()));
     }
     // Level pairs (variant, baseline, current) of every group.
     let level_pairs: Vec<(Option<String>, &ThrustLevel, &ThrustLevel)> = ga

@@ -293,12 +293,89 @@ impl RunRecord {
                 return Err(DamagedRecord(format!("an ok run without {name}")));
             }
         }
+        self.check_consistent()?;
         // The tables hold the counts as signed 64-bit integers (Parquet's INT64).
         if let Some(w) = &self.solver {
             for (name, n) in [("solver.steps", w.steps), ("solver.rhs_evaluations", w.rhs_evaluations)] {
                 if n > i64::MAX as u64 {
                     return Err(DamagedRecord(format!("{name} = {n} is beyond any run (above 2^63 − 1)")));
                 }
+            }
+        }
+        Ok(())
+    }
+
+    /// The record agrees with itself: its status with its end reason and
+    /// with what it holds (only an `ok` run has margins, performance values
+    /// and risk times), each risk's first time with the sign of its
+    /// performance value (≥ 0 exactly when it occurred), `first_risk` with
+    /// the earliest of the times, a run that ended at a collision or a
+    /// rupture with that risk. A line edited in one place and not the
+    /// others (a collision time added to a run whose margins never came
+    /// near) is a damaged line, not a result.
+    fn check_consistent(&self) -> Result<(), DamagedRecord> {
+        let bad = |m: String| Err(DamagedRecord(m));
+        let status = serde_json::to_value(self.status).ok().and_then(|v| v.as_str().map(str::to_string));
+        let status = status.unwrap_or_default();
+        let failed_end = self.end_reason == Some(EndReason::NumericalFailure);
+        match self.status {
+            Status::Ok if failed_end => return bad("status ok with end_reason numerical_failure".into()),
+            Status::NumericalFailure if !failed_end => {
+                return bad("status numerical_failure without end_reason numerical_failure".into())
+            }
+            Status::InvalidSample | Status::Planned if self.end_reason.is_some() => {
+                return bad(format!("status {status} with an end_reason"));
+            }
+            _ => {}
+        }
+        if self.status != Status::Ok {
+            let held = [
+                ("margins", self.margins.is_some()),
+                ("performance", self.performance.is_some()),
+                ("risks", self.risks.first().is_some()),
+                ("first_risk", self.first_risk.is_some()),
+            ];
+            if let Some((name, _)) = held.iter().find(|(_, h)| *h) {
+                return bad(format!("status {status} with {name} (only an ok run has them)"));
+            }
+            return Ok(());
+        }
+        for (r, t) in self.risks.iter() {
+            if let Some(t) = t {
+                if !(t.is_finite() && t >= 0.0) {
+                    return bad(format!("risks.{} = {t} is not a time in the run", r.name()));
+                }
+            }
+        }
+        let first = self.risks.first().map(|(r, _)| r.name());
+        if self.first_risk.as_deref() != first {
+            return bad(format!(
+                "first_risk is {} but the earliest risk time is {}",
+                self.first_risk.as_deref().map_or("null".into(), |n| format!("`{n}`")),
+                first.map_or("none".into(), |n| format!("`{n}`'s"))
+            ));
+        }
+        if let Some(p) = &self.performance {
+            for r in tcs_core::Risk::ALL {
+                let (v, occurred) = (p.get(r), self.risks.get(r).is_some());
+                if !v.is_finite() {
+                    return bad(format!("performance.{} is {v}, not a finite number", r.name()));
+                }
+                if occurred != (v >= 0.0) {
+                    return bad(format!(
+                        "risks.{name} is {} but performance.{name} = {v} says it {}",
+                        if occurred { "a time" } else { "null" },
+                        if v >= 0.0 { "occurred" } else { "did not occur" },
+                        name = r.name()
+                    ));
+                }
+            }
+        }
+        for (end, r) in
+            [(EndReason::Collision, tcs_core::Risk::Collision), (EndReason::Rupture, tcs_core::Risk::Rupture)]
+        {
+            if self.end_reason == Some(end) && self.risks.get(r).is_none() {
+                return bad(format!("end_reason {} without a {} time", r.name(), r.name()));
             }
         }
         Ok(())

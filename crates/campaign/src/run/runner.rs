@@ -208,15 +208,37 @@ pub fn scope(c: &Campaign, shard: Option<Shard>) -> impl Iterator<Item = u64> {
 /// A damaged line anywhere else is an error naming its line number.
 pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool), RunnerError> {
     let mut done = BTreeSet::new();
+    // Each index's content (a hash of its line) and line: a second line
+    // for a run must repeat the first, not contradict it.
+    let mut content: std::collections::HashMap<u64, (u64, u64)> = std::collections::HashMap::new();
     let Some(mut lines) = fsio::JournalLines::open(path)? else { return Ok((done, false)) };
     let mut good_len: u64 = 0;
     let mut torn = false;
     while let Some(line) = lines.next_line()? {
         let (no, n) = (line.no, line.bytes.len() as u64);
-        let parsed: Option<RunRecord> =
-            serde_json::from_slice(line.bytes).ok().filter(|r: &RunRecord| r.check().is_ok());
-        match (parsed, line.complete) {
+        let checked: Result<RunRecord, String> = serde_json::from_slice(line.bytes)
+            .map_err(|e| e.to_string())
+            .and_then(|r: RunRecord| r.check().map(|()| r).map_err(|e| e.to_string()));
+        let why = checked.as_ref().err().cloned().unwrap_or_default();
+        match (checked.ok(), line.complete) {
             (Some(r), true) if r.index < total_runs => {
+                let h = {
+                    use std::hash::{Hash, Hasher};
+                    let mut h = std::collections::hash_map::DefaultHasher::new();
+                    line.bytes.hash(&mut h);
+                    h.finish()
+                };
+                if let Some(&(h0, no0)) = content.get(&r.index) {
+                    if h0 != h {
+                        return Err(RunnerError::Conflict(format!(
+                            "{}:{no}: run {} is also line {no0}, with other content: one run, two results",
+                            path.display(),
+                            r.index
+                        )));
+                    }
+                } else {
+                    content.insert(r.index, (h, no));
+                }
                 done.insert(r.index);
                 good_len += n;
             }
@@ -237,7 +259,7 @@ pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool
                     torn = true;
                     break;
                 }
-                return Err(RunnerError::Conflict(format!("{}:{no}: not a run record", path.display())));
+                return Err(RunnerError::Conflict(format!("{}:{no}: not a run record: {why}", path.display())));
             }
         }
     }
@@ -293,8 +315,6 @@ pub fn journal_lines(path: &Path) -> Result<u64, RunnerError> {
     Ok(n)
 }
 
-/// Checks that every record of the journal is the run this campaign makes
-/// at its index (thrust level, sample and every drawn value), so that a
 /// The first field of `rec` that is not what campaign `c` draws for its
 /// index (its hash, thrust level, sample, values bit for bit), if any.
 pub fn draw_mismatch(c: &Campaign, sampler: &Sampler, rec: &RunRecord) -> Option<&'static str> {
@@ -316,8 +336,33 @@ pub fn draw_mismatch(c: &Campaign, sampler: &Sampler, rec: &RunRecord) -> Option
     }
 }
 
+/// Where an `ok` record's performance values are not what its margins
+/// give under its scenario's thresholds and the campaign's counted risks
+/// (bit for bit: the same arithmetic made them), the first that differs.
+/// With [`RunRecord::check`] (risk times ⇔ performance signs) this ties
+/// every verdict of the line to its margins.
+pub fn performance_mismatch(sampler: &Sampler, rec: &RunRecord) -> Option<String> {
+    let (Some(m), Some(p)) = (&rec.margins, &rec.performance) else { return None };
+    let Ok(s) = sampler.scenario(&sampler.run(rec.index)) else {
+        return Some("an ok run whose draws make no valid scenario".into());
+    };
+    let load = tcs_core::params::Derived::new(&s.params, &s.thresholds).rupture_load;
+    let want = crate::run::record::performance_values(m, &s.thresholds, load, sampler.counted());
+    let field = tcs_core::Risk::ALL
+        .into_iter()
+        .find(|&r| want.get(r).to_bits() != p.get(r).to_bits())
+        .map(|r| r.name())
+        .or((want.any.to_bits() != p.any.to_bits()).then_some("any"))?;
+    Some(format!(
+        "performance.{field} is not what its margins give under the campaign's thresholds: the line was edited"
+    ))
+}
+
+/// Checks that every record of the journal is the run this campaign makes
+/// at its index (thrust level, sample and every drawn value), so that a
 /// journal of another seed or dispersion cannot be resumed or reported
-/// under this campaign. Names the line and the field that differ.
+/// under this campaign, and that its performance values are what its
+/// margins give. Names the line and the field that differ.
 pub fn check_journal_belongs(c: &Campaign, path: &Path) -> Result<(), RunnerError> {
     let Some(mut lines) = fsio::JournalLines::open(path)? else { return Ok(()) };
     let sampler = Sampler::new(c);
@@ -341,6 +386,9 @@ pub fn check_journal_belongs(c: &Campaign, path: &Path) -> Result<(), RunnerErro
                 short_hash(&c.hash),
                 c.file.seed
             )));
+        }
+        if let Some(why) = performance_mismatch(&sampler, &rec) {
+            return Err(RunnerError::Conflict(format!("{}:{no}: run {}: {why}", path.display(), rec.index)));
         }
     }
     Ok(())
