@@ -123,6 +123,49 @@ fn sigterm_writes_the_progress_counter_then_resume_is_identical() {
     assert_same(&reference, &out);
 }
 
+/// A dry run killed while it writes `samples.jsonl` leaves its partial
+/// temporary (`.tcs-HOST-PID-samples.jsonl.*.tmp.jsonl`, up to gigabytes at
+/// the run limit); the next tcs that takes the folder's lock removes it
+/// (its writer is gone), and the dry run then writes the whole file.
+#[test]
+fn a_killed_dry_run_leaves_no_temporary_behind() {
+    let dir = tmpdir("dry-kill");
+    let big = SMALL.replace("\"samples\": 12", "\"samples\": 100000");
+    let file = write_campaign(&dir, &big);
+    let out = dir.join("o");
+    let temporaries = |d: &Path| -> Vec<String> {
+        std::fs::read_dir(d)
+            .map(|r| {
+                r.flatten()
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .filter(|n| n.contains(".tmp"))
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tcs"))
+        .args(["campaign", "run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--dry-run"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Until the temporary appears (a dry run of 300 000 draws takes
+    // seconds; the loop ends when the child has ended too).
+    let mut seen = Vec::new();
+    while seen.is_empty() && child.try_wait().unwrap().is_none() {
+        seen = temporaries(&out);
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let left = temporaries(&out);
+    assert!(!left.is_empty(), "the dry run ended before it could be killed: make it longer ({seen:?})");
+    let o = tcs(&["campaign", "run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--dry-run"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(temporaries(&out).is_empty(), "{:?}", temporaries(&out));
+    assert_eq!(std::fs::read_to_string(out.join("samples.jsonl")).unwrap().lines().count(), 300_000);
+}
+
 #[test]
 fn interrupt_then_resume_gives_the_same_bytes() {
     let dir = tmpdir("resume");

@@ -147,7 +147,7 @@ pub fn write_with(path: &Path, f: impl FnOnce(&mut BufWriter<&File>) -> std::io:
     // The suffix keeps the extension (an image encoder picks its format by it).
     let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
     let tmp = builder()
-        .prefix(&format!(".{stem}."))
+        .prefix(&format!("{}{stem}.", temp_prefix()))
         .suffix(&format!(".tmp{ext}"))
         .tempfile_in(dir)
         .map_err(|e| io(dir, e))?;
@@ -173,8 +173,90 @@ pub fn temp_path_for(path: &Path) -> Result<tempfile::TempPath, FsError> {
     check_target(path)?;
     let dir = parent(path);
     let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
-    let tmp = builder().prefix(".tcs-").suffix(&format!(".tmp{ext}")).tempfile_in(dir);
+    let tmp = builder().prefix(&temp_prefix()).suffix(&format!(".tmp{ext}")).tempfile_in(dir);
     Ok(tmp.map_err(|e| io(dir, e))?.into_temp_path())
+}
+
+/// The start of every temporary file's name: `.tcs-HOST-PID-`, so that a
+/// later writer can tell a temporary of a process that is gone (killed
+/// mid-write) from one being written now ([`remove_stale_temporaries`]).
+fn temp_prefix() -> String {
+    format!(".tcs-{}-{}-", host_tag(), std::process::id())
+}
+
+/// This machine's name, reduced to `[A-Za-z0-9]` and at most 32 characters
+/// (`unknown` where it cannot be read): part of a temporary file's name.
+fn host_tag() -> String {
+    #[cfg(unix)]
+    {
+        let mut buf = [0u8; 256];
+        // SAFETY: gethostname writes at most buf.len() bytes into buf.
+        let rc = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
+        if rc == 0 {
+            let end = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
+            let tag: String =
+                buf[..end].iter().map(|&b| b as char).filter(char::is_ascii_alphanumeric).take(32).collect();
+            if !tag.is_empty() {
+                return tag;
+            }
+        }
+    }
+    "unknown".into()
+}
+
+/// A temporary older than this is stale whoever wrote it (a writer on
+/// another machine of a shared file system, whose process cannot be
+/// asked): tcs writes each file in one go, in far less.
+const STALE_TEMPORARY_S: u64 = 3600;
+
+/// Removes the temporary files that killed tcs processes left in `dir`
+/// (not below it): names of tcs's pattern (`.tcs-HOST-PID-….tmp…`) whose
+/// process on this host is gone, or that are older than an hour. A live
+/// writer's temporary is never touched, nor a name of another pattern.
+/// Called with the folder's lock held; returns how many it removed.
+/// Errors are ignored (a file another cleaner removed first, a folder not
+/// ours to list).
+pub fn remove_stale_temporaries(dir: &Path) -> usize {
+    let Ok(entries) = fs::read_dir(dir) else { return 0 };
+    let (host, me) = (host_tag(), std::process::id());
+    let mut removed = 0;
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Ok(meta) = fs::symlink_metadata(e.path()) else { continue };
+        if !meta.is_file() || !name.contains(".tmp") {
+            continue;
+        }
+        let old = meta.modified().ok().and_then(|m| m.elapsed().ok()).is_some_and(|a| a.as_secs() > STALE_TEMPORARY_S);
+        let Some(rest) = name.strip_prefix(".tcs-") else { continue };
+        let mut parts = rest.splitn(3, '-');
+        let (h, pid) = (parts.next().unwrap_or(""), parts.next().and_then(|p| p.parse::<u32>().ok()));
+        let stale = match pid {
+            Some(pid) if h == host && pid == me => false,
+            Some(pid) if h == host => old || !process_alive(pid),
+            _ => old,
+        };
+        if stale && fs::remove_file(e.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
+/// Whether a process `pid` runs on this machine (a signal 0 reaches it,
+/// or it exists but belongs to another user).
+fn process_alive(pid: u32) -> bool {
+    #[cfg(unix)]
+    {
+        let Ok(pid) = libc::pid_t::try_from(pid) else { return false };
+        // SAFETY: kill with signal 0 only checks that the process exists.
+        let rc = unsafe { libc::kill(pid, 0) };
+        rc == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        true
+    }
 }
 
 /// Renames a temporary path from [`temp_path_for`] over `path`.
@@ -420,6 +502,10 @@ impl DirLock {
         f.set_len(0).map_err(|e| io(&path, e))?;
         f.seek(SeekFrom::Start(0)).map_err(|e| io(&path, e))?;
         writeln!(f, "{}", std::process::id()).map_err(|e| io(&path, e))?;
+        // Holding the lock, no other writer of this folder runs: what a
+        // killed one left half-written goes (a dry run's partial samples
+        // could be gigabytes).
+        remove_stale_temporaries(dir);
         Ok(Self { _file: f })
     }
 }
@@ -433,6 +519,29 @@ mod tests {
         let _ = fs::remove_dir_all(&d);
         fs::create_dir_all(&d).unwrap();
         d
+    }
+
+    /// A temporary of a process that is gone goes when the lock is taken;
+    /// one of this process (a live writer) and a file of the user's stay.
+    /// (A pid above the kernel's pid_max, 2^22, exists nowhere.)
+    #[test]
+    fn the_lock_removes_temporaries_of_dead_writers_only() {
+        let d = tmp("stale");
+        let host = host_tag();
+        let dead = d.join(format!(".tcs-{host}-4194305-samples.jsonl.abc123.tmp.jsonl"));
+        let live = d.join(format!(".tcs-{host}-{}-runs.jsonl.abc123.tmp.jsonl", std::process::id()));
+        let other_host = d.join(".tcs-elsewhere-4194305-runs.jsonl.abc123.tmp.jsonl");
+        let users = d.join(".notes.tmp");
+        for p in [&dead, &live, &other_host, &users] {
+            fs::write(p, "x").unwrap();
+        }
+        let _held = DirLock::acquire(&d).unwrap();
+        assert!(!dead.exists(), "a dead writer's temporary stays");
+        assert!(live.exists() && other_host.exists() && users.exists());
+        // A real temporary carries the prefix.
+        let t = temp_path_for(&d.join("x.png")).unwrap();
+        let name = t.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(name.starts_with(&format!(".tcs-{host}-{}-", std::process::id())), "{name}");
     }
 
     #[test]
