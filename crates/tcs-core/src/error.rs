@@ -120,8 +120,9 @@ pub enum FailureKind {
     Chatter { switches: u32, span_s: f64 },
     /// More cable switches in one run than [`crate::sim::MAX_MODE_SWITCHES`].
     SwitchLimit { max_switches: u64 },
-    /// The thrust burnt the tug's mass to below 1e-6 of its initial value
-    /// (the model has no dry mass; nothing after this is physical).
+    /// One step burnt the tug's mass to below 1e-6 of its initial value:
+    /// past the dry mass, where the run ends first (`propellant_exhausted`),
+    /// so only a step that overshot it by the whole propellant gets here.
     MassExhausted,
 }
 

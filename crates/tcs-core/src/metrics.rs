@@ -22,6 +22,9 @@ pub enum EndReason {
     /// `stop_at_first_risk`: stopped at the end of the step with the first
     /// counted risk.
     FirstRisk,
+    /// The tug's mass reached its dry mass (`params.tug_dry_mass_kg`): no
+    /// propellant left to thrust with.
+    PropellantExhausted,
     /// The integration could not go on (campaign records only; `simulate`
     /// returns the failure as an error with the time and the state).
     NumericalFailure,
@@ -35,6 +38,7 @@ impl EndReason {
             Self::Rupture => "rupture",
             Self::Collision => "collision",
             Self::FirstRisk => "first_risk",
+            Self::PropellantExhausted => "propellant_exhausted",
             Self::NumericalFailure => "numerical_failure",
         }
     }

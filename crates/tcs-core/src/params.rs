@@ -32,6 +32,12 @@ pub struct Params {
     pub isp_s: f64,
     /// Initial tug mass m10.
     pub tug_mass_kg: f64,
+    /// The tug's mass without propellant: the run ends (`end_reason`
+    /// `propellant_exhausted`) where m1 reaches it. Not in the paper;
+    /// `null` (the default) means half of `tug_mass_kg` (500 kg for Table
+    /// 1's tug, whose longest reorbit in the paper burns 90 kg).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tug_dry_mass_kg: Option<f64>,
     /// Target mass m2.
     pub target_mass_kg: f64,
     /// Principal inertia of the tug (constant as fuel burns).
@@ -79,6 +85,7 @@ impl Default for Params {
             g_e_m_s2: 9.80665,
             isp_s: 296.0,
             tug_mass_kg: 1000.0,
+            tug_dry_mass_kg: None,
             target_mass_kg: 2500.0,
             tug_inertia_kg_m2: [400.0, 420.0, 350.0],
             target_inertia_kg_m2: [2500.0, 3000.0, 2000.0],
@@ -244,6 +251,11 @@ fn finite(field: &str, x: f64) -> Result<(), InputError> {
 }
 
 impl Params {
+    /// The tug's dry mass: `tug_dry_mass_kg`, or half of `tug_mass_kg`.
+    pub fn dry_mass_kg(&self) -> f64 {
+        self.tug_dry_mass_kg.unwrap_or(0.5 * self.tug_mass_kg)
+    }
+
     /// Rejects non-physical values, naming the field (`params.<name>`).
     pub fn validate(&self) -> Result<(), InputError> {
         let p = |n: &str| format!("params.{n}");
@@ -273,6 +285,21 @@ impl Params {
         positive(&p("g_e_m_s2"), self.g_e_m_s2)?;
         positive(&p("isp_s"), self.isp_s)?;
         positive(&p("tug_mass_kg"), self.tug_mass_kg)?;
+        if let Some(dry) = self.tug_dry_mass_kg {
+            positive(&p("tug_dry_mass_kg"), dry)?;
+            // (A dry mass within 1e-6 of nothing would let the mass flow's
+            // 1/m1 grow without bound before the end is reached.)
+            if !(dry < self.tug_mass_kg && dry >= 1e-3 * self.tug_mass_kg) {
+                return Err(InputError::field(
+                    &p("tug_dry_mass_kg"),
+                    format!(
+                        "the dry mass {} kg must be below tug_mass_kg = {} kg and at least 1e-3 of it",
+                        Num(dry),
+                        Num(self.tug_mass_kg)
+                    ),
+                ));
+            }
+        }
         positive(&p("target_mass_kg"), self.target_mass_kg)?;
         for (i, x) in self.tug_inertia_kg_m2.iter().enumerate() {
             positive(&format!("params.tug_inertia_kg_m2[{i}]"), *x)?;

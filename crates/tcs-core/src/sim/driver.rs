@@ -362,6 +362,16 @@ impl<'m, S: Stepper<N>> Driver<'m, S> {
         (g1 >= 0.0).then(|| brent_root(|s| rp(s, &dense.eval(s)), self.t, end.t1, rp(self.t, &self.y), g1, ev_tol))
     }
 
+    /// Cut 3 of a step: the tug's mass m1 down to its dry mass, located on
+    /// the step (m1 falls monotonically: the mass flow is |F|/(Isp·g), eq.
+    /// (13)).
+    fn propellant_cut(&self, end: &StepEnd, ev_tol: f64) -> Option<f64> {
+        let dry = self.scenario.params.dry_mass_kg();
+        let m1 = |yy: &State| yy[crate::model::idx::M1] - dry;
+        let g1 = m1(&end.y1);
+        (g1 <= 0.0).then(|| brent_root(|s| m1(&self.dense.eval(s)), self.t, end.t1, m1(&self.y), g1, ev_tol))
+    }
+
     /// The end of the segment [t, tc] (tc ≤ t1) with its slopes.
     fn segment_end(&self, probe: &mut DenseProbe<'_, S::Dense>, end: &StepEnd, tc: f64) -> SegmentEnd {
         if tc < end.t1 {
@@ -428,6 +438,10 @@ impl<'m, S: Stepper<N>> Driver<'m, S> {
         if let Some(tg) = self.graveyard_cut(&end, ev_tol).filter(|tg| *tg <= t_cut) {
             t_cut = tg;
             cut = Some(Cut::End(EndReason::Graveyard));
+        }
+        if let Some(tp) = self.propellant_cut(&end, ev_tol).filter(|tp| *tp < t_cut) {
+            t_cut = tp;
+            cut = Some(Cut::End(EndReason::PropellantExhausted));
         }
         let mut seg_end = self.segment_end(&mut probe, &end, t_cut);
         if forward && t_cut < t1 {

@@ -194,23 +194,34 @@ pub const MAX_MODE_SWITCHES: u64 = 1_000_000;
 #[cfg(test)]
 mod tests {
     use super::{simulate, NoObserver, RunError, RunOptions};
-    use crate::{FailureKind, Scenario};
+    use crate::Scenario;
 
-    /// A tug whose propellant runs out: 5 kg at 10 N and Isp 296 s burns
-    /// 10/(296·9.80665) = 3.4449e-3 kg/s, and is empty at 1451.4 s. The run
-    /// is a numerical failure of its own kind there, not a NaN or a step
-    /// underflow somewhere later.
+    /// A tug whose propellant runs out ends the run there (#29 item 7):
+    /// 5 kg with the default dry mass 2.5 kg at 10 N and Isp 296 s burns
+    /// 10/(296·9.80665) = 3.4449e-3 kg/s, and is dry at 2.5/ṁ = 725.69 s
+    /// (closed form; the crossing located to 1e-12 s, the mass flow
+    /// constant). With a dry mass of 1 kg: 4/ṁ = 1161.1 s. Before, the run
+    /// went on to m1 ≈ 0 and ended as a step-size underflow.
     #[test]
-    fn an_exhausted_tug_is_a_failure_of_its_own() {
-        let mut s = Scenario { thrust_n: 10.0, duration_s: Some(2000.0), ..Default::default() };
-        s.params.tug_mass_kg = 5.0;
+    fn a_tug_out_of_propellant_ends_the_run() {
+        let mdot = 10.0 / (296.0 * 9.80665);
+        for (dry, t_dry) in [(None, 2.5 / mdot), (Some(1.0), 4.0 / mdot)] {
+            let mut s = Scenario { thrust_n: 10.0, duration_s: Some(2000.0), ..Default::default() };
+            s.params.tug_mass_kg = 5.0;
+            s.params.tug_dry_mass_kg = dry;
+            let m = simulate(&s, &RunOptions::default(), &mut NoObserver).expect("a clean end");
+            assert_eq!(m.end_reason, crate::EndReason::PropellantExhausted);
+            assert!((m.final_state.t_s - t_dry).abs() < 1e-6, "{} vs {t_dry}", m.final_state.t_s);
+            assert!((m.final_state.tug_mass_kg - s.params.dry_mass_kg()).abs() < 1e-9);
+        }
+        // A dry mass the tug does not exceed is refused, naming the field.
+        let mut s = Scenario::default();
+        s.params.tug_dry_mass_kg = Some(1000.0);
+        let e = s.validate().unwrap_err();
+        assert!(e.to_string().contains("params.tug_dry_mass_kg"), "{e}");
         match simulate(&s, &RunOptions::default(), &mut NoObserver) {
-            Err(RunError::Numerical(f)) => {
-                assert_eq!(f.kind, FailureKind::MassExhausted, "{f}");
-                let t_empty = 5.0 / (10.0 / (296.0 * 9.80665));
-                assert!(f.t_s <= t_empty && f.t_s > t_empty - 20.0, "{} vs {t_empty}", f.t_s);
-            }
-            other => panic!("expected a mass-exhausted failure, got {other:?}"),
+            Err(RunError::Input(_)) => {}
+            other => panic!("expected an input error, got {other:?}"),
         }
     }
 }
