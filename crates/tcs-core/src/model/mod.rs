@@ -452,12 +452,14 @@ impl Model {
     ///
     /// The mitigations add: the thrust feedback's −g ê ⊗ ∂l̇/∂x (while no
     /// bound holds), a body-fixed thrust's turning with q1, the attitude
-    /// controller's rows (see [`Attitude::jacobian_blocks`]). Left out, to
-    /// keep the solve's structure (the tug-mass row zero, the centroid's
-    /// position rows on v and d only): the feedback's effect on the mass
-    /// flow (∂ṁ1/∂l̇ = g/(Isp g_e) ≈ 3.4e-4·g kg/m) and on the centroid's
-    /// shift η̇1 (∂ṙ/∂l̇ ≈ 7e-8·g·|d| ≈ 8e-6·g), both far below what moves
-    /// the dynamics within a step.
+    /// controller's rows (see [`Attitude::jacobian_blocks`]), and the
+    /// feedback's effect on the mass flow (∂ṁ1/∂x = g/(Isp g_e)·∂l̇/∂x,
+    /// the mass row, solved after the core: without it a run with strong
+    /// feedback used 2.1e-5 kg more or less fuel than a tight run, 2.2
+    /// times the contract's tolerance). Left out, to keep the solve's
+    /// structure (the centroid's position rows on v and d only): the
+    /// feedback's effect on the centroid's shift η̇1 (∂ṙ/∂l̇ ≈ 7e-8·g·|d|
+    /// ≈ 8e-6·g), far below what moves the dynamics within a step.
     pub fn jacobian(&self, t: f64, y: &State, modes: &Modes) -> FullJacobian {
         let mut jac = FullJacobian::default();
         self.jacobian_into(t, y, modes, &mut jac);
@@ -490,11 +492,12 @@ impl Model {
 
         jac.eta1_dot = kin.eta1_dot;
         jac.invalidate();
-        let (j, jv) = (&mut jac.jcc, &mut jac.jvc);
+        let (j, jv, jm) = (&mut jac.jcc, &mut jac.jvc, &mut jac.jm);
         // Slices, not `fill`: nalgebra's element iterator took half of this
         // function's time zeroing 700 entries.
         j.as_mut_slice().fill(0.0);
         jv.as_mut_slice().fill(0.0);
+        jm.fill(0.0);
         // Adds a block of Σ D_i at core column `col` to the rows it feeds:
         // d̈ (α), p̈ (β) and v̇ (1/m).
         macro_rules! feed {
@@ -625,6 +628,19 @@ impl Model {
             }
             feed!(e * r_q, 4, c0(idx::Q1), alpha, 0.0);
             feed!(e * r_w, 3, c0(idx::W1), alpha, 0.0);
+            // The mass flow: ṁ1 = −|F|/(Isp g_e) with |F| = F0 − g·l̇, so
+            // ∂ṁ1/∂x = g/(Isp g_e)·∂l̇/∂x.
+            let gm = g * self.derived.mass_flow_per_n;
+            for k in 0..3 {
+                jm[c0(idx::D) + k] = gm * r_u[k];
+                jm[c0(idx::P) + k] = gm * r_u[k];
+                jm[c0(idx::DD) + k] = gm * n[k];
+                jm[c0(idx::PD) + k] = gm * n[k];
+                jm[c0(idx::W1) + k] = gm * r_w[k];
+            }
+            for k in 0..4 {
+                jm[c0(idx::Q1) + k] = gm * r_q[k];
+            }
         }
         if let Some(bq) = self.thrust.attitude_block(kin.thrust.magnitude, &kin.dcm_n_b1) {
             feed!(bq * xi1, 4, c0(idx::Q1), -1.0 / m1, 0.0);
@@ -1063,6 +1079,10 @@ type CoreRows3 = SMatrix<f64, 3, NC>;
 pub struct FullJacobian {
     pub jcc: SMatrix<f64, NC, NC>,
     pub jvc: CoreRows3,
+    /// ∂ṁ1/∂(core states): the thrust feedback's effect on the mass flow
+    /// (zero without it). The mass row is solved after the core, which
+    /// does not depend on m1 in the solve.
+    pub jm: [f64; NC],
     pub eta1_dot: f64,
     shift: f64,
     /// Valid while `shift` is not NaN.
@@ -1193,6 +1213,7 @@ impl Default for FullJacobian {
         Self {
             jcc: SMatrix::zeros(),
             jvc: CoreRows3::zeros(),
+            jm: [0.0; NC],
             eta1_dot: 0.0,
             shift: f64::NAN,
             factors: Factors::default(),
@@ -1213,6 +1234,9 @@ impl FullJacobian {
         j.fixed_view_mut::<3, NC>(idx::V, CORE0).copy_from(&self.jvc);
         j.fixed_view_mut::<3, 3>(idx::R, idx::V).copy_from(&Matrix3::identity());
         j.fixed_view_mut::<3, 3>(idx::R, idx::D).copy_from(&(Matrix3::identity() * -self.eta1_dot));
+        for (k, a) in self.jm.iter().enumerate() {
+            j[(idx::M1, CORE0 + k)] = *a;
+        }
         j
     }
 
@@ -1334,7 +1358,8 @@ impl FullJacobian {
             x[idx::V + k] = zv_c;
         }
         x.as_mut_slice()[CORE0..CORE0 + NC].copy_from_slice(&zc);
-        x[idx::M1] *= inv_s;
+        let dm: f64 = self.jm.iter().zip(zc.iter()).map(|(a, z)| a * z).sum();
+        x[idx::M1] = (x[idx::M1] + dm) * inv_s;
     }
 }
 
@@ -1512,11 +1537,10 @@ mod tests {
                     ym[k] -= h;
                     let fd = (f(&yp) - f(&ym)) / (2.0 * h);
                     for i in 0..N {
-                        // Left out of J (see `jacobian`): the feedback's
-                        // mass-flow and η̇1 terms (rows m1 and r: ≤ 4e-5
-                        // at g = 5 N s/m).
+                        // Left out of J (see `jacobian`): the tug-mass
+                        // column and the feedback's η̇1 terms (rows r:
+                        // ≤ 4e-5 at g = 5 N s/m). The mass row is in.
                         let skip = k == idx::M1
-                            || i == idx::M1
                             || i < idx::V
                             || (idx::W1..idx::W1 + 3).contains(&i) && (idx::V..idx::V + 3).contains(&k);
                         // (ṁ1's: g/(Isp g_e)·|∂l̇/∂x| ≤ 1.7e-3 here.)

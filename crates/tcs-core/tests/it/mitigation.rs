@@ -214,3 +214,26 @@ fn the_attitude_hold_costs_no_steps_on_the_reference_reorbit() {
     assert!(a <= 13_000, "uncontrolled reorbit: {a} steps");
     assert!((b as f64) <= 1.05 * a as f64, "hold law: {b} steps against {a}");
 }
+
+/// With a strong length-rate feedback (200 N·s/m, thrust between 0 and
+/// 3 N) the fuel used agrees with a DOPRI5 run at rtol 1e-11 to the
+/// accuracy contract's 1e-4 relative (8.4e-6 kg of 0.0835 kg): the mass
+/// row of the Jacobian carries the feedback (∂ṁ1/∂l̇). Without it the
+/// default run was 2.1e-5 kg off (2.2 times that tolerance; the
+/// independent comparison's case), with it 1.9e-7 kg.
+#[test]
+fn fuel_with_thrust_feedback_matches_a_tight_run() {
+    let mut s = Scenario { thrust_n: 2.0, duration_s: Some(300.0), ..Default::default() };
+    s.deviation.rel_velocity_m_s = [0.05, -0.3, 0.0];
+    s.control.thrust_feedback =
+        Some(tcs_core::control::ThrustFeedback { damping_n_s_m: 200.0, min_n: 0.0, max_n: 3.0 });
+    let mut tight = s.clone();
+    tight.tolerance.method = tcs_core::params::Method::Dopri5;
+    tight.tolerance.rtol = 1e-11;
+    tight.tolerance.atol = 1e-11;
+    let fuel = |s: &Scenario| {
+        simulate(s, &RunOptions::default(), &mut tcs_core::NoObserver).expect("run").final_state.fuel_used_kg
+    };
+    let (f, ft) = (fuel(&s), fuel(&tight));
+    assert!((f - ft).abs() < 1e-4 * ft, "fuel {f} vs tight {ft}: {:.2e} kg", (f - ft).abs());
+}
