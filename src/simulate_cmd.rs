@@ -183,6 +183,17 @@ fn unsign_zeros(line: &str) -> String {
     out
 }
 
+/// A name from a file as the terminal gets it: control characters (an
+/// escape sequence that would recolour or clear the screen, a carriage
+/// return that would overwrite the line) escaped, anything else as it is.
+fn printable(text: &str) -> String {
+    if text.chars().any(char::is_control) {
+        text.escape_debug().to_string()
+    } else {
+        text.to_string()
+    }
+}
+
 fn print_summary(s: &Scenario, m: &Metrics, path: &Path) -> anyhow::Result<()> {
     // Every line of the summary without signed zeros.
     macro_rules! say {
@@ -190,7 +201,7 @@ fn print_summary(s: &Scenario, m: &Metrics, path: &Path) -> anyhow::Result<()> {
     }
     say!(
         "{}  (F = {} N, t = {:.1} s, ended by {})",
-        s.name.as_deref().unwrap_or(&path.display().to_string()),
+        printable(s.name.as_deref().unwrap_or(&path.display().to_string())),
         s.thrust_n,
         m.final_state.t_s,
         m.end_reason.name()
