@@ -808,7 +808,15 @@ fn multibyte_hashes_are_named_not_sliced() {
     edit(&out.join("manifest.json"), |v| v["campaign_hash"] = "xéééééééééééééééééééé".into());
     expect_run(&f, &out, &["--resume"], 2, "(hash xééééééééééé, seed 5, shard None), not `hz`");
     let m = out.parent().unwrap().join("m");
-    expect(&["campaign", "merge", &s(&out), "--out", &s(&m)], &out, 2, "belongs to campaign `hz` (hash xééééééééééé");
+    // One folder whose manifest disagrees with its own campaign.json is
+    // named once, as damaged (it was "O belongs to campaign … of O").
+    let e = expect(
+        &["campaign", "merge", &s(&out), "--out", &s(&m)],
+        &out,
+        2,
+        "manifest.json names campaign `hz` (hash xééééééééééé, seed 5) but its campaign.json is `hz`",
+    );
+    assert_eq!(e.matches(&s(&out)).count(), 1, "{e}");
 }
 
 /// Found by a hostile-input hunt after the corpus: a full device on stdout

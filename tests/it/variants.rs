@@ -464,6 +464,20 @@ fn regress_and_rank_go_variant_by_variant() {
     // 3 variants × 2 levels × (7 risks + any): 48 proportion tests; paired
     // (both folders hold their runs): 3 × 2 × (7 risks + 16 margins) = 138.
     assert!(text.contains("48 proportion and 138 paired tests") && text.contains("no significant change"), "{text}");
+    // A baseline whose paired comparison of the variants was removed is a
+    // damaged output, not one to compare without it.
+    let cut = dir.join("cut");
+    std::fs::create_dir_all(&cut).unwrap();
+    for n in ["risk_map.json", "summary.json", "campaign.json", "manifest.json", "runs.jsonl"] {
+        std::fs::copy(a.join(n), cut.join(n)).unwrap();
+    }
+    let mut m = json(&cut.join("risk_map.json"));
+    m.as_object_mut().unwrap().remove("comparison");
+    std::fs::write(cut.join("risk_map.json"), m.to_string()).unwrap();
+    let o = tcs(&["regress", "--baseline", s(&cut), "--current", s(&b)]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("risk_map.json comparison"), "{e}");
 
     // The stricter variant's collisions at 0.5 N vanish in `b`.
     let p = b.join("risk_map.json");

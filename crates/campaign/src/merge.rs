@@ -145,6 +145,19 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
         .map_err(|e| MergeError::NotComparable(format!("{}: not a campaign file: {e}", copy.display())))?;
     let c = Campaign::new(file).map_err(|e| MergeError::NotComparable(format!("{}: {e}", copy.display())))?;
     for (d, m) in shards.iter().zip(&manifests) {
+        if (m.campaign_hash != c.hash || m.seed != c.file.seed) && d == first {
+            // One folder disagreeing with itself: name it once.
+            return Err(MergeError::NotComparable(format!(
+                "{}: its {MANIFEST} names campaign `{}` (hash {}, seed {}) but its {CAMPAIGN_COPY} is `{}` (hash {}, seed {}): a damaged folder",
+                d.display(),
+                m.campaign,
+                short_hash(&m.campaign_hash),
+                m.seed,
+                c.file.name,
+                short_hash(&c.hash),
+                c.file.seed
+            )));
+        }
         if m.campaign_hash != c.hash || m.seed != c.file.seed {
             return Err(MergeError::NotComparable(format!(
                 "{} belongs to campaign `{}` (hash {}, seed {}), not `{}` (hash {}, seed {}) of {}",

@@ -301,6 +301,12 @@ pub fn check_map(which: &str, m: &RiskMap) -> Result<(), NotComparable> {
     if m.axes.len() > 2 {
         return bad("risk_map.json axes".into(), format!("at most two axes, got {}", m.axes.len()));
     }
+    if m.variants.is_some() != m.comparison.is_some() {
+        return bad(
+            "risk_map.json comparison".into(),
+            "a campaign with variants writes their paired comparison, one without writes neither: this map holds one of the two".into(),
+        );
+    }
     for (k, a) in m.axes.iter().enumerate() {
         let span_ok = a.edges.len() >= 2 && (a.edges[a.edges.len() - 1] - a.edges[0]).is_finite();
         if a.edges.len() > tcs_io::limits::MAX_BINS + 1
