@@ -109,6 +109,13 @@ fn run_interruptibly(c: &Campaign, cfg: &RunConfig) -> Result<tcs_campaign::pipe
                 }
             }
         }
+        // A signal that came during the last poll is this call's too (left
+        // pending it would surface at some later line of the caller's).
+        if signal.is_none() {
+            if let Err(e) = Python::attach(|py| py.check_signals()) {
+                signal = Some(e);
+            }
+        }
         h.join()
     });
     let finished = joined.map_err(|p| Error::internal(format!("internal error: {}", panic_text(p.as_ref()))))?;

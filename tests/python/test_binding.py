@@ -369,25 +369,32 @@ def test_keyboard_interrupt_stops_a_campaign_and_resume_finishes_it(tmp_path):
     the journal's runs; resume=True then finishes it to the CLI's bytes.
     The interrupt comes once the journal holds a run (no wall-clock timer:
     a loaded machine passes too), and the campaign is long enough (400 runs
-    of 300 s, seconds on 1 thread) that it is stopped before its end."""
+    of 600 s, seconds on 1 thread) that it is stopped before its end."""
     import _thread
 
-    big = dict(CAMPAIGN, samples=200)
+    big = dict(CAMPAIGN, samples=200, base={"duration_s": 600})
     journal = tmp_path / "py" / "runs.jsonl"
     stop = threading.Event()
+
+    sent = []
 
     def interrupt_after_the_first_run():
         while not stop.is_set():
             if journal.exists() and journal.read_bytes().count(b"\n") >= 1:
                 _thread.interrupt_main()
-                return
-            time.sleep(0.01)
+                sent.append(time.monotonic())
+                # The main thread stops this one once it has raised; an
+                # interrupt it never saw is sent again.
+                stop.wait(2.0)
+            else:
+                time.sleep(0.01)
 
     watcher = threading.Thread(target=interrupt_after_the_first_run)
     watcher.start()
     try:
         with pytest.raises(KeyboardInterrupt):
             tcs.run_campaign(big, out=tmp_path / "py", threads=1)
+        stop.set()
     finally:
         stop.set()
         watcher.join()
