@@ -173,7 +173,18 @@ impl Source {
                 owned = tcs_io::input::read_text(p, MAX_INPUT_BYTES)?;
                 &owned
             }
-            Source::Text { text, .. } => text,
+            Source::Text { text, .. } => {
+                // A dict's JSON is held to the file limit too: the same
+                // document must not pass as a dict and fail as a file.
+                if text.len() as u64 > MAX_INPUT_BYTES {
+                    return Err(Error::input(format!(
+                        "{}: {} bytes as JSON, more than the input limit of {MAX_INPUT_BYTES} bytes",
+                        self.origin(),
+                        text.len()
+                    )));
+                }
+                text
+            }
         };
         Ok(tcs_io::input::parse_json(text, &self.origin())?)
     }

@@ -134,10 +134,11 @@ def simulate(
     the column names). ``sample_every`` must be positive and give at most
     ``MAX_SERIES_SAMPLES`` rows, as the CLI's ``--sample-every``.
     """
-    try:
-        sample_every_s = float(sample_every)
-    except (TypeError, ValueError):
-        raise InputError(f"sample_every: expected a number of seconds, got {sample_every!r}") from None
+    # A number, not a string that reads as one (the CLI's flag is a number
+    # too, and float("1") would hide a mistyped notebook cell).
+    if isinstance(sample_every, bool) or not isinstance(sample_every, (int, float, np.integer, np.floating)):
+        raise InputError(f"sample_every: expected a number of seconds, got {sample_every!r}")
+    sample_every_s = float(sample_every)
     metrics, columns, data = _native.simulate(**_source(scenario, "scenario"), sample_every_s=sample_every_s)
     rows = np.frombuffer(data, dtype=np.float64).reshape(-1, len(columns))
     return json.loads(metrics), pd.DataFrame(rows.copy(), columns=list(columns))
@@ -198,6 +199,9 @@ def run_campaign(
     the journal, the manifest counts them, KeyboardInterrupt is raised, and
     ``resume=True`` finishes the folder.
     """
+    for name, flag in (("resume", resume), ("allow_failures", allow_failures)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise InputError(f"{name}: expected True or False, got {flag!r}")
     if threads is not None:
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)):
             raise InputError(f"threads: expected a whole number, got {threads!r}")

@@ -107,6 +107,11 @@ def test_sample_every_has_the_cli_bound(tmp_path):
     for bad in (0, -1.0, float("nan"), float("inf")):
         with pytest.raises(tcs.InputError, match="sample_every: must be a positive number of seconds"):
             tcs.simulate({"duration_s": 10}, sample_every=bad)
+    # Strings and booleans are not numbers of seconds (float("1") would
+    # have taken the first).
+    for bad in ("1", True, None, [1.0]):
+        with pytest.raises(tcs.InputError, match="sample_every: expected a number of seconds"):
+            tcs.simulate({"duration_s": 10}, sample_every=bad)
     # At the limit: 1 000 000 rows are allowed (here 10 s every 1e-5 s).
     _, ts = tcs.simulate({"duration_s": 10}, sample_every=1e-5)
     assert 1_000_000 <= len(ts) <= 1_000_002
@@ -336,6 +341,21 @@ def test_load_campaign_is_runs_csv(tmp_path):
         tcs.load_campaign(tmp_path)
 
 
+def test_flags_are_booleans_and_dicts_have_the_file_limit(tmp_path):
+    """resume= and allow_failures= take True or False, not "yes" (truthy, it
+    would have resumed); a dict's JSON is held to the 16 MiB input limit of
+    a file (a dict escaped it)."""
+    for kw in ({"resume": "yes"}, {"resume": 1}, {"allow_failures": "no"}):
+        with pytest.raises(tcs.InputError, match="expected True or False"):
+            tcs.run_campaign(CAMPAIGN, out=tmp_path / "c", **kw)
+    assert not (tmp_path / "c").exists()
+    big = dict(CAMPAIGN, description="x" * (17 << 20))
+    with pytest.raises(tcs.InputError, match="more than the input limit of 16777216 bytes"):
+        tcs.run_campaign(big, out=tmp_path / "d")
+    with pytest.raises(tcs.InputError, match="more than the input limit"):
+        tcs.simulate({"description": "x" * (17 << 20)})
+
+
 def test_the_gil_is_released_while_a_campaign_runs(tmp_path):
     """A Python thread keeps counting while run_campaign runs: with the GIL
     held it could not run at all during the call."""
@@ -390,14 +410,26 @@ def test_keyboard_interrupt_stops_a_campaign_and_resume_finishes_it(tmp_path):
                 time.sleep(0.01)
 
     watcher = threading.Thread(target=interrupt_after_the_first_run)
+    raised = False
+    t0 = time.monotonic()
+    # A process started in the background by a shell without job control
+    # inherits SIGINT ignored, and Python then installs no handler:
+    # interrupt_main would do nothing. Ctrl-C's handler, for this test.
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     watcher.start()
     try:
-        with pytest.raises(KeyboardInterrupt):
-            tcs.run_campaign(big, out=tmp_path / "py", threads=1)
-        stop.set()
+        tcs.run_campaign(big, out=tmp_path / "py", threads=1)
+    except KeyboardInterrupt:
+        raised = True
     finally:
         stop.set()
         watcher.join()
+        signal.signal(signal.SIGINT, previous)
+    t1 = time.monotonic()
+    assert raised, f"no KeyboardInterrupt in {t1 - t0:.2f} s; sent at {[round(x - t0, 3) for x in sent]}"
+
     manifest = json.loads((tmp_path / "py" / "manifest.json").read_text())
     lines = journal.read_text().splitlines()
     # Stopped soon after the interrupt (runs in flight finish), not at the end.
