@@ -60,6 +60,38 @@ impl From<RunnerError> for MergeError {
     }
 }
 
+/// Shard folder `d` (manifest `m`) belongs to campaign `c`, read from the
+/// first shard's campaign.json; the first one disagreeing with itself is
+/// named once, as damaged.
+fn same_campaign(d: &Path, m: &Manifest, c: &Campaign, first: &Path) -> Result<(), MergeError> {
+    if m.campaign_hash == c.hash && m.seed == c.file.seed {
+        return Ok(());
+    }
+    if d == first {
+        return Err(MergeError::NotComparable(format!(
+            "{}: its {MANIFEST} names campaign `{}` (hash {}, seed {}) but its {CAMPAIGN_COPY} is `{}` (hash {}, seed {}): a damaged folder",
+            d.display(),
+            m.campaign,
+            short_hash(&m.campaign_hash),
+            m.seed,
+            c.file.name,
+            short_hash(&c.hash),
+            c.file.seed
+        )));
+    }
+    Err(MergeError::NotComparable(format!(
+        "{} belongs to campaign `{}` (hash {}, seed {}), not `{}` (hash {}, seed {}) of {}",
+        d.display(),
+        m.campaign,
+        short_hash(&m.campaign_hash),
+        m.seed,
+        c.file.name,
+        short_hash(&c.hash),
+        c.file.seed,
+        first.display()
+    )))
+}
+
 /// `[1, 2, 3, 7, 9, 10]` → `"1-3, 7, 9-10"`.
 pub fn ranges(v: &[u64]) -> String {
     let mut out: Vec<String> = Vec::new();
@@ -145,32 +177,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
         .map_err(|e| MergeError::NotComparable(format!("{}: not a campaign file: {e}", copy.display())))?;
     let c = Campaign::new(file).map_err(|e| MergeError::NotComparable(format!("{}: {e}", copy.display())))?;
     for (d, m) in shards.iter().zip(&manifests) {
-        if (m.campaign_hash != c.hash || m.seed != c.file.seed) && d == first {
-            // One folder disagreeing with itself: name it once.
-            return Err(MergeError::NotComparable(format!(
-                "{}: its {MANIFEST} names campaign `{}` (hash {}, seed {}) but its {CAMPAIGN_COPY} is `{}` (hash {}, seed {}): a damaged folder",
-                d.display(),
-                m.campaign,
-                short_hash(&m.campaign_hash),
-                m.seed,
-                c.file.name,
-                short_hash(&c.hash),
-                c.file.seed
-            )));
-        }
-        if m.campaign_hash != c.hash || m.seed != c.file.seed {
-            return Err(MergeError::NotComparable(format!(
-                "{} belongs to campaign `{}` (hash {}, seed {}), not `{}` (hash {}, seed {}) of {}",
-                d.display(),
-                m.campaign,
-                short_hash(&m.campaign_hash),
-                m.seed,
-                c.file.name,
-                short_hash(&c.hash),
-                c.file.seed,
-                first.display()
-            )));
-        }
+        same_campaign(d, m, &c, first)?;
     }
     // Every index exactly once; keep the raw lines.
     let total = c.total_runs();
