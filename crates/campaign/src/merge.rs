@@ -67,29 +67,13 @@ fn same_campaign(d: &Path, m: &Manifest, c: &Campaign, first: &Path) -> Result<(
     if m.campaign_hash == c.hash && m.seed == c.file.seed {
         return Ok(());
     }
-    if d == first {
-        return Err(MergeError::NotComparable(format!(
-            "{}: its {MANIFEST} names campaign `{}` (hash {}, seed {}) but its {CAMPAIGN_COPY} is `{}` (hash {}, seed {}): a damaged folder",
-            d.display(),
-            m.campaign,
-            short_hash(&m.campaign_hash),
-            m.seed,
-            c.file.name,
-            short_hash(&c.hash),
-            c.file.seed
-        )));
-    }
-    Err(MergeError::NotComparable(format!(
-        "{} belongs to campaign `{}` (hash {}, seed {}), not `{}` (hash {}, seed {}) of {}",
-        d.display(),
-        m.campaign,
-        short_hash(&m.campaign_hash),
-        m.seed,
-        c.file.name,
-        short_hash(&c.hash),
-        c.file.seed,
-        first.display()
-    )))
+    let theirs = format!("campaign `{}` (hash {}, seed {})", m.campaign, short_hash(&m.campaign_hash), m.seed);
+    let ours = format!("`{}` (hash {}, seed {})", c.file.name, short_hash(&c.hash), c.file.seed);
+    Err(MergeError::NotComparable(if d == first {
+        format!("{}: its {MANIFEST} names {theirs} but its {CAMPAIGN_COPY} is {ours}: a damaged folder", d.display())
+    } else {
+        format!("{} belongs to {theirs}, not {ours} of {}", d.display(), first.display())
+    }))
 }
 
 /// `[1, 2, 3, 7, 9, 10]` → `"1-3, 7, 9-10"`.
