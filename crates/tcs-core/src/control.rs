@@ -83,6 +83,25 @@ pub struct Control {
     pub attitude: Option<AttitudeControl>,
 }
 
+/// `control` only as an object: serde would also read a struct from an
+/// array of its fields in order, and an empty one (`"control": []`) as
+/// everything off, which a file's author cannot have meant; the strict
+/// reader's positional check cannot see it, since an all-off section is
+/// not written back.
+pub(crate) fn object_only<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Control, D::Error> {
+    struct Object;
+    impl<'de> serde::de::Visitor<'de> for Object {
+        type Value = Control;
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str("an object {...} (the control section)")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Control, A::Error> {
+            Control::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+        }
+    }
+    d.deserialize_map(Object)
+}
+
 impl Control {
     /// Nothing on: the paper's uncontrolled tow.
     pub fn is_off(&self) -> bool {

@@ -80,7 +80,7 @@ pub struct Scenario {
     /// Mitigations (thrust profile and feedback, thrust direction, tug
     /// attitude control): all off by default, and then not written out, so
     /// that files and hashes of uncontrolled scenarios stay as they were.
-    #[serde(skip_serializing_if = "Control::is_off")]
+    #[serde(skip_serializing_if = "Control::is_off", deserialize_with = "crate::control::object_only")]
     pub control: Control,
     pub params: Params,
     pub thresholds: Thresholds,
