@@ -435,6 +435,55 @@ fn a_study_stopped_before_its_first_run_is_taken_up_again() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a tcs study folder"));
 }
 
+/// A study journal whose last line is damaged but ends in a newline (a
+/// torn write that the file system completed) resumes as a campaign's
+/// does: the line dropped, its run made again, the bytes of an
+/// uninterrupted study; a second line for one evaluation with other
+/// content is exit 2 naming the line (it replaced the first).
+#[test]
+fn study_journals_drop_a_torn_last_line_and_refuse_two_results() {
+    let d = tmpdir("rare-torn");
+    let mut v = study(
+        "torn",
+        json!({"normal": {"mean": 0.0, "std": 0.2}}),
+        json!({"risk": "collision", "subset": {"samples_per_level": 100, "max_levels": 2}}),
+    );
+    v["base"]["duration_s"] = json!(20.0);
+    let f = write(&d, "a.json", &v);
+    let whole = d.join("whole");
+    let o = tcs(&["rare", &f, "--out", whole.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let journal = std::fs::read_to_string(whole.join("evaluations.jsonl")).unwrap();
+    let lines: Vec<&str> = journal.lines().collect();
+    let prepare = |name: &str, body: String| {
+        let out = d.join(name);
+        std::fs::create_dir_all(&out).unwrap();
+        let mut m = read(&whole.join("study.json"));
+        m["complete"] = json!(false);
+        std::fs::write(out.join("study.json"), m.to_string()).unwrap();
+        std::fs::write(out.join("evaluations.jsonl"), body).unwrap();
+        out
+    };
+    let half = lines[..lines.len() / 2].join("\n") + "\n";
+    let torn = prepare("torn", format!("{half}{{\"thrust_index\": 0, \"key\n"));
+    let o = tcs(&["rare", &f, "--out", torn.to_str().unwrap(), "--resume", "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    for name in ["rare.json", "evaluations.jsonl", "study.json"] {
+        assert!(std::fs::read(torn.join(name)).unwrap() == std::fs::read(whole.join(name)).unwrap(), "{name}");
+    }
+    let mut other: Value = serde_json::from_str(lines[0]).unwrap();
+    other["record"]["solver"]["steps"] = json!(other["record"]["solver"]["steps"].as_u64().unwrap() + 1);
+    let twice = prepare("twice", format!("{half}{other}\n"));
+    let o = tcs(&["rare", &f, "--out", twice.to_str().unwrap(), "--resume", "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains(&format!("evaluations.jsonl:{}: evaluation", lines.len() / 2 + 1))
+            && e.contains("with other content"),
+        "{e}"
+    );
+}
+
 /// A study killed (SIGKILL) while it runs, then resumed, ends with the same
 /// bytes as an uninterrupted one: no run is lost or made twice.
 #[test]

@@ -459,13 +459,31 @@ impl Journal {
                 if !line.complete {
                     break; // a torn last line: dropped, its run made again
                 }
-                let e: Evaluation = serde_json::from_slice(line.bytes)
+                let parsed: Result<Evaluation, String> = serde_json::from_slice(line.bytes)
                     .map_err(|e| e.to_string())
-                    .and_then(|e: Evaluation| e.record.check().map(|()| e).map_err(|e| e.to_string()))
-                    .map_err(|e| {
-                        RunnerError::Conflict(format!("{}:{no}: not a study evaluation: {e}", path.display()))
-                    })?;
+                    .and_then(|e: Evaluation| e.record.check().map(|()| e).map_err(|e| e.to_string()));
+                let e = match parsed {
+                    Ok(e) => e,
+                    // A damaged last line is a torn write too (as a
+                    // campaign's journal: dropped, its run made again).
+                    Err(_) if lines.rest_is_blank()? => break,
+                    Err(e) => {
+                        return Err(RunnerError::Conflict(format!(
+                            "{}:{no}: not a study evaluation: {e}",
+                            path.display()
+                        )))
+                    }
+                };
                 len += line.bytes.len() as u64;
+                // One run, one result: a second line for it must repeat it.
+                if cache.get(&(e.thrust_index, e.key)).is_some_and(|first: &Evaluation| *first != e) {
+                    return Err(RunnerError::Conflict(format!(
+                        "{}:{no}: evaluation {:?} at level {} is also an earlier line, with other content",
+                        path.display(),
+                        e.key,
+                        e.thrust_index
+                    )));
+                }
                 cache.insert((e.thrust_index, e.key), e);
             }
             good_len = Some(len);
