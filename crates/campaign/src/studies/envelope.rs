@@ -1172,22 +1172,52 @@ pub fn tables(r: &EnvelopeReport) -> Vec<Table> {
     out
 }
 
+/// Text from a file (an axis or plane name, a unit) as one Markdown table
+/// cell or line: `|` escaped, line breaks and other control characters as
+/// spaces, so that no name splits a row or starts a new one.
+fn md_text(x: &str) -> String {
+    md_line(x).replace('|', "\\|")
+}
+
+/// Text as one Markdown line: control characters as spaces.
+fn md_line(x: &str) -> String {
+    x.chars().map(|c| if c.is_control() { ' ' } else { c }).collect()
+}
+
 fn md_table(t: &Table) -> String {
-    let mut s = format!("## {}\n\n{}\n\n| {} |\n|", t.title, t.note, t.header.join(" | "));
+    let row = |cells: &[String]| cells.iter().map(|c| md_text(c)).collect::<Vec<_>>().join(" | ");
+    let mut s = format!("## {}\n\n{}\n\n| {} |\n|", md_line(&t.title), md_line(&t.note), row(&t.header));
     s += &" --- |".repeat(t.header.len());
     s.push('\n');
     for r in &t.rows {
-        s += &format!("| {} |\n", r.join(" | "));
+        s += &format!("| {} |\n", row(r));
     }
     s
 }
 
 /// `envelope.md`: every table of [`tables`].
 pub fn markdown(r: &EnvelopeReport) -> String {
-    let mut s = format!("# Safe envelope: {}\n", r.name);
+    let mut s = format!("# Safe envelope: {}\n", md_line(&r.name));
     for t in tables(r) {
         s.push('\n');
         s += &md_table(&t);
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{md_table, md_text, Table};
+
+    /// A name with a pipe, a line break or an escape keeps its table row:
+    /// `|` escaped, control characters as spaces (an axis named "spin | z"
+    /// split envelope.md's rows, the hostile pass).
+    #[test]
+    fn markdown_cells_cannot_break_a_table() {
+        assert_eq!(md_text("spin | z\nnew row\u{1b}[2J"), "spin \\| z new row [2J");
+        let t =
+            Table { title: "t".into(), note: "n".into(), header: vec!["a|b".into()], rows: vec![vec!["x\ny".into()]] };
+        let md = md_table(&t);
+        assert!(md.ends_with("| a\\|b |\n| --- |\n| x y |\n"), "{md}");
+    }
 }
