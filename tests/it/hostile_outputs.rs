@@ -1115,6 +1115,20 @@ fn a_stopped_envelope_resumes_from_its_probe_journal() {
     std::fs::create_dir_all(&m).unwrap();
     std::fs::write(m.join("probes.jsonl"), format!("{}\nnot json\n{}\n", lines[0], lines[1])).unwrap();
     expect(&["envelope", &s(&f), "--out", &s(&m), "--quiet"], &d, 2, "probes.jsonl:2: not an envelope probe");
+    // A second line for one probe with another outcome (it replaced the
+    // first and moved a boundary, #29 item 3); the same line twice is one.
+    let mut other: Value = serde_json::from_str(lines[0]).unwrap();
+    other["risks"] = Value::Null;
+    other["failure"] = "planted".into();
+    std::fs::write(m.join("probes.jsonl"), format!("{}\n{}\n{other}\n", lines[0], lines[1])).unwrap();
+    expect(
+        &["envelope", &s(&f), "--out", &s(&m), "--quiet"],
+        &d,
+        2,
+        "probes.jsonl:3: this probe is also an earlier line",
+    );
+    std::fs::write(m.join("probes.jsonl"), format!("{}\n{}\n{}\n", lines[0], lines[1], lines[0])).unwrap();
+    expect(&["envelope", &s(&f), "--out", &s(&m), "--quiet"], &d, 0, "");
     // One endless line is refused without reading it all into memory.
     // (64 MiB + 1 of zeros: a sparse file, no newline.)
     std::fs::File::create(m.join("probes.jsonl")).unwrap().set_len((64 << 20) + 1).unwrap();

@@ -442,7 +442,17 @@ impl ProbeJournal {
                                 crate::run::runner::short_hash(&env.hash)
                             )));
                         }
-                        done.insert(l.key(), (Probe { risks: l.risks, failure: l.failure }, true));
+                        let key = l.key();
+                        let probe = Probe { risks: l.risks, failure: l.failure };
+                        // One probe, one outcome: a second line for it must
+                        // repeat it (another verdict moved a boundary).
+                        if done.get(&key).is_some_and(|(first, _): &(Probe, bool)| *first != probe) {
+                            return Err(Conflict(format!(
+                                "{}:{no}: this probe is also an earlier line, with another outcome: one probe, two results",
+                                path.display()
+                            )));
+                        }
+                        done.insert(key, (probe, true));
                         good_len += line.bytes.len() as u64;
                     }
                     _ => {
