@@ -61,6 +61,27 @@ fn study(name: &str, y: Value, rare: Value) -> Value {
     })
 }
 
+/// A small rare study (one input, 100 samples a level, 2 levels, 20 s
+/// runs): seconds, for the folder and journal tests.
+fn small_study(name: &str) -> Value {
+    let mut v = study(
+        name,
+        json!({"normal": {"mean": 0.0, "std": 0.2}}),
+        json!({"risk": "collision", "subset": {"samples_per_level": 100, "max_levels": 2}}),
+    );
+    v["base"]["duration_s"] = json!(20.0);
+    v
+}
+
+/// Writes `v` into `d` and runs it whole into `d/whole`: (file, folder).
+fn run_whole(d: &Path, v: &Value) -> (String, std::path::PathBuf) {
+    let f = write(d, "a.json", v);
+    let whole = d.join("whole");
+    let o = tcs(&["rare", &f, "--out", whole.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    (f, whole)
+}
+
 /// One dispersed input, the longitudinal relative velocity y ~ N(0, 0.2²)
 /// m/s, at 2 N, 400 s: collision happens for y beyond two thresholds a > 0
 /// (target moving away: the rebound) and b < 0 (approaching), each found
@@ -328,12 +349,7 @@ fn rank_orders_the_inputs_of_a_finished_campaign() {
 fn study_folders_are_guarded() {
     let d = tmpdir("rare-guard");
     let small = |seed: u64| {
-        let mut v = study(
-            "guard",
-            json!({"normal": {"mean": 0.0, "std": 0.2}}),
-            json!({"risk": "collision", "subset": {"samples_per_level": 100, "max_levels": 2}}),
-        );
-        v["base"]["duration_s"] = json!(20.0);
+        let mut v = small_study("guard");
         v["seed"] = json!(seed);
         v
     };
@@ -391,16 +407,7 @@ fn study_folders_are_guarded() {
 #[test]
 fn a_study_stopped_before_its_first_run_is_taken_up_again() {
     let d = tmpdir("rare-stuck");
-    let mut v = study(
-        "stuck",
-        json!({"normal": {"mean": 0.0, "std": 0.2}}),
-        json!({"risk": "collision", "subset": {"samples_per_level": 100, "max_levels": 2}}),
-    );
-    v["base"]["duration_s"] = json!(20.0);
-    let f = write(&d, "a.json", &v);
-    let whole = d.join("whole");
-    let o = tcs(&["rare", &f, "--out", whole.to_str().unwrap(), "--quiet"]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let (f, whole) = run_whole(&d, &small_study("stuck"));
     let manifest = std::fs::read(whole.join("study.json")).unwrap();
     let mut incomplete: Value = serde_json::from_slice(&manifest).unwrap();
     incomplete["complete"] = json!(false);
@@ -443,16 +450,7 @@ fn a_study_stopped_before_its_first_run_is_taken_up_again() {
 #[test]
 fn study_journals_drop_a_torn_last_line_and_refuse_two_results() {
     let d = tmpdir("rare-torn");
-    let mut v = study(
-        "torn",
-        json!({"normal": {"mean": 0.0, "std": 0.2}}),
-        json!({"risk": "collision", "subset": {"samples_per_level": 100, "max_levels": 2}}),
-    );
-    v["base"]["duration_s"] = json!(20.0);
-    let f = write(&d, "a.json", &v);
-    let whole = d.join("whole");
-    let o = tcs(&["rare", &f, "--out", whole.to_str().unwrap(), "--quiet"]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let (f, whole) = run_whole(&d, &small_study("torn"));
     let journal = std::fs::read_to_string(whole.join("evaluations.jsonl")).unwrap();
     let lines: Vec<&str> = journal.lines().collect();
     let prepare = |name: &str, body: String| {

@@ -23,6 +23,18 @@ pub enum Status {
     InvalidSample,
 }
 
+impl Status {
+    /// The status as `runs.jsonl` writes it.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::Planned => "planned",
+            Status::NumericalFailure => "numerical_failure",
+            Status::InvalidSample => "invalid_sample",
+        }
+    }
+}
+
 /// The margins of a run: how close it came to each threshold. Each risk
 /// is flagged exactly when its margin is past its threshold (the rule of
 /// [`tcs_core::Risk::rule`]; [`Margins::deciding`]).
@@ -315,8 +327,7 @@ impl RunRecord {
     /// near) is a damaged line, not a result.
     fn check_consistent(&self) -> Result<(), DamagedRecord> {
         let bad = |m: String| Err(DamagedRecord(m));
-        let status = serde_json::to_value(self.status).ok().and_then(|v| v.as_str().map(str::to_string));
-        let status = status.unwrap_or_default();
+        let status = self.status.name();
         let failed_end = self.end_reason == Some(EndReason::NumericalFailure);
         match self.status {
             Status::Ok if failed_end => return bad("status ok with end_reason numerical_failure".into()),
@@ -520,6 +531,14 @@ fn execute_with(sampler: &Sampler, spec: &RunSpec, opts: RunOptions, observer: &
 #[cfg(test)]
 mod margin_tests {
     use super::*;
+
+    /// A status's name in messages is the one serde writes.
+    #[test]
+    fn status_names_are_the_journals() {
+        for st in [Status::Ok, Status::Planned, Status::NumericalFailure, Status::InvalidSample] {
+            assert_eq!(serde_json::to_value(st).unwrap(), st.name());
+        }
+    }
 
     /// [`Margin::NAMES`] are exactly the keys [`Margins`] is read and
     /// written with (a missing or unknown key is refused), in order, and

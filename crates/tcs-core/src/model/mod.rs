@@ -492,6 +492,7 @@ impl Model {
 
         jac.eta1_dot = kin.eta1_dot;
         jac.invalidate();
+        jac.mass_row = kin.thrust.feedback_free;
         let (j, jv, jm) = (&mut jac.jcc, &mut jac.jvc, &mut jac.jm);
         // Slices, not `fill`: nalgebra's element iterator took half of this
         // function's time zeroing 700 entries.
@@ -1083,6 +1084,8 @@ pub struct FullJacobian {
     /// (zero without it). The mass row is solved after the core, which
     /// does not depend on m1 in the solve.
     pub jm: [f64; NC],
+    /// Whether `jm` holds anything (the feedback acting at J's point).
+    mass_row: bool,
     pub eta1_dot: f64,
     shift: f64,
     /// Valid while `shift` is not NaN.
@@ -1214,6 +1217,7 @@ impl Default for FullJacobian {
             jcc: SMatrix::zeros(),
             jvc: CoreRows3::zeros(),
             jm: [0.0; NC],
+            mass_row: false,
             eta1_dot: 0.0,
             shift: f64::NAN,
             factors: Factors::default(),
@@ -1358,7 +1362,8 @@ impl FullJacobian {
             x[idx::V + k] = zv_c;
         }
         x.as_mut_slice()[CORE0..CORE0 + NC].copy_from_slice(&zc);
-        let dm: f64 = self.jm.iter().zip(zc.iter()).map(|(a, z)| a * z).sum();
+        // (The mass row is zero without thrust feedback: no work then.)
+        let dm: f64 = if self.mass_row { self.jm.iter().zip(zc.iter()).map(|(a, z)| a * z).sum() } else { 0.0 };
         x[idx::M1] = (x[idx::M1] + dm) * inv_s;
     }
 }
