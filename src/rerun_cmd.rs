@@ -42,9 +42,7 @@ fn journal_record(journal: &Path, index: u64) -> anyhow::Result<Option<(u64, Run
         let idx: Idx = serde_json::from_slice(line.bytes)
             .map_err(|e| BadInput(format!("{}:{no}: not a run record: {e}", journal.display())))?;
         if idx.index == index {
-            let rec: RunRecord = serde_json::from_slice(line.bytes)
-                .map_err(|e| e.to_string())
-                .and_then(|r: RunRecord| r.check().map(|()| r).map_err(|e| e.to_string()))
+            let rec = RunRecord::from_line(line.bytes)
                 .map_err(|e| BadInput(format!("{}:{no}: not a run record: {e}", journal.display())))?;
             return Ok(Some((no, rec)));
         }

@@ -113,7 +113,7 @@ fn rerun_names_the_fields_that_differ_and_exits_1() {
     // Another end reason that agrees with the rest of the line (a
     // collision end without a collision time would be a damaged line).
     lines[4]["end_reason"] = "graveyard".into();
-    let body: String = lines.iter().map(|l| l.to_string() + "\n").collect();
+    let body: String = lines.iter().map(|l| common::reseal(l) + "\n").collect();
     std::fs::write(out.join("runs.jsonl"), body).unwrap();
     let alt = dir.join("alt");
     let o = tcs(&["campaign", "rerun", s(&out), "--index", "4", "--out", s(&alt)]);
@@ -170,7 +170,7 @@ fn rerun_refuses_bad_folders_indices_and_journals() {
     let mut v: Value = serde_json::from_str(original.lines().nth(5).unwrap()).unwrap();
     v["values"]["deviation.target_rate_deg_s.z"] = 9.0.into();
     let mut lines: Vec<String> = original.lines().map(str::to_string).collect();
-    lines[5] = v.to_string();
+    lines[5] = common::reseal(&v);
     std::fs::write(out.join("runs.jsonl"), lines.join("\n") + "\n").unwrap();
     let (c, e) = code(&["campaign", "rerun", s(&out), "--index", "5"]);
     assert_eq!(c, Some(2));

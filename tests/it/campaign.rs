@@ -64,7 +64,7 @@ fn same_bytes_on_1_and_2_threads() {
     assert!(text.contains(&expect), "{expect} not in {text}");
     assert_same(&dir.join("t1"), &out);
     let map: serde_json::Value = serde_json::from_slice(&read(&dir.join("t1/risk_map.json"))).unwrap();
-    assert_eq!(map["schema_version"], 3);
+    assert_eq!(map["schema_version"], 4);
     let levels = map["thrust_levels"].as_array().unwrap();
     assert_eq!(levels.len(), 3);
     for l in levels {

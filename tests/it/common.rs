@@ -129,3 +129,21 @@ pub fn upward_crossings(samples: &[Observables], f: impl Fn(&Observables) -> f64
 pub fn rel(a: f64, b: f64) -> f64 {
     ((a - b) / b).abs()
 }
+
+/// A journal line edited by a test, sealed again as tcs seals it
+/// (`tcs_io::seal`): a deliberate edit, which the checks behind the seal
+/// must still catch. The key is the line's `campaign_hash` (runs.jsonl)
+/// or `hash` (probes.jsonl); [`reseal_with`] takes a study's hash.
+pub fn reseal(v: &serde_json::Value) -> String {
+    let key = v["campaign_hash"].as_str().or(v["hash"].as_str()).expect("a runs.jsonl or probes.jsonl line");
+    reseal_with(key, v)
+}
+
+/// [`reseal`] under `key`.
+pub fn reseal_with(key: &str, v: &serde_json::Value) -> String {
+    let mut v = v.clone();
+    if let Some(o) = v.as_object_mut() {
+        o.remove("check");
+    }
+    tcs_io::seal::seal(key, &v.to_string())
+}

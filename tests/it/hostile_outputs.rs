@@ -331,7 +331,7 @@ fn report_on_margins_beyond_f64_max_span_ends() {
         if !v["margins"].is_null() {
             v["margins"]["distance_min_m"] = if i % 2 == 0 { 1.7e308 } else { -1.7e308 }.into();
         }
-        *l = v.to_string();
+        *l = common::reseal(&v);
     }
     std::fs::write(out.join("runs.jsonl"), lines.join("\n") + "\n").unwrap();
     expect(&["report", &s(&out)], &out, 0, "report.html");
@@ -525,7 +525,7 @@ fn campaign_run_refuses_planted_links_and_foreign_journals() {
         .map(|l| {
             let mut v: Value = serde_json::from_str(l).unwrap();
             v["campaign_hash"] = hash.clone().into();
-            v.to_string() + "\n"
+            common::reseal(&v) + "\n"
         })
         .collect();
     std::fs::write(out.join("runs.jsonl"), forged).unwrap();
@@ -539,7 +539,7 @@ fn campaign_run_refuses_planted_links_and_foreign_journals() {
     let mut t = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
     let mut v: Value = serde_json::from_str(t.lines().next().unwrap()).unwrap();
     v["index"] = 99.into();
-    t.push_str(&(v.to_string() + "\n"));
+    t.push_str(&(common::reseal(&v) + "\n"));
     std::fs::write(out.join("runs.jsonl"), t).unwrap();
     edit(&out.join("manifest.json"), |v| v["complete"] = false.into());
     expect_run(&f, &out, &["--resume"], 2, "run index 99 is outside this campaign's 0..12");
@@ -977,7 +977,8 @@ fn study_resume_refuses_an_ok_record_without_its_values() {
         let k = lines.iter().position(|l| l.contains(r#""status":"ok""#)).expect("an ok run");
         let mut e: Value = serde_json::from_str(&lines[k]).unwrap();
         e["record"][field] = Value::Null;
-        lines[k] = e.to_string();
+        let study: Value = serde_json::from_slice(&common::read(&out.join("study.json"))).unwrap();
+        lines[k] = common::reseal_with(study["study_hash"].as_str().unwrap(), &e);
         std::fs::write(&journal, lines.join("\n") + "\n").unwrap();
         let fragment = format!("evaluations.jsonl:{}: not a study evaluation: {what}", k + 1);
         expect(&["rare", &s(&f), "--out", &s(&out), "--resume"], &d, 2, &fragment);
@@ -1013,7 +1014,7 @@ fn export_refuses_counts_beyond_i64() {
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
     let mut r: Value = serde_json::from_str(&lines[2]).unwrap();
     r["solver"]["steps"] = Value::from(u64::MAX);
-    lines[2] = r.to_string();
+    lines[2] = common::reseal(&r);
     std::fs::write(&journal, lines.join("\n") + "\n").unwrap();
     for format in ["parquet", "csv"] {
         let o = out.parent().unwrap().join(format!("t.{format}"));
@@ -1120,7 +1121,8 @@ fn a_stopped_envelope_resumes_from_its_probe_journal() {
     let mut other: Value = serde_json::from_str(lines[0]).unwrap();
     other["risks"] = Value::Null;
     other["failure"] = "planted".into();
-    std::fs::write(m.join("probes.jsonl"), format!("{}\n{}\n{other}\n", lines[0], lines[1])).unwrap();
+    std::fs::write(m.join("probes.jsonl"), format!("{}\n{}\n{}\n", lines[0], lines[1], common::reseal(&other)))
+        .unwrap();
     expect(
         &["envelope", &s(&f), "--out", &s(&m), "--quiet"],
         &d,
@@ -1275,7 +1277,8 @@ fn self_contradicting_records_are_damaged_lines() {
         let (file, out) = copy(name);
         let mut edited = lines.clone();
         f(&mut edited[k]);
-        let body: String = edited.iter().map(|v| v.to_string() + "\n").collect();
+        // Sealed again: a deliberate edit, caught by the line's own logic.
+        let body: String = edited.iter().map(|v| common::reseal(v) + "\n").collect();
         std::fs::write(out.join("runs.jsonl"), body).unwrap();
         edit(&out.join("manifest.json"), |v| v["complete"] = false.into());
         let e = expect_run(&file, &out, &["--resume"], 2, fragment);
@@ -1284,11 +1287,37 @@ fn self_contradicting_records_are_damaged_lines() {
         expect(&["campaign", "merge", &s(&out), "--out", &s(&merged)], &out, 2, fragment);
         assert!(!merged.join("risk_map.json").exists(), "{name}: nothing merged");
     }
+    // One margin no other field depends on, edited by hand and not sealed
+    // again: every field agrees with every other, the seal does not
+    // (#29 item 3's checksum), on resume, merge, export and report.
+    let (file, out) = copy("rc-unsealed");
+    let edited: Vec<String> = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i != k {
+                return l.to_string();
+            }
+            let t = lines[k]["margins"]["tether_slack_time_s"].as_f64().unwrap();
+            let want = format!("\"tether_slack_time_s\":{}", serde_json::to_string(&t).unwrap());
+            assert!(l.contains(&want), "{l}");
+            l.replace(&want, &format!("\"tether_slack_time_s\":{}", t + 1.0))
+        })
+        .collect();
+    std::fs::write(out.join("runs.jsonl"), edited.join("\n") + "\n").unwrap();
+    let fragment = format!("runs.jsonl:{}: not a run record: the line's `check` does not match its content", k + 1);
+    expect(&["campaign", "export", &s(&out), "--format", "csv", "--out", &s(&out.join("t.csv"))], &out, 2, &fragment);
+    expect(&["report", &s(&out)], &out, 2, &format!("runs.jsonl:{}", k + 1));
+    edit(&out.join("manifest.json"), |v| v["complete"] = false.into());
+    let e = expect_run(&file, &out, &["--resume"], 2, "edited after tcs wrote it");
+    assert!(e.contains(&format!("runs.jsonl:{}: ", k + 1)), "names the line: {e}");
+    let merged = out.parent().unwrap().join("merged");
+    expect(&["campaign", "merge", &s(&out), "--out", &s(&merged)], &out, 2, "edited after tcs wrote it");
     // One run, two results.
     let (file, out) = copy("rc-twice");
     let mut again = lines[k].clone();
     again["solver"]["steps"] = (again["solver"]["steps"].as_u64().unwrap() + 1).into();
-    std::fs::write(out.join("runs.jsonl"), format!("{text}{again}\n")).unwrap();
+    std::fs::write(out.join("runs.jsonl"), format!("{text}{}\n", common::reseal(&again))).unwrap();
     edit(&out.join("manifest.json"), |v| v["complete"] = false.into());
     let e = expect_run(&file, &out, &["--resume"], 2, "with other content: one run, two results");
     assert!(e.contains(&format!("runs.jsonl:{}: run {k} is also line {}", lines.len() + 1, k + 1)), "{e}");

@@ -471,7 +471,8 @@ fn study_journals_drop_a_torn_last_line_and_refuse_two_results() {
     }
     let mut other: Value = serde_json::from_str(lines[0]).unwrap();
     other["record"]["solver"]["steps"] = json!(other["record"]["solver"]["steps"].as_u64().unwrap() + 1);
-    let twice = prepare("twice", format!("{half}{other}\n"));
+    let key = read(&whole.join("study.json"))["study_hash"].as_str().unwrap().to_string();
+    let twice = prepare("twice", format!("{half}{}\n", crate::common::reseal_with(&key, &other)));
     let o = tcs(&["rare", &f, "--out", twice.to_str().unwrap(), "--resume", "--quiet"]);
     assert_eq!(o.status.code(), Some(2));
     let e = String::from_utf8_lossy(&o.stderr);
@@ -480,6 +481,19 @@ fn study_journals_drop_a_torn_last_line_and_refuse_two_results() {
             && e.contains("with other content"),
         "{e}"
     );
+    // One margin edited by hand (a sensitivity journal's edited margin
+    // moved `sensitivity.json`, #29 item 3): the line's seal gives it away,
+    // first line or last.
+    let t = serde_json::to_string(&other["record"]["margins"]["tether_tension_max_n"]).unwrap();
+    let edited = lines[0].replace(&format!("\"tether_tension_max_n\":{t}"), "\"tether_tension_max_n\":1.5");
+    assert_ne!(edited, lines[0]);
+    for (name, body) in [("edited-first", format!("{edited}\n{half}")), ("edited-last", format!("{half}{edited}\n"))] {
+        let out = prepare(name, body);
+        let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume", "--quiet"]);
+        assert_eq!(o.status.code(), Some(2), "{name}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains("`check` does not match its content: edited after tcs wrote it"), "{name}: {e}");
+    }
 }
 
 /// A study killed (SIGKILL) while it runs, then resumed, ends with the same

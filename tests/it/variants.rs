@@ -105,7 +105,7 @@ fn comparison_matches_the_journal_pair_by_pair() {
         assert_eq!(r["values"].to_string(), recs[j]["values"].to_string(), "run {i}");
     }
     let map = json(&out.join("risk_map.json"));
-    assert_eq!(map["schema_version"], 3);
+    assert_eq!(map["schema_version"], 4);
     let counted: Vec<String> =
         map["counted_risks"].as_array().unwrap().iter().map(|x| x.as_str().unwrap().to_string()).collect();
     assert!(counted.contains(&"collision".to_string()));
@@ -242,7 +242,11 @@ fn resume_shards_dry_run_and_rerun_keep_the_variants() {
     let bad = dir.join("relabelled");
     std::fs::create_dir_all(&bad).unwrap();
     std::fs::copy(reference.join("manifest.json"), bad.join("manifest.json")).unwrap();
-    let relabelled = lines[..3].join("\n").replacen("\"variant\":\"reference\"", "\"variant\":\"looser\"", 1) + "\n";
+    // (Sealed again: the draw check behind the seal must catch it.)
+    let mut first: Value = serde_json::from_str(lines[0]).unwrap();
+    assert_eq!(first["variant"], "reference");
+    first["variant"] = "looser".into();
+    let relabelled = common::reseal(&first) + "\n" + &lines[1..3].join("\n") + "\n";
     std::fs::write(bad.join("runs.jsonl"), relabelled).unwrap();
     let o = tcs(&["campaign", "run", s(&file), "--out", s(&bad), "--resume"]);
     assert_eq!(o.status.code(), Some(2));

@@ -177,9 +177,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
                 break; // a torn last line: that run counts as missing
             }
             // The whole record must read back (the reports read it next).
-            let idx: crate::run::record::RunRecord = serde_json::from_slice(line.bytes)
-                .map_err(|e| e.to_string())
-                .and_then(|r: crate::run::record::RunRecord| r.check().map(|()| r).map_err(|e| e.to_string()))
+            let idx = crate::run::record::RunRecord::from_line(line.bytes)
                 .map_err(|e| MergeError::NotComparable(format!("{}:{n}: not a run record: {e}", p.display())))?;
             if idx.index >= total {
                 return Err(MergeError::NotComparable(format!(

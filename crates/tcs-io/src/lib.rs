@@ -12,9 +12,12 @@
 //!   strictly, as the CLI and the Python binding both do.
 //! - [`limits`]: the documented limits on sizes and counts.
 //! - [`guard`]: a panic inside one run becomes that run's failure.
+//! - [`seal`]: the check that ends each journal line, so that a line
+//!   edited after tcs wrote it is refused, not believed.
 
 pub mod fsio;
 pub mod guard;
 pub mod input;
 pub mod json;
 pub mod limits;
+pub mod seal;

@@ -555,7 +555,14 @@ fn campaign(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
                 // The message names file:line itself (built only on a failure).
                 let parsed = text.map(|t| tcs_io::json::parse::<tcs_campaign::RunRecord>(t, ""));
                 let r = match parsed {
-                    Some(Ok(rec)) => serde_json::to_value(rec)?,
+                    Some(Ok(rec)) => {
+                        // Its seal and its own logic too: an edited line is
+                        // refused, as by every reader of the journal.
+                        if let Err(e) = tcs_campaign::RunRecord::from_line(line.bytes) {
+                            return Err(ReportError::bad(format!("{}:{no}: not a run record: {e}", journal.display())));
+                        }
+                        serde_json::to_value(rec)?
+                    }
                     _ if !complete || lines.rest_is_blank()? => break, // a torn last write
                     Some(Err(e)) => {
                         let field = if e.field.is_empty() { String::new() } else { format!(" (field `{}`)", e.field) };

@@ -695,9 +695,7 @@ pub fn records(path: &std::path::Path) -> Result<impl Iterator<Item = Result<Run
             continue;
         }
         let no = line.no;
-        let r = serde_json::from_slice::<RunRecord>(line.bytes)
-            .map_err(|e| e.to_string())
-            .and_then(|r| r.check().map(|()| r).map_err(|e| e.to_string()))
+        let r = RunRecord::from_line(line.bytes)
             .map_err(|e| RunnerError::Conflict(format!("{}:{no}: {e}", lines.path().display())));
         failed = r.is_err();
         return Some(r);

@@ -261,8 +261,7 @@ pub fn for_each_row(
             continue;
         }
         let bad = |why: String| TableError::Bad(format!("{}:{no}: {why}", journal.display()));
-        let r: RunRecord = serde_json::from_slice(line.bytes).map_err(|e| bad(format!("not a run record: {e}")))?;
-        r.check().map_err(|e| bad(format!("not a run record: {e}")))?;
+        let r = RunRecord::from_line(line.bytes).map_err(|e| bad(format!("not a run record: {e}")))?;
         if r.campaign_hash != c.hash {
             return Err(bad(format!(
                 "run {} belongs to campaign hash {}, not this folder's campaign `{}` ({})",

@@ -283,6 +283,31 @@ pub struct RunRecord {
 }
 
 impl RunRecord {
+    /// The record as one journal line (compact JSON, no newline), sealed
+    /// under its campaign's hash ([`tcs_io::seal`]).
+    ///
+    /// # Errors
+    /// A value serde cannot write (never for a record [`execute`] made
+    /// readable).
+    pub fn to_line(&self) -> Result<String, serde_json::Error> {
+        Ok(tcs_io::seal::seal(&self.campaign_hash, &serde_json::to_string(self)?))
+    }
+
+    /// Reads one journal line (without its newline): its seal under the
+    /// campaign hash it names, its syntax, then [`RunRecord::check`]. What
+    /// every reader that believes a line uses (resume, merge, reports,
+    /// tables, rerun).
+    ///
+    /// # Errors
+    /// A [`DamagedRecord`] saying which of the three failed.
+    pub fn from_line(line: &[u8]) -> Result<RunRecord, DamagedRecord> {
+        let (object, _) = tcs_io::seal::split(line).map_err(|e| DamagedRecord(e.to_string()))?;
+        let r: RunRecord = serde_json::from_slice(&object).map_err(|e| DamagedRecord(e.to_string()))?;
+        tcs_io::seal::open(&r.campaign_hash, line).map_err(|e| DamagedRecord(e.to_string()))?;
+        r.check()?;
+        Ok(r)
+    }
+
     /// What every reader of a journal requires beyond its syntax: finite
     /// drawn values, and an `ok` run's end reason, margins, performance
     /// values and solver work present (the statistics, studies and reports

@@ -26,7 +26,7 @@ use tcs_core::Risk;
 use tcs_io::fsio;
 
 /// Version of the output formats (manifest, records, risk map, summary).
-pub const SCHEMA_VERSION: u32 = 3;
+pub const SCHEMA_VERSION: u32 = 4;
 pub const TCS_VERSION: &str = env!("CARGO_PKG_VERSION");
 
 pub const MANIFEST: &str = "manifest.json";
@@ -216,10 +216,8 @@ pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool
     let mut torn = false;
     while let Some(line) = lines.next_line()? {
         let (no, n) = (line.no, line.bytes.len() as u64);
-        let checked: Result<RunRecord, String> = serde_json::from_slice(line.bytes)
-            .map_err(|e| e.to_string())
-            .and_then(|r: RunRecord| r.check().map(|()| r).map_err(|e| e.to_string()));
-        let why = checked.as_ref().err().cloned().unwrap_or_default();
+        let checked = RunRecord::from_line(line.bytes);
+        let why = checked.as_ref().err().map(ToString::to_string).unwrap_or_default();
         match (checked.ok(), line.complete) {
             (Some(r), true) if r.index < total_runs => {
                 let h = {
@@ -254,8 +252,9 @@ pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool
                 )))
             }
             (None, true) => {
-                // A damaged line that is the last one is a torn write too.
-                if lines.rest_is_blank()? {
+                // A line cut off that is the last one is a torn write too
+                // (one that reads as JSON but not as its record is an edit).
+                if tcs_io::seal::is_torn(line.bytes) && lines.rest_is_blank()? {
                     torn = true;
                     break;
                 }
@@ -371,7 +370,7 @@ pub fn check_journal_belongs(c: &Campaign, path: &Path) -> Result<(), RunnerErro
         if !line.complete {
             return Ok(()); // a torn last line: dropped by the reader
         }
-        let Some(rec) = serde_json::from_slice::<RunRecord>(line.bytes).ok().filter(|r| r.check().is_ok()) else {
+        let Ok(rec) = RunRecord::from_line(line.bytes) else {
             continue; // reported by read_journal
         };
         if rec.index >= c.total_runs() {
@@ -497,7 +496,7 @@ pub fn run(c: &Campaign, cfg: &RunConfig, progress: &dyn Progress) -> Result<Out
                 return;
             }
             let rec = readable(execute(&sampler, i, c.file.stop_at_first_risk));
-            let line = match serde_json::to_string(&rec) {
+            let line = match rec.to_line() {
                 Ok(l) => l + "\n",
                 Err(e) => {
                     *write_error.lock().unwrap() = Some(RunnerError::Record { index: i, message: e.to_string() });
@@ -594,7 +593,7 @@ pub fn dry_run(c: &Campaign, out: &Path, shard: Option<Shard>) -> Result<u64, Ru
                 rec.status = crate::run::record::Status::InvalidSample;
                 rec.message = Some(e);
             }
-            serde_json::to_writer(&mut *w, &rec)?;
+            w.write_all(rec.to_line()?.as_bytes())?;
             w.write_all(b"\n")?;
             n += 1;
         }

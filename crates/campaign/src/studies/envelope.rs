@@ -432,8 +432,11 @@ impl ProbeJournal {
                         path.display()
                     )));
                 }
-                match serde_json::from_slice::<ProbeLine>(line.bytes) {
-                    Ok(l) if line.complete => {
+                let parsed = tcs_io::seal::split(line.bytes)
+                    .ok()
+                    .and_then(|(object, _)| serde_json::from_slice::<ProbeLine>(&object).ok());
+                match parsed {
+                    Some(l) if line.complete => {
                         if l.hash != env.hash {
                             return Err(Conflict(format!(
                                 "{}:{no}: a probe of another envelope file (hash {}, this file {}): choose another --out",
@@ -441,6 +444,9 @@ impl ProbeJournal {
                                 crate::run::runner::short_hash(&l.hash),
                                 crate::run::runner::short_hash(&env.hash)
                             )));
+                        }
+                        if let Err(e) = tcs_io::seal::open(&env.hash, line.bytes) {
+                            return Err(Conflict(format!("{}:{no}: {e}", path.display())));
                         }
                         let key = l.key();
                         let probe = Probe { risks: l.risks, failure: l.failure };
@@ -456,11 +462,13 @@ impl ProbeJournal {
                         good_len += line.bytes.len() as u64;
                     }
                     _ => {
-                        if lines.rest_is_blank()? {
+                        let cut = !line.complete || tcs_io::seal::is_torn(line.bytes);
+                        let why = tcs_io::seal::split(line.bytes).err().map(|e| format!(": {e}")).unwrap_or_default();
+                        if cut && lines.rest_is_blank()? {
                             torn = true;
                             break;
                         }
-                        return Err(Conflict(format!("{}:{no}: not an envelope probe", path.display())));
+                        return Err(Conflict(format!("{}:{no}: not an envelope probe{why}", path.display())));
                     }
                 }
             }
@@ -516,9 +524,9 @@ impl ProbeJournal {
         }
         let p = make();
         (line.risks, line.failure) = (p.risks, p.failure.clone());
-        let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|mut text| {
+        let written = serde_json::to_string(&line).map_err(|e| e.to_string()).and_then(|text| {
             use std::io::Write;
-            text.push('\n');
+            let text = tcs_io::seal::seal(&self.hash, &text) + "\n";
             let mut f = self.file.lock().unwrap_or_else(|e| e.into_inner());
             f.write_all(text.as_bytes()).map_err(|e| e.to_string())
         });

@@ -409,6 +409,33 @@ pub struct Evaluation {
     pub record: RunRecord,
 }
 
+/// Why a journal line is not an evaluation of this study.
+#[derive(Debug, thiserror::Error)]
+enum EvaluationError {
+    /// Not a whole JSON evaluation (a torn write, when it is the last line).
+    #[error("{0}")]
+    Syntax(String),
+    /// Whole, but its seal or its record does not hold: edited or damaged.
+    #[error("{0}")]
+    Damaged(String),
+}
+
+impl Evaluation {
+    /// Reads one sealed journal line of the study whose hash is `key`.
+    fn from_line(line: &[u8], key: &str) -> Result<Self, EvaluationError> {
+        let object = match tcs_io::seal::split(line) {
+            Ok((object, _)) => object,
+            // Whole JSON without a seal is an edit; anything else a tear.
+            Err(e) if tcs_io::seal::is_torn(line) => return Err(EvaluationError::Syntax(e.to_string())),
+            Err(e) => return Err(EvaluationError::Damaged(e.to_string())),
+        };
+        let e: Evaluation = serde_json::from_slice(&object).map_err(|e| EvaluationError::Syntax(e.to_string()))?;
+        tcs_io::seal::open(key, line).map_err(|e| EvaluationError::Damaged(e.to_string()))?;
+        e.record.check().map_err(|e| EvaluationError::Damaged(e.to_string()))?;
+        Ok(e)
+    }
+}
+
 /// The study folder's `study.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StudyManifest {
@@ -429,6 +456,8 @@ fn io(path: &Path, e: std::io::Error) -> RunnerError {
 /// The journal: what was run (read on resume) and the appender.
 struct Journal {
     path: PathBuf,
+    /// The study's hash: the key of every line's seal ([`tcs_io::seal`]).
+    key: String,
     cache: HashMap<(usize, Key), Evaluation>,
     /// The risk first-times of each run made by this process.
     made: Mutex<HashMap<(usize, Key), tcs_core::Risks>>,
@@ -443,7 +472,7 @@ impl Journal {
     /// Reads the journal at `path` (at most `max_runs` lines of at most
     /// [`fsio::MAX_LINE_BYTES`] each: a planted or damaged file cannot
     /// exhaust memory) and opens it for appending.
-    fn open(path: &Path, max_runs: u64) -> Result<Self, RunnerError> {
+    fn open(path: &Path, max_runs: u64, key: &str) -> Result<Self, RunnerError> {
         let mut cache = HashMap::new();
         let mut good_len = None;
         if let Some(mut lines) = fsio::JournalLines::open(path)? {
@@ -459,14 +488,12 @@ impl Journal {
                 if !line.complete {
                     break; // a torn last line: dropped, its run made again
                 }
-                let parsed: Result<Evaluation, String> = serde_json::from_slice(line.bytes)
-                    .map_err(|e| e.to_string())
-                    .and_then(|e: Evaluation| e.record.check().map(|()| e).map_err(|e| e.to_string()));
-                let e = match parsed {
+                let e = match Evaluation::from_line(line.bytes, key) {
                     Ok(e) => e,
                     // A damaged last line is a torn write too (as a
-                    // campaign's journal: dropped, its run made again).
-                    Err(_) if lines.rest_is_blank()? => break,
+                    // campaign's journal: dropped, its run made again);
+                    // an edited one (whole JSON, wrong seal) is not.
+                    Err(EvaluationError::Syntax(_)) if lines.rest_is_blank()? => break,
                     Err(e) => {
                         return Err(RunnerError::Conflict(format!(
                             "{}:{no}: not a study evaluation: {e}",
@@ -495,6 +522,7 @@ impl Journal {
         }
         Ok(Self {
             path: path.to_path_buf(),
+            key: key.to_string(),
             cache,
             made: Mutex::new(HashMap::new()),
             file: Mutex::new(file),
@@ -506,7 +534,7 @@ impl Journal {
 
     fn append(&self, e: &Evaluation) -> Result<(), String> {
         let line = match serde_json::to_string(e) {
-            Ok(l) => l + "\n",
+            Ok(l) => tcs_io::seal::seal(&self.key, &l) + "\n",
             Err(x) => return Err(self.fail(RunnerError::Record { index: e.record.index, message: x.to_string() })),
         };
         let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
@@ -545,12 +573,9 @@ impl Journal {
         if let Some(mut lines) = fsio::JournalLines::open(&self.path)? {
             while let Some(line) = lines.next_line()? {
                 let no = line.no;
-                let e: Evaluation = serde_json::from_slice(line.bytes)
-                    .map_err(|e| e.to_string())
-                    .and_then(|e: Evaluation| e.record.check().map(|()| e).map_err(|e| e.to_string()))
-                    .map_err(|e| {
-                        RunnerError::Conflict(format!("{}:{no}: not a study evaluation: {e}", self.path.display()))
-                    })?;
+                let e = Evaluation::from_line(line.bytes, &self.key).map_err(|e| {
+                    RunnerError::Conflict(format!("{}:{no}: not a study evaluation: {e}", self.path.display()))
+                })?;
                 all.push(e);
             }
         }
@@ -558,7 +583,8 @@ impl Journal {
         all.dedup_by(|a, b| (a.thrust_index, a.key) == (b.thrust_index, b.key));
         fsio::write_with(&self.path, |w| {
             for e in &all {
-                serde_json::to_writer(&mut *w, e)?;
+                let line = tcs_io::seal::seal(&self.key, &serde_json::to_string(e)?);
+                w.write_all(line.as_bytes())?;
                 w.write_all(b"\n")?;
             }
             Ok(())
@@ -812,7 +838,7 @@ fn begin(study: &Study, cfg: &StudyConfig) -> Result<(PathBuf, Journal), RunnerE
         // a study folder of its own, which a plain run or --resume takes up.
         write_manifest(study, &cfg.out, 0, false)?;
     }
-    let journal = Journal::open(&journal_path, study.max_runs())?;
+    let journal = Journal::open(&journal_path, study.max_runs(), &study.hash)?;
     write_manifest(study, &cfg.out, journal.cache.len() as u64, false)?;
     fsio::write_file(
         &cfg.out.join("study_file.json"),
