@@ -1131,6 +1131,18 @@ fn a_stopped_envelope_resumes_from_its_probe_journal() {
     );
     std::fs::write(m.join("probes.jsonl"), format!("{}\n{}\n{}\n", lines[0], lines[1], lines[0])).unwrap();
     expect(&["envelope", &s(&f), "--out", &s(&m), "--quiet"], &d, 0, "");
+    // A probe's verdict edited by hand (and nothing else): its seal gives
+    // it away, as the last line too (not dropped as a torn write).
+    let mut flipped: Value = serde_json::from_str(lines[1]).unwrap();
+    flipped.as_object_mut().unwrap().remove("check");
+    flipped["risks"]["collision"] = if flipped["risks"]["collision"].is_null() { 1.0.into() } else { Value::Null };
+    std::fs::write(m.join("probes.jsonl"), format!("{}\n{flipped}\n", lines[0])).unwrap();
+    expect(
+        &["envelope", &s(&f), "--out", &s(&m), "--quiet"],
+        &d,
+        2,
+        "probes.jsonl:2: not an envelope probe: the line has no `check`",
+    );
     // One endless line is refused without reading it all into memory.
     // (64 MiB + 1 of zeros: a sparse file, no newline.)
     std::fs::File::create(m.join("probes.jsonl")).unwrap().set_len((64 << 20) + 1).unwrap();

@@ -487,6 +487,31 @@ fn study_journals_drop_a_torn_last_line_and_refuse_two_results() {
     let t = serde_json::to_string(&other["record"]["margins"]["tether_tension_max_n"]).unwrap();
     let edited = lines[0].replace(&format!("\"tether_tension_max_n\":{t}"), "\"tether_tension_max_n\":1.5");
     assert_ne!(edited, lines[0]);
+    // A damaged line before the last (not JSON) is exit 2 naming it (it
+    // was exit 5 once, #29 item 9), as is a whole line without its seal.
+    let unsealed = {
+        let mut v: Value = serde_json::from_str(lines[0]).unwrap();
+        v.as_object_mut().unwrap().remove("check");
+        v.to_string()
+    };
+    for (name, body, want) in [
+        (
+            "garbage",
+            format!("{}\ngarbage\n{half}", lines[0]),
+            "evaluations.jsonl:2: not a study evaluation: expected value",
+        ),
+        (
+            "unsealed",
+            format!("{unsealed}\n{half}"),
+            "evaluations.jsonl:1: not a study evaluation: the line has no `check`",
+        ),
+    ] {
+        let out = prepare(name, body);
+        let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume", "--quiet"]);
+        assert_eq!(o.status.code(), Some(2), "{name}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(want), "{name}: {e}");
+    }
     for (name, body) in [("edited-first", format!("{edited}\n{half}")), ("edited-last", format!("{half}{edited}\n"))] {
         let out = prepare(name, body);
         let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume", "--quiet"]);

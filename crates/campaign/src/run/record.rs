@@ -301,7 +301,11 @@ impl RunRecord {
     /// # Errors
     /// A [`DamagedRecord`] saying which of the three failed.
     pub fn from_line(line: &[u8]) -> Result<RunRecord, DamagedRecord> {
-        let (object, _) = tcs_io::seal::split(line).map_err(|e| DamagedRecord(e.to_string()))?;
+        let (object, _) = tcs_io::seal::split(line).map_err(|e| match serde_json::from_slice::<RunRecord>(line) {
+            // Not JSON, or not a record: say that, not that the seal is missing.
+            Err(syntax) => DamagedRecord(syntax.to_string()),
+            Ok(_) => DamagedRecord(e.to_string()),
+        })?;
         let r: RunRecord = serde_json::from_slice(&object).map_err(|e| DamagedRecord(e.to_string()))?;
         tcs_io::seal::open(&r.campaign_hash, line).map_err(|e| DamagedRecord(e.to_string()))?;
         r.check()?;

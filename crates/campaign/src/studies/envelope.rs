@@ -463,7 +463,12 @@ impl ProbeJournal {
                     }
                     _ => {
                         let cut = !line.complete || tcs_io::seal::is_torn(line.bytes);
-                        let why = tcs_io::seal::split(line.bytes).err().map(|e| format!(": {e}")).unwrap_or_default();
+                        // Whole JSON that is not a sealed probe: say why.
+                        let why = if cut {
+                            String::new()
+                        } else {
+                            tcs_io::seal::split(line.bytes).err().map(|e| format!(": {e}")).unwrap_or_default()
+                        };
                         if cut && lines.rest_is_blank()? {
                             torn = true;
                             break;

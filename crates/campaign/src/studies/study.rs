@@ -425,9 +425,15 @@ impl Evaluation {
     fn from_line(line: &[u8], key: &str) -> Result<Self, EvaluationError> {
         let object = match tcs_io::seal::split(line) {
             Ok((object, _)) => object,
-            // Whole JSON without a seal is an edit; anything else a tear.
-            Err(e) if tcs_io::seal::is_torn(line) => return Err(EvaluationError::Syntax(e.to_string())),
-            Err(e) => return Err(EvaluationError::Damaged(e.to_string())),
+            // Whole JSON without a seal is an edit; anything else a tear
+            // (named by its syntax error).
+            Err(e) => {
+                return Err(match serde_json::from_slice::<Evaluation>(line) {
+                    Err(syntax) if tcs_io::seal::is_torn(line) => EvaluationError::Syntax(syntax.to_string()),
+                    Err(other) => EvaluationError::Damaged(other.to_string()),
+                    Ok(_) => EvaluationError::Damaged(e.to_string()),
+                })
+            }
         };
         let e: Evaluation = serde_json::from_slice(&object).map_err(|e| EvaluationError::Syntax(e.to_string()))?;
         tcs_io::seal::open(key, line).map_err(|e| EvaluationError::Damaged(e.to_string()))?;
