@@ -5,8 +5,11 @@ use std::path::{Path, PathBuf};
 
 use crate::common;
 
-/// Every `.rs` file under `dir`, recursively.
+/// Every `.rs` file under `dir`, recursively (`dir` itself when a file).
 fn sources(dir: &Path) -> Vec<PathBuf> {
+    if dir.is_file() {
+        return vec![dir.to_path_buf()];
+    }
     let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
@@ -86,6 +89,10 @@ fn the_report_reads_no_output_as_untyped_json() {
         ],
     );
     assert!(hits.is_empty(), "untyped reads of tcs outputs:\n{}", hits.join("\n"));
+    // The drawing code reads typed fields: no JSON value outside the
+    // figures' own data files (plots.rs writes those).
+    let lib = uses(&common::repo().join("crates/tcs-report/src/lib.rs"), &["Value", "from_value", "to_value"]);
+    assert!(lib.is_empty(), "JSON values in the report's drawing code:\n{}", lib.join("\n"));
 }
 
 #[test]

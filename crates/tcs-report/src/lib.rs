@@ -14,7 +14,9 @@
 //! `SensitivityReport`): one that is missing, damaged, or has a field
 //! missing or of the wrong type is bad input ([`ReportError`] of kind
 //! `BadInput`, exit 2) naming the file, the line and the field. The
-//! drawing code then indexes the checked values' JSON form by key.
+//! drawing code reads those types' fields (risks by [`tcs_core::Risk`],
+//! margins by [`Margin`]), never untyped JSON; the journal's lines are
+//! checked as every reader checks them (seal, syntax, their own logic).
 
 pub mod error;
 mod plots;
@@ -27,9 +29,11 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use serde_json::Value;
-
 use std::path::PathBuf;
+
+use tcs_campaign::outputs::report::{RiskMap, RiskStat, RiskStats, ThrustLevel, VariantLevels};
+use tcs_campaign::RunRecord;
+use tcs_core::{Metrics, Risk, Scenario};
 
 use crate::plots::{save, Figure, Heat, Lines, Panels, Scale, Style, Tornado, NO_RISK, RISK};
 
@@ -59,11 +63,29 @@ fn read_typed<T: serde::de::DeserializeOwned + serde::Serialize>(p: &Path) -> Re
         .map_err(|e| ReportError::bad(format!("{e}: not a tcs output folder")))
 }
 
-/// [`read_typed`], then the value as JSON for the drawing code, which
-/// indexes it by key: every file is checked against its writer's type
-/// first, so a key the drawing code reads is there with its type.
-fn read_checked<T: serde::de::DeserializeOwned + serde::Serialize>(p: &Path) -> Result<Value> {
-    Ok(serde_json::to_value(read_typed::<T>(p)?)?)
+/// A number as tcs's JSON files write it (`2.0`, `0.5`, `1e-7`): the
+/// tables show thrust levels as the files do.
+fn json_num(x: f64) -> String {
+    serde_json::to_string(&x).unwrap_or_default()
+}
+
+/// One risk's statistics by name (`any`: the counted set).
+fn stat<'a>(s: &'a RiskStats, name: &str) -> Option<&'a RiskStat> {
+    if name == "any" {
+        Some(&s.any)
+    } else {
+        Risk::from_name(name).map(|r| &s.risks[r.index()])
+    }
+}
+
+/// How many runs had the risk `name` (0 for a name that is no risk).
+fn count_of(s: &RiskStats, name: &str) -> u64 {
+    stat(s, name).map_or(0, |x| x.count)
+}
+
+/// The first time of risk `name` in a run's risk times.
+fn risk_time(r: &tcs_core::Risks, name: &str) -> Option<f64> {
+    Risk::from_name(name).and_then(|k| r.get(k))
 }
 
 fn esc(s: &str) -> String {
@@ -79,8 +101,7 @@ struct Thresholds {
     spin_deg: f64,
 }
 
-fn thresholds(scenario: &Value) -> Thresholds {
-    let s: tcs_core::Scenario = serde_json::from_value(scenario.clone()).unwrap_or_default();
+fn thresholds(s: &tcs_core::Scenario) -> Thresholds {
     let d = tcs_core::params::Derived::new(&s.params, &s.thresholds);
     Thresholds {
         collision_m: s.thresholds.collision_distance_m,
@@ -195,17 +216,19 @@ fn simulation(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
     let path = dir.join("timeseries.csv");
     let text = read_text(&path)?;
     // metrics.json is written last: without it the output is incomplete.
-    let metrics = read_checked::<tcs_core::Metrics>(&dir.join("metrics.json"))?;
+    let metrics: Metrics = read_typed(&dir.join("metrics.json"))?;
     let cols = parse_timeseries(&text, &path)?;
     let col = |n: &str| -> Result<&Vec<f64>> {
         cols.get(n).ok_or_else(|| ReportError::bad(format!("timeseries.csv has no column {n}")))
     };
-    let scenario = read_checked::<tcs_core::Scenario>(&dir.join("scenario.json")).unwrap_or(Value::Null);
+    // Without its scenario.json (or with a damaged one) the report draws
+    // with the default thresholds.
+    let scenario: Scenario = read_typed(&dir.join("scenario.json")).unwrap_or_default();
     // The part after a mission-ending event is not drawn: the run ends
     // there (with "after_rupture": "cut" a rupture does not end it).
-    let cut = scenario["after_rupture"].as_str() == Some("cut");
+    let cut = scenario.after_rupture == tcs_core::scenario::AfterRupture::Cut;
     let t_all = col("t_s")?;
-    check_series_times(t_all, metrics["final"]["t_s"].as_f64(), &path)?;
+    check_series_times(t_all, Some(metrics.final_state.t_s).filter(|t| t.is_finite()), &path)?;
     let t_end = mission_end(&metrics, cut).unwrap_or(f64::INFINITY);
     let keep = t_all.iter().take_while(|t| **t <= t_end).count().max(1.min(t_all.len()));
     let t: Vec<f64> = t_all[..keep].to_vec();
@@ -220,7 +243,7 @@ fn simulation(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
             .collect()
     };
     let th = thresholds(&scenario);
-    let name = scenario["name"].as_str().unwrap_or("simulation").to_string();
+    let name = scenario.name.clone().unwrap_or_else(|| "simulation".to_string());
     let mut figs = Vec::new();
     let events = crate::plots::run_events(&metrics);
     let plot = |title: &str, y: &str, mut s: Vec<crate::plots::Series>, thr: Vec<(String, f64)>| {
@@ -336,22 +359,24 @@ fn simulation(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
             vec![(format!("D_safe {} m", crate::plots::num(th.collision_m)), th.collision_m)],
         ),
     )?);
-    let mut rows = Vec::new();
-    for (k, v) in metrics["risks"].as_object().into_iter().flatten() {
-        rows.push(vec![k.clone(), v.as_f64().map_or("—".into(), |t| format!("{t:.3} s"))]);
-    }
+    // By name (the order metrics.json lists them in).
+    let by_name: BTreeMap<&str, Option<f64>> = metrics.risks.iter().map(|(r, t)| (r.name(), t)).collect();
+    let rows: Vec<Vec<String>> = by_name
+        .iter()
+        .map(|(k, t)| vec![k.to_string(), t.filter(|t| t.is_finite()).map_or("—".into(), |t| format!("{t:.3} s"))])
+        .collect();
     let mut summary = String::from("<h2>Risks (first time)</h2>\n");
     summary += &table(&["risk".into(), "first time".into()], &rows);
     let ext = [
-        ("tether tension max (N)", "tether_tension_max_n"),
-        ("steady tension (N)", "steady_tension_n"),
-        ("distance min (m)", "distance_min_m"),
-        ("ψ1 max (deg)", "psi1_max_deg"),
-        ("θ max (deg)", "theta_max_deg"),
+        ("tether tension max (N)", metrics.tether_tension_max_n),
+        ("steady tension (N)", metrics.steady_tension_n),
+        ("distance min (m)", metrics.distance_min_m),
+        ("ψ1 max (deg)", metrics.psi1_max_deg),
+        ("θ max (deg)", metrics.theta_max_deg),
     ];
     let rows: Vec<Vec<String>> = ext
         .iter()
-        .map(|(l, k)| vec![l.to_string(), metrics[*k].as_f64().map_or("—".into(), |v| format!("{v:.4}"))])
+        .map(|(l, v)| vec![l.to_string(), if v.is_finite() { format!("{v:.4}") } else { "—".into() }])
         .collect();
     summary += "<h2>Extremes</h2>\n";
     summary += &table(&["metric".into(), "value".into()], &rows);
@@ -360,9 +385,9 @@ fn simulation(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
 
 /// The time at which a run's mission ended: its first collision, or its
 /// first rupture unless ruptures cut the cable and the run goes on.
-fn mission_end(metrics: &Value, cut: bool) -> Option<f64> {
-    let names: &[&str] = if cut { &["collision"] } else { &["collision", "rupture"] };
-    names.iter().filter_map(|n| metrics["risks"][*n].as_f64()).filter(|t| t.is_finite()).reduce(f64::min)
+fn mission_end(metrics: &Metrics, cut: bool) -> Option<f64> {
+    let risks: &[Risk] = if cut { &[Risk::Collision] } else { &[Risk::Collision, Risk::Rupture] };
+    risks.iter().filter_map(|r| metrics.risks.get(*r)).filter(|t| t.is_finite()).reduce(f64::min)
 }
 
 /// The thresholds that lie near the data (within half its span beyond it),
@@ -457,16 +482,15 @@ fn parse_timeseries<'a>(text: &'a str, path: &Path) -> Result<BTreeMap<&'a str, 
 
 #[expect(
     clippy::too_many_lines,
-    reason = "the campaign report's sections in page order; split with the typed outputs of the report"
+    reason = "the campaign report's sections in page order: which figures a folder gets is one decision"
 )]
 fn campaign(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
-    let typed: tcs_campaign::outputs::report::RiskMap = read_typed(&dir.join("risk_map.json"))?;
-    let map = serde_json::to_value(&typed)?;
+    let map: RiskMap = read_typed(&dir.join("risk_map.json"))?;
     {
-        tcs_campaign::outputs::regress::check_map(&dir.display().to_string(), &typed)
+        tcs_campaign::outputs::regress::check_map(&dir.display().to_string(), &map)
             .map_err(|e| ReportError::bad(format!("{e}: not a tcs output folder")))?;
         // Every file of the folder belongs to the risk map's campaign.
-        let hash = typed.campaign.hash.as_str();
+        let hash = map.campaign.hash.as_str();
         for file in ["summary.json", "manifest.json"] {
             let q = dir.join(file);
             if q.exists() {
@@ -487,345 +511,99 @@ fn campaign(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
             }
         }
     }
-    let camp = read_checked::<tcs_campaign::CampaignFile>(&dir.join("campaign.json")).unwrap_or(Value::Null);
-    let mut base = camp["base"].clone();
-    if let (Some(over), Some(th)) =
-        (camp["thresholds"].as_object(), base.get_mut("thresholds").and_then(Value::as_object_mut))
-    {
-        for (k, v) in over {
-            th.insert(k.clone(), v.clone());
-        }
-    }
+    let (camp, mut notes) = folder_campaign(dir, &map)?;
     // With variants, the figures of one design are the reference's: its
     // overrides (thresholds among them) apply.
-    let reference = map["comparison"]["reference"].as_str().map(String::from);
-    if let Some(over) = camp["variants"][0]["overrides"].as_object() {
-        for (k, v) in over {
-            let _ = tcs_campaign::design::paths::set_value(&mut base, k, v.clone());
-        }
-    }
+    let reference = map.comparison.as_ref().map(|c| c.reference.clone());
+    let base: Scenario = camp.as_ref().and_then(|c| c.variant_scenario(0)).unwrap_or_default();
     let th = thresholds(&base);
-    let name = map["campaign"]["name"].as_str().unwrap_or("campaign").to_string();
-    let risks: Vec<String> =
-        map["risk_names"].as_array().into_iter().flatten().filter_map(|v| v.as_str().map(String::from)).collect();
+    let name = map.campaign.name.clone();
+    let risks: Vec<String> = map.risk_names.clone();
     let mut all_risks = risks.clone();
     all_risks.push("any".into());
-    let levels = map["thrust_levels"].as_array().cloned().unwrap_or_default();
-    let axes = map["axes"].as_array().cloned().unwrap_or_default();
-    let counted: Vec<String> =
-        map["counted_risks"].as_array().into_iter().flatten().filter_map(|v| v.as_str().map(String::from)).collect();
+    let levels: &[ThrustLevel] = &map.thrust_levels;
+    let counted: &[String] = &map.counted_risks;
     let mut figs = Vec::new();
-    let mut notes = String::new();
-    // P(risk) against thrust, the campaign's central figure.
-    // The journal, read once (runs with margins only; as in the runner's
-    // `read_journal`, the first line of an index wins and a damaged last
-    // line is a torn write). A missing journal leaves the CDFs and the runs
-    // to look at out (a note says so); an unreadable one, or a damaged
-    // line before the last, is an error naming it.
-    let journal = dir.join("runs.jsonl");
-    let mut records: Vec<Value> = Vec::new();
-    let mut journal_note = String::new();
-    match fsio::JournalLines::open(&journal) {
-        Ok(None) => {
-            journal_note = format!(
-                "{}: missing: no margin distributions and no runs to look at (they come from the journal).",
-                journal.display()
-            )
-        }
-        Err(e) => return Err(e.into()),
-        Ok(Some(mut lines)) => {
-            let mut seen = std::collections::BTreeSet::new();
-            // The records are held in memory: as many as the journal's
-            // first MAX_OUTPUT_READ_BYTES make.
-            let mut read = 0u64;
-            while let Some(line) = lines.next_line()? {
-                let no = line.no;
-                read += line.bytes.len() as u64;
-                if read > MAX_OUTPUT_READ_BYTES {
-                    return Err(ReportError::bad(format!(
-                        "{}: larger than the limit of {MAX_OUTPUT_READ_BYTES} bytes",
-                        journal.display()
-                    )));
-                }
-                if line.is_blank() {
-                    continue;
-                }
-                let complete = line.complete;
-                let text = if complete { std::str::from_utf8(line.bytes).ok() } else { None };
-                // The message names file:line itself (built only on a failure).
-                let parsed = text.map(|t| tcs_io::json::parse::<tcs_campaign::RunRecord>(t, ""));
-                let r = match parsed {
-                    Some(Ok(rec)) => {
-                        // Its seal and its own logic too: an edited line is
-                        // refused, as by every reader of the journal.
-                        if let Err(e) = tcs_campaign::RunRecord::from_line(line.bytes) {
-                            return Err(ReportError::bad(format!("{}:{no}: not a run record: {e}", journal.display())));
-                        }
-                        serde_json::to_value(rec)?
-                    }
-                    _ if !complete || lines.rest_is_blank()? => break, // a torn last write
-                    Some(Err(e)) => {
-                        let field = if e.field.is_empty() { String::new() } else { format!(" (field `{}`)", e.field) };
-                        let at = journal.display();
-                        return Err(ReportError::bad(format!("{at}:{no}: not a run record{field}: {}", e.message)));
-                    }
-                    None => return Err(ReportError::bad(format!("{}:{no}: not a run record", journal.display()))),
-                };
-                let Some(i) = r["index"].as_u64() else {
-                    return Err(ReportError::bad(format!("{}:{no}: a record without an index", journal.display())));
-                };
-                if !seen.insert(i) {
-                    continue;
-                }
-                // With variants: the reference's runs (the other figures
-                // are of one design at a time).
-                if reference.as_ref().is_some_and(|v| r["variant"].as_str() != Some(v)) {
-                    continue;
-                }
-                if r["margins"].is_object() && r["thrust_n"].is_f64() {
-                    records.push(r);
-                }
-            }
-            let counted: u64 = levels.iter().map(|l| l["n"].as_u64().unwrap_or(0)).sum();
-            if (records.len() as u64) < counted {
-                journal_note = format!(
-                    "{} holds {} of the {counted} runs with margins that risk_map.json counts: the margin \
-                     distributions and the runs to look at cover those {}.",
-                    journal.display(),
-                    records.len(),
-                    records.len()
-                );
-            }
-        }
-    }
+    let (records, journal_note) = read_journal(dir, reference.as_deref(), levels)?;
     let mut drill = Drill::default();
     for r in &records {
         drill.add(r, &risks);
     }
     let specs = margin_specs(&th);
-    // The campaign itself (the runner's copy): what was swept, and what the
-    // overlay reruns.
-    // Missing: no sweep figures and no overlay (a note says so); damaged:
-    // an error naming the file.
-    let camp_typed = if fsio::open_own(&dir.join(tcs_campaign::run::runner::CAMPAIGN_COPY)).is_ok_and(|f| f.is_none()) {
-        notes = format!(
-            "{}: missing: the runs to look at are not overlaid (they are rerun from the campaign).",
-            dir.join(tcs_campaign::run::runner::CAMPAIGN_COPY).display()
-        );
-        None
-    } else {
-        match tcs_campaign::outputs::table::folder_campaign(dir) {
-            Ok(c) => Some(c),
-            Err(tcs_campaign::outputs::table::TableError::Bad(m)) => {
-                return Err(ReportError::bad(format!("{m}: not a tcs output folder")))
-            }
-            Err(e) => return Err(ReportError::io(e.to_string())),
-        }
-    };
-    if camp_typed.as_ref().is_some_and(|c| c.hash != map["campaign"]["hash"].as_str().unwrap_or("")) {
-        return Err(ReportError::bad(format!(
-            "{}: belongs to another campaign than risk_map.json: not one tcs output folder",
-            dir.join(tcs_campaign::run::runner::CAMPAIGN_COPY).display()
-        )));
-    }
-    let grid_fields: Vec<String> = camp_typed
+    let grid_fields: Vec<String> = camp
         .as_ref()
         .filter(|c| c.file.sampler == tcs_campaign::design::spec::SamplerKind::Grid)
         .map(|c| c.dims.iter().map(|d| d.path.clone()).collect())
         .unwrap_or_default();
-    let is_grid = camp_typed.as_ref().is_some_and(|c| c.file.sampler == tcs_campaign::design::spec::SamplerKind::Grid);
+    let is_grid = camp.as_ref().is_some_and(|c| c.file.sampler == tcs_campaign::design::spec::SamplerKind::Grid);
     // P(risk) against thrust (not of a grid: the share of a grid's points
     // with a risk is not a probability).
     if !levels.is_empty() && !is_grid {
-        figs.insert(0, prisk_figure(out, &levels, &counted)?);
+        figs.insert(0, prisk_figure(out, levels, counted)?);
     }
     // With variants: P(risk) per variant and thrust, right after it.
-    let variants = map["variants"].as_array().cloned().unwrap_or_default();
+    let variants: &[VariantLevels] = map.variants.as_deref().unwrap_or_default();
     if !variants.is_empty() {
         let mut shown: Vec<String> = vec!["any".into()];
         shown.extend(
             counted
                 .iter()
-                .filter(|r| {
-                    variants.iter().any(|v| {
-                        v["thrust_levels"]
-                            .as_array()
-                            .into_iter()
-                            .flatten()
-                            .any(|l| l["risks"][r.as_str()]["count"].as_u64().unwrap_or(0) > 0)
-                    })
-                })
+                .filter(|r| variants.iter().any(|v| v.thrust_levels.iter().any(|l| count_of(&l.risks, r) > 0)))
                 .cloned(),
         );
         let at = figs.len().min(1);
         for (k, r) in shown.iter().enumerate() {
-            figs.insert(at + k, variant_figure(out, &variants, r)?);
+            figs.insert(at + k, variant_figure(out, variants, r)?);
         }
     }
-    let f64s = |v: &Value| -> Vec<f64> { v.as_array().into_iter().flatten().filter_map(Value::as_f64).collect() };
     if grid_fields.len() == 1 && !records.is_empty() {
-        for l in &levels {
-            let f = l["thrust_n"].as_f64().unwrap_or(0.0);
-            figs.push(sweep_figure(out, &records, Some(f), &grid_fields[0], &specs)?);
+        for l in levels {
+            figs.push(sweep_figure(out, &records, Some(l.thrust_n), &grid_fields[0], &specs)?);
         }
     } else if is_grid && grid_fields.is_empty() && levels.len() > 1 && !records.is_empty() {
         figs.push(sweep_figure(out, &records, None, "thrust_n", &specs)?);
     } else if grid_fields.len() == 2 && !records.is_empty() {
-        for l in &levels {
-            let f = l["thrust_n"].as_f64().unwrap_or(0.0);
+        for l in levels {
             for spec in specs.iter().filter(|s| counted.iter().any(|c| c == s.risk)) {
-                if let Some(fig) = grid_heatmap(out, &records, f, &grid_fields, spec)? {
+                if let Some(fig) = grid_heatmap(out, &records, l.thrust_n, &grid_fields, spec)? {
                     figs.push(fig);
                 }
             }
         }
-    } else if axes.len() == 2 {
-        let (xe, ye) = (f64s(&axes[0]["edges"]), f64s(&axes[1]["edges"]));
-        for l in &levels {
-            let f = l["thrust_n"].as_f64().unwrap_or(0.0);
+    } else if map.axes.len() == 2 {
+        for l in levels {
             for r in &all_risks {
-                if r != "any" && l["risks"][r]["count"].as_u64().unwrap_or(0) == 0 {
+                if r != "any" && count_of(&l.risks, r) == 0 {
                     continue;
                 }
-                let mut values = vec![vec![(None, String::new()); ye.len() - 1]; xe.len() - 1];
-                for c in l["cells"].as_array().into_iter().flatten() {
-                    let (ix, iy) =
-                        (c["index"][0].as_u64().unwrap_or(0) as usize, c["index"][1].as_u64().unwrap_or(0) as usize);
-                    let n = c["n"].as_u64().unwrap_or(0);
-                    let k = c["risks"][r]["count"].as_u64().unwrap_or(0);
-                    values[ix][iy] =
-                        (c["risks"][r]["probability"].as_f64(), if n > 0 { format!("{k}/{n}") } else { "—".into() });
-                }
-                let stem = format!("heatmap_{r}_{}", thrust_stem(f));
-                figs.push(save(
-                    out,
-                    &stem,
-                    &format!("P({}) per risk-map cell at F = {} N: colour = probability, label = runs with the risk / runs in the cell.", r.replace('_', " "), sig3(f)),
-                    (900, 620),
-                    &Heat {
-                        title: format!("P({}), F = {} N", r.replace('_', " "), sig3(f)),
-                        x_label: field_label(axes[0]["field"].as_str().unwrap_or("")),
-                        y_label: field_label(axes[1]["field"].as_str().unwrap_or("")),
-                        x_edges: xe.clone(),
-                        y_edges: ye.clone(),
-                        values,
-                        scale: Scale::Probability,
-                        risk: vec![],
-                    },
-                )?);
+                figs.push(cell_heatmap(out, &map.axes, l, r)?);
             }
         }
-    } else if axes.len() == 1 {
-        let edges = f64s(&axes[0]["edges"]);
-        for l in &levels {
-            let f = l["thrust_n"].as_f64().unwrap_or(0.0);
-            let mut series = Vec::new();
-            let mut bands = Vec::new();
-            let shown: Vec<&String> =
-                all_risks.iter().filter(|r| *r == "any" || l["risks"][r]["count"].as_u64().unwrap_or(0) > 0).collect();
-            let span = edges.last().copied().unwrap_or(1.0) - edges.first().copied().unwrap_or(0.0);
-            let k = shown.len() as f64;
-            for (ri, r) in shown.iter().enumerate() {
-                // Side by side (0.8% of the axis apart), as in prisk_thrust.
-                let dx = (ri as f64 - 0.5 * (k - 1.0)) * 0.008 * span;
-                let mut pts = Vec::new();
-                let mut band = Vec::new();
-                for c in l["cells"].as_array().into_iter().flatten() {
-                    let i = c["index"][0].as_u64().unwrap_or(0) as usize;
-                    let x = 0.5 * (edges[i] + edges[i + 1]) + dx;
-                    if let (Some(p), Some(w)) =
-                        (c["risks"][r]["probability"].as_f64(), c["risks"][r]["wilson95"].as_array())
-                    {
-                        pts.push((x, p));
-                        band.push((x, w[0].as_f64().unwrap_or(0.0), w[1].as_f64().unwrap_or(1.0)));
-                    }
-                }
-                bands.push((series.len(), band));
-                series.push((if *r == "any" { "any counted risk".to_string() } else { r.replace('_', " ") }, pts));
-            }
-            let mut styles = vec![Style::default(); series.len()];
-            if let Some(s) = styles.last_mut() {
-                s.color = Some(plotters::style::RGBColor(0, 0, 0));
-            }
-            figs.push(save(
-                out,
-                &format!("binned_{}", thrust_stem(f)),
-                &format!("Risk probability per risk-map bin at F = {} N, with 95% Wilson intervals (the risks side by side, 0.8% of the axis apart, around each bin's centre).", sig3(f)),
-                (1000, 520),
-                &Lines {
-                    title: format!("Risk probability per bin, F = {} N", sig3(f)),
-                    x_label: field_label(axes[0]["field"].as_str().unwrap_or("")),
-                    y_label: "Probability".into(),
-                    series,
-                    styles,
-                    bands,
-                    whiskers: true,
-                    markers: true,
-                    y_range: Some((-0.02, 1.02)),
-                    ..Default::default()
-                },
-            )?);
+    } else if map.axes.len() == 1 {
+        for l in levels {
+            figs.push(binned_figure(out, &map.axes[0], l, &all_risks)?);
         }
     }
     // Margin distributions: empirical CDFs per thrust level (not of a grid:
     // its runs are not a sample of anything).
     if !records.is_empty() && !is_grid {
         for spec in &specs {
-            if let Some(fig) = cdf_figure(out, &records, &levels, spec)? {
+            if let Some(fig) = cdf_figure(out, &records, levels, spec)? {
                 figs.push(fig);
             }
         }
     }
     // The runs to look at, rerun with their time series and overlaid.
-    if let Some(c) = &camp_typed {
+    if let Some(c) = &camp {
         match overlay_figure(out, c, &drill, &th, &records)? {
             Ok(fig) => figs.push(fig),
             Err(note) => notes = note,
         }
     }
-    let mut header = vec!["thrust (N)".to_string(), "n".into(), "failed".into()];
-    header.extend(all_risks.iter().cloned());
-    // (variant name or "", level) in table order: every variant's levels.
-    let table_levels: Vec<(String, Value)> = if variants.is_empty() {
-        levels.iter().map(|l| (String::new(), l.clone())).collect()
-    } else {
-        header.insert(0, "variant".into());
-        variants
-            .iter()
-            .flat_map(|v| {
-                let name = v["name"].as_str().unwrap_or("").to_string();
-                v["thrust_levels"].as_array().cloned().unwrap_or_default().into_iter().map(move |l| (name.clone(), l))
-            })
-            .collect()
-    };
-    let rows: Vec<Vec<String>> = table_levels
-        .iter()
-        .map(|(variant, l)| {
-            let mut r = if variants.is_empty() { Vec::new() } else { vec![variant.clone()] };
-            r.extend([
-                l["thrust_n"].to_string(),
-                l["n"].to_string(),
-                (l["numerical_failures"].as_u64().unwrap_or(0) + l["invalid_samples"].as_u64().unwrap_or(0))
-                    .to_string(),
-            ]);
-            for k in &all_risks {
-                let s = &l["risks"][k];
-                r.push(match (s["probability"].as_f64(), s["wilson95"].as_array()) {
-                    (Some(p), Some(w)) => format!(
-                        "{:.1}% [{:.1}–{:.1}]",
-                        100.0 * p,
-                        100.0 * w[0].as_f64().unwrap_or(0.0),
-                        100.0 * w[1].as_f64().unwrap_or(1.0)
-                    ),
-                    _ => "—".into(),
-                });
-            }
-            r
-        })
-        .collect();
-    let mut summary = format!("<h2>Risk probabilities (95% Wilson interval)</h2>\n{}", table(&header, &rows));
-    if let Some(r) = &reference {
-        summary += &comparison_html(&map["comparison"]);
+    let mut summary =
+        format!("<h2>Risk probabilities (95% Wilson interval)</h2>\n{}", level_table(levels, variants, &all_risks));
+    if let (Some(r), Some(c)) = (&reference, &map.comparison) {
+        summary += &comparison_html(c);
         let _ = writeln!(
             summary,
             "<p>The margin distributions and the runs to look at are those of the reference variant, {}.</p>",
@@ -839,6 +617,257 @@ fn campaign(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
         }
     }
     Ok((format!("tcs campaign: {name}"), summary, figs))
+}
+
+/// The campaign of the folder (the runner's copy, `campaign.json`): what
+/// was swept, the thresholds, and what the overlay reruns. Missing: none,
+/// and a note saying what that leaves out; damaged, or of another
+/// campaign than the risk map: an error naming the file.
+fn folder_campaign(dir: &Path, map: &RiskMap) -> Result<(Option<tcs_campaign::Campaign>, String)> {
+    let copy = dir.join(tcs_campaign::run::runner::CAMPAIGN_COPY);
+    if fsio::open_own(&copy).is_ok_and(|f| f.is_none()) {
+        let note = format!(
+            "{}: missing: the runs to look at are not overlaid (they are rerun from the campaign).",
+            copy.display()
+        );
+        return Ok((None, note));
+    }
+    let c = match tcs_campaign::outputs::table::folder_campaign(dir) {
+        Ok(c) => c,
+        Err(tcs_campaign::outputs::table::TableError::Bad(m)) => {
+            return Err(ReportError::bad(format!("{m}: not a tcs output folder")))
+        }
+        Err(e) => return Err(ReportError::io(e.to_string())),
+    };
+    if c.hash != map.campaign.hash {
+        return Err(ReportError::bad(format!(
+            "{}: belongs to another campaign than risk_map.json: not one tcs output folder",
+            copy.display()
+        )));
+    }
+    Ok((Some(c), String::new()))
+}
+
+/// The journal, read once: the records with margins (of the reference
+/// variant when there are variants), each line checked as every reader of
+/// the journal checks it (its seal, its syntax, its own logic; as in the
+/// runner's `read_journal`, the first line of an index wins and a line
+/// cut off at the end is a torn write). A missing journal leaves the CDFs
+/// and the runs to look at out (the note says so); an unreadable one, or
+/// a damaged line, is an error naming it.
+fn read_journal(dir: &Path, reference: Option<&str>, levels: &[ThrustLevel]) -> Result<(Vec<RunRecord>, String)> {
+    let journal = dir.join("runs.jsonl");
+    let mut records: Vec<RunRecord> = Vec::new();
+    let Some(mut lines) = fsio::JournalLines::open(&journal)? else {
+        let note = format!(
+            "{}: missing: no margin distributions and no runs to look at (they come from the journal).",
+            journal.display()
+        );
+        return Ok((records, note));
+    };
+    let mut seen = std::collections::BTreeSet::new();
+    // The records are held in memory: as many as the journal's first
+    // MAX_OUTPUT_READ_BYTES make.
+    let mut read = 0u64;
+    while let Some(line) = lines.next_line()? {
+        let no = line.no;
+        read += line.bytes.len() as u64;
+        if read > MAX_OUTPUT_READ_BYTES {
+            return Err(ReportError::bad(format!(
+                "{}: larger than the limit of {MAX_OUTPUT_READ_BYTES} bytes",
+                journal.display()
+            )));
+        }
+        if line.is_blank() {
+            continue;
+        }
+        let complete = line.complete;
+        let text = if complete { std::str::from_utf8(line.bytes).ok() } else { None };
+        // The message names file:line itself (built only on a failure).
+        let parsed = text.map(|t| tcs_io::json::parse::<RunRecord>(t, ""));
+        let r = match parsed {
+            Some(Ok(_)) => {
+                // Its seal and its own logic too: an edited line is
+                // refused, as by every reader of the journal.
+                RunRecord::from_line(line.bytes)
+                    .map_err(|e| ReportError::bad(format!("{}:{no}: not a run record: {e}", journal.display())))?
+            }
+            _ if !complete || lines.rest_is_blank()? => break, // a torn last write
+            Some(Err(e)) => {
+                let field = if e.field.is_empty() { String::new() } else { format!(" (field `{}`)", e.field) };
+                let at = journal.display();
+                return Err(ReportError::bad(format!("{at}:{no}: not a run record{field}: {}", e.message)));
+            }
+            None => return Err(ReportError::bad(format!("{}:{no}: not a run record", journal.display()))),
+        };
+        if !seen.insert(r.index) {
+            continue;
+        }
+        // With variants: the reference's runs (the other figures are of
+        // one design at a time).
+        if reference.is_some_and(|v| r.variant.as_deref() != Some(v)) {
+            continue;
+        }
+        if r.margins.is_some() && r.thrust_n.is_finite() {
+            records.push(r);
+        }
+    }
+    let counted: u64 = levels.iter().map(|l| l.n).sum();
+    let mut note = String::new();
+    if (records.len() as u64) < counted {
+        note = format!(
+            "{} holds {} of the {counted} runs with margins that risk_map.json counts: the margin \
+             distributions and the runs to look at cover those {}.",
+            journal.display(),
+            records.len(),
+            records.len()
+        );
+    }
+    Ok((records, note))
+}
+
+/// P(risk) per risk-map cell of a two-axis map at one thrust level.
+fn cell_heatmap(
+    out: &Path,
+    axes: &[tcs_campaign::outputs::report::AxisOut],
+    l: &ThrustLevel,
+    r: &str,
+) -> Result<Figure> {
+    let f = l.thrust_n;
+    let (xe, ye) = (&axes[0].edges, &axes[1].edges);
+    let mut values = vec![vec![(None, String::new()); ye.len() - 1]; xe.len() - 1];
+    for c in &l.cells {
+        let (ix, iy) = (c.index.first().copied().unwrap_or(0), c.index.get(1).copied().unwrap_or(0));
+        let k = count_of(&c.risks, r);
+        let p = stat(&c.risks, r).and_then(|s| s.probability).filter(|p| p.is_finite());
+        values[ix][iy] = (p, if c.n > 0 { format!("{k}/{}", c.n) } else { "—".into() });
+    }
+    let stem = format!("heatmap_{r}_{}", thrust_stem(f));
+    save(
+        out,
+        &stem,
+        &format!(
+            "P({}) per risk-map cell at F = {} N: colour = probability, label = runs with the risk / runs in the cell.",
+            r.replace('_', " "),
+            sig3(f)
+        ),
+        (900, 620),
+        &Heat {
+            title: format!("P({}), F = {} N", r.replace('_', " "), sig3(f)),
+            x_label: field_label(&axes[0].field),
+            y_label: field_label(&axes[1].field),
+            x_edges: xe.clone(),
+            y_edges: ye.clone(),
+            values,
+            scale: Scale::Probability,
+            risk: vec![],
+        },
+    )
+}
+
+/// Each risk's probability per bin of a one-axis risk map at one thrust
+/// level, with 95% Wilson intervals.
+fn binned_figure(
+    out: &Path,
+    axis: &tcs_campaign::outputs::report::AxisOut,
+    l: &ThrustLevel,
+    all_risks: &[String],
+) -> Result<Figure> {
+    let f = l.thrust_n;
+    let edges = &axis.edges;
+    let mut series = Vec::new();
+    let mut bands = Vec::new();
+    let shown: Vec<&String> = all_risks.iter().filter(|r| *r == "any" || count_of(&l.risks, r) > 0).collect();
+    let span = edges.last().copied().unwrap_or(1.0) - edges.first().copied().unwrap_or(0.0);
+    let k = shown.len() as f64;
+    for (ri, r) in shown.iter().enumerate() {
+        // Side by side (0.8% of the axis apart), as in prisk_thrust.
+        let dx = (ri as f64 - 0.5 * (k - 1.0)) * 0.008 * span;
+        let mut pts = Vec::new();
+        let mut band = Vec::new();
+        for c in &l.cells {
+            let i = c.index.first().copied().unwrap_or(0);
+            let x = 0.5 * (edges[i] + edges[i + 1]) + dx;
+            if let Some(RiskStat { probability: Some(p), wilson95: Some(w), .. }) = stat(&c.risks, r) {
+                if p.is_finite() {
+                    pts.push((x, *p));
+                    band.push((x, finite_or(w[0], 0.0), finite_or(w[1], 1.0)));
+                }
+            }
+        }
+        bands.push((series.len(), band));
+        series.push((if *r == "any" { "any counted risk".to_string() } else { r.replace('_', " ") }, pts));
+    }
+    let mut styles = vec![Style::default(); series.len()];
+    if let Some(s) = styles.last_mut() {
+        s.color = Some(plotters::style::RGBColor(0, 0, 0));
+    }
+    save(
+        out,
+        &format!("binned_{}", thrust_stem(f)),
+        &format!("Risk probability per risk-map bin at F = {} N, with 95% Wilson intervals (the risks side by side, 0.8% of the axis apart, around each bin's centre).", sig3(f)),
+        (1000, 520),
+        &Lines {
+            title: format!("Risk probability per bin, F = {} N", sig3(f)),
+            x_label: field_label(&axis.field),
+            y_label: "Probability".into(),
+            series,
+            styles,
+            bands,
+            whiskers: true,
+            markers: true,
+            y_range: Some((-0.02, 1.02)),
+            ..Default::default()
+        },
+    )
+}
+
+/// `x`, or `default` where it is not finite (what a JSON file holds as
+/// null).
+fn finite_or(x: f64, default: f64) -> f64 {
+    if x.is_finite() {
+        x
+    } else {
+        default
+    }
+}
+
+/// The risk probabilities table: per thrust level (and variant), runs,
+/// failed runs, and each risk's probability with its Wilson interval.
+fn level_table(levels: &[ThrustLevel], variants: &[VariantLevels], all_risks: &[String]) -> String {
+    let mut header = vec!["thrust (N)".to_string(), "n".into(), "failed".into()];
+    header.extend(all_risks.iter().cloned());
+    // (variant name or "", level) in table order: every variant's levels.
+    let table_levels: Vec<(&str, &ThrustLevel)> = if variants.is_empty() {
+        levels.iter().map(|l| ("", l)).collect()
+    } else {
+        header.insert(0, "variant".into());
+        variants.iter().flat_map(|v| v.thrust_levels.iter().map(move |l| (v.name.as_str(), l))).collect()
+    };
+    let rows: Vec<Vec<String>> = table_levels
+        .iter()
+        .map(|(variant, l)| {
+            let mut r = if variants.is_empty() { Vec::new() } else { vec![variant.to_string()] };
+            r.extend([
+                json_num(l.thrust_n),
+                l.n.to_string(),
+                (l.numerical_failures.saturating_add(l.invalid_samples)).to_string(),
+            ]);
+            for k in all_risks {
+                r.push(match stat(&l.risks, k) {
+                    Some(RiskStat { probability: Some(p), wilson95: Some(w), .. }) if p.is_finite() => format!(
+                        "{:.1}% [{:.1}–{:.1}]",
+                        100.0 * p,
+                        100.0 * finite_or(w[0], 0.0),
+                        100.0 * finite_or(w[1], 1.0)
+                    ),
+                    _ => "—".into(),
+                });
+            }
+            r
+        })
+        .collect();
+    table(&header, &rows)
 }
 
 /// The runs to look at first, per thrust level: the worst run of each
@@ -855,31 +884,35 @@ struct Drill {
 type RunRef = (f64, u64, String);
 
 /// Deciding margins, and whether larger is worse.
-const DRILL_MARGINS: [(&str, bool); 7] = [
-    (Margin::DistanceMin.name(), false),
-    (Margin::TetherTensionMax.name(), true),
-    (Margin::Psi1Max.name(), true),
-    (Margin::TugEulerMaxAbs.name(), true),
-    (Margin::ThetaMaxAbs.name(), true),
-    (Margin::TetherSlackSeverity.name(), true),
-    (Margin::BridleSlackSeverity.name(), true),
+const DRILL_MARGINS: [(Margin, bool); 7] = [
+    (Margin::DistanceMin, false),
+    (Margin::TetherTensionMax, true),
+    (Margin::Psi1Max, true),
+    (Margin::TugEulerMaxAbs, true),
+    (Margin::ThetaMaxAbs, true),
+    (Margin::TetherSlackSeverity, true),
+    (Margin::BridleSlackSeverity, true),
 ];
 
 impl Drill {
-    fn add(&mut self, r: &Value, risks: &[String]) {
-        let (Some(idx), Some(f)) = (r["index"].as_u64(), r["thrust_n"].as_f64()) else { return };
-        let values: Vec<String> = r["values"]
-            .as_object()
-            .into_iter()
-            .flatten()
-            .filter_map(|(k, v)| Some(format!("{} = {}", short_path(k), sig3(v.as_f64()?))))
+    fn add(&mut self, r: &RunRecord, risks: &[String]) {
+        let (idx, f) = (r.index, r.thrust_n);
+        let Some(margins) = &r.margins else { return };
+        let values: Vec<String> = r
+            .values
+            .iter()
+            .filter(|(_, v)| v.is_finite())
+            .map(|(k, v)| format!("{} = {}", short_path(k), sig3(*v)))
             .collect();
         let values = values.join(", ");
         let key = f.to_bits();
         let w = self.worst.entry(key).or_default();
         for (m, larger_worse) in DRILL_MARGINS {
-            let Some(x) = r["margins"][m].as_f64() else { continue };
-            let e = w.entry(m).or_insert((x, idx, values.clone()));
+            let x = m.of(margins);
+            if !x.is_finite() {
+                continue;
+            }
+            let e = w.entry(m.name()).or_insert((x, idx, values.clone()));
             let worse = if larger_worse { x > e.0 } else { x < e.0 };
             if worse || (x == e.0 && idx < e.1) {
                 *e = (x, idx, values.clone());
@@ -887,7 +920,7 @@ impl Drill {
         }
         let fr = self.first.entry(key).or_default();
         for risk in risks {
-            let Some(t) = r["risks"][risk].as_f64() else { continue };
+            let Some(t) = risk_time(&r.risks, risk) else { continue };
             let v = fr.entry(risk.clone()).or_default();
             v.push((t, idx, values.clone()));
             v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -922,7 +955,8 @@ impl Drill {
             }
         }
         for (m, larger) in DRILL_MARGINS {
-            if let Some((x, i, _)) = self.worst.get(&key).and_then(|w| w.get(m)) {
+            if let Some((x, i, _)) = self.worst.get(&key).and_then(|w| w.get(m.name())) {
+                let m = m.name();
                 push(*i, format!("{} {m} {}", if larger { "largest" } else { "smallest" }, sig3(*x)));
             }
         }
@@ -949,9 +983,9 @@ impl Drill {
             let mut rows: Vec<Vec<String>> = DRILL_MARGINS
                 .iter()
                 .filter_map(|(m, larger)| {
-                    let (x, i, v) = w.get(m)?;
+                    let (x, i, v) = w.get(m.name())?;
                     Some(vec![
-                        format!("{} {m}", if *larger { "largest" } else { "smallest" }),
+                        format!("{} {}", if *larger { "largest" } else { "smallest" }, m.name()),
                         sig3(*x),
                         i.to_string(),
                         v.clone(),
@@ -981,9 +1015,8 @@ impl Drill {
 #[expect(clippy::too_many_lines, reason = "the envelope report's figures in page order")]
 fn envelope(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
     let typed: tcs_campaign::studies::envelope::EnvelopeReport = read_typed(&dir.join("envelope.json"))?;
-    let e = serde_json::to_value(&typed)?;
-    let name = e["name"].as_str().unwrap_or("envelope").to_string();
-    let has_axes = e["axes"].as_array().is_some_and(|a| !a.is_empty());
+    let name = typed.name.clone();
+    let has_axes = !typed.axes.is_empty();
     let mut figs = Vec::new();
     // Critical magnitude against thrust, per deviation axis and risk.
     let mut axis_names: Vec<&str> = Vec::new();
@@ -1132,7 +1165,7 @@ fn envelope(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
             },
         )?);
     }
-    let has_prob = e["probabilistic"].as_array().is_some_and(|a| !a.is_empty());
+    let has_prob = !typed.probabilistic.is_empty();
     if !has_axes && plane_names.is_empty() && !has_prob {
         return Err(ReportError::bad(format!(
             "{}: envelope.json has no axes, planes or probabilistic results: not a tcs output folder",
@@ -1389,8 +1422,8 @@ fn unsafe_region(rays: &[tcs_campaign::studies::envelope::RayResult]) -> Option<
 
 /// A deciding margin as figures show it.
 struct MarginSpec {
-    /// The margin's name in runs.jsonl.
-    key: &'static str,
+    /// The margin.
+    key: Margin,
     stem: &'static str,
     /// Axis label in words, with the unit.
     label: &'static str,
@@ -1417,7 +1450,7 @@ fn margin_specs(th: &Thresholds) -> Vec<MarginSpec> {
     };
     vec![
         m(
-            "distance_min_m",
+            Margin::DistanceMin,
             "distance_min",
             "Minimum centroid distance (m)",
             "distance min (m)",
@@ -1427,7 +1460,7 @@ fn margin_specs(th: &Thresholds) -> Vec<MarginSpec> {
             false,
         ),
         m(
-            "tether_tension_max_n",
+            Margin::TetherTensionMax,
             "tension_max",
             "Maximum tether tension (N)",
             "tension max (N)",
@@ -1437,7 +1470,7 @@ fn margin_specs(th: &Thresholds) -> Vec<MarginSpec> {
             true,
         ),
         m(
-            "psi1_max_deg",
+            Margin::Psi1Max,
             "psi1_max",
             "Maximum tether–tug angle ψ1 (deg)",
             "ψ1 max (deg)",
@@ -1447,7 +1480,7 @@ fn margin_specs(th: &Thresholds) -> Vec<MarginSpec> {
             true,
         ),
         m(
-            "tug_euler_max_abs_deg",
+            Margin::TugEulerMaxAbs,
             "tug_euler_max",
             "Maximum |tug Euler angle| (deg)",
             "tug Euler (deg)",
@@ -1457,7 +1490,7 @@ fn margin_specs(th: &Thresholds) -> Vec<MarginSpec> {
             true,
         ),
         m(
-            "theta_max_abs_deg",
+            Margin::ThetaMaxAbs,
             "theta_max",
             "Maximum |in-plane swing θ| (deg)",
             "|θ| max (deg)",
@@ -1467,7 +1500,7 @@ fn margin_specs(th: &Thresholds) -> Vec<MarginSpec> {
             true,
         ),
         m(
-            "tether_slack_severity",
+            Margin::TetherSlackSeverity,
             "tether_slack",
             "Tether slack severity (1 = the slack threshold)",
             "tether slack",
@@ -1477,7 +1510,7 @@ fn margin_specs(th: &Thresholds) -> Vec<MarginSpec> {
             true,
         ),
         m(
-            "bridle_slack_severity",
+            Margin::BridleSlackSeverity,
             "bridle_slack",
             "Worst bridle slack severity (1 = the slack threshold)",
             "bridle slack",
@@ -1496,14 +1529,16 @@ fn thrust_stem(f: f64) -> String {
 /// One risk's probability per thrust level of a risk map's `thrust_levels`
 /// as points (thrust + `dx`, P) and its Wilson band (thrust + `dx`, lo, hi).
 #[allow(clippy::type_complexity)]
-fn probability_points(levels: &[Value], risk: &str, dx: f64) -> (Vec<(f64, f64)>, Vec<(f64, f64, f64)>) {
+fn probability_points(levels: &[ThrustLevel], risk: &str, dx: f64) -> (Vec<(f64, f64)>, Vec<(f64, f64, f64)>) {
     let mut pts = Vec::new();
     let mut band = Vec::new();
-    for l in levels {
-        let (Some(f), Some(p)) = (l["thrust_n"].as_f64(), l["risks"][risk]["probability"].as_f64()) else { continue };
+    for l in levels.iter().filter(|l| l.thrust_n.is_finite()) {
+        let f = l.thrust_n;
+        let Some(s) = stat(&l.risks, risk) else { continue };
+        let Some(p) = s.probability.filter(|p| p.is_finite()) else { continue };
         pts.push((f + dx, p));
-        if let Some(w) = l["risks"][risk]["wilson95"].as_array() {
-            band.push((f + dx, w[0].as_f64().unwrap_or(0.0), w[1].as_f64().unwrap_or(1.0)));
+        if let Some(w) = s.wilson95 {
+            band.push((f + dx, finite_or(w[0], 0.0), finite_or(w[1], 1.0)));
         }
     }
     (pts, band)
@@ -1546,10 +1581,10 @@ fn probability_lines(
 
 /// P(risk) against thrust for each counted risk and any counted risk, with
 /// 95% Wilson intervals as error bars.
-fn prisk_figure(out: &Path, levels: &[Value], counted: &[String]) -> Result<Figure> {
+fn prisk_figure(out: &Path, levels: &[ThrustLevel], counted: &[String]) -> Result<Figure> {
     let mut names: Vec<String> = counted.to_vec();
     names.push("any".into());
-    let axis = thrust_axis(levels.iter().filter_map(|l| l["thrust_n"].as_f64()));
+    let axis = thrust_axis(levels.iter().map(|l| l.thrust_n).filter(|f| f.is_finite()));
     let span = axis.2;
     let k = names.len() as f64;
     let mut series = Vec::new();
@@ -1579,18 +1614,18 @@ fn prisk_figure(out: &Path, levels: &[Value], counted: &[String]) -> Result<Figu
 /// P(risk) of one risk per variant against thrust: one colour per
 /// variant, the variants side by side (1.5% of the axis apart) around each
 /// thrust level, with their 95% Wilson intervals.
-fn variant_figure(out: &Path, variants: &[Value], risk: &str) -> Result<Figure> {
-    let levels = |v: &Value| v["thrust_levels"].as_array().cloned().unwrap_or_default();
-    let axis = thrust_axis(variants.iter().flat_map(levels).filter_map(|l| l["thrust_n"].as_f64()));
+fn variant_figure(out: &Path, variants: &[VariantLevels], risk: &str) -> Result<Figure> {
+    let axis =
+        thrust_axis(variants.iter().flat_map(|v| v.thrust_levels.iter().map(|l| l.thrust_n)).filter(|f| f.is_finite()));
     let span = axis.2;
     let k = variants.len() as f64;
     let mut series = Vec::new();
     let mut bands = Vec::new();
     for (i, v) in variants.iter().enumerate() {
         let dx = (i as f64 - 0.5 * (k - 1.0)) * 0.015 * span;
-        let (pts, band) = probability_points(&levels(v), risk, dx);
+        let (pts, band) = probability_points(&v.thrust_levels, risk, dx);
         bands.push((i, band));
-        let name = v["name"].as_str().unwrap_or("?");
+        let name = v.name.as_str();
         series
             .push((if i == 0 && name != "reference" { format!("{name} (reference)") } else { name.to_string() }, pts));
     }
@@ -1607,7 +1642,7 @@ fn variant_figure(out: &Path, variants: &[Value], risk: &str) -> Result<Figure> 
 /// The paired comparison of risk_map.json as an HTML table: per variant,
 /// thrust level and risk, both proportions over the pairs, the difference
 /// with its 95% Newcombe interval, the discordant pairs and McNemar's p.
-fn comparison_html(c: &Value) -> String {
+fn comparison_html(c: &tcs_campaign::outputs::report::Comparison) -> String {
     let header: Vec<String> = [
         "variant",
         "thrust (N)",
@@ -1621,30 +1656,30 @@ fn comparison_html(c: &Value) -> String {
     ]
     .map(String::from)
     .to_vec();
-    let pct = |v: &Value| v.as_f64().map_or("—".to_string(), |p| format!("{:.1}%", 100.0 * p));
+    let pct = |v: Option<f64>| v.filter(|p| p.is_finite()).map_or("—".to_string(), |p| format!("{:.1}%", 100.0 * p));
     let mut rows = Vec::new();
-    for v in c["variants"].as_array().into_iter().flatten() {
-        for l in v["thrust_levels"].as_array().into_iter().flatten() {
-            for r in l["risks"].as_array().into_iter().flatten() {
-                let diff = match (r["difference"].as_f64(), r["difference_ci95"].as_array()) {
+    for v in &c.variants {
+        for l in &v.thrust_levels {
+            for r in &l.risks {
+                let diff = match (r.difference.filter(|d| d.is_finite()), r.difference_ci95) {
                     (Some(d), Some(w)) => format!(
                         "{:+.1} [{:+.1}, {:+.1}] points",
                         100.0 * d,
-                        100.0 * w[0].as_f64().unwrap_or(-1.0),
-                        100.0 * w[1].as_f64().unwrap_or(1.0)
+                        100.0 * finite_or(w[0], -1.0),
+                        100.0 * finite_or(w[1], 1.0)
                     ),
                     _ => "—".into(),
                 };
-                let p = r["mcnemar_p"].as_f64().unwrap_or(1.0);
+                let p = finite_or(r.mcnemar_p, 1.0);
                 rows.push(vec![
-                    v["variant"].as_str().unwrap_or("").to_string(),
-                    l["thrust_n"].to_string(),
-                    r["risk"].as_str().unwrap_or("").to_string(),
-                    r["n_pairs"].to_string(),
-                    pct(&r["p_reference"]),
-                    pct(&r["p_variant"]),
+                    v.variant.clone(),
+                    json_num(l.thrust_n),
+                    r.risk.clone(),
+                    r.n_pairs.to_string(),
+                    pct(r.p_reference),
+                    pct(r.p_variant),
                     diff,
-                    format!("{} / {}", r["reference_only"], r["variant_only"]),
+                    format!("{} / {}", r.reference_only, r.variant_only),
                     if p >= 0.001 { format!("{p:.3}") } else { format!("{p:.1e}") },
                 ]);
             }
@@ -1652,24 +1687,29 @@ fn comparison_html(c: &Value) -> String {
     }
     format!(
         "<h2>Paired comparison against {} (same samples)</h2>\n<p>Each sample ran once per variant: the pairs whose two runs completed are compared. Difference = P_var − P_ref (negative: the variant is safer), with Newcombe's hybrid score 95% interval; McNemar's exact test (two-sided) on the discordant pairs.</p>\n{}",
-        esc(c["reference"].as_str().unwrap_or("")),
+        esc(&c.reference),
         table(&header, &rows)
     )
 }
 
 /// The runs of thrust level `f`.
-fn level_runs(records: &[Value], f: f64) -> impl Iterator<Item = &Value> {
-    records.iter().filter(move |r| r["thrust_n"].as_f64() == Some(f))
+fn level_runs(records: &[RunRecord], f: f64) -> impl Iterator<Item = &RunRecord> {
+    records.iter().filter(move |r| r.thrust_n == f)
+}
+
+/// A margin of a record with margins (every record the figures draw), if
+/// finite.
+fn margin_of(r: &RunRecord, m: Margin) -> Option<f64> {
+    r.margins.as_ref().map(|x| m.of(x)).filter(|x| x.is_finite())
 }
 
 /// Empirical CDFs of one margin, one step curve per thrust level, with the
 /// threshold as a dashed vertical line.
-fn cdf_figure(out: &Path, records: &[Value], levels: &[Value], spec: &MarginSpec) -> Result<Option<Figure>> {
+fn cdf_figure(out: &Path, records: &[RunRecord], levels: &[ThrustLevel], spec: &MarginSpec) -> Result<Option<Figure>> {
     let mut series = Vec::new();
-    for l in levels {
-        let Some(f) = l["thrust_n"].as_f64() else { continue };
-        let mut v: Vec<f64> =
-            level_runs(records, f).filter_map(|r| r["margins"][spec.key].as_f64()).filter(|x| x.is_finite()).collect();
+    for l in levels.iter().filter(|l| l.thrust_n.is_finite()) {
+        let f = l.thrust_n;
+        let mut v: Vec<f64> = level_runs(records, f).filter_map(|r| margin_of(r, spec.key)).collect();
         if v.is_empty() {
             continue;
         }
@@ -1745,17 +1785,23 @@ fn verdict_panel(pts: &[(f64, f64, bool)], spec: &MarginSpec, x_label: &str) -> 
 
 /// A one-field sweep at thrust `f`: each deciding margin against the swept
 /// value, each run coloured by the verdict of that margin's risk.
-fn sweep_figure(out: &Path, records: &[Value], f: Option<f64>, field: &str, specs: &[MarginSpec]) -> Result<Figure> {
+fn sweep_figure(
+    out: &Path,
+    records: &[RunRecord],
+    f: Option<f64>,
+    field: &str,
+    specs: &[MarginSpec],
+) -> Result<Figure> {
     let mut panels = Vec::new();
     let mut notes = Vec::new();
     // A field's value, or (f = None: a grid over thrust alone) the thrust.
-    let x_of = |r: &Value| if f.is_some() { r["values"][field].as_f64() } else { r["thrust_n"].as_f64() };
+    let x_of = |r: &RunRecord| if f.is_some() { r.values.get(field).copied() } else { Some(r.thrust_n) };
     let x_label = if f.is_some() { field_label(field) } else { "Thrust F (N)".to_string() };
     for spec in specs {
         let mut pts: Vec<(f64, f64, bool)> = records
             .iter()
-            .filter(|r| f.is_none() || r["thrust_n"].as_f64() == f)
-            .filter_map(|r| Some((x_of(r)?, r["margins"][spec.key].as_f64()?, r["risks"][spec.risk].is_number())))
+            .filter(|r| f.is_none() || Some(r.thrust_n) == f)
+            .filter_map(|r| Some((x_of(r)?, margin_of(r, spec.key)?, risk_time(&r.risks, spec.risk).is_some())))
             .filter(|p| p.0.is_finite() && p.1.is_finite())
             .collect();
         if pts.is_empty() {
@@ -1802,14 +1848,20 @@ fn grid_edges(v: &[f64]) -> Vec<f64> {
 
 /// A two-field grid at thrust `f`: the margin of each grid point as a
 /// heatmap, diverging around the threshold.
-fn grid_heatmap(out: &Path, records: &[Value], f: f64, fields: &[String], spec: &MarginSpec) -> Result<Option<Figure>> {
+fn grid_heatmap(
+    out: &Path,
+    records: &[RunRecord],
+    f: f64,
+    fields: &[String],
+    spec: &MarginSpec,
+) -> Result<Option<Figure>> {
     let pts: Vec<(f64, f64, f64, bool)> = level_runs(records, f)
         .filter_map(|r| {
             Some((
-                r["values"][&fields[0]].as_f64()?,
-                r["values"][&fields[1]].as_f64()?,
-                r["margins"][spec.key].as_f64()?,
-                r["risks"][spec.risk].is_number(),
+                *r.values.get(&fields[0])?,
+                *r.values.get(&fields[1])?,
+                margin_of(r, spec.key)?,
+                risk_time(&r.risks, spec.risk).is_some(),
             ))
         })
         .filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite())
@@ -1873,16 +1925,12 @@ const OVERLAY_SAMPLES: f64 = 600.0;
 /// The runs to look at of one thrust level, rerun in-process (as `tcs
 /// campaign rerun` does) and overlaid: tension, distance, ψ1, tug pitch and
 /// θ against time. Err: a note saying why there is no overlay.
-#[expect(
-    clippy::too_many_lines,
-    reason = "rerun, then draw the five panels of one figure; split with the typed outputs of the report"
-)]
 fn overlay_figure(
     out: &Path,
     c: &tcs_campaign::Campaign,
     drill: &Drill,
     th: &Thresholds,
-    records: &[Value],
+    records: &[RunRecord],
 ) -> Result<std::result::Result<Figure, String>> {
     use rayon::prelude::*;
     let Some((f, runs)) = drill.overlay_runs() else { return Ok(Err(String::new())) };
@@ -1894,24 +1942,21 @@ fn overlay_figure(
                 .into(),
         ));
     }
-    let reruns: Vec<(u64, String, Vec<tcs_core::model::Observables>, Value)> = runs
+    type Rerun = (u64, String, Vec<tcs_core::model::Observables>, Option<tcs_campaign::run::record::Margins>);
+    let reruns: Vec<Rerun> = runs
         .par_iter()
         .map(|(i, why)| {
             let dt = sampler.scenario(&sampler.run(*i)).map(|s| s.t_end_s() / OVERLAY_SAMPLES).unwrap_or(1.0);
             let mut rec = tcs_core::sim::Recorder::default();
             let e = tcs_campaign::run::record::execute_observed(&sampler, *i, stop, Some(dt), &mut rec);
-            let margins = serde_json::to_value(tcs_campaign::run::runner::readable(e.record))
-                .map(|v| v["margins"].clone())
-                .unwrap_or(Value::Null);
+            let margins = tcs_campaign::run::runner::readable(e.record).margins;
             (*i, why.clone(), rec.samples, margins)
         })
         .collect();
     // Each rerun against its journal line: the same margins, value for value.
     let differ: Vec<String> = reruns
         .iter()
-        .filter(|(i, _, _, m)| {
-            records.iter().find(|r| r["index"].as_u64() == Some(*i)).is_none_or(|r| &r["margins"] != m)
-        })
+        .filter(|(i, _, _, m)| records.iter().find(|r| r.index == *i).is_none_or(|r| &r.margins != m))
         .map(|r| r.0.to_string())
         .collect();
     type Get = fn(&tcs_core::model::Observables) -> f64;

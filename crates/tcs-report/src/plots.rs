@@ -1030,15 +1030,16 @@ impl Plot for Tornado {
 }
 /// A run's events as markers: the first time of each risk, and why it
 /// ended when that was not its planned duration.
-pub fn run_events(metrics: &serde_json::Value) -> Vec<(String, f64)> {
-    let mut ev: Vec<(String, f64)> = metrics["risks"]
-        .as_object()
-        .into_iter()
-        .flatten()
-        .filter_map(|(k, v)| Some((k.replace('_', " "), v.as_f64()?)))
-        .collect();
-    if let (Some(r), Some(t)) = (metrics["end_reason"].as_str(), metrics["final"]["t_s"].as_f64()) {
-        let r = r.replace('_', " ");
+pub fn run_events(metrics: &tcs_core::Metrics) -> Vec<(String, f64)> {
+    // By name (as metrics.json lists them), then by time: a tie keeps
+    // that order.
+    let by_name: std::collections::BTreeMap<&str, Option<f64>> =
+        metrics.risks.iter().map(|(r, t)| (r.name(), t)).collect();
+    let mut ev: Vec<(String, f64)> =
+        by_name.into_iter().filter_map(|(k, t)| Some((k.replace('_', " "), t.filter(|t| t.is_finite())?))).collect();
+    let t = metrics.final_state.t_s;
+    if t.is_finite() {
+        let r = metrics.end_reason.name().replace('_', " ");
         match ev.iter_mut().find(|e| e.0 == r) {
             // A mission-ending risk ends the run where it occurs.
             Some(e) => e.0 += ", end of run",

@@ -230,6 +230,12 @@ impl Campaign {
         self.variants.get(v).map_or(&self.base_value, |x| &x.base_value)
     }
 
+    /// The base scenario of variant `v` (thresholds merged, overrides
+    /// applied): what a run of it starts from before its draws.
+    pub fn variant_scenario(&self, v: usize) -> Option<Scenario> {
+        serde_json::from_value(self.variant_base(v).clone()).ok()
+    }
+
     /// Validates a parsed file.
     #[expect(
         clippy::too_many_lines,
