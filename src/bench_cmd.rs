@@ -173,7 +173,7 @@ pub fn run(o: &BenchOptions) -> anyhow::Result<i32> {
             }
             if let Some(r) = o.rtol {
                 // The campaign's base at the tolerance under test.
-                set_rtol(&mut c, r).map_err(|e| exit::BadInput(format!("--verdicts {}: {e}", path.display())))?;
+                c = c.at_tolerance(r).map_err(|e| exit::BadInput(format!("--verdicts {}: {e}", path.display())))?;
             }
             Some((path, c))
         }
@@ -382,25 +382,6 @@ fn print_verdicts(path: &Path, rep: &accuracy::VerdictReport) -> anyhow::Result<
         rep.allowed_violations(),
         if rep.ok() { "" } else { " FAILED" }
     );
-    Ok(())
-}
-
-/// Sets the base scenario's rtol and atol of a loaded campaign (`--rtol`
-/// with `--verdicts`); a campaign that disperses either is refused.
-fn set_rtol(c: &mut tcs_campaign::Campaign, r: f64) -> Result<(), String> {
-    if c.dims
-        .iter()
-        .map(|d| d.path.as_str())
-        .chain(c.fixed.iter().map(|f| f.0.as_str()))
-        .any(|p| p == "tolerance.rtol" || p == "tolerance.atol")
-    {
-        return Err("the campaign disperses tolerance.rtol or atol, which --rtol would set".into());
-    }
-    let base = c.base_value.as_object_mut().ok_or("the campaign's base is not an object")?;
-    let tol = base.entry("tolerance").or_insert_with(|| serde_json::json!({}));
-    let t = tol.as_object_mut().ok_or("the campaign's base tolerance is not an object")?;
-    t.insert("rtol".into(), serde_json::json!(r));
-    t.insert("atol".into(), serde_json::json!(r));
     Ok(())
 }
 

@@ -101,6 +101,7 @@ fn classified(c: &(dyn std::error::Error + 'static)) -> Option<ErrorKind> {
         tcs_campaign::outputs::table::TableError,
         tcs_campaign::merge::MergeError,
         tcs_campaign::studies::study::StudyError,
+        tcs_campaign::studies::EstimateError,
         tcs_report::ReportError
     );
     None

@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use tcs_campaign::studies::study::{self, Study, StudyConfig, StudyError, StudyProgress};
+use tcs_campaign::studies::EstimateError;
 
 use crate::exit::{self, BadInput};
 
@@ -21,7 +22,8 @@ fn load(path: &Path, block: &str) -> anyhow::Result<Study> {
 fn study_error(e: StudyError) -> anyhow::Result<i32> {
     match e {
         StudyError::Runner(e) => Err(anyhow::Error::from(e)),
-        StudyError::Stopped(m) => {
+        e @ StudyError::Stopped(EstimateError::Settings(_)) => Err(anyhow::Error::from(e)),
+        StudyError::Stopped(m @ EstimateError::Stopped(_)) => {
             errln!("error: the study stopped: {m}\n(the journal keeps every run made; fix the cause, then rerun with --resume)");
             Ok(exit::FAILED_RUNS)
         }

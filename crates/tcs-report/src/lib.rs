@@ -596,8 +596,8 @@ fn campaign(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
     // The runs to look at, rerun with their time series and overlaid.
     if let Some(c) = &camp {
         match overlay_figure(out, c, &drill, &th, &records)? {
-            Ok(fig) => figs.push(fig),
-            Err(note) => notes = note,
+            Overlay::Drawn(fig) => figs.push(fig),
+            Overlay::Left(note) => notes = note,
         }
     }
     let mut summary =
@@ -1915,6 +1915,13 @@ fn grid_heatmap(
     .map(Some)
 }
 
+/// The overlay of the runs to look at, or why it is left out (a note for
+/// the page; empty when there are no runs to look at).
+enum Overlay {
+    Drawn(Figure),
+    Left(String),
+}
+
 /// At most this many runs are rerun for the overlay (each with its time
 /// series, in parallel): the report's run time stays within that many
 /// runs' time.
@@ -1924,20 +1931,20 @@ const OVERLAY_SAMPLES: f64 = 600.0;
 
 /// The runs to look at of one thrust level, rerun in-process (as `tcs
 /// campaign rerun` does) and overlaid: tension, distance, ψ1, tug pitch and
-/// θ against time. Err: a note saying why there is no overlay.
+/// θ against time, or ([`Overlay::Left`]) a note saying why there is none.
 fn overlay_figure(
     out: &Path,
     c: &tcs_campaign::Campaign,
     drill: &Drill,
     th: &Thresholds,
     records: &[RunRecord],
-) -> Result<std::result::Result<Figure, String>> {
+) -> Result<Overlay> {
     use rayon::prelude::*;
-    let Some((f, runs)) = drill.overlay_runs() else { return Ok(Err(String::new())) };
+    let Some((f, runs)) = drill.overlay_runs() else { return Ok(Overlay::Left(String::new())) };
     let sampler = tcs_campaign::design::sampling::Sampler::new(c);
     let stop = c.file.stop_at_first_risk;
     if runs.iter().any(|(i, _)| *i >= c.total_runs()) {
-        return Ok(Err(
+        return Ok(Overlay::Left(
             "The overlay of the runs to look at is left out: the journal's indices are not this campaign's runs."
                 .into(),
         ));
@@ -2031,5 +2038,5 @@ fn overlay_figure(
             },
         },
     )
-    .map(Ok)
+    .map(Overlay::Drawn)
 }

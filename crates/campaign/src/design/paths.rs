@@ -68,9 +68,35 @@ fn index_of(component: &str, path_so_far: &str, len: usize) -> Option<usize> {
     component_names(path_so_far, len).iter().position(|n| n == component)
 }
 
+/// Why a field path does not lead to a value of the scenario (bad input:
+/// the path comes from a campaign, envelope or study file).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PathError {
+    #[error("no field `{0}`")]
+    NoField(String),
+    #[error("no component `{0}`")]
+    NoComponent(String),
+    #[error("`{0}` is not a structure")]
+    NotAStructure(String),
+    #[error("`{at}` is a value, not a structure: it has no field `{part}`")]
+    ValueHasNoField { at: String, part: String },
+    #[error("empty path `{0}`")]
+    Empty(String),
+    #[error("`{0}` is not a dotted field path")]
+    NotAPath(String),
+    #[error("at most {max} parts in a field path, got {got}")]
+    TooManyParts { max: usize, got: usize },
+}
+
+impl tcs_core::Classified for PathError {
+    fn kind(&self) -> tcs_core::ErrorKind {
+        tcs_core::ErrorKind::BadInput
+    }
+}
+
 /// Sets the number at `path` in a serialised scenario. The path must be one
 /// of [`valid_paths`].
-pub fn set(v: &mut Value, path: &str, x: f64) -> Result<(), String> {
+pub fn set(v: &mut Value, path: &str, x: f64) -> Result<(), PathError> {
     let mut cur = v;
     let mut so_far = String::new();
     let parts: Vec<&str> = path.split('.').collect();
@@ -83,22 +109,22 @@ pub fn set(v: &mut Value, path: &str, x: f64) -> Result<(), String> {
                     m.insert(part.to_string(), Value::from(x));
                     return Ok(());
                 }
-                m.get_mut(*part).ok_or_else(|| format!("no field `{next_path}`"))?
+                m.get_mut(*part).ok_or_else(|| PathError::NoField(next_path.clone()))?
             }
             Value::Array(a) => {
                 let len = a.len();
-                let k = index_of(part, &so_far, len).ok_or_else(|| format!("no component `{next_path}`"))?;
+                let k = index_of(part, &so_far, len).ok_or_else(|| PathError::NoComponent(next_path.clone()))?;
                 if last {
                     a[k] = Value::from(x);
                     return Ok(());
                 }
                 &mut a[k]
             }
-            _ => return Err(format!("`{so_far}` is not a structure")),
+            _ => return Err(PathError::NotAStructure(so_far)),
         };
         so_far = next_path;
     }
-    Err(format!("empty path `{path}`"))
+    Err(PathError::Empty(path.to_string()))
 }
 
 /// Sets any JSON value at `path` of a serialised scenario (a variant's
@@ -107,13 +133,13 @@ pub fn set(v: &mut Value, path: &str, x: f64) -> Result<(), String> {
 /// the way is created, so that a whole section (`control.attitude`) can be
 /// set where the default scenario has none; whether the result is a valid
 /// scenario is for its deserialisation to say.
-pub fn set_value(v: &mut Value, path: &str, x: Value) -> Result<(), String> {
+pub fn set_value(v: &mut Value, path: &str, x: Value) -> Result<(), PathError> {
     if path.is_empty() || path.split('.').any(str::is_empty) {
-        return Err(format!("`{path}` is not a dotted field path"));
+        return Err(PathError::NotAPath(path.to_string()));
     }
     let parts: Vec<&str> = path.split('.').collect();
     if parts.len() > tcs_io::limits::MAX_PATH_PARTS {
-        return Err(format!("at most {} parts in a field path, got {}", tcs_io::limits::MAX_PATH_PARTS, parts.len()));
+        return Err(PathError::TooManyParts { max: tcs_io::limits::MAX_PATH_PARTS, got: parts.len() });
     }
     let mut cur = v;
     let mut so_far = String::new();
@@ -133,14 +159,14 @@ pub fn set_value(v: &mut Value, path: &str, x: Value) -> Result<(), String> {
             }
             Value::Array(a) => {
                 let len = a.len();
-                let k = index_of(part, &so_far, len).ok_or_else(|| format!("no component `{next_path}`"))?;
+                let k = index_of(part, &so_far, len).ok_or_else(|| PathError::NoComponent(next_path.clone()))?;
                 if last {
                     a[k] = x;
                     return Ok(());
                 }
                 &mut a[k]
             }
-            _ => return Err(format!("`{so_far}` is a value, not a structure: it has no field `{part}`")),
+            _ => return Err(PathError::ValueHasNoField { at: so_far, part: part.to_string() }),
         };
         so_far = next_path;
     }
@@ -247,6 +273,6 @@ mod tests {
         assert!(set_value(&mut v, "params..x", serde_json::json!(1)).is_err());
         assert!(set_value(&mut v, "params.bridle_points_m.7.x", serde_json::json!(1)).is_err());
         let deep = vec!["a"; tcs_io::limits::MAX_PATH_PARTS + 1].join(".");
-        assert!(set_value(&mut v, &deep, serde_json::json!(1)).unwrap_err().contains("at most 32 parts"));
+        assert!(set_value(&mut v, &deep, serde_json::json!(1)).unwrap_err().to_string().contains("at most 32 parts"));
     }
 }

@@ -165,15 +165,27 @@ impl<'a> Sampler<'a> {
     /// The scenario of a run: the base (its variant's overrides applied) with
     /// the thrust level and the values applied. A value that makes the
     /// scenario non-physical is an error naming the field.
-    pub fn scenario(&self, spec: &RunSpec) -> Result<Scenario, String> {
+    pub fn scenario(&self, spec: &RunSpec) -> Result<Scenario, InvalidSample> {
         let mut v: Value = self.c.variant_base(spec.variant).clone();
         v["thrust_n"] = Value::from(spec.thrust_n);
         for (path, x) in &spec.values {
-            paths::set(&mut v, path, *x)?;
+            paths::set(&mut v, path, *x).map_err(|e| InvalidSample(e.to_string()))?;
         }
-        let s: Scenario = serde_json::from_value(v).map_err(|e| e.to_string())?;
-        s.validate().map_err(|e| e.to_string())?;
+        let s: Scenario = serde_json::from_value(v).map_err(|e| InvalidSample(e.to_string()))?;
+        s.validate().map_err(|e| InvalidSample(e.to_string()))?;
         Ok(s)
+    }
+}
+
+/// A drawn sample that gives no valid scenario (a non-physical value):
+/// recorded as that run's `invalid_sample`, its message the reason.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct InvalidSample(pub String);
+
+impl tcs_core::Classified for InvalidSample {
+    fn kind(&self) -> tcs_core::ErrorKind {
+        tcs_core::ErrorKind::BadInput
     }
 }
 

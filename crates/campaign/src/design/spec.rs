@@ -236,6 +236,30 @@ impl Campaign {
         serde_json::from_value(self.variant_base(v).clone()).ok()
     }
 
+    /// This campaign with every run's tolerance (`rtol` and `atol`) at
+    /// `rtol`, every variant included (`tcs bench --verdicts --rtol`): the
+    /// file's base tolerance set, then validated again. Refused, naming the
+    /// field, where a dispersion or a variant sets the tolerance itself.
+    ///
+    /// # Errors
+    /// A [`SpecError`] naming the dispersion or override, or what the
+    /// validation says of the new tolerance.
+    pub fn at_tolerance(&self, rtol: f64) -> Result<Campaign, SpecError> {
+        let own = |p: &str| p == "tolerance" || p.starts_with("tolerance.");
+        if let Some(p) = self.file.dispersions.keys().find(|p| own(p)) {
+            return Err(err(format!("dispersions.{p}"), "the tolerance is dispersed, which --rtol would set"));
+        }
+        for (i, v) in self.file.variants.iter().flatten().enumerate() {
+            if let Some(p) = v.overrides.keys().find(|p| own(p)) {
+                return Err(err(format!("variants[{i}].overrides.{p}"), "sets the tolerance, which --rtol would set"));
+            }
+        }
+        let mut file = self.file.clone();
+        file.base.tolerance.rtol = rtol;
+        file.base.tolerance.atol = rtol;
+        Campaign::new(file)
+    }
+
     /// Validates a parsed file.
     #[expect(
         clippy::too_many_lines,
@@ -496,7 +520,7 @@ fn check_variants(
             }
             // Each override alone on the base, so that an error names it.
             let mut alone = base.clone();
-            paths::set_value(&mut alone, path, x.clone()).map_err(|m| err(&field, m))?;
+            paths::set_value(&mut alone, path, x.clone()).map_err(|m| err(&field, m.to_string()))?;
             // (Every scenario struct denies unknown fields: an unknown path
             // fails here. A read-back check would refuse a default value
             // that the scenario does not write, `after_rupture: "end"`.)
@@ -504,7 +528,7 @@ fn check_variants(
                 let at = e.path().to_string();
                 err(&field, format!("{} (at `{at}`)", e.into_inner()))
             })?;
-            paths::set_value(&mut value, path, x.clone()).map_err(|m| err(&field, m))?;
+            paths::set_value(&mut value, path, x.clone()).map_err(|m| err(&field, m.to_string()))?;
         }
         let field = format!("variants[{i}].overrides");
         let merged: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
@@ -665,4 +689,40 @@ fn check_distribution(field: &str, d: &Distribution) -> Result<(), SpecError> {
         Distribution::Fixed(x) => fin(*x, "fixed")?,
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn campaign(extra: &str) -> Campaign {
+        let text = format!(
+            r#"{{"name": "t", "seed": 1, "samples": 2, "thrust_n": [1],
+                "dispersions": {{"deviation.rel_velocity_m_s.y": {{"uniform": [0, 1]}}}}{extra}}}"#
+        );
+        Campaign::new(serde_json::from_str(&text).unwrap()).unwrap()
+    }
+
+    /// `--rtol` reaches every variant's runs (it had set the base alone,
+    /// which the variants' bases were already made from), and a campaign
+    /// that sets the tolerance itself is refused naming where.
+    #[test]
+    fn at_tolerance_sets_every_variant_and_refuses_its_own_tolerance() {
+        let c = campaign(r#", "variants": [{"name": "a"}, {"name": "b", "overrides": {"params.node_mass_kg": 2}}]"#);
+        let t = c.at_tolerance(3e-7).unwrap();
+        for v in 0..2 {
+            let s = t.variant_scenario(v).unwrap();
+            assert_eq!((s.tolerance.rtol, s.tolerance.atol), (3e-7, 3e-7), "variant {v}");
+        }
+        assert_eq!(t.variant_scenario(1).unwrap().params.node_mass_kg, 2.0);
+        let e = campaign(r#", "variants": [{"name": "a"}, {"name": "b", "overrides": {"tolerance.rtol": 1e-6}}]"#)
+            .at_tolerance(3e-7)
+            .unwrap_err();
+        assert_eq!(e.field, "variants[1].overrides.tolerance.rtol");
+        let mut f = campaign("").file;
+        f.dispersions.insert("tolerance.atol".into(), serde_json::from_str(r#"{"uniform": [1e-9, 1e-8]}"#).unwrap());
+        // (A dispersed tolerance is refused before: the check above it is
+        // for a campaign built another way.)
+        assert!(Campaign::new(f).is_err());
+    }
 }

@@ -516,7 +516,7 @@ fn execute_with(sampler: &Sampler, spec: &RunSpec, opts: RunOptions, observer: &
         Ok(s) => s,
         Err(e) => {
             rec.status = Status::InvalidSample;
-            rec.message = Some(e);
+            rec.message = Some(e.to_string());
             return Executed { record: rec, scenario: None, metrics: None };
         }
     };

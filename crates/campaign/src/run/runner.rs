@@ -591,7 +591,7 @@ pub fn dry_run(c: &Campaign, out: &Path, shard: Option<Shard>) -> Result<u64, Ru
             rec.status = crate::run::record::Status::Planned;
             if let Err(e) = sampler.scenario(&spec) {
                 rec.status = crate::run::record::Status::InvalidSample;
-                rec.message = Some(e);
+                rec.message = Some(e.to_string());
             }
             w.write_all(rec.to_line()?.as_bytes())?;
             w.write_all(b"\n")?;

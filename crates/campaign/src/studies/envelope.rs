@@ -324,7 +324,7 @@ fn probe(base: &Value, thrust: f64, sets: &[(&str, f64)]) -> Probe {
     v["thrust_n"] = Value::from(thrust);
     for (path, x) in sets {
         if let Err(e) = paths::set(&mut v, path, *x) {
-            return Probe { risks: None, failure: Some(e) };
+            return Probe { risks: None, failure: Some(e.to_string()) };
         }
     }
     let s: Scenario = match serde_json::from_value(v) {

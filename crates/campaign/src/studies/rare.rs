@@ -64,6 +64,8 @@ use serde::{Deserialize, Serialize};
 /// interrupted estimate exactly.
 pub type Key = [u64; 3];
 
+pub use crate::studies::EstimateError;
+
 /// The `level` of the design-point search's keys.
 pub const FORM_LEVEL: u64 = u64::MAX - 1;
 /// The `level` of importance sampling's keys.
@@ -72,7 +74,7 @@ pub const IS_LEVEL: u64 = u64::MAX;
 /// A performance function: g(u) ≥ 0 is failure. An `Err` stops the
 /// estimate (the engine's evaluator returns one for a run that failed
 /// numerically, naming it).
-pub type LimitState<'a> = dyn Fn(&[f64], Key) -> Result<f64, String> + Sync + 'a;
+pub type LimitState<'a> = dyn Fn(&[f64], Key) -> Result<f64, EstimateError> + Sync + 'a;
 
 /// The Markov chain sampler that populates each conditional level.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -124,22 +126,25 @@ impl Default for SubsetOptions {
 
 impl SubsetOptions {
     /// Number of chains p0·N and their length 1/p0, checked.
-    pub fn chains(&self) -> Result<(usize, usize), String> {
+    pub fn chains(&self) -> Result<(usize, usize), EstimateError> {
         let n = self.samples_per_level;
         if !(self.p0 > 0.0 && self.p0 < 1.0) {
-            return Err(format!("p0 must be in (0, 1), got {}", tcs_core::Num(self.p0)));
+            return Err(EstimateError::Settings(format!("p0 must be in (0, 1), got {}", tcs_core::Num(self.p0))));
         }
         let nc = (self.p0 * n as f64).round() as usize;
         if nc == 0 || n % nc != 0 || nc == n {
-            return Err(format!(
+            return Err(EstimateError::Settings(format!(
                 "samples_per_level = {n} must be a multiple of p0·N = {nc}, with at least 2 chain steps"
-            ));
+            )));
         }
         if !(self.proposal_std.is_finite() && self.proposal_std > 0.0) {
-            return Err(format!("proposal_std must be > 0, got {}", tcs_core::Num(self.proposal_std)));
+            return Err(EstimateError::Settings(format!(
+                "proposal_std must be > 0, got {}",
+                tcs_core::Num(self.proposal_std)
+            )));
         }
         if self.max_levels == 0 {
-            return Err("max_levels must be at least 1".into());
+            return Err(EstimateError::Settings("max_levels must be at least 1".into()));
         }
         Ok((nc, n / nc))
     }
@@ -247,8 +252,8 @@ fn cov_of(p: f64, n: usize, gamma: f64) -> f64 {
 
 /// Evaluates g on many points in parallel; the first error by position is
 /// returned, so that the error too is the same on any thread count.
-fn eval_all(g: &LimitState, points: Vec<(Key, Vec<f64>)>) -> Result<Vec<Sample>, String> {
-    let out: Vec<Result<Sample, String>> =
+fn eval_all(g: &LimitState, points: Vec<(Key, Vec<f64>)>) -> Result<Vec<Sample>, EstimateError> {
+    let out: Vec<Result<Sample, EstimateError>> =
         points.into_par_iter().map(|(key, u)| g(&u, key).map(|v| Sample { key, u, g: v })).collect();
     out.into_iter().collect()
 }
@@ -268,7 +273,7 @@ fn chain(
     ns: usize,
     b: f64,
     acs: Option<(&[f64], &[f64])>,
-) -> Result<Chain, String> {
+) -> Result<Chain, EstimateError> {
     let mut r = rng(o.seed, level, ci);
     let mut out = vec![seed];
     let (mut evals, mut accepted) = (0u64, 0u64);
@@ -319,7 +324,7 @@ fn chain(
     clippy::too_many_lines,
     reason = "subset simulation's level loop with its seeds, chains and stopping rule in one place"
 )]
-pub fn subset_simulation(dim: usize, g: &LimitState, o: &SubsetOptions) -> Result<SubsetResult, String> {
+pub fn subset_simulation(dim: usize, g: &LimitState, o: &SubsetOptions) -> Result<SubsetResult, EstimateError> {
     let (nc, ns) = o.chains()?;
     let n = o.samples_per_level;
     // Level 0: independent samples, one stream per sample.
@@ -373,7 +378,9 @@ pub fn subset_simulation(dim: usize, g: &LimitState, o: &SubsetOptions) -> Resul
         order.sort_by(|&a, &b| all[b].g.total_cmp(&all[a].g).then(a.cmp(&b)));
         let b = 0.5 * (all[order[nc - 1]].g + all[order[nc]].g);
         if !b.is_finite() {
-            return Err(format!("the intermediate threshold is not finite ({b}): g returned a non-finite value"));
+            return Err(EstimateError::Stopped(format!(
+                "the intermediate threshold is not finite ({b}): g returned a non-finite value"
+            )));
         }
         let pi = frac(&chains, b);
         let gm = gamma_for(b);
@@ -391,7 +398,7 @@ pub fn subset_simulation(dim: usize, g: &LimitState, o: &SubsetOptions) -> Resul
         }
         let (next, evals, acc) = match o.mcmc {
             Mcmc::ModifiedMetropolis => {
-                let res: Vec<Result<Chain, String>> = seeds
+                let res: Vec<Result<Chain, EstimateError>> = seeds
                     .into_par_iter()
                     .enumerate()
                     .map(|(ci, s)| chain(g, o, next_level, ci as u64, s, ns, b, None))
@@ -425,7 +432,7 @@ pub fn subset_simulation(dim: usize, g: &LimitState, o: &SubsetOptions) -> Resul
                     let sigma: Vec<f64> = spread.iter().map(|s| (lambda * s).min(1.0)).collect();
                     let rho: Vec<f64> = sigma.iter().map(|s| (1.0 - s * s).sqrt()).collect();
                     let first = gi * group;
-                    let res: Vec<Result<Chain, String>> = chunk
+                    let res: Vec<Result<Chain, EstimateError>> = chunk
                         .par_iter()
                         .enumerate()
                         .map(|(k, s)| {
@@ -486,12 +493,12 @@ pub fn design_point(
     fd_step: f64,
     max_step: f64,
     tol: f64,
-) -> Result<(Vec<f64>, f64, u64), String> {
+) -> Result<(Vec<f64>, f64, u64), EstimateError> {
     if !(fd_step.is_finite() && fd_step > 0.0) {
-        return Err(format!("fd_step must be > 0, got {}", tcs_core::Num(fd_step)));
+        return Err(EstimateError::Settings(format!("fd_step must be > 0, got {}", tcs_core::Num(fd_step))));
     }
     if !(max_step.is_finite() && max_step > 0.0) {
-        return Err(format!("max_step must be > 0, got {}", tcs_core::Num(max_step)));
+        return Err(EstimateError::Settings(format!("max_step must be > 0, got {}", tcs_core::Num(max_step))));
     }
     let mut u = vec![0.0; dim];
     let mut evals = 0u64;
@@ -534,9 +541,9 @@ pub fn design_point(
         evals += 2 * dim as u64;
         let n2: f64 = grad.iter().map(|x| x * x).sum();
         if !(n2.is_finite() && n2 > 0.0) {
-            return Err(format!(
+            return Err(EstimateError::Stopped(format!(
                 "the design-point search stopped: the gradient of g vanished or is not finite at u = {u:?} (g = {gu}); an input may sit at a bound of its distribution"
-            ));
+            )));
         }
         let gdotu: f64 = grad.iter().zip(&u).map(|(a, b)| a * b).sum();
         let c = (gdotu - (-gu)) / n2;
@@ -583,7 +590,7 @@ pub fn design_point(
             step *= 0.5;
         }
         if !gn.is_finite() {
-            return Err(format!("g is not finite ({gn}) at u = {next:?}"));
+            return Err(EstimateError::Stopped(format!("g is not finite ({gn}) at u = {next:?}")));
         }
         let moved = norm(&sub(&next, &u));
         u = next;
@@ -594,7 +601,7 @@ pub fn design_point(
             return Ok((u, beta, evals));
         }
     }
-    Err(format!("no design point within {max_iter} iterations (last u = {u:?}, g = {gu})"))
+    Err(EstimateError::Stopped(format!("no design point within {max_iter} iterations (last u = {u:?}, g = {gu})")))
 }
 
 /// Bisections of a design-point step that lands in the failure domain.
@@ -647,9 +654,13 @@ pub struct ImportanceResult {
 /// P(g(u) ≥ 0) by importance sampling around the design point: u = u* + z,
 /// z standard normal, weight φ(u)/φ(z) = exp((‖z‖² − ‖u‖²)/2). Each
 /// sample's stream is keyed by (seed, index).
-pub fn importance_sampling(dim: usize, g: &LimitState, o: &ImportanceOptions) -> Result<ImportanceResult, String> {
+pub fn importance_sampling(
+    dim: usize,
+    g: &LimitState,
+    o: &ImportanceOptions,
+) -> Result<ImportanceResult, EstimateError> {
     if o.samples < 2 {
-        return Err(format!("needs at least 2 samples, got {}", o.samples));
+        return Err(EstimateError::Settings(format!("needs at least 2 samples, got {}", o.samples)));
     }
     let (ustar, beta, e0) = design_point(dim, g, o.max_iter, o.fd_step, o.max_step, o.tol)?;
     let points = (0..o.samples)
@@ -696,7 +707,7 @@ mod tests {
     use std::f64::consts::PI;
 
     /// A plain function of u as a performance function.
-    fn ok<F: Fn(&[f64]) -> f64 + Sync>(f: F) -> impl Fn(&[f64], Key) -> Result<f64, String> + Sync {
+    fn ok<F: Fn(&[f64]) -> f64 + Sync>(f: F) -> impl Fn(&[f64], Key) -> Result<f64, EstimateError> + Sync {
         move |u, _| Ok(f(u))
     }
 

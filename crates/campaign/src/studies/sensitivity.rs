@@ -27,6 +27,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::design::qmc::{sobol_directions, sobol_point, Permutation, SOBOL_MAX_DIMS};
+use crate::studies::EstimateError;
 
 /// Sobol' indices of one output.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -113,19 +114,19 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
     v[i]
 }
 
-fn check(d: usize, n: usize) -> Result<(), String> {
+fn check(d: usize, n: usize) -> Result<(), EstimateError> {
     if d == 0 || d > MAX_INPUTS {
-        return Err(format!("needs 1 to {MAX_INPUTS} inputs, got {d}"));
+        return Err(EstimateError::Settings(format!("needs 1 to {MAX_INPUTS} inputs, got {d}")));
     }
     if n < 2 {
-        return Err(format!("needs at least 2 base points, got {n}"));
+        return Err(EstimateError::Settings(format!("needs at least 2 base points, got {n}")));
     }
     Ok(())
 }
 
 /// Saltelli's design on the unit cube: N(d + 2) points, in the order A (N
 /// rows), B (N rows), then A_B^(i) (A with column i from B) for i = 1..d.
-pub fn saltelli_points(d: usize, n: usize, seed: u64) -> Result<Vec<Vec<f64>>, String> {
+pub fn saltelli_points(d: usize, n: usize, seed: u64) -> Result<Vec<Vec<f64>>, EstimateError> {
     check(d, n)?;
     let (a, b) = base(d, n, seed);
     let mut out = Vec::with_capacity(n * (d + 2));
@@ -149,13 +150,13 @@ pub fn sobol_from_values(
     values: &[f64],
     seed: u64,
     bootstrap: usize,
-) -> Result<SobolIndices, String> {
+) -> Result<SobolIndices, EstimateError> {
     check(d, n)?;
     if values.len() != n * (d + 2) {
-        return Err(format!("needs {} values, got {}", n * (d + 2), values.len()));
+        return Err(EstimateError::Settings(format!("needs {} values, got {}", n * (d + 2), values.len())));
     }
     if let Some(x) = values.iter().find(|x| !x.is_finite()) {
-        return Err(format!("a value is not finite ({x})"));
+        return Err(EstimateError::Stopped(format!("a value is not finite ({x})")));
     }
     let (fa, rest) = values.split_at(n);
     let (fb, rest) = rest.split_at(n);
@@ -163,7 +164,7 @@ pub fn sobol_from_values(
     let all: Vec<usize> = (0..n).collect();
     let (first, total, variance) = estimate(fa, fb, &fab, &all);
     if !(variance.is_finite() && variance > 0.0) {
-        return Err(format!("the output's variance is {variance}: no index is defined"));
+        return Err(EstimateError::Stopped(format!("the output's variance is {variance}: no index is defined")));
     }
     let mut r = ChaCha8Rng::from_seed(key(seed, b"bootstrp"));
     let resamples: Vec<Vec<usize>> = (0..bootstrap).map(|_| (0..n).map(|_| r.random_range(0..n)).collect()).collect();
@@ -188,7 +189,7 @@ pub fn sobol_indices(
     f: &(dyn Fn(&[f64]) -> f64 + Sync),
     seed: u64,
     bootstrap: usize,
-) -> Result<SobolIndices, String> {
+) -> Result<SobolIndices, EstimateError> {
     let points = saltelli_points(d, n, seed)?;
     let values: Vec<f64> = points.par_iter().map(|x| f(x)).collect();
     sobol_from_values(d, n, &values, seed, bootstrap)

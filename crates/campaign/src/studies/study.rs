@@ -55,6 +55,7 @@ use crate::run::record::{execute_spec, Margin, RunRecord, Status};
 use crate::run::runner::{readable, short_hash, SCHEMA_VERSION, TCS_VERSION};
 use crate::studies::rare::{self, ImportanceOptions, Key, Mcmc, SubsetLevel, SubsetOptions, FORM_LEVEL, IS_LEVEL};
 use crate::studies::sensitivity::{self, MAX_INPUTS};
+use crate::studies::EstimateError;
 use tcs_io::fsio::{self, FsError};
 use tcs_io::limits::MAX_RUNS;
 
@@ -286,7 +287,7 @@ impl Study {
                 max_levels: s.max_levels,
                 seed: 0,
             };
-            o.chains().map_err(|m| err("rare.subset", m))?;
+            o.chains().map_err(|m| err("rare.subset", m.to_string()))?;
             if s.samples_per_level > MAX_SAMPLES_PER_LEVEL {
                 return Err(err("rare.subset.samples_per_level", format!("at most {MAX_SAMPLES_PER_LEVEL}")));
             }
@@ -538,14 +539,17 @@ impl Journal {
         })
     }
 
-    fn append(&self, e: &Evaluation) -> Result<(), String> {
+    fn append(&self, e: &Evaluation) -> Result<(), EstimateError> {
         let line = match serde_json::to_string(e) {
             Ok(l) => tcs_io::seal::seal(&self.key, &l) + "\n",
-            Err(x) => return Err(self.fail(RunnerError::Record { index: e.record.index, message: x.to_string() })),
+            Err(x) => {
+                let m = self.fail(RunnerError::Record { index: e.record.index, message: x.to_string() });
+                return Err(EstimateError::Stopped(m));
+            }
         };
         let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
         if let Err(x) = f.write_all(line.as_bytes()) {
-            return Err(self.fail(io(&self.path, x)));
+            return Err(EstimateError::Stopped(self.fail(io(&self.path, x))));
         }
         self.new_runs.fetch_add(1, Ordering::Relaxed);
         drop(f);
@@ -647,13 +651,15 @@ fn evaluate(
     to_value: fn(&Distribution, f64) -> f64,
     stop: Option<RiskSet>,
     g_of: &dyn Fn(&RunRecord) -> Option<f64>,
-) -> Result<RunRecord, String> {
+) -> Result<RunRecord, EstimateError> {
     if let Some(e) = journal.cache.get(&(ti, key)) {
         if bits(&e.u) != bits(u) {
-            return Err(format!(
+            // Bad input (exit 2), not a stopped study: kept as the
+            // journal's error, which the study reports first.
+            return Err(EstimateError::Stopped(journal.fail(RunnerError::Conflict(format!(
                 "{}: run {key:?} at thrust level {ti} has other coordinates than this study draws: the journal belongs to another study",
                 journal.path.display()
-            ));
+            )))));
         }
         journal.replayed.fetch_add(1, Ordering::Relaxed);
         progress.run_done(true);
@@ -672,18 +678,18 @@ fn evaluate(
     failed_or(e.record)
 }
 
-fn failed_or(rec: RunRecord) -> Result<RunRecord, String> {
+fn failed_or(rec: RunRecord) -> Result<RunRecord, EstimateError> {
     match rec.status {
         Status::Ok if rec.margins.is_some() => Ok(rec),
         s => {
             let values: Vec<String> = rec.values.iter().map(|(k, v)| format!("{k} = {v}")).collect();
-            Err(format!(
+            Err(EstimateError::Stopped(format!(
                 "a run at {} N failed ({}): {}; values: {}",
                 rec.thrust_n,
-                serde_json::to_value(s).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default(),
+                s.name(),
                 rec.message.as_deref().unwrap_or("no message"),
                 values.join(", ")
-            ))
+            )))
         }
     }
 }
@@ -896,9 +902,10 @@ fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, RunnerError> {
 pub enum StudyError {
     #[error(transparent)]
     Runner(#[from] RunnerError),
-    /// A run failed, or the method could not go on (no design point).
-    #[error("{0}")]
-    Stopped(String),
+    /// A run failed, or the method could not go on (no design point), or
+    /// its settings cannot be used.
+    #[error(transparent)]
+    Stopped(#[from] EstimateError),
 }
 
 impl tcs_core::Classified for StudyError {
@@ -908,7 +915,7 @@ impl tcs_core::Classified for StudyError {
     fn kind(&self) -> tcs_core::ErrorKind {
         match self {
             StudyError::Runner(e) => e.kind(),
-            StudyError::Stopped(_) => tcs_core::ErrorKind::Numerical,
+            StudyError::Stopped(e) => e.kind(),
         }
     }
 }
@@ -919,7 +926,7 @@ impl From<FsError> for StudyError {
     }
 }
 
-fn stopped(journal: &Journal, m: String) -> StudyError {
+fn stopped(journal: &Journal, m: EstimateError) -> StudyError {
     match journal.error.lock().unwrap_or_else(|p| p.into_inner()).take() {
         Some(e) => StudyError::Runner(e),
         None => StudyError::Stopped(m),
@@ -935,7 +942,7 @@ pub fn run_rare(
     progress: &dyn StudyProgress,
 ) -> Result<(RareReport, StudyOutcome), StudyError> {
     let StudyKind::Rare(block) = &study.kind else {
-        return Err(StudyError::Stopped("not a rare study".into()));
+        return Err(EstimateError::Settings("not a rare study".into()).into());
     };
     let (journal_path, journal) = begin(study, cfg)?;
     let c = &study.campaign;
@@ -947,7 +954,7 @@ pub fn run_rare(
     let mut results = Vec::new();
     for (ti, &thrust) in c.file.thrust_n.iter().enumerate() {
         progress.level_start(thrust, study.max_runs_per_level());
-        let g = |u: &[f64], key: Key| -> Result<f64, String> {
+        let g = |u: &[f64], key: Key| -> Result<f64, EstimateError> {
             let rec =
                 evaluate(study, &sampler, &journal, progress, ti, key, u, standard_to_value, Some(risks), &|r| {
                     r.performance.map(|p| p.max_over(risks))
@@ -1085,7 +1092,7 @@ fn write_failure_scenario(
     v.extend(c.fixed.iter().cloned());
     v.sort_by(|a, b| a.0.cmp(&b.0));
     let spec = RunSpec { index: 0, variant: 0, thrust_index: ti, thrust_n: c.file.thrust_n[ti], sample: 0, values: v };
-    let scenario = sampler.scenario(&spec).map_err(StudyError::Stopped)?;
+    let scenario = sampler.scenario(&spec).map_err(|e| EstimateError::Stopped(e.to_string()))?;
     let folder = dir.join(FAILURES_DIR);
     fsio::check_target_dir(&folder)?;
     fs::create_dir_all(&folder).map_err(|e| io(&folder, e))?;
@@ -1162,7 +1169,7 @@ pub fn run_sensitivity(
     progress: &dyn StudyProgress,
 ) -> Result<(SensitivityReport, StudyOutcome), StudyError> {
     let StudyKind::Sensitivity(block) = &study.kind else {
-        return Err(StudyError::Stopped("not a sensitivity study".into()));
+        return Err(EstimateError::Settings("not a sensitivity study".into()).into());
     };
     let (journal_path, journal) = begin(study, cfg)?;
     let c = &study.campaign;
@@ -1177,7 +1184,7 @@ pub fn run_sensitivity(
         progress.level_start(thrust, study.max_runs_per_level());
         let seed = level_seed(c.file.seed, ti);
         let points = sensitivity::saltelli_points(d, n, seed).map_err(StudyError::Stopped)?;
-        let rows: Vec<Result<Vec<f64>, String>> = pool.install(|| {
+        let rows: Vec<Result<Vec<f64>, EstimateError>> = pool.install(|| {
             use rayon::prelude::*;
             points
                 .par_iter()
@@ -1219,7 +1226,7 @@ pub fn run_sensitivity(
                         }
                     }
                 }
-                Err(m) => o.note = Some(m),
+                Err(m) => o.note = Some(m.to_string()),
             }
             outputs.push(o);
         }
