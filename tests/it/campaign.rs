@@ -6,7 +6,7 @@ use crate::common::{assert_same, read, run_campaign, tcs, tmpdir};
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// A small campaign: 3 thrust levels × 12 samples of 300 s runs.
 const SMALL: &str = r#"{
@@ -33,11 +33,11 @@ fn write_campaign(dir: &Path, text: &str) -> PathBuf {
     p
 }
 
-/// Waits until the journal in `out` holds `n` runs (60 s at most).
-fn wait_for_runs(out: &Path, n: usize) {
-    let t0 = Instant::now();
+/// Waits until the journal in `out` holds `n` runs, or `child` has ended
+/// (no wall-clock bound: a loaded machine only waits longer).
+fn wait_for_runs(child: &mut std::process::Child, out: &Path, n: usize) {
     while std::fs::read_to_string(out.join("runs.jsonl")).map(|t| t.lines().count()).unwrap_or(0) < n
-        && t0.elapsed() < Duration::from_secs(60)
+        && child.try_wait().ok().flatten().is_none()
     {
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -100,13 +100,13 @@ fn sigterm_writes_the_progress_counter_then_resume_is_identical() {
     let reference = dir.join("ref");
     run_campaign(&file, &reference, &["--threads", "1"]);
     let out = dir.join("termed");
-    let child = Command::new(env!("CARGO_BIN_EXE_tcs"))
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tcs"))
         .args(["campaign", "run", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--threads", "2"])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    wait_for_runs(&out, 5);
+    wait_for_runs(&mut child, &out, 5);
     let st = Command::new("kill").arg("-TERM").arg(child.id().to_string()).status().unwrap();
     assert!(st.success());
     let o = child.wait_with_output().unwrap();
@@ -180,7 +180,7 @@ fn interrupt_then_resume_gives_the_same_bytes() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    wait_for_runs(&out, 5);
+    wait_for_runs(&mut child, &out, 5);
     child.kill().unwrap();
     child.wait().unwrap();
     let partial = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();

@@ -512,6 +512,16 @@ fn study_journals_drop_a_torn_last_line_and_refuse_two_results() {
         let e = String::from_utf8_lossy(&o.stderr);
         assert!(e.contains(want), "{name}: {e}");
     }
+    // A sealed line whose coordinates are not what this study draws at
+    // its key (another study's journal): bad input, exit 2 (it was exit 5,
+    // "the study stopped").
+    let mut moved: Value = serde_json::from_str(lines[0]).unwrap();
+    moved["u"][0] = json!(moved["u"][0].as_f64().unwrap() + 0.25);
+    let out =
+        prepare("moved", format!("{}\n{}", crate::common::reseal_with(&key, &moved), &half[lines[0].len() + 1..]));
+    let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume", "--quiet"]);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("has other coordinates than this study draws"));
     for (name, body) in [("edited-first", format!("{edited}\n{half}")), ("edited-last", format!("{half}{edited}\n"))] {
         let out = prepare(name, body);
         let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--resume", "--quiet"]);
@@ -547,10 +557,11 @@ fn killed_study_resumes_to_the_same_bytes() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let t0 = std::time::Instant::now();
+    // Until a third of the runs are journaled, or the study has ended (no
+    // wall-clock bound: a loaded machine only waits longer).
     loop {
         let n = std::fs::read_to_string(out.join("evaluations.jsonl")).map(|t| t.lines().count()).unwrap_or(0);
-        if n >= total / 3 || t0.elapsed().as_secs() > 120 {
+        if n >= total / 3 || child.try_wait().ok().flatten().is_some() {
             break;
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
