@@ -119,11 +119,13 @@ fn prepare(a: &Args, s: &Study) -> anyhow::Result<(PathBuf, tcs_io::fsio::DirLoc
     Ok((out, lock))
 }
 
+/// A probability or bound to three significant digits: 0.0123, 0.5,
+/// 1.17e-3, 2.96e-15.
 fn sig(x: f64) -> String {
     if x == 0.0 {
         "0".into()
-    } else if (1e-3..1e4).contains(&x.abs()) {
-        format!("{}", (x * 1e3).round() / 1e3)
+    } else if (1e-2..1e4).contains(&x.abs()) {
+        crate::term::sig3(x)
     } else {
         format!("{x:.2e}")
     }
@@ -173,7 +175,13 @@ pub fn rare(a: Args) -> anyhow::Result<i32> {
                 "| {} | {}{} | {} | [{}, {}] | {} | {} |",
                 r.thrust_n,
                 sig(r.probability),
-                if r.converged { "" } else { " (not converged)" },
+                if r.stalled {
+                    " (stalled)"
+                } else if r.converged {
+                    ""
+                } else {
+                    " (not converged)"
+                },
                 r.cov.map_or("—".into(), |c| format!("{c:.2}")),
                 r.ci95[0].map_or("—".into(), sig),
                 r.ci95[1].map_or("—".into(), sig),

@@ -1217,7 +1217,13 @@ fn rare(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
                 format!("[{}, {}]", x.ci95[0].map_or("—".into(), sig3), x.ci95[1].map_or("—".into(), sig3)),
                 x.runs.to_string(),
                 x.brute_force_runs_same_cov.map_or("—".into(), |b| format!("{b:.0}")),
-                if x.converged { "yes".into() } else { "no".into() },
+                if x.stalled {
+                    "no: stalled, P ≤ the last level's probability".into()
+                } else if x.converged {
+                    "yes".into()
+                } else {
+                    "no".into()
+                },
             ]
         })
         .collect();

@@ -195,9 +195,29 @@ pub struct SubsetResult {
     pub levels: Vec<SubsetLevel>,
     /// Evaluations of g.
     pub evaluations: u64,
-    /// False when `max_levels` was reached before p0·N samples failed.
+    /// False when `max_levels` was reached before p0·N samples failed, or
+    /// the thresholds stopped moving.
     pub converged: bool,
+    /// The thresholds stopped moving ([`stalled`]): the levels ended there,
+    /// within the budget, and only P(g ≥ the last threshold) bounds P.
+    pub stalled: bool,
     pub failures: Vec<FailureSample>,
+}
+
+/// Subset simulation has stalled when its last two intermediate levels
+/// together closed less than 1% of the gap to failure: thresholds b_{i−2},
+/// b_{i−1}, b_i with b_i − b_{i−2} < 0.01·(0 − b_{i−2}). A performance that
+/// saturates below its failure value (a swing that physics caps, a margin
+/// pre-empted by another risk) does that; more levels would spend runs
+/// without coming nearer, and the rule of three on their strongly
+/// correlated samples would claim a bound they cannot support.
+pub fn stalled(levels: &[SubsetLevel]) -> bool {
+    let n = levels.len();
+    if n < 3 {
+        return false;
+    }
+    let (a, c) = (levels[n - 3].threshold, levels[n - 1].threshold);
+    a < 0.0 && c - a < 0.01 * -a
 }
 
 /// A sample: key, standard normal coordinates and g.
@@ -348,7 +368,8 @@ pub fn subset_simulation(dim: usize, g: &LimitState, o: &SubsetOptions) -> Resul
         // The correlation of this level's samples (chains of length ns
         // after the first level).
         let gamma_for = |b: f64| if level == 0 { 0.0 } else { gamma(&indicators(&chains, b), frac(&chains, b)) };
-        if failing >= nc || level == o.max_levels {
+        let stuck = failing < nc && stalled(&levels);
+        if failing >= nc || level == o.max_levels || stuck {
             let pf = failing as f64 / n as f64;
             let gm = gamma_for(0.0);
             let c = cov_of(pf, n, gm);
@@ -368,6 +389,7 @@ pub fn subset_simulation(dim: usize, g: &LimitState, o: &SubsetOptions) -> Resul
                 levels,
                 evaluations,
                 converged: failing >= nc,
+                stalled: stuck,
                 failures,
             });
         }
@@ -924,6 +946,31 @@ mod tests {
         assert!((mi - exact).abs() < 3.0 * ei, "IS {mi} vs {exact}");
         assert!((ms - exact).abs() < 3.0 * es, "SuS {ms} vs {exact}");
         assert!((mi - ms).abs() < 3.0 * (ei * ei + es * es).sqrt());
+    }
+
+    /// A performance that saturates below failure: g = −0.5 − 0.5·e^(−u₀)
+    /// (u₀ ≥ 0; −1 below) never reaches 0, so P = 0 exactly. Its thresholds
+    /// approach −0.5 ever more slowly: subset simulation stops once two
+    /// levels close less than 1% of the gap (here, well inside 20 levels),
+    /// says it stalled, and finds no failure. A limit state that keeps
+    /// moving (u₀ − 3.5, P = Φ(−3.5) = 2.33e-4) is not stopped by the rule.
+    #[test]
+    fn a_saturating_performance_stalls_within_its_levels() {
+        let g = |u: &[f64]| if u[0] > 0.0 { -0.5 - 0.5 * (-u[0]).exp() } else { -1.0 };
+        let o = SubsetOptions { seed: 3, samples_per_level: 500, max_levels: 20, ..Default::default() };
+        let r = subset_simulation(2, &ok(g), &o).unwrap();
+        assert!(r.stalled && !r.converged, "{:?}", r.levels);
+        assert_eq!(r.probability, 0.0);
+        let n = r.levels.len();
+        assert!(n < 20, "{n} levels: the budget of 20 was spent");
+        assert!(stalled(&r.levels[..n - 1]) && !stalled(&r.levels[..n - 2]), "stopped at the first stalled level");
+        let b: Vec<f64> = r.levels.iter().map(|l| l.threshold).collect();
+        println!("stalled after {n} levels ({} evaluations): thresholds {b:?}", r.evaluations);
+        assert!(b[..n - 1].iter().all(|t| *t < -0.5), "{b:?}");
+        for seed in 0..5 {
+            let moving = subset_simulation(2, &ok(|u: &[f64]| u[0] - 3.5), &SubsetOptions { seed, ..o }).unwrap();
+            assert!(moving.converged && !moving.stalled, "seed {seed}: {:?}", moving.levels);
+        }
     }
 
     #[test]

@@ -810,6 +810,13 @@ pub struct RareResult {
     /// taken as it is: fewer failures, a larger CoV, none at all: 0 with the
     /// upper bound in `ci95`) or importance sampling saw no failure.
     pub converged: bool,
+    /// Subset simulation stopped because its thresholds stopped moving
+    /// ([`rare::stalled`]): the estimate is not converged and, with no
+    /// failing sample, `ci95` is [0, P(g ≥ the last threshold)], the
+    /// probability of the last level reached and nothing more (its
+    /// samples are too correlated for the rule of three).
+    #[serde(default)]
+    pub stalled: bool,
     /// Subset simulation's levels (null for importance sampling).
     pub levels: Option<Vec<SubsetLevel>>,
     /// FORM's design point in input values and its β (importance sampling).
@@ -818,6 +825,20 @@ pub struct RareResult {
     pub failures_total: u64,
     /// The failure samples in key order (at most 100 listed).
     pub failures: Vec<FailureOut>,
+}
+
+/// How a rare estimate ended, for the terminal: nothing when converged.
+pub fn status_note(r: &RareResult) -> String {
+    let last = r.levels.as_ref().and_then(|l| l.iter().rev().nth(1)).map(|l| l.threshold);
+    match (r.stalled, last) {
+        (true, Some(b)) => format!(
+            " (stalled: the thresholds stopped moving at performance {}, short of failure at 0; \
+             P is at most the last level's probability)",
+            tcs_core::Num(b)
+        ),
+        _ if !r.converged => " (not converged)".to_string(),
+        _ => String::new(),
+    }
 }
 
 /// `rare.json`.
@@ -975,7 +996,8 @@ pub fn run_rare(
                 };
                 rare::subset_simulation(dims.len(), &g, &o).map(|r| {
                     let fails = r.failures.iter().map(|f| (f.key, f.u.clone(), f.g)).collect::<Vec<_>>();
-                    (r.probability, r.cov, r.ci95, r.evaluations, r.converged, Some(r.levels), None, fails)
+                    let levels = Some(r.levels);
+                    ((r.probability, r.cov, r.ci95, r.evaluations), (r.converged, r.stalled), levels, None, fails)
                 })
             }
             RareMethod::ImportanceSampling => {
@@ -991,11 +1013,13 @@ pub fn run_rare(
                 rare::importance_sampling(dims.len(), &g, &o).map(|r| {
                     let fails = r.failures.iter().map(|f| (f.key, f.u.clone(), f.g)).collect::<Vec<_>>();
                     let conv = !fails.is_empty();
-                    (r.probability, r.cov, r.ci95, r.evaluations, conv, None, Some((r.design_point, r.beta)), fails)
+                    let dp = Some((r.design_point, r.beta));
+                    ((r.probability, r.cov, r.ci95, r.evaluations), (conv, false), None, dp, fails)
                 })
             }
         });
-        let (p, cov, ci95, runs, converged, levels, dp, mut fails) = res.map_err(|m| stopped(&journal, m))?;
+        let ((p, cov, ci95, runs), (converged, stuck), levels, dp, mut fails) =
+            res.map_err(|m| stopped(&journal, m))?;
         fails.sort_by_key(|a| a.0);
         let failures_total = fails.len() as u64;
         let mut failures = Vec::new();
@@ -1021,7 +1045,8 @@ pub fn run_rare(
             let upper = match (&levels, block.method) {
                 (Some(l), RareMethod::SubsetSimulation) => {
                     let reached: f64 = l.iter().rev().skip(1).map(|x| x.conditional_probability).product();
-                    Some(reached * 3.0 / block.subset.samples_per_level as f64)
+                    // Stalled: what the levels reached bound, no more.
+                    Some(if stuck { reached } else { reached * 3.0 / block.subset.samples_per_level as f64 })
                 }
                 _ => None,
             };
@@ -1035,6 +1060,7 @@ pub fn run_rare(
             runs,
             brute_force_runs_same_cov: brute,
             converged,
+            stalled: stuck,
             levels,
             design_point,
             beta: dp.map(|x| x.1),
@@ -1043,12 +1069,12 @@ pub fn run_rare(
         };
         let show = |x: Option<f64>| x.map_or("—".to_string(), |v| format!("{v:.2e}"));
         progress.level_end(&format!(
-            "{thrust} N: P = {:.3e}, CoV {}, 95% [{}, {}], {runs} runs{}",
+            "{thrust} N: P = {:.2e}, CoV {}, 95% [{}, {}], {runs} runs{}",
             r.probability,
             r.cov.map_or("—".to_string(), |c| format!("{c:.2}")),
             show(r.ci95[0]),
             show(r.ci95[1]),
-            if r.converged { "" } else { " (not converged)" }
+            status_note(&r)
         ));
         results.push(r);
     }
