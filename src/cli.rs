@@ -131,6 +131,14 @@ pub enum Command {
         #[command(subcommand)]
         command: CampaignCommand,
     },
+    /// Print a shell completion script to stdout (e.g. `tcs completions bash >
+    /// ~/.local/share/bash-completion/completions/tcs`).
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
+    },
+    /// Print the manual page (roff) to stdout (`tcs man > tcs.1; man ./tcs.1`).
+    Man,
 }
 
 /// The arguments of `tcs rare` and `tcs sensitivity`.
@@ -285,6 +293,18 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             }
         }
         Command::Report { dir } => crate::report_cmd::run(&dir),
+        Command::Completions { shell } => {
+            let mut out = Vec::new();
+            clap_complete::generate(shell, &mut <Cli as clap::CommandFactory>::command(), "tcs", &mut out);
+            out!("{}", String::from_utf8_lossy(&out));
+            Ok(crate::exit::OK)
+        }
+        Command::Man => {
+            let mut out = Vec::new();
+            clap_mangen::Man::new(<Cli as clap::CommandFactory>::command()).render(&mut out)?;
+            out!("{}", String::from_utf8_lossy(&out));
+            Ok(crate::exit::OK)
+        }
         Command::Envelope { file, out, workers: Workers { threads, quiet }, allow_failures } => {
             crate::envelope_cmd::envelope(&file, out.as_deref(), threads, quiet, allow_failures)
         }

@@ -174,3 +174,34 @@ fn bench_selects_scenario_and_method() {
         assert!(String::from_utf8_lossy(&out.stderr).contains(what), "{}", String::from_utf8_lossy(&out.stderr));
     }
 }
+
+/// `tcs completions SHELL` prints a script that knows every command and
+/// flag (bash's parses: `bash -n`), `tcs man` a roff page naming them;
+/// an unknown shell is a usage error (exit 2) listing the ones there are.
+#[test]
+fn completions_and_the_manual_page_cover_every_command() {
+    let o = tcs(&["completions", "bash"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let script = String::from_utf8(o.stdout).unwrap();
+    for word in ["simulate", "campaign", "rerun", "envelope", "rare", "sensitivity", "--resume", "--threads"] {
+        assert!(script.contains(word), "{word} not in the bash completions");
+    }
+    let dir = tmpdir("completions");
+    let f = write(&dir, "tcs.bash", &script);
+    let st = std::process::Command::new("bash").arg("-n").arg(&f).status().unwrap();
+    assert!(st.success(), "bash -n refuses the completion script");
+    for shell in ["zsh", "fish", "elvish", "powershell"] {
+        let o = tcs(&["completions", shell]);
+        assert!(o.status.success() && o.stdout.len() > 1000, "{shell}: {}", stderr(&o));
+    }
+    let o = tcs(&["completions", "tcsh"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("possible values: bash"), "{}", stderr(&o));
+    let o = tcs(&["man"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let page = String::from_utf8(o.stdout).unwrap();
+    assert!(page.starts_with(".ie") && page.contains(".TH tcs 1"), "{}", &page[..200.min(page.len())]);
+    for word in ["simulate", "campaign", "regress", "completions"] {
+        assert!(page.contains(word), "{word} not in the manual page");
+    }
+}
