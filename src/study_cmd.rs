@@ -168,11 +168,11 @@ pub fn rare(a: Args) -> anyhow::Result<i32> {
     };
     if !a.workers.quiet {
         print_outcome(&outcome, t0)?;
-        outln!("| F (N) | P({}) | CoV | 95% interval | runs | brute force, same CoV |", report.risk);
-        outln!("| --- | --- | --- | --- | --- | --- |");
+        outln!("| F (N) | P({}) | CoV | 95% interval | β | runs | brute force, same CoV |", report.risk);
+        outln!("| --- | --- | --- | --- | --- | --- | --- |");
         for r in &report.results {
             outln!(
-                "| {} | {}{} | {} | [{}, {}] | {} | {} |",
+                "| {} | {}{} | {} | [{}, {}] | {} | {} | {} |",
                 r.thrust_n,
                 sig(r.probability),
                 if r.stalled {
@@ -185,9 +185,31 @@ pub fn rare(a: Args) -> anyhow::Result<i32> {
                 r.cov.map_or("—".into(), |c| format!("{c:.2}")),
                 r.ci95[0].map_or("—".into(), sig),
                 r.ci95[1].map_or("—".into(), sig),
+                r.reliability_index.map_or("—".into(), |b| format!("{b:.2}")),
                 r.runs,
                 r.brute_force_runs_same_cov.map_or("—".into(), |b| format!("{:.0}", b))
             );
+        }
+        for r in &report.results {
+            if let (Some(b), Some(pf), Some(a)) = (r.beta, r.form_probability, &r.importance_factors) {
+                let mut a: Vec<(&String, &f64)> = a.iter().collect();
+                a.sort_by(|x, y| y.1.total_cmp(x.1).then(x.0.cmp(y.0)));
+                let top: Vec<String> = a.iter().take(3).map(|(k, v)| format!("{k} {:.2}", v)).collect();
+                // More than a factor 2 apart: say what that can mean.
+                let ratio = pf / r.probability;
+                let far = if (0.5..=2.0).contains(&ratio) {
+                    ""
+                } else {
+                    " (more than 2× from P: a curved limit state, or a second failure branch FORM does not see)"
+                };
+                outln!(
+                    "{} N: FORM β = {b:.2}, Φ(−β) = {} against P = {}{far}; importance factors α²: {}",
+                    r.thrust_n,
+                    sig(pf),
+                    sig(r.probability),
+                    top.join(", ")
+                );
+            }
         }
         outln!("wrote {}/rare.json, evaluations.jsonl, failures/ (scenario files for tcs simulate)", out.display());
     }

@@ -211,6 +211,25 @@ fn rare_estimates_match_the_one_dimensional_reference() {
     );
     assert!(lo <= exact1 && exact1 <= hi, "{exact1} outside [{lo}, {hi}]");
     assert!((ystar - a).abs() < 1e-3, "design point {ystar} vs threshold {a}");
+    // The diagnostics: β = −Φ⁻¹(P) of the estimate; FORM's Φ(−β), exact
+    // here (one input: the limit state is a half-line in u) up to the
+    // design point's 1e-3 m/s, which moves P by under 2%; the importance
+    // factor of the one input is 1.
+    let beta = res["beta"].as_f64().unwrap();
+    let ri = res["reliability_index"].as_f64().unwrap();
+    assert!((ri + tcs_campaign::design::normal::normal_quantile(p)).abs() < 1e-12, "{ri}");
+    let form = res["form_probability"].as_f64().unwrap();
+    assert_eq!(form, normal_cdf(-beta));
+    assert!((form / exact1 - 1.0).abs() < 0.02, "FORM {form} vs exact {exact1}");
+    assert_eq!(res["importance_factors"], json!({"deviation.rel_velocity_m_s.y": 1.0}));
+    assert!((res["design_point_u"][0].as_f64().unwrap().abs() - beta).abs() < 1e-12);
+    // Subset simulation gives its β too.
+    let sub = &read(&one.join("rare.json"))["results"][0];
+    let ps = sub["probability"].as_f64().unwrap();
+    assert!(
+        (sub["reliability_index"].as_f64().unwrap() + tcs_campaign::design::normal::normal_quantile(ps)).abs() < 1e-12
+    );
+    assert!(sub["form_probability"].is_null() && sub["importance_factors"].is_null());
 }
 
 /// A study file is checked like a campaign file: exit 2 naming the field.

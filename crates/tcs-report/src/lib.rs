@@ -1204,8 +1204,19 @@ fn rare(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
         r.inputs.len(),
         esc(&r.risks.join(", "))
     );
-    let header: Vec<String> =
-        ["F (N)", "P", "CoV", "95% interval", "runs", "brute force, same CoV", "converged"].map(String::from).to_vec();
+    let header: Vec<String> = [
+        "F (N)",
+        "P",
+        "CoV",
+        "95% interval",
+        "β = −Φ⁻¹(P)",
+        "runs",
+        "brute force, same CoV",
+        "converged",
+        "FORM Φ(−β)",
+    ]
+    .map(String::from)
+    .to_vec();
     let rows: Vec<Vec<String>> = r
         .results
         .iter()
@@ -1215,6 +1226,7 @@ fn rare(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
                 sig3(x.probability),
                 x.cov.map_or("—".into(), |c| format!("{c:.2}")),
                 format!("[{}, {}]", x.ci95[0].map_or("—".into(), sig3), x.ci95[1].map_or("—".into(), sig3)),
+                x.reliability_index.map_or("—".into(), |b| format!("{b:.2}")),
                 x.runs.to_string(),
                 x.brute_force_runs_same_cov.map_or("—".into(), |b| format!("{b:.0}")),
                 if x.stalled {
@@ -1223,6 +1235,10 @@ fn rare(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
                     "yes".into()
                 } else {
                     "no".into()
+                },
+                match (x.form_probability, x.beta) {
+                    (Some(p), Some(b)) => format!("{} (β = {b:.2})", sig3(p)),
+                    _ => "—".into(),
                 },
             ]
         })

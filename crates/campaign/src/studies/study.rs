@@ -47,7 +47,7 @@ use serde_json::Value;
 use sha2::{Digest, Sha256};
 use tcs_core::{Risk, RiskSet};
 
-use crate::design::normal::normal_cdf;
+use crate::design::normal::{normal_cdf, normal_quantile};
 use crate::design::sampling::{quantile, RunSpec, Sampler};
 use crate::design::spec::{Campaign, CampaignFile, Distribution, NormalSpec, SpecError};
 use crate::error::RunnerError;
@@ -822,6 +822,22 @@ pub struct RareResult {
     /// FORM's design point in input values and its β (importance sampling).
     pub design_point: Option<BTreeMap<String, f64>>,
     pub beta: Option<f64>,
+    /// The estimate's reliability index β = −Φ⁻¹(P), for every method
+    /// (null where P is 0 or 1).
+    #[serde(default)]
+    pub reliability_index: Option<f64>,
+    /// FORM's own estimate Φ(−β) (importance sampling), to set beside P:
+    /// far apart, the limit state is curved or has more than one branch.
+    #[serde(default)]
+    pub form_probability: Option<f64>,
+    /// The design point u* in standard normal coordinates, in the order
+    /// of `inputs` (importance sampling).
+    #[serde(default)]
+    pub design_point_u: Option<Vec<f64>>,
+    /// FORM's importance factors α_i² = (u*_i/β)² per input, summing to 1:
+    /// the share of each input in the design point (importance sampling).
+    #[serde(default)]
+    pub importance_factors: Option<BTreeMap<String, f64>>,
     pub failures_total: u64,
     /// The failure samples in key order (at most 100 listed).
     pub failures: Vec<FailureOut>,
@@ -1063,7 +1079,14 @@ pub fn run_rare(
             stalled: stuck,
             levels,
             design_point,
-            beta: dp.map(|x| x.1),
+            beta: dp.as_ref().map(|x| x.1),
+            reliability_index: (p > 0.0 && p < 1.0).then(|| -normal_quantile(p)).filter(|b| b.is_finite()),
+            form_probability: dp.as_ref().map(|x| normal_cdf(-x.1)),
+            design_point_u: dp.as_ref().map(|x| x.0.clone()),
+            importance_factors: dp.as_ref().and_then(|(u, _)| {
+                let n2: f64 = u.iter().map(|x| x * x).sum();
+                (n2 > 0.0).then(|| dims.iter().zip(u).map(|(d, x)| (d.path.clone(), x * x / n2)).collect())
+            }),
             failures_total,
             failures,
         };
