@@ -195,20 +195,18 @@ pub fn rare(a: Args) -> anyhow::Result<i32> {
                 let mut a: Vec<(&String, &f64)> = a.iter().collect();
                 a.sort_by(|x, y| y.1.total_cmp(x.1).then(x.0.cmp(y.0)));
                 let top: Vec<String> = a.iter().take(3).map(|(k, v)| format!("{k} {:.2}", v)).collect();
-                // More than a factor 2 apart: say what that can mean.
-                let ratio = pf / r.probability;
-                let far = if (0.5..=2.0).contains(&ratio) {
-                    ""
-                } else {
-                    " (more than 2× from P: a curved limit state, or a second failure branch FORM does not see)"
-                };
                 outln!(
-                    "{} N: FORM β = {b:.2}, Φ(−β) = {} against P = {}{far}; importance factors α²: {}",
+                    "{} N: FORM β = {b:.2}, Φ(−β) = {} against P = {}; importance factors α²: {}",
                     r.thrust_n,
                     sig(pf),
                     sig(r.probability),
                     top.join(", ")
                 );
+            }
+        }
+        for r in &report.results {
+            for w in &r.warnings {
+                outln!("warning: {} N: {w}", r.thrust_n);
             }
         }
         outln!("wrote {}/rare.json, evaluations.jsonl, failures/ (scenario files for tcs simulate)", out.display());

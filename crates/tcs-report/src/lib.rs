@@ -1244,6 +1244,15 @@ fn rare(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
         })
         .collect();
     summary += &table(&header, &rows);
+    let warnings: Vec<String> =
+        r.results.iter().flat_map(|x| x.warnings.iter().map(move |w| format!("{} N: {w}", sig3(x.thrust_n)))).collect();
+    if !warnings.is_empty() {
+        summary += "<p><strong>Warnings</strong> (read before the estimates):</p>\n<ul>\n";
+        for w in &warnings {
+            let _ = writeln!(summary, "<li>{}</li>", esc(w));
+        }
+        summary += "</ul>\n";
+    }
     let mut figs = Vec::new();
     // Subset simulation's levels: each threshold b_i of the performance
     // against log10 of the probability reached, ending at 0 (failure).

@@ -841,6 +841,59 @@ pub struct RareResult {
     pub failures_total: u64,
     /// The failure samples in key order (at most 100 listed).
     pub failures: Vec<FailureOut>,
+    /// What the diagnostics found outside their targets ([`diagnose`]):
+    /// read before the estimate.
+    #[serde(default)]
+    pub warnings: Vec<String>,
+}
+
+/// The acceptance rate below which a level's chains barely move, and
+/// above which they hardly leave their seeds' neighbourhood, as targets
+/// for the chains of subset simulation (adaptive conditional sampling
+/// aims at 0.44, Papaioannou et al. 2015; Au & Beck's modified Metropolis
+/// works best between about 0.2 and 0.6).
+pub const ACCEPTANCE_TARGET: [f64; 2] = [0.1, 0.9];
+/// γ (Au & Beck's chain correlation factor) above which a level's N
+/// samples are worth fewer than N/(1 + γ) = N/6 independent ones.
+pub const GAMMA_LIMIT: f64 = 5.0;
+
+/// The warnings of an estimate: subset levels whose acceptance rate is
+/// outside [`ACCEPTANCE_TARGET`] or whose γ exceeds [`GAMMA_LIMIT`], a
+/// stalled or unconverged estimate, FORM's Φ(−β) more than 2× from P.
+pub fn diagnose(r: &RareResult) -> Vec<String> {
+    let mut w = Vec::new();
+    for (i, l) in r.levels.iter().flatten().enumerate().skip(1) {
+        if l.acceptance.is_finite() && !(ACCEPTANCE_TARGET[0]..=ACCEPTANCE_TARGET[1]).contains(&l.acceptance) {
+            w.push(format!(
+                "level {i}: acceptance {:.2} outside [{}, {}]: its chains {}; the CoV may be understated",
+                l.acceptance,
+                ACCEPTANCE_TARGET[0],
+                ACCEPTANCE_TARGET[1],
+                if l.acceptance < ACCEPTANCE_TARGET[0] { "barely move" } else { "take steps too small to explore" }
+            ));
+        }
+        if l.gamma.is_finite() && l.gamma > GAMMA_LIMIT {
+            w.push(format!(
+                "level {i}: chain correlation γ = {:.1} > {GAMMA_LIMIT}: its samples count as fewer than a sixth as many independent ones",
+                l.gamma
+            ));
+        }
+    }
+    if r.stalled {
+        w.push("the thresholds stopped moving: P is only bounded by the last level's probability".into());
+    } else if !r.converged {
+        w.push("not converged: fewer than p0·N samples of the last level failed".into());
+    }
+    if let Some(pf) = r.form_probability {
+        let ratio = pf / r.probability;
+        if r.probability > 0.0 && !(0.5..=2.0).contains(&ratio) {
+            w.push(format!(
+                "FORM's Φ(−β) = {pf:.3e} is more than 2× from P = {:.3e}: a curved limit state, or a second failure branch FORM does not see",
+                r.probability
+            ));
+        }
+    }
+    w
 }
 
 /// How a rare estimate ended, for the terminal: nothing when converged.
@@ -1089,7 +1142,9 @@ pub fn run_rare(
             }),
             failures_total,
             failures,
+            warnings: Vec::new(),
         };
+        let r = RareResult { warnings: diagnose(&r), ..r };
         let show = |x: Option<f64>| x.map_or("—".to_string(), |v| format!("{v:.2e}"));
         progress.level_end(&format!(
             "{thrust} N: P = {:.2e}, CoV {}, 95% [{}, {}], {runs} runs{}",
