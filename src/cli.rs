@@ -319,6 +319,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             members,
             workers: Workers { threads, quiet },
         } => {
+            crate::input::check_threads(threads)?;
             if let Some(dir) = calibrate {
                 if !(1..=16).contains(&members) {
                     return Err(crate::exit::BadInput(format!("--members: 1 to 16, got {members}")).into());

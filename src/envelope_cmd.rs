@@ -198,6 +198,11 @@ fn runs_of(dir: &Path) -> anyhow::Result<Option<Vec<tcs_campaign::RunRecord>>> {
     if fsio::check_target(&p).is_err() || !p.is_file() {
         return Ok(None);
     }
+    // With the folder's campaign, every check resume and merge make.
+    if dir.join(tcs_campaign::run::runner::CAMPAIGN_COPY).is_file() {
+        let c = tcs_campaign::outputs::table::folder_campaign(dir).map_err(anyhow::Error::from)?;
+        tcs_campaign::run::runner::check_journal(&c, &p).map_err(anyhow::Error::from)?;
+    }
     let records =
         tcs_campaign::outputs::report::read_records(&p).map_err(|e| BadInput(format!("{}: {e}", p.display())))?;
     Ok(Some(records))

@@ -125,6 +125,8 @@ pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
         .into());
     }
     let journal = a.dir.join(RUNS);
+    // Every check resume and merge make, on the whole journal.
+    runner::check_journal(&c, &journal).map_err(anyhow::Error::from)?;
     let found = journal_record(&journal, a.index)?;
     let sampler = Sampler::new(&c);
     if let Some((no, rec)) = &found {

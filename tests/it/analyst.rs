@@ -108,8 +108,10 @@ fn rerun_names_the_fields_that_differ_and_exits_1() {
     let dir = tmpdir("analyst-differ");
     let out = campaign(&dir);
     let mut lines = journal(&out);
-    let before = lines[4]["margins"]["distance_min_m"].as_f64().unwrap();
-    lines[4]["margins"]["distance_min_m"] = (before + 1.0).into();
+    // A margin no performance value depends on (one that does is refused
+    // before any rerun, as an edited line).
+    let before = lines[4]["margins"]["tether_slack_time_s"].as_f64().unwrap();
+    lines[4]["margins"]["tether_slack_time_s"] = (before + 1.0).into();
     // Another end reason that agrees with the rest of the line (a
     // collision end without a collision time would be a damaged line).
     lines[4]["end_reason"] = "graveyard".into();
@@ -122,7 +124,7 @@ fn rerun_names_the_fields_that_differ_and_exits_1() {
     assert!(stderr.contains("run 4 differs from"), "{stderr}");
     assert!(stderr.contains("in 2 fields"), "{stderr}");
     assert!(
-        stderr.contains(&format!("margins.distance_min_m (runs.jsonl {}, rerun {before})", before + 1.0)),
+        stderr.contains(&format!("margins.tether_slack_time_s (runs.jsonl {}, rerun {before})", before + 1.0)),
         "{stderr}"
     );
     assert!(stderr.contains("end_reason (runs.jsonl \"graveyard\", rerun \"duration\")"), "{stderr}");

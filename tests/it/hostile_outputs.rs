@@ -320,10 +320,14 @@ fn report_refuses_damaged_maps_and_timeseries() {
 }
 
 /// Margins spanning more than f64::MAX: drawn (huge values left out of the
-/// axis), no hang, exit 0.
+/// axis), no hang, exit 0. Without its campaign.json (the thresholds that
+/// tie each margin to its performance value are then unknown, and no
+/// overlay is rerun), so that the drawing code meets them: with it, such a
+/// journal is refused as edited.
 #[test]
 fn report_on_margins_beyond_f64_max_span_ends() {
     let (_, out) = copy("p-huge-margins");
+    std::fs::remove_file(out.join("campaign.json")).unwrap();
     let t = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
     let mut lines: Vec<String> = t.lines().map(String::from).collect();
     for (i, l) in lines.iter_mut().enumerate() {
@@ -1338,4 +1342,99 @@ fn self_contradicting_records_are_damaged_lines() {
     std::fs::write(out.join("runs.jsonl"), format!("{text}{}\n", text.lines().nth(k).unwrap())).unwrap();
     edit(&out.join("manifest.json"), |v| v["complete"] = false.into());
     expect_run(&file, &out, &["--resume"], 0, "");
+}
+
+/// What the second hostile pass found (#29): every reader of a journal
+/// now makes the checks resume and merge make, a journal's name in a
+/// user's folder is not truncated as a torn write, `--dry-run` does not
+/// replace a user's `samples.jsonl`, `regress --threads` is checked, and
+/// a threshold set in the file and dispersed too is refused.
+#[test]
+fn found_by_the_second_hunt() {
+    let (file, base) = fixture().clone();
+    let text = std::fs::read_to_string(base.join("runs.jsonl")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let parsed: Vec<Value> = lines.iter().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let readers = |out: &Path, fragment: &str| {
+        let d = out.parent().unwrap();
+        expect(&["campaign", "export", &s(out), "--format", "csv", "--out", &s(&d.join("t.csv"))], d, 2, fragment);
+        expect(&["report", &s(out)], d, 2, fragment);
+        expect(&["regress", "--baseline", &s(&base), "--current", &s(out), "--quiet"], d, 2, fragment);
+        expect(&["campaign", "rerun", &s(out), "--index", "0", "--out", &s(&d.join("r"))], d, 2, fragment);
+    };
+    // A line of another seed's campaign, with its own valid seal.
+    let d = common::tmpdir("hunt2-other");
+    let f2 = d.join("c2.json");
+    std::fs::write(&f2, CAMPAIGN.replace("\"seed\": 5", "\"seed\": 6")).unwrap();
+    expect(&["campaign", "run", &s(&f2), "--out", &s(&d.join("b")), "--quiet"], &d, 0, "");
+    let other = std::fs::read_to_string(d.join("b/runs.jsonl")).unwrap();
+    let (_, out) = copy("hunt2-splice");
+    let spliced: Vec<&str> =
+        lines.iter().enumerate().map(|(i, l)| if i == 1 { other.lines().nth(1).unwrap() } else { l }).collect();
+    std::fs::write(out.join("runs.jsonl"), spliced.join("\n") + "\n").unwrap();
+    readers(&out, "runs.jsonl:2: field `campaign_hash` of run 1 is not what campaign `hz`");
+    // Two results for one run (sealed again), and a tension past the
+    // rupture load without the rupture (sealed again).
+    let (_, out) = copy("hunt2-twice");
+    let mut again = parsed[1].clone();
+    again["margins"]["bridle_tension_max_n"] = 9.5.into();
+    let body = format!("{}\n{}\n{}\n", lines[..2].join("\n"), common::reseal(&again), lines[2..].join("\n"));
+    std::fs::write(out.join("runs.jsonl"), body).unwrap();
+    readers(&out, "runs.jsonl:3: run 1 is also line 2, with other content");
+    let (_, out) = copy("hunt2-tension");
+    let mut torn = parsed[1].clone();
+    torn["margins"]["tether_tension_max_n"] = 3000.0.into();
+    let edited: Vec<String> =
+        lines.iter().enumerate().map(|(i, l)| if i == 1 { common::reseal(&torn) } else { l.to_string() }).collect();
+    std::fs::write(out.join("runs.jsonl"), edited.join("\n") + "\n").unwrap();
+    readers(&out, "run 1: performance.rupture is not what its margins give");
+    // The same line twice is one row, not two.
+    let (_, out) = copy("hunt2-repeat");
+    std::fs::write(out.join("runs.jsonl"), format!("{text}{}\n", lines[3])).unwrap();
+    let csv = out.parent().unwrap().join("t.csv");
+    expect(&["campaign", "export", &s(&out), "--format", "csv", "--out", &s(&csv)], &out, 0, "");
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 1 + lines.len(), "one row per run");
+    // A user's samples.jsonl and probes.jsonl are theirs.
+    let d = common::tmpdir("hunt2-user");
+    std::fs::write(d.join("samples.jsonl"), "a\nb\n").unwrap();
+    expect(
+        &["campaign", "run", &s(&file), "--out", &s(&d), "--dry-run", "--quiet"],
+        &d,
+        2,
+        "not the draws of a tcs --dry-run",
+    );
+    assert_eq!(std::fs::read_to_string(d.join("samples.jsonl")).unwrap(), "a\nb\n");
+    let e = d.join("e.json");
+    std::fs::write(&e, r#"{"name": "ej", "thrust_n": [2], "base": {"duration_s": 5},
+      "axes": [{"name": "v", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s", "range": [0, 1], "scan_points": 3, "tolerance": 0.2}]}"#).unwrap();
+    let u = d.join("u");
+    std::fs::create_dir_all(&u).unwrap();
+    for mine in ["x\n", "x"] {
+        std::fs::write(u.join("probes.jsonl"), mine).unwrap();
+        expect(&["envelope", &s(&e), "--out", &s(&u), "--quiet"], &d, 2, "probes.jsonl:1: not an envelope probe");
+        assert_eq!(std::fs::read_to_string(u.join("probes.jsonl")).unwrap(), mine);
+    }
+    // regress checks --threads like every command.
+    expect(
+        &["regress", "--baseline", &s(&base), "--current", &s(&base), "--threads", "0"],
+        &d,
+        2,
+        "--threads: must be in 1..=4096",
+    );
+    // A threshold set and dispersed.
+    let both = d.join("both.json");
+    std::fs::write(
+        &both,
+        CAMPAIGN.replace("\"base\"", "\"thresholds\": {\"collision_distance_m\": 30},\n  \"base\"").replace(
+            "\"deviation.rel_velocity_m_s.y\"",
+            "\"thresholds.collision_distance_m\": {\"uniform\": [20, 40]}, \"deviation.rel_velocity_m_s.y\"",
+        ),
+    )
+    .unwrap();
+    expect(
+        &["campaign", "run", &s(&both), "--out", &s(&d.join("o")), "--quiet"],
+        &d,
+        2,
+        "thresholds.collision_distance_m: is also dispersed",
+    );
 }

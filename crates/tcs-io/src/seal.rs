@@ -105,6 +105,17 @@ pub fn is_torn(line: &[u8]) -> bool {
     serde_json::from_slice::<serde::de::IgnoredAny>(line).is_err()
 }
 
+/// Whether `line` (its newline, if any, aside) can be what a write of a
+/// line beginning with `start` left when it was cut off: it begins with
+/// `start`, or is a non-empty beginning of it. A reader drops only such a
+/// torn last line; any other last line is not its journal's (a user's
+/// file of the same name) and is refused, never truncated away.
+#[must_use]
+pub fn is_cut_from(line: &[u8], start: &str) -> bool {
+    let l = line.strip_suffix(b"\n").unwrap_or(line);
+    !l.is_empty() && (l.starts_with(start.as_bytes()) || start.as_bytes().starts_with(l))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -132,5 +143,15 @@ mod tests {
         assert_eq!(open("k", line.to_uppercase().as_bytes()), Err(SealError::Missing));
         assert_eq!(open("k", b""), Err(SealError::Missing));
         assert_eq!(seal("k", "{}"), "{}");
+    }
+
+    #[test]
+    fn only_a_beginning_of_a_line_is_a_torn_write() {
+        for cut in [&b"{\"index\":3,\"camp"[..], b"{\"ind", b"{", b"{\"index\":"] {
+            assert!(is_cut_from(cut, "{\"index\":"), "{cut:?}");
+        }
+        for other in [&b"x\n"[..], b"", b"\n", b"{\"hash\":\"ab", b"index,thrust_n"] {
+            assert!(!is_cut_from(other, "{\"index\":"), "{other:?}");
+        }
     }
 }

@@ -525,6 +525,15 @@ fn campaign(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> {
     let counted: &[String] = &map.counted_risks;
     let mut figs = Vec::new();
     let (records, journal_note) = read_journal(dir, reference.as_deref(), levels)?;
+    if let Some(c) = &camp {
+        // Then every check resume and merge make: the report draws no line
+        // they refuse (a run of another seed, one whose draws or values
+        // are not its campaign's, two results for one run).
+        tcs_campaign::run::runner::check_journal(c, &dir.join("runs.jsonl")).map_err(|e| match e {
+            tcs_campaign::RunnerError::Io { .. } => ReportError::io(e.to_string()),
+            e => ReportError::bad(format!("{e}: not a tcs output folder")),
+        })?;
+    }
     let mut drill = Drill::default();
     for r in &records {
         drill.add(r, &risks);

@@ -363,6 +363,14 @@ impl Campaign {
         // Base scenario with threshold overrides; each thrust level must validate.
         let mut base_value = serde_json::to_value(&file.base).map_err(|e| err("base", e.to_string()))?;
         if let Some(over) = &file.thresholds {
+            // A threshold set here and dispersed too would be replaced by
+            // the draws without a word: one or the other.
+            if let Some(k) = over.keys().find(|k| file.dispersions.contains_key(&format!("thresholds.{k}"))) {
+                return Err(err(
+                    format!("thresholds.{k}"),
+                    format!("is also dispersed (dispersions.thresholds.{k}), whose draws would replace it: set it in one place"),
+                ));
+            }
             let th = base_value.get_mut("thresholds").and_then(Value::as_object_mut).expect("thresholds object");
             for (k, v) in over {
                 th.insert(k.clone(), v.clone());

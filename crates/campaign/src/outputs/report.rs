@@ -679,6 +679,9 @@ pub fn records(path: &std::path::Path) -> Result<impl Iterator<Item = Result<Run
     let mut lines = tcs_io::fsio::JournalLines::open(path)?
         .ok_or_else(|| RunnerError::Io { path: path.to_path_buf(), source: std::io::ErrorKind::NotFound.into() })?;
     let mut failed = false;
+    // Each index's first line: a repeat is skipped, another content for it
+    // refused (one run, one result).
+    let mut content: std::collections::HashMap<u64, (u64, u64)> = std::collections::HashMap::new();
     Ok(std::iter::from_fn(move || loop {
         if failed {
             return None;
@@ -695,8 +698,24 @@ pub fn records(path: &std::path::Path) -> Result<impl Iterator<Item = Result<Run
             continue;
         }
         let no = line.no;
+        let h = crate::run::runner::line_hash(line.bytes);
         let r = RunRecord::from_line(line.bytes)
             .map_err(|e| RunnerError::Conflict(format!("{}:{no}: {e}", lines.path().display())));
+        let r = match r {
+            Ok(rec) => match content.get(&rec.index) {
+                Some(&(h0, _)) if h0 == h => continue,
+                Some(&(_, no0)) => Err(RunnerError::Conflict(format!(
+                    "{}:{no}: run {} is also line {no0}, with other content: one run, two results",
+                    lines.path().display(),
+                    rec.index
+                ))),
+                None => {
+                    content.insert(rec.index, (h, no));
+                    Ok(rec)
+                }
+            },
+            Err(e) => Err(e),
+        };
         failed = r.is_err();
         return Some(r);
     }))

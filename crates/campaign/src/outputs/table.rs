@@ -250,8 +250,16 @@ pub fn for_each_row(
     let mut lines = tcs_io::fsio::JournalLines::open(journal)
         .map_err(fs_error)?
         .ok_or_else(|| TableError::Bad(format!("{}: missing: not a campaign output folder", journal.display())))?;
+    // Every check resume and merge make, first: an export believes no
+    // line they refuse.
+    crate::run::runner::check_journal(c, journal).map_err(|e| match e {
+        crate::error::RunnerError::Io { path, source } => TableError::Io { path, source },
+        e => TableError::Bad(e.to_string()),
+    })?;
     let paths = value_paths(c);
     let mut rows = 0u64;
+    // A run repeated (the same line twice) is one row: the first.
+    let mut seen = std::collections::HashSet::new();
     while let Some(line) = lines.next_line().map_err(fs_error)? {
         let no = line.no;
         if !line.complete {
@@ -276,6 +284,9 @@ pub fn for_each_row(
         }
         if r.status == Status::Planned {
             return Err(bad("a planned (dry-run) record in a journal".into()));
+        }
+        if !seen.insert(r.index) {
+            continue;
         }
         let cells = row(&paths, !c.variants.is_empty(), &r).map_err(bad)?;
         f(&cells).map_err(TableError::Write)?;

@@ -27,6 +27,10 @@ use tcs_io::fsio;
 
 /// Version of the output formats (manifest, records, risk map, summary).
 pub const SCHEMA_VERSION: u32 = 4;
+/// How every line of `runs.jsonl` and `samples.jsonl` begins: a torn last
+/// line is dropped only when it is a beginning of one
+/// ([`tcs_io::seal::is_cut_from`]).
+pub const RECORD_START: &str = "{\"index\":";
 pub const TCS_VERSION: &str = env!("CARGO_PKG_VERSION");
 
 pub const MANIFEST: &str = "manifest.json";
@@ -218,14 +222,10 @@ pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool
         let (no, n) = (line.no, line.bytes.len() as u64);
         let checked = RunRecord::from_line(line.bytes);
         let why = checked.as_ref().err().map(ToString::to_string).unwrap_or_default();
+        let ours = tcs_io::seal::is_cut_from(line.bytes, RECORD_START);
         match (checked.ok(), line.complete) {
             (Some(r), true) if r.index < total_runs => {
-                let h = {
-                    use std::hash::{Hash, Hasher};
-                    let mut h = std::collections::hash_map::DefaultHasher::new();
-                    line.bytes.hash(&mut h);
-                    h.finish()
-                };
+                let h = line_hash(line.bytes);
                 if let Some(&(h0, no0)) = content.get(&r.index) {
                     if h0 != h {
                         return Err(RunnerError::Conflict(format!(
@@ -240,9 +240,15 @@ pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool
                 done.insert(r.index);
                 good_len += n;
             }
-            (_, false) => {
+            (_, false) if ours => {
                 torn = true;
                 break;
+            }
+            (_, false) => {
+                return Err(RunnerError::Conflict(format!(
+                    "{}:{no}: not a run record, nor the beginning of one cut off: not this campaign's journal",
+                    path.display()
+                )))
             }
             (Some(r), true) => {
                 return Err(RunnerError::Conflict(format!(
@@ -254,7 +260,7 @@ pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool
             (None, true) => {
                 // A line cut off that is the last one is a torn write too
                 // (one that reads as JSON but not as its record is an edit).
-                if tcs_io::seal::is_torn(line.bytes) && lines.rest_is_blank()? {
+                if ours && tcs_io::seal::is_torn(line.bytes) && lines.rest_is_blank()? {
                     torn = true;
                     break;
                 }
@@ -355,6 +361,68 @@ pub fn performance_mismatch(sampler: &Sampler, rec: &RunRecord) -> Option<String
     Some(format!(
         "performance.{field} is not what its margins give under the campaign's thresholds: the line was edited"
     ))
+}
+
+/// The hash of a journal line's bytes: two lines for one run must be the
+/// same bytes (one run, one result).
+pub fn line_hash(bytes: &[u8]) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    bytes.hash(&mut h);
+    h.finish()
+}
+
+/// Every check a reader of campaign `c`'s journal makes before it believes
+/// a line, in one read-only pass (a torn last line is left to the reader):
+/// each line read by [`RunRecord::from_line`] (seal, syntax, the record's
+/// own logic), its index inside the campaign, a second line for a run
+/// only as a repeat of the first, its draws the campaign's and its
+/// performance values what its margins give. `--resume`, `merge`,
+/// `export`, `report`, `regress` and `rerun` all call it: none believes a
+/// line another refuses. Names file:line.
+pub fn check_journal(c: &Campaign, path: &Path) -> Result<(), RunnerError> {
+    let Some(mut lines) = fsio::JournalLines::open(path)? else { return Ok(()) };
+    let total = c.total_runs();
+    let mut content: std::collections::HashMap<u64, (u64, u64)> = std::collections::HashMap::new();
+    while let Some(line) = lines.next_line()? {
+        let no = line.no;
+        if line.is_blank() {
+            continue;
+        }
+        let (complete, h) = (line.complete, line_hash(line.bytes));
+        let ours = tcs_io::seal::is_cut_from(line.bytes, RECORD_START);
+        let cut = ours && tcs_io::seal::is_torn(line.bytes);
+        let parsed = RunRecord::from_line(line.bytes);
+        let rec = match parsed {
+            Ok(r) if complete => r,
+            // A line cut off at the end: the reader drops it.
+            _ if ours && !complete => return Ok(()),
+            _ if cut && lines.rest_is_blank()? => return Ok(()),
+            Err(e) => return Err(RunnerError::Conflict(format!("{}:{no}: not a run record: {e}", path.display()))),
+            Ok(_) => return Err(RunnerError::Conflict(format!("{}:{no}: not a run record", path.display()))),
+        };
+        if rec.index >= total {
+            return Err(RunnerError::Conflict(format!(
+                "{}:{no}: run index {} is outside this campaign's 0..{total}",
+                path.display(),
+                rec.index
+            )));
+        }
+        match content.get(&rec.index) {
+            Some(&(h0, no0)) if h0 != h => {
+                return Err(RunnerError::Conflict(format!(
+                    "{}:{no}: run {} is also line {no0}, with other content: one run, two results",
+                    path.display(),
+                    rec.index
+                )))
+            }
+            Some(_) => {}
+            None => {
+                content.insert(rec.index, (h, no));
+            }
+        }
+    }
+    check_journal_belongs(c, path)
 }
 
 /// Checks that every record of the journal is the run this campaign makes
@@ -572,6 +640,24 @@ pub fn readable(mut rec: RunRecord) -> RunRecord {
     rec
 }
 
+/// A `samples.jsonl` that a dry run may replace: none, or one whose first
+/// line is a planned record tcs wrote (sealed). Anything else is the
+/// user's file of that name, which is refused, not overwritten.
+fn refuse_foreign_samples(path: &Path) -> Result<(), RunnerError> {
+    let Some(mut lines) = fsio::JournalLines::open(path)? else { return Ok(()) };
+    let ours = match lines.next_line()? {
+        Some(line) => RunRecord::from_line(line.bytes).is_ok_and(|r| r.status == crate::run::record::Status::Planned),
+        None => false,
+    };
+    if ours {
+        return Ok(());
+    }
+    Err(RunnerError::Conflict(format!(
+        "{}: not the draws of a tcs --dry-run (its first line is no planned run record): tcs does not replace a file it did not write; use another --out",
+        path.display()
+    )))
+}
+
 /// Writes the draws of every run in scope to `DIR/samples.jsonl`, without
 /// simulating: the same records as `runs.jsonl` with status `planned`.
 pub fn dry_run(c: &Campaign, out: &Path, shard: Option<Shard>) -> Result<u64, RunnerError> {
@@ -580,6 +666,7 @@ pub fn dry_run(c: &Campaign, out: &Path, shard: Option<Shard>) -> Result<u64, Ru
     }
     fs::create_dir_all(out).map_err(|e| io(out, e))?;
     let path = out.join(SAMPLES);
+    refuse_foreign_samples(&path)?;
     let sampler = Sampler::new(c);
     let mut n = 0;
     fsio::write_with(&path, |w| {

@@ -412,6 +412,9 @@ const MAX_JOURNAL_LINES: u64 = 3 * MAX_RUNS;
 /// File name of the envelope's journal in its output folder.
 pub const PROBES: &str = "probes.jsonl";
 
+/// How every line of `probes.jsonl` begins.
+const PROBE_START: &str = "{\"hash\":\"";
+
 impl ProbeJournal {
     /// Opens (or starts) `path` for envelope `env`. A torn last line (a
     /// write cut off) is dropped; a damaged line before it, or a probe of
@@ -462,7 +465,10 @@ impl ProbeJournal {
                         good_len += line.bytes.len() as u64;
                     }
                     _ => {
-                        let cut = !line.complete || tcs_io::seal::is_torn(line.bytes);
+                        // Only the beginning of a probe line is a torn
+                        // write (a user's file of the name is refused).
+                        let cut = (!line.complete || tcs_io::seal::is_torn(line.bytes))
+                            && tcs_io::seal::is_cut_from(line.bytes, PROBE_START);
                         // Whole JSON that is not a sealed probe: say why.
                         let why = if cut {
                             String::new()

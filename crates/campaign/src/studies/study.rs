@@ -410,6 +410,9 @@ pub struct Evaluation {
     pub record: RunRecord,
 }
 
+/// How every line of `evaluations.jsonl` begins.
+const EVALUATION_START: &str = "{\"thrust_index\":";
+
 /// Why a journal line is not an evaluation of this study.
 #[derive(Debug, thiserror::Error)]
 enum EvaluationError {
@@ -492,15 +495,24 @@ impl Journal {
                         path.display()
                     )));
                 }
-                if !line.complete {
+                // Only the beginning of an evaluation line is a torn write
+                // (a user's file of the name is refused, not truncated).
+                let ours = tcs_io::seal::is_cut_from(line.bytes, EVALUATION_START);
+                if !line.complete && ours {
                     break; // a torn last line: dropped, its run made again
                 }
                 let e = match Evaluation::from_line(line.bytes, key) {
-                    Ok(e) => e,
+                    Ok(e) if line.complete => e,
                     // A damaged last line is a torn write too (as a
                     // campaign's journal: dropped, its run made again);
                     // an edited one (whole JSON, wrong seal) is not.
-                    Err(EvaluationError::Syntax(_)) if lines.rest_is_blank()? => break,
+                    Err(EvaluationError::Syntax(_)) if ours && lines.rest_is_blank()? => break,
+                    Ok(_) => {
+                        return Err(RunnerError::Conflict(format!(
+                            "{}:{no}: not a study evaluation, nor the beginning of one cut off",
+                            path.display()
+                        )))
+                    }
                     Err(e) => {
                         return Err(RunnerError::Conflict(format!(
                             "{}:{no}: not a study evaluation: {e}",
