@@ -252,6 +252,28 @@ pub enum Format {
     Parquet,
 }
 
+/// An existing `--out` file is replaced only when it is a table tcs
+/// exported (a CSV beginning with its `index,` column, or Parquet's
+/// `PAR1`): any other file is the user's, and refused.
+fn refuse_foreign_table(out: &Path, format: Format) -> anyhow::Result<()> {
+    let Some(f) = tcs_io::fsio::open_own(out).map_err(anyhow::Error::from)? else { return Ok(()) };
+    let start: &[u8] = match format {
+        Format::Csv => b"index,",
+        Format::Parquet => b"PAR1",
+    };
+    let mut first = Vec::new();
+    std::io::Read::read_to_end(&mut std::io::Read::take(f, start.len() as u64), &mut first)
+        .map_err(|e| crate::exit::Io(format!("{}: {e}", out.display())))?;
+    if first == start {
+        return Ok(());
+    }
+    Err(BadInput(format!(
+        "--out {}: exists and is not a table tcs exported: tcs does not replace a file it did not write; choose another --out",
+        out.display()
+    ))
+    .into())
+}
+
 pub fn export(dir: &Path, format: Format, out: Option<&Path>) -> anyhow::Result<i32> {
     let c: Campaign = table::folder_campaign(dir).map_err(anyhow::Error::from)?;
     let journal = dir.join(RUNS);
@@ -261,6 +283,7 @@ pub fn export(dir: &Path, format: Format, out: Option<&Path>) -> anyhow::Result<
     };
     let out = out.map(Path::to_path_buf).unwrap_or_else(|| dir.join(default));
     crate::input::refuse_own_file(&out, dir, default)?;
+    refuse_foreign_table(&out, format)?;
     let t0 = std::time::Instant::now();
     let rows = match format {
         Format::Csv => table::write_csv(&c, &journal, &out),

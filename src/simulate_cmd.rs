@@ -65,7 +65,47 @@ pub fn check_sample_every(sample_every: f64, duration_s: f64) -> anyhow::Result<
 pub fn prepare_out(dir: &Path) -> anyhow::Result<()> {
     fsio::check_target_dir(dir).map_err(anyhow::Error::from)?;
     std::fs::create_dir_all(dir).map_err(|e| crate::exit::Io(format!("creating {}: {e}", dir.display())))?;
-    fsio::check_targets(dir, &OUTPUT_NAMES).map_err(anyhow::Error::from)
+    fsio::check_targets(dir, &OUTPUT_NAMES).map_err(anyhow::Error::from)?;
+    for name in OUTPUT_NAMES {
+        let p = dir.join(name);
+        if !written_by_tcs(&p)? {
+            return Err(BadInput(format!(
+                "{}: not a file tcs wrote (simulate and campaign rerun replace only their own {name}): tcs does not replace a file it did not write; use another --out",
+                p.display()
+            ))
+            .into());
+        }
+    }
+    Ok(())
+}
+
+/// Whether `p` is absent or one of simulate's outputs as tcs writes it:
+/// `scenario.json` and `metrics.json` exactly the pretty JSON of the
+/// scenario and metrics they hold (a user's scenario file, every field
+/// optional, is not), `timeseries.csv` beginning with tcs's header.
+fn written_by_tcs(p: &Path) -> anyhow::Result<bool> {
+    let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    if name == "timeseries.csv" {
+        let Some(f) = fsio::open_own(p).map_err(anyhow::Error::from)? else { return Ok(true) };
+        let header = timeseries_header() + "\n";
+        let mut first = Vec::new();
+        std::io::Read::read_to_end(&mut std::io::Read::take(f, header.len() as u64), &mut first)
+            .map_err(|e| crate::exit::Io(format!("{}: {e}", p.display())))?;
+        return Ok(first == header.as_bytes());
+    }
+    let Some(bytes) = fsio::read_own(p, tcs_io::limits::MAX_OUTPUT_READ_BYTES).map_err(anyhow::Error::from)? else {
+        return Ok(true);
+    };
+    let canonical = |text: Result<String, serde_json::Error>| text.is_ok_and(|t| (t + "\n").as_bytes() == bytes);
+    Ok(match name {
+        "scenario.json" => {
+            serde_json::from_slice::<Scenario>(&bytes).is_ok_and(|s| canonical(serde_json::to_string_pretty(&s)))
+        }
+        "metrics.json" => {
+            serde_json::from_slice::<Metrics>(&bytes).is_ok_and(|m| canonical(serde_json::to_string_pretty(&m)))
+        }
+        _ => false,
+    })
 }
 
 /// Writes `scenario.json` and then, when given, `metrics.json`.

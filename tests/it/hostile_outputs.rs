@@ -1438,3 +1438,49 @@ fn found_by_the_second_hunt() {
         "thresholds.collision_distance_m: is also dispersed",
     );
 }
+
+/// simulate, rerun, report and export replace only what tcs wrote (the
+/// second hostile pass, #29 item 1): a user's metrics.json, their scenario
+/// file (simulate's input, even), report.html, a figure, any file named
+/// as --out.
+#[test]
+fn writers_replace_only_their_own_files() {
+    let (_, base) = fixture().clone();
+    let d = common::tmpdir("hunt2-own");
+    let sc = d.join("sc");
+    std::fs::create_dir_all(sc.join("figures")).unwrap();
+    std::fs::write(sc.join("scenario.json"), r#"{"duration_s": 5}"#).unwrap();
+    expect(&["simulate", "scenario.json", "--out", "."], &sc, 2, "scenario.json: not a file tcs wrote");
+    assert_eq!(std::fs::read_to_string(sc.join("scenario.json")).unwrap(), r#"{"duration_s": 5}"#);
+    std::fs::write(sc.join("metrics.json"), "USER").unwrap();
+    expect(
+        &["campaign", "rerun", &s(&base), "--index", "1", "--out", &s(&sc)],
+        &d,
+        2,
+        "metrics.json: not a file tcs wrote",
+    );
+    assert_eq!(std::fs::read_to_string(sc.join("metrics.json")).unwrap(), "USER");
+    let own = d.join("own");
+    expect(&["simulate", &s(&sc.join("scenario.json")), "--out", &s(&own), "--plot"], &d, 0, "");
+    expect(&["simulate", &s(&sc.join("scenario.json")), "--out", &s(&own), "--plot"], &d, 0, "");
+    std::fs::write(own.join("report.html"), "USER").unwrap();
+    expect(&["report", &s(&own)], &d, 2, "report.html: not a report tcs wrote");
+    std::fs::remove_file(own.join("report.html")).unwrap();
+    let fig = std::fs::read_dir(own.join("figures"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "svg"))
+        .unwrap();
+    std::fs::write(&fig, "USER").unwrap();
+    expect(&["report", &s(&own)], &d, 2, "not a figure tcs drew");
+    assert_eq!(std::fs::read_to_string(&fig).unwrap(), "USER");
+    let mine = d.join("mine.csv");
+    std::fs::write(&mine, "USER").unwrap();
+    expect(
+        &["campaign", "export", &s(&base), "--format", "csv", "--out", &s(&mine)],
+        &d,
+        2,
+        "is not a table tcs exported",
+    );
+    assert_eq!(std::fs::read_to_string(&mine).unwrap(), "USER");
+}

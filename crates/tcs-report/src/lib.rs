@@ -133,6 +133,7 @@ fn short_path(p: &str) -> &str {
 pub fn report(dir: &Path) -> Result<Written> {
     // report.html and figures/ are written into `dir`: not through a link.
     tcs_io::fsio::check_target_dir(dir)?;
+    refuse_foreign_page(dir)?;
     let figs_dir = dir.join("figures");
     let (title, summary, figures) = if dir.join("risk_map.json").exists() {
         campaign(dir, &figs_dir)?
@@ -154,6 +155,26 @@ pub fn report(dir: &Path) -> Result<Written> {
     let out = dir.join("report.html");
     fsio::write_file(&out, html.as_bytes())?;
     Ok(Written { html: out, figures_dir: figs_dir, figures: figures.len() })
+}
+
+/// How every report.html tcs writes begins ([`page`]).
+const PAGE_START: &str = "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>tcs ";
+
+/// Refuses a `report.html` in `dir` that tcs did not write (a page of
+/// another origin is the user's: never replaced).
+fn refuse_foreign_page(dir: &Path) -> Result<()> {
+    let p = dir.join("report.html");
+    let Some(f) = fsio::open_own(&p)? else { return Ok(()) };
+    let mut first = Vec::new();
+    std::io::Read::read_to_end(&mut std::io::Read::take(f, PAGE_START.len() as u64), &mut first)
+        .map_err(|e| ReportError::io(format!("{}: {e}", p.display())))?;
+    if first == PAGE_START.as_bytes() {
+        return Ok(());
+    }
+    Err(ReportError::bad(format!(
+        "{}: not a report tcs wrote: tcs does not replace a file it did not write; move it",
+        p.display()
+    )))
 }
 
 fn page(title: &str, summary: &str, figures: &[Figure]) -> String {

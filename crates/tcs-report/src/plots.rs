@@ -220,6 +220,7 @@ pub fn save(dir: &Path, name: &str, caption: &str, size: (u32, u32), plot: &(imp
         )));
     }
     std::fs::create_dir_all(dir).map_err(|e| ReportError::io(format!("creating {}: {e}", dir.display())))?;
+    refuse_foreign_figure(dir, name)?;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
@@ -238,6 +239,28 @@ pub fn save(dir: &Path, name: &str, caption: &str, size: (u32, u32), plot: &(imp
     let data = serde_json::to_vec_pretty(&plot.data())?;
     tcs_io::fsio::write_file(&dir.join(format!("{name}.json")), &data)?;
     Ok(Figure { name: name.to_string(), caption: caption.to_string(), svg })
+}
+
+/// Refuses to replace a figure file (`NAME.svg`, `.png`, `.json`) that tcs
+/// did not write: its SVG begins as plotters writes it, its PNG with the
+/// PNG signature, its data is a JSON object. A user's file of that name
+/// is never replaced.
+fn refuse_foreign_figure(dir: &Path, name: &str) -> Result<()> {
+    let starts: [(&str, &[u8]); 3] = [("svg", b"<svg width=\""), ("png", b"\x89PNG\r\n\x1a\n"), ("json", b"{")];
+    for (ext, start) in starts {
+        let p = dir.join(format!("{name}.{ext}"));
+        let Some(f) = tcs_io::fsio::open_own(&p)? else { continue };
+        let mut first = Vec::new();
+        std::io::Read::read_to_end(&mut std::io::Read::take(f, start.len() as u64), &mut first)
+            .map_err(|e| ReportError::io(format!("{}: {e}", p.display())))?;
+        if first != start {
+            return Err(ReportError::bad(format!(
+                "{}: not a figure tcs drew: tcs does not replace a file it did not write; move it",
+                p.display()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// Threshold lines: black, long dashes, wider than the axes' lines, so that
