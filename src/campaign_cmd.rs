@@ -104,6 +104,16 @@ pub fn resolve_shard(flag: Option<&str>, shard_count: Option<u64>) -> anyhow::Re
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
     let c = load(&a.file)?;
+    // As `campaign slurm --shards`: at most one shard per run.
+    if let Some(s) = a.shard.filter(|s| s.n > c.total_runs().max(1)) {
+        return Err(BadInput(format!(
+            "--shard {}/{}: the shard count must be in 1..={} (the campaign's runs)",
+            s.k,
+            s.n,
+            c.total_runs()
+        ))
+        .into());
+    }
     let base_out = a.out.clone().unwrap_or_else(|| default_out(&c));
     let out = match a.shard {
         Some(s) => shard_folder(&base_out, s),

@@ -118,6 +118,7 @@ pub fn slurm(a: SlurmArgs) -> anyhow::Result<i32> {
     let campaign = a.file.canonicalize()?;
     let tcs = std::env::current_exe()?;
     let path = out.join(format!("{}.sbatch", c.file.name));
+    crate::input::refuse_foreign_start(&path, b"#!/bin/bash\n#SBATCH --job-name=tcs-", "a batch script tcs wrote")?;
     tcs_io::fsio::write_file(&path, script(&tcs, &campaign, &out, &c.file.name, &a).as_bytes())
         .map_err(anyhow::Error::from)?;
     outln!(

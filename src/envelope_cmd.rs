@@ -95,6 +95,7 @@ pub fn envelope(
     fsio::write_file(&out.join("envelope.json"), (serde_json::to_string_pretty(&report)? + "\n").as_bytes())
         .map_err(anyhow::Error::from)?;
     let md = envelope::markdown(&report);
+    crate::input::refuse_foreign_start(&out.join("envelope.md"), b"# Safe envelope: ", "an envelope.md tcs wrote")?;
     fsio::write_file(&out.join("envelope.md"), md.as_bytes()).map_err(anyhow::Error::from)?;
     if !quiet {
         // A summary: the critical deviations and any non-monotone boundary
@@ -295,6 +296,7 @@ pub fn regress(
             ))
             .into());
         }
+        crate::input::refuse_foreign_json::<regress::Comparison>(p, "a regress report tcs wrote")?;
         fsio::write_file(p, (serde_json::to_string_pretty(&c)? + "\n").as_bytes()).map_err(anyhow::Error::from)?;
     }
     out!("{}", regress::table(&c, o));
@@ -315,6 +317,11 @@ pub fn calibrate(dir: &Path, members: usize, threads: Option<usize>, quiet: bool
         ))
         .into());
     }
+    // The folder becomes a baseline: its journal, when there is one, must
+    // pass what every reader checks; its chaos.json must be tcs's own.
+    tcs_campaign::run::runner::check_journal(&c, &dir.join(tcs_campaign::run::runner::RUNS))
+        .map_err(anyhow::Error::from)?;
+    crate::input::refuse_foreign_json::<regress::Chaos>(&dir.join(regress::CHAOS_FILE), "a chaos.json tcs wrote")?;
     let total = c.total_runs() * members as u64;
     if !quiet {
         errln!(

@@ -37,3 +37,39 @@ pub fn refuse_own_file(out: &Path, dir: &Path, own: &str) -> anyhow::Result<()> 
     }
     Ok(())
 }
+
+/// Refuses to replace `path` when it exists and is not a file of type `T`
+/// as tcs writes it (strict JSON of that output's type): a user's file of
+/// that name is never replaced. `what` names the output in the message.
+pub fn refuse_foreign_json<T: serde::de::DeserializeOwned>(path: &Path, what: &str) -> anyhow::Result<()> {
+    let Some(bytes) =
+        tcs_io::fsio::read_own(path, tcs_io::limits::MAX_OUTPUT_READ_BYTES).map_err(anyhow::Error::from)?
+    else {
+        return Ok(());
+    };
+    if serde_json::from_slice::<T>(&bytes).is_ok() {
+        return Ok(());
+    }
+    Err(foreign(path, what))
+}
+
+/// Refuses to replace `path` when it exists and does not begin with
+/// `start`, how every such file of tcs begins.
+pub fn refuse_foreign_start(path: &Path, start: &[u8], what: &str) -> anyhow::Result<()> {
+    let Some(f) = tcs_io::fsio::open_own(path).map_err(anyhow::Error::from)? else { return Ok(()) };
+    let mut first = Vec::new();
+    std::io::Read::read_to_end(&mut std::io::Read::take(f, start.len() as u64), &mut first)
+        .map_err(|e| crate::exit::Io(format!("{}: {e}", path.display())))?;
+    if first == start {
+        return Ok(());
+    }
+    Err(foreign(path, what))
+}
+
+fn foreign(path: &Path, what: &str) -> anyhow::Error {
+    BadInput(format!(
+        "{}: exists and is not {what}: tcs does not replace a file it did not write; move it or write elsewhere",
+        path.display()
+    ))
+    .into()
+}

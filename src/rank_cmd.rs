@@ -42,6 +42,7 @@ fn line(prefix: &str, ranking: &[String], value: &dyn Fn(&str) -> f64) -> String
 pub fn rank(dir: &Path, out: Option<&Path>) -> anyhow::Result<i32> {
     let path = out.map(Path::to_path_buf).unwrap_or_else(|| dir.join("rank.json"));
     crate::input::refuse_own_file(&path, dir, "rank.json")?;
+    crate::input::refuse_foreign_json::<RankReport>(&path, "a rank.json tcs wrote")?;
     let (c, records) = load(dir)?;
     let report: RankReport = rank::rank(&c, &records);
     let text = serde_json::to_string_pretty(&report).expect("rank.json serialises") + "\n";

@@ -264,7 +264,17 @@ fn refuse_foreign_table(out: &Path, format: Format) -> anyhow::Result<()> {
     let mut first = Vec::new();
     std::io::Read::read_to_end(&mut std::io::Read::take(f, start.len() as u64), &mut first)
         .map_err(|e| crate::exit::Io(format!("{}: {e}", out.display())))?;
-    if first == start {
+    // Parquet also ends with its magic.
+    let ends = match format {
+        Format::Csv => true,
+        Format::Parquet => {
+            use std::io::{Read, Seek, SeekFrom};
+            let Some(mut f) = tcs_io::fsio::open_own(out).map_err(anyhow::Error::from)? else { return Ok(()) };
+            let mut last = [0u8; 4];
+            f.seek(SeekFrom::End(-4)).and_then(|_| f.read_exact(&mut last)).is_ok() && &last == b"PAR1"
+        }
+    };
+    if first == start && ends {
         return Ok(());
     }
     Err(BadInput(format!(

@@ -1484,3 +1484,83 @@ fn writers_replace_only_their_own_files() {
     );
     assert_eq!(std::fs::read_to_string(&mine).unwrap(), "USER");
 }
+
+/// The third hostile pass (#29): more writers that replaced a user's file
+/// (rank --out, regress --json, the calibration's chaos.json, envelope.md,
+/// the batch script, a file that only begins like Parquet, a one-line
+/// probes.jsonl beginning like a probe of another envelope), the
+/// calibration believing any journal, a shard count beyond the runs, and
+/// merge refusing a repeated line every other reader reads as one run.
+#[test]
+fn found_by_the_third_hunt() {
+    let (file, base) = fixture().clone();
+    let d = common::tmpdir("hunt3");
+    let mine = |name: &str| {
+        let p = d.join(name);
+        std::fs::write(&p, "USER").unwrap();
+        p
+    };
+    let unchanged = |p: &Path| assert_eq!(std::fs::read_to_string(p).unwrap(), "USER", "{}", p.display());
+    let r = mine("r.json");
+    expect(&["campaign", "rank", &s(&base), "--out", &s(&r)], &d, 2, "is not a rank.json tcs wrote");
+    unchanged(&r);
+    let j = mine("j.json");
+    expect(
+        &["regress", "--baseline", &s(&base), "--current", &s(&base), "--json", &s(&j)],
+        &d,
+        2,
+        "is not a regress report",
+    );
+    unchanged(&j);
+    let (_, k) = copy("hunt3-chaos");
+    std::fs::write(k.join("chaos.json"), "USER").unwrap();
+    expect(&["regress", "--calibrate", &s(&k), "--members", "1", "--quiet"], &d, 2, "is not a chaos.json tcs wrote");
+    unchanged(&k.join("chaos.json"));
+    let (_, g) = copy("hunt3-garbage");
+    std::fs::write(g.join("runs.jsonl"), "garbage\nmore\n").unwrap();
+    expect(&["regress", "--calibrate", &s(&g), "--members", "1", "--quiet"], &d, 2, "runs.jsonl:1: not a run record");
+    assert!(!g.join("chaos.json").exists());
+    let pq = d.join("u.parquet");
+    std::fs::write(&pq, "PAR1 not really").unwrap();
+    expect(
+        &["campaign", "export", &s(&base), "--format", "parquet", "--out", &s(&pq)],
+        &d,
+        2,
+        "is not a table tcs exported",
+    );
+    let sl = d.join("sl");
+    std::fs::create_dir_all(&sl).unwrap();
+    std::fs::write(sl.join("hz.sbatch"), "USER").unwrap();
+    expect(
+        &["campaign", "slurm", &s(&file), "--shards", "2", "--out", &s(&sl)],
+        &d,
+        2,
+        "is not a batch script tcs wrote",
+    );
+    unchanged(&sl.join("hz.sbatch"));
+    expect(
+        &["campaign", "run", &s(&file), "--out", &s(&d.join("sh")), "--shard", "13/13", "--quiet"],
+        &d,
+        2,
+        "the shard count must be in 1..=12",
+    );
+    let e = d.join("e.json");
+    std::fs::write(&e, r#"{"name": "ej", "thrust_n": [2], "base": {"duration_s": 5},
+      "axes": [{"name": "v", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s", "range": [0, 1], "scan_points": 3, "tolerance": 0.2}]}"#).unwrap();
+    let ev = d.join("ev");
+    expect(&["envelope", &s(&e), "--out", &s(&ev), "--quiet"], &d, 0, "");
+    std::fs::write(ev.join("envelope.md"), "USER").unwrap();
+    expect(&["envelope", &s(&e), "--out", &s(&ev), "--quiet"], &d, 2, "is not an envelope.md tcs wrote");
+    unchanged(&ev.join("envelope.md"));
+    let pj = d.join("pj");
+    std::fs::create_dir_all(&pj).unwrap();
+    std::fs::write(pj.join("probes.jsonl"), r#"{"hash":"zzzz, my notes"#).unwrap();
+    expect(&["envelope", &s(&e), "--out", &s(&pj), "--quiet"], &d, 2, "probes.jsonl:1: not an envelope probe");
+    assert_eq!(std::fs::read_to_string(pj.join("probes.jsonl")).unwrap(), r#"{"hash":"zzzz, my notes"#);
+    // A repeated line is one run for merge too.
+    let (_, m) = copy("hunt3-merge");
+    let text = std::fs::read_to_string(m.join("runs.jsonl")).unwrap();
+    std::fs::write(m.join("runs.jsonl"), format!("{text}{}\n", text.lines().nth(1).unwrap())).unwrap();
+    expect(&["campaign", "merge", &s(&m), "--out", &s(&d.join("merged"))], &d, 0, "");
+    assert_eq!(common::read(&d.join("merged/risk_map.json")), common::read(&base.join("risk_map.json")));
+}

@@ -169,7 +169,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
     let mut seen = vec![0u32; total as usize];
     for d in &shards {
         let p = d.join(RUNS);
-        runner::check_journal_belongs(&c, &p)?;
+        runner::check_journal(&c, &p)?;
+        // The runs of this shard's journal: a line repeated inside it is
+        // one run (as every reader reads it); the same run in two shard
+        // folders is a duplication.
+        let mut own = std::collections::HashSet::new();
         let Some(mut journal) = fsio::JournalLines::open(&p)? else { continue };
         while let Some(line) = journal.next_line()? {
             let n = line.no;
@@ -185,6 +189,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, MergeError> {
                     p.display(),
                     idx.index
                 )));
+            }
+            // (check_journal refused another content for one run.)
+            if !own.insert(idx.index) {
+                continue;
             }
             seen[idx.index as usize] += 1;
             lines.entry(idx.index).or_insert_with(|| line.bytes.to_vec());

@@ -468,7 +468,7 @@ impl ProbeJournal {
                         // Only the beginning of a probe line is a torn
                         // write (a user's file of the name is refused).
                         let cut = (!line.complete || tcs_io::seal::is_torn(line.bytes))
-                            && tcs_io::seal::is_cut_from(line.bytes, PROBE_START);
+                            && tcs_io::seal::is_cut_from(line.bytes, &format!("{PROBE_START}{}\"", env.hash));
                         // Whole JSON that is not a sealed probe: say why.
                         let why = if cut {
                             String::new()
