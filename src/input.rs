@@ -56,17 +56,14 @@ pub fn refuse_foreign_json<T: serde::de::DeserializeOwned>(path: &Path, what: &s
 /// Refuses to replace `path` when it exists and does not begin with
 /// `start`, how every such file of tcs begins.
 pub fn refuse_foreign_start(path: &Path, start: &[u8], what: &str) -> anyhow::Result<()> {
-    let Some(f) = tcs_io::fsio::open_own(path).map_err(anyhow::Error::from)? else { return Ok(()) };
-    let mut first = Vec::new();
-    std::io::Read::read_to_end(&mut std::io::Read::take(f, start.len() as u64), &mut first)
-        .map_err(|e| crate::exit::Io(format!("{}: {e}", path.display())))?;
-    if first == start {
-        return Ok(());
+    match tcs_io::fsio::begins_with(path, start).map_err(anyhow::Error::from)? {
+        Some(false) => Err(foreign(path, what)),
+        _ => Ok(()),
     }
-    Err(foreign(path, what))
 }
 
-fn foreign(path: &Path, what: &str) -> anyhow::Error {
+/// The refusal to replace `path`, not `what` tcs writes there.
+pub fn foreign(path: &Path, what: &str) -> anyhow::Error {
     BadInput(format!(
         "{}: exists and is not {what}: tcs does not replace a file it did not write; move it or write elsewhere",
         path.display()

@@ -253,35 +253,25 @@ pub enum Format {
 }
 
 /// An existing `--out` file is replaced only when it is a table tcs
-/// exported (a CSV beginning with its `index,` column, or Parquet's
-/// `PAR1`): any other file is the user's, and refused.
+/// exported (a CSV beginning with its `index,` column, or a file that
+/// begins and ends with Parquet's `PAR1`): any other file is the user's,
+/// and refused.
 fn refuse_foreign_table(out: &Path, format: Format) -> anyhow::Result<()> {
-    let Some(f) = tcs_io::fsio::open_own(out).map_err(anyhow::Error::from)? else { return Ok(()) };
-    let start: &[u8] = match format {
-        Format::Csv => b"index,",
-        Format::Parquet => b"PAR1",
-    };
-    let mut first = Vec::new();
-    std::io::Read::read_to_end(&mut std::io::Read::take(f, start.len() as u64), &mut first)
-        .map_err(|e| crate::exit::Io(format!("{}: {e}", out.display())))?;
-    // Parquet also ends with its magic.
-    let ends = match format {
-        Format::Csv => true,
+    let what = "a table tcs exported";
+    match format {
+        Format::Csv => crate::input::refuse_foreign_start(out, b"index,", what),
         Format::Parquet => {
+            crate::input::refuse_foreign_start(out, b"PAR1", what)?;
+            // Parquet also ends with its magic.
             use std::io::{Read, Seek, SeekFrom};
             let Some(mut f) = tcs_io::fsio::open_own(out).map_err(anyhow::Error::from)? else { return Ok(()) };
             let mut last = [0u8; 4];
-            f.seek(SeekFrom::End(-4)).and_then(|_| f.read_exact(&mut last)).is_ok() && &last == b"PAR1"
+            if f.seek(SeekFrom::End(-4)).and_then(|_| f.read_exact(&mut last)).is_ok() && &last == b"PAR1" {
+                return Ok(());
+            }
+            Err(crate::input::foreign(out, what))
         }
-    };
-    if first == start && ends {
-        return Ok(());
     }
-    Err(BadInput(format!(
-        "--out {}: exists and is not a table tcs exported: tcs does not replace a file it did not write; choose another --out",
-        out.display()
-    ))
-    .into())
 }
 
 pub fn export(dir: &Path, format: Format, out: Option<&Path>) -> anyhow::Result<i32> {

@@ -86,12 +86,8 @@ pub fn prepare_out(dir: &Path) -> anyhow::Result<()> {
 fn written_by_tcs(p: &Path) -> anyhow::Result<bool> {
     let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
     if name == "timeseries.csv" {
-        let Some(f) = fsio::open_own(p).map_err(anyhow::Error::from)? else { return Ok(true) };
         let header = timeseries_header() + "\n";
-        let mut first = Vec::new();
-        std::io::Read::read_to_end(&mut std::io::Read::take(f, header.len() as u64), &mut first)
-            .map_err(|e| crate::exit::Io(format!("{}: {e}", p.display())))?;
-        return Ok(first == header.as_bytes());
+        return Ok(fsio::begins_with(p, header.as_bytes()).map_err(anyhow::Error::from)?.unwrap_or(true));
     }
     let Some(bytes) = fsio::read_own(p, tcs_io::limits::MAX_OUTPUT_READ_BYTES).map_err(anyhow::Error::from)? else {
         return Ok(true);

@@ -354,6 +354,16 @@ pub fn read_limited(path: &Path, limit_bytes: u64) -> Result<Vec<u8>, FsError> {
 
 /// Reads one of tcs's own output files (no link followed, size limit);
 /// `None` when it does not exist.
+/// Whether the file at `path` (no link followed) begins with `start`:
+/// `None` when there is none. How a writer tells a file it wrote before
+/// from a user's file of the same name, which it must not replace.
+pub fn begins_with(path: &Path, start: &[u8]) -> Result<Option<bool>, FsError> {
+    let Some(f) = open_own(path)? else { return Ok(None) };
+    let mut first = Vec::with_capacity(start.len());
+    f.take(start.len() as u64).read_to_end(&mut first).map_err(|e| io(path, e))?;
+    Ok(Some(first == start))
+}
+
 pub fn read_own(path: &Path, limit_bytes: u64) -> Result<Option<Vec<u8>>, FsError> {
     let Some(f) = open_own(path)? else { return Ok(None) };
     let mut buf = Vec::new();

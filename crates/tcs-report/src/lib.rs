@@ -164,11 +164,7 @@ const PAGE_START: &str = "<!doctype html>\n<html lang=\"en\"><head><meta charset
 /// another origin is the user's: never replaced).
 fn refuse_foreign_page(dir: &Path) -> Result<()> {
     let p = dir.join("report.html");
-    let Some(f) = fsio::open_own(&p)? else { return Ok(()) };
-    let mut first = Vec::new();
-    std::io::Read::read_to_end(&mut std::io::Read::take(f, PAGE_START.len() as u64), &mut first)
-        .map_err(|e| ReportError::io(format!("{}: {e}", p.display())))?;
-    if first == PAGE_START.as_bytes() {
+    if fsio::begins_with(&p, PAGE_START.as_bytes())? != Some(false) {
         return Ok(());
     }
     Err(ReportError::bad(format!(

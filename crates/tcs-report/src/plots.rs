@@ -249,11 +249,7 @@ fn refuse_foreign_figure(dir: &Path, name: &str) -> Result<()> {
     let starts: [(&str, &[u8]); 3] = [("svg", b"<svg width=\""), ("png", b"\x89PNG\r\n\x1a\n"), ("json", b"{")];
     for (ext, start) in starts {
         let p = dir.join(format!("{name}.{ext}"));
-        let Some(f) = tcs_io::fsio::open_own(&p)? else { continue };
-        let mut first = Vec::new();
-        std::io::Read::read_to_end(&mut std::io::Read::take(f, start.len() as u64), &mut first)
-            .map_err(|e| ReportError::io(format!("{}: {e}", p.display())))?;
-        if first != start {
+        if tcs_io::fsio::begins_with(&p, start)? == Some(false) {
             return Err(ReportError::bad(format!(
                 "{}: not a figure tcs drew: tcs does not replace a file it did not write; move it",
                 p.display()

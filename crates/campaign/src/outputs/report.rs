@@ -680,8 +680,9 @@ pub fn records(path: &std::path::Path) -> Result<impl Iterator<Item = Result<Run
         .ok_or_else(|| RunnerError::Io { path: path.to_path_buf(), source: std::io::ErrorKind::NotFound.into() })?;
     let mut failed = false;
     // Each index's first line: a repeat is skipped, another content for it
-    // refused (one run, one result).
-    let mut content: std::collections::HashMap<u64, (u64, u64)> = std::collections::HashMap::new();
+    // refused.
+    let mut one = crate::run::runner::OneResult::default();
+    let path = lines.path().to_path_buf();
     Ok(std::iter::from_fn(move || loop {
         if failed {
             return None;
@@ -698,23 +699,13 @@ pub fn records(path: &std::path::Path) -> Result<impl Iterator<Item = Result<Run
             continue;
         }
         let no = line.no;
-        let h = crate::run::runner::line_hash(line.bytes);
-        let r = RunRecord::from_line(line.bytes)
-            .map_err(|e| RunnerError::Conflict(format!("{}:{no}: {e}", lines.path().display())));
-        let r = match r {
-            Ok(rec) => match content.get(&rec.index) {
-                Some(&(h0, _)) if h0 == h => continue,
-                Some(&(_, no0)) => Err(RunnerError::Conflict(format!(
-                    "{}:{no}: run {} is also line {no0}, with other content: one run, two results",
-                    lines.path().display(),
-                    rec.index
-                ))),
-                None => {
-                    content.insert(rec.index, (h, no));
-                    Ok(rec)
-                }
+        let r = match RunRecord::from_line(line.bytes) {
+            Ok(rec) => match one.see(&path, no, rec.index, line.bytes) {
+                Ok(true) => Ok(rec),
+                Ok(false) => continue,
+                Err(e) => Err(e),
             },
-            Err(e) => Err(e),
+            Err(e) => Err(RunnerError::Conflict(format!("{}:{no}: {e}", path.display()))),
         };
         failed = r.is_err();
         return Some(r);

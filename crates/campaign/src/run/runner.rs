@@ -212,9 +212,7 @@ pub fn scope(c: &Campaign, shard: Option<Shard>) -> impl Iterator<Item = u64> {
 /// A damaged line anywhere else is an error naming its line number.
 pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool), RunnerError> {
     let mut done = BTreeSet::new();
-    // Each index's content (a hash of its line) and line: a second line
-    // for a run must repeat the first, not contradict it.
-    let mut content: std::collections::HashMap<u64, (u64, u64)> = std::collections::HashMap::new();
+    let mut one = OneResult::default();
     let Some(mut lines) = fsio::JournalLines::open(path)? else { return Ok((done, false)) };
     let mut good_len: u64 = 0;
     let mut torn = false;
@@ -225,18 +223,7 @@ pub fn read_journal(path: &Path, total_runs: u64) -> Result<(BTreeSet<u64>, bool
         let ours = tcs_io::seal::is_cut_from(line.bytes, RECORD_START);
         match (checked.ok(), line.complete) {
             (Some(r), true) if r.index < total_runs => {
-                let h = line_hash(line.bytes);
-                if let Some(&(h0, no0)) = content.get(&r.index) {
-                    if h0 != h {
-                        return Err(RunnerError::Conflict(format!(
-                            "{}:{no}: run {} is also line {no0}, with other content: one run, two results",
-                            path.display(),
-                            r.index
-                        )));
-                    }
-                } else {
-                    content.insert(r.index, (h, no));
-                }
+                one.see(path, no, r.index, line.bytes)?;
                 done.insert(r.index);
                 good_len += n;
             }
@@ -363,13 +350,33 @@ pub fn performance_mismatch(sampler: &Sampler, rec: &RunRecord) -> Option<String
     ))
 }
 
-/// The hash of a journal line's bytes: two lines for one run must be the
-/// same bytes (one run, one result).
-pub fn line_hash(bytes: &[u8]) -> u64 {
-    use std::hash::{Hash, Hasher};
-    let mut h = std::collections::hash_map::DefaultHasher::new();
-    bytes.hash(&mut h);
-    h.finish()
+/// One run, one result: the first line of each index seen in a journal (a
+/// hash of its bytes and its line number). A second line for a run must
+/// repeat the first byte for byte.
+#[derive(Default)]
+pub struct OneResult(std::collections::HashMap<u64, (u64, u64)>);
+
+impl OneResult {
+    /// Line `no` of `path` holds run `index`: `true` for the run's first
+    /// line, `false` for a repeat of it; another content is an error
+    /// naming both lines.
+    pub fn see(&mut self, path: &Path, no: u64, index: u64, bytes: &[u8]) -> Result<bool, RunnerError> {
+        use std::hash::{Hash, Hasher};
+        let mut hasher = std::collections::hash_map::DefaultHasher::new();
+        bytes.hash(&mut hasher);
+        let h = hasher.finish();
+        match self.0.get(&index) {
+            Some(&(h0, _)) if h0 == h => Ok(false),
+            Some(&(_, no0)) => Err(RunnerError::Conflict(format!(
+                "{}:{no}: run {index} is also line {no0}, with other content: one run, two results",
+                path.display()
+            ))),
+            None => {
+                self.0.insert(index, (h, no));
+                Ok(true)
+            }
+        }
+    }
 }
 
 /// Every check a reader of campaign `c`'s journal makes before it believes
@@ -383,17 +390,17 @@ pub fn line_hash(bytes: &[u8]) -> u64 {
 pub fn check_journal(c: &Campaign, path: &Path) -> Result<(), RunnerError> {
     let Some(mut lines) = fsio::JournalLines::open(path)? else { return Ok(()) };
     let total = c.total_runs();
-    let mut content: std::collections::HashMap<u64, (u64, u64)> = std::collections::HashMap::new();
+    let sampler = Sampler::new(c);
+    let mut one = OneResult::default();
     while let Some(line) = lines.next_line()? {
         let no = line.no;
         if line.is_blank() {
             continue;
         }
-        let (complete, h) = (line.complete, line_hash(line.bytes));
         let ours = tcs_io::seal::is_cut_from(line.bytes, RECORD_START);
         let cut = ours && tcs_io::seal::is_torn(line.bytes);
-        let parsed = RunRecord::from_line(line.bytes);
-        let rec = match parsed {
+        let complete = line.complete;
+        let rec = match RunRecord::from_line(line.bytes) {
             Ok(r) if complete => r,
             // A line cut off at the end: the reader drops it.
             _ if ours && !complete => return Ok(()),
@@ -408,21 +415,31 @@ pub fn check_journal(c: &Campaign, path: &Path) -> Result<(), RunnerError> {
                 rec.index
             )));
         }
-        match content.get(&rec.index) {
-            Some(&(h0, no0)) if h0 != h => {
-                return Err(RunnerError::Conflict(format!(
-                    "{}:{no}: run {} is also line {no0}, with other content: one run, two results",
-                    path.display(),
-                    rec.index
-                )))
-            }
-            Some(_) => {}
-            None => {
-                content.insert(rec.index, (h, no));
-            }
+        if one.see(path, no, rec.index, line.bytes)? {
+            belongs(c, &sampler, path, no, &rec)?;
         }
     }
-    check_journal_belongs(c, path)
+    Ok(())
+}
+
+/// Run `rec` (line `no` of `path`) is the run campaign `c` makes at its
+/// index (its hash, thrust level, sample and draws), and its performance
+/// values are what its margins give.
+fn belongs(c: &Campaign, sampler: &Sampler, path: &Path, no: u64, rec: &RunRecord) -> Result<(), RunnerError> {
+    if let Some(field) = draw_mismatch(c, sampler, rec) {
+        return Err(RunnerError::Conflict(format!(
+            "{}:{no}: field `{field}` of run {} is not what campaign `{}` (hash {}, seed {}) draws: not comparable, the journal belongs to another campaign or seed",
+            path.display(),
+            rec.index,
+            c.file.name,
+            short_hash(&c.hash),
+            c.file.seed
+        )));
+    }
+    if let Some(why) = performance_mismatch(sampler, rec) {
+        return Err(RunnerError::Conflict(format!("{}:{no}: run {}: {why}", path.display(), rec.index)));
+    }
+    Ok(())
 }
 
 /// Checks that every record of the journal is the run this campaign makes
@@ -444,19 +461,7 @@ pub fn check_journal_belongs(c: &Campaign, path: &Path) -> Result<(), RunnerErro
         if rec.index >= c.total_runs() {
             continue; // reported by read_journal
         }
-        if let Some(field) = draw_mismatch(c, &sampler, &rec) {
-            return Err(RunnerError::Conflict(format!(
-                "{}:{no}: field `{field}` of run {} is not what campaign `{}` (hash {}, seed {}) draws: not comparable, the journal belongs to another campaign or seed",
-                path.display(),
-                rec.index,
-                c.file.name,
-                short_hash(&c.hash),
-                c.file.seed
-            )));
-        }
-        if let Some(why) = performance_mismatch(&sampler, &rec) {
-            return Err(RunnerError::Conflict(format!("{}:{no}: run {}: {why}", path.display(), rec.index)));
-        }
+        belongs(c, &sampler, path, no, &rec)?;
     }
     Ok(())
 }

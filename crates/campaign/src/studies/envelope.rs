@@ -424,6 +424,8 @@ impl ProbeJournal {
         let mut done = std::collections::HashMap::new();
         let mut good_len = 0u64;
         let mut torn = false;
+        // How each of this envelope's lines begins (a torn one too).
+        let start = format!("{PROBE_START}{}\"", env.hash);
         if let Some(mut lines) = tcs_io::fsio::JournalLines::open(path)? {
             // Bounded like every journal (fsio::MAX_LINE_BYTES a line), and
             // in its count: a planted file cannot exhaust memory.
@@ -468,7 +470,7 @@ impl ProbeJournal {
                         // Only the beginning of a probe line is a torn
                         // write (a user's file of the name is refused).
                         let cut = (!line.complete || tcs_io::seal::is_torn(line.bytes))
-                            && tcs_io::seal::is_cut_from(line.bytes, &format!("{PROBE_START}{}\"", env.hash));
+                            && tcs_io::seal::is_cut_from(line.bytes, &start);
                         // Whole JSON that is not a sealed probe: say why.
                         let why = if cut {
                             String::new()
