@@ -389,10 +389,11 @@ def test_keyboard_interrupt_stops_a_campaign_and_resume_finishes_it(tmp_path):
     the journal's runs; resume=True then finishes it to the CLI's bytes.
     The interrupt comes once the journal holds a run (no wall-clock timer:
     a loaded machine passes too), and the campaign is long enough (400 runs
-    of 600 s, seconds on 1 thread) that it is stopped before its end."""
+    of 300 s, seconds on 1 thread; the binding looks for signals every
+    50 ms) that it is stopped before its end."""
     import _thread
 
-    big = dict(CAMPAIGN, samples=200, base={"duration_s": 600})
+    big = dict(CAMPAIGN, samples=200, base={"duration_s": 300})
     journal = tmp_path / "py" / "runs.jsonl"
     stop = threading.Event()
 
