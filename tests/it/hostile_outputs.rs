@@ -1564,3 +1564,148 @@ fn found_by_the_third_hunt() {
     expect(&["campaign", "merge", &s(&m), "--out", &s(&d.join("merged"))], &d, 0, "");
     assert_eq!(common::read(&d.join("merged/risk_map.json")), common::read(&base.join("risk_map.json")));
 }
+
+/// An edit of one journal line (a test case).
+type Edit = Box<dyn Fn(&mut Value)>;
+
+/// What the third hunt left (#29 item 3, lines edited and sealed again, so
+/// that only the checks behind the seal can catch them): a risk time after
+/// the run's end, or after the collision or rupture that ended it, in
+/// runs.jsonl; a study evaluation whose record contradicts its margins,
+/// its coordinates or its `g`; an envelope probe with a risk time outside
+/// its run or with both risk times and a failure. Each is exit 2 naming
+/// file:line; the line unedited is believed.
+#[test]
+#[expect(clippy::too_many_lines, reason = "one edited line after another, each with its expected message")]
+fn found_by_the_fourth_hunt() {
+    let d = common::tmpdir("hunt4");
+    // runs.jsonl: run 0 (20 s, ended by its duration; bridle slack first at
+    // 5.29 s, tether slack at 5.29 s) with its tether slack moved to 25 s.
+    let (_, late) = copy("hunt4-late");
+    let journal = late.join("runs.jsonl");
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let first: Value = serde_json::from_str(&lines[0]).unwrap();
+    assert_eq!(first["first_risk"], "bridle_slack", "{first}");
+    let mut v = first.clone();
+    v["risks"]["tether_slack"] = 25.0.into();
+    lines[0] = common::reseal(&v);
+    std::fs::write(&journal, lines.join("\n") + "\n").unwrap();
+    let csv = d.join("late.csv");
+    expect(
+        &["campaign", "export", &s(&late), "--format", "csv", "--out", &s(&csv)],
+        &d,
+        2,
+        "runs.jsonl:1: run 0: risks.tether_slack = 25 s is after the run's end (its scenario runs at most 20 s)",
+    );
+    // The same run ended by a collision at 3 s, its slack times after it.
+    let mut v = first.clone();
+    v["end_reason"] = "collision".into();
+    v["risks"]["collision"] = 3.0.into();
+    v["first_risk"] = "collision".into();
+    v["performance"]["collision"] = 0.5.into();
+    lines[0] = common::reseal(&v);
+    std::fs::write(&journal, lines.join("\n") + "\n").unwrap();
+    expect(
+        &["campaign", "export", &s(&late), "--format", "csv", "--out", &s(&csv)],
+        &d,
+        2,
+        "runs.jsonl:1: not a run record: risks.tether_slack = 5.28",
+    );
+    expect(&["report", &s(&late)], &d, 2, "after the run's end at its collision (3 s)");
+    lines[0] = common::reseal(&first);
+    std::fs::write(&journal, lines.join("\n") + "\n").unwrap();
+    expect(&["campaign", "export", &s(&late), "--format", "csv", "--out", &s(&csv)], &d, 0, "");
+
+    // A rare study's evaluation, edited in its record or its g.
+    let f = tiny_rare_study(&d, "tether_slack");
+    let out = d.join("rare");
+    expect(&["rare", &s(&f), "--out", &s(&out), "--quiet"], &d, 0, "");
+    let study: Value = serde_json::from_slice(&common::read(&out.join("study.json"))).unwrap();
+    let key = study["study_hash"].as_str().unwrap().to_string();
+    let journal = out.join("evaluations.jsonl");
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let lines: Vec<String> = text.lines().map(String::from).collect();
+    let k = lines.iter().position(|l| l.contains(r#""status":"ok""#)).expect("an ok run");
+    let original: Value = serde_json::from_str(&lines[k]).unwrap();
+    let margin = original["record"]["performance"]["rupture"].as_f64().unwrap();
+    assert!(margin < 0.0, "{original}");
+    let cases: [(&str, Edit, &str); 4] = [
+        (
+            "performance",
+            Box::new(move |e| e["record"]["performance"]["rupture"] = (margin * 0.5).into()),
+            "holds a record that contradicts itself: performance.rupture is not what its margins give",
+        ),
+        ("sample", Box::new(|e| e["record"]["sample"] = 3.into()), "holds a record whose `sample` is not"),
+        ("hash", Box::new(|e| e["record"]["campaign_hash"] = "0".repeat(64).into()), "whose `campaign_hash` is not"),
+        (
+            "g",
+            Box::new(|e| e["g"] = (e["g"].as_f64().unwrap() + 1.0).into()),
+            "has a `g` that is not what its record's margins give",
+        ),
+    ];
+    for (name, change, fragment) in cases {
+        let mut e = original.clone();
+        change(&mut e);
+        let mut edited = lines.clone();
+        edited[k] = common::reseal_with(&key, &e);
+        std::fs::write(&journal, edited.join("\n") + "\n").unwrap();
+        edit(&out.join("study.json"), |v| v["complete"] = Value::Bool(false));
+        let t = expect(&["rare", &s(&f), "--out", &s(&out), "--resume", "--quiet"], &d, 2, fragment);
+        assert!(t.contains(&format!("evaluations.jsonl:{}: run [", k + 1)), "{name}: {t}");
+    }
+    std::fs::write(&journal, &text).unwrap();
+    expect(&["rare", &s(&f), "--out", &s(&out), "--resume", "--quiet"], &d, 0, "");
+
+    // An envelope probe with a risk time outside its run, or two outcomes.
+    let e = d.join("e.json");
+    std::fs::write(&e, r#"{"name": "ej4", "thrust_n": [2], "base": {"duration_s": 5},
+      "axes": [{"name": "v", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s", "range": [0, 1], "scan_points": 3, "tolerance": 0.2}]}"#).unwrap();
+    let ev = d.join("ev");
+    expect(&["envelope", &s(&e), "--out", &s(&ev), "--quiet"], &d, 0, "");
+    let text = std::fs::read_to_string(ev.join("probes.jsonl")).unwrap();
+    let lines: Vec<String> = text.lines().map(String::from).collect();
+    let k = lines.iter().position(|l| l.contains(r#""risks":{"#)).expect("a probe with risk times");
+    let probe: Value = serde_json::from_str(&lines[k]).unwrap();
+    let cases: [(Edit, &str); 3] = [
+        (
+            Box::new(|p| p["risks"]["collision"] = (-1.0).into()),
+            "risks.collision = -1 s is not a time in the run (0 to 5 s)",
+        ),
+        (Box::new(|p| p["risks"]["spin"] = 1e9.into()), "risks.spin = 1e9 s is not a time in the run (0 to 5 s)"),
+        (Box::new(|p| p["failure"] = "planted".into()), "a probe with both risk times and a failure"),
+    ];
+    for (change, fragment) in cases {
+        let mut p = probe.clone();
+        change(&mut p);
+        let mut edited = lines.clone();
+        edited[k] = common::reseal(&p);
+        std::fs::write(ev.join("probes.jsonl"), edited.join("\n") + "\n").unwrap();
+        let fragment = format!("probes.jsonl:{}: {fragment}", k + 1);
+        expect(&["envelope", &s(&e), "--out", &s(&ev), "--quiet"], &d, 2, &fragment);
+    }
+    std::fs::write(ev.join("probes.jsonl"), &text).unwrap();
+    expect(&["envelope", &s(&e), "--out", &s(&ev), "--quiet"], &d, 0, "");
+}
+
+/// A risk-map cell whose index is the largest 64-bit integer wrapped to 0
+/// in the bounds check (`i + 1`) and made `tcs report` panic (found by
+/// `hostile_props`): it is not a cell of the axes, exit 2 naming it.
+#[test]
+fn a_cell_index_at_the_integer_limit_is_refused() {
+    let (_, out) = copy("hostile-cell-index");
+    edit(&out.join("risk_map.json"), |v| v["thrust_levels"][0]["cells"][0]["index"] = serde_json::json!([u64::MAX]));
+    let at = "thrust_levels[0].cells[0].index";
+    let t = expect(&["report", &s(&out)], out.parent().unwrap(), 2, at);
+    assert!(t.contains("is not a cell of the axes") && !t.contains("panicked"), "{t}");
+    expect_regress(
+        "hostile-cell-index-regress",
+        |o| {
+            edit(&o.join("risk_map.json"), |v| {
+                v["thrust_levels"][0]["cells"][0]["index"] = serde_json::json!([u64::MAX])
+            });
+        },
+        2,
+        at,
+    );
+}

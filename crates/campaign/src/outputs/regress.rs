@@ -360,7 +360,7 @@ pub fn check_map(which: &str, m: &RiskMap) -> Result<(), NotComparable> {
         }
         for (ci, c) in l.cells.iter().enumerate() {
             let inside =
-                c.index.len() == m.axes.len() && c.index.iter().zip(&m.axes).all(|(i, a)| *i + 1 < a.edges.len());
+                c.index.len() == m.axes.len() && c.index.iter().zip(&m.axes).all(|(i, a)| *i < a.edges.len() - 1);
             if !inside {
                 return bad(format!("{f}.cells[{ci}].index"), format!("{:?} is not a cell of the axes", c.index));
             }

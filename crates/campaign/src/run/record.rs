@@ -351,7 +351,7 @@ impl RunRecord {
     /// and risk times), each risk's first time with the sign of its
     /// performance value (≥ 0 exactly when it occurred), `first_risk` with
     /// the earliest of the times, a run that ended at a collision or a
-    /// rupture with that risk. A line edited in one place and not the
+    /// rupture with that risk and no risk after it. A line edited in one place and not the
     /// others (a collision time added to a run whose margins never came
     /// near) is a damaged line, not a result.
     fn check_consistent(&self) -> Result<(), DamagedRecord> {
@@ -414,8 +414,19 @@ impl RunRecord {
         for (end, r) in
             [(EndReason::Collision, tcs_core::Risk::Collision), (EndReason::Rupture, tcs_core::Risk::Rupture)]
         {
-            if self.end_reason == Some(end) && self.risks.get(r).is_none() {
+            if self.end_reason != Some(end) {
+                continue;
+            }
+            let Some(t_end) = self.risks.get(r) else {
                 return bad(format!("end_reason {} without a {} time", r.name(), r.name()));
+            };
+            // The run stopped there: nothing happened after it.
+            if let Some((late, t)) = self.risks.iter().find_map(|(q, t)| t.filter(|&t| t > t_end).map(|t| (q, t))) {
+                return bad(format!(
+                    "risks.{} = {t} s is after the run's end at its {} ({t_end} s)",
+                    late.name(),
+                    r.name()
+                ));
             }
         }
         Ok(())

@@ -18,7 +18,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::design::sampling::Sampler;
+use crate::design::sampling::{RunSpec, Sampler};
 use crate::design::spec::Campaign;
 use crate::error::RunnerError;
 use crate::run::record::{execute, RunRecord};
@@ -310,11 +310,23 @@ pub fn journal_lines(path: &Path) -> Result<u64, RunnerError> {
 /// The first field of `rec` that is not what campaign `c` draws for its
 /// index (its hash, thrust level, sample, values bit for bit), if any.
 pub fn draw_mismatch(c: &Campaign, sampler: &Sampler, rec: &RunRecord) -> Option<&'static str> {
-    let spec = sampler.run(rec.index);
+    if rec.campaign_hash != c.hash {
+        return Some("campaign_hash");
+    }
+    spec_mismatch(sampler, &sampler.run(rec.index), rec)
+}
+
+/// The first field where `rec` is not the run `spec` of `sampler`'s
+/// campaign: its campaign hash, index, variant, thrust, sample or drawn
+/// values (bit for bit). A study's evaluations are checked with their own
+/// spec (index and sample 0, the values the study's coordinates give).
+pub fn spec_mismatch(sampler: &Sampler, spec: &RunSpec, rec: &RunRecord) -> Option<&'static str> {
     let same_values = rec.values.len() == spec.values.len()
         && rec.values.iter().zip(&spec.values).all(|(x, y)| x.0 == &y.0 && x.1.to_bits() == y.1.to_bits());
-    if rec.campaign_hash != c.hash {
+    if rec.campaign_hash != sampler.campaign_hash() {
         Some("campaign_hash")
+    } else if rec.index != spec.index {
+        Some("index")
     } else if rec.variant != sampler.variant_name(spec.variant) {
         Some("variant")
     } else if rec.thrust_n.to_bits() != spec.thrust_n.to_bits() {
@@ -328,16 +340,32 @@ pub fn draw_mismatch(c: &Campaign, sampler: &Sampler, rec: &RunRecord) -> Option
     }
 }
 
-/// Where an `ok` record's performance values are not what its margins
-/// give under its scenario's thresholds and the campaign's counted risks
-/// (bit for bit: the same arithmetic made them), the first that differs.
-/// With [`RunRecord::check`] (risk times ⇔ performance signs) this ties
-/// every verdict of the line to its margins.
+/// Where an `ok` record's outcome is not what its own margins and its
+/// scenario give, the first that differs: its performance values must be
+/// what its margins give under the campaign's counted risks and the
+/// scenario's thresholds (bit for bit: the same arithmetic made them), and
+/// no risk may come after the scenario's end (`duration_s`). With
+/// [`RunRecord::check`] (risk times ⇔ performance signs) this ties every
+/// verdict of the line to its margins.
 pub fn performance_mismatch(sampler: &Sampler, rec: &RunRecord) -> Option<String> {
+    outcome_mismatch(sampler, &sampler.run(rec.index), rec)
+}
+
+/// [`performance_mismatch`] of the record of run `spec`.
+pub fn outcome_mismatch(sampler: &Sampler, spec: &RunSpec, rec: &RunRecord) -> Option<String> {
     let (Some(m), Some(p)) = (&rec.margins, &rec.performance) else { return None };
-    let Ok(s) = sampler.scenario(&sampler.run(rec.index)) else {
+    let Ok(s) = sampler.scenario(spec) else {
         return Some("an ok run whose draws make no valid scenario".into());
     };
+    let end = s.t_end_s();
+    if let Some((r, t)) = rec.risks.iter().find_map(|(r, t)| t.filter(|&t| t > end).map(|t| (r, t))) {
+        return Some(format!(
+            "risks.{} = {} s is after the run's end (its scenario runs at most {} s): the line was edited",
+            r.name(),
+            tcs_core::Num(t),
+            tcs_core::Num(end)
+        ));
+    }
     let load = tcs_core::params::Derived::new(&s.params, &s.thresholds).rupture_load;
     let want = crate::run::record::performance_values(m, &s.thresholds, load, sampler.counted());
     let field = tcs_core::Risk::ALL

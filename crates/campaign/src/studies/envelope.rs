@@ -319,17 +319,20 @@ impl Probe {
     }
 }
 
-fn probe(base: &Value, thrust: f64, sets: &[(&str, f64)]) -> Probe {
+/// The scenario of a probe: the base at `thrust` with the values `sets`.
+fn probe_scenario<K: AsRef<str>>(base: &Value, thrust: f64, sets: &[(K, f64)]) -> Result<Scenario, String> {
     let mut v = base.clone();
     v["thrust_n"] = Value::from(thrust);
     for (path, x) in sets {
-        if let Err(e) = paths::set(&mut v, path, *x) {
-            return Probe { risks: None, failure: Some(e.to_string()) };
-        }
+        paths::set(&mut v, path.as_ref(), *x).map_err(|e| e.to_string())?;
     }
-    let s: Scenario = match serde_json::from_value(v) {
+    serde_json::from_value(v).map_err(|e| e.to_string())
+}
+
+fn probe(base: &Value, thrust: f64, sets: &[(&str, f64)]) -> Probe {
+    let s = match probe_scenario(base, thrust, sets) {
         Ok(s) => s,
-        Err(e) => return Probe { risks: None, failure: Some(e.to_string()) },
+        Err(e) => return Probe { risks: None, failure: Some(e) },
     };
     match tcs_io::guard::catch_panic(|| simulate(&s, &RunOptions::default(), &mut NoObserver)) {
         Ok(Ok(m)) => Probe { risks: Some(m.risks), failure: None },
@@ -389,6 +392,35 @@ struct ScaledRun {
 }
 
 impl ProbeLine {
+    /// Where the line contradicts itself: a probe has either its risk
+    /// times or its failure, each time inside the run (≥ 0, and for a probe
+    /// of an axis or plane not after its scenario's end). A resealed edit
+    /// that breaks this is refused, not believed.
+    fn contradiction(&self, base: &Value) -> Option<String> {
+        let risks = match (&self.risks, &self.failure) {
+            (Some(r), None) => r,
+            (None, Some(_)) => return None,
+            (Some(_), Some(_)) => return Some("a probe with both risk times and a failure".into()),
+            (None, None) => return Some("a probe with neither risk times nor a failure".into()),
+        };
+        let end = if self.run.is_none() {
+            probe_scenario(base, self.thrust_n, &self.sets).map_or(f64::INFINITY, |s| s.t_end_s())
+        } else {
+            f64::INFINITY
+        };
+        risks.iter().find_map(|(r, t)| {
+            let t = t?;
+            (!(t.is_finite() && (0.0..=end).contains(&t))).then(|| {
+                format!(
+                    "risks.{} = {} s is not a time in the run (0 to {} s)",
+                    r.name(),
+                    tcs_core::Num(t),
+                    tcs_core::Num(end)
+                )
+            })
+        })
+    }
+
     /// The line's key in the journal: the thrust and the values set, or for
     /// a probabilistic run its scale and index, in a namespace no field
     /// path can take (a path has no NUL).
@@ -452,6 +484,9 @@ impl ProbeJournal {
                         }
                         if let Err(e) = tcs_io::seal::open(&env.hash, line.bytes) {
                             return Err(Conflict(format!("{}:{no}: {e}", path.display())));
+                        }
+                        if let Some(why) = l.contradiction(&env.base_value) {
+                            return Err(Conflict(format!("{}:{no}: {why}: the line was edited", path.display())));
                         }
                         let key = l.key();
                         let probe = Probe { risks: l.risks, failure: l.failure };

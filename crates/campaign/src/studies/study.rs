@@ -468,7 +468,8 @@ struct Journal {
     path: PathBuf,
     /// The study's hash: the key of every line's seal ([`tcs_io::seal`]).
     key: String,
-    cache: HashMap<(usize, Key), Evaluation>,
+    /// Each evaluation read back, with its line number.
+    cache: HashMap<(usize, Key), (Evaluation, u64)>,
     /// The risk first-times of each run made by this process.
     made: Mutex<HashMap<(usize, Key), tcs_core::Risks>>,
     file: Mutex<fs::File>,
@@ -522,7 +523,7 @@ impl Journal {
                 };
                 len += line.bytes.len() as u64;
                 // One run, one result: a second line for it must repeat it.
-                if cache.get(&(e.thrust_index, e.key)).is_some_and(|first: &Evaluation| *first != e) {
+                if cache.get(&(e.thrust_index, e.key)).is_some_and(|(first, _): &(Evaluation, u64)| *first != e) {
                     return Err(RunnerError::Conflict(format!(
                         "{}:{no}: evaluation {:?} at level {} is also an earlier line, with other content",
                         path.display(),
@@ -530,7 +531,7 @@ impl Journal {
                         e.thrust_index
                     )));
                 }
-                cache.insert((e.thrust_index, e.key), e);
+                cache.entry((e.thrust_index, e.key)).or_insert((e, no));
             }
             good_len = Some(len);
         }
@@ -573,7 +574,7 @@ impl Journal {
     /// replayed or made.
     fn first_of(&self, ti: usize, key: Key, set: RiskSet) -> Option<String> {
         let risks = match self.cache.get(&(ti, key)) {
-            Some(e) => Some(e.record.risks),
+            Some((e, _)) => Some(e.record.risks),
             None => self.made.lock().unwrap_or_else(|p| p.into_inner()).get(&(ti, key)).copied(),
         };
         risks.and_then(|r| r.first_in(set)).map(|(r, _)| r.name().to_string())
@@ -664,25 +665,39 @@ fn evaluate(
     stop: Option<RiskSet>,
     g_of: &dyn Fn(&RunRecord) -> Option<f64>,
 ) -> Result<RunRecord, EstimateError> {
-    if let Some(e) = journal.cache.get(&(ti, key)) {
-        if bits(&e.u) != bits(u) {
-            // Bad input (exit 2), not a stopped study: kept as the
-            // journal's error, which the study reports first.
-            return Err(EstimateError::Stopped(journal.fail(RunnerError::Conflict(format!(
-                "{}: run {key:?} at thrust level {ti} has other coordinates than this study draws: the journal belongs to another study",
-                journal.path.display()
-            )))));
-        }
-        journal.replayed.fetch_add(1, Ordering::Relaxed);
-        progress.run_done(true);
-        return failed_or(e.record.clone());
-    }
     let c = &study.campaign;
     let mut values: Vec<(String, f64)> =
         c.dims.iter().zip(u).map(|(d, x)| (d.path.clone(), to_value(&d.dist, *x))).collect();
     values.extend(c.fixed.iter().cloned());
     values.sort_by(|a, b| a.0.cmp(&b.0));
     let spec = RunSpec { index: 0, variant: 0, thrust_index: ti, thrust_n: c.file.thrust_n[ti], sample: 0, values };
+    if let Some((e, no)) = journal.cache.get(&(ti, key)) {
+        // Bad input (exit 2), not a stopped study: kept as the journal's
+        // error, which the study reports first.
+        let refuse = |why: String| {
+            let at = format!("{}:{no}: run {key:?} at thrust level {ti}", journal.path.display());
+            EstimateError::Stopped(journal.fail(RunnerError::Conflict(format!("{at} {why}"))))
+        };
+        if bits(&e.u) != bits(u) {
+            return Err(refuse(
+                "has other coordinates than this study draws: the journal belongs to another study".into(),
+            ));
+        }
+        if let Some(field) = crate::run::runner::spec_mismatch(sampler, &spec, &e.record) {
+            return Err(refuse(format!(
+                "holds a record whose `{field}` is not what this study's coordinates give: the line was edited"
+            )));
+        }
+        if let Some(why) = crate::run::runner::outcome_mismatch(sampler, &spec, &e.record) {
+            return Err(refuse(format!("holds a record that contradicts itself: {why}")));
+        }
+        if g_of(&e.record).map(f64::to_bits) != e.g.map(f64::to_bits) {
+            return Err(refuse("has a `g` that is not what its record's margins give: the line was edited".into()));
+        }
+        journal.replayed.fetch_add(1, Ordering::Relaxed);
+        progress.run_done(true);
+        return failed_or(e.record.clone());
+    }
     let rec = readable(execute_spec(sampler, &spec, stop));
     let e = Evaluation { thrust_index: ti, key, u: u.to_vec(), g: g_of(&rec), record: rec };
     journal.append(&e)?;
