@@ -598,3 +598,76 @@ fn killed_study_resumes_to_the_same_bytes() {
         );
     }
 }
+
+/// A `correlation` block end to end (normal-score correlation 0.8 between
+/// the relative velocity's x and y): a campaign's 20 000 dry-run draws
+/// correlate by 0.8 within 0.02 (the standard error of the estimate is
+/// (1 − 0.64)/√20 000 = 0.0025), a rare study's every evaluation holds the
+/// values its independent coordinates u give through the Cholesky factor
+/// (x = 0.05·u₁, y = 0.2·(0.8·u₁ + 0.6·u₂), to 1e-12), and a sensitivity
+/// study refuses the block (Sobol' indices assume independent inputs),
+/// exit 2 naming it.
+#[test]
+fn correlated_inputs_in_campaigns_and_studies() {
+    let d = tmpdir("corr");
+    let block = json!({"fields": ["deviation.rel_velocity_m_s.x", "deviation.rel_velocity_m_s.y"],
+                       "matrix": [[1.0, 0.8], [0.8, 1.0]]});
+    let disp = json!({"deviation.rel_velocity_m_s.x": {"normal": {"mean": 0.0, "std": 0.05}},
+                      "deviation.rel_velocity_m_s.y": {"normal": {"mean": 0.0, "std": 0.2}}});
+    let c = json!({"name": "corr", "seed": 4, "samples": 20000, "thrust_n": [2.0], "base": {"duration_s": 10.0},
+                   "dispersions": disp, "correlation": block});
+    let f = write(&d, "c.json", &c);
+    let dry = d.join("dry");
+    let o = tcs(&["campaign", "run", &f, "--out", dry.to_str().unwrap(), "--dry-run", "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let pairs: Vec<(f64, f64)> = std::fs::read_to_string(dry.join("samples.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: Value = serde_json::from_str(l).unwrap();
+            let x = &v["values"];
+            (x["deviation.rel_velocity_m_s.x"].as_f64().unwrap(), x["deviation.rel_velocity_m_s.y"].as_f64().unwrap())
+        })
+        .collect();
+    assert_eq!(pairs.len(), 20000);
+    let n = pairs.len() as f64;
+    let (mx, my) = (pairs.iter().map(|p| p.0).sum::<f64>() / n, pairs.iter().map(|p| p.1).sum::<f64>() / n);
+    let (sxx, syy, sxy) = pairs.iter().fold((0.0, 0.0, 0.0), |(a, b, c), (x, y)| {
+        (a + (x - mx).powi(2), b + (y - my).powi(2), c + (x - mx) * (y - my))
+    });
+    let rho = sxy / (sxx * syy).sqrt();
+    assert!((rho - 0.8).abs() < 0.02, "sample correlation {rho}");
+
+    let mut r = c.clone();
+    let o = r.as_object_mut().unwrap();
+    o.remove("samples");
+    o.insert("name".into(), "corr_rare".into());
+    o.insert("base".into(), json!({"duration_s": 300.0}));
+    o.insert("rare".into(), json!({"risk": "tether_slack", "subset": {"samples_per_level": 20, "max_levels": 2}}));
+    let f = write(&d, "r.json", &r);
+    let out = d.join("rare");
+    let o = tcs(&["rare", &f, "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("evaluations.jsonl")).unwrap();
+    assert!(text.lines().count() >= 20);
+    for l in text.lines() {
+        let e: Value = serde_json::from_str(l).unwrap();
+        let u: Vec<f64> = e["u"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        let v = &e["record"]["values"];
+        let (x, y) =
+            (v["deviation.rel_velocity_m_s.x"].as_f64().unwrap(), v["deviation.rel_velocity_m_s.y"].as_f64().unwrap());
+        assert!((x - 0.05 * u[0]).abs() < 1e-12, "{l}");
+        assert!((y - 0.2 * (0.8 * u[0] + 0.6 * u[1])).abs() < 1e-12, "{l}");
+    }
+
+    let mut s = r.clone();
+    let o = s.as_object_mut().unwrap();
+    o.remove("rare");
+    o.insert("name".into(), "corr_sens".into());
+    o.insert("sensitivity".into(), json!({"samples": 8}));
+    let f = write(&d, "s.json", &s);
+    let o = tcs(&["sensitivity", &f, "--out", d.join("sens").to_str().unwrap(), "--quiet"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("correlation: a sensitivity study needs independent inputs"), "{err}");
+}

@@ -149,7 +149,10 @@ impl<'a> Sampler<'a> {
     pub fn run(&self, index: u64) -> RunSpec {
         let c = self.c;
         let (variant, thrust_index, sample) = c.layout(index);
-        let u = self.unit_point(sample);
+        let mut u = self.unit_point(sample);
+        if let Some(r) = &c.correlation {
+            r.correlate_unit(&mut u);
+        }
         let mut values: Vec<(String, f64)> =
             c.dims.iter().zip(&u).map(|(d, u)| (d.path.clone(), quantile(&d.dist, *u))).collect();
         values.extend(c.fixed.iter().cloned());
@@ -311,6 +314,85 @@ mod tests {
             let cell = (ca << (m / 2)) | cb;
             assert!(!seen[cell], "box {cell} twice");
             seen[cell] = true;
+        }
+    }
+
+    /// The `correlation` block recovered from 100 000 draws of each
+    /// sampler: three normal fields (σ 0.05, 0.2, 1) and one uniform, with
+    /// normal-score correlations 0.6, −0.3, 0.2 and 0.5. The normals' sample
+    /// correlations lie within 0.015 of the matrix (the standard error of a
+    /// correlation estimate from 10⁵ pairs is (1 − ρ²)/√n ≤ 0.0032: 0.015
+    /// is over 4.6 of them), their means and standard deviations within 1%
+    /// of σ; the uniform stays in its bounds with mean ½ and correlates
+    /// with its partner by (6/π)·asin(ρ/2) (Pearson of uniform values is
+    /// Spearman of the scores; 0.483 for ρ = 0.5). Campaigns without the
+    /// block draw what they drew before (their draw key is unchanged).
+    #[test]
+    fn correlated_draws_recover_their_matrix() {
+        let text = |sampler: &str, block: bool| {
+            format!(
+                r#"{{"name": "c", "seed": 9, "samples": 100000, "thrust_n": [1], "sampler": "{sampler}",
+                  "dispersions": {{"deviation.rel_velocity_m_s.x": {{"normal": {{"mean": 0, "std": 0.05}}}},
+                                   "deviation.rel_velocity_m_s.y": {{"normal": {{"mean": 0.1, "std": 0.2}}}},
+                                   "deviation.target_rate_deg_s.z": {{"normal": {{"mean": 1, "std": 1}}}},
+                                   "deviation.tug_rate_deg_s.x": {{"uniform": [2, 4]}}}}{}}}"#,
+                if block {
+                    r#", "correlation": {"fields": ["deviation.rel_velocity_m_s.x", "deviation.rel_velocity_m_s.y",
+                        "deviation.target_rate_deg_s.z", "deviation.tug_rate_deg_s.x"],
+                        "matrix": [[1, 0.6, -0.3, 0], [0.6, 1, 0.2, 0], [-0.3, 0.2, 1, 0.5], [0, 0, 0.5, 1]]}"#
+                } else {
+                    ""
+                }
+            )
+        };
+        let r = [[1.0, 0.6, -0.3, 0.0], [0.6, 1.0, 0.2, 0.0], [-0.3, 0.2, 1.0, 0.5], [0.0, 0.0, 0.5, 1.0]];
+        for sampler in ["random", "latin_hypercube", "sobol"] {
+            let c = Campaign::new(serde_json::from_str(&text(sampler, true)).unwrap()).unwrap();
+            let plain = Campaign::new(serde_json::from_str(&text(sampler, false)).unwrap()).unwrap();
+            assert_ne!(c.draw_key, plain.draw_key);
+            let s = Sampler::new(&c);
+            let paths = [
+                "deviation.rel_velocity_m_s.x",
+                "deviation.rel_velocity_m_s.y",
+                "deviation.target_rate_deg_s.z",
+                "deviation.tug_rate_deg_s.x",
+            ];
+            let n = c.samples;
+            let x: Vec<[f64; 4]> = (0..n)
+                .map(|j| {
+                    let v = s.run(j).values;
+                    let mut out = [0.0; 4];
+                    for (k, p) in paths.iter().enumerate() {
+                        out[k] = v.iter().find(|(q, _)| q == p).unwrap().1;
+                    }
+                    out
+                })
+                .collect();
+            let mean = |k: usize| x.iter().map(|v| v[k]).sum::<f64>() / n as f64;
+            let m: Vec<f64> = (0..4).map(mean).collect();
+            let sd: Vec<f64> = (0..4)
+                .map(|k| (x.iter().map(|v| (v[k] - m[k]).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt())
+                .collect();
+            let corr = |a: usize, b: usize| {
+                x.iter().map(|v| (v[a] - m[a]) * (v[b] - m[b])).sum::<f64>() / ((n - 1) as f64 * sd[a] * sd[b])
+            };
+            for (k, (mu, sigma)) in [(0.0, 0.05), (0.1, 0.2), (1.0, 1.0)].into_iter().enumerate() {
+                assert!(
+                    (m[k] - mu).abs() < 0.01 * sigma && (sd[k] / sigma - 1.0).abs() < 0.01,
+                    "{sampler} {k}: {} {}",
+                    m[k],
+                    sd[k]
+                );
+            }
+            for (a, row) in r.iter().enumerate().take(3) {
+                for (b, rab) in row.iter().enumerate().take(3).skip(a + 1) {
+                    assert!((corr(a, b) - rab).abs() < 0.015, "{sampler} ({a}, {b}): {}", corr(a, b));
+                }
+            }
+            assert!(x.iter().all(|v| (2.0..=4.0).contains(&v[3])) && (m[3] - 3.0).abs() < 0.01, "{sampler}: {}", m[3]);
+            let spearman = 6.0 / std::f64::consts::PI * (0.25_f64).asin();
+            assert!((corr(2, 3) - spearman).abs() < 0.015, "{sampler}: {} vs {spearman}", corr(2, 3));
+            assert!(corr(0, 3).abs() < 0.015 && corr(1, 3).abs() < 0.015, "{sampler}");
         }
     }
 

@@ -123,6 +123,10 @@ pub struct CampaignFile {
     /// first is the reference of the comparison.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub variants: Option<Vec<VariantSpec>>,
+    /// Correlated dispersions: a Gaussian copula over named dispersed
+    /// fields (absent: every dispersion independent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub correlation: Option<super::correlation::CorrelationSpec>,
 }
 
 /// A field and value that cannot be used.
@@ -186,6 +190,8 @@ pub struct Campaign {
     pub counted: RiskSet,
     /// The variants in file order (empty: no `variants`, the base alone).
     pub variants: Vec<Variant>,
+    /// The `correlation` block, checked and factorised.
+    pub correlation: Option<super::correlation::Correlation>,
 }
 
 impl Campaign {
@@ -353,6 +359,10 @@ impl Campaign {
                 ))
             }
         }
+        let correlation = match &file.correlation {
+            Some(spec) => Some(super::correlation::Correlation::new(spec, &dims, file.sampler)?),
+            None => None,
+        };
         if file.sampler == SamplerKind::Sobol && dims.len() > SOBOL_MAX_DIMS {
             return Err(err(
                 "sampler",
@@ -470,13 +480,18 @@ impl Campaign {
         }
         let text = serde_json::to_string(&canonical).map_err(|e| err("", e.to_string()))?;
         let hash = hex(&Sha256::digest(text.as_bytes()));
-        let draws = serde_json::json!({
+        let mut draws = serde_json::json!({
             "sampler": file.sampler,
             "samples": samples,
             "dispersions": file.dispersions,
         });
+        // (Only when present: the draws of a file without one, and so its
+        // runs' values, are what they were before the block existed.)
+        if let Some(c) = &file.correlation {
+            draws["correlation"] = serde_json::to_value(c).map_err(|e| err("correlation", e.to_string()))?;
+        }
         let draw_key = hex(&Sha256::digest(draws.to_string().as_bytes()));
-        Ok(Self { file, hash, draw_key, base_value, dims, fixed, samples, axes, counted, variants })
+        Ok(Self { file, hash, draw_key, base_value, dims, fixed, samples, axes, counted, variants, correlation })
     }
 }
 

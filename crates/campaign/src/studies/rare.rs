@@ -824,6 +824,43 @@ mod tests {
         }
     }
 
+    /// Correlated inputs keep an exact probability: two normal fields with
+    /// normal-score correlation ρ = 0.6 (the campaign's `correlation`
+    /// block, applied as the studies apply it: x = L u, u independent) and
+    /// failure when x1 + x2 ≥ c. x1 + x2 is N(0, 2 + 2ρ), so P =
+    /// Φ(−c/√3.2); c = 3.719·√3.2 gives P = 1.0e-4 (independent inputs
+    /// would give Φ(−c/√2) = 1.3e-6). Over 40 seeds of N = 1000 per level
+    /// the mean estimate is within 3 of its standard errors of the exact
+    /// value and the intervals cover it in at least 34 of 40 (measured:
+    /// mean 1.093e-4, 35 of 40 covered, CoV estimated 0.28 against 0.35
+    /// observed: the levels' correlation, as in the linear case).
+    #[test]
+    fn correlated_normals_keep_their_exact_probability() {
+        use crate::design::correlation::{Correlation, CorrelationSpec};
+        use crate::design::spec::{Dim, Distribution, NormalSpec, SamplerKind};
+        let dims: Vec<Dim> = ["a", "b"]
+            .iter()
+            .map(|p| Dim {
+                path: p.to_string(),
+                dist: Distribution::Normal(NormalSpec { mean: 0.0, std: 1.0, truncate: None }),
+            })
+            .collect();
+        let spec =
+            CorrelationSpec { fields: vec!["a".into(), "b".into()], matrix: vec![vec![1.0, 0.6], vec![0.6, 1.0]] };
+        let r = Correlation::new(&spec, &dims, SamplerKind::Random).unwrap();
+        let c = 3.719 * 3.2_f64.sqrt();
+        let exact = normal_cdf(-c / 3.2_f64.sqrt());
+        let g = move |u: &[f64]| {
+            let mut x = u.to_vec();
+            r.correlate_normal(&mut x);
+            x[0] + x[1] - c
+        };
+        let (mean, covered, est, obs, evals) = spread(&g, 2, 1000, 40, exact, Mcmc::default());
+        println!("correlated: exact {exact:.3e}, mean {mean:.3e}, covered {covered}/40, CoV estimated {est:.3} observed {obs:.3}, {evals} evaluations");
+        assert!(((mean - exact) / exact).abs() < 3.0 * obs / 40f64.sqrt(), "{mean} vs {exact}");
+        assert!(covered >= 34, "covered {covered}/40");
+    }
+
     /// A nonlinear limit state with an exact answer: outside the sphere
     /// ‖u‖² ≥ c in 4 dimensions, P = e^(−c/2)(1 + c/2) (the χ² survival
     /// function with 4 degrees of freedom). c = 30.4 gives P ≈ 4.1e-6; the

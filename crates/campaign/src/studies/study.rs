@@ -323,6 +323,12 @@ impl Study {
             (StudyKind::Rare(r), risks, name)
         } else {
             let s: SensitivityBlock = serde_path_to_error::deserialize(b.clone()).map_err(named)?;
+            if campaign.correlation.is_some() {
+                return Err(err(
+                    "correlation",
+                    "a sensitivity study needs independent inputs: Saltelli's estimators of Sobol' indices assume them, and under dependence neither the first-order nor the total indices keep their meaning; leave `correlation` out here (a campaign and a rare-event study honour it)",
+                ));
+            }
             if d > MAX_INPUTS {
                 return Err(err(
                     "dispersions",
@@ -648,8 +654,42 @@ fn bits(u: &[f64]) -> Vec<u64> {
     u.iter().map(|x| x.to_bits()).collect()
 }
 
+/// The coordinates of a study's runs.
+#[derive(Debug, Clone, Copy)]
+enum Space {
+    /// Independent standard normals (rare-event studies): each field's
+    /// value F⁻¹(Φ(z)), with z the coordinates correlated by the
+    /// campaign's `correlation` where it has one (the Nataf transform).
+    Standard,
+    /// The unit cube (sensitivity studies, which refuse a correlation):
+    /// each field's quantile.
+    Unit,
+}
+
+impl Space {
+    /// Each dispersed field's value at coordinates `u`, in dimension order.
+    fn values(self, c: &Campaign, u: &[f64]) -> Vec<(String, f64)> {
+        let mut z = u.to_vec();
+        let to_value = match self {
+            Space::Standard => {
+                if let Some(r) = &c.correlation {
+                    r.correlate_normal(&mut z);
+                }
+                standard_to_value
+            }
+            Space::Unit => {
+                if let Some(r) = &c.correlation {
+                    r.correlate_unit(&mut z);
+                }
+                quantile
+            }
+        };
+        c.dims.iter().zip(&z).map(|(d, x)| (d.path.clone(), to_value(&d.dist, *x))).collect()
+    }
+}
+
 /// Evaluates run `key` at thrust level `ti` with coordinates `u` (each
-/// input's value `to_value(distribution, u_i)`): replayed from the journal
+/// input's value by [`Space::values`]): replayed from the journal
 /// when it is there (same coordinates, bit for bit), else simulated and
 /// journaled. Returns the run's record.
 #[allow(clippy::too_many_arguments)]
@@ -661,13 +701,12 @@ fn evaluate(
     ti: usize,
     key: Key,
     u: &[f64],
-    to_value: fn(&Distribution, f64) -> f64,
+    space: Space,
     stop: Option<RiskSet>,
     g_of: &dyn Fn(&RunRecord) -> Option<f64>,
 ) -> Result<RunRecord, EstimateError> {
     let c = &study.campaign;
-    let mut values: Vec<(String, f64)> =
-        c.dims.iter().zip(u).map(|(d, x)| (d.path.clone(), to_value(&d.dist, *x))).collect();
+    let mut values = space.values(c, u);
     values.extend(c.fixed.iter().cloned());
     values.sort_by(|a, b| a.0.cmp(&b.0));
     let spec = RunSpec { index: 0, variant: 0, thrust_index: ti, thrust_n: c.file.thrust_n[ti], sample: 0, values };
@@ -1072,10 +1111,9 @@ pub fn run_rare(
     for (ti, &thrust) in c.file.thrust_n.iter().enumerate() {
         progress.level_start(thrust, study.max_runs_per_level());
         let g = |u: &[f64], key: Key| -> Result<f64, EstimateError> {
-            let rec =
-                evaluate(study, &sampler, &journal, progress, ti, key, u, standard_to_value, Some(risks), &|r| {
-                    r.performance.map(|p| p.max_over(risks))
-                })?;
+            let rec = evaluate(study, &sampler, &journal, progress, ti, key, u, Space::Standard, Some(risks), &|r| {
+                r.performance.map(|p| p.max_over(risks))
+            })?;
             Ok(rec.performance.expect("an ok record has performance values").max_over(risks))
         };
         let seed = level_seed(c.file.seed, ti);
@@ -1120,8 +1158,7 @@ pub fn run_rare(
         let failures_total = fails.len() as u64;
         let mut failures = Vec::new();
         for (k, (key, u, gv)) in fails.iter().take(100).enumerate() {
-            let values: BTreeMap<String, f64> =
-                dims.iter().zip(u).map(|(d, x)| (d.path.clone(), standard_to_value(&d.dist, *x))).collect();
+            let values: BTreeMap<String, f64> = Space::Standard.values(&study.campaign, u).into_iter().collect();
             let risk = journal.first_of(ti, *key, risks);
             let scenario = if k < block.failure_scenarios {
                 Some(write_failure_scenario(study, &sampler, &cfg.out, ti, *key, &values)?)
@@ -1130,9 +1167,7 @@ pub fn run_rare(
             };
             failures.push(FailureOut { key: *key, u: u.clone(), values, performance: *gv, risk, scenario });
         }
-        let design_point = dp
-            .as_ref()
-            .map(|(u, _)| dims.iter().zip(u).map(|(d, x)| (d.path.clone(), standard_to_value(&d.dist, *x))).collect());
+        let design_point = dp.as_ref().map(|(u, _)| Space::Standard.values(&study.campaign, u).into_iter().collect());
         let brute = (p > 0.0 && cov.is_finite() && cov > 0.0).then(|| (1.0 - p) / (p * cov * cov));
         let (cov, ci95) = if p > 0.0 && cov.is_finite() && ci95.iter().all(|x| x.is_finite()) {
             (Some(cov), [Some(ci95[0]), Some(ci95[1])])
@@ -1171,7 +1206,16 @@ pub fn run_rare(
             failures,
             warnings: Vec::new(),
         };
-        let r = RareResult { warnings: diagnose(&r), ..r };
+        let mut warnings = diagnose(&r);
+        if study.campaign.correlation.is_some() && r.importance_factors.is_some() {
+            warnings.push(
+                "inputs correlated: design_point_u and the importance factors are in the independent coordinates \
+                 (the Cholesky order of correlation.fields: each correlated field's factor is the share of the part \
+                 of its normal score independent of the fields before it)"
+                    .into(),
+            );
+        }
+        let r = RareResult { warnings, ..r };
         let show = |x: Option<f64>| x.map_or("—".to_string(), |v| format!("{v:.2e}"));
         progress.level_end(&format!(
             "{thrust} N: P = {:.2e}, CoV {}, 95% [{}, {}], {runs} runs{}",
@@ -1322,7 +1366,7 @@ pub fn run_sensitivity(
                 .enumerate()
                 .map(|(j, x)| {
                     let key = [(j / n) as u64, (j % n) as u64, 0];
-                    let rec = evaluate(study, &sampler, &journal, progress, ti, key, x, quantile, None, &|_| None)?;
+                    let rec = evaluate(study, &sampler, &journal, progress, ti, key, x, Space::Unit, None, &|_| None)?;
                     Ok(outputs_of(&rec, c.counted))
                 })
                 .collect()
