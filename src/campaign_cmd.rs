@@ -16,7 +16,7 @@ use crate::exit::{self, BadInput};
 
 /// Loads and validates a campaign file; errors name the file and field.
 pub fn load(path: &Path) -> anyhow::Result<Campaign> {
-    let file: CampaignFile = crate::input::read_json(path)?;
+    let file: CampaignFile = crate::input::read_kind(path, crate::input::FileKind::Campaign)?;
     Campaign::new(file).map_err(|e| BadInput(format!("{}: {e}", path.display())).into())
 }
 

@@ -19,7 +19,7 @@ pub fn envelope(
     quiet: bool,
     allow_failures: bool,
 ) -> anyhow::Result<i32> {
-    let f: EnvelopeFile = crate::input::read_json(file)?;
+    let f: EnvelopeFile = crate::input::read_kind(file, crate::input::FileKind::Envelope)?;
     let env = Envelope::new(f).map_err(|e| BadInput(format!("{}: {e}", file.display())))?;
     let out: PathBuf = out.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("reports").join(&env.file.name));
     crate::input::check_threads(threads)?;

@@ -14,6 +14,87 @@ pub fn read_json<T: DeserializeOwned + Serialize>(path: &Path) -> anyhow::Result
     Ok(tcs_io::input::read_json(path)?)
 }
 
+/// The kinds of input file, each with the command that runs it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FileKind {
+    Scenario,
+    Campaign,
+    Envelope,
+    Rare,
+    Sensitivity,
+}
+
+impl FileKind {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Scenario => "a scenario file",
+            Self::Campaign => "a campaign file",
+            Self::Envelope => "an envelope file",
+            Self::Rare => "a rare-event study file",
+            Self::Sensitivity => "a sensitivity study file",
+        }
+    }
+
+    fn command(self) -> &'static str {
+        match self {
+            Self::Scenario => "tcs simulate",
+            Self::Campaign => "tcs campaign run",
+            Self::Envelope => "tcs envelope",
+            Self::Rare => "tcs rare",
+            Self::Sensitivity => "tcs sensitivity",
+        }
+    }
+
+    /// What a JSON object looks like it is, by the keys only one kind has
+    /// (`None`: nothing tells).
+    pub fn of(v: &serde_json::Value) -> Option<Self> {
+        let o = v.as_object()?;
+        let has = |k: &str| o.contains_key(k);
+        if has("rare") {
+            Some(Self::Rare)
+        } else if has("sensitivity") {
+            Some(Self::Sensitivity)
+        } else if has("axes") || has("planes") || has("probabilistic") {
+            Some(Self::Envelope)
+        } else if has("dispersions")
+            || has("samples")
+            || has("variants")
+            || o.get("thrust_n").is_some_and(|t| t.is_array())
+        {
+            Some(Self::Campaign)
+        } else if has("deviation") || has("params") || o.get("thrust_n").is_some_and(|t| t.is_number()) {
+            Some(Self::Scenario)
+        } else {
+            None
+        }
+    }
+}
+
+/// [`read_json`] of a file that should be `kind`: when it does not parse
+/// and looks like another kind of input, the error says which and the
+/// command that runs it (a campaign file given to `tcs simulate`).
+pub fn read_kind<T: DeserializeOwned + Serialize>(path: &Path, kind: FileKind) -> anyhow::Result<T> {
+    read_json(path).map_err(|e| hint_kind(e, path, kind))
+}
+
+/// Adds to `e`, the error of reading `path` as `kind`, what kind of file
+/// it looks like instead, if another.
+pub fn hint_kind(e: anyhow::Error, path: &Path, kind: FileKind) -> anyhow::Error {
+    let other = tcs_io::input::read_json::<serde_json::Value>(path).ok().as_ref().and_then(FileKind::of);
+    match other {
+        Some(k) if k != kind => BadInput(format!(
+            "{}: this is {}, not {}: run it with `{} {}` ({e:#})",
+            path.display(),
+            k.name(),
+            kind.name(),
+            k.command(),
+            path.display()
+        ))
+        .into(),
+        _ => e,
+    }
+}
+
 /// `--threads N`: 1 ..= [`tcs_io::limits::MAX_THREADS`].
 pub fn check_threads(threads: Option<usize>) -> anyhow::Result<()> {
     Ok(tcs_io::input::check_threads(threads)?)

@@ -11,7 +11,7 @@ use tcs_io::fsio;
 use crate::exit::{self, BadInput, Numerical};
 
 pub fn run(path: &Path, out: Option<&Path>, sample_every: f64, json: bool) -> anyhow::Result<i32> {
-    let scenario: Scenario = crate::input::read_json(path)?;
+    let scenario: Scenario = crate::input::read_kind(path, crate::input::FileKind::Scenario)?;
     // The row limit binds only where rows are written.
     check_sample_every(sample_every, if out.is_some() { scenario.t_end_s() } else { 0.0 })?;
     let map_err = |e: RunError| -> anyhow::Error {

@@ -16,7 +16,9 @@ pub use crate::cli::StudyArgs as Args;
 
 fn load(path: &Path, block: &str) -> anyhow::Result<Study> {
     let v: serde_json::Value = crate::input::read_json(path)?;
-    Study::from_value(v, block).map_err(|e| BadInput(format!("{}: {e}", path.display())).into())
+    let kind = if block == "rare" { crate::input::FileKind::Rare } else { crate::input::FileKind::Sensitivity };
+    Study::from_value(v, block)
+        .map_err(|e| crate::input::hint_kind(BadInput(format!("{}: {e}", path.display())).into(), path, kind))
 }
 
 fn study_error(e: StudyError) -> anyhow::Result<i32> {

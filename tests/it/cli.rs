@@ -102,15 +102,71 @@ fn unknown_field_is_named() {
     bad(
         "unknown",
         "{\"deviation\": {\"target_rate\": [0, 0, 1]}}",
-        &["deviation", "unknown field `target_rate`", "target_rate_deg_s"],
+        &["deviation", "unknown field `target_rate`", "(did you mean `target_rate_deg_s`?)"],
     );
-    bad("unknown_top", "{\"thrust\": 1}", &["unknown field `thrust`", "thrust_n"]);
+    bad("unknown_top", "{\"thrust\": 1}", &["unknown field `thrust`", "(did you mean `thrust_n`?)"]);
 }
 
 #[test]
 fn wrong_type_is_named() {
-    bad("type", "{\"params\": {\"node_mass_kg\": \"one\"}}", &["params.node_mass_kg", "invalid type"]);
+    bad(
+        "type",
+        "{\"params\": {\"node_mass_kg\": \"one\"}}",
+        &["params.node_mass_kg", "invalid type", "expected a number"],
+    );
     bad("arity", "{\"deviation\": {\"swing_deg\": [1, 2, 3]}}", &["deviation.swing_deg"]);
+}
+
+/// A file given to the command of another kind of file says what it is
+/// and which command runs it; a mistyped dispersion path gets the nearest
+/// valid one and the paths of its section only (not all ~60).
+#[test]
+fn files_given_to_the_wrong_command_say_which_command() {
+    let d = tmpdir("wrong-kind");
+    let campaign = write(
+        &d,
+        "c.json",
+        r#"{"name": "wk", "seed": 1, "samples": 2, "thrust_n": [1], "base": {"duration_s": 5},
+            "dispersions": {"deviation.rel_velocity_m_s.y": {"uniform": [0, 0.1]}}}"#,
+    );
+    let scenario = write(&d, "s.json", r#"{"thrust_n": 1, "duration_s": 5}"#);
+    let envelope = write(
+        &d,
+        "e.json",
+        r#"{"name": "we", "thrust_n": [1], "axes": [{"name": "v", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s", "range": [0, 1]}]}"#,
+    );
+    let cases: [(&[&str], &str); 5] = [
+        (&["simulate"], "this is a campaign file, not a scenario file: run it with `tcs campaign run "),
+        (&["rare"], "this is a campaign file, not a rare-event study file: run it with `tcs campaign run "),
+        (&["envelope"], "this is a campaign file, not an envelope file: run it with `tcs campaign run "),
+        (&["campaign", "run"], "this is a scenario file, not a campaign file: run it with `tcs simulate "),
+        (&["campaign", "run"], "this is an envelope file, not a campaign file: run it with `tcs envelope "),
+    ];
+    for (k, (cmd, fragment)) in cases.iter().enumerate() {
+        let file = [&campaign, &campaign, &campaign, &scenario, &envelope][k];
+        let mut args: Vec<&str> = cmd.to_vec();
+        args.push(file.to_str().unwrap());
+        let out = d.join(format!("o{k}"));
+        args.extend(["--out", out.to_str().unwrap()]);
+        let o = tcs(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(fragment), "{args:?}: {}", stderr(&o));
+        assert!(!out.exists(), "{args:?} made its folder");
+    }
+    let typo = write(
+        &d,
+        "t.json",
+        r#"{"name": "wt", "seed": 1, "samples": 2, "thrust_n": [1], "base": {"duration_s": 5},
+            "dispersions": {"deviation.rel_velocity_m_s.w": {"uniform": [0, 0.1]}}}"#,
+    );
+    let o = tcs(&["campaign", "run", typo.to_str().unwrap(), "--out", d.join("ot").to_str().unwrap()]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("unknown field path `deviation.rel_velocity_m_s.w`; did you mean `deviation.rel_velocity_m_s.x`?"),
+        "{e}"
+    );
+    assert!(e.contains("valid paths under `deviation.`") && !e.contains("params.node_mass_kg"), "{e}");
 }
 
 #[test]

@@ -63,7 +63,7 @@ pub fn parse<T: DeserializeOwned + Serialize>(text: &str, origin: &str) -> Resul
             let field = if path == "." { String::new() } else { path };
             let msg = inner.to_string();
             let msg = msg.rsplit_once(" at line ").map_or(msg.clone(), |(m, _)| m.to_string());
-            return Err(fail(inner.line(), inner.column(), field, msg));
+            return Err(fail(inner.line(), inner.column(), field, crate::suggest::friendly(&msg)));
         }
     };
     // 3. An array where the type has an object: serde's positional form.

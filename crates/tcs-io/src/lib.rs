@@ -21,3 +21,4 @@ pub mod input;
 pub mod json;
 pub mod limits;
 pub mod seal;
+pub mod suggest;

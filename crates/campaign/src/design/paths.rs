@@ -47,6 +47,26 @@ pub fn valid_paths() -> Vec<String> {
     valid_paths_in(&v)
 }
 
+/// The message for `path`, not one of `valid`: the nearest valid path
+/// first ("did you mean"), then the valid paths of its section (all
+/// `deviation.` paths for a mistyped deviation) or, when its first part
+/// is no section either, every valid path.
+pub fn unknown_path_message(path: &str, valid: &[String]) -> String {
+    let near = tcs_io::suggest::nearest(path, valid.iter().map(String::as_str));
+    let section = path.split('.').next().unwrap_or("");
+    let prefix = format!("{section}.");
+    let same: Vec<&str> = valid.iter().map(String::as_str).filter(|p| p.starts_with(&prefix)).collect();
+    let list = if same.is_empty() {
+        format!("valid paths: {}", valid.join(", "))
+    } else {
+        format!("valid paths under `{prefix}`: {}", same.join(", "))
+    };
+    match near {
+        Some(n) => format!("unknown field path `{path}`; did you mean `{n}`? ({list})"),
+        None => format!("unknown field path `{path}`; {list}"),
+    }
+}
+
 /// The dispersion paths of a serialised scenario: those of the default
 /// scenario plus every numeric leaf it has beyond them (the numbers of a
 /// `control` section it sets, e.g. `control.attitude.natural_frequency_rad_s`

@@ -299,10 +299,7 @@ impl Campaign {
         for (path, dist) in &file.dispersions {
             let field = format!("dispersions.{path}");
             if !valid.iter().any(|p| p == path) {
-                return Err(err(
-                    "dispersions",
-                    format!("unknown field path `{path}`; valid paths: {}", valid.join(", ")),
-                ));
+                return Err(err("dispersions", paths::unknown_path_message(path, &valid)));
             }
             check_distribution(&field, dist)?;
             match dist {

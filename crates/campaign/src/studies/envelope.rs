@@ -128,10 +128,7 @@ fn risk_set(field: &str, names: &Option<Vec<String>>, default: RiskSet) -> Resul
 
 fn check_axis(field: &str, a: &AxisSpec, valid: &[String]) -> Result<(), SpecError> {
     if !valid.iter().any(|p| p == &a.field) {
-        return Err(err(
-            format!("{field}.field"),
-            format!("unknown field path `{}`; valid paths: {}", a.field, valid.join(", ")),
-        ));
+        return Err(err(format!("{field}.field"), paths::unknown_path_message(&a.field, valid)));
     }
     if a.direction != 1.0 && a.direction != -1.0 {
         return Err(err(format!("{field}.direction"), format!("must be 1 or -1, got {}", a.direction)));

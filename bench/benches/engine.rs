@@ -1,7 +1,7 @@
 //! criterion benchmarks: one right-hand-side evaluation, one Jacobian with
 //! its factorisation and solve, one run of each standard scenario S1–S3
 //! with the default method and DOPRI5, and campaign throughput on the
-//! `quick` campaign at 1 and 2 threads. `cargo bench -p tcs-bench`; the machine-independent
+//! `quick` campaign at 1 and 2 threads. `cargo bench --manifest-path bench/Cargo.toml`; the machine-independent
 //! counts (steps, RHS evaluations) come from `tcs bench`.
 
 use std::path::PathBuf;
@@ -13,7 +13,7 @@ use tcs_core::sim::{simulate, RunOptions};
 use tcs_core::{NoObserver, Scenario};
 
 fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
 fn scenario(name: &str) -> Scenario {
