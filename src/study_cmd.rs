@@ -263,6 +263,9 @@ pub fn sensitivity(a: Args) -> anyhow::Result<i32> {
                     line += &item;
                 }
                 outln!("{line}");
+                for w in &o.warnings {
+                    out!("{}", crate::term::wrap(&format!("warning: {w}"), "    ", "      "));
+                }
             }
         }
         outln!("wrote {}/sensitivity.json, evaluations.jsonl", out.display());

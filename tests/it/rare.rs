@@ -304,6 +304,12 @@ fn sensitivity_indices_on_the_engine() {
         for (_, s) in total.iter().chain(o["first"].as_object().unwrap()) {
             assert!((-0.1..=1.1).contains(&s.as_f64().unwrap()), "{name}: {s}");
         }
+        // The robustness diagnostics are there, and these two outputs
+        // converged (a drift under 0.1 between N/2 and N).
+        let rb = &o["robustness"];
+        println!("{name}: robustness {rb}, warnings {}", o["warnings"]);
+        assert!(rb["excess_kurtosis"].is_number() && rb["top_1pct_share"].as_f64().unwrap() > 0.0, "{rb}");
+        assert!(rb["half_sample_drift"].as_f64().unwrap() < 0.1, "{rb}");
     }
     let spin = outs.iter().find(|o| o["output"] == "risk.spin").unwrap();
     assert!(spin["note"].as_str().unwrap().contains("variance"), "{spin}");

@@ -5,7 +5,7 @@
 //! whose draws are finite and whose records read back.
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use proptest::prelude::*;
 use tcs_campaign::design::sampling::Sampler;
@@ -17,7 +17,8 @@ use tcs_campaign::{Campaign, CampaignFile};
 use tcs_core::Scenario;
 use tcs_io::json;
 
-/// Parse + validate of one mutated file must end well within this.
+/// Parse + validate of one mutated file must end well within this much
+/// CPU time of its thread (a hang or a blow-up, not a slow machine).
 const LIMIT: Duration = Duration::from_secs(5);
 
 fn repo() -> PathBuf {
@@ -169,10 +170,21 @@ fn check_accepted_campaign(c: &Campaign) {
     }
 }
 
+/// CPU time of the calling thread: what a parse and validation costs,
+/// however loaded the machine (a wall-clock bound could fail a busy laptop).
+fn thread_cpu() -> Duration {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes the timespec it is given and nothing else.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime");
+    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+}
+
 fn timed<T>(what: &str, f: impl FnOnce() -> T) -> T {
-    let t0 = Instant::now();
+    let t0 = thread_cpu();
     let r = f();
-    assert!(t0.elapsed() < LIMIT, "{what}: {:?}", t0.elapsed());
+    let spent = thread_cpu().saturating_sub(t0);
+    assert!(spent < LIMIT, "{what}: {spent:?} of CPU");
     r
 }
 

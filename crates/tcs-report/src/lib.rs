@@ -1329,7 +1329,8 @@ fn sensitivity(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> 
     let mut summary = String::new();
     let _ = writeln!(
         summary,
-        "<p>First-order (S) and total (S<sub>T</sub>) Sobol' indices from N = {} base points ({} runs per thrust level), 95% bootstrap intervals over {} resamples. S is the share of an output's variance that an input explains alone, S<sub>T</sub> with all its interactions.</p>",
+        "<p>First-order (S) and total (S<sub>T</sub>) Sobol' indices{} from N = {} base points ({} runs per thrust level), 95% bootstrap intervals over {} resamples. S is the share of an output's variance that an input explains alone, S<sub>T</sub> with all its interactions.</p>",
+        if r.transform == tcs_campaign::studies::study::OutputTransform::Rank { " of each output's ranks" } else { "" },
         r.samples,
         r.results.first().map_or(0, |x| x.runs),
         r.bootstrap
@@ -1355,6 +1356,21 @@ fn sensitivity(dir: &Path, out: &Path) -> Result<(String, String, Vec<Figure>)> 
             })
             .collect();
         summary += &table(&header, &rows);
+        // What to read before the indices (heavy tails, drift, noise).
+        let warned: Vec<String> = l
+            .outputs
+            .iter()
+            .flat_map(|o| {
+                o.warnings.iter().map(move |w| format!("<li><code>{}</code>: {}</li>", esc(&o.output), esc(w)))
+            })
+            .collect();
+        if !warned.is_empty() {
+            let _ = writeln!(
+                summary,
+                "<p><strong>Warnings</strong> (read before the indices):</p><ul>{}</ul>",
+                warned.join("")
+            );
+        }
         for name in ["performance.any", "distance_min_m"] {
             let Some(o) = l.outputs.iter().find(|o| o.output == name) else { continue };
             if o.note.is_some() {

@@ -181,6 +181,83 @@ pub fn sobol_from_values(
     Ok(SobolIndices { first, total, first_ci95, total_ci95, variance, evaluations: (n * (d + 2)) as u64 })
 }
 
+/// How far the indices of one output can be trusted: the weight of its
+/// tails and how much the indices move between half the base points and
+/// all of them. Saltelli's estimators are means of products of output
+/// values; on a heavy-tailed output a few runs carry most of the
+/// variance, the estimates converge slowly and the bootstrap over rows
+/// understates their spread (the top 1% of runs of a tumbling angle's
+/// maximum carry a third of its variance, and its first-order interval
+/// at N = 512 excluded the value three independent estimators agree on).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Robustness {
+    /// Excess kurtosis of the output over the 2N base points (0 for a
+    /// normal output, −1.2 for a uniform; above [`HEAVY_KURTOSIS`]
+    /// heavy-tailed).
+    pub excess_kurtosis: f64,
+    /// The share of the output's variance (sum of squared deviations over
+    /// the base points) carried by its most extreme 1% of runs (about 0.1
+    /// for a normal output).
+    pub top_1pct_share: f64,
+    /// The largest change of any first-order or total index between the
+    /// first N/2 base points and all N.
+    pub half_sample_drift: f64,
+    /// The base points (2N) the tail figures are over.
+    pub base_points: usize,
+}
+
+/// Base points from which the top-1% share is read as a tail weight (at
+/// least 4 runs in that 1%; below, one run is the whole top and its share
+/// is large for any output).
+pub const MIN_POINTS_FOR_SHARE: usize = 400;
+
+/// Excess kurtosis above which an output is called heavy-tailed (a
+/// Student t with 5 degrees of freedom has 6; the tumbling angle
+/// ≈ 40).
+pub const HEAVY_KURTOSIS: f64 = 10.0;
+/// Variance share of the top 1% of runs above which an output is called
+/// heavy-tailed (a normal output gives about 0.1).
+pub const HEAVY_TOP_SHARE: f64 = 0.25;
+/// Half-sample drift above which the indices are called unconverged.
+pub const MAX_DRIFT: f64 = 0.1;
+
+/// [`Robustness`] of the values of f on [`saltelli_points`] (same order
+/// and checks as [`sobol_from_values`]); `None` for a constant output.
+pub fn robustness(d: usize, n: usize, values: &[f64]) -> Option<Robustness> {
+    if check(d, n).is_err() || values.len() != n * (d + 2) || values.iter().any(|x| !x.is_finite()) || n < 4 {
+        return None;
+    }
+    let base = &values[..2 * n];
+    let m = base.iter().sum::<f64>() / base.len() as f64;
+    let dev2: Vec<f64> = base.iter().map(|x| (x - m).powi(2)).collect();
+    let m2 = dev2.iter().sum::<f64>() / base.len() as f64;
+    if m2.is_nan() || m2 <= 0.0 {
+        return None;
+    }
+    let m4 = dev2.iter().map(|x| x * x).sum::<f64>() / base.len() as f64;
+    let mut sorted = dev2.clone();
+    sorted.sort_by(|a, b| b.total_cmp(a));
+    let top = base.len().div_ceil(100);
+    let top_1pct_share = sorted[..top].iter().sum::<f64>() / sorted.iter().sum::<f64>();
+    let (fa, rest) = values.split_at(n);
+    let (fb, rest) = rest.split_at(n);
+    let fab: Vec<Vec<f64>> = rest.chunks(n).map(<[f64]>::to_vec).collect();
+    let all: Vec<usize> = (0..n).collect();
+    let (f1, t1, _) = estimate(fa, fb, &fab, &all);
+    let (f2, t2, _) = estimate(fa, fb, &fab, &all[..n / 2]);
+    let half_sample_drift =
+        f1.iter().zip(&f2).chain(t1.iter().zip(&t2)).map(|(a, b)| (a - b).abs()).fold(0.0_f64, f64::max);
+    Some(Robustness { excess_kurtosis: m4 / (m2 * m2) - 3.0, top_1pct_share, half_sample_drift, base_points: 2 * n })
+}
+
+/// The values replaced by their ranks over all evaluations, scaled to
+/// (0, 1) (rank/(n + 1), ties at their average rank): Sobol' indices of
+/// the ranks say which inputs order the output, robust to its tails.
+pub fn rank_transform(values: &[f64]) -> Vec<f64> {
+    let n = values.len() as f64;
+    ranks(values).into_iter().map(|r| r / (n + 1.0)).collect()
+}
+
 /// First-order and total Sobol' indices of `f` on the unit cube [0, 1]^d
 /// with N base points and `bootstrap` resamples for the intervals.
 pub fn sobol_indices(
@@ -235,6 +312,34 @@ pub fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
 
 #[cfg(test)]
 mod tests {
+    /// The diagnostics on outputs with known tails: a normal output
+    /// (excess kurtosis 0 ± 0.3 at 2 × 4096 points, the top 1% carrying
+    /// about 10% of its variance: E[z²; |z| > 2.576]/1 = 0.099), and a
+    /// heavy-tailed one, exp(3z) (log-normal, kurtosis in the thousands),
+    /// which both flag; the rank transform of that output has the excess
+    /// kurtosis of a uniform, −1.2 (to 0.05).
+    #[test]
+    fn robustness_sees_heavy_tails() {
+        use crate::design::normal::normal_quantile;
+        let (d, n) = (2, 4096);
+        let points = saltelli_points(d, n, 5).unwrap();
+        let normal: Vec<f64> = points.iter().map(|x| normal_quantile(x[0]) + 0.5 * normal_quantile(x[1])).collect();
+        let r = robustness(d, n, &normal).unwrap();
+        assert!(r.excess_kurtosis.abs() < 0.3, "{r:?}");
+        assert!((r.top_1pct_share - 0.099).abs() < 0.03, "{r:?}");
+        assert!(r.half_sample_drift < MAX_DRIFT, "{r:?}");
+        let heavy: Vec<f64> =
+            points.iter().map(|x| (3.0 * normal_quantile(x[0])).exp() + normal_quantile(x[1])).collect();
+        let h = robustness(d, n, &heavy).unwrap();
+        assert!(h.excess_kurtosis > HEAVY_KURTOSIS && h.top_1pct_share > HEAVY_TOP_SHARE, "{h:?}");
+        let ranked = rank_transform(&heavy);
+        let k = robustness(d, n, &ranked).unwrap();
+        assert!((k.excess_kurtosis + 1.2).abs() < 0.05, "{k:?}");
+        // Ranks keep the ordering: x0 still drives the ranked output.
+        let s = sobol_from_values(d, n, &ranked, 5, 0).unwrap();
+        assert!(s.total[0] > s.total[1], "{s:?}");
+    }
+
     use super::*;
     use std::f64::consts::PI;
 

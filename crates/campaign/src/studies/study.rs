@@ -172,6 +172,20 @@ pub struct SensitivityBlock {
     /// Bootstrap resamples for the 95% intervals.
     #[serde(default = "default_bootstrap")]
     pub bootstrap: usize,
+    /// `none` (default): indices of the outputs themselves; `rank`: of
+    /// their ranks over the level's runs (robust to heavy tails; they say
+    /// which inputs order an output, not which carry its variance).
+    #[serde(default)]
+    pub transform: OutputTransform,
+}
+
+/// How a sensitivity study transforms each output before its indices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutputTransform {
+    #[default]
+    None,
+    Rank,
 }
 
 fn default_bootstrap() -> usize {
@@ -1282,6 +1296,8 @@ fn write_failure_scenario(
 pub struct OutputIndices {
     /// A margin name, `performance.<risk>` or `risk.<risk>` (0/1).
     pub output: String,
+    /// Mean and variance of the output as indexed (of its ranks with
+    /// `transform: rank`).
     pub mean: f64,
     pub variance: f64,
     /// Per input (path → index); empty when the output is constant.
@@ -1291,6 +1307,57 @@ pub struct OutputIndices {
     pub total_ci95: BTreeMap<String, [f64; 2]>,
     /// Why there are no indices (a constant output), else null.
     pub note: Option<String>,
+    /// Tail weight and half-sample drift of the output as estimated
+    /// ([`sensitivity::robustness`]; null for a constant output).
+    #[serde(default)]
+    pub robustness: Option<sensitivity::Robustness>,
+    /// What to read before the indices ([`sensitivity_warnings`]).
+    #[serde(default)]
+    pub warnings: Vec<String>,
+}
+
+/// The warnings of one output's indices: a heavy-tailed output (excess
+/// kurtosis above [`sensitivity::HEAVY_KURTOSIS`], or from
+/// [`sensitivity::MIN_POINTS_FOR_SHARE`] base points the top 1% carrying
+/// more than [`sensitivity::HEAVY_TOP_SHARE`] of the variance; not for a
+/// 0/1 risk indicator, whose tails are its rarity), indices that moved by
+/// more than [`sensitivity::MAX_DRIFT`] between N/2 and N base points, an
+/// index outside [−0.05, 1.05] or a first-order index above its total by
+/// more than 0.05 (estimator noise, not a property of the model).
+pub fn sensitivity_warnings(o: &OutputIndices, transform: OutputTransform) -> Vec<String> {
+    let mut w = Vec::new();
+    if let Some(r) = &o.robustness {
+        let indicator = o.output.starts_with("risk.");
+        if !indicator
+            && transform == OutputTransform::None
+            && (r.excess_kurtosis > sensitivity::HEAVY_KURTOSIS
+                || (r.base_points >= sensitivity::MIN_POINTS_FOR_SHARE
+                    && r.top_1pct_share > sensitivity::HEAVY_TOP_SHARE))
+        {
+            w.push(format!(
+                "heavy-tailed (excess kurtosis {:.1}; the top 1% of runs carry {:.0}% of its variance): its indices converge slowly and their intervals are too narrow; \"transform\": \"rank\" gives indices of its ranks",
+                r.excess_kurtosis,
+                100.0 * r.top_1pct_share
+            ));
+        }
+        if r.half_sample_drift > sensitivity::MAX_DRIFT {
+            w.push(format!(
+                "not converged: an index moved by {:.2} between N/2 and N base points; more samples",
+                r.half_sample_drift
+            ));
+        }
+    }
+    let outside = o
+        .first
+        .iter()
+        .chain(&o.total)
+        .find(|(_, x)| !(-0.05..=1.05).contains(*x))
+        .map(|(k, x)| format!("an index outside [0, 1] ({k}: {x:.2}): estimator noise, not a value"));
+    w.extend(outside);
+    if let Some((k, f)) = o.first.iter().find(|(k, f)| o.total.get(*k).is_some_and(|t| **f > t + 0.05)) {
+        w.push(format!("first-order above total for {k} ({f:.2} > {:.2}): estimator noise", o.total[k]));
+    }
+    w
 }
 
 /// One thrust level in `sensitivity.json`.
@@ -1311,6 +1378,9 @@ pub struct SensitivityReport {
     pub seed: u64,
     pub samples: usize,
     pub bootstrap: usize,
+    /// The output transform the indices are of (`sensitivity.transform`).
+    #[serde(default)]
+    pub transform: OutputTransform,
     pub inputs: Vec<String>,
     pub results: Vec<SensitivityResult>,
 }
@@ -1377,7 +1447,11 @@ pub fn run_sensitivity(
         }
         let mut outputs = Vec::new();
         for (k, name) in names.iter().enumerate() {
-            let vals: Vec<f64> = table.iter().map(|r| r[k]).collect();
+            let raw: Vec<f64> = table.iter().map(|r| r[k]).collect();
+            let vals = match block.transform {
+                OutputTransform::None => raw,
+                OutputTransform::Rank => sensitivity::rank_transform(&raw),
+            };
             let mean = vals.iter().sum::<f64>() / vals.len() as f64;
             let variance = vals.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (vals.len() as f64 - 1.0).max(1.0);
             let mut o = OutputIndices {
@@ -1389,6 +1463,8 @@ pub fn run_sensitivity(
                 first_ci95: BTreeMap::new(),
                 total_ci95: BTreeMap::new(),
                 note: None,
+                robustness: None,
+                warnings: Vec::new(),
             };
             match sensitivity::sobol_from_values(d, n, &vals, seed, block.bootstrap) {
                 Ok(s) => {
@@ -1403,6 +1479,10 @@ pub fn run_sensitivity(
                 }
                 Err(m) => o.note = Some(m.to_string()),
             }
+            if o.note.is_none() {
+                o.robustness = sensitivity::robustness(d, n, &vals);
+            }
+            o.warnings = sensitivity_warnings(&o, block.transform);
             outputs.push(o);
         }
         progress.level_end(&format!("{thrust} N: {} runs", n * (d + 2)));
@@ -1416,6 +1496,7 @@ pub fn run_sensitivity(
         seed: c.file.seed,
         samples: n,
         bootstrap: block.bootstrap,
+        transform: block.transform,
         inputs,
         results,
     };
@@ -1468,6 +1549,42 @@ mod tests {
         }
         let block = if v.get("rare").is_some() || v.get("sensitivity").is_none() { "rare" } else { "sensitivity" };
         Study::from_value(v, block)
+    }
+
+    /// Each warning of a sensitivity output, and none where nothing is off:
+    /// heavy tails (not on a 0/1 indicator, nor once ranked), drift, an
+    /// index outside [0, 1], a first-order index above its total.
+    #[test]
+    fn sensitivity_warnings_name_what_is_off() {
+        let out = |name: &str, kurt: f64, drift: f64, first: f64, total: f64| OutputIndices {
+            output: name.into(),
+            mean: 0.0,
+            variance: 1.0,
+            first: BTreeMap::from([("x".to_string(), first)]),
+            total: BTreeMap::from([("x".to_string(), total)]),
+            first_ci95: BTreeMap::new(),
+            total_ci95: BTreeMap::new(),
+            note: None,
+            robustness: Some(sensitivity::Robustness {
+                excess_kurtosis: kurt,
+                top_1pct_share: 0.1,
+                half_sample_drift: drift,
+                base_points: 1024,
+            }),
+            warnings: Vec::new(),
+        };
+        let none = OutputTransform::None;
+        assert!(sensitivity_warnings(&out("distance_min_m", 0.5, 0.01, 0.4, 0.5), none).is_empty());
+        let w = sensitivity_warnings(&out("theta_max_abs_deg", 40.0, 0.01, 0.4, 0.5), none);
+        assert!(w.len() == 1 && w[0].starts_with("heavy-tailed (excess kurtosis 40.0;"), "{w:?}");
+        assert!(sensitivity_warnings(&out("theta_max_abs_deg", 40.0, 0.01, 0.4, 0.5), OutputTransform::Rank).is_empty());
+        assert!(sensitivity_warnings(&out("risk.collision", 97.0, 0.01, 0.4, 0.5), none).is_empty());
+        let w = sensitivity_warnings(&out("distance_min_m", 0.5, 0.2, 0.4, 0.5), none);
+        assert!(w.len() == 1 && w[0].contains("moved by 0.20"), "{w:?}");
+        let w = sensitivity_warnings(&out("distance_min_m", 0.5, 0.01, 0.4, 1.2), none);
+        assert!(w.len() == 1 && w[0].contains("outside [0, 1] (x: 1.20)"), "{w:?}");
+        let w = sensitivity_warnings(&out("distance_min_m", 0.5, 0.01, 0.7, 0.5), none);
+        assert!(w.len() == 1 && w[0].contains("first-order above total for x (0.70 > 0.50)"), "{w:?}");
     }
 
     #[test]
