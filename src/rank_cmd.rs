@@ -20,7 +20,7 @@ fn load(dir: &Path) -> anyhow::Result<(Campaign, Vec<tcs_campaign::RunRecord>)> 
     if !journal.exists() {
         return Err(BadInput(format!("{}: missing: the campaign has no runs yet", journal.display())).into());
     }
-    runner::check_journal_belongs(&c, &journal).map_err(anyhow::Error::from)?;
+    runner::check_journal(&c, &journal).map_err(anyhow::Error::from)?;
     let records = tcs_campaign::outputs::report::read_records(&journal).map_err(anyhow::Error::from)?;
     Ok((c, records))
 }

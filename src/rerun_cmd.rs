@@ -150,6 +150,22 @@ pub fn rerun(a: RerunArgs) -> anyhow::Result<i32> {
         None => default_out(&a.dir, a.index)?,
     };
     simulate_cmd::prepare_out(&out)?;
+    // A scenario.json there that is not this run's was edited (or is
+    // another run's): it is the user's now, not replaced.
+    if let Ok(s) = &scenario_preview {
+        let p = out.join("scenario.json");
+        let want = serde_json::to_string_pretty(s)? + "\n";
+        if let Some(have) = fsio::read_own(&p, tcs_io::limits::MAX_OUTPUT_READ_BYTES).map_err(anyhow::Error::from)? {
+            if have != want.as_bytes() {
+                return Err(BadInput(format!(
+                    "{}: is not run {}'s scenario (edited, or another run's): tcs does not replace it; move it or use another --out",
+                    p.display(),
+                    a.index
+                ))
+                .into());
+            }
+        }
+    }
     let stop = c.file.stop_at_first_risk;
     let executed = simulate_cmd::stream_timeseries(&out.join("timeseries.csv"), |ts| {
         let e = execute_observed(&sampler, a.index, stop, Some(a.sample_every), ts);

@@ -64,6 +64,17 @@ pub fn check_sample_every(sample_every: f64, duration_s: f64) -> anyhow::Result<
 /// a link.
 pub fn prepare_out(dir: &Path) -> anyhow::Result<()> {
     fsio::check_target_dir(dir).map_err(anyhow::Error::from)?;
+    // A campaign, study or envelope folder is another kind's: one run's
+    // files are not written among its own.
+    for marker in ["manifest.json", "study.json", "envelope.json"] {
+        if dir.join(marker).exists() {
+            return Err(BadInput(format!(
+                "{}: holds a campaign, study or envelope ({marker}): a run's files go into a folder of their own; use another --out",
+                dir.display()
+            ))
+            .into());
+        }
+    }
     std::fs::create_dir_all(dir).map_err(|e| crate::exit::Io(format!("creating {}: {e}", dir.display())))?;
     fsio::check_targets(dir, &OUTPUT_NAMES).map_err(anyhow::Error::from)?;
     for name in OUTPUT_NAMES {

@@ -112,9 +112,10 @@ fn rerun_names_the_fields_that_differ_and_exits_1() {
     // before any rerun, as an edited line).
     let before = lines[4]["margins"]["tether_slack_time_s"].as_f64().unwrap();
     lines[4]["margins"]["tether_slack_time_s"] = (before + 1.0).into();
-    // Another end reason that agrees with the rest of the line (a
-    // collision end without a collision time would be a damaged line).
-    lines[4]["end_reason"] = "graveyard".into();
+    // And the solver's work (an end reason the scenario cannot have, a
+    // graveyard end in a duration run, would be a damaged line).
+    let rhs = lines[4]["solver"]["rhs_evaluations"].as_u64().unwrap();
+    lines[4]["solver"]["rhs_evaluations"] = (rhs + 1).into();
     let body: String = lines.iter().map(|l| common::reseal(l) + "\n").collect();
     std::fs::write(out.join("runs.jsonl"), body).unwrap();
     let alt = dir.join("alt");
@@ -127,7 +128,7 @@ fn rerun_names_the_fields_that_differ_and_exits_1() {
         stderr.contains(&format!("margins.tether_slack_time_s (runs.jsonl {}, rerun {before})", before + 1.0)),
         "{stderr}"
     );
-    assert!(stderr.contains("end_reason (runs.jsonl \"graveyard\", rerun \"duration\")"), "{stderr}");
+    assert!(stderr.contains(&format!("solver.rhs_evaluations (runs.jsonl {}, rerun {rhs})", rhs + 1)), "{stderr}");
     // The files are written all the same, into --out.
     assert!(alt.join("metrics.json").exists() && alt.join("scenario.json").exists());
     assert!(!out.join("runs").exists());

@@ -333,7 +333,9 @@ fn report_on_margins_beyond_f64_max_span_ends() {
     for (i, l) in lines.iter_mut().enumerate() {
         let mut v: Value = serde_json::from_str(l).unwrap();
         if !v["margins"].is_null() {
-            v["margins"]["distance_min_m"] = if i % 2 == 0 { 1.7e308 } else { -1.7e308 }.into();
+            // (The slack depth may be negative, "never short"; a distance
+            // may not, and is refused as edited.)
+            v["margins"]["tether_slack_depth_max_m"] = if i % 2 == 0 { 1.7e308 } else { -1.7e308 }.into();
         }
         *l = common::reseal(&v);
     }
@@ -1565,10 +1567,21 @@ fn found_by_the_third_hunt() {
     assert_eq!(common::read(&d.join("merged/risk_map.json")), common::read(&base.join("risk_map.json")));
 }
 
+/// A 5-s envelope of one axis (3 scan points) named `name`, run into
+/// `d/ev`: its file and folder.
+fn tiny_envelope(d: &Path, name: &str) -> (PathBuf, PathBuf) {
+    let e = d.join("e.json");
+    std::fs::write(&e, format!(r#"{{"name": "{name}", "thrust_n": [2], "base": {{"duration_s": 5}},
+      "axes": [{{"name": "v", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s", "range": [0, 1], "scan_points": 3, "tolerance": 0.2}}]}}"#)).unwrap();
+    let ev = d.join("ev");
+    expect(&["envelope", &s(&e), "--out", &s(&ev), "--quiet"], d, 0, "");
+    (e, ev)
+}
+
 /// An edit of one journal line (a test case).
 type Edit = Box<dyn Fn(&mut Value)>;
 
-/// What the third hunt left (#29 item 3, lines edited and sealed again, so
+/// What the third hunt left (N9-N11 of #29 item 3, lines edited and sealed again, so
 /// that only the checks behind the seal can catch them): a risk time after
 /// the run's end, or after the collision or rupture that ended it, in
 /// runs.jsonl; a study evaluation whose record contradicts its margins,
@@ -1576,8 +1589,7 @@ type Edit = Box<dyn Fn(&mut Value)>;
 /// its run or with both risk times and a failure. Each is exit 2 naming
 /// file:line; the line unedited is believed.
 #[test]
-#[expect(clippy::too_many_lines, reason = "one edited line after another, each with its expected message")]
-fn found_by_the_fourth_hunt() {
+fn left_by_the_third_hunt() {
     let d = common::tmpdir("hunt4");
     // runs.jsonl: run 0 (20 s, ended by its duration; bridle slack first at
     // 5.29 s, tether slack at 5.29 s) with its tether slack moved to 25 s.
@@ -1658,11 +1670,7 @@ fn found_by_the_fourth_hunt() {
     expect(&["rare", &s(&f), "--out", &s(&out), "--resume", "--quiet"], &d, 0, "");
 
     // An envelope probe with a risk time outside its run, or two outcomes.
-    let e = d.join("e.json");
-    std::fs::write(&e, r#"{"name": "ej4", "thrust_n": [2], "base": {"duration_s": 5},
-      "axes": [{"name": "v", "field": "deviation.rel_velocity_m_s.y", "unit": "m/s", "range": [0, 1], "scan_points": 3, "tolerance": 0.2}]}"#).unwrap();
-    let ev = d.join("ev");
-    expect(&["envelope", &s(&e), "--out", &s(&ev), "--quiet"], &d, 0, "");
+    let (e, ev) = tiny_envelope(&d, "ej4");
     let text = std::fs::read_to_string(ev.join("probes.jsonl")).unwrap();
     let lines: Vec<String> = text.lines().map(String::from).collect();
     let k = lines.iter().position(|l| l.contains(r#""risks":{"#)).expect("a probe with risk times");
@@ -1707,5 +1715,177 @@ fn a_cell_index_at_the_integer_limit_is_refused() {
         },
         2,
         at,
+    );
+}
+
+/// Set an edit's line `no` (1-based) of `path`, resealed.
+fn reseal_line(path: &Path, no: usize, f: impl FnOnce(&mut Value)) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut v: Value = serde_json::from_str(&lines[no - 1]).unwrap();
+    f(&mut v);
+    lines[no - 1] = common::reseal(&v);
+    std::fs::write(path, lines.join("\n") + "\n").unwrap();
+}
+
+/// The fourth hostile pass (#29, a helper with the README and --help):
+/// a campaign folder's reports, table and copy, an edited scenario.json
+/// of a rerun, and figure files that only look like figures were
+/// replaced; temporaries below the folder stayed; resealed records with
+/// a negative absolute angle, slack time without an episode, a graveyard
+/// end in a duration run, an unknown member or a key twice were
+/// believed, as was an envelope probe with a risk after its collision,
+/// a run index outside the campaign by `campaign rank`, and a study line
+/// of a thrust level the study lacks; a 16 MiB file of empty arrays took
+/// 1.4 GB. Each is now exit 2 naming the file (and line), or the file is
+/// kept.
+#[test]
+#[expect(clippy::too_many_lines, reason = "one finding after another, each with its expected message")]
+fn found_by_the_fourth_hostile_pass() {
+    let d = common::tmpdir("hunt5");
+    // Class 1: a run into a campaign folder keeps the user's files.
+    for (name, what) in [
+        ("summary.json", "is not a summary tcs wrote"),
+        ("risk_map.json", "is not a risk map tcs wrote"),
+        ("runs.csv", "is not a run table tcs wrote"),
+        ("campaign.json", "is not the campaign's copy tcs wrote"),
+    ] {
+        let (f, o) = copy(&format!("hunt5-{name}"));
+        std::fs::write(o.join(name), "MY NOTES").unwrap();
+        expect(&["campaign", "run", &s(&f), "--out", &s(&o), "--resume", "--quiet"], &d, 2, what);
+        assert_eq!(std::fs::read_to_string(o.join(name)).unwrap(), "MY NOTES", "{name}");
+    }
+    // A rerun keeps an edited scenario.json, and writes no run into a campaign folder.
+    let (_, w) = copy("hunt5-rerun");
+    expect(&["campaign", "rerun", &s(&w), "--index", "1"], &d, 0, "");
+    let sc = w.join("runs/run-1/scenario.json");
+    let edited = std::fs::read_to_string(&sc).unwrap().replace("\"duration_s\": 20.0", "\"duration_s\": 9.0");
+    std::fs::write(&sc, &edited).unwrap();
+    expect(&["campaign", "rerun", &s(&w), "--index", "1"], &d, 2, "is not run 1's scenario");
+    assert_eq!(std::fs::read_to_string(&sc).unwrap(), edited);
+    expect(
+        &["campaign", "rerun", &s(&w), "--index", "1", "--out", &s(&w)],
+        &d,
+        2,
+        "holds a campaign, study or envelope",
+    );
+    // Figure files that only look like figures are the user's.
+    let (_, r) = copy("hunt5-figures");
+    expect(&["report", &s(&r)], &d, 0, "report.html");
+    let figs = r.join("figures");
+    let json = std::fs::read_dir(&figs)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "json"))
+        .unwrap();
+    std::fs::write(&json, r#"{"my":"data"}"#).unwrap();
+    expect(&["report", &s(&r)], &d, 2, "not a figure tcs drew");
+    assert_eq!(std::fs::read_to_string(&json).unwrap(), r#"{"my":"data"}"#);
+    std::fs::remove_file(&json).unwrap();
+    let png = json.with_extension("png");
+    std::fs::write(&png, b"\x89PNG\r\n\x1a\nmine").unwrap();
+    expect(&["report", &s(&r)], &d, 2, "not a figure tcs drew");
+    assert_eq!(std::fs::read(&png).unwrap(), b"\x89PNG\r\n\x1a\nmine");
+    // Class 6: a stale temporary below the folder goes when its lock is taken.
+    let (f, t) = copy("hunt5-temp");
+    let stale = t.join("figures/.tcs-elsewhere-1-x.svg.AAAAAA.tmp.svg");
+    std::fs::create_dir_all(stale.parent().unwrap()).unwrap();
+    std::fs::write(&stale, "half").unwrap();
+    let two_hours_ago = std::time::SystemTime::now() - std::time::Duration::from_secs(7200);
+    std::fs::File::options().write(true).open(&stale).unwrap().set_modified(two_hours_ago).unwrap();
+    expect(&["campaign", "run", &s(&f), "--out", &s(&t), "--resume", "--quiet"], &d, 0, "");
+    assert!(!stale.exists(), "a stale temporary in figures/ stayed");
+    // Class 3: resealed records that contradict what they measure.
+    let cases: [(&str, Edit, &str); 7] = [
+        (
+            "phi",
+            Box::new(|v| v["margins"]["phi_max_abs_deg"] = (-1.0).into()),
+            "margins.phi_max_abs_deg = -1 is negative",
+        ),
+        (
+            "episodes",
+            Box::new(|v| v["margins"]["tether_slack_episodes"] = 0.into()),
+            "margins.tether_slack_episodes is 0, yet its slack time is",
+        ),
+        (
+            "graveyard",
+            Box::new(|v| v["end_reason"] = "graveyard".into()),
+            "end_reason graveyard in a run whose scenario ends at its duration",
+        ),
+        (
+            "first",
+            Box::new(|v| v["end_reason"] = "first_risk".into()),
+            "end_reason first_risk in a run made without stop_at_first_risk",
+        ),
+        ("member", Box::new(|v| v["zzz"] = 1.into()), "unknown field `zzz`"),
+        ("message", Box::new(|v| v["message"] = "hi".into()), "an ok run with a message"),
+        ("steps", Box::new(|v| v["solver"]["steps"] = 0.into()), "solver: 0 steps"),
+    ];
+    for (name, change, fragment) in cases {
+        let (_, o) = copy(&format!("hunt5-{name}"));
+        reseal_line(&o.join("runs.jsonl"), 2, change);
+        let t =
+            expect(&["campaign", "export", &s(&o), "--format", "csv", "--out", &s(&d.join("x.csv"))], &d, 2, fragment);
+        assert!(t.contains("runs.jsonl:2:"), "{name}: {t}");
+    }
+    // A key given twice in `values` (serde kept the last one).
+    let (_, o) = copy("hunt5-twice");
+    let text = std::fs::read_to_string(o.join("runs.jsonl")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let body = lines[1].replacen(r#""values":{"#, r#""values":{"deviation.rel_velocity_m_s.y":0.5,"#, 1);
+    let body = &body[..body.rfind(",\"check\":").unwrap()];
+    let key = serde_json::from_str::<Value>(&lines[1]).unwrap()["campaign_hash"].as_str().unwrap().to_string();
+    lines[1] = tcs_io::seal::seal(&key, &(body.to_string() + "}"));
+    std::fs::write(o.join("runs.jsonl"), lines.join("\n") + "\n").unwrap();
+    expect(&["campaign", "export", &s(&o), "--format", "csv", "--out", &s(&d.join("y.csv"))], &d, 2, "given twice");
+    // campaign rank reads the journal as every reader does.
+    let (_, o) = copy("hunt5-rank");
+    reseal_line(&o.join("runs.jsonl"), 2, |v| v["index"] = 99.into());
+    expect(&["campaign", "rank", &s(&o), "--out", &s(&d.join("rank.json"))], &d, 2, "outside this campaign's 0..12");
+    // An envelope probe with a risk after the collision that ended its run.
+    let (e, ev) = tiny_envelope(&d, "ej5");
+    let probes = std::fs::read_to_string(ev.join("probes.jsonl")).unwrap();
+    let k = probes.lines().position(|l| l.contains(r#""tether_slack":"#) && !l.contains(r#""tether_slack":null"#));
+    let k = k.expect("a probe with a slack time") + 1;
+    let slack = serde_json::from_str::<Value>(probes.lines().nth(k - 1).unwrap()).unwrap()["risks"]["tether_slack"]
+        .as_f64()
+        .unwrap();
+    reseal_line(&ev.join("probes.jsonl"), k, |p| p["risks"]["collision"] = (slack / 2.0).into());
+    expect(&["envelope", &s(&e), "--out", &s(&ev), "--quiet"], &d, 2, "is after the run's end at its collision");
+    // A study line of a thrust level the study does not have.
+    let f = tiny_rare_study(&d, "tether_slack");
+    let out = d.join("rare");
+    expect(&["rare", &s(&f), "--out", &s(&out), "--quiet"], &d, 0, "");
+    let key = serde_json::from_slice::<Value>(&common::read(&out.join("study.json"))).unwrap()["study_hash"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let journal = out.join("evaluations.jsonl");
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut v: Value = serde_json::from_str(&lines[0]).unwrap();
+    v["thrust_index"] = 1.into();
+    lines[0] = common::reseal_with(&key, &v);
+    std::fs::write(&journal, lines.join("\n") + "\n").unwrap();
+    edit(&out.join("study.json"), |v| v["complete"] = Value::Bool(false));
+    expect(
+        &["rare", &s(&f), "--out", &s(&out), "--resume", "--quiet"],
+        &d,
+        2,
+        "evaluations.jsonl:1: thrust level 1 of a study with 1",
+    );
+    // Class 5: an input of millions of JSON values is refused while read.
+    let big = d.join("big.json");
+    let n = 1_100_000;
+    std::fs::write(
+        &big,
+        format!(r#"{{"name": "b", "seed": 1, "samples": 1, "thrust_n": [{}]}}"#, vec!["[]"; n].join(",")),
+    )
+    .unwrap();
+    expect(
+        &["campaign", "run", &s(&big), "--out", &s(&d.join("ob")), "--dry-run", "--quiet"],
+        &d,
+        2,
+        "more than 1000000 JSON values",
     );
 }

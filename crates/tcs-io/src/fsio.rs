@@ -209,20 +209,41 @@ fn host_tag() -> String {
 /// asked): tcs writes each file in one go, in far less.
 const STALE_TEMPORARY_S: u64 = 3600;
 
+/// How deep below a locked folder stale temporaries are looked for: its
+/// own files, `figures/`, and `runs/run-N/` of a campaign's reruns.
+const SWEEP_DEPTH: usize = 2;
+/// Entries a sweep looks at, at most (a folder of a million files is not
+/// listed whole each time its lock is taken).
+const SWEEP_ENTRIES: usize = 100_000;
+
 /// Removes the temporary files that killed tcs processes left in `dir`
-/// (not below it): names of tcs's pattern (`.tcs-HOST-PID-….tmp…`) whose
-/// process on this host is gone, or that are older than an hour. A live
-/// writer's temporary is never touched, nor a name of another pattern.
-/// Called with the folder's lock held; returns how many it removed.
-/// Errors are ignored (a file another cleaner removed first, a folder not
-/// ours to list).
+/// and in its folders down to [`SWEEP_DEPTH`] (never through a link):
+/// names of tcs's pattern (`.tcs-HOST-PID-….tmp…`) whose process on this
+/// host is gone, or that are older than an hour. A live writer's
+/// temporary is never touched, nor a name of another pattern. Called with
+/// the folder's lock held; returns how many it removed. Errors are
+/// ignored (a file another cleaner removed first, a folder not ours to
+/// list).
 pub fn remove_stale_temporaries(dir: &Path) -> usize {
+    let mut budget = SWEEP_ENTRIES;
+    sweep(dir, SWEEP_DEPTH, &mut budget)
+}
+
+fn sweep(dir: &Path, depth: usize, budget: &mut usize) -> usize {
     let Ok(entries) = fs::read_dir(dir) else { return 0 };
     let (host, me) = (host_tag(), std::process::id());
     let mut removed = 0;
     for e in entries.flatten() {
+        if *budget == 0 {
+            break;
+        }
+        *budget -= 1;
         let name = e.file_name().to_string_lossy().into_owned();
         let Ok(meta) = fs::symlink_metadata(e.path()) else { continue };
+        if meta.is_dir() && depth > 0 {
+            removed += sweep(&e.path(), depth - 1, budget);
+            continue;
+        }
         if !meta.is_file() || !name.contains(".tmp") {
             continue;
         }

@@ -56,7 +56,8 @@ pub fn read_json<T: DeserializeOwned + Serialize>(path: &Path) -> Result<T, Inpu
 
 /// Parses `text` (named `origin` in messages) into `T` strictly.
 pub fn parse_json<T: DeserializeOwned + Serialize>(text: &str, origin: &str) -> Result<T, InputFailure> {
-    crate::json::parse(text, origin).map_err(|e| InputFailure::bad(e.to_string()))
+    crate::json::parse_limited(text, origin, crate::limits::MAX_INPUT_VALUES)
+        .map_err(|e| InputFailure::bad(e.to_string()))
 }
 
 /// A worker-thread count: 1 ..= [`MAX_THREADS`] (`None`: all cores).

@@ -28,6 +28,18 @@ impl tcs_core::Classified for JsonError {
 
 /// Parses `text` into `T` strictly (see the module doc).
 pub fn parse<T: DeserializeOwned + Serialize>(text: &str, origin: &str) -> Result<T, JsonError> {
+    parse_limited(text, origin, usize::MAX)
+}
+
+/// [`parse`] of at most `max_values` JSON values (numbers, strings,
+/// arrays, objects…): an input file of a few megabytes made of empty
+/// arrays (`[[],[],…]`) is millions of values, and reading it whole took
+/// 1.4 GB before its first wrong type was named.
+pub fn parse_limited<T: DeserializeOwned + Serialize>(
+    text: &str,
+    origin: &str,
+    max_values: usize,
+) -> Result<T, JsonError> {
     let fail = |line, column, field: String, message: String| JsonError {
         origin: origin.to_string(),
         line,
@@ -37,7 +49,8 @@ pub fn parse<T: DeserializeOwned + Serialize>(text: &str, origin: &str) -> Resul
     };
     // 1. Syntax, trailing content and duplicate keys.
     let mut de = serde_json::Deserializer::from_str(text);
-    let shape = match (Walk { path: String::new() }).deserialize(&mut de) {
+    let count = std::cell::Cell::new(0usize);
+    let shape = match (Walk { path: String::new(), count: &count, max: max_values }).deserialize(&mut de) {
         Ok(v) => v,
         Err(e) => {
             let msg = e.to_string();
@@ -95,18 +108,29 @@ fn positional(input: &Value, parsed: &Value, path: &str) -> Option<String> {
 }
 
 /// A visitor that builds a [`Value`] and refuses duplicate keys, naming the path.
-struct Walk {
+struct Walk<'c> {
     path: String,
+    /// Values met so far, and the most allowed.
+    count: &'c std::cell::Cell<usize>,
+    max: usize,
 }
 
-impl<'de> DeserializeSeed<'de> for Walk {
+impl<'de> DeserializeSeed<'de> for Walk<'_> {
     type Value = Value;
     fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Value, D::Error> {
+        let n = self.count.get() + 1;
+        self.count.set(n);
+        if n > self.max {
+            return Err(serde::de::Error::custom(format!(
+                "{}\u{1}more than {} JSON values: no input of tcs has so many (a limit against memory exhaustion)",
+                self.path, self.max
+            )));
+        }
         d.deserialize_any(self)
     }
 }
 
-impl<'de> Visitor<'de> for Walk {
+impl<'de> Visitor<'de> for Walk<'_> {
     type Value = Value;
     fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
         f.write_str("a JSON value")
@@ -137,7 +161,11 @@ impl<'de> Visitor<'de> for Walk {
     }
     fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Value, A::Error> {
         let mut out = Vec::new();
-        while let Some(v) = seq.next_element_seed(Walk { path: format!("{}.{}", self.path, out.len()) })? {
+        while let Some(v) = seq.next_element_seed(Walk {
+            path: format!("{}.{}", self.path, out.len()),
+            count: self.count,
+            max: self.max,
+        })? {
             out.push(v);
         }
         Ok(Value::Array(out))
@@ -150,7 +178,7 @@ impl<'de> Visitor<'de> for Walk {
                 // \u{1} separates the field path from the message (see parse).
                 return Err(serde::de::Error::custom(format!("{path}\u{1}duplicate key `{k}`")));
             }
-            let v = map.next_value_seed(Walk { path })?;
+            let v = map.next_value_seed(Walk { path, count: self.count, max: self.max })?;
             out.insert(k, v);
         }
         Ok(Value::Object(out))

@@ -62,6 +62,12 @@ pub fn pool_threads(requested: Option<usize>, work: u64) -> usize {
     requested.unwrap_or(cores).min(cores.saturating_mul(THREADS_PER_CORE)).min(items).max(1)
 }
 
+/// JSON values (numbers, strings, arrays, objects) in one input file, at
+/// most: three grids of the largest size are 300 000; a 16 MiB file of
+/// empty arrays would be 5 million, read whole before its first wrong
+/// type is named.
+pub const MAX_INPUT_VALUES: usize = 1_000_000;
+
 #[cfg(test)]
 mod tests {
     use super::*;

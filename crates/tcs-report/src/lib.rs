@@ -710,7 +710,21 @@ fn read_journal(dir: &Path, reference: Option<&str>, levels: &[ThrustLevel]) -> 
         let complete = line.complete;
         let text = if complete { std::str::from_utf8(line.bytes).ok() } else { None };
         // The message names file:line itself (built only on a failure).
-        let parsed = text.map(|t| tcs_io::json::parse::<RunRecord>(t, ""));
+        // (The object without its seal, when it has one: `check` is no
+        // member of a record.)
+        let parsed = text.map(|t| {
+            let object = tcs_io::seal::split(t.as_bytes()).ok().and_then(|(o, _)| String::from_utf8(o).ok());
+            // A line whose seal is not its last member: read without it, so
+            // that its first wrong field is named (the seal's error then
+            // comes from from_line).
+            let unsealed = || {
+                let at = t.find(",\"check\":\"")?;
+                let end = at + t[at + 10..].find('"')? + 11;
+                Some(format!("{}{}", &t[..at], &t[end..]))
+            };
+            let text = object.or_else(unsealed);
+            tcs_io::json::parse::<RunRecord>(text.as_deref().unwrap_or(t), "")
+        });
         let r = match parsed {
             Some(Ok(_)) => {
                 // Its seal and its own logic too: an edited line is

@@ -220,7 +220,8 @@ pub fn save(dir: &Path, name: &str, caption: &str, size: (u32, u32), plot: &(imp
         )));
     }
     std::fs::create_dir_all(dir).map_err(|e| ReportError::io(format!("creating {}: {e}", dir.display())))?;
-    refuse_foreign_figure(dir, name)?;
+    let data = serde_json::to_vec_pretty(&plot.data())?;
+    refuse_foreign_figure(dir, name, size, &data)?;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
@@ -236,17 +237,23 @@ pub fn save(dir: &Path, name: &str, caption: &str, size: (u32, u32), plot: &(imp
         root.present()?;
     }
     tcs_io::fsio::persist(tmp, &png)?;
-    let data = serde_json::to_vec_pretty(&plot.data())?;
     tcs_io::fsio::write_file(&dir.join(format!("{name}.json")), &data)?;
     Ok(Figure { name: name.to_string(), caption: caption.to_string(), svg })
 }
 
 /// Refuses to replace a figure file (`NAME.svg`, `.png`, `.json`) that tcs
-/// did not write: its SVG begins as plotters writes it, its PNG with the
-/// PNG signature, its data is a JSON object. A user's file of that name
-/// is never replaced.
-fn refuse_foreign_figure(dir: &Path, name: &str) -> Result<()> {
-    let starts: [(&str, &[u8]); 3] = [("svg", b"<svg width=\""), ("png", b"\x89PNG\r\n\x1a\n"), ("json", b"{")];
+/// did not write: its SVG begins as plotters writes one of this figure's
+/// size, its PNG is a PNG of this size (the signature, then the IHDR
+/// chunk's width and height), its data begins with the first member this
+/// figure's data has. A user's file of that name is never replaced.
+fn refuse_foreign_figure(dir: &Path, name: &str, size: (u32, u32), data: &[u8]) -> Result<()> {
+    let svg = format!("<svg width=\"{}\" height=\"{}\"", size.0, size.1).into_bytes();
+    let mut png = b"\x89PNG\r\n\x1a\n\0\0\0\x0dIHDR".to_vec();
+    png.extend(size.0.to_be_bytes());
+    png.extend(size.1.to_be_bytes());
+    // `{` and the first member's name, up to its colon.
+    let first = data.iter().position(|b| *b == b':').map_or(data, |i| &data[..=i]);
+    let starts: [(&str, &[u8]); 3] = [("svg", &svg), ("png", &png), ("json", first)];
     for (ext, start) in starts {
         let p = dir.join(format!("{name}.{ext}"));
         if tcs_io::fsio::begins_with(&p, start)? == Some(false) {

@@ -141,6 +141,11 @@ impl<'a> Sampler<'a> {
         }
     }
 
+    /// Whether the campaign's runs stop at their first counted risk.
+    pub fn stops_at_first_risk(&self) -> bool {
+        self.c.file.stop_at_first_risk
+    }
+
     /// The hash of the campaign whose runs this sampler makes.
     pub fn campaign_hash(&self) -> &str {
         &self.c.hash

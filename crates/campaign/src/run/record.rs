@@ -236,6 +236,7 @@ pub fn performance_values(
 
 /// Integrator work of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Work {
     pub steps: u64,
     pub rhs_evaluations: u64,
@@ -253,8 +254,11 @@ impl tcs_core::Classified for DamagedRecord {
     }
 }
 
-/// One line of `runs.jsonl`.
+/// One line of `runs.jsonl`. Unknown members are refused, and so is a
+/// key given twice in `values` (serde would keep the last silently): a
+/// line that holds either was edited.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunRecord {
     pub index: u64,
     /// The variant's name (absent in a campaign without `variants`).
@@ -266,6 +270,7 @@ pub struct RunRecord {
     pub thrust_n: f64,
     pub sample: u64,
     /// Applied value of every dispersed field.
+    #[serde(deserialize_with = "unique_keys")]
     pub values: BTreeMap<String, f64>,
     pub status: Status,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -280,6 +285,28 @@ pub struct RunRecord {
     /// Null where `margins` is.
     pub performance: Option<PerformanceValues>,
     pub solver: Option<Work>,
+}
+
+/// A map of numbers that refuses a key given twice.
+fn unique_keys<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BTreeMap<String, f64>, D::Error> {
+    struct Unique;
+    impl<'de> serde::de::Visitor<'de> for Unique {
+        type Value = BTreeMap<String, f64>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a map of field paths to numbers")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+            let mut out = BTreeMap::new();
+            while let Some((k, v)) = map.next_entry::<String, f64>()? {
+                if out.contains_key(&k) {
+                    return Err(serde::de::Error::custom(format!("values: `{k}` given twice")));
+                }
+                out.insert(k, v);
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_map(Unique)
 }
 
 impl RunRecord {
@@ -303,7 +330,8 @@ impl RunRecord {
     pub fn from_line(line: &[u8]) -> Result<RunRecord, DamagedRecord> {
         let (object, _) = tcs_io::seal::split(line).map_err(|e| match serde_json::from_slice::<RunRecord>(line) {
             // Not JSON, or not a record: say that, not that the seal is missing.
-            Err(syntax) => DamagedRecord(syntax.to_string()),
+            Err(syntax) if !syntax.to_string().contains("unknown field `check`") => DamagedRecord(syntax.to_string()),
+            Err(_) => DamagedRecord(e.to_string()),
             Ok(_) => DamagedRecord(e.to_string()),
         })?;
         let r: RunRecord = serde_json::from_slice(&object).map_err(|e| DamagedRecord(e.to_string()))?;
@@ -341,6 +369,12 @@ impl RunRecord {
                 if n > i64::MAX as u64 {
                     return Err(DamagedRecord(format!("{name} = {n} is beyond any run (above 2^63 − 1)")));
                 }
+            }
+            if self.status == Status::Ok && (w.steps == 0 || w.rhs_evaluations < w.steps) {
+                return Err(DamagedRecord(format!(
+                    "solver: {} steps and {} RHS evaluations (a run takes at least one step, each at least one evaluation)",
+                    w.steps, w.rhs_evaluations
+                )));
             }
         }
         Ok(())
@@ -387,6 +421,12 @@ impl RunRecord {
                 }
             }
         }
+        if self.message.is_some() {
+            return bad("an ok run with a message (only a failed or invalid run has one)".into());
+        }
+        if let Some(m) = &self.margins {
+            self.check_margins(m)?;
+        }
         let first = self.risks.first().map(|(r, _)| r.name());
         if self.first_risk.as_deref() != first {
             return bad(format!(
@@ -427,6 +467,62 @@ impl RunRecord {
                     late.name(),
                     r.name()
                 ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The margins agree with what they measure: tensions, distances,
+    /// absolute angles, slack times and severities are ≥ 0 (and finite),
+    /// and a cable with no slack episode has no slack time, severity or
+    /// slack risk.
+    fn check_margins(&self, m: &Margins) -> Result<(), DamagedRecord> {
+        for (name, v) in Margin::NAMES.iter().zip(m.as_array()) {
+            if !v.is_finite() {
+                return Err(DamagedRecord(format!("margins.{name} = {v} is not a finite number")));
+            }
+        }
+        let non_negative = [
+            ("tether_tension_max_n", m.tether_tension_max_n),
+            ("bridle_tension_max_n", m.bridle_tension_max_n),
+            ("retaut_jump_max_n", m.retaut_jump_max_n),
+            ("distance_min_m", m.distance_min_m),
+            ("psi1_max_deg", m.psi1_max_deg),
+            ("tug_euler_max_abs_deg", m.tug_euler_max_abs_deg),
+            ("theta_max_abs_deg", m.theta_max_abs_deg),
+            ("phi_max_abs_deg", m.phi_max_abs_deg),
+            ("tether_slack_time_s", m.tether_slack_time_s),
+            ("tether_slack_severity", m.tether_slack_severity),
+            ("bridle_slack_time_s", m.bridle_slack_time_s),
+            ("bridle_slack_severity", m.bridle_slack_severity),
+        ];
+        if let Some((name, v)) = non_negative.iter().find(|(_, v)| *v < 0.0) {
+            return Err(DamagedRecord(format!(
+                "margins.{name} = {} is negative: it measures a size",
+                tcs_core::Num(*v)
+            )));
+        }
+        for (cable, episodes, time, severity, risk) in [
+            (
+                "tether",
+                m.tether_slack_episodes,
+                m.tether_slack_time_s,
+                m.tether_slack_severity,
+                tcs_core::Risk::TetherSlack,
+            ),
+            (
+                "bridle",
+                m.bridle_slack_episodes,
+                m.bridle_slack_time_s,
+                m.bridle_slack_severity,
+                tcs_core::Risk::BridleSlack,
+            ),
+        ] {
+            if episodes == 0 && (time != 0.0 || severity != 0.0 || self.risks.get(risk).is_some()) {
+                return Err(DamagedRecord(format!(
+                    "margins.{cable}_slack_episodes is 0, yet its slack time is {time} s, its severity {severity}{}",
+                    if self.risks.get(risk).is_some() { " and the run has its slack risk" } else { "" }
+                )));
             }
         }
         Ok(())

@@ -348,16 +348,39 @@ pub fn spec_mismatch(sampler: &Sampler, spec: &RunSpec, rec: &RunRecord) -> Opti
 /// [`RunRecord::check`] (risk times ⇔ performance signs) this ties every
 /// verdict of the line to its margins.
 pub fn performance_mismatch(sampler: &Sampler, rec: &RunRecord) -> Option<String> {
-    outcome_mismatch(sampler, &sampler.run(rec.index), rec)
+    outcome_mismatch(sampler, &sampler.run(rec.index), rec, sampler.stops_at_first_risk())
 }
 
-/// [`performance_mismatch`] of the record of run `spec`.
-pub fn outcome_mismatch(sampler: &Sampler, spec: &RunSpec, rec: &RunRecord) -> Option<String> {
+/// [`performance_mismatch`] of the record of run `spec`, made with
+/// (`may_stop`) or without a stop at the first counted risk.
+pub fn outcome_mismatch(sampler: &Sampler, spec: &RunSpec, rec: &RunRecord, may_stop: bool) -> Option<String> {
     let (Some(m), Some(p)) = (&rec.margins, &rec.performance) else { return None };
     let Ok(s) = sampler.scenario(spec) else {
         return Some("an ok run whose draws make no valid scenario".into());
     };
+    match rec.end_reason {
+        Some(tcs_core::EndReason::Graveyard) if s.end != tcs_core::End::Graveyard => {
+            return Some(
+                "end_reason graveyard in a run whose scenario ends at its duration: the line was edited".into(),
+            )
+        }
+        Some(tcs_core::EndReason::FirstRisk) if !may_stop => {
+            return Some("end_reason first_risk in a run made without stop_at_first_risk: the line was edited".into())
+        }
+        _ => {}
+    }
     let end = s.t_end_s();
+    for (name, t) in [("tether_slack_time_s", m.tether_slack_time_s), ("bridle_slack_time_s", m.bridle_slack_time_s)] {
+        // (Summed over the four bridles: up to four times the run.)
+        let most = if name.starts_with("bridle") { 4.0 * end } else { end };
+        if t > most * (1.0 + 1e-12) {
+            return Some(format!(
+                "margins.{name} = {} s is longer than the run can be ({} s): the line was edited",
+                tcs_core::Num(t),
+                tcs_core::Num(most)
+            ));
+        }
+    }
     if let Some((r, t)) = rec.risks.iter().find_map(|(r, t)| t.filter(|&t| t > end).map(|t| (r, t))) {
         return Some(format!(
             "risks.{} = {} s is after the run's end (its scenario runs at most {} s): the line was edited",
@@ -470,6 +493,30 @@ fn belongs(c: &Campaign, sampler: &Sampler, path: &Path, no: u64, rec: &RunRecor
     Ok(())
 }
 
+/// A campaign folder's reports, table and copy of the file are rewritten
+/// by every run into it: each must be the file tcs wrote (by how each
+/// begins), so that a user's file of one of those names is refused, not
+/// replaced.
+fn refuse_foreign_outputs(dir: &Path) -> Result<(), RunnerError> {
+    let report: &[u8] = b"{\n  \"schema_version\": ";
+    let starts: [(&str, &[u8], &str); 4] = [
+        (RISK_MAP, report, "a risk map"),
+        (SUMMARY, report, "a summary"),
+        (CAMPAIGN_COPY, b"{\n  \"name\": ", "the campaign's copy"),
+        (RUNS_CSV, b"index,", "a run table"),
+    ];
+    for (name, start, what) in starts {
+        let p = dir.join(name);
+        if fsio::begins_with(&p, start)? == Some(false) {
+            return Err(RunnerError::Conflict(format!(
+                "{}: exists and is not {what} tcs wrote: tcs does not replace a file it did not write; move it",
+                p.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Checks that every record of the journal is the run this campaign makes
 /// at its index (thrust level, sample and every drawn value), so that a
 /// journal of another seed or dispersion cannot be resumed or reported
@@ -528,6 +575,7 @@ fn prepare(c: &Campaign, cfg: &RunConfig) -> Result<(), RunnerError> {
                 )));
             }
             check_journal_belongs(c, &journal)?;
+            refuse_foreign_outputs(&cfg.out)?;
         }
         None => {
             if journal.exists() {

@@ -400,12 +400,9 @@ impl ProbeLine {
             (Some(_), Some(_)) => return Some("a probe with both risk times and a failure".into()),
             (None, None) => return Some("a probe with neither risk times nor a failure".into()),
         };
-        let end = if self.run.is_none() {
-            probe_scenario(base, self.thrust_n, &self.sets).map_or(f64::INFINITY, |s| s.t_end_s())
-        } else {
-            f64::INFINITY
-        };
-        risks.iter().find_map(|(r, t)| {
+        let scenario = if self.run.is_none() { probe_scenario(base, self.thrust_n, &self.sets).ok() } else { None };
+        let end = scenario.as_ref().map_or(f64::INFINITY, Scenario::t_end_s);
+        let outside = risks.iter().find_map(|(r, t)| {
             let t = t?;
             (!(t.is_finite() && (0.0..=end).contains(&t))).then(|| {
                 format!(
@@ -413,6 +410,31 @@ impl ProbeLine {
                     r.name(),
                     tcs_core::Num(t),
                     tcs_core::Num(end)
+                )
+            })
+        });
+        if outside.is_some() {
+            return outside;
+        }
+        // A collision ends the run, and so does a rupture unless the
+        // scenario cuts the cable instead (a probabilistic run's scenario
+        // is not rebuilt here: its rupture is not taken as an end): no
+        // risk comes after the first.
+        let cuts = scenario.as_ref().is_none_or(|s| s.after_rupture == tcs_core::AfterRupture::Cut);
+        let enders = [Some(tcs_core::Risk::Collision), (!cuts).then_some(tcs_core::Risk::Rupture)];
+        let (ender, t_end) = enders
+            .into_iter()
+            .flatten()
+            .filter_map(|r| risks.get(r).map(|t| (r, t)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))?;
+        risks.iter().find_map(|(r, t)| {
+            t.filter(|&t| t > t_end).map(|t| {
+                format!(
+                    "risks.{} = {} s is after the run's end at its {} ({} s)",
+                    r.name(),
+                    tcs_core::Num(t),
+                    ender.name(),
+                    tcs_core::Num(t_end)
                 )
             })
         })

@@ -503,7 +503,7 @@ impl Journal {
     /// Reads the journal at `path` (at most `max_runs` lines of at most
     /// [`fsio::MAX_LINE_BYTES`] each: a planted or damaged file cannot
     /// exhaust memory) and opens it for appending.
-    fn open(path: &Path, max_runs: u64, key: &str) -> Result<Self, RunnerError> {
+    fn open(path: &Path, max_runs: u64, key: &str, levels: usize) -> Result<Self, RunnerError> {
         let mut cache = HashMap::new();
         let mut good_len = None;
         if let Some(mut lines) = fsio::JournalLines::open(path)? {
@@ -542,6 +542,13 @@ impl Journal {
                     }
                 };
                 len += line.bytes.len() as u64;
+                if e.thrust_index >= levels {
+                    return Err(RunnerError::Conflict(format!(
+                        "{}:{no}: thrust level {} of a study with {levels}: not this study's journal",
+                        path.display(),
+                        e.thrust_index
+                    )));
+                }
                 // One run, one result: a second line for it must repeat it.
                 if cache.get(&(e.thrust_index, e.key)).is_some_and(|(first, _): &(Evaluation, u64)| *first != e) {
                     return Err(RunnerError::Conflict(format!(
@@ -741,7 +748,7 @@ fn evaluate(
                 "holds a record whose `{field}` is not what this study's coordinates give: the line was edited"
             )));
         }
-        if let Some(why) = crate::run::runner::outcome_mismatch(sampler, &spec, &e.record) {
+        if let Some(why) = crate::run::runner::outcome_mismatch(sampler, &spec, &e.record, stop.is_some()) {
             return Err(refuse(format!("holds a record that contradicts itself: {why}")));
         }
         if g_of(&e.record).map(f64::to_bits) != e.g.map(f64::to_bits) {
@@ -1020,7 +1027,7 @@ fn begin(study: &Study, cfg: &StudyConfig) -> Result<(PathBuf, Journal), RunnerE
         // a study folder of its own, which a plain run or --resume takes up.
         write_manifest(study, &cfg.out, 0, false)?;
     }
-    let journal = Journal::open(&journal_path, study.max_runs(), &study.hash)?;
+    let journal = Journal::open(&journal_path, study.max_runs(), &study.hash, study.campaign.file.thrust_n.len())?;
     write_manifest(study, &cfg.out, journal.cache.len() as u64, false)?;
     fsio::write_file(
         &cfg.out.join("study_file.json"),
