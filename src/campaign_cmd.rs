@@ -66,9 +66,24 @@ fn env_u64(name: &str) -> anyhow::Result<Option<u64>> {
 /// TCS_SHARD_COUNT. Returns the shard and a line saying where it came from.
 pub fn resolve_shard(flag: Option<&str>, shard_count: Option<u64>) -> anyhow::Result<(Option<Shard>, Option<String>)> {
     if let Some(f) = flag {
+        if shard_count.is_some() {
+            return Err(BadInput(
+                "--shard-count goes with JOB_COMPLETION_INDEX; --shard K/N names its count itself: give one of the two"
+                    .into(),
+            )
+            .into());
+        }
         return Ok((Some(parse_shard(f)?), None));
     }
-    if let (Some(id), Some(count)) = (env_u64("SLURM_ARRAY_TASK_ID")?, env_u64("SLURM_ARRAY_TASK_COUNT")?) {
+    let (slurm_id, slurm_count) = (env_u64("SLURM_ARRAY_TASK_ID")?, env_u64("SLURM_ARRAY_TASK_COUNT")?);
+    if slurm_id.is_some() && slurm_count.is_none() {
+        return Err(BadInput(
+            "SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not: not a job array tcs can shard (run the batch script of `tcs campaign slurm`, or pass --shard K/N)"
+                .into(),
+        )
+        .into());
+    }
+    if let (Some(id), Some(count)) = (slurm_id, slurm_count) {
         let min = env_u64("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
         let step = env_u64("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
         let k = id.checked_sub(min).map(|x| x / step + 1).unwrap_or(0);

@@ -150,7 +150,7 @@ fn rerun_refuses_bad_folders_indices_and_journals() {
     assert!(e.contains(&format!("{}: missing", dir.join("campaign.json").display())), "{e}");
     let (c, e) = code(&["campaign", "rerun", s(&out), "--index", "0", "--sample-every", "1e-6"]);
     assert_eq!(c, Some(2));
-    assert!(e.contains("--sample-every: 0.000001 s over a 300 s run gives 3.000e8 rows of timeseries.csv, more than the limit of 1000000 rows"), "{e}");
+    assert!(e.contains("--sample-every: 1e-6 s over a 300 s run gives 3.000e8 rows of timeseries.csv, more than the limit of 1000000 rows"), "{e}");
     // runs/ planted as a link: refused, the target untouched.
     let victim = dir.join("victim");
     std::fs::create_dir_all(&victim).unwrap();

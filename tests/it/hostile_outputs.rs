@@ -748,11 +748,13 @@ fn slurm_script_quotes_paths_and_refuses_line_breaks() {
 #[test]
 fn bench_accuracy_fail_is_exit_5() {
     let d = common::tmpdir("bench-fail");
-    // S2 with RODAS5P at rtol 1e-4 completes and breaks the accuracy
-    // contract (374 bridle slack episodes the tight run does not have).
-    let t = expect(&["bench", "--scenario", "s2", "--method", "rodas5p", "--rtol", "1e-4"], &d, 5, "accuracy FAIL");
-    assert!(t.contains("error: accuracy contract FAILED for 1: S2"), "{t}");
-    assert!(t.contains("FAIL bridle_slack.episodes"), "{t}");
+    // S1 with RODAS5P at rtol 1e-3 completes and breaks the accuracy
+    // contract: a tether slack risk at 562.9 s that the tight run does not
+    // have. (S2 at 1e-4, 374 bridle slack episodes too many, said the
+    // same in twice the time.)
+    let t = expect(&["bench", "--scenario", "s1", "--method", "rodas5p", "--rtol", "1e-3"], &d, 5, "accuracy FAIL");
+    assert!(t.contains("error: accuracy contract FAILED for 1: S1"), "{t}");
+    assert!(t.contains("FAIL risks.tether_slack: Some("), "{t}");
 }
 
 /// `tcs bench --verdicts`: a campaign beyond the verdict check's limit, or
@@ -812,7 +814,7 @@ fn closed_stdout_ends_quietly() {
 fn multibyte_hashes_are_named_not_sliced() {
     let (f, out) = copy("utf8-resume");
     edit(&out.join("manifest.json"), |v| v["campaign_hash"] = "xéééééééééééééééééééé".into());
-    expect_run(&f, &out, &["--resume"], 2, "(hash xééééééééééé, seed 5, shard None), not `hz`");
+    expect_run(&f, &out, &["--resume"], 2, "(hash xééééééééééé, seed 5, all its runs), not `hz`");
     let m = out.parent().unwrap().join("m");
     // One folder whose manifest disagrees with its own campaign.json is
     // named once, as damaged (it was "O belongs to campaign … of O").
@@ -1888,4 +1890,24 @@ fn found_by_the_fourth_hostile_pass() {
         2,
         "more than 1000000 JSON values",
     );
+    // Shard options that were ignored: --shard-count beside --shard, and
+    // a Slurm task id without the array's task count.
+    let (f, _) = copy("hunt5-shard");
+    let out = d.join("os");
+    expect(
+        &["campaign", "run", &s(&f), "--out", &s(&out), "--shard", "1/2", "--shard-count", "3", "--quiet"],
+        &d,
+        2,
+        "--shard-count goes with JOB_COMPLETION_INDEX",
+    );
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_tcs"))
+        .args(["campaign", "run", &s(&f), "--out", &s(&out), "--quiet"])
+        .env("SLURM_ARRAY_TASK_ID", "1")
+        .env_remove("SLURM_ARRAY_TASK_COUNT")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not"), "{err}");
+    assert!(!out.join("runs.jsonl").exists());
 }

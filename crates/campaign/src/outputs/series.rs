@@ -84,7 +84,9 @@ pub fn check_sample_every(name: &str, sample_every_s: f64, duration_s: f64) -> R
         return Err(tcs_core::InputError::field(
             name,
             format!(
-                "{sample_every_s} s over a {duration_s} s run gives {rows:.3e} rows of timeseries.csv, more than the limit of {MAX_SERIES_SAMPLES:.0} rows (duration / {name})"
+                "{} s over a {} s run gives {rows:.3e} rows of timeseries.csv, more than the limit of {MAX_SERIES_SAMPLES:.0} rows (duration / {name})",
+                tcs_core::Num(sample_every_s),
+                tcs_core::Num(duration_s)
             ),
         ));
     }

@@ -51,6 +51,11 @@ pub struct Shard {
     pub n: u64,
 }
 
+/// `shard K/N`, or `all its runs` for a folder of the whole campaign.
+fn shard_words(s: Option<Shard>) -> String {
+    s.map_or("all its runs".into(), |s| format!("shard {}/{}", s.k, s.n))
+}
+
 impl Shard {
     /// Shard k of n holds the indices i with i mod n = k − 1 (round robin, so
     /// every shard gets every thrust level and a fair share of slow runs).
@@ -552,16 +557,16 @@ fn prepare(c: &Campaign, cfg: &RunConfig) -> Result<(), RunnerError> {
         Some(m) => {
             if m.campaign_hash != c.hash || m.seed != c.file.seed || m.shard != cfg.shard {
                 return Err(RunnerError::Conflict(format!(
-                    "{} holds campaign `{}` (hash {}, seed {}, shard {:?}), not `{}` (hash {}, seed {}, shard {:?}): use another --out",
+                    "{} holds campaign `{}` (hash {}, seed {}, {}), not `{}` (hash {}, seed {}, {}): use another --out",
                     cfg.out.display(),
                     m.campaign,
                     short_hash(&m.campaign_hash),
                     m.seed,
-                    m.shard,
+                    shard_words(m.shard),
                     c.file.name,
                     short_hash(&c.hash),
                     c.file.seed,
-                    cfg.shard
+                    shard_words(cfg.shard)
                 )));
             }
             // A complete run of the same campaign is simply reported again;
