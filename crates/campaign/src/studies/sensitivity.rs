@@ -222,8 +222,9 @@ pub const HEAVY_TOP_SHARE: f64 = 0.25;
 pub const MAX_DRIFT: f64 = 0.1;
 
 /// [`Robustness`] of the values of f on [`saltelli_points`] (same order
-/// and checks as [`sobol_from_values`]); `None` for a constant output.
-pub fn robustness(d: usize, n: usize, values: &[f64]) -> Option<Robustness> {
+/// and checks as [`sobol_from_values`]), whose indices over all N base
+/// points are `full`; `None` for a constant output.
+pub fn robustness(d: usize, n: usize, values: &[f64], full: &SobolIndices) -> Option<Robustness> {
     if check(d, n).is_err() || values.len() != n * (d + 2) || values.iter().any(|x| !x.is_finite()) || n < 4 {
         return None;
     }
@@ -242,11 +243,12 @@ pub fn robustness(d: usize, n: usize, values: &[f64]) -> Option<Robustness> {
     let (fa, rest) = values.split_at(n);
     let (fb, rest) = rest.split_at(n);
     let fab: Vec<Vec<f64>> = rest.chunks(n).map(<[f64]>::to_vec).collect();
-    let all: Vec<usize> = (0..n).collect();
-    let (f1, t1, _) = estimate(fa, fb, &fab, &all);
-    let (f2, t2, _) = estimate(fa, fb, &fab, &all[..n / 2]);
-    let half_sample_drift =
-        f1.iter().zip(&f2).chain(t1.iter().zip(&t2)).map(|(a, b)| (a - b).abs()).fold(0.0_f64, f64::max);
+    let half: Vec<usize> = (0..n / 2).collect();
+    let (f2, t2, _) = estimate(fa, fb, &fab, &half);
+    let half_sample_drift = (full.first.iter().zip(&f2))
+        .chain(full.total.iter().zip(&t2))
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0_f64, f64::max);
     Some(Robustness { excess_kurtosis: m4 / (m2 * m2) - 3.0, top_1pct_share, half_sample_drift, base_points: 2 * n })
 }
 
@@ -324,19 +326,19 @@ mod tests {
         let (d, n) = (2, 4096);
         let points = saltelli_points(d, n, 5).unwrap();
         let normal: Vec<f64> = points.iter().map(|x| normal_quantile(x[0]) + 0.5 * normal_quantile(x[1])).collect();
-        let r = robustness(d, n, &normal).unwrap();
+        let r = robustness(d, n, &normal, &sobol_from_values(d, n, &normal, 5, 0).unwrap()).unwrap();
         assert!(r.excess_kurtosis.abs() < 0.3, "{r:?}");
         assert!((r.top_1pct_share - 0.099).abs() < 0.03, "{r:?}");
         assert!(r.half_sample_drift < MAX_DRIFT, "{r:?}");
         let heavy: Vec<f64> =
             points.iter().map(|x| (3.0 * normal_quantile(x[0])).exp() + normal_quantile(x[1])).collect();
-        let h = robustness(d, n, &heavy).unwrap();
+        let h = robustness(d, n, &heavy, &sobol_from_values(d, n, &heavy, 5, 0).unwrap()).unwrap();
         assert!(h.excess_kurtosis > HEAVY_KURTOSIS && h.top_1pct_share > HEAVY_TOP_SHARE, "{h:?}");
         let ranked = rank_transform(&heavy);
-        let k = robustness(d, n, &ranked).unwrap();
+        let s = sobol_from_values(d, n, &ranked, 5, 0).unwrap();
+        let k = robustness(d, n, &ranked, &s).unwrap();
         assert!((k.excess_kurtosis + 1.2).abs() < 0.05, "{k:?}");
         // Ranks keep the ordering: x0 still drives the ranked output.
-        let s = sobol_from_values(d, n, &ranked, 5, 0).unwrap();
         assert!(s.total[0] > s.total[1], "{s:?}");
     }
 

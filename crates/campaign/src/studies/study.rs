@@ -1475,6 +1475,7 @@ pub fn run_sensitivity(
             };
             match sensitivity::sobol_from_values(d, n, &vals, seed, block.bootstrap) {
                 Ok(s) => {
+                    o.robustness = sensitivity::robustness(d, n, &vals, &s);
                     for (i, p) in inputs.iter().enumerate() {
                         o.first.insert(p.clone(), s.first[i]);
                         o.total.insert(p.clone(), s.total[i]);
@@ -1485,9 +1486,6 @@ pub fn run_sensitivity(
                     }
                 }
                 Err(m) => o.note = Some(m.to_string()),
-            }
-            if o.note.is_none() {
-                o.robustness = sensitivity::robustness(d, n, &vals);
             }
             o.warnings = sensitivity_warnings(&o, block.transform);
             outputs.push(o);
